@@ -1,0 +1,1 @@
+pub fn run(_a: CoherenceArgs) -> anyhow::Result<()> { Ok(()) } #[derive(clap::Args, Debug)] pub struct CoherenceArgs {}

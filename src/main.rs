@@ -1,0 +1,49 @@
+//! `spectral`: the miso command-line tool.
+//!
+//! Subcommands join the `spectral` library (Welch spectra, conditioning, statistics) and the
+//! `sim` library (the FAP 1314 powertrain-mount model) to files. Every user-facing failure is a
+//! single line on stderr and exit status 2.
+
+use clap::{Parser, Subcommand};
+
+mod coherence;
+mod input;
+mod output;
+mod simulate;
+
+/// Which of several correlated excitations drives a response, and at which frequency.
+#[derive(Parser, Debug)]
+#[command(name = "spectral", version, about, long_about = None)]
+struct Cli {
+    #[command(subcommand)]
+    command: Command,
+}
+
+#[derive(Subcommand, Debug)]
+enum Command {
+    /// Ordinary, partial and multiple coherence of an output with ordered inputs (MISO).
+    Coherence(coherence::CoherenceArgs),
+    /// Simulate the FAP 1314 powertrain on four mounts and write its excitations and heat flux.
+    Simulate(simulate::SimulateArgs),
+}
+
+fn main() {
+    let cli = match Cli::try_parse() {
+        Ok(cli) => cli,
+        Err(err) => {
+            // --help and --version are not failures; usage errors exit with status 2.
+            let _ = err.print();
+            std::process::exit(if err.use_stderr() { 2 } else { 0 });
+        }
+    };
+    let result = match cli.command {
+        Command::Coherence(args) => coherence::run(args),
+        Command::Simulate(args) => simulate::run(args),
+    };
+    if let Err(err) = result {
+        // One line: the context chain joined, newlines folded.
+        let message = format!("{err:#}").replace('\n', " ");
+        eprintln!("spectral: error: {message}");
+        std::process::exit(2);
+    }
+}

@@ -1,0 +1,65 @@
+//! Output files that are either complete or absent.
+
+use anyhow::{Context, Result};
+use std::io::{BufWriter, Write};
+use std::path::Path;
+
+/// Write through `fill` to `path` (or stdout for `-`).
+///
+/// A file is written to a temporary file in the target directory and renamed over `path` only
+/// when `fill` succeeded, so a failure never leaves a half-written output behind.
+pub fn write_atomically<F>(path: &Path, fill: F) -> Result<()>
+where
+    F: FnOnce(&mut dyn Write) -> Result<()>,
+{
+    if path == Path::new("-") {
+        let stdout = std::io::stdout();
+        let mut writer = BufWriter::with_capacity(1 << 16, stdout.lock());
+        fill(&mut writer)?;
+        writer.flush().context("cannot write to stdout")?;
+        return Ok(());
+    }
+    let directory = match path.parent() {
+        Some(parent) if !parent.as_os_str().is_empty() => parent,
+        _ => Path::new("."),
+    };
+    if !directory.is_dir() {
+        anyhow::bail!(
+            "{}: cannot write output: directory {} does not exist",
+            path.display(),
+            directory.display()
+        );
+    }
+    let temporary = tempfile::Builder::new()
+        .prefix(".spectral-")
+        .suffix(".tmp")
+        .tempfile_in(directory)
+        .with_context(|| format!("{}: cannot create output file", path.display()))?;
+    {
+        let mut writer = BufWriter::with_capacity(1 << 16, temporary.as_file());
+        fill(&mut writer)?;
+        writer
+            .flush()
+            .with_context(|| format!("{}: cannot write output file", path.display()))?;
+    }
+    temporary
+        .persist(path)
+        .map_err(|err| anyhow::anyhow!("{}: cannot write output file: {}", path.display(), err.error))?;
+    Ok(())
+}
+
+/// Append `value` to `line` in the shortest form that parses back to the same `f64`.
+///
+/// Non-finite values are written as `NaN`, `inf` and `-inf`, which pandas and numpy read.
+pub fn push_float(line: &mut String, value: f64) {
+    if value.is_finite() {
+        let mut buffer = ryu::Buffer::new();
+        line.push_str(buffer.format_finite(value));
+    } else if value.is_nan() {
+        line.push_str("NaN");
+    } else if value > 0.0 {
+        line.push_str("inf");
+    } else {
+        line.push_str("-inf");
+    }
+}
