@@ -1,0 +1,381 @@
+//! Multiple-input / single-output analysis by ordered conditioning (Bendat & Piersol).
+//!
+//! For inputs `x_1 … x_q` in the given order and output `y`, the `(q+1) × (q+1)` spectral
+//! matrix of every bin is reduced by the recursion (Bendat & Piersol, *Random Data*, 4th ed.,
+//! eqs. 7.94–7.96)
+//!
+//! ```text
+//! L_rj      = G_rj·(r−1)! / G_rr·(r−1)!
+//! G_ij·r!   = G_ij·(r−1)! − L_rj · G_ir·(r−1)!        i, j > r
+//! ```
+//!
+//! (`·r!` means "conditioned on inputs 1 … r"), which is Gaussian elimination, an `LDLᴴ`
+//! factorisation, of the bin's matrix. From it:
+//!
+//! ```text
+//! ordinary coherence     γ²_iy          = |G_iy|² / (G_ii·G_yy)
+//! partial coherence      γ²_iy·(i−1)!   = |G_iy·(i−1)!|² / (G_ii·(i−1)!·G_yy·(i−1)!)
+//! conditioned FRF        L_iy           = G_iy·(i−1)! / G_ii·(i−1)!
+//! coherent output        G_y:i          = |L_iy|²·G_ii·(i−1)!
+//! noise spectrum         G_nn           = G_yy·q!
+//! multiple coherence     γ²_y:x         = 1 − G_yy·q! / G_yy = 1 − Π_i (1 − γ²_iy·(i−1)!)
+//! ```
+//!
+//! so that `Σ_i G_y:i + G_nn = G_yy`. The order-independent partial coherence of input `i`
+//! (conditioned on all other inputs) comes from the inverse `g = G⁻¹` of the bin's matrix:
+//! `|g_iy|² / (g_ii·g_yy)`; for the last input it equals the ordered partial coherence.
+//!
+//! An input whose conditioned autospectrum is at most [`DEGENERATE_RELATIVE`] of its own
+//! autospectrum at a bin is (numerically) a linear function of the earlier inputs there: its
+//! partial coherence and FRF are NaN at that bin, it takes no part in later conditioning
+//! (`L = 0`, coherent output 0), and the bin is counted in [`MisoWarnings`].
+
+use crate::{SpectralError, SpectralMatrix};
+use num_complex::Complex64;
+
+/// Relative size of a conditioned autospectrum below which it is taken as round-off.
+pub const DEGENERATE_RELATIVE: f64 = 1e-10;
+
+/// Counts of bins where a quantity is undefined or was set by a rule rather than computed.
+#[derive(Debug, Clone, PartialEq, Eq, Default)]
+pub struct MisoWarnings {
+    /// Per input: bins where it is a linear function of the earlier inputs (partial
+    /// coherence and FRF NaN there; left out of later conditioning).
+    pub degenerate_input_bins: Vec<usize>,
+    /// Bins where the output is, to round-off, a linear function of the inputs: the noise
+    /// spectrum is set to 0, the multiple coherence to 1, and the partial coherences of the
+    /// inputs after the point where nothing of the output is left are NaN.
+    pub noise_free_output_bins: usize,
+    /// Bins where the output autospectrum is zero: its coherences are NaN.
+    pub zero_output_bins: usize,
+    /// Per input: bins where the ordinary coherence is undefined (zero autospectrum).
+    pub undefined_ordinary_bins: Vec<usize>,
+    /// Coherence values that exceeded 1 by round-off and were set to 1.
+    pub rounded_to_one: usize,
+    /// Bins where the order-independent partial coherences are NaN because the input matrix
+    /// is singular there (a degenerate input or a noise-free output).
+    pub singular_bins: usize,
+}
+
+impl MisoWarnings {
+    /// True when nothing was flagged.
+    pub fn is_empty(&self) -> bool {
+        self.degenerate_input_bins.iter().all(|&n| n == 0)
+            && self.undefined_ordinary_bins.iter().all(|&n| n == 0)
+            && self.noise_free_output_bins == 0
+            && self.zero_output_bins == 0
+            && self.rounded_to_one == 0
+            && self.singular_bins == 0
+    }
+}
+
+/// Everything the ordered conditioning gives, per input and per bin.
+///
+/// Vectors indexed `[input][bin]` follow the conditioning order given to [`Miso::analyse`].
+#[derive(Debug, Clone)]
+pub struct Miso {
+    /// Bin frequencies, Hz.
+    pub frequencies: Vec<f64>,
+    /// Channel indices of the inputs in the spectral matrix, in conditioning order.
+    pub input_channels: Vec<usize>,
+    /// Channel index of the output.
+    pub output_channel: usize,
+    /// Number of averaged segments.
+    pub segments: usize,
+    /// Output autospectrum `G_yy`.
+    pub output_psd: Vec<f64>,
+    /// Ordinary coherence `γ²_iy`.
+    pub ordinary: Vec<Vec<f64>>,
+    /// Ordered partial coherence `γ²_iy·(i−1)!`.
+    pub partial: Vec<Vec<f64>>,
+    /// Partial coherence of each input conditioned on all other inputs (inverse route).
+    pub partial_all_others: Vec<Vec<f64>>,
+    /// Multiple coherence `γ²_y:x`.
+    pub multiple: Vec<f64>,
+    /// Conditioned input autospectra `G_ii·(i−1)!`.
+    pub conditioned_input_psd: Vec<Vec<f64>>,
+    /// Output autospectrum conditioned on the inputs before `i`, `G_yy·(i−1)!`.
+    pub conditioned_output_psd: Vec<Vec<f64>>,
+    /// Conditioned optimum FRFs `L_iy` (output units per input unit).
+    pub conditioned_frf: Vec<Vec<Complex64>>,
+    /// Coherent output spectra `|L_iy|²·G_ii·(i−1)!`.
+    pub coherent_output_psd: Vec<Vec<f64>>,
+    /// Noise (residual) spectrum `G_yy·q!`.
+    pub noise_psd: Vec<f64>,
+    /// What was undefined or set by rule.
+    pub warnings: MisoWarnings,
+}
+
+impl Miso {
+    /// Condition the `inputs` (channel indices, in order) and the `output` of `matrix`.
+    ///
+    /// Fails when an index is out of range or repeated, when there is no input, or when fewer
+    /// segments than `inputs + 1` were averaged (the input matrix is then singular at every
+    /// bin).
+    pub fn analyse(
+        matrix: &SpectralMatrix,
+        inputs: &[usize],
+        output: usize,
+    ) -> Result<Miso, SpectralError> {
+        let q = inputs.len();
+        if q == 0 {
+            return Err(SpectralError::NoInputs);
+        }
+        let mut used = vec![false; matrix.channels()];
+        for &index in inputs.iter().chain(std::iter::once(&output)) {
+            if index >= matrix.channels() {
+                return Err(SpectralError::ChannelIndex {
+                    index,
+                    channels: matrix.channels(),
+                });
+            }
+            if used[index] {
+                return Err(SpectralError::RepeatedChannel(index));
+            }
+            used[index] = true;
+        }
+        if matrix.segments() < q + 1 {
+            return Err(SpectralError::TooFewAverages {
+                inputs: q,
+                needed: q + 1,
+                got: matrix.segments(),
+            });
+        }
+        let bins = matrix.bins();
+        let per_input = || vec![vec![0.0; bins]; q];
+        let mut result = Miso {
+            frequencies: matrix.frequencies().to_vec(),
+            input_channels: inputs.to_vec(),
+            output_channel: output,
+            segments: matrix.segments(),
+            output_psd: vec![0.0; bins],
+            ordinary: per_input(),
+            partial: per_input(),
+            partial_all_others: per_input(),
+            multiple: vec![0.0; bins],
+            conditioned_input_psd: per_input(),
+            conditioned_output_psd: per_input(),
+            conditioned_frf: vec![vec![Complex64::new(0.0, 0.0); bins]; q],
+            coherent_output_psd: per_input(),
+            noise_psd: vec![0.0; bins],
+            warnings: MisoWarnings {
+                degenerate_input_bins: vec![0; q],
+                undefined_ordinary_bins: vec![0; q],
+                ..MisoWarnings::default()
+            },
+        };
+        let order: Vec<usize> = inputs.iter().copied().chain([output]).collect();
+        let mut scratch = BinScratch::new(q + 1);
+        for k in 0..bins {
+            scratch.load(matrix.matrix(k), matrix.channels(), &order);
+            result.condition_bin(k, &mut scratch);
+        }
+        Ok(result)
+    }
+
+    /// Number of inputs `q`.
+    pub fn inputs(&self) -> usize {
+        self.input_channels.len()
+    }
+
+    fn condition_bin(&mut self, k: usize, s: &mut BinScratch) {
+        let q = self.inputs();
+        let n = q + 1;
+        let output_psd = s.original[q * n + q].re;
+        self.output_psd[k] = output_psd;
+        for i in 0..q {
+            let input_psd = s.original[i * n + i].re;
+            let denominator = input_psd * output_psd;
+            self.ordinary[i][k] = if denominator > 0.0 {
+                let value = s.original[i * n + q].norm_sqr() / denominator;
+                self.warnings.round_coherence(value)
+            } else {
+                self.warnings.undefined_ordinary_bins[i] += 1;
+                f64::NAN
+            };
+        }
+        if output_psd <= 0.0 {
+            self.warnings.zero_output_bins += 1;
+        }
+        let mut singular = false;
+        let a = &mut s.work;
+        for r in 0..q {
+            let pivot = a[r * n + r].re;
+            let remaining_output = a[q * n + q].re;
+            self.conditioned_input_psd[r][k] = pivot;
+            self.conditioned_output_psd[r][k] = remaining_output;
+            if !(pivot > DEGENERATE_RELATIVE * s.original[r * n + r].re) {
+                self.warnings.degenerate_input_bins[r] += 1;
+                self.partial[r][k] = f64::NAN;
+                self.conditioned_frf[r][k] = Complex64::new(f64::NAN, f64::NAN);
+                self.coherent_output_psd[r][k] = 0.0;
+                singular = true;
+                continue;
+            }
+            let cross = a[r * n + q];
+            self.conditioned_frf[r][k] = cross / pivot;
+            self.coherent_output_psd[r][k] = cross.norm_sqr() / pivot;
+            if !(remaining_output > DEGENERATE_RELATIVE * output_psd) {
+                self.partial[r][k] = f64::NAN;
+            } else {
+                let value = cross.norm_sqr() / (pivot * remaining_output);
+                self.partial[r][k] = self.warnings.round_coherence(value);
+            }
+            let inverse_pivot = 1.0 / pivot;
+            for j in r + 1..n {
+                let l_rj = a[r * n + j] * inverse_pivot;
+                for i in r + 1..n {
+                    let g_ir = a[i * n + r];
+                    a[i * n + j] -= l_rj * g_ir;
+                }
+            }
+        }
+        let noise = a[q * n + q].re;
+        if output_psd <= 0.0 {
+            self.noise_psd[k] = 0.0;
+            self.multiple[k] = f64::NAN;
+            singular = true;
+        } else if noise <= DEGENERATE_RELATIVE * output_psd {
+            self.warnings.noise_free_output_bins += 1;
+            self.noise_psd[k] = 0.0;
+            self.multiple[k] = 1.0;
+            singular = true;
+        } else {
+            self.noise_psd[k] = noise;
+            self.multiple[k] = 1.0 - noise / output_psd;
+        }
+        if singular || !s.invert() {
+            self.warnings.singular_bins += 1;
+            for i in 0..q {
+                self.partial_all_others[i][k] = f64::NAN;
+            }
+        } else {
+            let g = &s.inverse;
+            let g_yy = g[q * n + q].re;
+            for i in 0..q {
+                let value = g[i * n + q].norm_sqr() / (g[i * n + i].re * g_yy);
+                self.partial_all_others[i][k] = self.warnings.round_coherence(value);
+            }
+        }
+    }
+}
+
+impl MisoWarnings {
+    /// A coherence that exceeds 1 only by round-off is set to 1 and counted.
+    fn round_coherence(&mut self, value: f64) -> f64 {
+        if value > 1.0 {
+            self.rounded_to_one += 1;
+            1.0
+        } else {
+            value
+        }
+    }
+}
+
+/// Per-bin buffers, made once per analysis.
+struct BinScratch {
+    n: usize,
+    original: Vec<Complex64>,
+    work: Vec<Complex64>,
+    inverse: Vec<Complex64>,
+    augmented: Vec<Complex64>,
+}
+
+impl BinScratch {
+    fn new(n: usize) -> Self {
+        let zero = Complex64::new(0.0, 0.0);
+        BinScratch {
+            n,
+            original: vec![zero; n * n],
+            work: vec![zero; n * n],
+            inverse: vec![zero; n * n],
+            augmented: vec![zero; 2 * n * n],
+        }
+    }
+
+    /// Copy the sub-matrix of `order` (inputs, then output) out of a `p × p` bin matrix.
+    fn load(&mut self, matrix: &[Complex64], p: usize, order: &[usize]) {
+        let n = self.n;
+        for (a, &i) in order.iter().enumerate() {
+            for (b, &j) in order.iter().enumerate() {
+                self.original[a * n + b] = matrix[i * p + j];
+            }
+        }
+        self.work.copy_from_slice(&self.original);
+    }
+
+    /// Invert `original` into `inverse` by Gauss–Jordan elimination with partial pivoting;
+    /// false when a pivot is at round-off level.
+    fn invert(&mut self) -> bool {
+        invert_into(
+            &self.original,
+            self.n,
+            &mut self.augmented,
+            &mut self.inverse,
+        )
+    }
+}
+
+/// Gauss–Jordan inverse with partial pivoting of the `n × n` row-major `matrix`, using
+/// `augmented` (`2n²` values) as work space. Returns false when the matrix is singular to
+/// round-off (a pivot below `DEGENERATE_RELATIVE` times the largest diagonal entry).
+pub(crate) fn invert_into(
+    matrix: &[Complex64],
+    n: usize,
+    augmented: &mut [Complex64],
+    inverse: &mut [Complex64],
+) -> bool {
+    let width = 2 * n;
+    let zero = Complex64::new(0.0, 0.0);
+    let mut scale = 0.0f64;
+    for i in 0..n {
+        for j in 0..n {
+            augmented[i * width + j] = matrix[i * n + j];
+            augmented[i * width + n + j] = if i == j {
+                Complex64::new(1.0, 0.0)
+            } else {
+                zero
+            };
+        }
+        scale = scale.max(matrix[i * n + i].norm());
+    }
+    for column in 0..n {
+        let (pivot_row, pivot_size) = (column..n)
+            .map(|row| (row, augmented[row * width + column].norm()))
+            .fold(
+                (column, -1.0),
+                |best, item| if item.1 > best.1 { item } else { best },
+            );
+        if !(pivot_size > DEGENERATE_RELATIVE * scale) {
+            return false;
+        }
+        if pivot_row != column {
+            for j in 0..width {
+                augmented.swap(pivot_row * width + j, column * width + j);
+            }
+        }
+        let inverse_pivot = augmented[column * width + column].inv();
+        for j in 0..width {
+            augmented[column * width + j] *= inverse_pivot;
+        }
+        for row in 0..n {
+            if row == column {
+                continue;
+            }
+            let factor = augmented[row * width + column];
+            if factor == zero {
+                continue;
+            }
+            for j in 0..width {
+                let value = augmented[column * width + j];
+                augmented[row * width + j] -= factor * value;
+            }
+        }
+    }
+    for i in 0..n {
+        for j in 0..n {
+            inverse[i * n + j] = augmented[i * width + n + j];
+        }
+    }
+    true
+}
