@@ -32,6 +32,7 @@
 mod error;
 mod miso;
 mod welch;
+pub mod stats;
 pub mod window;
 
 pub use error::SpectralError;

@@ -1,0 +1,1 @@
+//! Statistical reliability of spectral and coherence estimates (issue 6; being written).
