@@ -204,7 +204,7 @@ impl Miso {
             let remaining_output = a[q * n + q].re;
             self.conditioned_input_psd[r][k] = pivot;
             self.conditioned_output_psd[r][k] = remaining_output;
-            if !(pivot > DEGENERATE_RELATIVE * s.original[r * n + r].re) {
+            if pivot <= DEGENERATE_RELATIVE * s.original[r * n + r].re {
                 self.warnings.degenerate_input_bins[r] += 1;
                 self.partial[r][k] = f64::NAN;
                 self.conditioned_frf[r][k] = Complex64::new(f64::NAN, f64::NAN);
@@ -215,7 +215,7 @@ impl Miso {
             let cross = a[r * n + q];
             self.conditioned_frf[r][k] = cross / pivot;
             self.coherent_output_psd[r][k] = cross.norm_sqr() / pivot;
-            if !(remaining_output > DEGENERATE_RELATIVE * output_psd) {
+            if remaining_output <= DEGENERATE_RELATIVE * output_psd {
                 self.partial[r][k] = f64::NAN;
             } else {
                 let value = cross.norm_sqr() / (pivot * remaining_output);
@@ -346,7 +346,7 @@ pub(crate) fn invert_into(
                 (column, -1.0),
                 |best, item| if item.1 > best.1 { item } else { best },
             );
-        if !(pivot_size > DEGENERATE_RELATIVE * scale) {
+        if pivot_size <= DEGENERATE_RELATIVE * scale {
             return false;
         }
         if pivot_row != column {

@@ -261,7 +261,7 @@ mod tests {
         // Abramowitz & Stegun table 9.8 / closed forms.
         assert_eq!(bessel_i0(0.0), 1.0);
         assert!((bessel_i0(1.0) - 1.266_065_877_752_008_4).abs() < 1e-15);
-        assert!((bessel_i0(10.0) / 2815.716_628_466_254 - 1.0).abs() < 1e-14);
+        assert!((bessel_i0(10.0) / 2_815.716_628_466_254 - 1.0).abs() < 1e-14);
     }
 
     #[test]

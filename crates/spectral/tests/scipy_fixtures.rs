@@ -7,6 +7,8 @@
 //! detrending with a boxcar window); 1e-12 absolute for coherence where both autospectra are
 //! above that floor.
 
+#![allow(clippy::needless_range_loop)] // bin loops index several parallel arrays
+
 use serde::Deserialize;
 use spectral::{Detrend, Scaling, Symmetry, Welch, WelchConfig, Window};
 

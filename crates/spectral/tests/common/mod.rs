@@ -1,0 +1,110 @@
+//! Helpers shared by the spectral integration tests: a seeded generator, FIR filtering and a
+//! naive complex matrix inverse (written independently of the library's own).
+#![allow(dead_code)]
+
+use spectral::Complex64;
+
+/// SplitMix64: a small, fully specified generator, so the tests' data is the same everywhere.
+pub struct Rng(u64);
+
+impl Rng {
+    pub fn new(seed: u64) -> Self {
+        Rng(seed)
+    }
+
+    pub fn next_u64(&mut self) -> u64 {
+        self.0 = self.0.wrapping_add(0x9E37_79B9_7F4A_7C15);
+        let mut z = self.0;
+        z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
+        z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
+        z ^ (z >> 31)
+    }
+
+    /// Uniform on [0, 1).
+    pub fn uniform(&mut self) -> f64 {
+        (self.next_u64() >> 11) as f64 / (1u64 << 53) as f64
+    }
+
+    /// Standard normal (Box–Muller).
+    pub fn normal(&mut self) -> f64 {
+        let u1 = 1.0 - self.uniform();
+        let u2 = self.uniform();
+        (-2.0 * u1.ln()).sqrt() * (2.0 * std::f64::consts::PI * u2).cos()
+    }
+
+    pub fn white(&mut self, len: usize) -> Vec<f64> {
+        (0..len).map(|_| self.normal()).collect()
+    }
+}
+
+/// Causal FIR filter `y[n] = Σ_m h[m]·x[n − m]` (zero initial state).
+pub fn fir(h: &[f64], x: &[f64]) -> Vec<f64> {
+    (0..x.len())
+        .map(|n| {
+            h.iter()
+                .enumerate()
+                .filter(|(m, _)| *m <= n)
+                .map(|(m, c)| c * x[n - m])
+                .sum()
+        })
+        .collect()
+}
+
+/// Frequency response `H(f) = Σ_m h[m]·e^{−i2πfm/fs}` of an FIR filter.
+pub fn fir_response(h: &[f64], f: f64, fs: f64) -> Complex64 {
+    h.iter()
+        .enumerate()
+        .map(|(m, &c)| Complex64::from_polar(c, -2.0 * std::f64::consts::PI * f * m as f64 / fs))
+        .sum()
+}
+
+pub fn add(a: &[f64], b: &[f64]) -> Vec<f64> {
+    a.iter().zip(b).map(|(x, y)| x + y).collect()
+}
+
+pub fn scaled(a: &[f64], s: f64) -> Vec<f64> {
+    a.iter().map(|x| x * s).collect()
+}
+
+/// Inverse of a small complex matrix by the adjugate (cofactor expansion), `n ≤ 6`.
+pub fn naive_inverse(m: &[Vec<Complex64>]) -> Vec<Vec<Complex64>> {
+    let n = m.len();
+    let det = determinant(m);
+    let mut inverse = vec![vec![Complex64::new(0.0, 0.0); n]; n];
+    for i in 0..n {
+        for j in 0..n {
+            let minor = minor(m, j, i);
+            let sign = if (i + j) % 2 == 0 { 1.0 } else { -1.0 };
+            inverse[i][j] = determinant(&minor) * sign / det;
+        }
+    }
+    inverse
+}
+
+fn minor(m: &[Vec<Complex64>], row: usize, column: usize) -> Vec<Vec<Complex64>> {
+    m.iter()
+        .enumerate()
+        .filter(|(r, _)| *r != row)
+        .map(|(_, values)| {
+            values
+                .iter()
+                .enumerate()
+                .filter(|(c, _)| *c != column)
+                .map(|(_, v)| *v)
+                .collect()
+        })
+        .collect()
+}
+
+pub fn determinant(m: &[Vec<Complex64>]) -> Complex64 {
+    match m.len() {
+        0 => Complex64::new(1.0, 0.0),
+        1 => m[0][0],
+        n => (0..n)
+            .map(|c| {
+                let sign = if c % 2 == 0 { 1.0 } else { -1.0 };
+                m[0][c] * determinant(&minor(m, 0, c)) * sign
+            })
+            .sum(),
+    }
+}
