@@ -22,7 +22,7 @@ struct Cli {
 #[derive(Subcommand, Debug)]
 enum Command {
     /// Ordinary, partial and multiple coherence of an output with ordered inputs (MISO).
-    Coherence(coherence::CoherenceArgs),
+    Coherence(Box<coherence::CoherenceArgs>),
     /// Simulate the FAP 1314 powertrain on four mounts and write its excitations and heat flux.
     Simulate(simulate::SimulateArgs),
 }
@@ -30,14 +30,25 @@ enum Command {
 fn main() {
     let cli = match Cli::try_parse() {
         Ok(cli) => cli,
-        Err(err) => {
-            // --help and --version are not failures; usage errors exit with status 2.
+        Err(err) if !err.use_stderr() => {
+            // --help and --version.
             let _ = err.print();
-            std::process::exit(if err.use_stderr() { 2 } else { 0 });
+            std::process::exit(0);
+        }
+        Err(err) => {
+            // A usage error: its first line, then exit status 2.
+            let rendered = err.render().to_string();
+            let first = rendered
+                .lines()
+                .find(|l| !l.trim().is_empty())
+                .unwrap_or("error");
+            let first = first.trim_start_matches("error: ");
+            eprintln!("spectral: error: {first} (see --help)");
+            std::process::exit(2);
         }
     };
     let result = match cli.command {
-        Command::Coherence(args) => coherence::run(args),
+        Command::Coherence(args) => coherence::run(*args),
         Command::Simulate(args) => simulate::run(args),
     };
     if let Err(err) = result {

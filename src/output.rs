@@ -42,9 +42,13 @@ where
             .flush()
             .with_context(|| format!("{}: cannot write output file", path.display()))?;
     }
-    temporary
-        .persist(path)
-        .map_err(|err| anyhow::anyhow!("{}: cannot write output file: {}", path.display(), err.error))?;
+    temporary.persist(path).map_err(|err| {
+        anyhow::anyhow!(
+            "{}: cannot write output file: {}",
+            path.display(),
+            err.error
+        )
+    })?;
     Ok(())
 }
 

@@ -31,8 +31,8 @@
 
 mod error;
 mod miso;
-mod welch;
 pub mod stats;
+mod welch;
 pub mod window;
 
 pub use error::SpectralError;

@@ -1,0 +1,384 @@
+//! End-to-end tests of `spectral coherence`: the real binary in temporary directories.
+
+use std::path::{Path, PathBuf};
+use std::process::{Command, Output};
+
+fn spectral(args: &[&str], dir: &Path) -> Output {
+    Command::new(env!("CARGO_BIN_EXE_spectral"))
+        .args(args)
+        .current_dir(dir)
+        .output()
+        .expect("the binary runs")
+}
+
+fn data(name: &str) -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR"))
+        .join("tests/data")
+        .join(name)
+}
+
+fn stderr(output: &Output) -> String {
+    String::from_utf8_lossy(&output.stderr).into_owned()
+}
+
+fn read_csv(path: &Path) -> (Vec<String>, Vec<Vec<f64>>) {
+    let text = std::fs::read_to_string(path).unwrap();
+    let mut lines = text.lines().filter(|l| !l.starts_with('#'));
+    let header = lines
+        .next()
+        .unwrap()
+        .split(',')
+        .map(str::to_string)
+        .collect();
+    let rows = lines
+        .map(|l| l.split(',').map(|v| v.parse::<f64>().unwrap()).collect())
+        .collect();
+    (header, rows)
+}
+
+#[test]
+fn matches_scipy_on_a_committed_file_with_no_options_but_nperseg() {
+    let dir = tempfile::tempdir().unwrap();
+    let input = data("miso_small.csv");
+    let out = spectral(
+        &[
+            "coherence",
+            input.to_str().unwrap(),
+            "--nperseg",
+            "256",
+            "-o",
+            "out.csv",
+        ],
+        dir.path(),
+    );
+    assert!(out.status.success(), "{}", stderr(&out));
+    let (header, rows) = read_csv(&dir.path().join("out.csv"));
+    assert_eq!(
+        header[..7],
+        [
+            "frequency_hz",
+            "output_psd",
+            "ordinary_engine_n",
+            "ordinary_road_m",
+            "partial_engine_n",
+            "partial_road_m",
+            "multiple"
+        ]
+    );
+    let (_, reference) = read_csv(&data("miso_small_scipy.csv"));
+    assert_eq!(rows.len(), reference.len());
+    for (row, expected) in rows.iter().zip(&reference) {
+        assert!((row[0] - expected[0]).abs() < 1e-12);
+        assert!(
+            (row[1] / expected[1] - 1.0).abs() < 1e-10,
+            "psd at {} Hz",
+            row[0]
+        );
+        assert!(
+            (row[2] - expected[2]).abs() < 1e-12,
+            "engine coherence at {} Hz",
+            row[0]
+        );
+        assert!(
+            (row[3] - expected[3]).abs() < 1e-12,
+            "road coherence at {} Hz",
+            row[0]
+        );
+        // partial of the first input is its ordinary coherence
+        assert_eq!(row[4], row[2]);
+    }
+    let summary = String::from_utf8_lossy(&out.stdout);
+    assert!(
+        summary.contains("engine_n") && summary.contains("multiple"),
+        "{summary}"
+    );
+    assert!(summary.contains("22 segments"), "{summary}");
+}
+
+#[test]
+fn inputs_output_by_name_or_index_and_stdin_and_stdout() {
+    let dir = tempfile::tempdir().unwrap();
+    let input = data("miso_small.csv");
+    let text = std::fs::read(&input).unwrap();
+    let mut child = Command::new(env!("CARGO_BIN_EXE_spectral"))
+        .args([
+            "coherence",
+            "-",
+            "--nperseg",
+            "256",
+            "--inputs",
+            "3,engine_n",
+            "--output",
+            "response_m",
+            "-o",
+            "-",
+        ])
+        .current_dir(dir.path())
+        .stdin(std::process::Stdio::piped())
+        .stdout(std::process::Stdio::piped())
+        .stderr(std::process::Stdio::piped())
+        .spawn()
+        .unwrap();
+    use std::io::Write;
+    child.stdin.take().unwrap().write_all(&text).unwrap();
+    let out = child.wait_with_output().unwrap();
+    assert!(out.status.success(), "{}", stderr(&out));
+    let csv = String::from_utf8(out.stdout.clone()).unwrap();
+    let header = csv.lines().next().unwrap();
+    assert!(header.starts_with("frequency_hz,output_psd,ordinary_road_m,ordinary_engine_n,partial_road_m,partial_engine_n,multiple"), "{header}");
+    // the summary went to stderr, out of the CSV's way
+    assert!(stderr(&out).contains("road_m, engine_n"));
+}
+
+#[test]
+fn fs_option_without_time_column() {
+    let dir = tempfile::tempdir().unwrap();
+    let mut text = String::from("a,b\n");
+    for n in 0..600 {
+        let a = ((n * 7919) % 101) as f64 / 101.0 - 0.5;
+        let b = ((n * 104_729) % 97) as f64 / 97.0 - 0.5 + a;
+        text.push_str(&format!("{a},{b}\n"));
+    }
+    std::fs::write(dir.path().join("in.csv"), &text).unwrap();
+    let missing = spectral(&["coherence", "in.csv", "--nperseg", "64"], dir.path());
+    assert_eq!(missing.status.code(), Some(2));
+    assert!(stderr(&missing).contains("--fs"), "{}", stderr(&missing));
+    let ok = spectral(
+        &[
+            "coherence",
+            "in.csv",
+            "--nperseg",
+            "64",
+            "--fs",
+            "100",
+            "-o",
+            "o.csv",
+        ],
+        dir.path(),
+    );
+    assert!(ok.status.success(), "{}", stderr(&ok));
+    let (header, rows) = read_csv(&dir.path().join("o.csv"));
+    assert_eq!(
+        header[..5],
+        [
+            "frequency_hz",
+            "output_psd",
+            "ordinary_a",
+            "partial_a",
+            "multiple"
+        ]
+    );
+    assert_eq!(rows.len(), 33);
+    assert_eq!(rows[32][0], 50.0);
+}
+
+/// Each bad input: exit status 2, one line on stderr naming what it must, no output file.
+fn assert_refused(name: &str, contents: &[u8], extra: &[&str], expected: &[&str]) {
+    let dir = tempfile::tempdir().unwrap();
+    std::fs::write(dir.path().join("in.csv"), contents).unwrap();
+    let mut args = vec!["coherence", "in.csv", "--nperseg", "8", "-o", "out.csv"];
+    args.extend_from_slice(extra);
+    let out = spectral(&args, dir.path());
+    let message = stderr(&out);
+    assert_eq!(out.status.code(), Some(2), "{name}: {message}");
+    assert_eq!(
+        message.trim_end().lines().count(),
+        1,
+        "{name}: not one line: {message}"
+    );
+    assert!(
+        message.starts_with("spectral: error: "),
+        "{name}: {message}"
+    );
+    assert!(!message.contains("panicked"), "{name}: {message}");
+    for part in expected {
+        assert!(message.contains(part), "{name}: '{part}' not in: {message}");
+    }
+    let left: Vec<_> = std::fs::read_dir(dir.path())
+        .unwrap()
+        .map(|e| e.unwrap().file_name())
+        .collect();
+    assert_eq!(left, ["in.csv"], "{name}: files left behind");
+}
+
+fn good_rows(rows: usize) -> String {
+    let mut text = String::from("time_s,x,y\n");
+    for n in 0..rows {
+        text.push_str(&format!(
+            "{},{},{}\n",
+            n as f64 * 0.01,
+            (n % 5) as f64,
+            (n % 3) as f64
+        ));
+    }
+    text
+}
+
+#[test]
+fn every_bad_input_class_is_one_line_exit_2_and_no_file() {
+    let good = good_rows(40);
+    let replace_line = |line: usize, with: &str| {
+        let mut lines: Vec<String> = good.lines().map(str::to_string).collect();
+        lines[line - 1] = with.to_string();
+        lines.join("\n") + "\n"
+    };
+    assert_refused("empty file", b"", &[], &["in.csv", "empty"]);
+    assert_refused(
+        "header only",
+        b"time_s,x,y\n",
+        &[],
+        &["in.csv", "no data rows"],
+    );
+    assert_refused(
+        "ragged row",
+        replace_line(5, "0.04,1").as_bytes(),
+        &[],
+        &["in.csv:5", "2 fields", "header has 3"],
+    );
+    assert_refused(
+        "non-numeric cell",
+        replace_line(7, "0.06,abc,1").as_bytes(),
+        &[],
+        &["in.csv:7:2", "'x'", "abc"],
+    );
+    assert_refused(
+        "empty cell",
+        replace_line(7, "0.06,,1").as_bytes(),
+        &[],
+        &["in.csv:7:2", "empty cell"],
+    );
+    assert_refused(
+        "NaN",
+        replace_line(9, "0.08,1,NaN").as_bytes(),
+        &[],
+        &["in.csv:9:3", "'y'", "not finite"],
+    );
+    assert_refused(
+        "Inf",
+        replace_line(9, "0.08,-inf,1").as_bytes(),
+        &[],
+        &["in.csv:9:2", "not finite"],
+    );
+    assert_refused(
+        "non-monotonic time",
+        replace_line(10, "0.05,1,1").as_bytes(),
+        &[],
+        &["in.csv:10:1", "time_s", "increase"],
+    );
+    assert_refused(
+        "non-uniform time",
+        replace_line(10, "0.0805,1,1").as_bytes(),
+        &[],
+        &["in.csv:10:1", "uniform"],
+    );
+    assert_refused(
+        "duplicate column",
+        good.replacen("time_s,x,y", "time_s,x,x", 1).as_bytes(),
+        &[],
+        &["in.csv:1:3", "duplicate", "'x'"],
+    );
+    let non_utf8: Vec<u8> = replace_line(6, "0.05,Q,1")
+        .bytes()
+        .map(|b| if b == b'Q' { 0xff } else { b })
+        .collect();
+    assert_refused("non-UTF-8 cell", &non_utf8, &[], &["in.csv:6:2", "UTF-8"]);
+    assert_refused(
+        "unknown column",
+        good.as_bytes(),
+        &["--inputs", "x,z"],
+        &["in.csv", "unknown column 'z'", "time_s, x, y"],
+    );
+    assert_refused(
+        "column index out of range",
+        good.as_bytes(),
+        &["--output", "9"],
+        &["in.csv", "column 9"],
+    );
+    assert_refused(
+        "fewer samples than nperseg",
+        good_rows(5).as_bytes(),
+        &[],
+        &["in.csv", "5 samples", "--nperseg 8"],
+    );
+    assert_refused(
+        "too few averages",
+        good_rows(9).as_bytes(),
+        &["--inputs", "x", "--noverlap", "0"],
+        &["in.csv", "1 segments", "at least 2"],
+    );
+    assert_refused(
+        "bad window",
+        good.as_bytes(),
+        &["--window", "gauss"],
+        &["window", "gauss"],
+    );
+    assert_refused(
+        "bad overlap",
+        good.as_bytes(),
+        &["--overlap", "1.0"],
+        &["overlap"],
+    );
+    assert_refused("bad band", good.as_bytes(), &["--band", "10"], &["--band"]);
+    assert_refused(
+        "usage error",
+        good.as_bytes(),
+        &["--fs", "many"],
+        &["many", "--fs"],
+    );
+    assert_refused(
+        "input equals output",
+        good.as_bytes(),
+        &["--inputs", "y", "--output", "y"],
+        &["'y'", "twice"],
+    );
+}
+
+#[test]
+fn unreadable_file_and_missing_output_directory() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = spectral(&["coherence", "nope.csv"], dir.path());
+    assert_eq!(out.status.code(), Some(2));
+    assert!(
+        stderr(&out).contains("nope.csv: cannot open"),
+        "{}",
+        stderr(&out)
+    );
+    std::fs::write(dir.path().join("in.csv"), good_rows(40)).unwrap();
+    let out = spectral(
+        &[
+            "coherence",
+            "in.csv",
+            "--nperseg",
+            "8",
+            "-o",
+            "missing/out.csv",
+        ],
+        dir.path(),
+    );
+    assert_eq!(out.status.code(), Some(2));
+    assert!(stderr(&out).contains("does not exist"), "{}", stderr(&out));
+}
+
+#[test]
+fn help_lists_every_option() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = spectral(&["coherence", "--help"], dir.path());
+    assert!(out.status.success());
+    let help = String::from_utf8_lossy(&out.stdout);
+    for option in [
+        "--inputs",
+        "--output",
+        "--fs",
+        "--nperseg",
+        "--overlap",
+        "--noverlap",
+        "--nfft",
+        "--window",
+        "--detrend",
+        "--scaling",
+        "--band",
+        "--output-file",
+    ] {
+        assert!(help.contains(option), "{option} missing from help");
+    }
+}
