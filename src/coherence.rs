@@ -1,11 +1,11 @@
 //! `spectral coherence`: MISO analysis of a recorded or simulated CSV file.
 
 use crate::input::{self, Table};
-use crate::output::{push_float, write_atomically};
+use crate::output::write_atomically;
+use crate::report::{parse_band, summary, write_csv, write_json};
 use anyhow::{bail, Context, Result};
 use clap::{Args, ValueEnum};
 use spectral::{Detrend, Miso, Scaling, SpectralMatrix, Symmetry, WelchConfig, Window};
-use std::io::Write;
 use std::path::PathBuf;
 
 /// Options of `spectral coherence`.
@@ -82,6 +82,23 @@ pub struct CoherenceArgs {
     /// Write the per-bin results as CSV to this file (- for stdout).
     #[arg(short = 'o', long = "output-file", value_name = "OUT.csv")]
     pub output_file: Option<PathBuf>,
+
+    /// Write everything (settings, averages, per-bin quantities, warnings) as JSON.
+    #[arg(long, value_name = "OUT.json")]
+    pub json: Option<PathBuf>,
+
+    /// Plot ordinary, partial and multiple coherence against frequency (SVG, or PNG by
+    /// the file's extension).
+    #[arg(long, value_name = "FILE.svg")]
+    pub plot: Option<PathBuf>,
+
+    /// Logarithmic frequency axis in the plot.
+    #[arg(long)]
+    pub log_frequency: bool,
+
+    /// Confidence level of the intervals; 1 − level is the significance α.
+    #[arg(long, default_value_t = 0.95, value_name = "P")]
+    pub level: f64,
 }
 
 /// `--detrend` values.
@@ -124,6 +141,12 @@ pub fn run(args: CoherenceArgs) -> Result<()> {
     let to_stdout = args.output_file.as_deref() == Some(std::path::Path::new("-"));
     if let Some(path) = &args.output_file {
         write_atomically(path, |out| write_csv(&analysis, out))?;
+    }
+    if let Some(path) = &args.json {
+        write_atomically(path, |out| write_json(&table, &analysis, band, out))?;
+    }
+    if let Some(path) = &args.plot {
+        crate::plot::coherence_plot(path, &analysis, args.log_frequency)?;
     }
     let summary = summary(&table, &analysis, band);
     if to_stdout {
@@ -255,224 +278,4 @@ pub fn analyse(table: &Table, args: &CoherenceArgs) -> Result<Analysis> {
         matrix,
         miso,
     })
-}
-
-/// The summary band `[lo, hi]` in Hz; default everything above DC.
-fn parse_band(text: Option<&str>, fs: f64) -> Result<(f64, f64)> {
-    let nyquist = fs / 2.0;
-    let Some(text) = text else {
-        return Ok((f64::MIN_POSITIVE, nyquist));
-    };
-    let (lo, hi) = text
-        .split_once(':')
-        .with_context(|| format!("--band '{text}': expected LO:HI in Hz, e.g. 10:500"))?;
-    let parse = |value: &str, default: f64| -> Result<f64> {
-        if value.trim().is_empty() {
-            return Ok(default);
-        }
-        let number: f64 = value
-            .trim()
-            .parse()
-            .with_context(|| format!("--band '{text}': '{value}' is not a number"))?;
-        if !number.is_finite() || number < 0.0 {
-            bail!("--band '{text}': {value} is not a frequency in Hz");
-        }
-        Ok(number)
-    };
-    let (lo, hi) = (parse(lo, 0.0)?, parse(hi, nyquist)?);
-    if lo > hi {
-        bail!("--band '{text}': LO is above HI");
-    }
-    Ok((lo, hi))
-}
-
-/// Columns of the per-bin CSV: name and values, in order.
-fn csv_columns(analysis: &Analysis) -> Vec<(String, Vec<f64>)> {
-    let miso = &analysis.miso;
-    let names = &analysis.input_names;
-    let mut columns = vec![
-        ("frequency_hz".to_string(), miso.frequencies.clone()),
-        ("output_psd".to_string(), miso.output_psd.clone()),
-    ];
-    let mut per_input = |prefix: &str, suffix: &str, values: &[Vec<f64>]| {
-        for (name, values) in names.iter().zip(values) {
-            columns.push((format!("{prefix}{name}{suffix}"), values.clone()));
-        }
-    };
-    per_input("ordinary_", "", &miso.ordinary);
-    per_input("partial_", "", &miso.partial);
-    columns.push(("multiple".to_string(), miso.multiple.clone()));
-    let mut per_input = |prefix: &str, suffix: &str, values: &[Vec<f64>]| {
-        for (name, values) in names.iter().zip(values) {
-            columns.push((format!("{prefix}{name}{suffix}"), values.clone()));
-        }
-    };
-    per_input("partial_all_others_", "", &miso.partial_all_others);
-    per_input("conditioned_psd_", "", &miso.conditioned_input_psd);
-    per_input("coherent_output_psd_", "", &miso.coherent_output_psd);
-    let frf_re: Vec<Vec<f64>> = miso
-        .conditioned_frf
-        .iter()
-        .map(|v| v.iter().map(|c| c.re).collect())
-        .collect();
-    let frf_im: Vec<Vec<f64>> = miso
-        .conditioned_frf
-        .iter()
-        .map(|v| v.iter().map(|c| c.im).collect())
-        .collect();
-    for (name, (re, im)) in names.iter().zip(frf_re.into_iter().zip(frf_im)) {
-        columns.push((format!("frf_{name}_re"), re));
-        columns.push((format!("frf_{name}_im"), im));
-    }
-    columns.push(("noise_psd".to_string(), miso.noise_psd.clone()));
-    columns
-}
-
-fn write_csv(analysis: &Analysis, out: &mut dyn Write) -> Result<()> {
-    let columns = csv_columns(analysis);
-    let header: Vec<&str> = columns.iter().map(|(name, _)| name.as_str()).collect();
-    writeln!(out, "{}", header.join(","))?;
-    let mut line = String::with_capacity(columns.len() * 24);
-    for k in 0..analysis.miso.frequencies.len() {
-        line.clear();
-        for (index, (_, values)) in columns.iter().enumerate() {
-            if index > 0 {
-                line.push(',');
-            }
-            push_float(&mut line, values[k]);
-        }
-        line.push('\n');
-        out.write_all(line.as_bytes())?;
-    }
-    Ok(())
-}
-
-/// Min, mean and max over the finite values at `bins`, and how many were NaN.
-fn min_mean_max(values: &[f64], bins: &[usize]) -> (f64, f64, f64, usize) {
-    let (mut min, mut max, mut sum, mut count, mut nan) =
-        (f64::INFINITY, f64::NEG_INFINITY, 0.0, 0, 0);
-    for &k in bins {
-        let v = values[k];
-        if v.is_nan() {
-            nan += 1;
-            continue;
-        }
-        min = min.min(v);
-        max = max.max(v);
-        sum += v;
-        count += 1;
-    }
-    if count == 0 {
-        return (f64::NAN, f64::NAN, f64::NAN, nan);
-    }
-    (min, sum / count as f64, max, nan)
-}
-
-/// The human summary.
-fn summary(table: &Table, analysis: &Analysis, band: (f64, f64)) -> String {
-    use std::fmt::Write as _;
-    let miso = &analysis.miso;
-    let settings = analysis.matrix.settings();
-    let bins: Vec<usize> = (0..miso.frequencies.len())
-        .filter(|&k| miso.frequencies[k] >= band.0 && miso.frequencies[k] <= band.1)
-        .collect();
-    let mut s = String::new();
-    let rows = table.rows();
-    let _ = writeln!(s, "spectral coherence: {}", table.source);
-    let _ = writeln!(
-        s,
-        "  output {}; inputs in conditioning order: {}",
-        analysis.output_name,
-        analysis.input_names.join(", ")
-    );
-    let _ = writeln!(
-        s,
-        "  {rows} samples at {} Hz ({} s); {} window, nperseg {}, noverlap {}, nfft {}, detrend {:?}",
-        settings.fs,
-        rows as f64 / settings.fs,
-        settings.window_kind,
-        settings.nperseg,
-        settings.noverlap,
-        settings.nfft,
-        settings.detrend
-    );
-    let (band_lo, band_hi) = match (bins.first(), bins.last()) {
-        (Some(&a), Some(&b)) => (miso.frequencies[a], miso.frequencies[b]),
-        _ => (f64::NAN, f64::NAN),
-    };
-    let _ = writeln!(
-        s,
-        "  averages: {} segments; band {} to {} Hz ({} bins, resolution {} Hz)",
-        miso.segments,
-        band_lo,
-        band_hi,
-        bins.len(),
-        settings.fs / settings.nfft as f64
-    );
-    let width = analysis
-        .input_names
-        .iter()
-        .map(String::len)
-        .max()
-        .unwrap_or(5)
-        .max(8);
-    let _ = writeln!(
-        s,
-        "\n  {:width$}  {:>26}  {:>26}",
-        "input", "ordinary min / mean / max", "partial min / mean / max"
-    );
-    let format3 =
-        |(min, mean, max, _): (f64, f64, f64, usize)| format!("{min:>8.4} {mean:>8.4} {max:>8.4}");
-    for (i, name) in analysis.input_names.iter().enumerate() {
-        let ordinary = min_mean_max(&miso.ordinary[i], &bins);
-        let partial = min_mean_max(&miso.partial[i], &bins);
-        let _ = writeln!(
-            s,
-            "  {name:width$}  {:>26}  {:>26}",
-            format3(ordinary),
-            format3(partial)
-        );
-    }
-    let multiple = min_mean_max(&miso.multiple, &bins);
-    let _ = writeln!(s, "  {:width$}  {:>26}", "multiple", format3(multiple));
-    let w = &miso.warnings;
-    for (i, name) in analysis.input_names.iter().enumerate() {
-        if w.degenerate_input_bins[i] > 0 {
-            let _ = writeln!(
-                s,
-                "  warning: {name} is a linear function of the inputs before it at {} of {} bins: its partial coherence is NaN there and it is left out of later conditioning",
-                w.degenerate_input_bins[i],
-                miso.frequencies.len()
-            );
-        }
-        if w.undefined_ordinary_bins[i] > 0 {
-            let _ = writeln!(
-                s,
-                "  warning: {name} has a zero autospectrum at {} bins: its ordinary coherence is NaN there",
-                w.undefined_ordinary_bins[i]
-            );
-        }
-    }
-    if w.noise_free_output_bins > 0 {
-        let _ = writeln!(
-            s,
-            "  warning: at {} bins the output is (to round-off) a linear function of the inputs: noise set to 0, multiple coherence 1",
-            w.noise_free_output_bins
-        );
-    }
-    if w.zero_output_bins > 0 {
-        let _ = writeln!(
-            s,
-            "  warning: the output autospectrum is zero at {} bins: coherences NaN there",
-            w.zero_output_bins
-        );
-    }
-    if w.rounded_to_one > 0 {
-        let _ = writeln!(
-            s,
-            "  note: {} coherence values exceeded 1 by round-off and were set to 1",
-            w.rounded_to_one
-        );
-    }
-    s
 }

@@ -9,6 +9,8 @@ use clap::{Parser, Subcommand};
 mod coherence;
 mod input;
 mod output;
+mod plot;
+mod report;
 mod simulate;
 
 /// Which of several correlated excitations drives a response, and at which frequency.
