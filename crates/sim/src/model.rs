@@ -1,0 +1,767 @@
+//! The 2-DOF bounce/roll powertrain on four mounts, integrated by classic RK4.
+
+use crate::params::Params;
+use crate::rng::{stream, Pcg32, Stream};
+use crate::SimError;
+use std::convert::Infallible;
+
+/// Mount type: which row of Table 4 a mount's damping comes from.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum MountKind {
+    /// Rubber-metal mount (Table 4, "mechanical").
+    Classic,
+    /// Hydraulic mount (Table 4, "hydraulic").
+    Hydraulic,
+}
+
+/// Which of the four excitations act (all by default; tests switch them off).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct Excitations {
+    /// Frame vertical displacement Z0 (eq. 11).
+    pub frame_z: bool,
+    /// Frame roll φ0 (assumed, MODEL.md).
+    pub frame_roll: bool,
+    /// Second-order inertial force F_in (eq. 8) and its moment (eq. 9).
+    pub inertial_force: bool,
+    /// Engine torque reaction M_t (eq. 10).
+    pub engine_torque: bool,
+}
+
+impl Excitations {
+    /// All four excitations, as in the paper.
+    pub const ALL: Self = Self {
+        frame_z: true,
+        frame_roll: true,
+        inertial_force: true,
+        engine_torque: true,
+    };
+    /// No excitation: free vibration from the initial state.
+    pub const NONE: Self = Self {
+        frame_z: false,
+        frame_roll: false,
+        inertial_force: false,
+        engine_torque: false,
+    };
+}
+
+/// State of the powertrain: bounce Z and roll φ with their rates.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct State {
+    /// Bounce Z of the centre of gravity, m.
+    pub z_m: f64,
+    /// Bounce velocity Z', m/s.
+    pub z_rate_m_per_s: f64,
+    /// Roll angle φ, rad.
+    pub roll_rad: f64,
+    /// Roll rate φ', rad/s.
+    pub roll_rate_rad_per_s: f64,
+}
+
+impl State {
+    fn to_array(self) -> [f64; 4] {
+        [
+            self.z_m,
+            self.z_rate_m_per_s,
+            self.roll_rad,
+            self.roll_rate_rad_per_s,
+        ]
+    }
+
+    fn from_array(s: [f64; 4]) -> Self {
+        Self {
+            z_m: s[0],
+            z_rate_m_per_s: s[1],
+            roll_rad: s[2],
+            roll_rate_rad_per_s: s[3],
+        }
+    }
+}
+
+/// How to run the model: mount types, seed, time step, length, excitations, initial state.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Options {
+    /// Type of mounts 1-4 (Table 2 numbering).
+    pub mounts: [MountKind; 4],
+    /// Seed of the three random excitation streams.
+    pub seed: u64,
+    /// RK4 time step, s.
+    pub dt_s: f64,
+    /// Number of RK4 steps (= number of samples).
+    pub steps: u64,
+    /// Which excitations act.
+    pub excitations: Excitations,
+    /// State at t = 0 (the paper starts at rest).
+    pub initial_state: State,
+}
+
+impl Options {
+    /// The paper's run for one mount type: dt and steps from `params.simulation`, all
+    /// excitations, start at rest, seed 1. `Hydraulic` makes the mounts listed in
+    /// `params.simulation.hydraulic_mounts` hydraulic (all four in `data/fap1314.toml`).
+    pub fn new(params: &Params, kind: MountKind) -> Self {
+        let mounts = match kind {
+            MountKind::Classic => [MountKind::Classic; 4],
+            MountKind::Hydraulic => mount_mask(
+                &params.simulation.hydraulic_mounts,
+                "simulation.hydraulic_mounts",
+            )
+            .expect("validated parameters"),
+        };
+        Self {
+            mounts,
+            seed: 1,
+            dt_s: params.simulation.dt_s,
+            steps: params.simulation.steps,
+            excitations: Excitations::ALL,
+            initial_state: State::default(),
+        }
+    }
+}
+
+/// Mount types from a list of hydraulic mounts (numbers 1-4); the others are classic.
+///
+/// `name` names the option or key in the error of an out-of-range or repeated number.
+pub fn mount_mask(hydraulic: &[u8], name: &str) -> Result<[MountKind; 4], SimError> {
+    let mut mounts = [MountKind::Classic; 4];
+    for &number in hydraulic {
+        if !(1..=4).contains(&number) {
+            return Err(SimError::invalid(
+                name,
+                format!("mount numbers are 1 to 4, got {number}"),
+            ));
+        }
+        let slot = &mut mounts[usize::from(number - 1)];
+        if *slot == MountKind::Hydraulic {
+            return Err(SimError::invalid(
+                name,
+                format!("mount {number} is listed twice"),
+            ));
+        }
+        *slot = MountKind::Hydraulic;
+    }
+    Ok(mounts)
+}
+
+pub(crate) fn check_dt(dt_s: f64, name: &str) -> Result<(), SimError> {
+    if dt_s.is_finite() && dt_s > 0.0 {
+        Ok(())
+    } else {
+        Err(SimError::invalid(
+            name,
+            format!("the time step must be positive, got {dt_s}"),
+        ))
+    }
+}
+
+pub(crate) fn check_steps(steps: u64, name: &str) -> Result<(), SimError> {
+    if steps == 0 {
+        Err(SimError::invalid(
+            name,
+            "the number of steps must be at least 1",
+        ))
+    } else {
+        Ok(())
+    }
+}
+
+/// One output sample: the state of step n at `time_s = n·dt` and the heat of step n.
+///
+/// Instantaneous quantities (frame, forces, deformations, body) are at `time_s`; the heat
+/// fluxes are the RK4-stage averages over `[time_s, time_s + dt]`, and `heat_energy_j` is
+/// A(time_s + dt), the mount work up to the end of the step.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Sample {
+    /// Step index n.
+    pub step: u64,
+    /// Time t = n·dt, s.
+    pub time_s: f64,
+    /// Frame vertical displacement Z0 (eq. 11), m.
+    pub frame_z_m: f64,
+    /// Frame roll φ0, rad.
+    pub frame_roll_rad: f64,
+    /// Inertial force F_in(t) (eq. 8), N.
+    pub inertial_force_n: f64,
+    /// Engine torque reaction M_t of this step (eq. 10), N·m.
+    pub engine_torque_nm: f64,
+    /// Heat flux `P = Σ F_i·Δ'_i` (eq. 12), RK4-stage mean over the step, W.
+    pub heat_flux_w: f64,
+    /// Body bounce Z, m.
+    pub body_z_m: f64,
+    /// Body roll φ, rad.
+    pub body_roll_rad: f64,
+    /// Mount deformations Δ_i (eq. 6), m.
+    pub mount_deformation_m: [f64; 4],
+    /// Mount forces F_i (eq. 4 + eq. 5), N.
+    pub mount_force_n: [f64; 4],
+    /// Mount heat fluxes F_i·Δ'_i, RK4-stage mean over the step, W.
+    pub mount_heat_flux_w: [f64; 4],
+    /// Cumulative mount work A(t + dt) (eq. 12), J.
+    pub heat_energy_j: f64,
+}
+
+/// Totals and statistics of a run.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Summary {
+    /// Number of steps.
+    pub steps: u64,
+    /// Time step, s.
+    pub dt_s: f64,
+    /// Simulated duration T = steps·dt, s.
+    pub duration_s: f64,
+    /// Mount work A(T) = ∫ Σ F_i·Δ'_i dt (eq. 12), elastic and damping, J.
+    pub heat_energy_j: f64,
+    /// Work of the damping forces alone, ∫ Σ F_a,i·Δ'_i dt, J (the truly dissipated part).
+    pub damping_energy_j: f64,
+    /// Mean heat flux A(T)/T (eq. 13), W.
+    pub mean_heat_flux_w: f64,
+    /// Standard deviation of the per-step heat flux (population, 1/N), W: the paper's
+    /// "effective value" (Table 5; it is below the paper's own mean, so not an RMS).
+    pub std_heat_flux_w: f64,
+    /// Root mean square of the per-step heat flux, W.
+    pub rms_heat_flux_w: f64,
+    /// Smallest per-step heat flux, W.
+    pub min_heat_flux_w: f64,
+    /// Largest per-step heat flux, W.
+    pub max_heat_flux_w: f64,
+    /// State at t = T.
+    pub final_state: State,
+}
+
+impl Summary {
+    /// Whether the run stayed finite (a diverging run, e.g. from an absurd dt, is not).
+    pub fn is_finite(&self) -> bool {
+        let s = self.final_state;
+        [
+            self.heat_energy_j,
+            self.std_heat_flux_w,
+            self.rms_heat_flux_w,
+            s.z_m,
+            s.z_rate_m_per_s,
+            s.roll_rad,
+            s.roll_rate_rad_per_s,
+        ]
+        .iter()
+        .all(|v| v.is_finite())
+    }
+}
+
+/// sin and cos of `x` from IEEE basic operations only (reduction to [−π, π], halving to
+/// |x| ≤ 1/16, Taylor series, double-angle formulas), so the inertial-force phase is the same
+/// on every platform; the platform `libm` is not correctly rounded.
+pub fn sin_cos(x: f64) -> (f64, f64) {
+    let two_pi = 2.0 * std::f64::consts::PI;
+    let mut y = x - two_pi * (x / two_pi).round();
+    let mut halvings = 0;
+    while y.abs() > 0.0625 {
+        y *= 0.5;
+        halvings += 1;
+    }
+    let y2 = y * y;
+    let mut sin = y
+        * (1.0
+            - y2 / 6.0
+                * (1.0 - y2 / 20.0 * (1.0 - y2 / 42.0 * (1.0 - y2 / 72.0 * (1.0 - y2 / 110.0)))));
+    let mut cos = 1.0
+        - y2 / 2.0
+            * (1.0
+                - y2 / 12.0
+                    * (1.0
+                        - y2 / 30.0 * (1.0 - y2 / 56.0 * (1.0 - y2 / 90.0 * (1.0 - y2 / 132.0)))));
+    for _ in 0..halvings {
+        let (s, c) = (sin, cos);
+        sin = 2.0 * s * c;
+        cos = c * c - s * s;
+    }
+    (sin, cos)
+}
+
+const ONE_SIXTH: f64 = 1.0 / 6.0;
+
+/// `[f(0), f(1), f(2), f(3)]`: one expression per mount, written so that the compiler can
+/// keep the four lanes in one vector register (no reassociation, so no change of bits).
+#[inline(always)]
+fn lanes(f: impl Fn(usize) -> f64) -> [f64; 4] {
+    [f(0), f(1), f(2), f(3)]
+}
+
+/// Pairwise sum over the four mounts (a fixed order, the same on every platform).
+#[inline(always)]
+fn sum4(x: [f64; 4]) -> f64 {
+    (x[0] + x[1]) + (x[2] + x[3])
+}
+
+/// A configured run of the model: parameters reduced to coefficients, plus [`Options`].
+///
+/// Equations (paper numbers; MODEL.md for the reading):
+/// - deformation of mount i, eq. 6/7: `Δ_i = Z − Z0 − b_i(φ − φ0)`,
+///   `Δ'_i = Z' − Z0' − b_i(φ' − φ0')`;
+/// - mount force, eq. 4 + 5: `F_i = c1Δ + c2Δ² + c3Δ³ + k1Δ' + k2Δ'²·sign(Δ')`;
+/// - bounce, eq. 2: `M Z'' = −Σ F_i + F_in cos γ`;
+/// - roll, eq. 3: `I φ'' = Σ b_i F_i + b_E F_in cos γ + M_t`, where `b_E F_in cos γ` is the
+///   x component of the moment `(a_E, b_E, c_E) × (−F_in sin γ, 0, F_in cos γ)` of eq. 9
+///   (the sign `+Σ b_i F_i` follows from ∂Δ_i/∂φ = −b_i);
+/// - excitations: `Z0 = A_z(u − 0.5)` (eq. 11) and `φ0 = A_φ(u' − 0.5)` drawn every step and
+///   linear in between (so `Z0'` is the finite difference over the step);
+///   `F_in = 4 m_r r ω² λ cos 2ωt` (eq. 8, with the `r` the printed equation drops);
+///   `M_t = −M_e i0 im (0.95 + 0.1u'')` (eq. 10), constant over a step;
+/// - heat flux, eq. 12: `P = Σ F_i Δ'_i`, averaged over the RK4 stages with weights
+///   1-2-2-1/6 (exactly the RK4 integral of A as a fifth state), `A(t) = ∫ P dt`.
+#[derive(Debug, Clone)]
+pub struct Simulation {
+    options: Options,
+    mass_kg: f64,
+    roll_inertia_kg_m2: f64,
+    inverse_mass: f64,
+    inverse_roll_inertia: f64,
+    /// Mobility of the body at the mounts, `G_ij = 1/M + b_i b_j / I` (1/kg): the rate of
+    /// change of mount i's deformation rate per newton of mount j's force.
+    mobility: [[f64; 4]; 4],
+    lever_m: [f64; 4],
+    c1: f64,
+    c2: f64,
+    c3: f64,
+    k1: [f64; 4],
+    k2: [f64; 4],
+    inertial_amplitude_n: f64,
+    inertial_vertical_factor: f64,
+    inertial_roll_arm_m: f64,
+    /// cos and sin of the phase advance of cos 2ωt over half a step (2ω·dt/2).
+    half_step_rotation: (f64, f64),
+    torque_base_nm: f64,
+    torque_random_nm: f64,
+    frame_z_amplitude_m: f64,
+    frame_roll_amplitude_rad: f64,
+}
+
+impl Simulation {
+    /// Check `params` and `options` and precompute the model's coefficients.
+    pub fn new(params: &Params, options: Options) -> Result<Self, SimError> {
+        params.validate()?;
+        check_dt(options.dt_s, "dt")?;
+        check_steps(options.steps, "steps")?;
+        let state = options.initial_state.to_array();
+        if !state.iter().all(|v| v.is_finite()) {
+            return Err(SimError::invalid("initial_state", "must be finite"));
+        }
+        let mut k1 = [0.0; 4];
+        let mut k2 = [0.0; 4];
+        for (i, kind) in options.mounts.iter().enumerate() {
+            let damping = match kind {
+                MountKind::Classic => params.damping.classic,
+                MountKind::Hydraulic => params.damping.hydraulic,
+            };
+            k1[i] = damping.k1_n_s_per_m;
+            k2[i] = damping.k2_n_s2_per_m2;
+        }
+        let engine = &params.engine;
+        let omega_rad_per_s = engine.speed_rpm * 2.0 * std::f64::consts::PI / 60.0;
+        let (sin_gamma, cos_gamma) = sin_cos(engine.gamma_rad);
+        let _ = sin_gamma; // the horizontal component −F_in sin γ has no DOF to act on
+        let (half_sin, half_cos) = sin_cos(omega_rad_per_s * options.dt_s);
+        let torque_scale = -engine.torque_nm * engine.final_drive_ratio * engine.gearbox_ratio;
+        let ex = options.excitations;
+        let on = |flag: bool| if flag { 1.0 } else { 0.0 };
+        Ok(Self {
+            mass_kg: params.powertrain.mass_kg,
+            roll_inertia_kg_m2: params.powertrain.roll_inertia_kg_m2,
+            inverse_mass: 1.0 / params.powertrain.mass_kg,
+            inverse_roll_inertia: 1.0 / params.powertrain.roll_inertia_kg_m2,
+            mobility: {
+                let b = params.mounts.b_m;
+                let (m, i) = (
+                    params.powertrain.mass_kg,
+                    params.powertrain.roll_inertia_kg_m2,
+                );
+                [0, 1, 2, 3].map(|row| [0, 1, 2, 3].map(|col| 1.0 / m + b[row] * b[col] / i))
+            },
+            lever_m: params.mounts.b_m,
+            c1: params.stiffness.c1_n_per_m,
+            c2: params.stiffness.c2_n_per_m2,
+            c3: params.stiffness.c3_n_per_m3,
+            k1,
+            k2,
+            inertial_amplitude_n: on(ex.inertial_force)
+                * 4.0
+                * engine.reduced_mass_kg
+                * engine.crank_radius_m
+                * omega_rad_per_s
+                * omega_rad_per_s
+                * engine.crank_ratio,
+            inertial_vertical_factor: cos_gamma,
+            inertial_roll_arm_m: engine.attack_point_m[1],
+            half_step_rotation: (half_cos, half_sin),
+            torque_base_nm: on(ex.engine_torque) * torque_scale * engine.torque_base_factor,
+            torque_random_nm: on(ex.engine_torque) * torque_scale * engine.torque_random_factor,
+            frame_z_amplitude_m: on(ex.frame_z) * params.excitation.frame_z_amplitude_m,
+            frame_roll_amplitude_rad: on(ex.frame_roll)
+                * params.excitation.frame_roll_amplitude_rad,
+            options,
+        })
+    }
+
+    /// The options this simulation runs with.
+    pub fn options(&self) -> &Options {
+        &self.options
+    }
+
+    /// Elastic potential of one mount, `∫F_c dΔ = c1Δ²/2 + c2Δ³/3 + c3Δ⁴/4` (eq. 4), J.
+    pub fn elastic_energy_j(&self, deformation_m: f64) -> f64 {
+        let d = deformation_m;
+        d * d * (self.c1 / 2.0 + d * (self.c2 / 3.0 + d * self.c3 / 4.0))
+    }
+
+    /// Mechanical energy of the powertrain with the frame at rest at zero: kinetic
+    /// `M Z'²/2 + I φ'²/2` plus the elastic potential of the four mounts, J.
+    pub fn mechanical_energy_j(&self, state: &State) -> f64 {
+        let kinetic = 0.5 * self.mass_kg * state.z_rate_m_per_s * state.z_rate_m_per_s
+            + 0.5 * self.roll_inertia_kg_m2 * state.roll_rate_rad_per_s * state.roll_rate_rad_per_s;
+        let potential: f64 = self
+            .lever_m
+            .iter()
+            .map(|b| self.elastic_energy_j(state.z_m - b * state.roll_rad))
+            .sum();
+        kinetic + potential
+    }
+
+    /// Mount forces (eq. 4 + 5) for deformations `d` and rates `v`: returns the total force
+    /// and its damping part, per mount.
+    #[inline(always)]
+    fn mount_forces(&self, d: &[f64; 4], v: &[f64; 4]) -> ([f64; 4], [f64; 4]) {
+        let elastic = lanes(|i| d[i] * (self.c1 + d[i] * (self.c2 + d[i] * self.c3)));
+        let linear = lanes(|i| self.k1[i] * v[i]);
+        let quadratic = lanes(|i| (self.k2[i] * v[i]) * v[i].abs());
+        // Grouped so that the rate-dependent terms come last (shorter dependency chain).
+        let force = lanes(|i| (elastic[i] + linear[i]) + quadratic[i]);
+        let damping = lanes(|i| linear[i] + quadratic[i]);
+        (force, damping)
+    }
+
+    /// Change of the four mount deformation rates over a time `scale` at the accelerations
+    /// caused by the mount forces `f` and the external loads (`free` = their part, already
+    /// times `scale`): `scale·(Z'' − b_i φ'') = free_i − Σ_j (scale·G)_ij f_j`, with
+    /// `scaled_mobility = scale·G`.
+    #[inline(always)]
+    fn rate_increment(free: &[f64; 4], f: &[f64; 4], scaled_mobility: &[[f64; 4]; 4]) -> [f64; 4] {
+        let g = scaled_mobility;
+        lanes(|i| (free[i] - (g[i][0] * f[0] + g[i][1] * f[1])) - (g[i][2] * f[2] + g[i][3] * f[3]))
+    }
+
+    /// Run without per-sample output and return the summary.
+    pub fn summary(&self) -> Summary {
+        match self.run(|_| Ok::<(), Infallible>(())) {
+            Ok(summary) => summary,
+            Err(never) => match never {},
+        }
+    }
+
+    /// Run and hand every step's [`Sample`] to `sink`, in order; an error from the sink stops
+    /// the run and is returned. Nothing is allocated per step.
+    ///
+    /// On x86-64 CPUs with AVX2 the same loop runs compiled for AVX2 (wider registers and
+    /// three-operand instructions, but no fused multiply-add and no reassociation), so the
+    /// results are bit-identical to the portable build; a test checks this.
+    pub fn run<F, E>(&self, sink: F) -> Result<Summary, E>
+    where
+        F: FnMut(&Sample) -> Result<(), E>,
+    {
+        #[cfg(target_arch = "x86_64")]
+        {
+            if std::arch::is_x86_feature_detected!("avx2") {
+                // SAFETY: the CPU supports AVX2, the only feature `run_avx2` is compiled for.
+                return unsafe { self.run_avx2(sink) };
+            }
+        }
+        self.run_portable(sink)
+    }
+
+    /// [`Simulation::run`] without the AVX2 dispatch (the portable code path).
+    pub fn run_portable<F, E>(&self, sink: F) -> Result<Summary, E>
+    where
+        F: FnMut(&Sample) -> Result<(), E>,
+    {
+        self.run_loop(sink)
+    }
+
+    /// The loop compiled for AVX2 (no FMA: same operations, same rounding, same bits).
+    ///
+    /// # Safety
+    /// The CPU must support AVX2.
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx2")]
+    unsafe fn run_avx2<F, E>(&self, sink: F) -> Result<Summary, E>
+    where
+        F: FnMut(&Sample) -> Result<(), E>,
+    {
+        self.run_loop(sink)
+    }
+
+    #[inline(always)]
+    fn run_loop<F, E>(&self, mut sink: F) -> Result<Summary, E>
+    where
+        F: FnMut(&Sample) -> Result<(), E>,
+    {
+        let o = &self.options;
+        let dt = o.dt_s;
+        let half = 0.5 * dt;
+        let sixth = dt / 6.0;
+        let inverse_dt = 1.0 / dt;
+        let mobility_half = self.mobility.map(|row| row.map(|g| half * g));
+        let mobility_full = self.mobility.map(|row| row.map(|g| dt * g));
+        let mut frame_z_rng: Pcg32 = stream(o.seed, Stream::FrameZ);
+        let mut frame_roll_rng: Pcg32 = stream(o.seed, Stream::FrameRoll);
+        let mut torque_rng: Pcg32 = stream(o.seed, Stream::EngineTorque);
+        let frame_z_amplitude = self.frame_z_amplitude_m;
+        let frame_roll_amplitude = self.frame_roll_amplitude_rad;
+        let draw_z = |rng: &mut Pcg32| {
+            if frame_z_amplitude == 0.0 {
+                0.0
+            } else {
+                frame_z_amplitude * (rng.next_unit() - 0.5)
+            }
+        };
+        let draw_roll = |rng: &mut Pcg32| {
+            if frame_roll_amplitude == 0.0 {
+                0.0
+            } else {
+                frame_roll_amplitude * (rng.next_unit() - 0.5)
+            }
+        };
+        let (rot_cos, rot_sin) = self.half_step_rotation;
+        let rotate = |(c, s): (f64, f64)| (c * rot_cos - s * rot_sin, s * rot_cos + c * rot_sin);
+
+        let mut s = o.initial_state.to_array();
+        let mut frame_z = draw_z(&mut frame_z_rng);
+        let mut frame_roll = draw_roll(&mut frame_roll_rng);
+        // (cos 2ωt, sin 2ωt) at the start of the step, advanced by rotation.
+        let mut phase = (1.0, 0.0);
+        let mut heat_energy = 0.0;
+        let mut damping_energy = 0.0;
+        // Shifted sums for mean / variance (shift = first value, against cancellation).
+        let mut shift = 0.0;
+        let (mut sum, mut sum_sq) = (0.0, 0.0);
+        let (mut min, mut max) = (f64::INFINITY, f64::NEG_INFINITY);
+
+        for n in 0..o.steps {
+            let next_z = draw_z(&mut frame_z_rng);
+            let next_roll = draw_roll(&mut frame_roll_rng);
+            let torque = if self.torque_random_nm == 0.0 && self.torque_base_nm == 0.0 {
+                0.0
+            } else {
+                self.torque_base_nm + self.torque_random_nm * torque_rng.next_unit()
+            };
+            let z_rate = (next_z - frame_z) * inverse_dt;
+            let roll_rate = (next_roll - frame_roll) * inverse_dt;
+            let middle_phase = rotate(phase);
+            let end_phase = rotate(middle_phase);
+            let amplitude = self.inertial_amplitude_n;
+            let force_start = amplitude * phase.0;
+            let b = &self.lever_m;
+
+            // Everything of the step that does not depend on the stages, per mount (eq. 6/7):
+            // body displacement and rate at the mount, frame displacement and rate.
+            let body_deformation = lanes(|i| s[0] - b[i] * s[2]);
+            let body_rate = lanes(|i| s[1] - b[i] * s[3]);
+            let frame_rate = lanes(|i| z_rate - b[i] * roll_rate);
+            let middle_z = 0.5 * (frame_z + next_z);
+            let middle_roll = 0.5 * (frame_roll + next_roll);
+            let offset_start = lanes(|i| body_deformation[i] - (frame_z - b[i] * frame_roll));
+            let offset_middle = lanes(|i| body_deformation[i] - (middle_z - b[i] * middle_roll));
+            let offset_end = lanes(|i| body_deformation[i] - (next_z - b[i] * next_roll));
+            // External loads at the stage times: F_in cos γ (eq. 2) and b_E F_in cos γ + M_t
+            // (eq. 3, 9, 10), and the mount-rate acceleration they cause, V/M − b_i R/I.
+            let loads = |inertial_force: f64| {
+                let vertical = inertial_force * self.inertial_vertical_factor;
+                (vertical, self.inertial_roll_arm_m * vertical + torque)
+            };
+            let (vertical_start, moment_start) = loads(force_start);
+            let (vertical_middle, moment_middle) = loads(amplitude * middle_phase.0);
+            let (vertical_end, moment_end) = loads(amplitude * end_phase.0);
+            let free = |vertical: f64, moment: f64, scale: f64| {
+                lanes(|i| {
+                    scale
+                        * (vertical * self.inverse_mass
+                            - b[i] * (moment * self.inverse_roll_inertia))
+                })
+            };
+
+            // Classic RK4 carried out on the mount deformations and rates directly (the
+            // body state follows below from the same stage forces): stage k+1 sees the rate
+            // v1 + (stage-k increment), the displacement of the RK4 intermediate state.
+            let v1 = lanes(|i| body_rate[i] - frame_rate[i]);
+            let d1 = offset_start;
+            let (f1, damping1) = self.mount_forces(&d1, &v1);
+            let q1 = Self::rate_increment(
+                &free(vertical_start, moment_start, half),
+                &f1,
+                &mobility_half,
+            );
+
+            let v2 = lanes(|i| v1[i] + q1[i]);
+            let d2 = lanes(|i| offset_middle[i] + half * body_rate[i]);
+            let (f2, damping2) = self.mount_forces(&d2, &v2);
+            let free_middle_half = free(vertical_middle, moment_middle, half);
+            let q2 = Self::rate_increment(&free_middle_half, &f2, &mobility_half);
+
+            let v3 = lanes(|i| v1[i] + q2[i]);
+            let d3 = lanes(|i| offset_middle[i] + half * (body_rate[i] + q1[i]));
+            let (f3, damping3) = self.mount_forces(&d3, &v3);
+            let q3 = Self::rate_increment(
+                &free(vertical_middle, moment_middle, dt),
+                &f3,
+                &mobility_full,
+            );
+
+            let v4 = lanes(|i| v1[i] + q3[i]);
+            let d4 = lanes(|i| offset_end[i] + dt * (body_rate[i] + q2[i]));
+            let (f4, damping4) = self.mount_forces(&d4, &v4);
+
+            // Body accelerations of the four stages (eq. 2, 3) and the RK4 update of the
+            // state: x += dt·x' + dt²/6·(a1 + a2 + a3), x' += dt/6·(a1 + 2a2 + 2a3 + a4).
+            let z_accel = |f: &[f64; 4], vertical: f64| (vertical - sum4(*f)) * self.inverse_mass;
+            let roll_accel = |f: &[f64; 4], moment: f64| {
+                (sum4(lanes(|i| b[i] * f[i])) + moment) * self.inverse_roll_inertia
+            };
+            let za = [
+                z_accel(&f1, vertical_start),
+                z_accel(&f2, vertical_middle),
+                z_accel(&f3, vertical_middle),
+                z_accel(&f4, vertical_end),
+            ];
+            let ra = [
+                roll_accel(&f1, moment_start),
+                roll_accel(&f2, moment_middle),
+                roll_accel(&f3, moment_middle),
+                roll_accel(&f4, moment_end),
+            ];
+            let next = [
+                s[0] + dt * s[1] + dt * sixth * (za[0] + za[1] + za[2]),
+                s[1] + sixth * (za[0] + 2.0 * za[1] + 2.0 * za[2] + za[3]),
+                s[2] + dt * s[3] + dt * sixth * (ra[0] + ra[1] + ra[2]),
+                s[3] + sixth * (ra[0] + 2.0 * ra[1] + 2.0 * ra[2] + ra[3]),
+            ];
+
+            // Heat flux P = Σ F_i Δ'_i (eq. 12) at the stages, weighted 1-2-2-1 / 6.
+            let flux = |f: &[f64; 4], v: &[f64; 4]| lanes(|i| f[i] * v[i]);
+            let (p1, p2, p3, p4) = (
+                flux(&f1, &v1),
+                flux(&f2, &v2),
+                flux(&f3, &v3),
+                flux(&f4, &v4),
+            );
+            let mount_heat_flux_w =
+                lanes(|i| ONE_SIXTH * (p1[i] + 2.0 * p2[i] + 2.0 * p3[i] + p4[i]));
+            let heat_flux = ONE_SIXTH * (sum4(p1) + 2.0 * sum4(p2) + 2.0 * sum4(p3) + sum4(p4));
+            let damping_flux = ONE_SIXTH
+                * (sum4(flux(&damping1, &v1))
+                    + 2.0 * sum4(flux(&damping2, &v2))
+                    + 2.0 * sum4(flux(&damping3, &v3))
+                    + sum4(flux(&damping4, &v4)));
+            heat_energy += dt * heat_flux;
+            damping_energy += dt * damping_flux;
+
+            sink(&Sample {
+                step: n,
+                time_s: n as f64 * dt,
+                frame_z_m: frame_z,
+                frame_roll_rad: frame_roll,
+                inertial_force_n: force_start,
+                engine_torque_nm: torque,
+                heat_flux_w: heat_flux,
+                body_z_m: s[0],
+                body_roll_rad: s[2],
+                mount_deformation_m: d1,
+                mount_force_n: f1,
+                mount_heat_flux_w,
+                heat_energy_j: heat_energy,
+            })?;
+
+            if n == 0 {
+                shift = heat_flux;
+            }
+            let centred = heat_flux - shift;
+            sum += centred;
+            sum_sq += centred * centred;
+            min = min.min(heat_flux);
+            max = max.max(heat_flux);
+
+            s = next;
+            frame_z = next_z;
+            frame_roll = next_roll;
+            // Keep |phase| = 1 (first-order renormalisation, no libm).
+            let norm = 1.5 - 0.5 * (end_phase.0 * end_phase.0 + end_phase.1 * end_phase.1);
+            phase = (end_phase.0 * norm, end_phase.1 * norm);
+        }
+
+        let count = o.steps as f64;
+        let duration_s = count * dt;
+        let mean_centred = sum / count;
+        let variance = (sum_sq / count - mean_centred * mean_centred).max(0.0);
+        let mean_flux = shift + mean_centred;
+        Ok(Summary {
+            steps: o.steps,
+            dt_s: dt,
+            duration_s,
+            heat_energy_j: heat_energy,
+            damping_energy_j: damping_energy,
+            mean_heat_flux_w: heat_energy / duration_s,
+            std_heat_flux_w: variance.sqrt(),
+            rms_heat_flux_w: (variance + mean_flux * mean_flux).sqrt(),
+            min_heat_flux_w: min,
+            max_heat_flux_w: max,
+            final_state: State::from_array(s),
+        })
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn sin_cos_agrees_with_libm() {
+        for &x in &[
+            0.0, 1e-9, 0.01, 0.0625, 0.3, 1.0, 2.5, -3.0, 10.0, 136.13, -1e3,
+        ] {
+            let (s, c) = sin_cos(x);
+            assert!((s - x.sin()).abs() < 1e-13, "sin {x}: {s} vs {}", x.sin());
+            assert!((c - x.cos()).abs() < 1e-13, "cos {x}: {c} vs {}", x.cos());
+        }
+    }
+
+    #[test]
+    fn inertial_force_phasor_tracks_the_cosine() {
+        let params = Params::fap1314();
+        let mut options = Options::new(&params, MountKind::Classic);
+        options.steps = 200_000;
+        let simulation = Simulation::new(&params, options).unwrap();
+        let omega = params.engine.speed_rpm * std::f64::consts::PI / 30.0;
+        let e = &params.engine;
+        let amplitude = 4.0 * e.reduced_mass_kg * e.crank_radius_m * omega * omega * e.crank_ratio;
+        let mut worst: f64 = 0.0;
+        simulation
+            .run(|sample| {
+                let exact = amplitude * (2.0 * omega * sample.time_s).cos();
+                worst = worst.max((sample.inertial_force_n - exact).abs());
+                Ok::<(), Infallible>(())
+            })
+            .unwrap();
+        assert!(worst < 1e-6 * amplitude, "worst phase error {worst} N");
+    }
+
+    #[test]
+    fn mount_lists_are_checked() {
+        assert_eq!(
+            mount_mask(&[1, 3], "x").unwrap(),
+            [
+                MountKind::Hydraulic,
+                MountKind::Classic,
+                MountKind::Hydraulic,
+                MountKind::Classic
+            ]
+        );
+        assert!(mount_mask(&[0], "x").is_err());
+        assert!(mount_mask(&[5], "x").is_err());
+        assert!(mount_mask(&[2, 2], "x").is_err());
+        assert_eq!(mount_mask(&[], "x").unwrap(), [MountKind::Classic; 4]);
+    }
+}
