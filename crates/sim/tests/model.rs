@@ -99,7 +99,7 @@ fn rk4_error_falls_sixteenfold_when_the_step_halves() {
     let errors: Vec<f64> = [2e-3, 1e-3, 5e-4]
         .iter()
         .map(|&dt| {
-            let steps = (duration / dt as f64).round() as u64;
+            let steps = (duration / dt).round() as u64;
             let options = free_decay_options(&params, MountKind::Classic, steps, dt);
             let s0 = options.initial_state;
             let end = Simulation::new(&params, options)
@@ -288,11 +288,11 @@ fn samples_are_consistent_with_the_summary() {
         assert!(sample.frame_z_m.abs() <= 0.005);
         // Eq. 6 at the sample time.
         let b = params.mounts.b_m;
-        for i in 0..4 {
+        for (b, deformation) in b.iter().zip(sample.mount_deformation_m) {
             let d = sample.body_z_m
                 - sample.frame_z_m
-                - b[i] * (sample.body_roll_rad - sample.frame_roll_rad);
-            assert!((d - sample.mount_deformation_m[i]).abs() < 1e-12);
+                - b * (sample.body_roll_rad - sample.frame_roll_rad);
+            assert!((d - deformation).abs() < 1e-12);
         }
     }
     assert!(relative(energy, summary.heat_energy_j) < 1e-12);
