@@ -96,7 +96,7 @@ fn rk4_error_falls_sixteenfold_when_the_step_halves() {
         b2 * k1 / (2.0 * inertia * omega_r),
     );
     let duration = 1.0;
-    let errors: Vec<f64> = [2e-3, 1e-3, 5e-4]
+    let errors: Vec<f64> = [2e-3_f64, 1e-3, 5e-4]
         .iter()
         .map(|&dt| {
             let steps = (duration / dt).round() as u64;
