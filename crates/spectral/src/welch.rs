@@ -17,6 +17,7 @@
 
 use crate::{SpectralError, Symmetry, Window};
 use num_complex::Complex64;
+use rayon::prelude::*;
 use realfft::{RealFftPlanner, RealToComplex};
 use std::sync::Arc;
 
@@ -164,12 +165,7 @@ impl WelchConfig {
             });
         }
         let window = self.window.samples(self.nperseg, self.symmetry)?;
-        let window_sum: f64 = window.iter().sum();
-        let window_square_sum: f64 = window.iter().map(|w| w * w).sum();
-        let scale = match self.scaling {
-            Scaling::Density => 1.0 / (self.fs * window_square_sum),
-            Scaling::Spectrum => 1.0 / (window_sum * window_sum),
-        };
+        let scale = scale_for(self.scaling, self.fs, &window);
         if !scale.is_finite() {
             return Err(SpectralError::WindowParameter {
                 window: "window",
@@ -335,14 +331,8 @@ impl Welch {
             check_finite(channel, 0, data)?;
         }
         let mut accumulator = self.accumulator(channels.len())?;
-        let settings = &self.settings;
-        let mut segment: Vec<&[f64]> = Vec::with_capacity(channels.len());
-        for s in 0..settings.segments_in(first.len()) {
-            let start = s * settings.step();
-            segment.clear();
-            segment.extend(channels.iter().map(|c| &c[start..start + settings.nperseg]));
-            accumulator.add_segment(&segment);
-        }
+        let segments = self.settings.segments_in(first.len());
+        accumulator.run_segments(channels, segments);
         accumulator.samples = first.len();
         accumulator.finish()
     }
@@ -359,26 +349,187 @@ fn check_finite(channel: usize, offset: usize, data: &[f64]) -> Result<(), Spect
     }
 }
 
+/// `1/(fs·Σw²)` or `1/(Σw)²`: the one place the scale factor is computed, so that a plan
+/// built for `fs` and an accumulator re-labelled to `fs` scale bit for bit alike.
+fn scale_for(scaling: Scaling, fs: f64, window: &[f64]) -> f64 {
+    match scaling {
+        Scaling::Density => {
+            let window_square_sum: f64 = window.iter().map(|w| w * w).sum();
+            1.0 / (fs * window_square_sum)
+        }
+        Scaling::Spectrum => {
+            let window_sum: f64 = window.iter().sum();
+            1.0 / (window_sum * window_sum)
+        }
+    }
+}
+
+/// Segments per reduction block.
+///
+/// The sums are formed block by block: the products of the (at most) `BLOCK` segments of a
+/// block are added in segment order starting from zero, and the block sums are added to the
+/// total in block order. The blocks are fixed by the segment index alone, so the result is
+/// bit for bit the same whatever the number of threads, the chunking of a stream, or the
+/// order in which the blocks happen to finish. Blocking also keeps the `pairs × bins` sums
+/// out of the inner loop over segments, which is where the time went.
+const BLOCK: usize = 8;
+
+/// Precomputed tables for linear detrending.
+struct Detrender {
+    /// Centred sample index `n − (N−1)/2`.
+    centred_index: Vec<f64>,
+    /// `1/Σ(n − (N−1)/2)²` (0 for a one-sample segment).
+    inverse_index_energy: f64,
+}
+
+impl Detrender {
+    fn new(n: usize) -> Self {
+        let centre = (n as f64 - 1.0) / 2.0;
+        let centred_index: Vec<f64> = (0..n).map(|i| i as f64 - centre).collect();
+        let index_energy: f64 = centred_index.iter().map(|c| c * c).sum();
+        Detrender {
+            centred_index,
+            inverse_index_energy: if index_energy > 0.0 {
+                1.0 / index_energy
+            } else {
+                0.0
+            },
+        }
+    }
+
+    /// Detrend and window `samples` into the first `samples.len()` entries of `frame`.
+    fn window_into(&self, settings: &WelchSettings, samples: &[f64], frame: &mut [f64]) {
+        let n = samples.len();
+        match settings.detrend {
+            Detrend::None => {
+                for ((f, &x), &w) in frame.iter_mut().zip(samples).zip(&settings.window) {
+                    *f = x * w;
+                }
+            }
+            Detrend::Constant => {
+                let mean = samples.iter().sum::<f64>() / n as f64;
+                for ((f, &x), &w) in frame.iter_mut().zip(samples).zip(&settings.window) {
+                    *f = (x - mean) * w;
+                }
+            }
+            Detrend::Linear => {
+                let mean = samples.iter().sum::<f64>() / n as f64;
+                let slope = samples
+                    .iter()
+                    .zip(&self.centred_index)
+                    .map(|(x, c)| (x - mean) * c)
+                    .sum::<f64>()
+                    * self.inverse_index_energy;
+                for (((f, &x), &w), &c) in frame
+                    .iter_mut()
+                    .zip(samples)
+                    .zip(&settings.window)
+                    .zip(&self.centred_index)
+                {
+                    *f = (x - mean - slope * c) * w;
+                }
+            }
+        }
+    }
+}
+
+/// Scratch of one block in flight: FFT buffers, the spectra of its segments, its sums.
+struct BlockWorker {
+    frame: Vec<f64>,
+    fft_scratch: Vec<Complex64>,
+    /// Spectra of the block's segments, `[segment][channel][bin]`.
+    spectra: Vec<Complex64>,
+    /// The block's sums `Σ_s conj(X_i,s)·X_j,s`, pair-major: `[pair][bin]`.
+    sums: Vec<Complex64>,
+}
+
+impl BlockWorker {
+    fn new(plan: &Welch, channels: usize) -> Self {
+        let bins = plan.settings.bins();
+        let pairs = channels * (channels + 1) / 2;
+        BlockWorker {
+            frame: plan.fft.make_input_vec(),
+            fft_scratch: plan.fft.make_scratch_vec(),
+            spectra: vec![Complex64::new(0.0, 0.0); BLOCK * channels * bins],
+            sums: vec![Complex64::new(0.0, 0.0); pairs * bins],
+        }
+    }
+
+    /// Transform segments `first .. first + count` of every channel and form the block sums.
+    fn run(
+        &mut self,
+        plan: &Welch,
+        detrender: &Detrender,
+        data: &[&[f64]],
+        first: usize,
+        count: usize,
+    ) {
+        let settings = &plan.settings;
+        let bins = settings.bins();
+        let n = settings.nperseg;
+        let step = settings.step();
+        let channels = data.len();
+        for s in 0..count {
+            let start = (first + s) * step;
+            for (c, samples) in data.iter().enumerate() {
+                detrender.window_into(settings, &samples[start..start + n], &mut self.frame);
+                self.frame[n..].fill(0.0);
+                let output = &mut self.spectra[(s * channels + c) * bins..][..bins];
+                plan.fft
+                    .process_with_scratch(&mut self.frame, output, &mut self.fft_scratch)
+                    .expect("buffers are made by the plan itself");
+            }
+        }
+        let mut pair = 0;
+        for i in 0..channels {
+            for j in i..channels {
+                let out = &mut self.sums[pair * bins..(pair + 1) * bins];
+                for s in 0..count {
+                    let xi = &self.spectra[(s * channels + i) * bins..][..bins];
+                    let xj = &self.spectra[(s * channels + j) * bins..][..bins];
+                    if s == 0 {
+                        for ((o, a), b) in out.iter_mut().zip(xi).zip(xj) {
+                            *o = conj_mul(*a, *b);
+                        }
+                    } else {
+                        for ((o, a), b) in out.iter_mut().zip(xi).zip(xj) {
+                            *o += conj_mul(*a, *b);
+                        }
+                    }
+                }
+                pair += 1;
+            }
+        }
+    }
+}
+
+/// `conj(a)·b`, written out so that the loops over bins vectorise.
+#[inline(always)]
+fn conj_mul(a: Complex64, b: Complex64) -> Complex64 {
+    Complex64::new(a.re * b.re + a.im * b.im, a.re * b.im - a.im * b.re)
+}
+
 /// Accumulates the cross-spectral matrix from chunks of samples of any size.
 ///
 /// Feeding the record in chunks gives bit for bit the result of
-/// [`Welch::spectral_matrix`] on the whole record. Memory is `O(channels × nperseg)` plus the
-/// `bins × channels²` sums, whatever the record's length.
+/// [`Welch::spectral_matrix`] on the whole record, whatever the chunk sizes and whatever the
+/// number of threads. Memory is `O(channels × nperseg)` plus the `bins × channels²` sums,
+/// whatever the record's length.
+///
+/// Segments are transformed in fixed blocks of consecutive segments, several blocks at a time
+/// on the [rayon] thread pool (its size, e.g. `RAYON_NUM_THREADS`, sets the parallelism, not
+/// the result); a stream therefore holds back up to a few blocks' worth of samples
+/// (`threads × 8` segments) before it transforms them.
 pub struct WelchAccumulator {
     plan: Welch,
     channels: usize,
-    /// Samples not yet consumed, per channel (fewer than `nperseg` between calls).
+    /// Samples not yet consumed, per channel.
     pending: Vec<Vec<f64>>,
-    /// FFT input, `nfft` samples.
-    frame: Vec<f64>,
-    /// FFT output of every channel for the current segment, channel-major.
-    spectra: Vec<Complex64>,
-    fft_scratch: Vec<Complex64>,
-    /// Upper-triangle sums `Σ conj(X_i)·X_j`, bin-major, `bins × pairs`.
+    detrender: Detrender,
+    /// One per block in flight, made on first use.
+    workers: Vec<BlockWorker>,
+    /// Upper-triangle sums `Σ conj(X_i)·X_j`, pair-major, `pairs × bins`.
     sums: Vec<Complex64>,
-    /// Centred sample index `n − (N−1)/2` and `1/Σ(n − (N−1)/2)²` for linear detrending.
-    centred_index: Vec<f64>,
-    inverse_index_energy: f64,
     segments: usize,
     samples: usize,
 }
@@ -388,23 +539,11 @@ impl WelchAccumulator {
         let settings = plan.settings.clone();
         let bins = settings.bins();
         let pairs = channels * (channels + 1) / 2;
-        let n = settings.nperseg;
-        let centre = (n as f64 - 1.0) / 2.0;
-        let centred_index: Vec<f64> = (0..n).map(|i| i as f64 - centre).collect();
-        let index_energy: f64 = centred_index.iter().map(|c| c * c).sum();
-        let inverse_index_energy = if index_energy > 0.0 {
-            1.0 / index_energy
-        } else {
-            0.0
-        };
         WelchAccumulator {
-            pending: vec![Vec::with_capacity(2 * n); channels],
-            frame: plan.fft.make_input_vec(),
-            spectra: vec![Complex64::new(0.0, 0.0); channels * bins],
-            fft_scratch: plan.fft.make_scratch_vec(),
-            sums: vec![Complex64::new(0.0, 0.0); bins * pairs],
-            centred_index,
-            inverse_index_energy,
+            pending: vec![Vec::new(); channels],
+            detrender: Detrender::new(settings.nperseg),
+            workers: Vec::new(),
+            sums: vec![Complex64::new(0.0, 0.0); pairs * bins],
             segments: 0,
             samples: 0,
             channels,
@@ -417,7 +556,7 @@ impl WelchAccumulator {
         self.channels
     }
 
-    /// Segments accumulated so far.
+    /// Segments accumulated so far (transformed and summed; a stream may hold back a few).
     pub fn segments(&self) -> usize {
         self.segments
     }
@@ -425,6 +564,30 @@ impl WelchAccumulator {
     /// Samples per channel received so far.
     pub fn samples(&self) -> usize {
         self.samples
+    }
+
+    /// The settings the result will carry (after any [`set_sample_rate`](Self::set_sample_rate)).
+    pub fn settings(&self) -> &WelchSettings {
+        &self.plan.settings
+    }
+
+    /// Re-label the estimate with the sampling rate `fs`, at any time before
+    /// [`finish`](Self::finish).
+    ///
+    /// The sums do not depend on `fs`; only the density scale `1/(fs·Σw²)` and the bin
+    /// frequencies do, and both are applied in `finish`. The result is therefore bit for bit
+    /// the one of a plan built with `fs` from the start. This lets a reader that learns the
+    /// sampling rate only at the end of a stream (from a time column,
+    /// `fs = (n − 1)/(t_last − t_0)`) start accumulating at once.
+    pub fn set_sample_rate(&mut self, fs: f64) -> Result<(), SpectralError> {
+        if !(fs.is_finite() && fs > 0.0) {
+            return Err(SpectralError::SampleRate(fs));
+        }
+        let mut settings = (*self.plan.settings).clone();
+        settings.fs = fs;
+        settings.scale = scale_for(settings.scaling, fs, &settings.window);
+        self.plan.settings = Arc::new(settings);
+        Ok(())
     }
 
     /// Add the next samples of every channel (`chunk[c]` is channel `c`; equal lengths).
@@ -451,7 +614,7 @@ impl WelchAccumulator {
             pending.extend_from_slice(data);
         }
         self.samples += len;
-        self.drain_segments();
+        self.drain_segments(false);
         Ok(())
     }
 
@@ -470,102 +633,83 @@ impl WelchAccumulator {
                 value: frames[i],
             });
         }
-        for frame in frames.chunks_exact(self.channels) {
-            for (pending, &value) in self.pending.iter_mut().zip(frame) {
-                pending.push(value);
-            }
-            self.samples += 1;
-            if self.pending[0].len() >= self.plan.settings.nperseg + self.plan.settings.step() {
-                self.drain_segments();
-            }
+        for (c, pending) in self.pending.iter_mut().enumerate() {
+            pending.extend(frames.iter().skip(c).step_by(self.channels));
         }
-        self.drain_segments();
+        self.samples += frames.len() / self.channels;
+        self.drain_segments(false);
         Ok(())
     }
 
-    /// Process every complete segment held in `pending` and keep the rest.
-    fn drain_segments(&mut self) {
-        let nperseg = self.plan.settings.nperseg;
-        let step = self.plan.settings.step();
-        let mut start = 0;
-        let pending = std::mem::take(&mut self.pending);
-        let mut segment: Vec<&[f64]> = Vec::with_capacity(self.channels);
-        while pending[0].len() >= start + nperseg {
-            segment.clear();
-            segment.extend(pending.iter().map(|p| &p[start..start + nperseg]));
-            self.add_segment(&segment);
-            start += step;
-        }
-        drop(segment);
-        self.pending = pending;
-        if start > 0 {
-            for p in &mut self.pending {
-                p.drain(..start.min(p.len()));
+    /// Transform the segments held in `pending` and keep the samples later segments need.
+    ///
+    /// Unless `all`, only whole blocks are transformed, and only once there are enough of them
+    /// to keep every thread busy.
+    fn drain_segments(&mut self, all: bool) {
+        let settings = self.plan.settings.clone();
+        let available = settings.segments_in(self.pending[0].len());
+        let segments = if all {
+            available
+        } else {
+            let blocks = available / BLOCK;
+            if blocks < rayon::current_num_threads().max(1) {
+                return;
             }
+            blocks * BLOCK
+        };
+        if segments == 0 {
+            return;
+        }
+        let pending = std::mem::take(&mut self.pending);
+        {
+            let data: Vec<&[f64]> = pending.iter().map(Vec::as_slice).collect();
+            self.run_segments(&data, segments);
+        }
+        self.pending = pending;
+        let consumed = segments * settings.step();
+        for p in &mut self.pending {
+            p.drain(..consumed.min(p.len()));
         }
     }
 
-    /// Transform one segment of every channel and add its products to the sums.
-    fn add_segment(&mut self, segment: &[&[f64]]) {
-        let settings = &self.plan.settings;
-        let bins = settings.bins();
-        let n = settings.nperseg;
-        for (channel, samples) in segment.iter().enumerate() {
-            let frame = &mut self.frame;
-            match settings.detrend {
-                Detrend::None => {
-                    for ((f, &x), &w) in frame.iter_mut().zip(*samples).zip(&settings.window) {
-                        *f = x * w;
-                    }
-                }
-                Detrend::Constant => {
-                    let mean = samples.iter().sum::<f64>() / n as f64;
-                    for ((f, &x), &w) in frame.iter_mut().zip(*samples).zip(&settings.window) {
-                        *f = (x - mean) * w;
-                    }
-                }
-                Detrend::Linear => {
-                    let mean = samples.iter().sum::<f64>() / n as f64;
-                    let slope = samples
-                        .iter()
-                        .zip(&self.centred_index)
-                        .map(|(x, c)| (x - mean) * c)
-                        .sum::<f64>()
-                        * self.inverse_index_energy;
-                    for (((f, &x), &w), &c) in frame
-                        .iter_mut()
-                        .zip(*samples)
-                        .zip(&settings.window)
-                        .zip(&self.centred_index)
-                    {
-                        *f = (x - mean - slope * c) * w;
-                    }
+    /// Transform segments `0 .. segments` of `data` (segment `s` starts at `s·step`) and add
+    /// them to the sums. Every block but the last must be whole.
+    fn run_segments(&mut self, data: &[&[f64]], segments: usize) {
+        let blocks = segments.div_ceil(BLOCK);
+        let group = rayon::current_num_threads().max(1).min(blocks);
+        while self.workers.len() < group {
+            self.workers
+                .push(BlockWorker::new(&self.plan, self.channels));
+        }
+        let plan = &self.plan;
+        let detrender = &self.detrender;
+        let mut block = 0;
+        while block < blocks {
+            let n = group.min(blocks - block);
+            let workers = &mut self.workers[..n];
+            let run = |(g, worker): (usize, &mut BlockWorker)| {
+                let first = (block + g) * BLOCK;
+                worker.run(plan, detrender, data, first, BLOCK.min(segments - first));
+            };
+            if n == 1 {
+                run((0, &mut workers[0]));
+            } else {
+                workers.par_iter_mut().enumerate().for_each(run);
+            }
+            // In block order: the reduction order is fixed by the segment index alone.
+            for worker in &self.workers[..n] {
+                for (total, part) in self.sums.iter_mut().zip(&worker.sums) {
+                    *total += part;
                 }
             }
-            frame[n..].fill(0.0);
-            let output = &mut self.spectra[channel * bins..(channel + 1) * bins];
-            self.plan
-                .fft
-                .process_with_scratch(frame, output, &mut self.fft_scratch)
-                .expect("buffers are made by the plan itself");
+            block += n;
         }
-        let channels = self.channels;
-        let pairs = channels * (channels + 1) / 2;
-        for (k, sums) in self.sums.chunks_exact_mut(pairs).enumerate() {
-            let mut pair = 0;
-            for i in 0..channels {
-                let xi = self.spectra[i * bins + k].conj();
-                for j in i..channels {
-                    sums[pair] += xi * self.spectra[j * bins + k];
-                    pair += 1;
-                }
-            }
-        }
-        self.segments += 1;
+        self.segments += segments;
     }
 
     /// Average and scale the sums into the full Hermitian matrix per bin.
-    pub fn finish(self) -> Result<SpectralMatrix, SpectralError> {
+    pub fn finish(mut self) -> Result<SpectralMatrix, SpectralError> {
+        self.drain_segments(true);
         let settings = self.plan.settings.clone();
         if self.segments == 0 {
             return Err(SpectralError::NotEnoughSamples {
@@ -574,18 +718,15 @@ impl WelchAccumulator {
             });
         }
         let p = self.channels;
-        let pairs = p * (p + 1) / 2;
         let bins = settings.bins();
         let mut matrices = vec![Complex64::new(0.0, 0.0); bins * p * p];
         let inverse_segments = 1.0 / self.segments as f64;
-        for k in 0..bins {
+        for (k, matrix) in matrices.chunks_exact_mut(p * p).enumerate() {
             let factor = settings.bin_scale(k) * inverse_segments;
-            let sums = &self.sums[k * pairs..(k + 1) * pairs];
-            let matrix = &mut matrices[k * p * p..(k + 1) * p * p];
             let mut pair = 0;
             for i in 0..p {
                 for j in i..p {
-                    let value = sums[pair] * factor;
+                    let value = self.sums[pair * bins + k] * factor;
                     pair += 1;
                     if i == j {
                         matrix[i * p + i] = Complex64::new(value.re, 0.0);
