@@ -12,6 +12,7 @@ mod output;
 mod plot;
 mod report;
 mod simulate;
+mod spectra;
 
 /// Which of several correlated excitations drives a response, and at which frequency.
 #[derive(Parser, Debug)]
@@ -27,6 +28,8 @@ enum Command {
     Coherence(Box<coherence::CoherenceArgs>),
     /// Simulate the FAP 1314 powertrain on four mounts and write its excitations and heat flux.
     Simulate(simulate::SimulateArgs),
+    /// Welch auto and cross spectra of chosen columns (scipy.signal.welch / csd), as CSV.
+    Spectra(Box<spectra::SpectraArgs>),
 }
 
 fn main() {
@@ -52,6 +55,7 @@ fn main() {
     let result = match cli.command {
         Command::Coherence(args) => coherence::run(*args),
         Command::Simulate(args) => simulate::run(args),
+        Command::Spectra(args) => spectra::run(*args),
     };
     if let Err(err) = result {
         // One line: the context chain joined, newlines folded.
