@@ -117,4 +117,12 @@ pub enum SpectralError {
         /// The value.
         value: f64,
     },
+    /// Welch settings whose number of bins differs from the analysis they are used with.
+    #[error("Welch settings give {settings_bins} bins, the analysis has {analysis_bins}")]
+    SettingsMismatch {
+        /// Bins of the settings, `nfft/2 + 1`.
+        settings_bins: usize,
+        /// Bins of the analysis.
+        analysis_bins: usize,
+    },
 }
