@@ -306,6 +306,11 @@ fn sum4(x: [f64; 4]) -> f64 {
 ///   `M_t = −M_e i0 im (0.95 + 0.1u'')` (eq. 10), constant over a step;
 /// - heat flux, eq. 12: `P = Σ F_i Δ'_i`, averaged over the RK4 stages with weights
 ///   1-2-2-1/6 (exactly the RK4 integral of A as a fifth state), `A(t) = ∫ P dt`.
+///
+/// The RK4 stages are evaluated in mount coordinates: the intermediate mount rates are
+/// `v_i + h·(free_i − Σ_j G_ij F_j)` with the mobility `G_ij = 1/M + b_i b_j / I`, which is
+/// algebraically the same classic RK4 as on (Z, Z', φ, φ') but with a shorter dependency chain.
+/// The body state is advanced from the same stage forces.
 #[derive(Debug, Clone)]
 pub struct Simulation {
     options: Options,
