@@ -304,15 +304,25 @@ impl BinScratch {
         self.work.copy_from_slice(&self.original);
     }
 
-    /// Invert `original` into `inverse` by Gauss–Jordan elimination with partial pivoting;
-    /// false when a pivot is at round-off level.
+    /// Invert the diagonally normalised `original`, `C = D⁻¹·G·D⁻¹` with `D = diag(√G_ii)`,
+    /// into `inverse` by Gauss–Jordan elimination with partial pivoting; false when a pivot
+    /// is at round-off level. Overwrites `work` (the elimination is done with it by then).
+    ///
+    /// Channels in physical units differ by many orders of magnitude (metres against
+    /// newton-metres); normalising makes the round-off test scale-free, and the partial
+    /// coherences `|c_iy|²/(c_ii·c_yy)` of `C⁻¹ = D·G⁻¹·D` equal those of `G⁻¹`.
     fn invert(&mut self) -> bool {
-        invert_into(
-            &self.original,
-            self.n,
-            &mut self.augmented,
-            &mut self.inverse,
-        )
+        let n = self.n;
+        if (0..n).any(|i| self.original[i * n + i].re <= 0.0) {
+            return false;
+        }
+        for i in 0..n {
+            for j in 0..n {
+                let norm = (self.original[i * n + i].re * self.original[j * n + j].re).sqrt();
+                self.work[i * n + j] = self.original[i * n + j] / norm;
+            }
+        }
+        invert_into(&self.work, n, &mut self.augmented, &mut self.inverse)
     }
 }
 

@@ -183,7 +183,8 @@ fn multiple_coherence_does_not_depend_on_input_order_and_partials_do() {
 fn coherences_do_not_change_when_a_channel_is_scaled() {
     let data = system(20_000, 14);
     let base = Miso::analyse(&matrix_of(&data, 128), &[0, 1, 2], 3).unwrap();
-    for (channel, factor) in [(1, 1e3), (3, 1e-4), (0, -2.5)] {
+    // Physical units spread channels over many decades (metres, newton-metres, watts).
+    for (channel, factor) in [(1, 1e3), (3, 1e-4), (0, -2.5), (0, 1e-6), (3, 1e7)] {
         let mut changed = data.clone();
         changed[channel] = scaled(&changed[channel], factor);
         let other = Miso::analyse(&matrix_of(&changed, 128), &[0, 1, 2], 3).unwrap();
@@ -191,6 +192,11 @@ fn coherences_do_not_change_when_a_channel_is_scaled() {
             for i in 0..3 {
                 assert!((base.ordinary[i][k] - other.ordinary[i][k]).abs() < 1e-9);
                 assert!((base.partial[i][k] - other.partial[i][k]).abs() < 1e-9);
+                let all_others = (
+                    base.partial_all_others[i][k],
+                    other.partial_all_others[i][k],
+                );
+                assert!((all_others.0 - all_others.1).abs() < 1e-9, "{all_others:?}");
             }
             assert!((base.multiple[k] - other.multiple[k]).abs() < 1e-9);
         }
