@@ -11,6 +11,7 @@ mod input;
 mod output;
 mod plot;
 mod report;
+mod reproduce;
 mod simulate;
 mod spectra;
 
@@ -30,6 +31,8 @@ enum Command {
     Simulate(simulate::SimulateArgs),
     /// Welch auto and cross spectra of chosen columns (scipy.signal.welch / csd), as CSV.
     Spectra(Box<spectra::SpectraArgs>),
+    /// The paper's study in one command: both mount types, Tables 5-7, Fig. 5, 6, 9, report.md.
+    Reproduce(Box<reproduce::ReproduceArgs>),
 }
 
 fn main() {
@@ -56,6 +59,7 @@ fn main() {
         Command::Coherence(args) => coherence::run(*args),
         Command::Simulate(args) => simulate::run(args),
         Command::Spectra(args) => spectra::run(*args),
+        Command::Reproduce(args) => reproduce::run(*args),
     };
     if let Err(err) = result {
         // One line: the context chain joined, newlines folded.

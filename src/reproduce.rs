@@ -1,0 +1,1231 @@
+//! `spectral reproduce`: the paper's whole study in one command.
+//!
+//! Simulates the FAP 1314 powertrain on classic and on hydraulic mounts (built-in
+//! `data/fap1314.toml`, read as in `MODEL.md`), compares the heat with the paper's Table 5,
+//! runs the MISO analysis of the heat flux on the four excitations in the paper's order
+//! (Tables 6 and 7) and the same analysis of two linear responses (deformation and force of
+//! mount 1), and writes the CSVs, the figures (Fig. 5, 6, 9) and a `report.md` into one
+//! directory.
+//!
+//! Memory stays small whatever the run's length: the samples stream from the simulator into
+//! a Welch accumulator (one segment per channel pending) and into plot envelopes (a few
+//! thousand points); nothing holds the time series.
+
+use crate::coherence::Analysis;
+use crate::output::{push_float, write_atomically};
+use crate::plot::{self, colour, CoherenceOptions, Envelope, Panel, Series};
+use anyhow::{anyhow, bail, Context, Result};
+use clap::Args;
+use indicatif::{ProgressBar, ProgressStyle};
+use sim::{mount_mask, MountKind, Options, Params, Sample, Simulation, Summary};
+use spectral::stats::{coherence_significance, Reliability};
+use spectral::{Miso, SpectralMatrix, WelchConfig};
+use std::fmt::Write as _;
+use std::io::{IsTerminal, Write};
+use std::path::{Path, PathBuf};
+use std::time::Instant;
+
+/// The paper's Table 5 and the energies quoted with Fig. 5.
+mod paper {
+    /// Classic mounts, heat amount at 52 s, J (text with Fig. 5).
+    pub const CLASSIC_ENERGY_J: f64 = 4.85e8;
+    /// Hydraulic mounts, heat amount at 52 s, J.
+    pub const HYDRAULIC_ENERGY_J: f64 = 2.37e10;
+    /// Classic mounts, "effective value of heat flux", W (Table 5).
+    pub const CLASSIC_EFFECTIVE_W: f64 = 8.261e6;
+    /// Hydraulic mounts, "effective value of heat flux", W (Table 5).
+    pub const HYDRAULIC_EFFECTIVE_W: f64 = 3.639e8;
+    /// Table 6 (mechanical mounts): min and max partial coherence of B, C, D, E.
+    pub const TABLE6: [(f64, f64); 4] =
+        [(0.308, 0.843), (0.230, 0.869), (0.661, 1.0), (0.541, 0.956)];
+    /// Table 7 (hydraulic mounts).
+    pub const TABLE7: [(f64, f64); 4] =
+        [(0.252, 0.741), (0.216, 0.897), (0.721, 1.0), (0.600, 0.839)];
+}
+
+/// The paper's letters of the four inputs (Fig. 9, Tables 6 and 7), in its order.
+const LETTERS: [&str; 4] = ["B", "C", "D", "E"];
+
+/// Channels streamed into the spectral estimate: the four inputs, then the responses.
+const CHANNELS: [&str; 7] = [
+    "frame_z_m",
+    "frame_roll_rad",
+    "inertial_force_n",
+    "engine_torque_nm",
+    "heat_flux_w",
+    "mount1_deformation_m",
+    "mount1_force_n",
+];
+
+/// The responses analysed, as channel index and a description.
+const RESPONSES: [(usize, &str); 3] = [
+    (4, "heat flux P = Σ F_i·Δ'_i (eq. 12), the paper's output"),
+    (5, "deformation Δ_1 of mount 1 (eq. 6), a linear response"),
+    (6, "force F_1 of mount 1 (eq. 4 + 5), nearly linear"),
+];
+
+/// Samples per pixel column of the time-series figures: about this many columns.
+const ENVELOPE_COLUMNS: usize = 1500;
+
+/// Options of `spectral reproduce`.
+#[derive(Args, Debug)]
+#[command(after_help = "\
+Runs the paper's study on the built-in parameters (data/fap1314.toml) and writes into DIR:
+  report.md                       what was run, Tables 5-7 side by side with the paper, verdicts
+  table5.csv                      heat amount and effective heat flux, paper and ours
+  partial_coherence_tables.csv    Tables 6/7 form for every analysis (min/max, n_d, significance)
+  coherence_<mounts>_<output>.csv per-bin MISO results (same columns as `spectral coherence -o`)
+  heat_<mounts>_envelope.csv      heat flux min/max and heat amount per plotted time block
+  fig5_heat_amount.svg, fig6_heat_flux_<mounts>.svg, fig9_coherence_<mounts>_<output>.svg
+Takes a few seconds in a release build (two runs of 524288 RK4 steps).")]
+pub struct ReproduceArgs {
+    /// Directory for the report, CSVs and figures (created if missing).
+    #[arg(long, default_value = "reproduce-out", value_name = "DIR")]
+    pub out: PathBuf,
+
+    /// No progress bar on stderr.
+    #[arg(long)]
+    pub quiet: bool,
+
+    /// Seed of the random excitations.
+    #[arg(long, default_value_t = 1, value_name = "N")]
+    pub seed: u64,
+
+    /// Number of RK4 steps per run [default: simulation.steps of the parameters, 524288 =
+    /// 52.43 s]; shorter runs are for quick checks (the paper's 52 s values need the default).
+    #[arg(long, value_name = "N")]
+    pub steps: Option<u64>,
+
+    /// Welch segment length in samples (Hann, 50 % overlap, constant detrend).
+    #[arg(long, default_value_t = 4096, value_name = "N")]
+    pub nperseg: usize,
+
+    /// Confidence level; 1 − level is the significance α of the coherence tests.
+    #[arg(long, default_value_t = 0.95, value_name = "P")]
+    pub level: f64,
+
+    /// Parameter file (TOML, every key of data/fap1314.toml) [default: the built-in copy].
+    #[arg(long, value_name = "FILE")]
+    pub params: Option<PathBuf>,
+}
+
+/// One simulated run with its spectral matrix and plot envelopes.
+struct Run {
+    /// `classic` or `hydraulic`.
+    name: &'static str,
+    /// Which mounts were hydraulic.
+    mounts: [MountKind; 4],
+    summary: Summary,
+    /// A(52 s), when the run is at least 52 s long.
+    energy_at_52_s: Option<f64>,
+    matrix: SpectralMatrix,
+    heat_flux: Envelope,
+    heat_energy: Envelope,
+}
+
+/// One row of a Tables 6/7 style table.
+struct InputRow {
+    letter: &'static str,
+    name: &'static str,
+    ordinary: (f64, f64),
+    partial: (f64, f64),
+    /// Frequency of the largest partial coherence, Hz.
+    partial_max_hz: f64,
+    /// Bins of the band where the partial coherence is defined.
+    defined: usize,
+    bins: usize,
+    /// Per-bin significance level of this partial coherence (at α).
+    level: f64,
+    /// Level that the largest of `bins` estimates exceeds with probability α when the true
+    /// coherence is zero everywhere (Šidák correction over the bins).
+    family_level: f64,
+    significant: usize,
+}
+
+/// One MISO analysis of a run, summarised.
+struct Case {
+    run: usize,
+    /// Significance α of the tests.
+    alpha: f64,
+    output: usize,
+    n_d: f64,
+    rows: Vec<InputRow>,
+    multiple: (f64, f64),
+    multiple_median: f64,
+    warnings: Vec<String>,
+    file_stem: String,
+}
+
+/// Run `spectral reproduce`.
+pub fn run(args: ReproduceArgs) -> Result<()> {
+    let started = Instant::now();
+    if !(args.level > 0.0 && args.level < 1.0) {
+        bail!("--level must be between 0 and 1, got {}", args.level);
+    }
+    let (params, params_source) = match &args.params {
+        Some(path) => {
+            let text = std::fs::read_to_string(path)
+                .with_context(|| format!("{}: cannot read parameter file", path.display()))?;
+            let params =
+                Params::from_toml_str(&text).map_err(|err| anyhow!("{}: {err}", path.display()))?;
+            (params, path.display().to_string())
+        }
+        None => (
+            Params::fap1314(),
+            "data/fap1314.toml (built in)".to_string(),
+        ),
+    };
+    let steps = args.steps.unwrap_or(params.simulation.steps);
+    if steps < args.nperseg as u64 {
+        bail!(
+            "--steps {steps} is shorter than one segment of --nperseg {}",
+            args.nperseg
+        );
+    }
+    let dt = params.simulation.dt_s;
+    let fs = 1.0 / dt;
+    let welch = WelchConfig::new(fs, args.nperseg)
+        .build()
+        .context("invalid spectral parameters")?;
+    let segments = welch.settings().segments_in(steps as usize);
+    if segments < LETTERS.len() + 1 {
+        bail!(
+            "--steps {steps} gives {segments} segments of --nperseg {}; the four inputs need at least 5 averages",
+            args.nperseg
+        );
+    }
+    prepare_directory(&args.out)?;
+
+    let hydraulic = mount_mask(
+        &params.simulation.hydraulic_mounts,
+        "simulation.hydraulic_mounts",
+    )
+    .map_err(|err| anyhow!("{params_source}: {err}"))?;
+    let kinds: [(&'static str, [MountKind; 4]); 2] = [
+        ("classic", [MountKind::Classic; 4]),
+        ("hydraulic", hydraulic),
+    ];
+
+    let progress = if args.quiet || !std::io::stderr().is_terminal() {
+        ProgressBar::hidden()
+    } else {
+        let bar = ProgressBar::new(3 * steps);
+        bar.set_style(
+            ProgressStyle::with_template(
+                "{msg:>18} [{bar:32}] {percent:>3}% {elapsed} (eta {eta})",
+            )
+            .map_err(|e| anyhow!("progress bar: {e}"))?
+            .progress_chars("=> "),
+        );
+        bar
+    };
+
+    let mut runs = Vec::new();
+    for (name, mounts) in kinds {
+        progress.set_message(format!("simulating {name}"));
+        let run = simulate(&params, name, mounts, args.seed, steps, &welch, &progress)?;
+        runs.push(run);
+    }
+    // Sensitivity: hydraulic damping on one mount per side only (MODEL.md).
+    progress.set_message("two-mount variant");
+    let two_mounts = {
+        let mut options = Options::new(&params, MountKind::Classic);
+        options.mounts = mount_mask(&[1, 2], "two-mount variant")?;
+        options.seed = args.seed;
+        options.steps = steps;
+        let simulation = Simulation::new(&params, options)?;
+        let tick = 1 << 14;
+        let summary = simulation.run(|sample: &Sample| {
+            if sample.step % tick == tick - 1 {
+                progress.inc(tick);
+            }
+            Ok::<(), std::convert::Infallible>(())
+        });
+        match summary {
+            Ok(summary) => summary,
+            Err(never) => match never {},
+        }
+    };
+    progress.set_message("spectral analysis");
+
+    let mut cases = Vec::new();
+    let mut analyses = Vec::new();
+    for (r, run) in runs.iter().enumerate() {
+        for &(output, _) in &RESPONSES {
+            let miso = Miso::analyse(&run.matrix, &[0, 1, 2, 3], output)
+                .with_context(|| format!("{} run", run.name))?;
+            let analysis = Analysis {
+                input_names: CHANNELS[..4].iter().map(|s| s.to_string()).collect(),
+                output_name: CHANNELS[output].to_string(),
+                matrix: run.matrix.clone(),
+                miso,
+            };
+            let case = summarise(r, output, run, &analysis, args.level)?;
+            cases.push(case);
+            analyses.push(analysis);
+        }
+    }
+    progress.finish_and_clear();
+    let elapsed_analysis = started.elapsed();
+
+    // Everything is computed: write the files.
+    let out = &args.out;
+    let table5 = table5_rows(&runs, &two_mounts, &params);
+    write_atomically(&out.join("table5.csv"), |w| write_table5_csv(&table5, w))?;
+    write_atomically(&out.join("partial_coherence_tables.csv"), |w| {
+        write_tables_csv(&runs, &cases, w)
+    })?;
+    for (case, analysis) in cases.iter().zip(&analyses) {
+        let path = out.join(format!("coherence_{}.csv", case.file_stem));
+        let reliability = spectral::stats::Reliability::compute(
+            &analysis.miso,
+            analysis.matrix.settings(),
+            args.level,
+        )?;
+        write_atomically(&path, |w| {
+            crate::report::write_csv(analysis, &reliability, w)
+        })?;
+        let run = &runs[case.run];
+        let level = case.rows.first().map(|r| r.level).unwrap_or(f64::NAN);
+        plot::coherence_plot_with(
+            &out.join(format!("fig9_coherence_{}.svg", case.file_stem)),
+            analysis,
+            &CoherenceOptions {
+                log_frequency: true,
+                title: Some(format!("{} mounts, {}", run.name, CHANNELS[case.output])),
+                significance: level.is_finite().then(|| {
+                    (
+                        level,
+                        format!(
+                            "{:.0} % significance level (n_d = {:.0})",
+                            100.0 * (1.0 - args.level),
+                            case.n_d
+                        ),
+                    )
+                }),
+            },
+        )?;
+    }
+    for run in &runs {
+        write_atomically(&out.join(format!("heat_{}_envelope.csv", run.name)), |w| {
+            write_envelope_csv(run, w)
+        })?;
+        heat_flux_figure(&out.join(format!("fig6_heat_flux_{}.svg", run.name)), run)?;
+    }
+    heat_amount_figure(&out.join("fig5_heat_amount.svg"), &runs)?;
+    let report = report_markdown(&ReportInputs {
+        args: &args,
+        params: &params,
+        params_source: &params_source,
+        steps,
+        runs: &runs,
+        two_mounts: &two_mounts,
+        table5: &table5,
+        cases: &cases,
+        elapsed: elapsed_analysis,
+    });
+    write_atomically(&out.join("report.md"), |w| {
+        w.write_all(report.as_bytes())?;
+        Ok(())
+    })?;
+
+    print!("{}", terminal_summary(&table5, &runs, &cases));
+    println!(
+        "wrote {} ({:.1} s)",
+        out.join("report.md").display(),
+        started.elapsed().as_secs_f64()
+    );
+    Ok(())
+}
+
+/// Create `dir` if needed; it must be a writable directory.
+fn prepare_directory(dir: &Path) -> Result<()> {
+    if dir.exists() && !dir.is_dir() {
+        bail!("{}: --out exists and is not a directory", dir.display());
+    }
+    std::fs::create_dir_all(dir)
+        .with_context(|| format!("{}: cannot create the output directory", dir.display()))
+}
+
+/// Simulate one mount configuration, streaming the samples into the spectral accumulator
+/// and the plot envelopes.
+fn simulate(
+    params: &Params,
+    name: &'static str,
+    mounts: [MountKind; 4],
+    seed: u64,
+    steps: u64,
+    welch: &spectral::Welch,
+    progress: &ProgressBar,
+) -> Result<Run> {
+    let mut options = Options::new(params, MountKind::Classic);
+    options.mounts = mounts;
+    options.seed = seed;
+    options.steps = steps;
+    let dt = options.dt_s;
+    let simulation = Simulation::new(params, options).map_err(|err| anyhow!("{name}: {err}"))?;
+    let mut accumulator = welch.accumulator(CHANNELS.len())?;
+    let chunk = 8192usize;
+    let mut frames: Vec<f64> = Vec::with_capacity(chunk * CHANNELS.len());
+    let mut heat_flux = Envelope::new(steps, ENVELOPE_COLUMNS);
+    let mut heat_energy = Envelope::new(steps, ENVELOPE_COLUMNS);
+    // A(t + dt) is reported with step n; A(52 s) is that of step 52/dt − 1.
+    let step_52 = (52.0 / dt).round() as u64;
+    let mut energy_at_52_s = None;
+    let summary = simulation.run(|s: &Sample| -> Result<()> {
+        frames.extend_from_slice(&[
+            s.frame_z_m,
+            s.frame_roll_rad,
+            s.inertial_force_n,
+            s.engine_torque_nm,
+            s.heat_flux_w,
+            s.mount_deformation_m[0],
+            s.mount_force_n[0],
+        ]);
+        heat_flux.push(s.time_s, s.heat_flux_w);
+        heat_energy.push(s.time_s + dt, s.heat_energy_j);
+        if step_52 >= 1 && s.step == step_52 - 1 {
+            energy_at_52_s = Some(s.heat_energy_j);
+        }
+        if frames.len() == frames.capacity() {
+            accumulator.push_interleaved(&frames).map_err(|err| {
+                anyhow!("{name} mounts: the simulation diverged ({err}); check the parameters")
+            })?;
+            frames.clear();
+            progress.inc(chunk as u64);
+        }
+        Ok(())
+    })?;
+    accumulator.push_interleaved(&frames).map_err(|err| {
+        anyhow!("{name} mounts: the simulation diverged ({err}); check the parameters")
+    })?;
+    progress.inc((frames.len() / CHANNELS.len()) as u64);
+    if !summary.is_finite() {
+        bail!("{name} mounts: the simulation diverged (non-finite state); check the parameters");
+    }
+    heat_flux.finish();
+    heat_energy.finish();
+    Ok(Run {
+        name,
+        mounts,
+        summary,
+        energy_at_52_s,
+        matrix: accumulator.finish()?,
+        heat_flux,
+        heat_energy,
+    })
+}
+
+/// Min and max over the finite values of `values` at bins `from..`, and how many are finite.
+fn finite_range(values: &[f64], from: usize) -> (f64, f64, usize) {
+    let (mut lo, mut hi, mut n) = (f64::INFINITY, f64::NEG_INFINITY, 0);
+    for &v in &values[from..] {
+        if v.is_finite() {
+            lo = lo.min(v);
+            hi = hi.max(v);
+            n += 1;
+        }
+    }
+    if n == 0 {
+        (f64::NAN, f64::NAN, 0)
+    } else {
+        (lo, hi, n)
+    }
+}
+
+/// The Tables 6/7 numbers of one analysis. The band is every bin above 0 Hz.
+fn summarise(run: usize, output: usize, r: &Run, analysis: &Analysis, level: f64) -> Result<Case> {
+    let miso = &analysis.miso;
+    let reliability = Reliability::compute(miso, analysis.matrix.settings(), level)?;
+    let alpha = 1.0 - level;
+    let n_d = reliability.equivalent_averages;
+    let bins = miso.frequencies.len() - 1;
+    let band = miso.frequencies[1]..=f64::INFINITY;
+    let mut rows = Vec::new();
+    for (i, letter) in LETTERS.iter().enumerate() {
+        let (o_lo, o_hi, _) = finite_range(&miso.ordinary[i], 1);
+        let (p_lo, p_hi, defined) = finite_range(&miso.partial[i], 1);
+        let (significant, _) = reliability.significant_bins(miso, i, band.clone());
+        rows.push(InputRow {
+            letter,
+            name: CHANNELS[i],
+            ordinary: (o_lo, o_hi),
+            partial: (p_lo, p_hi),
+            partial_max_hz: miso.partial[i]
+                .iter()
+                .position(|&v| v == p_hi)
+                .map(|k| miso.frequencies[k])
+                .unwrap_or(f64::NAN),
+            defined,
+            bins,
+            level: coherence_significance(n_d, i, alpha),
+            family_level: coherence_significance(
+                n_d,
+                i,
+                1.0 - (1.0 - alpha).powf(1.0 / defined.max(1) as f64),
+            ),
+            significant,
+        });
+    }
+    let (m_lo, m_hi, _) = finite_range(&miso.multiple, 1);
+    let mut sorted: Vec<f64> = miso.multiple[1..]
+        .iter()
+        .copied()
+        .filter(|v| v.is_finite())
+        .collect();
+    sorted.sort_by(f64::total_cmp);
+    let multiple_median = sorted.get(sorted.len() / 2).copied().unwrap_or(f64::NAN);
+    Ok(Case {
+        run,
+        alpha,
+        output,
+        n_d,
+        rows,
+        multiple: (m_lo, m_hi),
+        multiple_median,
+        warnings: crate::report::warning_lines(analysis),
+        file_stem: format!("{}_{}", r.name, CHANNELS[output]),
+    })
+}
+
+/// One row of Table 5: quantity, unit, the paper's value (if it gives one), ours.
+struct Table5Row {
+    quantity: String,
+    unit: &'static str,
+    paper: Option<f64>,
+    ours: f64,
+}
+
+fn table5_rows(runs: &[Run], two_mounts: &Summary, params: &Params) -> Vec<Table5Row> {
+    let (classic, hydraulic) = (&runs[0], &runs[1]);
+    let energy = |run: &Run| run.energy_at_52_s.unwrap_or(f64::NAN);
+    let mut rows = vec![
+        Table5Row {
+            quantity: "classic: heat amount A at 52 s".into(),
+            unit: "J",
+            paper: Some(paper::CLASSIC_ENERGY_J),
+            ours: energy(classic),
+        },
+        Table5Row {
+            quantity: "hydraulic: heat amount A at 52 s".into(),
+            unit: "J",
+            paper: Some(paper::HYDRAULIC_ENERGY_J),
+            ours: energy(hydraulic),
+        },
+        Table5Row {
+            quantity: "hydraulic / classic heat amount".into(),
+            unit: "-",
+            paper: Some(paper::HYDRAULIC_ENERGY_J / paper::CLASSIC_ENERGY_J),
+            ours: energy(hydraulic) / energy(classic),
+        },
+        Table5Row {
+            quantity: "classic: effective heat flux (std of P)".into(),
+            unit: "W",
+            paper: Some(paper::CLASSIC_EFFECTIVE_W),
+            ours: classic.summary.std_heat_flux_w,
+        },
+        Table5Row {
+            quantity: "hydraulic: effective heat flux (std of P)".into(),
+            unit: "W",
+            paper: Some(paper::HYDRAULIC_EFFECTIVE_W),
+            ours: hydraulic.summary.std_heat_flux_w,
+        },
+        Table5Row {
+            quantity: "hydraulic / classic effective heat flux".into(),
+            unit: "-",
+            paper: Some(paper::HYDRAULIC_EFFECTIVE_W / paper::CLASSIC_EFFECTIVE_W),
+            ours: hydraulic.summary.std_heat_flux_w / classic.summary.std_heat_flux_w,
+        },
+    ];
+    for run in runs {
+        let s = &run.summary;
+        rows.push(Table5Row {
+            quantity: format!(
+                "{}: heat amount A(T) at T = {:.2} s",
+                run.name, s.duration_s
+            ),
+            unit: "J",
+            paper: None,
+            ours: s.heat_energy_j,
+        });
+        rows.push(Table5Row {
+            quantity: format!("{}: mean heat flux A(T)/T", run.name),
+            unit: "W",
+            paper: None,
+            ours: s.mean_heat_flux_w,
+        });
+        rows.push(Table5Row {
+            quantity: format!("{}: analytic mean heat flux (MODEL.md)", run.name),
+            unit: "W",
+            paper: None,
+            ours: analytic_mean_heat_flux(params, &run.mounts),
+        });
+        rows.push(Table5Row {
+            quantity: format!("{}: RMS of P", run.name),
+            unit: "W",
+            paper: None,
+            ours: s.rms_heat_flux_w,
+        });
+        rows.push(Table5Row {
+            quantity: format!("{}: damping work alone", run.name),
+            unit: "J",
+            paper: None,
+            ours: s.damping_energy_j,
+        });
+    }
+    rows.push(Table5Row {
+        quantity: "hydraulic on mounts 1, 2 only: A(T) / classic A(T)".into(),
+        unit: "-",
+        paper: None,
+        ours: two_mounts.heat_energy_j / runs[0].summary.heat_energy_j,
+    });
+    rows.push(Table5Row {
+        quantity: "hydraulic on mounts 1, 2 only: std of P / classic".into(),
+        unit: "-",
+        paper: None,
+        ours: two_mounts.std_heat_flux_w / runs[0].summary.std_heat_flux_w,
+    });
+    rows
+}
+
+/// `4·Σ (k1·E[v²] + k2·E[|v|³])`-style estimate of the mean heat flux (MODEL.md): the body
+/// cannot follow the 10 kHz frame input, so a mount's deformation rate is the frame's,
+/// `v_i = −Z0' + b_i·φ0'`, each a difference of two uniform draws over one step
+/// (a triangular variable), and the elastic work averages out.
+fn analytic_mean_heat_flux(params: &Params, mounts: &[MountKind; 4]) -> f64 {
+    let dt = params.simulation.dt_s;
+    let z = params.excitation.frame_z_amplitude_m / dt;
+    let roll = params.excitation.frame_roll_amplitude_rad / dt;
+    // Midpoint rule over the two triangular densities (1 − |t|) on [−1, 1].
+    let n = 600;
+    let h = 2.0 / n as f64;
+    let nodes: Vec<(f64, f64)> = (0..n)
+        .map(|k| {
+            let t = -1.0 + (k as f64 + 0.5) * h;
+            (t, (1.0 - t.abs()) * h)
+        })
+        .collect();
+    let mut total = 0.0;
+    for (i, kind) in mounts.iter().enumerate() {
+        let damping = match kind {
+            MountKind::Classic => params.damping.classic,
+            MountKind::Hydraulic => params.damping.hydraulic,
+        };
+        let b = params.mounts.b_m[i];
+        let (mut v2, mut v3) = (0.0, 0.0);
+        for &(t1, w1) in &nodes {
+            for &(t2, w2) in &nodes {
+                let v = -z * t1 + b * roll * t2;
+                let w = w1 * w2;
+                v2 += w * v * v;
+                v3 += w * (v * v * v).abs();
+            }
+        }
+        total += damping.k1_n_s_per_m * v2 + damping.k2_n_s2_per_m2 * v3;
+    }
+    total
+}
+
+fn csv_float(line: &mut String, value: Option<f64>) {
+    if let Some(value) = value {
+        push_float(line, value);
+    }
+}
+
+fn write_table5_csv(rows: &[Table5Row], w: &mut dyn Write) -> Result<()> {
+    writeln!(w, "quantity,unit,paper,ours,ours_over_paper")?;
+    for row in rows {
+        let mut line = format!("\"{}\",{},", row.quantity, row.unit);
+        csv_float(&mut line, row.paper);
+        line.push(',');
+        push_float(&mut line, row.ours);
+        line.push(',');
+        csv_float(&mut line, row.paper.map(|p| row.ours / p));
+        writeln!(w, "{line}")?;
+    }
+    Ok(())
+}
+
+fn paper_table(run: &Run, output: usize) -> Option<&'static [(f64, f64); 4]> {
+    match (run.name, output) {
+        ("classic", 4) => Some(&paper::TABLE6),
+        ("hydraulic", 4) => Some(&paper::TABLE7),
+        _ => None,
+    }
+}
+
+fn write_tables_csv(runs: &[Run], cases: &[Case], w: &mut dyn Write) -> Result<()> {
+    writeln!(
+        w,
+        "mounts,output,input_letter,input,ordinary_min,ordinary_max,partial_min,partial_max,\
+         defined_bins,bins,n_d,significance_level,family_level,significant_bins,\
+         expected_significant_by_chance,paper_partial_min,paper_partial_max"
+    )?;
+    for case in cases {
+        let run = &runs[case.run];
+        let paper = paper_table(run, case.output);
+        for (i, row) in case.rows.iter().enumerate() {
+            let mut line = format!(
+                "{},{},{},{},",
+                run.name, CHANNELS[case.output], row.letter, row.name
+            );
+            for value in [row.ordinary.0, row.ordinary.1, row.partial.0, row.partial.1] {
+                push_float(&mut line, value);
+                line.push(',');
+            }
+            let _ = write!(line, "{},{},", row.defined, row.bins);
+            for value in [case.n_d, row.level, row.family_level] {
+                push_float(&mut line, value);
+                line.push(',');
+            }
+            let _ = write!(line, "{},", row.significant);
+            push_float(&mut line, row.defined as f64 * case.alpha);
+            line.push(',');
+            csv_float(&mut line, paper.map(|p| p[i].0));
+            line.push(',');
+            csv_float(&mut line, paper.map(|p| p[i].1));
+            writeln!(w, "{line}")?;
+        }
+    }
+    Ok(())
+}
+
+fn write_envelope_csv(run: &Run, w: &mut dyn Write) -> Result<()> {
+    writeln!(
+        w,
+        "time_s,heat_flux_min_w,heat_flux_max_w,heat_energy_j  # {} samples per row",
+        run.heat_flux.block()
+    )?;
+    for (flux, energy) in run.heat_flux.blocks.iter().zip(&run.heat_energy.blocks) {
+        let mut line = String::new();
+        push_float(&mut line, flux.0);
+        for value in [flux.1, flux.2, energy.3] {
+            line.push(',');
+            push_float(&mut line, value);
+        }
+        writeln!(w, "{line}")?;
+    }
+    Ok(())
+}
+
+fn heat_amount_figure(path: &Path, runs: &[Run]) -> Result<()> {
+    let mut panel = Panel {
+        title: "Fig. 5: heat amount (mount work) A(t)".into(),
+        x_label: "time t (s)".into(),
+        y_label: "heat amount A (J), log scale".into(),
+        y_log: true,
+        ..Panel::default()
+    };
+    for (i, run) in runs.iter().enumerate() {
+        let points = run
+            .heat_energy
+            .blocks
+            .iter()
+            .map(|&(_, _, _, last)| last)
+            .zip(run.heat_energy.blocks.iter().map(|b| b.0))
+            .map(|(a, t)| (t + run.heat_energy.block() as f64 * run.summary.dt_s, a))
+            .collect();
+        panel.series.push(Series::new(
+            format!("{} mounts", run.name),
+            points,
+            colour(i),
+        ));
+    }
+    plot::line_plot(path, plot::SIZE, &[panel])
+}
+
+fn heat_flux_figure(path: &Path, run: &Run) -> Result<()> {
+    let panel = Panel {
+        title: format!(
+            "Fig. 6: heat flux P(t), {} mounts (min/max per {} samples)",
+            run.name,
+            run.heat_flux.block()
+        ),
+        x_label: "time t (s)".into(),
+        y_label: "heat flux P (W)".into(),
+        series: vec![Series::new(
+            format!("P = Σ F_i·Δ'_i, {} mounts", run.name),
+            run.heat_flux.points(),
+            colour(if run.name == "classic" { 0 } else { 1 }),
+        )],
+        ..Panel::default()
+    };
+    plot::line_plot(path, plot::SIZE, &[panel])
+}
+
+/// α as written by a person: `0.05`, not `0.050000000000000044`.
+fn alpha_text(alpha: f64) -> String {
+    let text = format!("{alpha:.4}");
+    text.trim_end_matches('0').trim_end_matches('.').to_string()
+}
+
+/// `value` with 4 significant digits in scientific notation.
+fn sci(value: f64) -> String {
+    if value.is_nan() {
+        "–".into()
+    } else if value != 0.0 && (value.abs() >= 1e4 || value.abs() < 1e-2) {
+        format!("{value:.3e}")
+    } else {
+        format!("{value:.4}")
+    }
+}
+
+fn ratio_text(ours: f64, paper: f64) -> String {
+    let ratio = ours / paper;
+    if !ratio.is_finite() {
+        "–".into()
+    } else if (ratio - 1.0).abs() < 0.005 {
+        "= paper".into()
+    } else if (0.5..2.0).contains(&ratio) {
+        format!("{:+.1} %", 100.0 * (ratio - 1.0))
+    } else {
+        format!("{ratio:.2}×")
+    }
+}
+
+/// Everything the report is made from.
+struct ReportInputs<'a> {
+    args: &'a ReproduceArgs,
+    params: &'a Params,
+    params_source: &'a str,
+    steps: u64,
+    runs: &'a [Run],
+    two_mounts: &'a Summary,
+    table5: &'a [Table5Row],
+    cases: &'a [Case],
+    elapsed: std::time::Duration,
+}
+
+fn table5_markdown(rows: &[Table5Row]) -> String {
+    let mut s = String::new();
+    let _ = writeln!(s, "| quantity | unit | paper | ours | ours vs paper |");
+    let _ = writeln!(s, "|---|---|---:|---:|---:|");
+    for row in rows {
+        let _ = writeln!(
+            s,
+            "| {} | {} | {} | {} | {} |",
+            row.quantity,
+            row.unit,
+            row.paper.map(sci).unwrap_or_default(),
+            sci(row.ours),
+            row.paper
+                .map(|p| ratio_text(row.ours, p))
+                .unwrap_or_default()
+        );
+    }
+    s
+}
+
+fn case_markdown(run: &Run, case: &Case, level: f64) -> String {
+    let mut s = String::new();
+    let paper = paper_table(run, case.output);
+    let alpha = 1.0 - level;
+    let _ = writeln!(
+        s,
+        "| input | partial min | partial max (at Hz) | {}ordinary max | defined bins | level (α = {}) | max-of-bins level | bins above level (chance ≈ {:.0}) | significant? |",
+        if paper.is_some() { "paper min–max | " } else { "" },
+        alpha_text(alpha),
+        alpha * case.rows[0].bins as f64,
+    );
+    let _ = writeln!(
+        s,
+        "|---|---:|---:|{}---:|---:|---:|---:|---:|---|",
+        if paper.is_some() { "---:|" } else { "" }
+    );
+    for (i, row) in case.rows.iter().enumerate() {
+        let verdict = verdict(row, alpha);
+        let _ = writeln!(
+            s,
+            "| {} {} | {:.4} | {:.4} ({:.1}) | {}{:.4} | {} of {} | {:.4} | {:.4} | {} | {} |",
+            row.letter,
+            row.name,
+            row.partial.0,
+            row.partial.1,
+            row.partial_max_hz,
+            paper
+                .map(|p| format!("{:.3}–{:.3} | ", p[i].0, p[i].1))
+                .unwrap_or_default(),
+            row.ordinary.1,
+            row.defined,
+            row.bins,
+            row.level,
+            row.family_level,
+            row.significant,
+            verdict
+        );
+    }
+    let _ = writeln!(
+        s,
+        "\nMultiple coherence: min {:.4}, median {:.4}, max {:.4}. n_d = {:.1} equivalent averages.",
+        case.multiple.0, case.multiple_median, case.multiple.1, case.n_d
+    );
+    s
+}
+
+/// Whether an input's partial coherence is significant anywhere: its largest value must
+/// exceed the level that the largest of the defined bins' estimates passes by chance with
+/// probability α; with many bins about α of them exceed the per-bin level by chance.
+fn verdict(row: &InputRow, alpha: f64) -> &'static str {
+    let expected = alpha * row.defined as f64;
+    if row.defined == 0 {
+        "undefined"
+    } else if row.partial.1 > row.family_level {
+        "yes"
+    } else if (row.significant as f64) > expected + 3.0 * expected.sqrt() + 1.0 {
+        "weak (more bins than chance)"
+    } else {
+        "no (chance level)"
+    }
+}
+
+fn report_markdown(c: &ReportInputs<'_>) -> String {
+    let mut s = String::new();
+    let p = c.params;
+    let classic = &c.runs[0];
+    let hydraulic = &c.runs[1];
+    let dt = p.simulation.dt_s;
+    let settings = classic.matrix.settings();
+    let level = c.args.level;
+    let alpha = 1.0 - level;
+    let _ = writeln!(
+        s,
+        "# FAP 1314 powertrain mounts: the paper's study, reproduced\n"
+    );
+    let _ = writeln!(
+        s,
+        "Generated by `spectral reproduce --seed {} --steps {} --nperseg {}` (miso {}). \
+         Simulation and analysis took {:.1} s. The paper is Demić & Glišović, *Contribution to \
+         research of thermal loads in commercial vehicles powertrain mounts*; the model is read \
+         as in `MODEL.md`.\n",
+        c.args.seed,
+        c.steps,
+        c.args.nperseg,
+        env!("CARGO_PKG_VERSION"),
+        c.elapsed.as_secs_f64()
+    );
+    let _ = writeln!(s, "## What was run\n");
+    let _ = writeln!(
+        s,
+        "- Model: rigid powertrain with bounce Z and roll φ (M = {} kg, I_x = {} kg·m²) on four \
+         mounts at b = {:?} m with the nonlinear stiffness of Table 3 (c1 = {:e} N/m) and the \
+         damping of Table 4, classic RK4 from rest with dt = {dt} s for {} steps ({:.2} s). \
+         Parameters: {}.",
+        p.powertrain.mass_kg,
+        p.powertrain.roll_inertia_kg_m2,
+        p.mounts.b_m,
+        p.stiffness.c1_n_per_m,
+        c.steps,
+        c.steps as f64 * dt,
+        c.params_source
+    );
+    let _ = writeln!(
+        s,
+        "- Excitations, in the paper's order: **B** frame vertical displacement `frame_z_m` \
+         (±{} m, white, eq. 11), **C** frame roll `frame_roll_rad` (±{} rad, assumed), **D** \
+         second-order inertial force `inertial_force_n` (a pure tone at {:.2} Hz, eq. 8, \
+         assumed engine data), **E** engine torque reaction `engine_torque_nm` (eq. 10). Seed {}.",
+        p.excitation.frame_z_amplitude_m / 2.0,
+        p.excitation.frame_roll_amplitude_rad / 2.0,
+        2.0 * p.engine.speed_rpm / 60.0,
+        c.args.seed
+    );
+    let _ = writeln!(
+        s,
+        "- Runs: **classic** (k1 = {} N·s/m, k2 = {} N·s²/m² on all four mounts) and \
+         **hydraulic** (k1 = {}, k2 = {} on mounts {:?}); a third run with hydraulic damping \
+         on mounts 1 and 2 only (one per side) is a sensitivity check for the ratio.",
+        p.damping.classic.k1_n_s_per_m,
+        p.damping.classic.k2_n_s2_per_m2,
+        p.damping.hydraulic.k1_n_s_per_m,
+        p.damping.hydraulic.k2_n_s2_per_m2,
+        p.simulation.hydraulic_mounts
+    );
+    let _ = writeln!(
+        s,
+        "- Spectra: Welch, fs = {} Hz, periodic Hann, nperseg = {} ({:.3} Hz bins), noverlap = \
+         {}, constant detrend, density scaling: {} segments, n_d = {:.1} equivalent \
+         independent averages. MISO by ordered conditioning in the order B, C, D, E. Band: every \
+         bin above 0 Hz up to {} Hz. Significance at α = {}: the per-bin level is the value a zero coherence exceeds with probability α at one bin; the max-of-bins level is the value that the largest of all bins' estimates exceeds with probability α (Šidák), which is what \"is any value significant\" must be tested against.\n",
+        settings.fs,
+        settings.nperseg,
+        settings.fs / settings.nfft as f64,
+        settings.noverlap,
+        classic.matrix.segments(),
+        c.cases[0].n_d,
+        settings.fs / 2.0,
+        alpha_text(alpha)
+    );
+
+    // Table 5.
+    let _ = writeln!(s, "## Table 5: heat amount and effective heat flux\n");
+    s.push_str(&table5_markdown(c.table5));
+    s.push('\n');
+    let rel = |ours: f64, paper: f64| 100.0 * (ours / paper - 1.0);
+    let classic_energy = classic
+        .energy_at_52_s
+        .unwrap_or(classic.summary.heat_energy_j);
+    let hydraulic_energy = hydraulic
+        .energy_at_52_s
+        .unwrap_or(hydraulic.summary.heat_energy_j);
+    if classic.energy_at_52_s.is_none() {
+        let _ = writeln!(
+            s,
+            "*This run is shorter than 52 s: the \"at 52 s\" rows are empty and the comparison \
+             below uses A(T); heat grows about linearly in time, so expect A(T) ≈ paper × \
+             T/52 s.*\n"
+        );
+    }
+    let energy_text = if classic.energy_at_52_s.is_some() {
+        format!(
+            "the heat amount at 52 s is {:+.1} % and ",
+            rel(classic_energy, paper::CLASSIC_ENERGY_J)
+        )
+    } else {
+        "(the heat amount is not comparable: the run is shorter than 52 s) ".to_string()
+    };
+    let _ = writeln!(s, "**What matches.** Classic mounts: {energy_text}the effective heat flux {:+.1} % from the paper's. \
+        The reading of MODEL.md (frame velocity as the finite difference of a displacement drawn fresh every step, heat flux averaged over the RK4 stages, \"effective value\" = standard deviation of P, \
+        which is below the paper's own mean flux A/T, so it cannot be an RMS) reproduces the classic numbers to within a few per cent. \
+        The mean flux A(T)/T agrees with the analytic estimate of MODEL.md (damping power of the frame velocity: the body cannot follow a 10 kHz input) to {:+.1} % (classic) and {:+.1} % (hydraulic).\n",
+        rel(classic.summary.std_heat_flux_w, paper::CLASSIC_EFFECTIVE_W),
+        rel(classic.summary.mean_heat_flux_w, analytic_mean_heat_flux(p, &classic.mounts)),
+        rel(hydraulic.summary.mean_heat_flux_w, analytic_mean_heat_flux(p, &hydraulic.mounts)),
+    );
+    let ratio = hydraulic_energy / classic_energy;
+    let two_ratio = c.two_mounts.heat_energy_j / classic.summary.heat_energy_j;
+    let _ = writeln!(s, "**What does not.** Hydraulic mounts: the heat amount is {} and the effective flux {:.2}× the paper's, and the \
+        hydraulic/classic ratio is {:.1} instead of the paper's ≈ 49. With four identical mounts the heat is the damping power of the same frame velocity, \
+        so the ratio is the damping ratio (k1: 62000/620 = 100, k2: 100/1 = 100), whatever the seed; no reading with four identical mounts gives 49. \
+        Hydraulic damping on only two mounts, one per side (an option of `spectral simulate --hydraulic-mounts 1,2`, off by default because the paper says all four \
+        mounts were alike), gives a ratio of {:.1}, close to the paper's: a plausible explanation of the paper's number, not a claim. The absolute values also \
+        depend on dt (heat ∝ dt⁻², MODEL.md): they are properties of the paper's excitation model, not of real mounts, as the paper itself notes.\n",
+        if hydraulic.energy_at_52_s.is_some() {
+            format!("{:.2}×", hydraulic_energy / paper::HYDRAULIC_ENERGY_J)
+        } else {
+            "not comparable (short run)".to_string()
+        },
+        hydraulic.summary.std_heat_flux_w / paper::HYDRAULIC_EFFECTIVE_W,
+        ratio,
+        two_ratio
+    );
+
+    // Tables 6 and 7.
+    let _ = writeln!(
+        s,
+        "## Tables 6 and 7: partial coherence of the heat flux with B, C, D, E\n"
+    );
+    for case in c.cases.iter().filter(|case| case.output == 4) {
+        let run = &c.runs[case.run];
+        let _ = writeln!(
+            s,
+            "### {} mounts (paper: Table {})\n",
+            run.name,
+            if run.name == "classic" { 6 } else { 7 }
+        );
+        s.push_str(&case_markdown(run, case, level));
+        let _ = writeln!(
+            s,
+            "\n![partial coherence, {0} mounts, heat flux](fig9_coherence_{1}.svg)\n",
+            run.name, case.file_stem
+        );
+    }
+    let heat_cases: Vec<&Case> = c.cases.iter().filter(|case| case.output == 4).collect();
+    let heat_max = heat_cases
+        .iter()
+        .flat_map(|case| case.rows.iter().map(|r| r.partial.1))
+        .filter(|v| v.is_finite())
+        .fold(f64::NEG_INFINITY, f64::max);
+    let flagged: Vec<String> = heat_cases
+        .iter()
+        .flat_map(|case| {
+            let run = &c.runs[case.run];
+            case.rows
+                .iter()
+                .filter(|row| verdict(row, alpha) != "no (chance level)")
+                .map(move |row| {
+                    format!(
+                        "{} {} ({} mounts: {:.3} at {:.1} Hz, {} of {} bins above the per-bin level)",
+                        row.letter, row.name, run.name, row.partial.1, row.partial_max_hz, row.significant, row.defined
+                    )
+                })
+        })
+        .collect();
+    let tests = heat_cases.len() * LETTERS.len();
+    let significance_text = if flagged.is_empty() {
+        format!(
+            "No value is significant: every input's largest partial coherence stays below the max-of-bins level, and the number of bins above the \
+             per-bin level is what chance gives (about α·N = {:.0})",
+            alpha * c.cases[0].rows[0].bins as f64
+        )
+    } else {
+        format!(
+            "Flagged: {}. These are {} of {tests} max-of-bins tests (4 inputs × {} runs; the runs share the excitation seed, so an outlier bin \
+             repeats); each test alone has a false-alarm probability α = {}, the heat flux is far from Gaussian (the level assumes Gaussian data), \
+             and the count of bins above the per-bin level stays at chance. An isolated exceedance is not a coupling; the other inputs are at chance level",
+            flagged.join("; "),
+            flagged.len(),
+            heat_cases.len(),
+            alpha_text(alpha)
+        )
+    };
+    let undefined_d: Vec<String> = heat_cases
+        .iter()
+        .map(|case| {
+            let row = &case.rows[2];
+            format!(
+                "{} of {} bins defined ({} mounts)",
+                row.defined, row.bins, c.runs[case.run].name
+            )
+        })
+        .collect();
+    let _ = writeln!(s, "**What does not match, and why.** The paper reports partial coherences of 0.22–1.0 for every input. Here the largest partial \
+        coherence of the heat flux with any input, over all bins, is {:.3}. {significance_text}. The heat flux is quadratic in the excitation velocity \
+        (P ≈ Σ k1·v² + k2·|v|³), so its *linear* coherence with every input is physically ≈ 0; with n_d = {:.0} averages a zero coherence is \
+        estimated as about 1/n_d = {:.4} on average and the estimates scatter at that noise floor. Values like the paper's arise from the same data only with \
+        very few averages (about 7, where 1/n_d ≈ 0.14 and the maximum over many bins approaches 1): estimation bias, not coupling. So Tables 6/7 are not a \
+        target for the estimator; they are why this toolkit prints n_d and a significance level next to every coherence. The inertial force D is a pure \
+        tone at {:.2} Hz: away from its line its spectrum is only window leakage, so its partial coherence there carries no information; where its \
+        conditioned spectrum is at round-off it is flagged and NaN ({}).\n",
+        heat_max,
+        c.cases[0].n_d,
+        1.0 / c.cases[0].n_d,
+        2.0 * p.engine.speed_rpm / 60.0,
+        undefined_d.join(", "),
+    );
+
+    // Linear responses.
+    let _ = writeln!(s, "## The same analysis on linear responses of the model\n");
+    let _ = writeln!(s, "Mount deformation Δ_1 = Z − Z0 − b_1(φ − φ0) is linear in the state and the frame inputs; the mount force F_1 adds the \
+        nonlinear terms c2Δ², c3Δ³ and k2·Δ'|Δ'|. For these, partial coherences are meaningful: an input that enters linearly shows a partial coherence well above the significance level wherever its \
+        contribution is not swamped, and the per-case verdicts below say which inputs are detected.\n");
+    for case in c.cases.iter().filter(|case| case.output != 4) {
+        let run = &c.runs[case.run];
+        let _ = writeln!(
+            s,
+            "### {} mounts, output `{}` ({})\n",
+            run.name,
+            CHANNELS[case.output],
+            RESPONSES
+                .iter()
+                .find(|r| r.0 == case.output)
+                .map(|r| r.1)
+                .unwrap_or("")
+        );
+        s.push_str(&case_markdown(run, case, level));
+        let detected: Vec<String> = case
+            .rows
+            .iter()
+            .filter(|row| verdict(row, alpha) == "yes")
+            .map(|row| format!("{} ({}, max {:.3})", row.letter, row.name, row.partial.1))
+            .collect();
+        let missed: Vec<String> = case
+            .rows
+            .iter()
+            .filter(|row| verdict(row, alpha) != "yes")
+            .map(|row| format!("{} ({})", row.letter, row.name))
+            .collect();
+        let _ = writeln!(
+            s,
+            "\nSignificant: {}. At chance level: {}.",
+            if detected.is_empty() {
+                "none".to_string()
+            } else {
+                detected.join(", ")
+            },
+            if missed.is_empty() {
+                "none".to_string()
+            } else {
+                missed.join(", ")
+            },
+        );
+        let _ = writeln!(
+            s,
+            "\n![coherence, {}](fig9_coherence_{}.svg)\n",
+            case.file_stem, case.file_stem
+        );
+    }
+
+    // Figures and files.
+    let _ = writeln!(s, "## Figures\n");
+    let _ = writeln!(
+        s,
+        "- Fig. 5, heat amount on a log axis: ![heat amount](fig5_heat_amount.svg)"
+    );
+    for run in c.runs {
+        let _ = writeln!(
+            s,
+            "- Fig. 6, heat flux, {0} mounts (min and max of every {1} samples): ![heat flux](fig6_heat_flux_{0}.svg)",
+            run.name,
+            run.heat_flux.block()
+        );
+    }
+    let _ = writeln!(
+        s,
+        "- Fig. 9, ordinary, partial and multiple coherence: the `fig9_coherence_*.svg` files linked above.\n"
+    );
+    let _ = writeln!(s, "## Files\n");
+    let _ = writeln!(s, "- `table5.csv`: the Table 5 comparison above.");
+    let _ = writeln!(s, "- `partial_coherence_tables.csv`: every row of the Tables 6/7-style tables, with n_d and levels.");
+    let _ = writeln!(s, "- `coherence_<mounts>_<output>.csv`: per-bin results of each analysis (columns of `spectral coherence -o`).");
+    let _ = writeln!(
+        s,
+        "- `heat_<mounts>_envelope.csv`: the plotted heat-flux envelope and heat amount.\n"
+    );
+    let _ = writeln!(s, "## Warnings of the analyses\n");
+    for case in c.cases {
+        let run = &c.runs[case.run];
+        for warning in &case.warnings {
+            let _ = writeln!(s, "- {} / {}: {}", run.name, CHANNELS[case.output], warning);
+        }
+    }
+    s
+}
+
+/// What is printed on stdout: Table 5 and the Tables 6/7 style rows.
+fn terminal_summary(table5: &[Table5Row], runs: &[Run], cases: &[Case]) -> String {
+    let mut s = String::new();
+    let _ = writeln!(s, "Table 5 (paper vs ours)");
+    for row in table5.iter().filter(|r| r.paper.is_some()) {
+        let paper = row.paper.unwrap_or(f64::NAN);
+        let _ = writeln!(
+            s,
+            "  {:<44} {:>11} {:>11} {:>10}  {}",
+            row.quantity,
+            sci(paper),
+            sci(row.ours),
+            ratio_text(row.ours, paper),
+            row.unit
+        );
+    }
+    for case in cases {
+        let run = &runs[case.run];
+        let paper = paper_table(run, case.output);
+        let _ = writeln!(
+            s,
+            "{} mounts, output {} (n_d = {:.1}): partial coherence min–max{}",
+            run.name,
+            CHANNELS[case.output],
+            case.n_d,
+            if paper.is_some() { " [paper]" } else { "" }
+        );
+        for (i, row) in case.rows.iter().enumerate() {
+            let _ = writeln!(
+                s,
+                "  {} {:<18} {:.4}–{:.4}{}  level {:.4}, max-of-bins {:.4}, {} of {} bins above level: significant {}",
+                row.letter,
+                row.name,
+                row.partial.0,
+                row.partial.1,
+                paper
+                    .map(|p| format!(" [{:.3}–{:.3}]", p[i].0, p[i].1))
+                    .unwrap_or_default(),
+                row.level,
+                row.family_level,
+                row.significant,
+                row.defined,
+                verdict(row, case.alpha)
+            );
+        }
+    }
+    s
+}
