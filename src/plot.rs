@@ -368,7 +368,7 @@ where
 {
     let fail = |e: &dyn std::fmt::Display| anyhow!("{e}");
     let mut chart = ChartBuilder::on(area)
-        .caption(&panel.title, ("sans-serif", 20))
+        .caption(&panel.title, ("sans-serif", 24))
         .margin(12)
         .x_label_area_size(45)
         .y_label_area_size(80)
@@ -380,8 +380,8 @@ where
         .y_desc(&panel.y_label)
         .x_label_formatter(&|v: &f64| tick(*v))
         .y_label_formatter(&|v: &f64| tick(*v))
-        .axis_desc_style(("sans-serif", 16))
-        .label_style(("sans-serif", 13))
+        .axis_desc_style(("sans-serif", 19))
+        .label_style(("sans-serif", 16))
         .light_line_style(RGBColor(235, 235, 235))
         .draw()
         .map_err(|e| fail(&e))?;
@@ -425,7 +425,7 @@ where
             .position(legend_position(panel, x_range, y_range))
             .background_style(WHITE.mix(0.85))
             .border_style(RGBColor(160, 160, 160))
-            .label_font(("sans-serif", 14))
+            .label_font(("sans-serif", 17))
             .draw()
             .map_err(|e| fail(&e))?;
     }

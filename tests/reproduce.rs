@@ -1,0 +1,267 @@
+//! End-to-end tests of `spectral reproduce`: a short run, the full default run (the paper's
+//! 524288 steps, about a second in the test profile) and its bad inputs.
+
+use std::collections::HashMap;
+use std::path::Path;
+use std::process::{Command, Output};
+
+fn spectral(args: &[&str], dir: &Path) -> Output {
+    Command::new(env!("CARGO_BIN_EXE_spectral"))
+        .args(args)
+        .current_dir(dir)
+        .output()
+        .expect("the binary runs")
+}
+
+fn stderr(output: &Output) -> String {
+    String::from_utf8_lossy(&output.stderr).into_owned()
+}
+
+/// Split a CSV line, honouring double quotes (the quantity names of table5.csv).
+fn fields(line: &str) -> Vec<String> {
+    let mut out = Vec::new();
+    let mut field = String::new();
+    let mut quoted = false;
+    for c in line.chars() {
+        match c {
+            '"' => quoted = !quoted,
+            ',' if !quoted => out.push(std::mem::take(&mut field)),
+            _ => field.push(c),
+        }
+    }
+    out.push(field);
+    out
+}
+
+/// Rows of a CSV as maps from column name to text.
+fn rows(path: &Path) -> Vec<HashMap<String, String>> {
+    let text = std::fs::read_to_string(path).unwrap();
+    let mut lines = text.lines();
+    let header = fields(lines.next().unwrap());
+    lines
+        .map(|line| header.iter().cloned().zip(fields(line)).collect())
+        .collect()
+}
+
+fn number(row: &HashMap<String, String>, key: &str) -> f64 {
+    row[key]
+        .parse()
+        .unwrap_or_else(|_| panic!("{key} = '{}' is not a number", row[key]))
+}
+
+/// table5.csv's `ours` by quantity.
+fn table5(dir: &Path) -> HashMap<String, (Option<f64>, f64)> {
+    rows(&dir.join("table5.csv"))
+        .into_iter()
+        .map(|r| {
+            let paper = r["paper"].parse().ok();
+            (r["quantity"].clone(), (paper, number(&r, "ours")))
+        })
+        .collect()
+}
+
+/// partial_coherence_tables.csv rows for one run and output.
+fn coherence_rows<'a>(
+    all: &'a [HashMap<String, String>],
+    mounts: &str,
+    output: &str,
+) -> Vec<&'a HashMap<String, String>> {
+    let rows: Vec<_> = all
+        .iter()
+        .filter(|r| r["mounts"] == mounts && r["output"] == output)
+        .collect();
+    assert_eq!(rows.len(), 4, "{mounts} {output}");
+    rows
+}
+
+#[test]
+fn short_run_writes_every_file_with_sound_numbers() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = spectral(
+        &[
+            "reproduce",
+            "--out",
+            "out",
+            "--steps",
+            "40000",
+            "--nperseg",
+            "1024",
+            "--seed",
+            "3",
+        ],
+        dir.path(),
+    );
+    assert!(out.status.success(), "{}", stderr(&out));
+    // stderr is not a terminal here: no progress bar, nothing else.
+    assert_eq!(stderr(&out), "");
+    let stdout = String::from_utf8_lossy(&out.stdout);
+    assert!(stdout.contains("Table 5 (paper vs ours)"), "{stdout}");
+    assert!(stdout.contains("wrote out/report.md"), "{stdout}");
+    let out_dir = dir.path().join("out");
+    let mut files: Vec<String> = std::fs::read_dir(&out_dir)
+        .unwrap()
+        .map(|e| e.unwrap().file_name().to_string_lossy().into_owned())
+        .collect();
+    files.sort();
+    let mut expected = vec![
+        "fig5_heat_amount.svg".to_string(),
+        "partial_coherence_tables.csv".to_string(),
+        "report.md".to_string(),
+        "table5.csv".to_string(),
+    ];
+    for mounts in ["classic", "hydraulic"] {
+        expected.push(format!("heat_{mounts}_envelope.csv"));
+        expected.push(format!("fig6_heat_flux_{mounts}.svg"));
+        for output in ["heat_flux_w", "mount1_deformation_m", "mount1_force_n"] {
+            expected.push(format!("coherence_{mounts}_{output}.csv"));
+            expected.push(format!("fig9_coherence_{mounts}_{output}.svg"));
+        }
+    }
+    expected.sort();
+    assert_eq!(files, expected, "no temporary file may be left either");
+
+    // Table 5: a 4 s run has no value at 52 s, but the effective flux and the ratios settle
+    // within seconds (MODEL.md: classic std ≈ 8.35e6 W, ratio ≈ 100, two mounts ≈ 50).
+    let t = table5(&out_dir);
+    assert!(t["classic: heat amount A at 52 s"].1.is_nan());
+    assert_eq!(t["classic: heat amount A at 52 s"].0, Some(4.85e8));
+    let classic_std = t["classic: effective heat flux (std of P)"].1;
+    assert!((classic_std / 8.35e6 - 1.0).abs() < 0.03, "{classic_std}");
+    let ratio = t["hydraulic / classic effective heat flux"].1;
+    assert!((95.0..105.0).contains(&ratio), "{ratio}");
+    let two = t["hydraulic on mounts 1, 2 only: A(T) / classic A(T)"].1;
+    assert!((45.0..56.0).contains(&two), "{two}");
+    // The mean flux is the analytic damping power of the frame velocity.
+    for mounts in ["classic", "hydraulic"] {
+        let mean = t[&format!("{mounts}: mean heat flux A(T)/T")].1;
+        let analytic = t[&format!("{mounts}: analytic mean heat flux (MODEL.md)")].1;
+        assert!(
+            (mean / analytic - 1.0).abs() < 0.02,
+            "{mounts}: {mean} vs {analytic}"
+        );
+    }
+
+    // Tables 6/7: the heat flux is not linearly coherent with any input; the mount
+    // deformation is, with the frame inputs B and C.
+    let all = rows(&out_dir.join("partial_coherence_tables.csv"));
+    for mounts in ["classic", "hydraulic"] {
+        for row in coherence_rows(&all, mounts, "heat_flux_w") {
+            let max = number(row, "partial_max");
+            assert!(max < 0.2, "{mounts} heat {}: {max}", row["input"]);
+            assert!(number(row, "paper_partial_min") > 0.2);
+            // About α of the bins exceed the per-bin level by chance, not most of them.
+            let significant = number(row, "significant_bins");
+            let defined = number(row, "defined_bins");
+            assert!(significant < 0.15 * defined, "{significant} of {defined}");
+        }
+        let deformation = coherence_rows(&all, mounts, "mount1_deformation_m");
+        for row in &deformation[..2] {
+            assert!(number(row, "partial_max") > 0.5, "{:?}", row);
+            assert!(number(row, "significant_bins") > 0.9 * number(row, "bins"));
+        }
+        assert!(coherence_rows(&all, mounts, "mount1_force_n")[0]["paper_partial_min"].is_empty());
+        // n_d of 77 Hann segments at 50 % overlap: 77/1.056 ≈ 73.
+        let n_d = number(deformation[0], "n_d");
+        assert!((n_d - 73.0).abs() < 1.0, "{n_d}");
+    }
+
+    // The per-bin CSV has the columns of `spectral coherence -o`.
+    let bins = std::fs::read_to_string(out_dir.join("coherence_classic_heat_flux_w.csv")).unwrap();
+    assert!(bins.starts_with(
+        "frequency_hz,output_psd,ordinary_frame_z_m,ordinary_frame_roll_rad,\
+         ordinary_inertial_force_n,ordinary_engine_torque_nm,partial_frame_z_m"
+    ));
+    assert_eq!(bins.lines().count(), 1 + 513);
+
+    // The report reads top to bottom.
+    let report = std::fs::read_to_string(out_dir.join("report.md")).unwrap();
+    let mut position = 0;
+    for heading in [
+        "# FAP 1314 powertrain mounts",
+        "## What was run",
+        "## Table 5",
+        "**What matches.**",
+        "**What does not.**",
+        "## Tables 6 and 7",
+        "### classic mounts (paper: Table 6)",
+        "### hydraulic mounts (paper: Table 7)",
+        "**What does not match, and why.**",
+        "## The same analysis on linear responses",
+        "## Figures",
+        "## Files",
+    ] {
+        let found = report[position..]
+            .find(heading)
+            .unwrap_or_else(|| panic!("'{heading}' missing or out of order"));
+        position += found;
+    }
+    assert!(report.contains("--seed 3 --steps 40000 --nperseg 1024"));
+    assert!(report.contains("not comparable"), "short run must say so");
+    assert!(report.contains("](fig9_coherence_classic_heat_flux_w.svg)"));
+}
+
+#[test]
+fn full_default_run_reproduces_the_classic_numbers_of_table_5() {
+    let dir = tempfile::tempdir().unwrap();
+    let started = std::time::Instant::now();
+    let out = spectral(&["reproduce", "--quiet"], dir.path());
+    assert!(out.status.success(), "{}", stderr(&out));
+    eprintln!("spectral reproduce (default) took {:?}", started.elapsed());
+    let out_dir = dir.path().join("reproduce-out");
+    let t = table5(&out_dir);
+    // MODEL.md: classic within 1-2 % of the paper; hydraulic about 2× the paper; ratio ≈ 100.
+    let (paper, ours) = t["classic: heat amount A at 52 s"];
+    assert!((ours / paper.unwrap() - 1.0).abs() < 0.03, "{ours}");
+    let (paper, ours) = t["classic: effective heat flux (std of P)"];
+    assert!((ours / paper.unwrap() - 1.0).abs() < 0.03, "{ours}");
+    let (_, ours) = t["hydraulic: heat amount A at 52 s"];
+    assert!((ours / 4.95e10 - 1.0).abs() < 0.02, "{ours}");
+    let (paper, ratio) = t["hydraulic / classic heat amount"];
+    assert!((paper.unwrap() - 48.87).abs() < 0.01);
+    assert!((97.0..103.0).contains(&ratio), "{ratio}");
+    // The paper's 52.43 s run: 255 Hann segments of 4096 → n_d ≈ 241.6; with 2048 bins the
+    // largest heat-flux partial coherence stays below ≈ 0.06.
+    let all = rows(&out_dir.join("partial_coherence_tables.csv"));
+    for mounts in ["classic", "hydraulic"] {
+        for row in coherence_rows(&all, mounts, "heat_flux_w") {
+            assert!((number(row, "n_d") - 241.6).abs() < 0.5);
+            assert!(number(row, "partial_max") < 0.06, "{:?}", row);
+        }
+    }
+    let report = std::fs::read_to_string(out_dir.join("report.md")).unwrap();
+    assert!(report.contains("| classic: heat amount A at 52 s | J | 4.850e8 |"));
+}
+
+#[test]
+fn bad_inputs_exit_2_with_one_line() {
+    let dir = tempfile::tempdir().unwrap();
+    let d = dir.path();
+    std::fs::write(d.join("a_file"), "x").unwrap();
+    std::fs::write(d.join("bad.toml"), "[vehicle]\nunknown_key = 1\n").unwrap();
+    for (args, expect) in [
+        (vec!["reproduce", "--out", "a_file"], "not a directory"),
+        (
+            vec!["reproduce", "--steps", "100"],
+            "shorter than one segment",
+        ),
+        (
+            vec!["reproduce", "--steps", "5000", "--nperseg", "2048"],
+            "at least 5 averages",
+        ),
+        (
+            vec!["reproduce", "--params", "missing.toml"],
+            "missing.toml",
+        ),
+        (vec!["reproduce", "--params", "bad.toml"], "bad.toml"),
+        (vec!["reproduce", "--level", "1.5"], "--level"),
+    ] {
+        let out = spectral(&args, d);
+        assert_eq!(out.status.code(), Some(2), "{args:?}: {}", stderr(&out));
+        let message = stderr(&out);
+        assert_eq!(message.trim_end().lines().count(), 1, "{message}");
+        assert!(message.starts_with("spectral: error: "), "{message}");
+        assert!(message.contains(expect), "{args:?}: {message}");
+    }
+    // None of them created the default output directory.
+    assert!(!d.join("reproduce-out").exists());
+}
