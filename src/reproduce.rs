@@ -488,6 +488,41 @@ fn summarise(run: usize, output: usize, r: &Run, analysis: &Analysis, level: f64
     })
 }
 
+/// The small linear part of the heat flux: the mean engine torque preloads the mounts in
+/// roll (static roll φ_s = M̄_t / Σ c1·b_i²), so the elastic work `Σ c1·Δ_i·Δ'_i` contains
+/// `−c1·φ_s·Σb_i²·φ0'`, linear in the frame roll rate.
+fn preload_note(p: &Params, runs: &[Run], n_d: f64) -> String {
+    let e = &p.engine;
+    let mean_torque = -e.torque_nm
+        * e.final_drive_ratio
+        * e.gearbox_ratio
+        * (e.torque_base_factor + 0.5 * e.torque_random_factor);
+    let sum_b2: f64 = p.mounts.b_m.iter().map(|b| b * b).sum();
+    let roll_stiffness = p.stiffness.c1_n_per_m * sum_b2;
+    let static_roll = mean_torque / roll_stiffness;
+    let roll_rate_std = p.excitation.frame_roll_amplitude_rad / p.simulation.dt_s / 6.0_f64.sqrt();
+    let linear_std = p.stiffness.c1_n_per_m * static_roll.abs() * sum_b2 * roll_rate_std;
+    let fractions: Vec<String> = runs
+        .iter()
+        .map(|run| {
+            format!(
+                "{:.1e} ({} mounts)",
+                (linear_std / run.summary.std_heat_flux_w).powi(2),
+                run.name
+            )
+        })
+        .collect();
+    format!(
+        "*Note on a small real linear part.* The mean engine torque ({mean_torque:.0} N·m) preloads the mounts in roll (static roll \
+         φ_s ≈ {static_roll:.2e} rad), so the elastic work c1·Δ_i·Δ'_i summed over the mounts contains −c1·φ_s·Σb_i²·φ0', a term linear in the \
+         frame roll rate (input C). Its share of the heat-flux variance is about {}, rising toward high frequencies where the roll rate's spectrum \
+         is largest: at most a few tenths of the estimator's noise floor 1/n_d = {:.4}, so at most a slight excess of frame-roll bins above the \
+         per-bin level, too small to make a single bin significant, and nothing like the paper's 0.2–0.9.",
+        fractions.join(", "),
+        1.0 / n_d
+    )
+}
+
 /// One row of Table 5: quantity, unit, the paper's value (if it gives one), ours.
 struct Table5Row {
     quantity: String,
@@ -1060,8 +1095,9 @@ fn report_markdown(c: &ReportInputs<'_>) -> String {
     } else {
         format!(
             "Flagged: {}. These are {} of {tests} max-of-bins tests (4 inputs × {} runs; the runs share the excitation seed, so an outlier bin \
-             repeats); each test alone has a false-alarm probability α = {}, the heat flux is far from Gaussian (the level assumes Gaussian data), \
-             and the count of bins above the per-bin level stays at chance. An isolated exceedance is not a coupling; the other inputs are at chance level",
+             repeats); each test alone has a false-alarm probability α = {}, and the levels assume Gaussian data, which the heat flux (a sum of products) is not. \
+             A verdict \"weak\" means more bins above the per-bin level than chance gives (beyond 3σ of the binomial count) while no single value is \
+             significant: a small real linear part, see the note on the mount preload below",
             flagged.join("; "),
             flagged.len(),
             heat_cases.len(),
@@ -1092,6 +1128,9 @@ fn report_markdown(c: &ReportInputs<'_>) -> String {
         2.0 * p.engine.speed_rpm / 60.0,
         undefined_d.join(", "),
     );
+
+    let preload = preload_note(p, c.runs, c.cases[0].n_d);
+    let _ = writeln!(s, "{preload}\n");
 
     // Linear responses.
     let _ = writeln!(s, "## The same analysis on linear responses of the model\n");
