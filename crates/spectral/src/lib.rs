@@ -39,6 +39,7 @@ pub use error::SpectralError;
 pub use miso::{Miso, MisoWarnings, DEGENERATE_RELATIVE};
 pub use num_complex::Complex64;
 pub use welch::{
-    Detrend, Scaling, SpectralMatrix, Welch, WelchAccumulator, WelchConfig, WelchSettings,
+    Detrend, Scaling, SegmentTransform, SpectralMatrix, Welch, WelchAccumulator, WelchConfig,
+    WelchSettings,
 };
 pub use window::{Symmetry, Window};

@@ -339,14 +339,59 @@ impl Welch {
 }
 
 fn check_finite(channel: usize, offset: usize, data: &[f64]) -> Result<(), SpectralError> {
-    match data.iter().position(|v| !v.is_finite()) {
-        Some(i) => Err(SpectralError::NonFinite {
-            channel,
-            sample: offset + i,
-            value: data[i],
-        }),
-        None => Ok(()),
+    // Branch-free over blocks so that it vectorises; the position only once something is off.
+    let clean = data
+        .chunks(64)
+        .all(|block| block.iter().fold(true, |ok, v| ok & v.is_finite()));
+    if clean {
+        return Ok(());
     }
+    let i = data
+        .iter()
+        .position(|v| !v.is_finite())
+        .expect("a non-finite value was seen");
+    Err(SpectralError::NonFinite {
+        channel,
+        sample: offset + i,
+        value: data[i],
+    })
+}
+
+/// `Σ (x − offset)·c` in eight interleaved partial sums, combined pairwise (`c = 1` when
+/// `c` is `None`).
+///
+/// A single running sum is a chain of dependent additions (one per 4 cycles), which cost as
+/// much as the FFT; eight lanes vectorise and are, if anything, more accurate. The order is
+/// fixed, so every path sums a segment alike.
+fn lane_sum(x: &[f64], offset: f64, c: Option<&[f64]>) -> f64 {
+    let mut lanes = [0.0f64; 8];
+    match c {
+        None => {
+            let mut blocks = x.chunks_exact(8);
+            for block in &mut blocks {
+                for (lane, v) in lanes.iter_mut().zip(block) {
+                    *lane += v - offset;
+                }
+            }
+            for (lane, v) in lanes.iter_mut().zip(blocks.remainder()) {
+                *lane += v - offset;
+            }
+        }
+        Some(c) => {
+            let mut xs = x.chunks_exact(8);
+            let mut cs = c.chunks_exact(8);
+            for (xb, cb) in (&mut xs).zip(&mut cs) {
+                for ((lane, v), w) in lanes.iter_mut().zip(xb).zip(cb) {
+                    *lane += (v - offset) * w;
+                }
+            }
+            for ((lane, v), w) in lanes.iter_mut().zip(xs.remainder()).zip(cs.remainder()) {
+                *lane += (v - offset) * w;
+            }
+        }
+    }
+    ((lanes[0] + lanes[4]) + (lanes[2] + lanes[6]))
+        + ((lanes[1] + lanes[5]) + (lanes[3] + lanes[7]))
 }
 
 /// `1/(fs·Σw²)` or `1/(Σw)²`: the one place the scale factor is computed, so that a plan
@@ -407,19 +452,15 @@ impl Detrender {
                 }
             }
             Detrend::Constant => {
-                let mean = samples.iter().sum::<f64>() / n as f64;
+                let mean = lane_sum(samples, 0.0, None) / n as f64;
                 for ((f, &x), &w) in frame.iter_mut().zip(samples).zip(&settings.window) {
                     *f = (x - mean) * w;
                 }
             }
             Detrend::Linear => {
-                let mean = samples.iter().sum::<f64>() / n as f64;
-                let slope = samples
-                    .iter()
-                    .zip(&self.centred_index)
-                    .map(|(x, c)| (x - mean) * c)
-                    .sum::<f64>()
-                    * self.inverse_index_energy;
+                let mean = lane_sum(samples, 0.0, None) / n as f64;
+                let slope =
+                    lane_sum(samples, mean, Some(&self.centred_index)) * self.inverse_index_energy;
                 for (((f, &x), &w), &c) in frame
                     .iter_mut()
                     .zip(samples)
@@ -433,14 +474,92 @@ impl Detrender {
     }
 }
 
-/// Scratch of one block in flight: FFT buffers, the spectra of its segments, its sums.
-struct BlockWorker {
+/// The per-segment stage of a Welch plan: detrend, window, zero-pad to `nfft`, real FFT.
+///
+/// [`WelchAccumulator`] uses one per block in flight; it is public for callers who want the
+/// spectra of single segments themselves (and for measuring the stage against the raw FFT).
+///
+/// ```
+/// use spectral::{Complex64, WelchConfig};
+/// let welch = WelchConfig::new(1.0, 64).build().unwrap();
+/// let mut transform = welch.segment_transform();
+/// let segment: Vec<f64> = (0..64).map(|n| (0.5 * n as f64).cos()).collect();
+/// let mut spectrum = vec![Complex64::new(0.0, 0.0); welch.bins()];
+/// transform.transform(&segment, &mut spectrum).unwrap();
+/// assert!(spectrum[5].norm() > spectrum[20].norm());
+/// ```
+pub struct SegmentTransform {
+    plan: Welch,
+    detrender: Detrender,
     frame: Vec<f64>,
     fft_scratch: Vec<Complex64>,
+}
+
+impl std::fmt::Debug for SegmentTransform {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("SegmentTransform")
+            .field("plan", &self.plan)
+            .finish()
+    }
+}
+
+impl Welch {
+    /// The per-segment stage of this plan, with its own buffers.
+    pub fn segment_transform(&self) -> SegmentTransform {
+        SegmentTransform {
+            plan: self.clone(),
+            detrender: Detrender::new(self.settings.nperseg),
+            frame: self.fft.make_input_vec(),
+            fft_scratch: self.fft.make_scratch_vec(),
+        }
+    }
+}
+
+impl SegmentTransform {
+    /// The one-sided spectrum (`bins` values, unscaled) of one segment of `nperseg` samples.
+    pub fn transform(
+        &mut self,
+        segment: &[f64],
+        spectrum: &mut [Complex64],
+    ) -> Result<(), SpectralError> {
+        let settings = &self.plan.settings;
+        for (expected, got) in [
+            (settings.nperseg, segment.len()),
+            (settings.bins(), spectrum.len()),
+        ] {
+            if expected != got {
+                return Err(SpectralError::ChannelLength {
+                    channel: 0,
+                    expected,
+                    got,
+                });
+            }
+        }
+        self.run(segment, spectrum);
+        Ok(())
+    }
+
+    fn run(&mut self, segment: &[f64], spectrum: &mut [Complex64]) {
+        let settings = &self.plan.settings;
+        let n = settings.nperseg;
+        self.detrender
+            .window_into(settings, segment, &mut self.frame);
+        self.frame[n..].fill(0.0);
+        self.plan
+            .fft
+            .process_with_scratch(&mut self.frame, spectrum, &mut self.fft_scratch)
+            .expect("buffers are made by the plan itself");
+    }
+}
+
+/// Scratch of one block in flight: the transform, the spectra of its segments, its sums.
+struct BlockWorker {
+    transform: SegmentTransform,
     /// Spectra of the block's segments, `[segment][channel][bin]`.
     spectra: Vec<Complex64>,
-    /// The block's sums `Σ_s conj(X_i,s)·X_j,s`, pair-major: `[pair][bin]`.
-    sums: Vec<Complex64>,
+    /// The block's partial sums of `conj(X_i,s)·X_j,s` (see [`tile`]), pair-major:
+    /// `[pair][bin]`.
+    sums: Vec<[f64; 4]>,
 }
 
 impl BlockWorker {
@@ -448,23 +567,14 @@ impl BlockWorker {
         let bins = plan.settings.bins();
         let pairs = channels * (channels + 1) / 2;
         BlockWorker {
-            frame: plan.fft.make_input_vec(),
-            fft_scratch: plan.fft.make_scratch_vec(),
+            transform: plan.segment_transform(),
             spectra: vec![Complex64::new(0.0, 0.0); BLOCK * channels * bins],
-            sums: vec![Complex64::new(0.0, 0.0); pairs * bins],
+            sums: vec![[0.0; 4]; pairs * bins],
         }
     }
 
     /// Transform segments `first .. first + count` of every channel and form the block sums.
-    fn run(
-        &mut self,
-        plan: &Welch,
-        detrender: &Detrender,
-        data: &[&[f64]],
-        first: usize,
-        count: usize,
-    ) {
-        let settings = &plan.settings;
+    fn run(&mut self, settings: &WelchSettings, data: &[&[f64]], first: usize, count: usize) {
         let bins = settings.bins();
         let n = settings.nperseg;
         let step = settings.step();
@@ -472,30 +582,29 @@ impl BlockWorker {
         for s in 0..count {
             let start = (first + s) * step;
             for (c, samples) in data.iter().enumerate() {
-                detrender.window_into(settings, &samples[start..start + n], &mut self.frame);
-                self.frame[n..].fill(0.0);
                 let output = &mut self.spectra[(s * channels + c) * bins..][..bins];
-                plan.fft
-                    .process_with_scratch(&mut self.frame, output, &mut self.fft_scratch)
-                    .expect("buffers are made by the plan itself");
+                self.transform.run(&samples[start..start + n], output);
             }
         }
+        let spectra = &self.spectra;
         let mut pair = 0;
         for i in 0..channels {
             for j in i..channels {
                 let out = &mut self.sums[pair * bins..(pair + 1) * bins];
-                for s in 0..count {
-                    let xi = &self.spectra[(s * channels + i) * bins..][..bins];
-                    let xj = &self.spectra[(s * channels + j) * bins..][..bins];
-                    if s == 0 {
-                        for ((o, a), b) in out.iter_mut().zip(xi).zip(xj) {
-                            *o = conj_mul(*a, *b);
-                        }
-                    } else {
-                        for ((o, a), b) in out.iter_mut().zip(xi).zip(xj) {
-                            *o += conj_mul(*a, *b);
-                        }
-                    }
+                let row = |s: usize, c: usize| &spectra[(s * channels + c) * bins..][..bins];
+                let mut k = 0;
+                while k + TILE <= bins {
+                    out[k..k + TILE].copy_from_slice(&tile::<TILE>(
+                        count,
+                        k,
+                        |s| row(s, i),
+                        |s| row(s, j),
+                    ));
+                    k += TILE;
+                }
+                while k < bins {
+                    out[k] = tile::<1>(count, k, |s| row(s, i), |s| row(s, j))[0];
+                    k += 1;
                 }
                 pair += 1;
             }
@@ -503,10 +612,34 @@ impl BlockWorker {
     }
 }
 
-/// `conj(a)·b`, written out so that the loops over bins vectorise.
+/// Bins per register tile of the product loop.
+const TILE: usize = 4;
+
+/// The four real partial sums `[Σ a.re·b.re, Σ a.im·b.im, Σ a.re·b.im, Σ a.im·b.re]` over the
+/// segments of a block, for bins `k .. k + W` of `a = X_i` and `b = X_j`, in segment order.
+///
+/// `conj(a)·b = (re·re + im·im, re·im − im·re)` is assembled from them only at the end
+/// ([`WelchAccumulator::finish`]): the loop is then purely element-wise, so it vectorises, and
+/// the `W` accumulators stay in registers across the segments.
 #[inline(always)]
-fn conj_mul(a: Complex64, b: Complex64) -> Complex64 {
-    Complex64::new(a.re * b.re + a.im * b.im, a.re * b.im - a.im * b.re)
+fn tile<'a, const W: usize>(
+    count: usize,
+    k: usize,
+    xi: impl Fn(usize) -> &'a [Complex64],
+    xj: impl Fn(usize) -> &'a [Complex64],
+) -> [[f64; 4]; W] {
+    let mut acc = [[0.0f64; 4]; W];
+    for s in 0..count {
+        let a = &xi(s)[k..k + W];
+        let b = &xj(s)[k..k + W];
+        for t in 0..W {
+            acc[t][0] += a[t].re * b[t].re;
+            acc[t][1] += a[t].im * b[t].im;
+            acc[t][2] += a[t].re * b[t].im;
+            acc[t][3] += a[t].im * b[t].re;
+        }
+    }
+    acc
 }
 
 /// Accumulates the cross-spectral matrix from chunks of samples of any size.
@@ -525,11 +658,11 @@ pub struct WelchAccumulator {
     channels: usize,
     /// Samples not yet consumed, per channel.
     pending: Vec<Vec<f64>>,
-    detrender: Detrender,
     /// One per block in flight, made on first use.
     workers: Vec<BlockWorker>,
-    /// Upper-triangle sums `Σ conj(X_i)·X_j`, pair-major, `pairs × bins`.
-    sums: Vec<Complex64>,
+    /// Upper-triangle partial sums of `conj(X_i)·X_j` (see [`tile`]), pair-major,
+    /// `pairs × bins`.
+    sums: Vec<[f64; 4]>,
     segments: usize,
     samples: usize,
 }
@@ -541,9 +674,8 @@ impl WelchAccumulator {
         let pairs = channels * (channels + 1) / 2;
         WelchAccumulator {
             pending: vec![Vec::new(); channels],
-            detrender: Detrender::new(settings.nperseg),
             workers: Vec::new(),
-            sums: vec![Complex64::new(0.0, 0.0); pairs * bins],
+            sums: vec![[0.0; 4]; pairs * bins],
             segments: 0,
             samples: 0,
             channels,
@@ -681,15 +813,14 @@ impl WelchAccumulator {
             self.workers
                 .push(BlockWorker::new(&self.plan, self.channels));
         }
-        let plan = &self.plan;
-        let detrender = &self.detrender;
+        let settings = &*self.plan.settings;
         let mut block = 0;
         while block < blocks {
             let n = group.min(blocks - block);
             let workers = &mut self.workers[..n];
             let run = |(g, worker): (usize, &mut BlockWorker)| {
                 let first = (block + g) * BLOCK;
-                worker.run(plan, detrender, data, first, BLOCK.min(segments - first));
+                worker.run(settings, data, first, BLOCK.min(segments - first));
             };
             if n == 1 {
                 run((0, &mut workers[0]));
@@ -699,7 +830,9 @@ impl WelchAccumulator {
             // In block order: the reduction order is fixed by the segment index alone.
             for worker in &self.workers[..n] {
                 for (total, part) in self.sums.iter_mut().zip(&worker.sums) {
-                    *total += part;
+                    for (t, p) in total.iter_mut().zip(part) {
+                        *t += p;
+                    }
                 }
             }
             block += n;
@@ -726,7 +859,8 @@ impl WelchAccumulator {
             let mut pair = 0;
             for i in 0..p {
                 for j in i..p {
-                    let value = self.sums[pair * bins + k] * factor;
+                    let [rr, ii, ri, ir] = self.sums[pair * bins + k];
+                    let value = Complex64::new(rr + ii, ri - ir) * factor;
                     pair += 1;
                     if i == j {
                         matrix[i * p + i] = Complex64::new(value.re, 0.0);
