@@ -2,6 +2,7 @@
 
 use anyhow::{Context, Result};
 use std::io::{BufWriter, Write};
+use std::os::unix::fs::PermissionsExt;
 use std::path::Path;
 
 /// Write through `fill` to `path` (or stdout for `-`).
@@ -19,20 +20,12 @@ where
         writer.flush().context("cannot write to stdout")?;
         return Ok(());
     }
-    let directory = match path.parent() {
-        Some(parent) if !parent.as_os_str().is_empty() => parent,
-        _ => Path::new("."),
-    };
-    if !directory.is_dir() {
-        anyhow::bail!(
-            "{}: cannot write output: directory {} does not exist",
-            path.display(),
-            directory.display()
-        );
-    }
+    check_output_path(path)?;
+    let directory = output_directory(path);
     let temporary = tempfile::Builder::new()
         .prefix(".spectral-")
         .suffix(".tmp")
+        .permissions(std::fs::Permissions::from_mode(0o666))
         .tempfile_in(directory)
         .with_context(|| format!("{}: cannot create output file", path.display()))?;
     {
@@ -49,6 +42,34 @@ where
             err.error
         )
     })?;
+    Ok(())
+}
+
+/// The directory an output file goes into.
+fn output_directory(path: &Path) -> &Path {
+    match path.parent() {
+        Some(parent) if !parent.as_os_str().is_empty() => parent,
+        _ => Path::new("."),
+    }
+}
+
+/// Refuse an output path whose directory does not exist, or that is a directory itself,
+/// before any work is done (`-` is stdout and always fine).
+pub fn check_output_path(path: &Path) -> Result<()> {
+    if path == Path::new("-") {
+        return Ok(());
+    }
+    let directory = output_directory(path);
+    if !directory.is_dir() {
+        anyhow::bail!(
+            "{}: cannot write output: directory {} does not exist",
+            path.display(),
+            directory.display()
+        );
+    }
+    if path.is_dir() {
+        anyhow::bail!("{}: cannot write output: it is a directory", path.display());
+    }
     Ok(())
 }
 

@@ -115,12 +115,25 @@ pub fn line_plot(path: &Path, size: (u32, u32), panels: &[Panel]) -> Result<()> 
                     .with_context(|| format!("{}: cannot write the plot", path.display()))
             })
         }
-        Format::Png => bail!(
-            "{}: PNG plots are not available in this build (their text would need system \
-             fonts): write .svg instead",
-            path.display()
-        ),
+        Format::Png => Err(png_unavailable(path)),
     }
+}
+
+/// Refuse, before anything is computed or written, a plot path this module cannot write.
+pub fn check_plot_path(path: &Path) -> Result<()> {
+    crate::output::check_output_path(path)?;
+    match Format::of(path)? {
+        Format::Svg => Ok(()),
+        Format::Png => Err(png_unavailable(path)),
+    }
+}
+
+fn png_unavailable(path: &Path) -> anyhow::Error {
+    anyhow!(
+        "{}: PNG plots are not available in this build (their text would need system \
+         fonts): write .svg instead, and convert it with e.g. rsvg-convert",
+        path.display()
+    )
 }
 
 /// The output format chosen by a plot path's extension.
