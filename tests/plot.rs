@@ -1,26 +1,11 @@
 //! End-to-end tests of the plots: `spectral coherence --plot` and the figures of
 //! `spectral reproduce`, checked as SVG text (series, legends, axis labels, size).
 
-use std::path::{Path, PathBuf};
-use std::process::{Command, Output};
+mod common;
 
-fn spectral(args: &[&str], dir: &Path) -> Output {
-    Command::new(env!("CARGO_BIN_EXE_spectral"))
-        .args(args)
-        .current_dir(dir)
-        .output()
-        .expect("the binary runs")
-}
+use common::{data, spectral, stderr};
 
-fn data(name: &str) -> PathBuf {
-    Path::new(env!("CARGO_MANIFEST_DIR"))
-        .join("tests/data")
-        .join(name)
-}
-
-fn stderr(output: &Output) -> String {
-    String::from_utf8_lossy(&output.stderr).into_owned()
-}
+use std::path::Path;
 
 /// The text of every `<text>` element of an SVG.
 fn texts(svg: &str) -> Vec<String> {

@@ -1,21 +1,12 @@
 //! End-to-end tests of `spectral reproduce`: a short run, the full default run (the paper's
 //! 524288 steps, about a second in the test profile) and its bad inputs.
 
+mod common;
+
+use common::{spectral, stderr};
+
 use std::collections::HashMap;
 use std::path::Path;
-use std::process::{Command, Output};
-
-fn spectral(args: &[&str], dir: &Path) -> Output {
-    Command::new(env!("CARGO_BIN_EXE_spectral"))
-        .args(args)
-        .current_dir(dir)
-        .output()
-        .expect("the binary runs")
-}
-
-fn stderr(output: &Output) -> String {
-    String::from_utf8_lossy(&output.stderr).into_owned()
-}
 
 /// Split a CSV line, honouring double quotes (the quantity names of table5.csv).
 fn fields(line: &str) -> Vec<String> {
