@@ -1,6 +1,6 @@
 //! `spectral coherence`: MISO analysis of a recorded or simulated CSV file.
 
-use crate::input::{self, Table};
+use crate::input::{self, RecordInfo};
 use crate::output::write_atomically;
 use crate::report::{parse_band, summary, write_csv, write_json};
 use anyhow::{bail, Context, Result};
@@ -135,8 +135,7 @@ pub struct Analysis {
 
 /// Run `spectral coherence`.
 pub fn run(args: CoherenceArgs) -> Result<()> {
-    let table = input::read_csv(&args.file)?;
-    let analysis = analyse(&table, &args)?;
+    let (table, analysis) = analyse(input::CsvStream::open(&args.file)?, &args)?;
     let band = parse_band(args.band.as_deref(), analysis.matrix.settings().fs)?;
     let to_stdout = args.output_file.as_deref() == Some(std::path::Path::new("-"));
     if let Some(path) = &args.output_file {
@@ -157,35 +156,35 @@ pub fn run(args: CoherenceArgs) -> Result<()> {
     Ok(())
 }
 
-/// Resolve the columns, the sampling rate and the Welch plan; estimate and condition.
-pub fn analyse(table: &Table, args: &CoherenceArgs) -> Result<Analysis> {
-    let source = &table.source;
-    let time = table.time_column();
-    let fs = match (args.fs, time) {
-        (Some(fs), Some(time)) => {
-            let from_time = table.sample_rate_from_time(time)?;
-            if (fs - from_time).abs() > 1e-3 * from_time {
-                bail!(
-                    "{source}: --fs {fs} Hz disagrees with the time column '{}' ({from_time} Hz)",
-                    table.names[time]
-                );
-            }
-            fs
+/// Resolve the columns, the sampling rate and the Welch plan; stream the record through the
+/// estimator and condition.
+///
+/// The record is never held in memory: the header gives the columns, the plan is made before
+/// the first data row, and each parsed batch goes straight into the accumulator. A time
+/// column is checked row by row (see [`input::UniformTime`]); its sampling rate, known only at
+/// the end, is applied with [`spectral::WelchAccumulator::set_sample_rate`], which gives bit
+/// for bit the plan built with that rate.
+pub fn analyse(
+    mut stream: input::CsvStream,
+    args: &CoherenceArgs,
+) -> Result<(RecordInfo, Analysis)> {
+    let header = stream.info();
+    let source = &header.source;
+    let time = header.time_column();
+    if let Some(fs) = args.fs {
+        if !(fs.is_finite() && fs > 0.0) {
+            bail!("--fs must be a positive number of Hz, got {fs}");
         }
-        (Some(fs), None) => fs,
-        (None, Some(time)) => table.sample_rate_from_time(time)?,
-        (None, None) => bail!(
+    } else if time.is_none() {
+        bail!(
             "{source}: no time column (time_s, time or t) to tell the sampling rate: give --fs HZ"
-        ),
-    };
-    if !(fs.is_finite() && fs > 0.0) {
-        bail!("--fs must be a positive number of Hz, got {fs}");
+        );
     }
-    let data_columns: Vec<usize> = (0..table.names.len())
+    let data_columns: Vec<usize> = (0..header.names.len())
         .filter(|&c| Some(c) != time)
         .collect();
     let output = match &args.output {
-        Some(key) => table.column(key)?,
+        Some(key) => header.column(key)?,
         None => *data_columns
             .last()
             .with_context(|| format!("{source}: no data column besides the time column"))?,
@@ -193,7 +192,7 @@ pub fn analyse(table: &Table, args: &CoherenceArgs) -> Result<Analysis> {
     let inputs: Vec<usize> = match &args.inputs {
         Some(keys) => keys
             .iter()
-            .map(|key| table.column(key.trim()))
+            .map(|key| header.column(key.trim()))
             .collect::<Result<_>>()?,
         None => data_columns
             .iter()
@@ -208,7 +207,7 @@ pub fn analyse(table: &Table, args: &CoherenceArgs) -> Result<Analysis> {
         if Some(column) == time && (args.inputs.is_some() || args.output.is_some()) {
             bail!(
                 "{source}: column '{}' is the time column and cannot be analysed",
-                table.names[column]
+                header.names[column]
             );
         }
     }
@@ -216,12 +215,13 @@ pub fn analyse(table: &Table, args: &CoherenceArgs) -> Result<Analysis> {
         if column == output || inputs[..position].contains(&column) {
             bail!(
                 "{source}: column '{}' is used twice among the inputs and the output",
-                table.names[column]
+                header.names[column]
             );
         }
     }
     let window: Window = args.window.parse().context("--window")?;
-    let mut config = WelchConfig::new(fs, args.nperseg)
+    // Without --fs the rate comes from the time column at the end; 1 Hz until then.
+    let mut config = WelchConfig::new(args.fs.unwrap_or(1.0), args.nperseg)
         .window(window)
         .symmetry(if args.symmetric_window {
             Symmetry::Symmetric
@@ -245,7 +245,46 @@ pub fn analyse(table: &Table, args: &CoherenceArgs) -> Result<Analysis> {
         config = config.nfft(nfft);
     }
     let welch = config.build().context("invalid spectral parameters")?;
-    let rows = table.rows();
+    let order: Vec<usize> = inputs.iter().copied().chain([output]).collect();
+    let mut accumulator = welch
+        .accumulator(order.len())
+        .with_context(|| format!("{source}"))?;
+    let mut clock =
+        time.map(|c| input::UniformTime::new(source.clone(), header.names[c].clone(), c));
+    while let Some(pieces) = stream.next_batch()? {
+        for piece in pieces {
+            if let (Some(clock), Some(c)) = (clock.as_mut(), time) {
+                for (&t, &line) in piece.columns[c].iter().zip(&piece.lines) {
+                    clock.push(t, line)?;
+                }
+            }
+            let channels: Vec<&[f64]> =
+                order.iter().map(|&c| piece.columns[c].as_slice()).collect();
+            accumulator
+                .push_channels(&channels)
+                .with_context(|| format!("{source}"))?;
+        }
+    }
+    let record = stream.info();
+    let fs = match (args.fs, &clock) {
+        (Some(fs), Some(clock)) => {
+            let from_time = clock.finish()?;
+            if (fs - from_time).abs() > 1e-3 * from_time {
+                bail!(
+                    "{source}: --fs {fs} Hz disagrees with the time column '{}' ({from_time} Hz)",
+                    header.names[time.expect("a clock has a time column")]
+                );
+            }
+            fs
+        }
+        (None, Some(clock)) => clock.finish()?,
+        (Some(fs), None) => fs,
+        (None, None) => unreachable!("refused above"),
+    };
+    accumulator
+        .set_sample_rate(fs)
+        .with_context(|| format!("{source}"))?;
+    let rows = record.rows();
     if rows < args.nperseg {
         bail!(
             "{source}: {rows} samples, fewer than one segment of --nperseg {}",
@@ -262,20 +301,14 @@ pub fn analyse(table: &Table, args: &CoherenceArgs) -> Result<Analysis> {
             inputs.len() + 1
         );
     }
-    let channels: Vec<&[f64]> = inputs
-        .iter()
-        .chain([&output])
-        .map(|&c| table.columns[c].as_slice())
-        .collect();
-    let matrix = welch
-        .spectral_matrix(&channels)
-        .with_context(|| format!("{source}"))?;
+    let matrix = accumulator.finish().with_context(|| format!("{source}"))?;
     let order: Vec<usize> = (0..inputs.len()).collect();
     let miso = Miso::analyse(&matrix, &order, inputs.len()).with_context(|| format!("{source}"))?;
-    Ok(Analysis {
-        input_names: inputs.iter().map(|&c| table.names[c].clone()).collect(),
-        output_name: table.names[output].clone(),
+    let analysis = Analysis {
+        input_names: inputs.iter().map(|&c| header.names[c].clone()).collect(),
+        output_name: header.names[output].clone(),
         matrix,
         miso,
-    })
+    };
+    Ok((record, analysis))
 }

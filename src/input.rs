@@ -2,8 +2,16 @@
 //!
 //! Every error names the source and, where it applies, the line (1-based, as an editor shows
 //! it) and the column (1-based, with its name).
+//!
+//! [`CsvStream`] reads a file in batches of a few MB and parses each batch on all threads
+//! (rayon), so memory stays constant whatever the length of the record (an endless stdin
+//! included); [`read_csv`] collects a stream into an in-memory [`Table`]. Data rows are split
+//! at commas and lines (`\n` or `\r\n`); cells are trimmed of ASCII white space and may be
+//! quoted (`"1.5"`); empty lines are skipped but counted. The header row is read with the
+//! `csv` crate's rules.
 
 use anyhow::{bail, Context, Result};
+use rayon::prelude::*;
 use std::fmt;
 use std::io::Read;
 use std::path::{Path, PathBuf};
@@ -36,6 +44,60 @@ impl fmt::Display for Source {
     }
 }
 
+/// What is known about a record without holding its samples: source, names, row count.
+#[derive(Debug, Clone)]
+pub struct RecordInfo {
+    /// Where it came from.
+    pub source: Source,
+    /// Column names, in file order.
+    pub names: Vec<String>,
+    /// Data rows read.
+    pub rows: usize,
+}
+
+impl RecordInfo {
+    /// Rows (samples per column).
+    pub fn rows(&self) -> usize {
+        self.rows
+    }
+
+    /// Index of the time column, if there is one (`time_s`, `time` or `t`).
+    pub fn time_column(&self) -> Option<usize> {
+        time_column(&self.names)
+    }
+
+    /// Resolve a column given by name or by 1-based index.
+    pub fn column(&self, key: &str) -> Result<usize> {
+        resolve_column(&self.source, &self.names, key)
+    }
+}
+
+fn time_column(names: &[String]) -> Option<usize> {
+    TIME_COLUMNS
+        .iter()
+        .find_map(|time| names.iter().position(|name| name == time))
+}
+
+fn resolve_column(source: &Source, names: &[String], key: &str) -> Result<usize> {
+    if let Some(index) = names.iter().position(|name| name == key) {
+        return Ok(index);
+    }
+    if let Ok(number) = key.parse::<usize>() {
+        if (1..=names.len()).contains(&number) {
+            return Ok(number - 1);
+        }
+        bail!(
+            "{source}: column {number} does not exist: the file has {} columns ({})",
+            names.len(),
+            names.join(", ")
+        );
+    }
+    bail!(
+        "{source}: unknown column '{key}' (columns: {})",
+        names.join(", ")
+    )
+}
+
 /// Channels read column by column, with their names.
 #[derive(Debug, Clone)]
 pub struct Table {
@@ -57,75 +119,140 @@ impl Table {
 
     /// Index of the time column, if there is one (`time_s`, `time` or `t`).
     pub fn time_column(&self) -> Option<usize> {
-        TIME_COLUMNS
-            .iter()
-            .find_map(|time| self.names.iter().position(|name| name == time))
+        time_column(&self.names)
     }
 
     /// Resolve a column given by name or by 1-based index.
     pub fn column(&self, key: &str) -> Result<usize> {
-        if let Some(index) = self.names.iter().position(|name| name == key) {
-            return Ok(index);
-        }
-        if let Ok(number) = key.parse::<usize>() {
-            if (1..=self.names.len()).contains(&number) {
-                return Ok(number - 1);
-            }
-            bail!(
-                "{}: column {number} does not exist: the file has {} columns ({})",
-                self.source,
-                self.names.len(),
-                self.names.join(", ")
-            );
-        }
-        bail!(
-            "{}: unknown column '{key}' (columns: {})",
-            self.source,
-            self.names.join(", ")
-        )
+        resolve_column(&self.source, &self.names, key)
     }
 
     /// Sampling frequency from the time column: `fs = (n − 1)/(t_last − t_0)`.
     ///
-    /// The time must increase at every row and be uniform: every step within 0.1 % of the
-    /// mean step (generous for rounded time stamps, strict enough to catch a dropped sample).
+    /// The rules of [`UniformTime`]: the time must increase at every row and be uniform,
+    /// every step within 0.1 % of the mean step.
     pub fn sample_rate_from_time(&self, time: usize) -> Result<f64> {
-        let t = &self.columns[time];
-        let name = &self.names[time];
-        let position = |row: usize| {
-            format!(
-                "{}:{}:{} (column '{name}')",
-                self.source,
-                self.lines[row],
-                time + 1
-            )
-        };
-        if t.len() < 2 {
+        let mut check = UniformTime::new(self.source.clone(), self.names[time].clone(), time);
+        for (&t, &line) in self.columns[time].iter().zip(&self.lines) {
+            check.push(t, line)?;
+        }
+        check.finish()
+    }
+}
+
+/// Relative deviation from the running mean step at which a step is refused at once.
+const GROSS_STEP: f64 = 1e-2;
+/// Relative deviation from the final mean step that any step may have.
+const UNIFORM_STEP: f64 = 1e-3;
+
+/// The sampling rate of a time column, checked row by row as a stream goes by.
+///
+/// Accepted exactly when every time is after the previous one and every step is within
+/// 0.1 % of the mean step `(t_last − t_0)/(n − 1)`; then `fs = (n − 1)/(t_last − t_0)`.
+/// The mean step is only known at the end, so the check is in two parts:
+///
+/// * at each row, a time that does not increase, or a step more than 1 % away from the mean
+///   of the steps so far (a dropped or repeated sample, a jump), is refused at that row, at
+///   once; a file that passes the 0.1 % rule never trips this, because the running mean is
+///   then itself within 0.1 % of the final mean;
+/// * at the end, the smallest and the largest step are compared with the mean step; the
+///   error names the row of the step that is furthest off.
+#[derive(Debug, Clone)]
+pub struct UniformTime {
+    source: Source,
+    name: String,
+    column: usize,
+    rows: u64,
+    first: f64,
+    first_line: u64,
+    previous: f64,
+    smallest: (f64, u64),
+    largest: (f64, u64),
+}
+
+impl UniformTime {
+    /// A check of column `column` (0-based) named `name` of `source`.
+    pub fn new(source: Source, name: String, column: usize) -> Self {
+        UniformTime {
+            source,
+            name,
+            column,
+            rows: 0,
+            first: 0.0,
+            first_line: 0,
+            previous: 0.0,
+            smallest: (f64::INFINITY, 0),
+            largest: (f64::NEG_INFINITY, 0),
+        }
+    }
+
+    fn position(&self, line: u64) -> String {
+        format!(
+            "{}:{line}:{} (column '{}')",
+            self.source,
+            self.column + 1,
+            self.name
+        )
+    }
+
+    /// The time `t` of the next row, at file line `line`.
+    pub fn push(&mut self, t: f64, line: u64) -> Result<()> {
+        if self.rows == 0 {
+            self.first = t;
+            self.first_line = line;
+        } else {
+            if t <= self.previous {
+                bail!(
+                    "{}: time {t} is not after the previous {} (time must increase)",
+                    self.position(line),
+                    self.previous
+                );
+            }
+            let here = t - self.previous;
+            if self.rows >= 2 {
+                let mean = (self.previous - self.first) / (self.rows - 1) as f64;
+                if (here - mean).abs() > GROSS_STEP * mean {
+                    bail!(
+                        "{}: time step {here} s differs from the mean step so far {mean} s by {:.1} % (sampling must be uniform; resample, or give --fs to ignore the time column)",
+                        self.position(line),
+                        100.0 * (here - mean).abs() / mean
+                    );
+                }
+            }
+            if here < self.smallest.0 {
+                self.smallest = (here, line);
+            }
+            if here > self.largest.0 {
+                self.largest = (here, line);
+            }
+        }
+        self.previous = t;
+        self.rows += 1;
+        Ok(())
+    }
+
+    /// The sampling rate, once every row is in.
+    pub fn finish(&self) -> Result<f64> {
+        if self.rows < 2 {
             bail!(
                 "{}: one sample is not enough to tell the sampling rate",
-                position(0)
+                self.position(self.first_line)
             );
         }
-        for row in 1..t.len() {
-            if t[row] <= t[row - 1] {
-                bail!(
-                    "{}: time {} is not after the previous {} (time must increase)",
-                    position(row),
-                    t[row],
-                    t[row - 1]
-                );
-            }
-        }
-        let step = (t[t.len() - 1] - t[0]) / (t.len() - 1) as f64;
-        for row in 1..t.len() {
-            let here = t[row] - t[row - 1];
-            if (here - step).abs() > 1e-3 * step {
-                bail!(
-                    "{}: time step {here} s differs from the mean step {step} s by {:.1} % (sampling must be uniform; resample, or give --fs to ignore the time column)",
-                    position(row),
-                    100.0 * (here - step).abs() / step
-                );
-            }
+        let step = (self.previous - self.first) / (self.rows - 1) as f64;
+        let low = step - self.smallest.0;
+        let high = self.largest.0 - step;
+        let (deviation, (here, line)) = if high >= low {
+            (high, self.largest)
+        } else {
+            (low, self.smallest)
+        };
+        if deviation > UNIFORM_STEP * step {
+            bail!(
+                "{}: time step {here} s differs from the mean step {step} s by {:.1} % (sampling must be uniform; resample, or give --fs to ignore the time column)",
+                self.position(line),
+                100.0 * deviation / step
+            );
         }
         Ok(1.0 / step)
     }
@@ -133,89 +260,495 @@ impl Table {
 
 /// Read a CSV file (or stdin for `-`) with a header row into columns of finite numbers.
 pub fn read_csv(path: &Path) -> Result<Table> {
-    let source = Source::new(path);
-    let reader: Box<dyn Read> = if source.is_stdin() {
-        Box::new(std::io::stdin().lock())
-    } else {
-        let file = std::fs::File::open(path).with_context(|| format!("{source}: cannot open"))?;
-        Box::new(file)
-    };
-    parse_csv(source, reader)
-}
-
-fn parse_csv(source: Source, reader: Box<dyn Read>) -> Result<Table> {
-    let mut csv = csv::ReaderBuilder::new()
-        .has_headers(false)
-        .trim(csv::Trim::All)
-        .flexible(true)
-        .buffer_capacity(1 << 16)
-        .from_reader(reader);
-    let mut record = csv::ByteRecord::new();
-    let has_header = csv
-        .read_byte_record(&mut record)
-        .map_err(|err| csv_error(&source, err))?;
-    if !has_header {
-        bail!("{source}: the file is empty; expected a header row of column names");
-    }
-    let header_line = record.position().map_or(1, |p| p.line());
-    let mut names = Vec::with_capacity(record.len());
-    for (index, field) in record.iter().enumerate() {
-        let name = std::str::from_utf8(field).map_err(|_| {
-            anyhow::anyhow!(
-                "{source}:{header_line}:{}: column name is not valid UTF-8",
-                index + 1
-            )
-        })?;
-        if name.is_empty() {
-            bail!("{source}:{header_line}:{}: empty column name", index + 1);
-        }
-        if let Some(first) = names.iter().position(|n: &String| n == name) {
-            bail!(
-                "{source}:{header_line}:{}: duplicate column name '{name}' (also column {})",
-                index + 1,
-                first + 1
-            );
-        }
-        names.push(name.to_string());
-    }
-    let mut columns: Vec<Vec<f64>> = vec![Vec::new(); names.len()];
+    let mut stream = CsvStream::open(path)?;
+    let mut columns: Vec<Vec<f64>> = vec![Vec::new(); stream.names().len()];
     let mut lines = Vec::new();
-    while csv
-        .read_byte_record(&mut record)
-        .map_err(|err| csv_error(&source, err))?
-    {
-        let line = record.position().map_or(0, |p| p.line());
-        lines.push(line);
-        if record.len() != names.len() {
-            bail!(
-                "{source}:{line}: {} fields, but the header has {} (ragged row)",
-                record.len(),
-                names.len()
-            );
-        }
-        for (index, (field, column)) in record.iter().zip(&mut columns).enumerate() {
-            column.push(parse_number(field).map_err(|problem| {
-                anyhow::anyhow!(
-                    "{source}:{line}:{}: column '{}': {problem}",
-                    index + 1,
-                    names[index]
-                )
-            })?);
+    while let Some(pieces) = stream.next_batch()? {
+        for piece in pieces {
+            for (column, part) in columns.iter_mut().zip(&piece.columns) {
+                column.extend_from_slice(part);
+            }
+            lines.extend_from_slice(&piece.lines);
         }
     }
-    if lines.is_empty() {
-        bail!("{source}: no data rows after the header");
-    }
+    let info = stream.info();
     Ok(Table {
-        source,
-        names,
+        source: info.source,
+        names: info.names,
         columns,
         lines,
     })
 }
 
+/// Text read per batch: a batch is parsed in parallel, then handed out.
+const BATCH_BYTES: usize = 1 << 22;
+
+/// Rows of one stretch of a batch, column by column.
+#[derive(Debug, Default)]
+pub struct Piece {
+    /// `columns[c][row]`.
+    pub columns: Vec<Vec<f64>>,
+    /// 1-based file line of each row.
+    pub lines: Vec<u64>,
+    /// Lines of text in the stretch (rows and empty lines).
+    newlines: u64,
+}
+
+impl Piece {
+    /// Rows in the piece.
+    pub fn rows(&self) -> usize {
+        self.lines.len()
+    }
+}
+
+/// What went wrong in a row of a piece, before the line number is known.
+enum RowError {
+    Ragged { fields: usize },
+    Cell { column: usize, problem: String },
+}
+
+/// A CSV file (or stdin) read in batches of rows, in constant memory.
+///
+/// The header is read by [`open`](Self::open); [`next_batch`](Self::next_batch) then hands out
+/// the rows of the next few MB of text as [`Piece`]s in file order, until the end.
+pub struct CsvStream {
+    source: Source,
+    reader: Box<dyn Read + Send>,
+    names: Vec<String>,
+    /// Text not yet parsed; starts at the beginning of a line.
+    text: Vec<u8>,
+    /// File line of `text[0]`.
+    next_line: u64,
+    eof: bool,
+    rows: usize,
+    pieces: Vec<Piece>,
+}
+
+impl CsvStream {
+    /// Open a file (or stdin for `-`) and read its header row.
+    pub fn open(path: &Path) -> Result<Self> {
+        let source = Source::new(path);
+        let reader: Box<dyn Read + Send> = if source.is_stdin() {
+            Box::new(std::io::stdin())
+        } else {
+            let file =
+                std::fs::File::open(path).with_context(|| format!("{source}: cannot open"))?;
+            Box::new(file)
+        };
+        Self::from_reader(source, reader)
+    }
+
+    /// Read the header row from `reader`, naming it `source` in messages.
+    pub fn from_reader(source: Source, reader: Box<dyn Read + Send>) -> Result<Self> {
+        let mut stream = CsvStream {
+            source,
+            reader,
+            names: Vec::new(),
+            text: Vec::new(),
+            next_line: 1,
+            eof: false,
+            rows: 0,
+            pieces: Vec::new(),
+        };
+        stream.read_header()?;
+        Ok(stream)
+    }
+
+    /// Column names, in file order.
+    pub fn names(&self) -> &[String] {
+        &self.names
+    }
+
+    /// Source, names and the rows read so far.
+    pub fn info(&self) -> RecordInfo {
+        RecordInfo {
+            source: self.source.clone(),
+            names: self.names.clone(),
+            rows: self.rows,
+        }
+    }
+
+    /// Read until `text` holds at least `want` bytes or the input ends.
+    fn fill(&mut self, want: usize) -> Result<()> {
+        const READ: usize = 1 << 16;
+        while !self.eof && self.text.len() < want {
+            let filled = self.text.len();
+            let room = (want - filled).max(READ);
+            self.text.resize(filled + room, 0);
+            let got = loop {
+                match self.reader.read(&mut self.text[filled..]) {
+                    Ok(n) => break n,
+                    Err(err) if err.kind() == std::io::ErrorKind::Interrupted => continue,
+                    Err(err) => {
+                        self.text.truncate(filled);
+                        bail!("{}: cannot read: {err}", self.source);
+                    }
+                }
+            };
+            self.text.truncate(filled + got);
+            if got == 0 {
+                self.eof = true;
+            }
+        }
+        Ok(())
+    }
+
+    /// Length of the first line of `text[from..]` and whether it ended in `\n`; reads more as
+    /// needed.
+    fn line_end(&mut self, from: usize) -> Result<Option<usize>> {
+        loop {
+            if let Some(i) = self.text[from..].iter().position(|&b| b == b'\n') {
+                return Ok(Some(from + i));
+            }
+            if self.eof {
+                return Ok(None);
+            }
+            let want = (2 * self.text.len()).max(BATCH_BYTES);
+            self.fill(want)?;
+        }
+    }
+
+    fn read_header(&mut self) -> Result<()> {
+        let source = self.source.clone();
+        self.fill(BATCH_BYTES)?;
+        // Skip empty lines before the header, as the csv crate does.
+        let (start, end) = loop {
+            let end = self.line_end(0)?;
+            let stop = end.unwrap_or(self.text.len());
+            let line = trim_cr(&self.text[..stop]);
+            if !line.is_empty() {
+                break (0, stop);
+            }
+            if end.is_none() {
+                bail!("{source}: the file is empty; expected a header row of column names");
+            }
+            self.text.drain(..stop + 1);
+            self.next_line += 1;
+        };
+        let header_line = self.next_line;
+        let mut csv = csv::ReaderBuilder::new()
+            .has_headers(false)
+            .trim(csv::Trim::All)
+            .flexible(true)
+            .from_reader(&self.text[start..end]);
+        let mut record = csv::ByteRecord::new();
+        if !csv
+            .read_byte_record(&mut record)
+            .map_err(|err| anyhow::anyhow!("{source}:{header_line}: {err}"))?
+        {
+            bail!("{source}: the file is empty; expected a header row of column names");
+        }
+        for (index, field) in record.iter().enumerate() {
+            let name = std::str::from_utf8(field).map_err(|_| {
+                anyhow::anyhow!(
+                    "{source}:{header_line}:{}: column name is not valid UTF-8",
+                    index + 1
+                )
+            })?;
+            if name.is_empty() {
+                bail!("{source}:{header_line}:{}: empty column name", index + 1);
+            }
+            if let Some(first) = self.names.iter().position(|n| n == name) {
+                bail!(
+                    "{source}:{header_line}:{}: duplicate column name '{name}' (also column {})",
+                    index + 1,
+                    first + 1
+                );
+            }
+            self.names.push(name.to_string());
+        }
+        let consumed = (end + 1).min(self.text.len());
+        self.text.drain(..consumed);
+        self.next_line += 1;
+        Ok(())
+    }
+
+    /// Parse the next batch of rows; `None` at the end of the input.
+    ///
+    /// Fails, naming file, line and column, at the first bad row in file order; fails with
+    /// "no data rows" at the end when there were none.
+    pub fn next_batch(&mut self) -> Result<Option<&[Piece]>> {
+        self.fill(BATCH_BYTES)?;
+        // Complete lines only, unless the input has ended.
+        let complete = match self.text.iter().rposition(|&b| b == b'\n') {
+            Some(i) if !self.eof => i + 1,
+            _ if self.eof => self.text.len(),
+            _ => match self.line_end(0)? {
+                Some(i) => i + 1,
+                None => self.text.len(),
+            },
+        };
+        if complete == 0 {
+            if self.rows == 0 {
+                bail!("{}: no data rows after the header", self.source);
+            }
+            return Ok(None);
+        }
+        let text = &self.text[..complete];
+        // Cut the batch at line starts into a few stretches per thread.
+        let wanted = 4 * rayon::current_num_threads().max(1);
+        let target = complete.div_ceil(wanted).max(1 << 16);
+        let mut bounds = vec![0];
+        while let Some(&last) = bounds.last() {
+            if last >= complete {
+                break;
+            }
+            let cut = (last + target).min(complete);
+            let cut = match text[cut..].iter().position(|&b| b == b'\n') {
+                Some(i) if cut < complete => cut + i + 1,
+                _ => complete,
+            };
+            bounds.push(cut);
+        }
+        let stretches = bounds.len() - 1;
+        let columns = self.names.len();
+        while self.pieces.len() < stretches {
+            self.pieces.push(Piece::default());
+        }
+        let outcomes: Vec<std::result::Result<(), (u64, RowError)>> = self.pieces[..stretches]
+            .par_iter_mut()
+            .enumerate()
+            .map(|(i, piece)| parse_piece(&text[bounds[i]..bounds[i + 1]], columns, piece))
+            .collect();
+        let mut line = self.next_line;
+        for (piece, outcome) in self.pieces.iter_mut().zip(outcomes) {
+            if let Err((relative, error)) = outcome {
+                return Err(self.row_error(line + relative, error));
+            }
+            for l in &mut piece.lines {
+                *l += line;
+            }
+            line += piece.newlines;
+            self.rows += piece.rows();
+        }
+        self.next_line = line;
+        self.text.drain(..complete);
+        if self.rows == 0 && self.eof && self.text.is_empty() {
+            bail!("{}: no data rows after the header", self.source);
+        }
+        Ok(Some(&self.pieces[..stretches]))
+    }
+
+    fn row_error(&self, line: u64, error: RowError) -> anyhow::Error {
+        let source = &self.source;
+        match error {
+            RowError::Ragged { fields } => anyhow::anyhow!(
+                "{source}:{line}: {fields} fields, but the header has {} (ragged row)",
+                self.names.len()
+            ),
+            RowError::Cell { column, problem } => anyhow::anyhow!(
+                "{source}:{line}:{}: column '{}': {problem}",
+                column + 1,
+                self.names[column]
+            ),
+        }
+    }
+}
+
+fn trim_cr(line: &[u8]) -> &[u8] {
+    line.strip_suffix(b"\r").unwrap_or(line)
+}
+
+/// Parse the lines of `text` (which starts at a line start) into `piece`, with line numbers
+/// relative to the first line (0-based); an error carries its relative line.
+fn parse_piece(
+    text: &[u8],
+    columns: usize,
+    piece: &mut Piece,
+) -> std::result::Result<(), (u64, RowError)> {
+    piece.columns.resize_with(columns, Vec::new);
+    for column in &mut piece.columns {
+        column.clear();
+    }
+    piece.lines.clear();
+    let mut line = 0u64;
+    let mut rest = text;
+    while !rest.is_empty() {
+        if rest[0] != b'\n' && rest[0] != b'\r' {
+            if let Some(used) = fast_row(rest, &mut piece.columns) {
+                piece.lines.push(line);
+                line += 1;
+                rest = &rest[used..];
+                continue;
+            }
+        }
+        let (row, next) = match rest.iter().position(|&b| b == b'\n') {
+            Some(i) => (&rest[..i], &rest[i + 1..]),
+            None => (rest, &rest[rest.len()..]),
+        };
+        let row = trim_cr(row);
+        if !row.is_empty() {
+            let fields = 1 + row.iter().filter(|&&b| b == b',').count();
+            if fields != columns {
+                return Err((line, RowError::Ragged { fields }));
+            }
+            for (column, (field, values)) in row
+                .split(|&b| b == b',')
+                .zip(&mut piece.columns)
+                .enumerate()
+            {
+                match parse_number(unquote(field)) {
+                    Ok(value) => values.push(value),
+                    Err(problem) => return Err((line, RowError::Cell { column, problem })),
+                }
+            }
+            piece.lines.push(line);
+        }
+        line += 1;
+        rest = next;
+    }
+    piece.newlines = line;
+    Ok(())
+}
+
+/// A cell without surrounding white space and quotes.
+fn unquote(field: &[u8]) -> &[u8] {
+    let field = field.trim_ascii();
+    match field {
+        [b'"', inner @ .., b'"'] => inner.trim_ascii(),
+        _ => field,
+    }
+}
+
+/// Powers of ten that are exact in an f64.
+const EXACT_POWERS: [f64; 23] = [
+    1e0, 1e1, 1e2, 1e3, 1e4, 1e5, 1e6, 1e7, 1e8, 1e9, 1e10, 1e11, 1e12, 1e13, 1e14, 1e15, 1e16,
+    1e17, 1e18, 1e19, 1e20, 1e21, 1e22,
+];
+
+/// The common case of a decimal number, exactly as `str::parse::<f64>` would give it, or
+/// `None` to let the general parser decide.
+fn parse_fast(field: &[u8]) -> Option<f64> {
+    match scan_number(field) {
+        Some((value, used)) if used == field.len() => Some(value),
+        _ => None,
+    }
+}
+
+/// A decimal number at the start of `bytes` and the bytes it took, exactly as
+/// `str::parse::<f64>` would read them, or `None` to let the general parser decide.
+///
+/// Clinger's fast path: with at most 19 digits the significand `m` is an exact integer; when
+/// `m ≤ 2^53` and the power of ten `10^e` (|e| ≤ 22) is exact too, the one multiplication or
+/// division `m·10^e` is correctly rounded, which is what the standard parser returns.
+#[inline]
+fn scan_number(bytes: &[u8]) -> Option<(f64, usize)> {
+    let (negative, sign) = match bytes.first()? {
+        b'-' => (true, 1),
+        b'+' => (false, 1),
+        _ => (false, 0),
+    };
+    let digits = &bytes[sign..];
+    let mut significand: u64 = 0;
+    let mut count = 0usize;
+    let mut fraction = 0i32;
+    let mut seen_point = false;
+    let mut i = 0;
+    while i < digits.len() {
+        match digits[i] {
+            d @ b'0'..=b'9' => {
+                if count == 19 {
+                    return None;
+                }
+                significand = significand * 10 + u64::from(d - b'0');
+                if significand != 0 {
+                    count += 1;
+                }
+                if seen_point {
+                    fraction += 1;
+                }
+            }
+            b'.' if !seen_point => seen_point = true,
+            _ => break,
+        }
+        i += 1;
+    }
+    if i == 0 || (i == 1 && seen_point) {
+        return None;
+    }
+    let mut exponent = 0i32;
+    if matches!(digits.get(i), Some(b'e' | b'E')) {
+        i += 1;
+        let negative_exponent = match digits.get(i) {
+            Some(b'-') => {
+                i += 1;
+                true
+            }
+            Some(b'+') => {
+                i += 1;
+                false
+            }
+            _ => false,
+        };
+        let start = i;
+        while i < digits.len() && digits[i].is_ascii_digit() {
+            if i - start == 4 {
+                return None;
+            }
+            exponent = exponent * 10 + i32::from(digits[i] - b'0');
+            i += 1;
+        }
+        if i == start {
+            return None;
+        }
+        if negative_exponent {
+            exponent = -exponent;
+        }
+    }
+    if significand > 1 << 53 {
+        return None;
+    }
+    let power = exponent - fraction;
+    let m = significand as f64;
+    let value = if (0..=22).contains(&power) {
+        m * EXACT_POWERS[power as usize]
+    } else if (-22..0).contains(&power) {
+        m / EXACT_POWERS[(-power) as usize]
+    } else {
+        return None;
+    };
+    Some((if negative { -value } else { value }, sign + i))
+}
+
+/// One row of plain numbers (`1.5,-2e-3,…`) into `columns`, or `None` (with nothing pushed)
+/// for anything else: white space, quotes, a bad cell, the wrong number of fields. Returns
+/// the bytes the row took, its line end included.
+#[inline]
+fn fast_row(text: &[u8], columns: &mut [Vec<f64>]) -> Option<usize> {
+    let mut pos = 0;
+    let last = columns.len() - 1;
+    for c in 0..columns.len() {
+        let scanned = scan_number(&text[pos..]);
+        let (value, used) = scanned.unwrap_or((0.0, 0));
+        pos += used;
+        let next = text.get(pos).copied();
+        let fits = scanned.is_some()
+            && if c == last {
+                matches!(next, None | Some(b'\n'))
+                    || (next == Some(b'\r') && matches!(text.get(pos + 1), None | Some(b'\n')))
+            } else {
+                next == Some(b',')
+            };
+        if !fits {
+            for column in &mut columns[..c] {
+                column.pop();
+            }
+            return None;
+        }
+        columns[c].push(value);
+        pos += 1;
+    }
+    if text.get(pos - 1) == Some(&b'\r') && text.get(pos) == Some(&b'\n') {
+        pos += 1;
+    }
+    Some(pos.min(text.len()))
+}
+
 /// Parse one finite number, or say what is wrong with the cell.
 fn parse_number(field: &[u8]) -> std::result::Result<f64, String> {
+    if let Some(value) = parse_fast(field) {
+        return Ok(value);
+    }
     if field.is_empty() {
         return Err("empty cell".into());
     }
@@ -229,16 +762,61 @@ fn parse_number(field: &[u8]) -> std::result::Result<f64, String> {
     }
 }
 
-fn csv_error(source: &Source, err: csv::Error) -> anyhow::Error {
-    match err.kind() {
-        csv::ErrorKind::Io(io) => anyhow::anyhow!("{source}: cannot read: {io}"),
-        csv::ErrorKind::Utf8 { pos, .. } => match pos {
-            Some(pos) => anyhow::anyhow!("{source}:{}: not valid UTF-8", pos.line()),
-            None => anyhow::anyhow!("{source}: not valid UTF-8"),
-        },
-        _ => match err.position() {
-            Some(pos) => anyhow::anyhow!("{source}:{}: {err}", pos.line()),
-            None => anyhow::anyhow!("{source}: {err}"),
-        },
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn fast_parser_agrees_with_the_standard_one_bit_for_bit() {
+        let mut state = 1u64;
+        let mut next = move || {
+            state = state
+                .wrapping_mul(6_364_136_223_846_793_005)
+                .wrapping_add(1_442_695_040_888_963_407);
+            state >> 11
+        };
+        let mut cases: Vec<String> = [
+            "0",
+            "-0",
+            "+1",
+            "1.",
+            ".5",
+            "0.1",
+            "1e22",
+            "1e23",
+            "9007199254740993",
+            "1e-22",
+            "123456789012345678901",
+            "4.9e-324",
+            "-1.5E+3",
+            "00012.50",
+            "1e",
+            ".",
+            "-",
+            "1x",
+            "inf",
+            "NaN",
+            "1e0001",
+            "52.4287",
+            "0.205110164",
+        ]
+        .iter()
+        .map(|s| s.to_string())
+        .collect();
+        for _ in 0..100_000 {
+            let bits = next();
+            let value = f64::from_bits(bits << 11 | next() & 0x7ff) % 1e6;
+            let digits = (next() % 18) as usize + 1;
+            cases.push(format!("{value:.digits$e}"));
+            cases.push(format!("{:.*}", (next() % 12) as usize, value));
+            cases.push(format!("{}", (next() % 100_000) as f64 / 10_000.0));
+        }
+        for case in &cases {
+            let fast = parse_fast(case.as_bytes());
+            let standard = case.parse::<f64>().ok();
+            if let Some(fast) = fast {
+                assert_eq!(Some(fast.to_bits()), standard.map(f64::to_bits), "{case}");
+            }
+        }
     }
 }

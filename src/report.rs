@@ -1,7 +1,7 @@
 //! What `spectral coherence` reports: the per-bin CSV, the JSON document and the summary.
 
 use crate::coherence::Analysis;
-use crate::input::Table;
+use crate::input::RecordInfo;
 use crate::output::push_float;
 use anyhow::{bail, Context, Result};
 use std::io::Write;
@@ -118,7 +118,7 @@ fn min_mean_max(values: &[f64], bins: &[usize]) -> (f64, f64, f64, usize) {
 }
 
 /// The human summary.
-pub fn summary(table: &Table, analysis: &Analysis, band: (f64, f64)) -> String {
+pub fn summary(table: &RecordInfo, analysis: &Analysis, band: (f64, f64)) -> String {
     use std::fmt::Write as _;
     let miso = &analysis.miso;
     let settings = analysis.matrix.settings();
@@ -242,7 +242,7 @@ pub fn warning_lines(analysis: &Analysis) -> Vec<String> {
 ///
 /// `pandas.DataFrame(doc["bins"])` gives the CSV's table.
 pub fn write_json(
-    table: &Table,
+    table: &RecordInfo,
     analysis: &Analysis,
     band: (f64, f64),
     out: &mut dyn Write,

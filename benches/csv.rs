@@ -1,0 +1,70 @@
+//! CSV parsing throughput in MB/s: the streaming reader (`CsvStream`, parse only) and
+//! `read_csv` into an in-memory table, on a 6-column file like the reference workload
+//! (time + 4 inputs + output, 9 significant digits), on one thread and on all.
+
+use criterion::{criterion_group, criterion_main, BenchmarkId, Criterion, Throughput};
+use std::hint::black_box;
+use std::io::Write;
+
+#[path = "../src/input.rs"]
+#[allow(dead_code)]
+mod input;
+
+const ROWS: usize = 262_144;
+
+fn write_workload(path: &std::path::Path) -> u64 {
+    let mut out = std::io::BufWriter::new(std::fs::File::create(path).unwrap());
+    writeln!(out, "time_s,frame_z,roll,force,torque,heat_flux").unwrap();
+    let mut state = 7u64;
+    let mut next = move || {
+        state = state
+            .wrapping_mul(6_364_136_223_846_793_005)
+            .wrapping_add(1_442_695_040_888_963_407);
+        (state >> 11) as f64 / (1u64 << 53) as f64 * 4.0 - 2.0
+    };
+    for n in 0..ROWS {
+        write!(out, "{}", n as f64 / 10_000.0).unwrap();
+        for _ in 0..5 {
+            write!(out, ",{:.8e}", next()).unwrap();
+        }
+        writeln!(out).unwrap();
+    }
+    out.flush().unwrap();
+    drop(out);
+    std::fs::metadata(path).unwrap().len()
+}
+
+fn stream_rows(path: &std::path::Path) -> usize {
+    let mut stream = input::CsvStream::open(path).unwrap();
+    let mut rows = 0;
+    while let Some(pieces) = stream.next_batch().unwrap() {
+        rows += pieces.iter().map(|p| p.rows()).sum::<usize>();
+    }
+    rows
+}
+
+fn csv_parsing(c: &mut Criterion) {
+    let dir = tempfile::tempdir().unwrap();
+    let path = dir.path().join("workload.csv");
+    let bytes = write_workload(&path);
+    let mut group = c.benchmark_group("csv");
+    group.sample_size(20);
+    group.throughput(Throughput::Bytes(bytes));
+    let available = std::thread::available_parallelism().map_or(1, |n| n.get());
+    for threads in [1, available] {
+        let pool = rayon::ThreadPoolBuilder::new()
+            .num_threads(threads)
+            .build()
+            .unwrap();
+        group.bench_function(BenchmarkId::new("stream", threads), |b| {
+            b.iter(|| pool.install(|| black_box(stream_rows(&path))))
+        });
+        group.bench_function(BenchmarkId::new("read_csv", threads), |b| {
+            b.iter(|| pool.install(|| black_box(input::read_csv(&path).unwrap().rows())))
+        });
+    }
+    group.finish();
+}
+
+criterion_group!(benches, csv_parsing);
+criterion_main!(benches);
