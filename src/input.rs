@@ -764,6 +764,8 @@ fn parse_number(field: &[u8]) -> std::result::Result<f64, String> {
 
 #[cfg(test)]
 mod tests {
+    // Also compiled (without its #[test]s) where benches include this file by path.
+    #[allow(unused_imports)]
     use super::*;
 
     #[test]

@@ -1,0 +1,106 @@
+//! The cross-spectral matrix is bit for bit the same whatever the number of threads, one-shot
+//! or streamed, and for block boundaries that do and do not fall on the end of the record.
+
+use spectral::{Detrend, SpectralMatrix, WelchConfig};
+
+fn noise(channels: usize, len: usize, seed: u64) -> Vec<Vec<f64>> {
+    let mut state = seed;
+    let mut next = move || {
+        state = state
+            .wrapping_mul(6_364_136_223_846_793_005)
+            .wrapping_add(1_442_695_040_888_963_407);
+        (state >> 11) as f64 / (1u64 << 53) as f64 - 0.5
+    };
+    (0..channels)
+        .map(|_| (0..len).map(|_| next()).collect())
+        .collect()
+}
+
+fn assert_bit_identical(a: &SpectralMatrix, b: &SpectralMatrix, what: &str) {
+    assert_eq!(a.segments(), b.segments(), "{what}");
+    assert_eq!(a.frequencies(), b.frequencies(), "{what}");
+    for k in 0..a.bins() {
+        for (x, y) in a.matrix(k).iter().zip(b.matrix(k)) {
+            assert_eq!(x.re.to_bits(), y.re.to_bits(), "{what}: bin {k}");
+            assert_eq!(x.im.to_bits(), y.im.to_bits(), "{what}: bin {k}");
+        }
+    }
+}
+
+fn in_pool<T: Send>(threads: usize, f: impl FnOnce() -> T + Send) -> T {
+    rayon::ThreadPoolBuilder::new()
+        .num_threads(threads)
+        .build()
+        .unwrap()
+        .install(f)
+}
+
+#[test]
+fn one_shot_and_streamed_are_identical_for_1_to_5_threads() {
+    // 37 segments of 64 (step 32): four whole blocks of 8 and a partial one.
+    for (len, detrend) in [(1216, Detrend::Constant), (1250, Detrend::Linear)] {
+        let data = noise(4, len, 11);
+        let channels: Vec<&[f64]> = data.iter().map(Vec::as_slice).collect();
+        let welch = WelchConfig::new(100.0, 64)
+            .detrend(detrend)
+            .build()
+            .unwrap();
+        let reference = in_pool(1, || welch.spectral_matrix(&channels).unwrap());
+        assert_eq!(reference.segments(), welch.settings().segments_in(len));
+        for threads in 1..=5 {
+            let one_shot = in_pool(threads, || welch.spectral_matrix(&channels).unwrap());
+            assert_bit_identical(
+                &one_shot,
+                &reference,
+                &format!("one-shot, {threads} threads"),
+            );
+            for chunk in [1, 29, 333, len] {
+                let streamed = in_pool(threads, || {
+                    let mut accumulator = welch.accumulator(4).unwrap();
+                    let mut start = 0;
+                    while start < len {
+                        let end = (start + chunk).min(len);
+                        let part: Vec<&[f64]> = data.iter().map(|c| &c[start..end]).collect();
+                        accumulator.push_channels(&part).unwrap();
+                        start = end;
+                    }
+                    accumulator.finish().unwrap()
+                });
+                assert_bit_identical(
+                    &streamed,
+                    &reference,
+                    &format!("streamed in chunks of {chunk}, {threads} threads"),
+                );
+            }
+        }
+    }
+}
+
+#[test]
+fn set_sample_rate_equals_a_plan_built_with_that_rate() {
+    let data = noise(3, 3000, 5);
+    let channels: Vec<&[f64]> = data.iter().map(Vec::as_slice).collect();
+    let fs = 9_999.999_7;
+    let direct = WelchConfig::new(fs, 256)
+        .build()
+        .unwrap()
+        .spectral_matrix(&channels)
+        .unwrap();
+    let mut accumulator = WelchConfig::new(1.0, 256)
+        .build()
+        .unwrap()
+        .accumulator(3)
+        .unwrap();
+    accumulator.push_channels(&channels).unwrap();
+    accumulator.set_sample_rate(fs).unwrap();
+    let relabelled = accumulator.finish().unwrap();
+    assert_bit_identical(&relabelled, &direct, "relabelled");
+    assert_eq!(relabelled.settings().fs, fs);
+    let mut accumulator = WelchConfig::new(1.0, 256)
+        .build()
+        .unwrap()
+        .accumulator(1)
+        .unwrap();
+    assert!(accumulator.set_sample_rate(0.0).is_err());
+    assert!(accumulator.set_sample_rate(f64::NAN).is_err());
+}
