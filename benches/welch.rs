@@ -70,6 +70,7 @@ fn reference_kernel(c: &mut Criterion) {
     let data = reference();
     let mut group = c.benchmark_group("reference/kernel");
     group.sample_size(20);
+    group.measurement_time(std::time::Duration::from_secs(8));
     group.throughput(Throughput::Elements((data.len() * data[0].len()) as u64));
     let available = std::thread::available_parallelism().map_or(1, |n| n.get());
     for threads in [1, available] {

@@ -188,7 +188,7 @@ def main():
     )
     kernel = {}
     for threads in ("1", "2"):
-        estimates = root / "target/criterion/reference/kernel" / f"threads={threads}"
+        estimates = root / "target/criterion/reference_kernel/threads" / threads
         with open(estimates / "new" / "estimates.json") as f:
             kernel[threads] = json.load(f)["median"]["point_estimate"] * 1e-9
 

@@ -328,8 +328,14 @@ impl Welch {
                     got: data.len(),
                 });
             }
-            check_finite(channel, 0, data)?;
         }
+        // All channels at once; the first failing channel in channel order is reported.
+        let checks: Vec<Result<(), SpectralError>> = channels
+            .par_iter()
+            .enumerate()
+            .map(|(channel, data)| check_finite(channel, 0, data))
+            .collect();
+        checks.into_iter().collect::<Result<(), _>>()?;
         let mut accumulator = self.accumulator(channels.len())?;
         let segments = self.settings.segments_in(first.len());
         accumulator.run_segments(channels, segments);
@@ -612,6 +618,9 @@ impl BlockWorker {
     }
 }
 
+/// Entries of the sums per parallel task of the reduction.
+const REDUCE_CHUNK: usize = 4096;
+
 /// Bins per register tile of the product loop.
 const TILE: usize = 4;
 
@@ -827,14 +836,24 @@ impl WelchAccumulator {
             } else {
                 workers.par_iter_mut().enumerate().for_each(run);
             }
-            // In block order: the reduction order is fixed by the segment index alone.
-            for worker in &self.workers[..n] {
-                for (total, part) in self.sums.iter_mut().zip(&worker.sums) {
-                    for (t, p) in total.iter_mut().zip(part) {
-                        *t += p;
+            // In block order for every entry: the reduction order is fixed by the segment
+            // index alone (the entries themselves are independent, so they are split over
+            // the threads).
+            let workers = &self.workers[..n];
+            self.sums
+                .par_chunks_mut(REDUCE_CHUNK)
+                .enumerate()
+                .for_each(|(c, totals)| {
+                    let offset = c * REDUCE_CHUNK;
+                    for worker in workers {
+                        let parts = &worker.sums[offset..offset + totals.len()];
+                        for (total, part) in totals.iter_mut().zip(parts) {
+                            for (t, p) in total.iter_mut().zip(part) {
+                                *t += p;
+                            }
+                        }
                     }
-                }
-            }
+                });
             block += n;
         }
         self.segments += segments;
