@@ -20,6 +20,7 @@
 //! ([`Simulation::summary`]).
 #![deny(missing_docs)]
 
+mod lanes;
 pub mod model;
 pub mod params;
 pub mod rng;

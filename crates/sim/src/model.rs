@@ -1,5 +1,6 @@
 //! The 2-DOF bounce/roll powertrain on four mounts, integrated by classic RK4.
 
+use crate::lanes::{F64x4, Lanes};
 use crate::params::Params;
 use crate::rng::{stream, Pcg32, Stream};
 use crate::SimError;
@@ -65,15 +66,6 @@ impl State {
             self.roll_rad,
             self.roll_rate_rad_per_s,
         ]
-    }
-
-    fn from_array(s: [f64; 4]) -> Self {
-        Self {
-            z_m: s[0],
-            z_rate_m_per_s: s[1],
-            roll_rad: s[2],
-            roll_rate_rad_per_s: s[3],
-        }
     }
 }
 
@@ -276,18 +268,15 @@ pub fn sin_cos(x: f64) -> (f64, f64) {
 }
 
 const ONE_SIXTH: f64 = 1.0 / 6.0;
+const ONE_THIRD: f64 = 1.0 / 3.0;
 
-/// `[f(0), f(1), f(2), f(3)]`: one expression per mount, written so that the compiler can
-/// keep the four lanes in one vector register (no reassociation, so no change of bits).
-#[inline(always)]
-fn lanes(f: impl Fn(usize) -> f64) -> [f64; 4] {
-    [f(0), f(1), f(2), f(3)]
-}
-
-/// Pairwise sum over the four mounts (a fixed order, the same on every platform).
-#[inline(always)]
-fn sum4(x: [f64; 4]) -> f64 {
-    (x[0] + x[1]) + (x[2] + x[3])
+/// The mount-force coefficients of eq. 4 and 5 as lanes.
+struct ForceCoefficients<V> {
+    c1: V,
+    c2: V,
+    c3: V,
+    k1: V,
+    k2: V,
 }
 
 /// A configured run of the model: parameters reduced to coefficients, plus [`Options`].
@@ -320,13 +309,13 @@ pub struct Simulation {
     inverse_roll_inertia: f64,
     /// Mobility of the body at the mounts, `G_ij = 1/M + b_i b_j / I` (1/kg): the rate of
     /// change of mount i's deformation rate per newton of mount j's force.
-    mobility: [[f64; 4]; 4],
+    mobility: [F64x4; 4],
     lever_m: [f64; 4],
     c1: f64,
     c2: f64,
     c3: f64,
-    k1: [f64; 4],
-    k2: [f64; 4],
+    k1: F64x4,
+    k2: F64x4,
     inertial_amplitude_n: f64,
     inertial_vertical_factor: f64,
     inertial_roll_arm_m: f64,
@@ -377,14 +366,14 @@ impl Simulation {
                     params.powertrain.mass_kg,
                     params.powertrain.roll_inertia_kg_m2,
                 );
-                [0, 1, 2, 3].map(|row| [0, 1, 2, 3].map(|col| 1.0 / m + b[row] * b[col] / i))
+                [0, 1, 2, 3].map(|col| F64x4([0, 1, 2, 3].map(|row| 1.0 / m + b[row] * b[col] / i)))
             },
             lever_m: params.mounts.b_m,
             c1: params.stiffness.c1_n_per_m,
             c2: params.stiffness.c2_n_per_m2,
             c3: params.stiffness.c3_n_per_m3,
-            k1,
-            k2,
+            k1: F64x4(k1),
+            k2: F64x4(k2),
             inertial_amplitude_n: on(ex.inertial_force)
                 * 4.0
                 * engine.reduced_mass_kg
@@ -429,26 +418,13 @@ impl Simulation {
     }
 
     /// Mount forces (eq. 4 + 5) for deformations `d` and rates `v`: returns the total force
-    /// and its damping part, per mount.
+    /// and its damping part, per mount. `|Δ'|` clears the sign bit, so `k2Δ'|Δ'|` (=
+    /// `k2Δ'²·sign(Δ')`) has no branch.
     #[inline(always)]
-    fn mount_forces(&self, d: &[f64; 4], v: &[f64; 4]) -> ([f64; 4], [f64; 4]) {
-        let elastic = lanes(|i| d[i] * (self.c1 + d[i] * (self.c2 + d[i] * self.c3)));
-        let linear = lanes(|i| self.k1[i] * v[i]);
-        let quadratic = lanes(|i| (self.k2[i] * v[i]) * v[i].abs());
-        // Grouped so that the rate-dependent terms come last (shorter dependency chain).
-        let force = lanes(|i| (elastic[i] + linear[i]) + quadratic[i]);
-        let damping = lanes(|i| linear[i] + quadratic[i]);
-        (force, damping)
-    }
-
-    /// Change of the four mount deformation rates over a time `scale` at the accelerations
-    /// caused by the mount forces `f` and the external loads (`free` = their part, already
-    /// times `scale`): `scale·(Z'' − b_i φ'') = free_i − Σ_j (scale·G)_ij f_j`, with
-    /// `scaled_mobility = scale·G`.
-    #[inline(always)]
-    fn rate_increment(free: &[f64; 4], f: &[f64; 4], scaled_mobility: &[[f64; 4]; 4]) -> [f64; 4] {
-        let g = scaled_mobility;
-        lanes(|i| (free[i] - (g[i][0] * f[0] + g[i][1] * f[1])) - (g[i][2] * f[2] + g[i][3] * f[3]))
+    fn mount_forces<V: Lanes>(c: &ForceCoefficients<V>, d: V, v: V) -> (V, V) {
+        let elastic = d * (c.c1 + d * (c.c2 + d * c.c3));
+        let damping = c.k1 * v + (c.k2 * v) * v.abs();
+        (elastic + damping, damping)
     }
 
     /// Run without per-sample output and return the summary.
@@ -484,7 +460,7 @@ impl Simulation {
     where
         F: FnMut(&Sample) -> Result<(), E>,
     {
-        self.run_loop(sink)
+        self.run_loop::<F64x4, F, E>(sink)
     }
 
     /// The loop compiled for AVX2 (no FMA: same operations, same rounding, same bits).
@@ -497,11 +473,11 @@ impl Simulation {
     where
         F: FnMut(&Sample) -> Result<(), E>,
     {
-        self.run_loop(sink)
+        self.run_loop::<crate::lanes::avx2::Avx2F64x4, F, E>(sink)
     }
 
     #[inline(always)]
-    fn run_loop<F, E>(&self, mut sink: F) -> Result<Summary, E>
+    fn run_loop<V: Lanes, F, E>(&self, mut sink: F) -> Result<Summary, E>
     where
         F: FnMut(&Sample) -> Result<(), E>,
     {
@@ -509,174 +485,198 @@ impl Simulation {
         let dt = o.dt_s;
         let half = 0.5 * dt;
         let sixth = dt / 6.0;
+        let third = dt / 3.0;
         let inverse_dt = 1.0 / dt;
-        let mobility_half = self.mobility.map(|row| row.map(|g| half * g));
-        let mobility_full = self.mobility.map(|row| row.map(|g| dt * g));
+        let sp = V::splat;
+        let b = V::from_array(self.lever_m);
+        // Columns of h·G, dt·G and dt/6·G (G is symmetric, so its columns are its rows).
+        let mobility = |scale: f64| {
+            self.mobility
+                .map(|column| V::from_array(column.0) * sp(scale))
+        };
+        let mobility_half = mobility(half);
+        let mobility_full = mobility(dt);
+        let mobility_sixth = mobility(sixth);
+        let coefficients = ForceCoefficients {
+            c1: sp(self.c1),
+            c2: sp(self.c2),
+            c3: sp(self.c3),
+            k1: V::from_array(self.k1.0),
+            k2: V::from_array(self.k2.0),
+        };
+
         let mut frame_z_rng: Pcg32 = stream(o.seed, Stream::FrameZ);
         let mut frame_roll_rng: Pcg32 = stream(o.seed, Stream::FrameRoll);
         let mut torque_rng: Pcg32 = stream(o.seed, Stream::EngineTorque);
-        let frame_z_amplitude = self.frame_z_amplitude_m;
-        let frame_roll_amplitude = self.frame_roll_amplitude_rad;
-        let draw_z = |rng: &mut Pcg32| {
-            if frame_z_amplitude == 0.0 {
+        let draw = |rng: &mut Pcg32, amplitude: f64| {
+            if amplitude == 0.0 {
                 0.0
             } else {
-                frame_z_amplitude * (rng.next_unit() - 0.5)
+                amplitude * (rng.next_unit() - 0.5)
             }
         };
-        let draw_roll = |rng: &mut Pcg32| {
-            if frame_roll_amplitude == 0.0 {
-                0.0
-            } else {
-                frame_roll_amplitude * (rng.next_unit() - 0.5)
-            }
+        let (z_amplitude, roll_amplitude) =
+            (self.frame_z_amplitude_m, self.frame_roll_amplitude_rad);
+        let mut draw_frame = || {
+            (
+                draw(&mut frame_z_rng, z_amplitude),
+                draw(&mut frame_roll_rng, roll_amplitude),
+            )
         };
+        let torque_on = self.torque_random_nm != 0.0 || self.torque_base_nm != 0.0;
         let (rot_cos, rot_sin) = self.half_step_rotation;
         let rotate = |(c, s): (f64, f64)| (c * rot_cos - s * rot_sin, s * rot_cos + c * rot_sin);
+        // The frame displacement at the four mounts, Z0 − b_i φ0 (eq. 6).
+        let frame_at_mounts = |(z, roll): (f64, f64)| sp(z) - b * sp(roll);
+        // External loads at a stage time: V = F_in cos γ (eq. 2) and R = b_E F_in cos γ + M_t
+        // (eq. 3, 9, 10).
+        let loads = |inertial_force: f64, torque: f64| {
+            let vertical = inertial_force * self.inertial_vertical_factor;
+            (vertical, self.inertial_roll_arm_m * vertical + torque)
+        };
+        // The mount-rate acceleration the loads cause, V/M − b_i R/I.
+        let load_acceleration = |(vertical, moment): (f64, f64)| {
+            sp(vertical * self.inverse_mass) - b * sp(moment * self.inverse_roll_inertia)
+        };
+        // The body (eq. 2, 3) is advanced from the stage forces with the RK4 weights:
+        // Z += dt·Z' + dt²/6·(a1 + a2 + a3) and Z' += dt/6·(a1 + 2a2 + 2a3 + a4), with
+        // a_k = (V_k − Σ_i F_ik)/M, and the same for φ with (R_k + Σ_i b_i F_ik)/I. It is kept
+        // as four lanes whose sum is the body coordinate (the lane-wise update is linear),
+        // so no per-step horizontal sums are needed.
+        let body_z_scale = sp(dt * sixth * self.inverse_mass);
+        let body_z_rate_scale = sp(sixth * self.inverse_mass);
+        let body_roll_scale = sp(dt * sixth * self.inverse_roll_inertia) * b;
+        let body_roll_rate_scale = sp(sixth * self.inverse_roll_inertia) * b;
+        let body_roll_load_scale = sp(dt * sixth * self.inverse_roll_inertia);
+        let body_roll_rate_load_scale = sp(sixth * self.inverse_roll_inertia);
+        let first_lane = |value: f64| V::from_array([value, 0.0, 0.0, 0.0]);
 
-        let mut s = o.initial_state.to_array();
-        let mut frame_z = draw_z(&mut frame_z_rng);
-        let mut frame_roll = draw_roll(&mut frame_roll_rng);
+        let s0 = o.initial_state;
+        // Body displacement and rate at the mounts: the state the stages are evaluated on.
+        let mut x = sp(s0.z_m) - b * sp(s0.roll_rad);
+        let mut u = sp(s0.z_rate_m_per_s) - b * sp(s0.roll_rate_rad_per_s);
+        let mut body_z = first_lane(s0.z_m);
+        let mut body_z_rate = first_lane(s0.z_rate_m_per_s);
+        let mut body_roll = first_lane(s0.roll_rad);
+        let mut body_roll_rate = first_lane(s0.roll_rate_rad_per_s);
+        // The frame samples n, n + 1 and n + 2 (drawn one step ahead, so that the next
+        // step's frame rate is known before this step ends).
+        let mut frame_sample = draw_frame();
+        let mut frame_sample_next = draw_frame();
+        let mut frame_start = frame_at_mounts(frame_sample);
+        let mut frame_end = frame_at_mounts(frame_sample_next);
+        let mut v1 = u - (frame_end - frame_start) * sp(inverse_dt);
         // (cos 2ωt, sin 2ωt) at the start of the step, advanced by rotation.
         let mut phase = (1.0, 0.0);
         let mut heat_energy = 0.0;
-        let mut damping_energy = 0.0;
+        let mut damping_work = sp(0.0);
         // Shifted sums for mean / variance (shift = first value, against cancellation).
         let mut shift = 0.0;
         let (mut sum, mut sum_sq) = (0.0, 0.0);
         let (mut min, mut max) = (f64::INFINITY, f64::NEG_INFINITY);
 
         for n in 0..o.steps {
-            let next_z = draw_z(&mut frame_z_rng);
-            let next_roll = draw_roll(&mut frame_roll_rng);
-            let torque = if self.torque_random_nm == 0.0 && self.torque_base_nm == 0.0 {
-                0.0
-            } else {
+            let frame_sample_after = draw_frame();
+            let torque = if torque_on {
                 self.torque_base_nm + self.torque_random_nm * torque_rng.next_unit()
+            } else {
+                0.0
             };
-            let z_rate = (next_z - frame_z) * inverse_dt;
-            let roll_rate = (next_roll - frame_roll) * inverse_dt;
+            // The frame is linear within the step (MODEL.md): middle value per mount.
+            let frame_middle = sp(0.5) * (frame_start + frame_end);
+            let frame_after = frame_at_mounts(frame_sample_after);
+            let frame_rate_next = (frame_after - frame_end) * sp(inverse_dt);
             let middle_phase = rotate(phase);
             let end_phase = rotate(middle_phase);
             let amplitude = self.inertial_amplitude_n;
             let force_start = amplitude * phase.0;
-            let b = &self.lever_m;
+            let load_start = loads(force_start, torque);
+            let load_middle = loads(amplitude * middle_phase.0, torque);
+            let load_end = loads(amplitude * end_phase.0, torque);
+            let acceleration_start = load_acceleration(load_start);
+            let acceleration_middle = load_acceleration(load_middle);
+            let free_1 = sp(half) * acceleration_start;
+            let free_2 = sp(half) * acceleration_middle;
+            let free_3 = sp(dt) * acceleration_middle;
+            let free_4 = sp(sixth) * load_acceleration(load_end);
 
-            // Everything of the step that does not depend on the stages, per mount (eq. 6/7):
-            // body displacement and rate at the mount, frame displacement and rate.
-            let body_deformation = lanes(|i| s[0] - b[i] * s[2]);
-            let body_rate = lanes(|i| s[1] - b[i] * s[3]);
-            let frame_rate = lanes(|i| z_rate - b[i] * roll_rate);
-            let middle_z = 0.5 * (frame_z + next_z);
-            let middle_roll = 0.5 * (frame_roll + next_roll);
-            let offset_start = lanes(|i| body_deformation[i] - (frame_z - b[i] * frame_roll));
-            let offset_middle = lanes(|i| body_deformation[i] - (middle_z - b[i] * middle_roll));
-            let offset_end = lanes(|i| body_deformation[i] - (next_z - b[i] * next_roll));
-            // External loads at the stage times: F_in cos γ (eq. 2) and b_E F_in cos γ + M_t
-            // (eq. 3, 9, 10), and the mount-rate acceleration they cause, V/M − b_i R/I.
-            let loads = |inertial_force: f64| {
-                let vertical = inertial_force * self.inertial_vertical_factor;
-                (vertical, self.inertial_roll_arm_m * vertical + torque)
-            };
-            let (vertical_start, moment_start) = loads(force_start);
-            let (vertical_middle, moment_middle) = loads(amplitude * middle_phase.0);
-            let (vertical_end, moment_end) = loads(amplitude * end_phase.0);
-            let free = |vertical: f64, moment: f64, scale: f64| {
-                lanes(|i| {
-                    scale
-                        * (vertical * self.inverse_mass
-                            - b[i] * (moment * self.inverse_roll_inertia))
-                })
-            };
+            // Classic RK4 carried out on the mount deformations and rates directly: stage
+            // k+1 sees the rate v1 + q_k, q_k = scale·(free acceleration − G·F_k), and the
+            // displacement of the RK4 intermediate state. `v1 + free_k` is formed before the
+            // forces are known, which keeps it off the dependency chain.
+            let d1 = x - frame_start;
+            let (f1, damping1) = Self::mount_forces(&coefficients, d1, v1);
+            let g1 = f1.times_columns(&mobility_half);
+            let q1 = free_1 - g1;
+            let v2 = (v1 + free_1) - g1;
 
-            // Classic RK4 carried out on the mount deformations and rates directly (the
-            // body state follows below from the same stage forces): stage k+1 sees the rate
-            // v1 + (stage-k increment), the displacement of the RK4 intermediate state.
-            let v1 = lanes(|i| body_rate[i] - frame_rate[i]);
-            let d1 = offset_start;
-            let (f1, damping1) = self.mount_forces(&d1, &v1);
-            let q1 = Self::rate_increment(
-                &free(vertical_start, moment_start, half),
-                &f1,
-                &mobility_half,
-            );
+            let offset_middle = x - frame_middle;
+            let d2 = offset_middle + sp(half) * u;
+            let (f2, damping2) = Self::mount_forces(&coefficients, d2, v2);
+            let g2 = f2.times_columns(&mobility_half);
+            let q2 = free_2 - g2;
+            let v3 = (v1 + free_2) - g2;
 
-            let v2 = lanes(|i| v1[i] + q1[i]);
-            let d2 = lanes(|i| offset_middle[i] + half * body_rate[i]);
-            let (f2, damping2) = self.mount_forces(&d2, &v2);
-            let free_middle_half = free(vertical_middle, moment_middle, half);
-            let q2 = Self::rate_increment(&free_middle_half, &f2, &mobility_half);
+            let d3 = offset_middle + sp(half) * (u + q1);
+            let (f3, damping3) = Self::mount_forces(&coefficients, d3, v3);
+            let g3 = f3.times_columns(&mobility_full);
+            let q3 = free_3 - g3;
+            let v4 = (v1 + free_3) - g3;
 
-            let v3 = lanes(|i| v1[i] + q2[i]);
-            let d3 = lanes(|i| offset_middle[i] + half * (body_rate[i] + q1[i]));
-            let (f3, damping3) = self.mount_forces(&d3, &v3);
-            let q3 = Self::rate_increment(
-                &free(vertical_middle, moment_middle, dt),
-                &f3,
-                &mobility_full,
-            );
+            let d4 = (x - frame_end) + sp(dt) * (u + q2);
+            let (f4, damping4) = Self::mount_forces(&coefficients, d4, v4);
+            let g4 = f4.times_columns(&mobility_sixth);
 
-            let v4 = lanes(|i| v1[i] + q3[i]);
-            let d4 = lanes(|i| offset_end[i] + dt * (body_rate[i] + q2[i]));
-            let (f4, damping4) = self.mount_forces(&d4, &v4);
+            // RK4 update at the mounts (q1, q2 = h·a1, h·a2; q3 = dt·a3):
+            // x += dt·u + dt/6·(2q1 + 2q2 + q3), u += (q1 + 2q2 + q3)/3 + dt/6·a4.
+            let x_next = (x + sp(dt) * u) + (sp(third) * (q1 + q2) + sp(sixth) * q3);
+            let u_partial = (u + sp(ONE_THIRD) * ((q1 + q3) + sp(2.0) * q2)) + free_4;
+            let u_next = u_partial - g4;
+            let v1_next = (u_partial - frame_rate_next) - g4;
 
-            // Body accelerations of the four stages (eq. 2, 3) and the RK4 update of the
-            // state: x += dt·x' + dt²/6·(a1 + a2 + a3), x' += dt/6·(a1 + 2a2 + 2a3 + a4).
-            let z_accel = |f: &[f64; 4], vertical: f64| (vertical - sum4(*f)) * self.inverse_mass;
-            let roll_accel = |f: &[f64; 4], moment: f64| {
-                (sum4(lanes(|i| b[i] * f[i])) + moment) * self.inverse_roll_inertia
-            };
-            let za = [
-                z_accel(&f1, vertical_start),
-                z_accel(&f2, vertical_middle),
-                z_accel(&f3, vertical_middle),
-                z_accel(&f4, vertical_end),
-            ];
-            let ra = [
-                roll_accel(&f1, moment_start),
-                roll_accel(&f2, moment_middle),
-                roll_accel(&f3, moment_middle),
-                roll_accel(&f4, moment_end),
-            ];
-            let next = [
-                s[0] + dt * s[1] + dt * sixth * (za[0] + za[1] + za[2]),
-                s[1] + sixth * (za[0] + 2.0 * za[1] + 2.0 * za[2] + za[3]),
-                s[2] + dt * s[3] + dt * sixth * (ra[0] + ra[1] + ra[2]),
-                s[3] + sixth * (ra[0] + 2.0 * ra[1] + 2.0 * ra[2] + ra[3]),
-            ];
+            // The body, as lanes (see above).
+            let forces_123 = (f1 + f2) + f3;
+            let forces_1221 = (f1 + f4) + sp(2.0) * (f2 + f3);
+            let quarter = |(vertical, moment): (f64, f64)| (0.25 * vertical, 0.25 * moment);
+            let (vertical_123, moment_123) = quarter((
+                (load_start.0 + load_middle.0) + load_middle.0,
+                (load_start.1 + load_middle.1) + load_middle.1,
+            ));
+            let (vertical_1221, moment_1221) = quarter((
+                (load_start.0 + load_end.0) + 4.0 * load_middle.0,
+                (load_start.1 + load_end.1) + 4.0 * load_middle.1,
+            ));
+            let body_z_next =
+                (body_z + sp(dt) * body_z_rate) + body_z_scale * (sp(vertical_123) - forces_123);
+            let body_z_rate_next =
+                body_z_rate + body_z_rate_scale * (sp(vertical_1221) - forces_1221);
+            let body_roll_next = (body_roll + sp(dt) * body_roll_rate)
+                + (body_roll_scale * forces_123 + body_roll_load_scale * sp(moment_123));
+            let body_roll_rate_next = body_roll_rate
+                + (body_roll_rate_scale * forces_1221
+                    + body_roll_rate_load_scale * sp(moment_1221));
 
             // Heat flux P = Σ F_i Δ'_i (eq. 12) at the stages, weighted 1-2-2-1 / 6.
-            let flux = |f: &[f64; 4], v: &[f64; 4]| lanes(|i| f[i] * v[i]);
-            let (p1, p2, p3, p4) = (
-                flux(&f1, &v1),
-                flux(&f2, &v2),
-                flux(&f3, &v3),
-                flux(&f4, &v4),
-            );
-            let mount_heat_flux_w =
-                lanes(|i| ONE_SIXTH * (p1[i] + 2.0 * p2[i] + 2.0 * p3[i] + p4[i]));
-            let heat_flux = ONE_SIXTH * (sum4(p1) + 2.0 * sum4(p2) + 2.0 * sum4(p3) + sum4(p4));
-            let damping_flux = ONE_SIXTH
-                * (sum4(flux(&damping1, &v1))
-                    + 2.0 * sum4(flux(&damping2, &v2))
-                    + 2.0 * sum4(flux(&damping3, &v3))
-                    + sum4(flux(&damping4, &v4)));
+            let weighted = |p1: V, p2: V, p3: V, p4: V| (p1 + p4) + sp(2.0) * (p2 + p3);
+            let mount_heat_flux = sp(ONE_SIXTH) * weighted(f1 * v1, f2 * v2, f3 * v3, f4 * v4);
+            let heat_flux = mount_heat_flux.sum();
+            damping_work = damping_work
+                + sp(sixth) * weighted(damping1 * v1, damping2 * v2, damping3 * v3, damping4 * v4);
             heat_energy += dt * heat_flux;
-            damping_energy += dt * damping_flux;
 
             sink(&Sample {
                 step: n,
                 time_s: n as f64 * dt,
-                frame_z_m: frame_z,
-                frame_roll_rad: frame_roll,
+                frame_z_m: frame_sample.0,
+                frame_roll_rad: frame_sample.1,
                 inertial_force_n: force_start,
                 engine_torque_nm: torque,
                 heat_flux_w: heat_flux,
-                body_z_m: s[0],
-                body_roll_rad: s[2],
-                mount_deformation_m: d1,
-                mount_force_n: f1,
-                mount_heat_flux_w,
+                body_z_m: body_z.sum(),
+                body_roll_rad: body_roll.sum(),
+                mount_deformation_m: d1.to_array(),
+                mount_force_n: f1.to_array(),
+                mount_heat_flux_w: mount_heat_flux.to_array(),
                 heat_energy_j: heat_energy,
             })?;
 
@@ -686,12 +686,21 @@ impl Simulation {
             let centred = heat_flux - shift;
             sum += centred;
             sum_sq += centred * centred;
-            min = min.min(heat_flux);
-            max = max.max(heat_flux);
+            // (A NaN flux leaves min and max as they are; the run is then not finite anyway.)
+            min = if heat_flux < min { heat_flux } else { min };
+            max = if heat_flux > max { heat_flux } else { max };
 
-            s = next;
-            frame_z = next_z;
-            frame_roll = next_roll;
+            x = x_next;
+            u = u_next;
+            v1 = v1_next;
+            body_z = body_z_next;
+            body_z_rate = body_z_rate_next;
+            body_roll = body_roll_next;
+            body_roll_rate = body_roll_rate_next;
+            frame_sample = frame_sample_next;
+            frame_sample_next = frame_sample_after;
+            frame_start = frame_end;
+            frame_end = frame_after;
             // Keep |phase| = 1 (first-order renormalisation, no libm).
             let norm = 1.5 - 0.5 * (end_phase.0 * end_phase.0 + end_phase.1 * end_phase.1);
             phase = (end_phase.0 * norm, end_phase.1 * norm);
@@ -707,13 +716,18 @@ impl Simulation {
             dt_s: dt,
             duration_s,
             heat_energy_j: heat_energy,
-            damping_energy_j: damping_energy,
+            damping_energy_j: damping_work.sum(),
             mean_heat_flux_w: heat_energy / duration_s,
             std_heat_flux_w: variance.sqrt(),
             rms_heat_flux_w: (variance + mean_flux * mean_flux).sqrt(),
             min_heat_flux_w: min,
             max_heat_flux_w: max,
-            final_state: State::from_array(s),
+            final_state: State {
+                z_m: body_z.sum(),
+                z_rate_m_per_s: body_z_rate.sum(),
+                roll_rad: body_roll.sum(),
+                roll_rate_rad_per_s: body_roll_rate.sum(),
+            },
         })
     }
 }
