@@ -5,6 +5,7 @@ use crate::output::write_atomically;
 use crate::report::{parse_band, summary, write_csv, write_json};
 use anyhow::{bail, Context, Result};
 use clap::{Args, ValueEnum};
+use spectral::stats::Reliability;
 use spectral::{Detrend, Miso, Scaling, SpectralMatrix, Symmetry, WelchConfig, Window};
 use std::path::PathBuf;
 
@@ -135,19 +136,40 @@ pub struct Analysis {
 
 /// Run `spectral coherence`.
 pub fn run(args: CoherenceArgs) -> Result<()> {
+    // Refuse unwritable outputs before reading or computing anything.
+    let outputs = [&args.output_file, &args.json, &args.plot];
+    for path in outputs.iter().copied().flatten() {
+        crate::output::check_output_path(path)?;
+    }
+    if let Some(path) = &args.plot {
+        crate::plot::check_plot_path(path)?;
+    }
+    let stdout = std::path::Path::new("-");
+    if outputs
+        .iter()
+        .filter(|p| p.as_deref() == Some(stdout))
+        .count()
+        > 1
+    {
+        bail!("only one of -o, --json and --plot can write to stdout (-)");
+    }
     let (table, analysis) = analyse(input::CsvStream::open(&args.file)?, &args)?;
     let band = parse_band(args.band.as_deref(), analysis.matrix.settings().fs)?;
+    let reliability = Reliability::compute(&analysis.miso, analysis.matrix.settings(), args.level)
+        .context("--level")?;
     let to_stdout = args.output_file.as_deref() == Some(std::path::Path::new("-"));
     if let Some(path) = &args.output_file {
-        write_atomically(path, |out| write_csv(&analysis, out))?;
+        write_atomically(path, |out| write_csv(&analysis, &reliability, out))?;
     }
     if let Some(path) = &args.json {
-        write_atomically(path, |out| write_json(&table, &analysis, band, out))?;
+        write_atomically(path, |out| {
+            write_json(&table, &analysis, &reliability, band, out)
+        })?;
     }
     if let Some(path) = &args.plot {
         crate::plot::coherence_plot(path, &analysis, args.log_frequency)?;
     }
-    let summary = summary(&table, &analysis, band);
+    let summary = summary(&table, &analysis, &reliability, band);
     if to_stdout {
         eprint!("{summary}");
     } else {

@@ -4,6 +4,7 @@ use crate::coherence::Analysis;
 use crate::input::RecordInfo;
 use crate::output::push_float;
 use anyhow::{bail, Context, Result};
+use spectral::stats::Reliability;
 use std::io::Write;
 
 /// The summary band `[lo, hi]` in Hz; default everything above DC.
@@ -36,49 +37,120 @@ pub fn parse_band(text: Option<&str>, fs: f64) -> Result<(f64, f64)> {
 }
 
 /// Columns of the per-bin CSV: name and values, in order.
-fn csv_columns(analysis: &Analysis) -> Vec<(String, Vec<f64>)> {
+///
+/// The contract's columns first (`frequency_hz, output_psd, ordinary_<X>…, partial_<X>…,
+/// multiple`), then the statistics of each (`_lo`/`_hi` confidence limits, significance
+/// levels, normalised random errors, bias-corrected values), then the other conditioned
+/// quantities.
+fn csv_columns(analysis: &Analysis, reliability: &Reliability) -> Vec<(String, Vec<f64>)> {
     let miso = &analysis.miso;
+    let r = reliability;
     let names = &analysis.input_names;
-    let mut columns = vec![
-        ("frequency_hz".to_string(), miso.frequencies.clone()),
-        ("output_psd".to_string(), miso.output_psd.clone()),
+    let mut columns: Vec<(String, Vec<f64>)> = vec![
+        ("frequency_hz".into(), miso.frequencies.clone()),
+        ("output_psd".into(), miso.output_psd.clone()),
     ];
-    let mut per_input = |prefix: &str, suffix: &str, values: &[Vec<f64>]| {
+    let per_input = |columns: &mut Vec<(String, Vec<f64>)>, pattern: &str, values: &[Vec<f64>]| {
         for (name, values) in names.iter().zip(values) {
-            columns.push((format!("{prefix}{name}{suffix}"), values.clone()));
+            columns.push((pattern.replace("{}", name), values.clone()));
         }
     };
-    per_input("ordinary_", "", &miso.ordinary);
-    per_input("partial_", "", &miso.partial);
-    columns.push(("multiple".to_string(), miso.multiple.clone()));
-    let mut per_input = |prefix: &str, suffix: &str, values: &[Vec<f64>]| {
-        for (name, values) in names.iter().zip(values) {
-            columns.push((format!("{prefix}{name}{suffix}"), values.clone()));
+    per_input(&mut columns, "ordinary_{}", &miso.ordinary);
+    per_input(&mut columns, "partial_{}", &miso.partial);
+    columns.push(("multiple".into(), miso.multiple.clone()));
+    for (name, lo, hi) in [
+        ("ordinary", &r.ordinary_lo, &r.ordinary_hi),
+        ("partial", &r.partial_lo, &r.partial_hi),
+    ] {
+        for (input, (lo, hi)) in names.iter().zip(lo.iter().zip(hi)) {
+            columns.push((format!("{name}_{input}_lo"), lo.clone()));
+            columns.push((format!("{name}_{input}_hi"), hi.clone()));
         }
-    };
-    per_input("partial_all_others_", "", &miso.partial_all_others);
-    per_input("conditioned_psd_", "", &miso.conditioned_input_psd);
-    per_input("coherent_output_psd_", "", &miso.coherent_output_psd);
-    let frf_re: Vec<Vec<f64>> = miso
-        .conditioned_frf
-        .iter()
-        .map(|v| v.iter().map(|c| c.re).collect())
-        .collect();
-    let frf_im: Vec<Vec<f64>> = miso
-        .conditioned_frf
-        .iter()
-        .map(|v| v.iter().map(|c| c.im).collect())
-        .collect();
-    for (name, (re, im)) in names.iter().zip(frf_re.into_iter().zip(frf_im)) {
-        columns.push((format!("frf_{name}_re"), re));
-        columns.push((format!("frf_{name}_im"), im));
     }
-    columns.push(("noise_psd".to_string(), miso.noise_psd.clone()));
+    columns.push(("multiple_lo".into(), r.multiple_lo.clone()));
+    columns.push(("multiple_hi".into(), r.multiple_hi.clone()));
+    columns.push((
+        "significance_ordinary".into(),
+        r.ordinary_significance.clone(),
+    ));
+    per_input(&mut columns, "significance_{}", &r.partial_significance);
+    columns.push((
+        "significance_multiple".into(),
+        r.multiple_significance.clone(),
+    ));
+    columns.push(("averages".into(), r.averages_per_bin.clone()));
+    per_input(&mut columns, "ordinary_{}_random_error", &r.ordinary_error);
+    per_input(&mut columns, "partial_{}_random_error", &r.partial_error);
+    columns.push(("multiple_random_error".into(), r.multiple_error.clone()));
+    columns.push(("output_psd_random_error".into(), r.output_psd_error.clone()));
+    per_input(
+        &mut columns,
+        "partial_{}_bias_corrected",
+        &r.partial_bias_corrected,
+    );
+    columns.push((
+        "multiple_bias_corrected".into(),
+        r.multiple_bias_corrected.clone(),
+    ));
+    per_input(
+        &mut columns,
+        "partial_all_others_{}",
+        &miso.partial_all_others,
+    );
+    per_input(
+        &mut columns,
+        "partial_all_others_{}_lo",
+        &r.partial_all_others_lo,
+    );
+    per_input(
+        &mut columns,
+        "partial_all_others_{}_hi",
+        &r.partial_all_others_hi,
+    );
+    columns.push((
+        "significance_all_others".into(),
+        r.partial_all_others_significance.clone(),
+    ));
+    per_input(
+        &mut columns,
+        "conditioned_psd_{}",
+        &miso.conditioned_input_psd,
+    );
+    per_input(
+        &mut columns,
+        "coherent_output_psd_{}",
+        &miso.coherent_output_psd,
+    );
+    per_input(
+        &mut columns,
+        "coherent_output_psd_{}_random_error",
+        &r.coherent_output_error,
+    );
+    for (i, name) in names.iter().enumerate() {
+        let frf = &miso.conditioned_frf[i];
+        columns.push((format!("frf_{name}_re"), frf.iter().map(|c| c.re).collect()));
+        columns.push((format!("frf_{name}_im"), frf.iter().map(|c| c.im).collect()));
+        columns.push((
+            format!("frf_{name}_magnitude_random_error"),
+            r.frf_magnitude_error[i].clone(),
+        ));
+        columns.push((
+            format!("frf_{name}_phase_sd_rad"),
+            r.frf_phase_error_rad[i].clone(),
+        ));
+    }
+    columns.push(("noise_psd".into(), miso.noise_psd.clone()));
+    columns.push(("noise_psd_random_error".into(), r.noise_psd_error.clone()));
     columns
 }
 
-pub fn write_csv(analysis: &Analysis, out: &mut dyn Write) -> Result<()> {
-    let columns = csv_columns(analysis);
+/// The per-bin CSV: a header row, then one row per one-sided bin; floats round-trip.
+pub fn write_csv(
+    analysis: &Analysis,
+    reliability: &Reliability,
+    out: &mut dyn Write,
+) -> Result<()> {
+    let columns = csv_columns(analysis, reliability);
     let header: Vec<&str> = columns.iter().map(|(name, _)| name.as_str()).collect();
     writeln!(out, "{}", header.join(","))?;
     let mut line = String::with_capacity(columns.len() * 24);
@@ -117,14 +189,32 @@ fn min_mean_max(values: &[f64], bins: &[usize]) -> (f64, f64, f64, usize) {
     (min, sum / count as f64, max, nan)
 }
 
-/// The human summary.
-pub fn summary(table: &RecordInfo, analysis: &Analysis, band: (f64, f64)) -> String {
+/// Bins whose frequency lies in `band`.
+fn band_bins(frequencies: &[f64], band: (f64, f64)) -> Vec<usize> {
+    (0..frequencies.len())
+        .filter(|&k| frequencies[k] >= band.0 && frequencies[k] <= band.1)
+        .collect()
+}
+
+/// How many of `bins` have `values` above `levels` (NaN is not above).
+fn count_above(values: &[f64], levels: &[f64], bins: &[usize]) -> usize {
+    bins.iter().filter(|&&k| values[k] > levels[k]).count()
+}
+
+/// The human summary: settings, averages, significance levels, and per input the
+/// min/mean/max of ordinary and partial coherence over the band with the number of bins in
+/// which the partial coherence is significant.
+pub fn summary(
+    table: &RecordInfo,
+    analysis: &Analysis,
+    reliability: &Reliability,
+    band: (f64, f64),
+) -> String {
     use std::fmt::Write as _;
     let miso = &analysis.miso;
+    let r = reliability;
     let settings = analysis.matrix.settings();
-    let bins: Vec<usize> = (0..miso.frequencies.len())
-        .filter(|&k| miso.frequencies[k] >= band.0 && miso.frequencies[k] <= band.1)
-        .collect();
+    let bins = band_bins(&miso.frequencies, band);
     let mut s = String::new();
     let rows = table.rows();
     let _ = writeln!(s, "spectral coherence: {}", table.source);
@@ -136,14 +226,14 @@ pub fn summary(table: &RecordInfo, analysis: &Analysis, band: (f64, f64)) -> Str
     );
     let _ = writeln!(
         s,
-        "  {rows} samples at {} Hz ({} s); {} window, nperseg {}, noverlap {}, nfft {}, detrend {:?}",
+        "  {rows} samples at {} Hz ({} s); {} window, nperseg {}, noverlap {}, nfft {}, detrend {}",
         settings.fs,
         rows as f64 / settings.fs,
         settings.window_kind,
         settings.nperseg,
         settings.noverlap,
         settings.nfft,
-        settings.detrend
+        format!("{:?}", settings.detrend).to_lowercase()
     );
     let (band_lo, band_hi) = match (bins.first(), bins.last()) {
         (Some(&a), Some(&b)) => (miso.frequencies[a], miso.frequencies[b]),
@@ -151,12 +241,25 @@ pub fn summary(table: &RecordInfo, analysis: &Analysis, band: (f64, f64)) -> Str
     };
     let _ = writeln!(
         s,
-        "  averages: {} segments; band {} to {} Hz ({} bins, resolution {} Hz)",
-        miso.segments,
-        band_lo,
-        band_hi,
+        "  averages: n_s = {} segments, n_d = {:.1} equivalent independent averages (Welch, window overlap)",
+        miso.segments, r.equivalent_averages
+    );
+    let _ = writeln!(
+        s,
+        "  band {band_lo} to {band_hi} Hz: {} bins, resolution {} Hz",
         bins.len(),
         settings.fs / settings.nfft as f64
+    );
+    let level_percent = 100.0 * r.level;
+    let interior = bins
+        .iter()
+        .copied()
+        .find(|&k| r.averages_per_bin[k] == r.equivalent_averages)
+        .unwrap_or(0);
+    let _ = writeln!(
+        s,
+        "  a coherence below its significance level is indistinguishable from 0 at α = {:.3}; {level_percent:.0} % intervals in the CSV/JSON",
+        r.alpha
     );
     let width = analysis
         .input_names
@@ -167,23 +270,40 @@ pub fn summary(table: &RecordInfo, analysis: &Analysis, band: (f64, f64)) -> Str
         .max(8);
     let _ = writeln!(
         s,
-        "\n  {:width$}  {:>26}  {:>26}",
-        "input", "ordinary min / mean / max", "partial min / mean / max"
+        "\n  {:width$}  {:>26}  {:>26}  {:>9}  partial significant in",
+        "input", "ordinary min / mean / max", "partial min / mean / max", "sig.level"
     );
     let format3 =
         |(min, mean, max, _): (f64, f64, f64, usize)| format!("{min:>8.4} {mean:>8.4} {max:>8.4}");
     for (i, name) in analysis.input_names.iter().enumerate() {
         let ordinary = min_mean_max(&miso.ordinary[i], &bins);
         let partial = min_mean_max(&miso.partial[i], &bins);
+        let significant = count_above(&miso.partial[i], &r.partial_significance[i], &bins);
         let _ = writeln!(
             s,
-            "  {name:width$}  {:>26}  {:>26}",
+            "  {name:width$}  {:>26}  {:>26}  {:>9.4}  {significant} of {} bins",
             format3(ordinary),
-            format3(partial)
+            format3(partial),
+            r.partial_significance[i][interior],
+            bins.len()
         );
     }
     let multiple = min_mean_max(&miso.multiple, &bins);
-    let _ = writeln!(s, "  {:width$}  {:>26}", "multiple", format3(multiple));
+    let significant = count_above(&miso.multiple, &r.multiple_significance, &bins);
+    let _ = writeln!(
+        s,
+        "  {:width$}  {:>26}  {:>26}  {:>9.4}  {significant} of {} bins",
+        "multiple",
+        format3(multiple),
+        "",
+        r.multiple_significance[interior],
+        bins.len()
+    );
+    let _ = writeln!(
+        s,
+        "  (sig.level of the i-th input's partial coherence uses n_d − (i − 1) averages; ordinary: {:.4})",
+        r.ordinary_significance[interior]
+    );
     for line in warning_lines(analysis) {
         let _ = writeln!(s, "  {line}");
     }
@@ -244,6 +364,7 @@ pub fn warning_lines(analysis: &Analysis) -> Vec<String> {
 pub fn write_json(
     table: &RecordInfo,
     analysis: &Analysis,
+    reliability: &Reliability,
     band: (f64, f64),
     out: &mut dyn Write,
 ) -> Result<()> {
@@ -251,7 +372,7 @@ pub fn write_json(
     let settings = analysis.matrix.settings();
     let miso = &analysis.miso;
     let mut bins = Map::new();
-    for (name, values) in csv_columns(analysis) {
+    for (name, values) in csv_columns(analysis, reliability) {
         let values: Vec<Value> = values
             .iter()
             .map(|&v| if v.is_finite() { json!(v) } else { Value::Null })
@@ -276,6 +397,9 @@ pub fn write_json(
             "frequency_resolution_hz": settings.fs / settings.nfft as f64,
         },
         "segments": miso.segments,
+        "equivalent_averages": reliability.equivalent_averages,
+        "confidence_level": reliability.level,
+        "significance_alpha": reliability.alpha,
         "summary_band_hz": [band.0, band.1],
         "bins": Value::Object(bins),
         "warnings": {

@@ -1,40 +1,10 @@
 //! End-to-end tests of `spectral coherence`: the real binary in temporary directories.
 
-use std::path::{Path, PathBuf};
-use std::process::{Command, Output};
+mod common;
 
-fn spectral(args: &[&str], dir: &Path) -> Output {
-    Command::new(env!("CARGO_BIN_EXE_spectral"))
-        .args(args)
-        .current_dir(dir)
-        .output()
-        .expect("the binary runs")
-}
+use common::{data, read_csv, spectral, stderr};
 
-fn data(name: &str) -> PathBuf {
-    Path::new(env!("CARGO_MANIFEST_DIR"))
-        .join("tests/data")
-        .join(name)
-}
-
-fn stderr(output: &Output) -> String {
-    String::from_utf8_lossy(&output.stderr).into_owned()
-}
-
-fn read_csv(path: &Path) -> (Vec<String>, Vec<Vec<f64>>) {
-    let text = std::fs::read_to_string(path).unwrap();
-    let mut lines = text.lines().filter(|l| !l.starts_with('#'));
-    let header = lines
-        .next()
-        .unwrap()
-        .split(',')
-        .map(str::to_string)
-        .collect();
-    let rows = lines
-        .map(|l| l.split(',').map(|v| v.parse::<f64>().unwrap()).collect())
-        .collect();
-    (header, rows)
-}
+use std::process::Command;
 
 #[test]
 fn matches_scipy_on_a_committed_file_with_no_options_but_nperseg() {
@@ -381,4 +351,136 @@ fn help_lists_every_option() {
     ] {
         assert!(help.contains(option), "{option} missing from help");
     }
+}
+
+#[test]
+fn statistics_columns_intervals_and_significance_follow_the_contract_columns() {
+    let dir = tempfile::tempdir().unwrap();
+    let input = data("miso_small.csv");
+    let out = spectral(
+        &[
+            "coherence",
+            input.to_str().unwrap(),
+            "--nperseg",
+            "256",
+            "-o",
+            "out.csv",
+            "--json",
+            "out.json",
+        ],
+        dir.path(),
+    );
+    assert!(out.status.success(), "{}", stderr(&out));
+    let (header, rows) = read_csv(&dir.path().join("out.csv"));
+    let column = |name: &str| {
+        header
+            .iter()
+            .position(|h| h == name)
+            .unwrap_or_else(|| panic!("no column {name}"))
+    };
+    // Contract columns first, statistics after them.
+    assert!(column("ordinary_engine_n_lo") > column("multiple"));
+    // Welch's n_d for a periodic Hann window at 50 % overlap is 18·n²/(19·n − 1) (the window
+    // correlation at half a segment is exactly 1/6), so the ordinary coherence's 95 %
+    // significance level is 1 − 0.05^(1/(n_d − 1)).
+    let segments = 22.0;
+    let n_d = 18.0 * segments * segments / (19.0 * segments - 1.0);
+    let expected_significance = 1.0 - 0.05f64.powf(1.0 / (n_d - 1.0));
+    for row in &rows[1..rows.len() - 1] {
+        assert!((row[column("averages")] - n_d).abs() < 1e-9);
+        assert!((row[column("significance_ordinary")] - expected_significance).abs() < 1e-12);
+        // the first input's partial is conditioned on nothing: same level as ordinary
+        assert!((row[column("significance_engine_n")] - expected_significance).abs() < 1e-12);
+        // the second is conditioned on one input: a higher level
+        assert!(row[column("significance_road_m")] > expected_significance);
+        for name in [
+            "ordinary_engine_n",
+            "ordinary_road_m",
+            "partial_engine_n",
+            "partial_road_m",
+            "multiple",
+        ] {
+            let (lo, value, hi) = (
+                row[column(&format!("{name}_lo"))],
+                row[column(name)],
+                row[column(&format!("{name}_hi"))],
+            );
+            assert!(
+                (0.0..=1.0).contains(&lo) && lo <= value && value <= hi && hi <= 1.0,
+                "{name}: {lo} {value} {hi}"
+            );
+        }
+    }
+    let summary = String::from_utf8_lossy(&out.stdout);
+    assert!(summary.contains("n_s = 22 segments"), "{summary}");
+    assert!(summary.contains(&format!("n_d = {n_d:.1}")), "{summary}");
+    assert!(summary.contains("of 128 bins"), "{summary}");
+    let json: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(dir.path().join("out.json")).unwrap())
+            .unwrap();
+    assert_eq!(json["segments"], 22);
+    assert!((json["equivalent_averages"].as_f64().unwrap() - n_d).abs() < 1e-9);
+    assert_eq!(json["inputs"][1], "road_m");
+    let bins = json["bins"].as_object().unwrap();
+    assert_eq!(
+        bins.keys().take(7).collect::<Vec<_>>(),
+        header.iter().take(7).collect::<Vec<_>>()
+    );
+    assert_eq!(bins["partial_road_m"].as_array().unwrap().len(), rows.len());
+}
+
+#[test]
+fn a_bad_plot_path_is_refused_before_any_file_is_written_and_outputs_are_readable() {
+    use std::os::unix::fs::PermissionsExt;
+    let dir = tempfile::tempdir().unwrap();
+    let input = data("miso_small.csv");
+    let input = input.to_str().unwrap();
+    let out = spectral(
+        &[
+            "coherence",
+            input,
+            "--nperseg",
+            "256",
+            "-o",
+            "out.csv",
+            "--plot",
+            "plot.png",
+        ],
+        dir.path(),
+    );
+    assert_eq!(out.status.code(), Some(2));
+    assert!(stderr(&out).contains("plot.png"), "{}", stderr(&out));
+    assert_eq!(
+        std::fs::read_dir(dir.path()).unwrap().count(),
+        0,
+        "a file was left behind"
+    );
+    let out = spectral(
+        &[
+            "coherence",
+            input,
+            "--nperseg",
+            "256",
+            "-o",
+            "out.csv",
+            "--plot",
+            "plot.svg",
+        ],
+        dir.path(),
+    );
+    assert!(out.status.success(), "{}", stderr(&out));
+    let svg = std::fs::read_to_string(dir.path().join("plot.svg")).unwrap();
+    assert!(
+        svg.starts_with("<svg") && svg.contains("road_m"),
+        "plot lacks the series"
+    );
+    let mode = std::fs::metadata(dir.path().join("out.csv"))
+        .unwrap()
+        .permissions()
+        .mode();
+    assert_ne!(
+        mode & 0o044,
+        0,
+        "output mode {mode:o} is not readable by others"
+    );
 }
