@@ -5,8 +5,10 @@ use crate::output::{push_float, write_atomically};
 use anyhow::{bail, Context, Result};
 use clap::{Args, ValueEnum};
 use sim::{mount_mask, MountKind, Options, Params, Sample, Simulation, Summary};
+use std::collections::BTreeMap;
 use std::io::Write;
 use std::path::PathBuf;
+use std::sync::{mpsc, Mutex};
 
 /// The built-in parameter file (`data/fap1314.toml`), used without `--params`.
 const DEFAULT_PARAMS: &str = include_str!("../data/fap1314.toml");
@@ -181,39 +183,125 @@ fn header(extra: bool) -> String {
     line
 }
 
-/// Stream every sample into `writer` as a CSV row (one reused line buffer, ryu formatting).
-fn write_csv(simulation: &Simulation, extra: bool, writer: &mut dyn Write) -> Result<Summary> {
-    writer.write_all(header(extra).as_bytes())?;
-    let mut line = String::with_capacity(512);
-    let summary = simulation.run(|sample: &Sample| {
-        line.clear();
-        let mut push = |value: f64| {
-            push_float(&mut line, value);
-            line.push(',');
-        };
-        push(sample.time_s);
-        push(sample.frame_z_m);
-        push(sample.frame_roll_rad);
-        push(sample.inertial_force_n);
-        push(sample.engine_torque_nm);
-        push(sample.heat_flux_w);
-        if extra {
-            push(sample.body_z_m);
-            push(sample.body_roll_rad);
-            for values in [
-                &sample.mount_deformation_m,
-                &sample.mount_force_n,
-                &sample.mount_heat_flux_w,
-            ] {
-                for &value in values {
-                    push(value);
-                }
-            }
-            push(sample.heat_energy_j);
+/// Values per block handed to a formatting thread (8192 rows of six columns, about 1 MB of
+/// text).
+const BLOCK_VALUES: usize = 49_152;
+
+/// The values of one CSV row of `sample`, in header order, appended to `values`.
+fn push_row(values: &mut Vec<f64>, sample: &Sample, extra: bool) {
+    values.extend_from_slice(&[
+        sample.time_s,
+        sample.frame_z_m,
+        sample.frame_roll_rad,
+        sample.inertial_force_n,
+        sample.engine_torque_nm,
+        sample.heat_flux_w,
+    ]);
+    if extra {
+        values.extend_from_slice(&[sample.body_z_m, sample.body_roll_rad]);
+        values.extend_from_slice(&sample.mount_deformation_m);
+        values.extend_from_slice(&sample.mount_force_n);
+        values.extend_from_slice(&sample.mount_heat_flux_w);
+        values.push(sample.heat_energy_j);
+    }
+}
+
+/// CSV text of a block of rows (`columns` values each): shortest round-trip floats (ryu).
+fn format_block(values: &[f64], columns: usize) -> String {
+    let mut text = String::with_capacity(values.len() * 24);
+    for row in values.chunks_exact(columns) {
+        for &value in row {
+            push_float(&mut text, value);
+            text.push(',');
         }
-        line.pop();
-        line.push('\n');
-        writer.write_all(line.as_bytes())
+        text.pop();
+        text.push('\n');
+    }
+    text
+}
+
+/// Write the blocks of `pending` that are next in order, advancing `next`.
+fn write_in_order(
+    pending: &mut BTreeMap<u64, String>,
+    next: &mut u64,
+    writer: &mut dyn Write,
+) -> std::io::Result<()> {
+    while let Some(text) = pending.remove(next) {
+        writer.write_all(text.as_bytes())?;
+        *next += 1;
+    }
+    Ok(())
+}
+
+/// Stream every sample into `writer` as CSV rows.
+///
+/// Formatting the floats costs several times more than the RK4 step, so the simulation
+/// (this thread) hands blocks of raw rows ([`BLOCK_VALUES`] values) to formatting threads, one per core,
+/// and writes the returned text in block order: the bytes are the same whatever the number
+/// of threads. Channels are bounded, so memory stays a few blocks whatever `--steps` is, and
+/// a slow writer slows the simulation down rather than queueing text.
+fn write_csv(simulation: &Simulation, extra: bool, writer: &mut dyn Write) -> Result<Summary> {
+    let header = header(extra);
+    writer.write_all(header.as_bytes())?;
+    // push_row writes the header's columns; a test checks every row has them all.
+    let columns = header.split(',').count();
+    let block_len = BLOCK_VALUES / columns * columns;
+    let workers = std::thread::available_parallelism()
+        .map_or(1, |n| n.get())
+        .min(4);
+    let (raw_sender, raw_receiver) = mpsc::sync_channel::<(u64, Vec<f64>)>(workers);
+    let raw_receiver = Mutex::new(raw_receiver);
+    let summary = std::thread::scope(|scope| -> std::io::Result<Summary> {
+        // Moved in, so that every way out of this closure drops it and the workers stop.
+        let raw_sender = raw_sender;
+        let (text_sender, text_receiver) = mpsc::channel::<(u64, String)>();
+        for _ in 0..workers {
+            let (raw_receiver, text_sender) = (&raw_receiver, text_sender.clone());
+            scope.spawn(move || loop {
+                // A poisoned lock means another worker panicked; the scope re-raises it.
+                let next = match raw_receiver.lock() {
+                    Ok(receiver) => receiver.recv(),
+                    Err(_) => return,
+                };
+                let Ok((index, values)) = next else { return };
+                if text_sender
+                    .send((index, format_block(&values, columns)))
+                    .is_err()
+                {
+                    return;
+                }
+            });
+        }
+        drop(text_sender);
+
+        // Text blocks that arrived out of order, and the index of the next one to write.
+        let mut pending = BTreeMap::new();
+        let mut next_to_write = 0u64;
+        let lost = || std::io::Error::other("a CSV formatting thread stopped");
+        let mut block = Vec::with_capacity(block_len);
+        let mut blocks_sent = 0u64;
+        let summary = simulation.run(|sample: &Sample| -> std::io::Result<()> {
+            push_row(&mut block, sample, extra);
+            if block.len() == block_len {
+                let full = std::mem::replace(&mut block, Vec::with_capacity(block_len));
+                raw_sender.send((blocks_sent, full)).map_err(|_| lost())?;
+                blocks_sent += 1;
+                pending.extend(text_receiver.try_iter());
+                write_in_order(&mut pending, &mut next_to_write, &mut *writer)?;
+            }
+            Ok(())
+        })?;
+        if !block.is_empty() {
+            raw_sender.send((blocks_sent, block)).map_err(|_| lost())?;
+            blocks_sent += 1;
+        }
+        drop(raw_sender);
+        while next_to_write < blocks_sent {
+            let (index, text) = text_receiver.recv().map_err(|_| lost())?;
+            pending.insert(index, text);
+            write_in_order(&mut pending, &mut next_to_write, &mut *writer)?;
+        }
+        Ok(summary)
     })?;
     Ok(summary)
 }
