@@ -32,6 +32,10 @@
 
 use crate::{SpectralError, SpectralMatrix};
 use num_complex::Complex64;
+use rayon::prelude::*;
+
+/// Bins conditioned per parallel task.
+const BINS_PER_TASK: usize = 512;
 
 /// Relative size of a conditioned autospectrum below which it is taken as round-off.
 pub const DEGENERATE_RELATIVE: f64 = 1e-10;
@@ -141,10 +145,48 @@ impl Miso {
                 got: matrix.segments(),
             });
         }
+        let order: Vec<usize> = inputs.iter().copied().chain([output]).collect();
+        // Bins are independent: condition fixed ranges of them in parallel and join the
+        // ranges in order. Each bin's arithmetic is the same whatever the thread count.
         let bins = matrix.bins();
+        let ranges: Vec<std::ops::Range<usize>> = (0..bins)
+            .step_by(BINS_PER_TASK)
+            .map(|start| start..(start + BINS_PER_TASK).min(bins))
+            .collect();
+        let parts: Vec<Miso> = ranges
+            .into_par_iter()
+            .map(|range| {
+                let mut part = Miso::empty(matrix, inputs, output, range.clone());
+                let mut scratch = BinScratch::new(q + 1);
+                for (local, k) in range.enumerate() {
+                    scratch.load(matrix.matrix(k), matrix.channels(), &order);
+                    part.condition_bin(local, &mut scratch);
+                }
+                part
+            })
+            .collect();
+        let mut parts = parts.into_iter();
+        let mut result = parts
+            .next()
+            .expect("a spectral matrix has at least one bin");
+        for part in parts {
+            result.append(part);
+        }
+        Ok(result)
+    }
+
+    /// An unfilled result for the bins `range` of `matrix`.
+    fn empty(
+        matrix: &SpectralMatrix,
+        inputs: &[usize],
+        output: usize,
+        range: std::ops::Range<usize>,
+    ) -> Miso {
+        let q = inputs.len();
+        let bins = range.len();
         let per_input = || vec![vec![0.0; bins]; q];
-        let mut result = Miso {
-            frequencies: matrix.frequencies().to_vec(),
+        Miso {
+            frequencies: matrix.frequencies()[range].to_vec(),
             input_channels: inputs.to_vec(),
             output_channel: output,
             segments: matrix.segments(),
@@ -163,14 +205,49 @@ impl Miso {
                 undefined_ordinary_bins: vec![0; q],
                 ..MisoWarnings::default()
             },
-        };
-        let order: Vec<usize> = inputs.iter().copied().chain([output]).collect();
-        let mut scratch = BinScratch::new(q + 1);
-        for k in 0..bins {
-            scratch.load(matrix.matrix(k), matrix.channels(), &order);
-            result.condition_bin(k, &mut scratch);
         }
-        Ok(result)
+    }
+
+    /// Append the bins of `next`, which follow those of `self`.
+    fn append(&mut self, next: Miso) {
+        fn join<T>(into: &mut [Vec<T>], from: Vec<Vec<T>>) {
+            for (a, b) in into.iter_mut().zip(from) {
+                a.extend(b);
+            }
+        }
+        self.frequencies.extend(next.frequencies);
+        self.output_psd.extend(next.output_psd);
+        join(&mut self.ordinary, next.ordinary);
+        join(&mut self.partial, next.partial);
+        join(&mut self.partial_all_others, next.partial_all_others);
+        self.multiple.extend(next.multiple);
+        join(&mut self.conditioned_input_psd, next.conditioned_input_psd);
+        join(
+            &mut self.conditioned_output_psd,
+            next.conditioned_output_psd,
+        );
+        join(&mut self.conditioned_frf, next.conditioned_frf);
+        join(&mut self.coherent_output_psd, next.coherent_output_psd);
+        self.noise_psd.extend(next.noise_psd);
+        let (w, v) = (&mut self.warnings, next.warnings);
+        for (a, b) in w
+            .degenerate_input_bins
+            .iter_mut()
+            .zip(v.degenerate_input_bins)
+        {
+            *a += b;
+        }
+        for (a, b) in w
+            .undefined_ordinary_bins
+            .iter_mut()
+            .zip(v.undefined_ordinary_bins)
+        {
+            *a += b;
+        }
+        w.noise_free_output_bins += v.noise_free_output_bins;
+        w.zero_output_bins += v.zero_output_bins;
+        w.rounded_to_one += v.rounded_to_one;
+        w.singular_bins += v.singular_bins;
     }
 
     /// Number of inputs `q`.

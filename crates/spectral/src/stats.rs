@@ -389,14 +389,25 @@ pub fn multiple_coherence_significance(n_d: f64, inputs: usize, alpha: f64) -> f
 // Confidence intervals
 // ---------------------------------------------------------------------------------------------
 
-/// Two-sided interval from the Fisher z transform with a constant bias and variance in z.
-fn fisher_interval(gamma2: f64, bias: f64, variance: f64, level: f64) -> (f64, f64) {
+/// The two-sided normal quantile `Φ⁻¹((1 + level)/2)` of a confidence level (NaN outside
+/// (0, 1)).
+fn two_sided_quantile(level: f64) -> f64 {
+    if probability(level) {
+        inverse_normal_cdf(0.5 + 0.5 * level)
+    } else {
+        f64::NAN
+    }
+}
+
+/// Two-sided interval from the Fisher z transform with a constant bias and variance in z;
+/// `quantile` is [`two_sided_quantile`] of the level.
+fn fisher_interval(gamma2: f64, bias: f64, variance: f64, quantile: f64) -> (f64, f64) {
     let g = magnitude(gamma2);
-    if g.is_nan() || !positive(variance) || !probability(level) {
+    if g.is_nan() || !positive(variance) || !positive(quantile) {
         return (f64::NAN, f64::NAN);
     }
     let z = g.atanh();
-    let half = inverse_normal_cdf(0.5 + 0.5 * level) * variance.sqrt();
+    let half = quantile * variance.sqrt();
     let centre = z - bias;
     let back = |z: f64| {
         let t = z.max(0.0).tanh();
@@ -406,21 +417,22 @@ fn fisher_interval(gamma2: f64, bias: f64, variance: f64, level: f64) -> (f64, f
 }
 
 /// Fisher-z interval of a `q`-input coherence of `m` averages (see
-/// [`multiple_coherence_interval`]); for `q = 1` B&P's constant-bias interval.
-fn fisher_interval_inputs(gamma2: f64, m: f64, q: usize, level: f64) -> (f64, f64) {
+/// [`multiple_coherence_interval`]); for `q = 1` B&P's constant-bias interval. `quantile`
+/// is [`two_sided_quantile`] of the level, computed once by the caller.
+fn fisher_interval_inputs(gamma2: f64, m: f64, q: usize, quantile: f64) -> (f64, f64) {
     let g = magnitude(gamma2);
-    if g.is_nan() || q == 0 || !positive(m - 1.0) || !probability(level) {
+    if g.is_nan() || q == 0 || !positive(m - 1.0) || !positive(quantile) {
         return (f64::NAN, f64::NAN);
     }
     let variance = 1.0 / (2.0 * (m - 1.0));
     if q == 1 {
-        return fisher_interval(gamma2, variance, variance, level);
+        return fisher_interval(gamma2, variance, variance, quantile);
     }
     if gamma2 == 1.0 {
         return (1.0, 1.0);
     }
     let extra = (q - 1) as f64 / (2.0 * m);
-    let half = inverse_normal_cdf(0.5 + 0.5 * level) * variance.sqrt();
+    let half = quantile * variance.sqrt();
     let mean = |u: f64| {
         let r = u.sqrt();
         r.atanh() + variance + extra / r
@@ -480,7 +492,12 @@ fn fisher_interval_inputs(gamma2: f64, m: f64, q: usize, level: f64) -> (f64, f6
 /// assert!(lo < 0.5 && 0.5 < hi && hi - lo < 0.4);
 /// ```
 pub fn coherence_interval(gamma2: f64, n_d: f64, conditioned_on: usize, level: f64) -> (f64, f64) {
-    fisher_interval_inputs(gamma2, n_d - conditioned_on as f64, 1, level)
+    fisher_interval_inputs(
+        gamma2,
+        n_d - conditioned_on as f64,
+        1,
+        two_sided_quantile(level),
+    )
 }
 
 /// Confidence interval `(lo, hi)` at `level` for the true multiple coherence of `inputs = q`
@@ -507,7 +524,7 @@ pub fn coherence_interval(gamma2: f64, n_d: f64, conditioned_on: usize, level: f
 /// ≈ 91 % at `n_d` ≈ 16, with this one ≈ 95 % at `n_d` ≈ 16, 64 and 255. NaN when `q = 0`
 /// or as for [`coherence_interval`].
 pub fn multiple_coherence_interval(gamma2: f64, n_d: f64, inputs: usize, level: f64) -> (f64, f64) {
-    fisher_interval_inputs(gamma2, n_d, inputs, level)
+    fisher_interval_inputs(gamma2, n_d, inputs, two_sided_quantile(level))
 }
 
 // ---------------------------------------------------------------------------------------------
@@ -793,6 +810,15 @@ impl Reliability {
             })
             .collect();
         let n = &averages_per_bin;
+        // Everything below depends on the level only through this quantile, and on the bin
+        // only through its estimate and n_d, which takes two values (interior, DC/Nyquist).
+        let quantile = two_sided_quantile(level);
+        let per_averages = |f: &dyn Fn(f64) -> f64| -> Vec<f64> {
+            let (interior, edge) = (f(n_d), f(0.5 * n_d));
+            n.iter()
+                .map(|&m| if m == n_d { interior } else { edge })
+                .collect()
+        };
         let per_input = |f: &dyn Fn(usize, usize) -> f64| -> Vec<Vec<f64>> {
             (0..q)
                 .map(|i| (0..bins).map(|k| f(i, k)).collect())
@@ -802,7 +828,10 @@ impl Reliability {
             let pairs: Vec<Vec<(f64, f64)>> = (0..q)
                 .map(|i| {
                     (0..bins)
-                        .map(|b| coherence_interval(values[i][b], n[b], k_of(i), level))
+                        .map(|b| {
+                            let m = n[b] - k_of(i) as f64;
+                            fisher_interval_inputs(values[i][b], m, 1, quantile)
+                        })
                         .collect()
                 })
                 .collect();
@@ -821,7 +850,7 @@ impl Reliability {
         let (partial_all_others_lo, partial_all_others_hi) =
             intervals(&miso.partial_all_others, &|_| q - 1);
         let multiple: Vec<(f64, f64)> = (0..bins)
-            .map(|b| multiple_coherence_interval(miso.multiple[b], n[b], q, level))
+            .map(|b| fisher_interval_inputs(miso.multiple[b], n[b], q, quantile))
             .collect();
         Ok(Reliability {
             level,
@@ -836,19 +865,14 @@ impl Reliability {
             partial_all_others_hi,
             multiple_lo: multiple.iter().map(|v| v.0).collect(),
             multiple_hi: multiple.iter().map(|v| v.1).collect(),
-            ordinary_significance: n
-                .iter()
-                .map(|&m| coherence_significance(m, 0, alpha))
+            ordinary_significance: per_averages(&|m| coherence_significance(m, 0, alpha)),
+            partial_significance: (0..q)
+                .map(|i| per_averages(&|m| coherence_significance(m, i, alpha)))
                 .collect(),
-            partial_significance: per_input(&|i, b| coherence_significance(n[b], i, alpha)),
-            partial_all_others_significance: n
-                .iter()
-                .map(|&m| coherence_significance(m, q - 1, alpha))
-                .collect(),
-            multiple_significance: n
-                .iter()
-                .map(|&m| multiple_coherence_significance(m, q, alpha))
-                .collect(),
+            partial_all_others_significance: per_averages(&|m| {
+                coherence_significance(m, q - 1, alpha)
+            }),
+            multiple_significance: per_averages(&|m| multiple_coherence_significance(m, q, alpha)),
             ordinary_error: per_input(&|i, b| coherence_random_error(miso.ordinary[i][b], n[b], 0)),
             partial_error: per_input(&|i, b| coherence_random_error(miso.partial[i][b], n[b], i)),
             multiple_error: (0..bins)

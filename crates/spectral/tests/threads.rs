@@ -1,7 +1,7 @@
 //! The cross-spectral matrix is bit for bit the same whatever the number of threads, one-shot
 //! or streamed, and for block boundaries that do and do not fall on the end of the record.
 
-use spectral::{Detrend, SpectralMatrix, WelchConfig};
+use spectral::{Detrend, Miso, SpectralMatrix, WelchConfig};
 
 fn noise(channels: usize, len: usize, seed: u64) -> Vec<Vec<f64>> {
     let mut state = seed;
@@ -103,4 +103,43 @@ fn set_sample_rate_equals_a_plan_built_with_that_rate() {
         .unwrap();
     assert!(accumulator.set_sample_rate(0.0).is_err());
     assert!(accumulator.set_sample_rate(f64::NAN).is_err());
+}
+
+#[test]
+fn conditioning_is_identical_for_1_to_3_threads() {
+    let data = noise(4, 40_000, 9);
+    let mut channels: Vec<Vec<f64>> = data.clone();
+    // make the inputs correlated and the output depend on them
+    for n in 0..channels[0].len() {
+        channels[1][n] += 0.5 * data[0][n];
+        channels[3][n] += data[0][n] - 0.7 * data[1][n] + 0.2 * data[2][n];
+    }
+    let slices: Vec<&[f64]> = channels.iter().map(|c| c.as_slice()).collect();
+    // 1025 bins: several parallel tasks and a short last one
+    let matrix = WelchConfig::new(1.0, 2048)
+        .build()
+        .unwrap()
+        .spectral_matrix(&slices)
+        .unwrap();
+    let reference = in_pool(1, || Miso::analyse(&matrix, &[0, 1, 2], 3).unwrap());
+    for threads in 2..=3 {
+        let other = in_pool(threads, || Miso::analyse(&matrix, &[0, 1, 2], 3).unwrap());
+        assert_eq!(other.frequencies, reference.frequencies);
+        for (a, b) in [
+            (&other.partial, &reference.partial),
+            (&other.ordinary, &reference.ordinary),
+            (&other.partial_all_others, &reference.partial_all_others),
+            (&other.coherent_output_psd, &reference.coherent_output_psd),
+        ] {
+            assert_eq!(a.len(), 3);
+            for (x, y) in a.iter().zip(b) {
+                assert_eq!(x.len(), 1025);
+                assert!(x.iter().zip(y).all(|(u, v)| u.to_bits() == v.to_bits()));
+            }
+        }
+        assert_eq!(other.multiple, reference.multiple);
+        assert_eq!(other.noise_psd, reference.noise_psd);
+        assert_eq!(other.conditioned_frf, reference.conditioned_frf);
+        assert_eq!(other.warnings, reference.warnings);
+    }
 }
