@@ -1,5 +1,6 @@
-//! Throughput of the FAP 1314 simulator: RK4 steps per second, summary only and with a sink
-//! that formats every sample as a CSV row (the `spectral simulate -o` path without the disk).
+//! Throughput of the FAP 1314 simulator: RK4 steps per second, summary only (the dispatched
+//! AVX2 loop and the portable one) and with a sink that formats every sample as a CSV row on
+//! one thread (`spectral simulate -o` spreads this formatting over the cores; no disk here).
 
 use criterion::{criterion_group, criterion_main, BenchmarkId, Criterion, Throughput};
 use sim::{MountKind, Options, Params, Simulation};
@@ -24,6 +25,16 @@ fn summary_only(c: &mut Criterion) {
             b.iter(|| black_box(simulation.summary()))
         });
     }
+    let simulation = simulation(MountKind::Classic);
+    group.bench_function("Classic_portable", |b| {
+        b.iter(|| {
+            black_box(
+                simulation
+                    .run_portable(|_| Ok::<(), std::convert::Infallible>(()))
+                    .expect("infallible sink"),
+            )
+        })
+    });
     group.finish();
 }
 
@@ -33,12 +44,16 @@ fn with_csv_rows(c: &mut Criterion) {
     group.sample_size(10);
     let simulation = simulation(MountKind::Classic);
     group.bench_function("classic", |b| {
-        let mut line = String::with_capacity(256);
+        // One reused text buffer, flushed (here: dropped) every 8192 rows as in the binary.
+        let mut text = String::with_capacity(1 << 20);
         let mut bytes = 0usize;
         b.iter(|| {
             simulation
                 .run(|sample| {
-                    line.clear();
+                    if sample.step % 8192 == 0 {
+                        bytes += text.len();
+                        text.clear();
+                    }
                     let mut buffer = ryu::Buffer::new();
                     for value in [
                         sample.time_s,
@@ -48,10 +63,11 @@ fn with_csv_rows(c: &mut Criterion) {
                         sample.engine_torque_nm,
                         sample.heat_flux_w,
                     ] {
-                        line.push_str(buffer.format(value));
-                        line.push(',');
+                        text.push_str(buffer.format(value));
+                        text.push(',');
                     }
-                    bytes += line.len();
+                    text.pop();
+                    text.push('\n');
                     Ok::<(), std::convert::Infallible>(())
                 })
                 .expect("infallible sink");

@@ -299,7 +299,9 @@ struct ForceCoefficients<V> {
 /// The RK4 stages are evaluated in mount coordinates: the intermediate mount rates are
 /// `v_i + h·(free_i − Σ_j G_ij F_j)` with the mobility `G_ij = 1/M + b_i b_j / I`, which is
 /// algebraically the same classic RK4 as on (Z, Z', φ, φ') but with a shorter dependency chain.
-/// The body state is advanced from the same stage forces.
+/// The mount state (body displacement and rate at each mount) is what the stages see; the
+/// body state (Z, Z', φ, φ') is advanced alongside from the same stage forces and differs from
+/// it only by rounding.
 #[derive(Debug, Clone)]
 pub struct Simulation {
     options: Options,
@@ -438,9 +440,9 @@ impl Simulation {
     /// Run and hand every step's [`Sample`] to `sink`, in order; an error from the sink stops
     /// the run and is returned. Nothing is allocated per step.
     ///
-    /// On x86-64 CPUs with AVX2 the same loop runs compiled for AVX2 (wider registers and
-    /// three-operand instructions, but no fused multiply-add and no reassociation), so the
-    /// results are bit-identical to the portable build; a test checks this.
+    /// On x86-64 CPUs with AVX2 the same (generic) loop runs with the four mounts in one
+    /// 256-bit register: the same IEEE operations in the same order, no fused multiply-add,
+    /// so the results are bit-identical to the portable build; a test checks this.
     pub fn run<F, E>(&self, sink: F) -> Result<Summary, E>
     where
         F: FnMut(&Sample) -> Result<(), E>,
@@ -463,7 +465,8 @@ impl Simulation {
         self.run_loop::<F64x4, F, E>(sink)
     }
 
-    /// The loop compiled for AVX2 (no FMA: same operations, same rounding, same bits).
+    /// The loop compiled for AVX2 with 256-bit lanes (no FMA: same operations, same
+    /// rounding, same bits as [`Simulation::run_portable`]).
     ///
     /// # Safety
     /// The CPU must support AVX2.
