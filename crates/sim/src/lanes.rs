@@ -6,6 +6,11 @@
 //! fixed order in both (no fused multiply-add, no reassociation; the lane sum and the
 //! matrix-vector product are spelled out with the same parenthesisation), so both give the
 //! same bits; a test checks this.
+//!
+//! Why intrinsics (and so `unsafe`): compiled for AVX2, the array version is split by the
+//! compiler into 128-bit and scalar pieces with many spills (about 33 ms per 524288-step run,
+//! ~430 instructions per step under callgrind); the explicit 256-bit type runs the same loop
+//! in about 20 ms.
 
 use std::ops::{Add, Mul, Sub};
 
