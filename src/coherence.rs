@@ -1,19 +1,22 @@
-//! `spectral coherence`: MISO analysis of a recorded or simulated CSV file.
+//! `spectral coherence`: MISO analysis of a recorded or simulated record (CSV, WAV or raw).
 
-use crate::input::{self, RecordInfo};
+use crate::formats::{self, InputOptions, RecordSource};
+use crate::input::RecordInfo;
 use crate::output::write_atomically;
 use crate::report::{parse_band, summary, write_csv, write_json};
+use crate::spectra::WelchOptions;
 use anyhow::{bail, Context, Result};
-use clap::{Args, ValueEnum};
+use clap::Args;
 use spectral::stats::Reliability;
-use spectral::{Detrend, Miso, Scaling, SpectralMatrix, Symmetry, WelchConfig, Window};
+use spectral::{Miso, SpectralMatrix};
 use std::path::PathBuf;
 
 /// Options of `spectral coherence`.
 #[derive(Args, Debug)]
 #[command(after_help = "\
-The file has a header row. A time column (time_s, time or t) gives the sampling rate and must \
-be uniform; without one, --fs is required. By default the output is the last column and the \
+The file is CSV with a header row, WAV, or raw f32/f64 (see Input format). In a CSV a time \
+column (time_s, time or t) gives the sampling rate and must be uniform; a WAV header gives it; \
+otherwise --fs is required. Columns (channels) are chosen by name or 1-based index. By default the output is the last column and the \
 inputs are all other columns in file order; the order of --inputs is the conditioning order.
 
 Output (-o): one CSV row per one-sided frequency bin with the columns
@@ -23,7 +26,7 @@ frf_<X>_re, frf_<X>_im..., noise_psd. The summary on stdout (stderr with -o -) g
 input, the min/mean/max of ordinary and partial coherence over the band and the number of \
 averaged segments.")]
 pub struct CoherenceArgs {
-    /// CSV file with a header row, or - for standard input.
+    /// CSV (with a header row), WAV or raw f32/f64 file, or - for standard input.
     pub file: PathBuf,
 
     /// Input columns (names or 1-based indices), comma-separated, in conditioning order.
@@ -34,46 +37,13 @@ pub struct CoherenceArgs {
     #[arg(long, value_name = "Y")]
     pub output: Option<String>,
 
-    /// Sampling frequency in Hz (required when the file has no time column).
-    #[arg(long, value_name = "HZ")]
-    pub fs: Option<f64>,
+    /// Welch options.
+    #[command(flatten)]
+    pub welch: WelchOptions,
 
-    /// Segment length in samples.
-    #[arg(long, default_value_t = 4096, value_name = "N")]
-    pub nperseg: usize,
-
-    /// Overlap of consecutive segments as a fraction of nperseg: noverlap = floor(F·nperseg).
-    #[arg(
-        long,
-        default_value_t = 0.5,
-        value_name = "F",
-        conflicts_with = "noverlap"
-    )]
-    pub overlap: f64,
-
-    /// Overlap in samples (instead of --overlap).
-    #[arg(long, value_name = "N")]
-    pub noverlap: Option<usize>,
-
-    /// FFT length, at least nperseg (segments are zero-padded) [default: nperseg].
-    #[arg(long, value_name = "N")]
-    pub nfft: Option<usize>,
-
-    /// Window: hann, hamming, blackman, boxcar, flattop, tukey[:ALPHA], kaiser:BETA.
-    #[arg(long, default_value = "hann", value_name = "W")]
-    pub window: String,
-
-    /// Use the symmetric window instead of the periodic one (scipy's fftbins=False).
-    #[arg(long)]
-    pub symmetric_window: bool,
-
-    /// Trend removed from each segment before windowing.
-    #[arg(long, value_enum, default_value_t = DetrendArg::Constant)]
-    pub detrend: DetrendArg,
-
-    /// Spectral scaling: density (units²/Hz) or spectrum (units²).
-    #[arg(long, value_enum, default_value_t = ScalingArg::Density)]
-    pub scaling: ScalingArg,
+    /// Input format options.
+    #[command(flatten)]
+    pub input: InputOptions,
 
     /// Frequency band LO:HI in Hz for the summary (either side may be empty)
     /// [default: all bins above 0 Hz].
@@ -100,26 +70,6 @@ pub struct CoherenceArgs {
     /// Confidence level of the intervals; 1 − level is the significance α.
     #[arg(long, default_value_t = 0.95, value_name = "P")]
     pub level: f64,
-}
-
-/// `--detrend` values.
-#[derive(Debug, Clone, Copy, ValueEnum)]
-pub enum DetrendArg {
-    /// No detrending.
-    None,
-    /// Subtract each segment's mean.
-    Constant,
-    /// Subtract each segment's least-squares line.
-    Linear,
-}
-
-/// `--scaling` values.
-#[derive(Debug, Clone, Copy, ValueEnum)]
-pub enum ScalingArg {
-    /// Power spectral density.
-    Density,
-    /// Power spectrum.
-    Spectrum,
 }
 
 /// The analysis as a whole: what was read, what was computed.
@@ -153,7 +103,8 @@ pub fn run(args: CoherenceArgs) -> Result<()> {
     {
         bail!("only one of -o, --json and --plot can write to stdout (-)");
     }
-    let (table, analysis) = analyse(input::CsvStream::open(&args.file)?, &args)?;
+    let mut record = formats::open(&args.file, &args.input, args.welch.fs)?;
+    let (table, analysis) = analyse(&mut *record, &args)?;
     let band = parse_band(args.band.as_deref(), analysis.matrix.settings().fs)?;
     let reliability = Reliability::compute(&analysis.miso, analysis.matrix.settings(), args.level)
         .context("--level")?;
@@ -178,30 +129,17 @@ pub fn run(args: CoherenceArgs) -> Result<()> {
     Ok(())
 }
 
-/// Resolve the columns, the sampling rate and the Welch plan; stream the record through the
-/// estimator and condition.
-///
-/// The record is never held in memory: the header gives the columns, the plan is made before
-/// the first data row, and each parsed batch goes straight into the accumulator. A time
-/// column is checked row by row (see [`input::UniformTime`]); its sampling rate, known only at
-/// the end, is applied with [`spectral::WelchAccumulator::set_sample_rate`], which gives bit
-/// for bit the plan built with that rate.
+/// Resolve the columns, then stream the record through the estimator
+/// ([`WelchOptions::stream`]: any input format, constant memory, the rate from `--fs`, a WAV
+/// header or a time column) and condition.
 pub fn analyse(
-    mut stream: input::CsvStream,
+    record: &mut dyn RecordSource,
     args: &CoherenceArgs,
 ) -> Result<(RecordInfo, Analysis)> {
-    let header = stream.info();
+    let header = record.info();
     let source = &header.source;
-    let time = header.time_column();
-    if let Some(fs) = args.fs {
-        if !(fs.is_finite() && fs > 0.0) {
-            bail!("--fs must be a positive number of Hz, got {fs}");
-        }
-    } else if time.is_none() {
-        bail!(
-            "{source}: no time column (time_s, time or t) to tell the sampling rate: give --fs HZ"
-        );
-    }
+    args.welch.check_rate(record)?;
+    let time = record.time_column();
     let data_columns: Vec<usize> = (0..header.names.len())
         .filter(|&c| Some(c) != time)
         .collect();
@@ -241,89 +179,23 @@ pub fn analyse(
             );
         }
     }
-    let window: Window = args.window.parse().context("--window")?;
-    // Without --fs the rate comes from the time column at the end; 1 Hz until then.
-    let mut config = WelchConfig::new(args.fs.unwrap_or(1.0), args.nperseg)
-        .window(window)
-        .symmetry(if args.symmetric_window {
-            Symmetry::Symmetric
-        } else {
-            Symmetry::Periodic
-        })
-        .detrend(match args.detrend {
-            DetrendArg::None => Detrend::None,
-            DetrendArg::Constant => Detrend::Constant,
-            DetrendArg::Linear => Detrend::Linear,
-        })
-        .scaling(match args.scaling {
-            ScalingArg::Density => Scaling::Density,
-            ScalingArg::Spectrum => Scaling::Spectrum,
-        });
-    config = match args.noverlap {
-        Some(noverlap) => config.noverlap(noverlap),
-        None => config.overlap_fraction(args.overlap),
-    };
-    if let Some(nfft) = args.nfft {
-        config = config.nfft(nfft);
-    }
-    let welch = config.build().context("invalid spectral parameters")?;
     let order: Vec<usize> = inputs.iter().copied().chain([output]).collect();
-    let mut accumulator = welch
-        .accumulator(order.len())
-        .with_context(|| format!("{source}"))?;
-    let mut clock =
-        time.map(|c| input::UniformTime::new(source.clone(), header.names[c].clone(), c));
-    while let Some(pieces) = stream.next_batch()? {
-        for piece in pieces {
-            if let (Some(clock), Some(c)) = (clock.as_mut(), time) {
-                for (&t, &line) in piece.columns[c].iter().zip(&piece.lines) {
-                    clock.push(t, line)?;
-                }
-            }
-            let channels: Vec<&[f64]> =
-                order.iter().map(|&c| piece.columns[c].as_slice()).collect();
-            accumulator
-                .push_channels(&channels)
-                .with_context(|| format!("{source}"))?;
-        }
-    }
-    let record = stream.info();
-    let fs = match (args.fs, &clock) {
-        (Some(fs), Some(clock)) => {
-            let from_time = clock.finish()?;
-            if (fs - from_time).abs() > 1e-3 * from_time {
-                bail!(
-                    "{source}: --fs {fs} Hz disagrees with the time column '{}' ({from_time} Hz)",
-                    header.names[time.expect("a clock has a time column")]
-                );
-            }
-            fs
-        }
-        (None, Some(clock)) => clock.finish()?,
-        (Some(fs), None) => fs,
-        (None, None) => unreachable!("refused above"),
-    };
-    accumulator
-        .set_sample_rate(fs)
-        .with_context(|| format!("{source}"))?;
-    let rows = record.rows();
-    if rows < args.nperseg {
-        bail!(
-            "{source}: {rows} samples, fewer than one segment of --nperseg {}",
-            args.nperseg
-        );
-    }
-    let segments = welch.settings().segments_in(rows);
+    let streamed = args.welch.stream(record, &order)?;
+    let rows = streamed.record.rows();
+    let segments = streamed.welch.settings().segments_in(rows);
     if segments < inputs.len() + 1 {
         bail!(
             "{source}: {rows} samples give {segments} segments of {} (overlap {}); {} inputs need at least {} averages: use a smaller --nperseg or a longer record",
-            args.nperseg,
-            welch.noverlap(),
+            args.welch.nperseg,
+            streamed.welch.noverlap(),
             inputs.len(),
             inputs.len() + 1
         );
     }
-    let matrix = accumulator.finish().with_context(|| format!("{source}"))?;
+    let matrix = streamed
+        .accumulator
+        .finish()
+        .with_context(|| format!("{source}"))?;
     let order: Vec<usize> = (0..inputs.len()).collect();
     let miso = Miso::analyse(&matrix, &order, inputs.len()).with_context(|| format!("{source}"))?;
     let analysis = Analysis {
@@ -332,5 +204,5 @@ pub fn analyse(
         matrix,
         miso,
     };
-    Ok((record, analysis))
+    Ok((streamed.record, analysis))
 }

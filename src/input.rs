@@ -1,4 +1,5 @@
-//! Readers for recorded channels: CSV with a header row (file or stdin).
+//! Readers for recorded channels: CSV with a header row (file or stdin); the WAV and raw
+//! binary readers are in `crate::formats`, which joins all of them behind one trait.
 //!
 //! Every error names the source and, where it applies, the line (1-based, as an editor shows
 //! it) and the column (1-based, with its name).
@@ -6,9 +7,10 @@
 //! [`CsvStream`] reads a file in batches of a few MB and parses each batch on all threads
 //! (rayon), so memory stays constant whatever the length of the record (an endless stdin
 //! included); [`read_csv`] collects a stream into an in-memory [`Table`]. Data rows are split
-//! at commas and lines (`\n` or `\r\n`); cells are trimmed of ASCII white space and may be
-//! quoted (`"1.5"`); empty lines are skipped but counted. The header row is read with the
-//! `csv` crate's rules.
+//! at the delimiter (see [`CsvOptions`]: a comma, or `;` or tab told from the header line)
+//! and at lines (`\n` or `\r\n`); cells are trimmed of ASCII white space and may be quoted
+//! (`"1.5"`); empty lines (and comment lines, if asked) are skipped but counted. The header
+//! row is read with the `csv` crate's rules.
 
 use anyhow::{bail, Context, Result};
 use rayon::prelude::*;
@@ -99,6 +101,10 @@ fn resolve_column(source: &Source, names: &[String], key: &str) -> Result<usize>
 }
 
 /// Channels read column by column, with their names.
+///
+/// The CLI streams ([`CsvStream`]); this in-memory form is for the benches
+/// (`benches/welch.rs`, `benches/csv.rs`), which include this file.
+#[allow(dead_code)]
 #[derive(Debug, Clone)]
 pub struct Table {
     /// Where it came from.
@@ -111,6 +117,7 @@ pub struct Table {
     pub lines: Vec<u64>,
 }
 
+#[allow(dead_code)]
 impl Table {
     /// Rows (samples per column).
     pub fn rows(&self) -> usize {
@@ -125,18 +132,6 @@ impl Table {
     /// Resolve a column given by name or by 1-based index.
     pub fn column(&self, key: &str) -> Result<usize> {
         resolve_column(&self.source, &self.names, key)
-    }
-
-    /// Sampling frequency from the time column: `fs = (n − 1)/(t_last − t_0)`.
-    ///
-    /// The rules of [`UniformTime`]: the time must increase at every row and be uniform,
-    /// every step within 0.1 % of the mean step.
-    pub fn sample_rate_from_time(&self, time: usize) -> Result<f64> {
-        let mut check = UniformTime::new(self.source.clone(), self.names[time].clone(), time);
-        for (&t, &line) in self.columns[time].iter().zip(&self.lines) {
-            check.push(t, line)?;
-        }
-        check.finish()
     }
 }
 
@@ -259,6 +254,7 @@ impl UniformTime {
 }
 
 /// Read a CSV file (or stdin for `-`) with a header row into columns of finite numbers.
+#[allow(dead_code)] // for the benches, see [`Table`]
 pub fn read_csv(path: &Path) -> Result<Table> {
     let mut stream = CsvStream::open(path)?;
     let mut columns: Vec<Vec<f64>> = vec![Vec::new(); stream.names().len()];
@@ -288,7 +284,7 @@ const BATCH_BYTES: usize = 1 << 22;
 pub struct Piece {
     /// `columns[c][row]`.
     pub columns: Vec<Vec<f64>>,
-    /// 1-based file line of each row.
+    /// 1-based file line of each row (for binary formats, the 0-based frame index).
     pub lines: Vec<u64>,
     /// Lines of text in the stretch (rows and empty lines).
     newlines: u64,
@@ -299,12 +295,77 @@ impl Piece {
     pub fn rows(&self) -> usize {
         self.lines.len()
     }
+
+    /// Empty the piece for `columns` columns, keeping its storage (for readers of other
+    /// formats, which fill `columns` and `lines` themselves).
+    pub fn clear(&mut self, columns: usize) {
+        self.columns.resize_with(columns, Vec::new);
+        for column in &mut self.columns {
+            column.clear();
+        }
+        self.lines.clear();
+        self.newlines = 0;
+    }
 }
 
 /// What went wrong in a row of a piece, before the line number is known.
 enum RowError {
     Ragged { fields: usize },
     Cell { column: usize, problem: String },
+}
+
+/// How a CSV file is laid out: delimiter, lines around the header, comment lines.
+///
+/// The default is what `spectral` has always read: comma-separated (or the one delimiter the
+/// header line shows, see [`delimiter`](Self::delimiter)), the header on the first non-empty
+/// line, no comment lines.
+#[derive(Debug, Clone, Copy)]
+pub struct CsvOptions {
+    /// The field delimiter; `None` tells it from the header line: a comma if the header has
+    /// one; otherwise `;` or tab if the header has exactly one of the two; otherwise (a
+    /// single column) a comma. A header with `;` and tabs but no comma is refused as
+    /// ambiguous.
+    pub delimiter: Option<u8>,
+    /// Lines skipped before the header, whatever they hold (a title, units, metadata).
+    pub skip_rows: usize,
+    /// Header lines: the first gives the column names, the others (units, say) are skipped.
+    pub header_rows: usize,
+    /// Lines whose first byte is this are skipped wherever they are (counted as lines).
+    pub comment: Option<u8>,
+}
+
+impl Default for CsvOptions {
+    fn default() -> Self {
+        CsvOptions {
+            delimiter: None,
+            skip_rows: 0,
+            header_rows: 1,
+            comment: None,
+        }
+    }
+}
+
+/// A delimiter as messages show it.
+pub fn delimiter_name(delimiter: u8) -> String {
+    match delimiter {
+        b'\t' => "tab".to_string(),
+        other => format!("'{}'", other as char),
+    }
+}
+
+/// The delimiter of a header line (see [`CsvOptions::delimiter`]), or why it is ambiguous.
+fn detect_delimiter(header: &[u8]) -> std::result::Result<u8, String> {
+    let count = |d: u8| header.iter().filter(|&&b| b == d).count();
+    match (count(b','), count(b';'), count(b'\t')) {
+        (0, 0, 0) => Ok(b','),
+        (0, _, 0) => Ok(b';'),
+        (0, 0, _) => Ok(b'\t'),
+        (0, _, _) => Err(
+            "the header line has both ';' and tabs and no comma, so the delimiter is ambiguous: give --delimiter"
+                .to_string(),
+        ),
+        _ => Ok(b','),
+    }
 }
 
 /// A CSV file (or stdin) read in batches of rows, in constant memory.
@@ -322,11 +383,20 @@ pub struct CsvStream {
     eof: bool,
     rows: usize,
     pieces: Vec<Piece>,
+    options: CsvOptions,
+    /// The delimiter in use (given or detected).
+    delimiter: u8,
 }
 
 impl CsvStream {
-    /// Open a file (or stdin for `-`) and read its header row.
+    /// Open a file (or stdin for `-`) and read its header row (the default layout).
+    #[allow(dead_code)] // for the benches; the CLI uses `open_with`
     pub fn open(path: &Path) -> Result<Self> {
+        Self::open_with(path, CsvOptions::default())
+    }
+
+    /// Open a file (or stdin for `-`) laid out as `options` says and read its header.
+    pub fn open_with(path: &Path, options: CsvOptions) -> Result<Self> {
         let source = Source::new(path);
         let reader: Box<dyn Read + Send> = if source.is_stdin() {
             Box::new(std::io::stdin())
@@ -335,11 +405,15 @@ impl CsvStream {
                 std::fs::File::open(path).with_context(|| format!("{source}: cannot open"))?;
             Box::new(file)
         };
-        Self::from_reader(source, reader)
+        Self::from_reader_with(source, reader, options)
     }
 
-    /// Read the header row from `reader`, naming it `source` in messages.
-    pub fn from_reader(source: Source, reader: Box<dyn Read + Send>) -> Result<Self> {
+    /// Read the header from `reader` laid out as `options` says, naming it `source`.
+    pub fn from_reader_with(
+        source: Source,
+        reader: Box<dyn Read + Send>,
+        options: CsvOptions,
+    ) -> Result<Self> {
         let mut stream = CsvStream {
             source,
             reader,
@@ -349,14 +423,35 @@ impl CsvStream {
             eof: false,
             rows: 0,
             pieces: Vec::new(),
+            options,
+            delimiter: options.delimiter.unwrap_or(b','),
         };
         stream.read_header()?;
         Ok(stream)
     }
 
     /// Column names, in file order.
+    #[allow(dead_code)] // for `read_csv`
     pub fn names(&self) -> &[String] {
         &self.names
+    }
+
+    /// Replace the header's column names (before any data is read), e.g. with `--names`.
+    ///
+    /// There must be as many names as columns (that they are distinct and non-empty is the
+    /// caller's to check).
+    pub fn rename(&mut self, names: &[String]) -> Result<()> {
+        if names.len() != self.names.len() {
+            bail!(
+                "{}: --names gives {} names but the file has {} columns ({})",
+                self.source,
+                names.len(),
+                self.names.len(),
+                self.names.join(", ")
+            );
+        }
+        self.names = names.to_vec();
+        Ok(())
     }
 
     /// Source, names and the rows read so far.
@@ -408,26 +503,60 @@ impl CsvStream {
         }
     }
 
+    /// Drop the first line of `text` (whatever it holds); false if there was none.
+    fn skip_line(&mut self) -> Result<bool> {
+        if self.text.is_empty() && self.eof {
+            return Ok(false);
+        }
+        let end = self.line_end(0)?;
+        let consumed = end.map_or(self.text.len(), |i| i + 1);
+        self.text.drain(..consumed);
+        self.next_line += 1;
+        Ok(true)
+    }
+
     fn read_header(&mut self) -> Result<()> {
         let source = self.source.clone();
         self.fill(BATCH_BYTES)?;
-        // Skip empty lines before the header, as the csv crate does.
+        let empty = self.text.is_empty();
+        for skipped in 0..self.options.skip_rows {
+            if !self.skip_line()? {
+                if empty {
+                    bail!("{source}: the file is empty; expected a header row of column names");
+                }
+                bail!(
+                    "{source}: the file has {skipped} lines, no header after --skip-rows {}",
+                    self.options.skip_rows
+                );
+            }
+        }
+        // Skip empty lines (and comment lines) before the header, as the csv crate does.
         let (start, end) = loop {
             let end = self.line_end(0)?;
             let stop = end.unwrap_or(self.text.len());
             let line = trim_cr(&self.text[..stop]);
-            if !line.is_empty() {
+            let comment =
+                self.options.comment.is_some() && line.first() == self.options.comment.as_ref();
+            if !line.is_empty() && !comment {
                 break (0, stop);
             }
             if end.is_none() {
-                bail!("{source}: the file is empty; expected a header row of column names");
+                if empty {
+                    bail!("{source}: the file is empty; expected a header row of column names");
+                }
+                bail!("{source}: no header row of column names (only empty, skipped or comment lines)");
             }
             self.text.drain(..stop + 1);
             self.next_line += 1;
         };
         let header_line = self.next_line;
+        if self.options.delimiter.is_none() {
+            self.delimiter = detect_delimiter(trim_cr(&self.text[start..end]))
+                .map_err(|problem| anyhow::anyhow!("{source}:{header_line}: {problem}"))?;
+        }
         let mut csv = csv::ReaderBuilder::new()
             .has_headers(false)
+            .delimiter(self.delimiter)
             .trim(csv::Trim::All)
             .flexible(true)
             .from_reader(&self.text[start..end]);
@@ -460,6 +589,11 @@ impl CsvStream {
         let consumed = (end + 1).min(self.text.len());
         self.text.drain(..consumed);
         self.next_line += 1;
+        for _ in 1..self.options.header_rows {
+            if !self.skip_line()? {
+                bail!("{source}: no data rows after the header");
+            }
+        }
         Ok(())
     }
 
@@ -501,14 +635,18 @@ impl CsvStream {
             bounds.push(cut);
         }
         let stretches = bounds.len() - 1;
-        let columns = self.names.len();
+        let layout = Layout {
+            columns: self.names.len(),
+            delimiter: self.delimiter,
+            comment: self.options.comment,
+        };
         while self.pieces.len() < stretches {
             self.pieces.push(Piece::default());
         }
         let outcomes: Vec<std::result::Result<(), (u64, RowError)>> = self.pieces[..stretches]
             .par_iter_mut()
             .enumerate()
-            .map(|(i, piece)| parse_piece(&text[bounds[i]..bounds[i + 1]], columns, piece))
+            .map(|(i, piece)| parse_piece(&text[bounds[i]..bounds[i + 1]], layout, piece))
             .collect();
         let mut line = self.next_line;
         for (piece, outcome) in self.pieces.iter_mut().zip(outcomes) {
@@ -533,8 +671,13 @@ impl CsvStream {
         let source = &self.source;
         match error {
             RowError::Ragged { fields } => anyhow::anyhow!(
-                "{source}:{line}: {fields} fields, but the header has {} (ragged row)",
-                self.names.len()
+                "{source}:{line}: {fields} fields, but the header has {} (ragged row{})",
+                self.names.len(),
+                if self.delimiter == b',' {
+                    String::new()
+                } else {
+                    format!("; delimiter {}", delimiter_name(self.delimiter))
+                }
             ),
             RowError::Cell { column, problem } => anyhow::anyhow!(
                 "{source}:{line}:{}: column '{}': {problem}",
@@ -545,6 +688,14 @@ impl CsvStream {
     }
 }
 
+/// What the row parser needs to know of the file's layout.
+#[derive(Debug, Clone, Copy)]
+struct Layout {
+    columns: usize,
+    delimiter: u8,
+    comment: Option<u8>,
+}
+
 fn trim_cr(line: &[u8]) -> &[u8] {
     line.strip_suffix(b"\r").unwrap_or(line)
 }
@@ -553,19 +704,20 @@ fn trim_cr(line: &[u8]) -> &[u8] {
 /// relative to the first line (0-based); an error carries its relative line.
 fn parse_piece(
     text: &[u8],
-    columns: usize,
+    layout: Layout,
     piece: &mut Piece,
 ) -> std::result::Result<(), (u64, RowError)> {
-    piece.columns.resize_with(columns, Vec::new);
-    for column in &mut piece.columns {
-        column.clear();
-    }
-    piece.lines.clear();
+    let Layout {
+        columns,
+        delimiter,
+        comment,
+    } = layout;
+    piece.clear(columns);
     let mut line = 0u64;
     let mut rest = text;
     while !rest.is_empty() {
-        if rest[0] != b'\n' && rest[0] != b'\r' {
-            if let Some(used) = fast_row(rest, &mut piece.columns) {
+        if rest[0] != b'\n' && rest[0] != b'\r' && Some(rest[0]) != comment {
+            if let Some(used) = fast_row(rest, delimiter, &mut piece.columns) {
                 piece.lines.push(line);
                 line += 1;
                 rest = &rest[used..];
@@ -577,13 +729,13 @@ fn parse_piece(
             None => (rest, &rest[rest.len()..]),
         };
         let row = trim_cr(row);
-        if !row.is_empty() {
-            let fields = 1 + row.iter().filter(|&&b| b == b',').count();
+        if !row.is_empty() && row.first() != comment.as_ref() {
+            let fields = 1 + row.iter().filter(|&&b| b == delimiter).count();
             if fields != columns {
                 return Err((line, RowError::Ragged { fields }));
             }
             for (column, (field, values)) in row
-                .split(|&b| b == b',')
+                .split(|&b| b == delimiter)
                 .zip(&mut piece.columns)
                 .enumerate()
             {
@@ -710,11 +862,11 @@ fn scan_number(bytes: &[u8]) -> Option<(f64, usize)> {
     Some((if negative { -value } else { value }, sign + i))
 }
 
-/// One row of plain numbers (`1.5,-2e-3,…`) into `columns`, or `None` (with nothing pushed)
-/// for anything else: white space, quotes, a bad cell, the wrong number of fields. Returns
-/// the bytes the row took, its line end included.
+/// One row of plain numbers (`1.5,-2e-3,…`, fields separated by `delimiter`) into `columns`,
+/// or `None` (with nothing pushed) for anything else: white space, quotes, a bad cell, the
+/// wrong number of fields. Returns the bytes the row took, its line end included.
 #[inline]
-fn fast_row(text: &[u8], columns: &mut [Vec<f64>]) -> Option<usize> {
+fn fast_row(text: &[u8], delimiter: u8, columns: &mut [Vec<f64>]) -> Option<usize> {
     let mut pos = 0;
     let last = columns.len() - 1;
     for c in 0..columns.len() {
@@ -727,7 +879,7 @@ fn fast_row(text: &[u8], columns: &mut [Vec<f64>]) -> Option<usize> {
                 matches!(next, None | Some(b'\n'))
                     || (next == Some(b'\r') && matches!(text.get(pos + 1), None | Some(b'\n')))
             } else {
-                next == Some(b',')
+                next == Some(delimiter)
             };
         if !fits {
             for column in &mut columns[..c] {
@@ -757,6 +909,9 @@ fn parse_number(field: &[u8]) -> std::result::Result<f64, String> {
         Ok(value) if value.is_finite() => Ok(value),
         Ok(_) => Err(format!(
             "value '{text}' is not finite (NaN and Inf are not data)"
+        )),
+        Err(_) if text.contains(',') => Err(format!(
+            "cannot read '{text}' as a number (decimal commas are not read: use a point)"
         )),
         Err(_) => Err(format!("cannot read '{text}' as a number")),
     }

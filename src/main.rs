@@ -7,6 +7,7 @@
 use clap::{Parser, Subcommand};
 
 mod coherence;
+mod formats;
 mod input;
 mod output;
 mod plot;

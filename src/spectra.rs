@@ -3,20 +3,46 @@
 //! The scipy-compatible building block: column `psd_<X>` equals `scipy.signal.welch(x)` and
 //! `csd_<X>_<Y>_re`/`_im` equal `scipy.signal.csd(x, y)` (one-sided, `conj(X)·Y`), with the
 //! same window, segment, overlap, detrend and scaling options.
+//!
+//! Also home of the Welch options shared with `spectral coherence` ([`WelchOptions`]) and of
+//! the one streaming path from any input format into a Welch accumulator
+//! ([`WelchOptions::stream`]).
 
-use crate::coherence::{DetrendArg, ScalingArg};
-use crate::input::{self, Table};
+use crate::formats::{self, InputOptions, RecordSource};
+use crate::input::{RecordInfo, UniformTime};
 use crate::output::{push_float, write_atomically};
 use anyhow::{bail, Context, Result};
-use clap::Args;
-use spectral::{Detrend, Scaling, Symmetry, Welch, WelchConfig, Window};
+use clap::{Args, ValueEnum};
+use spectral::{Detrend, Scaling, Symmetry, Welch, WelchAccumulator, WelchConfig, Window};
 use std::io::Write;
 use std::path::PathBuf;
 
-/// Welch estimator options (the same flags and defaults as `spectral coherence`).
+/// `--detrend` values.
+#[derive(Debug, Clone, Copy, ValueEnum)]
+pub enum DetrendArg {
+    /// No detrending.
+    None,
+    /// Subtract each segment's mean.
+    Constant,
+    /// Subtract each segment's least-squares line.
+    Linear,
+}
+
+/// `--scaling` values.
+#[derive(Debug, Clone, Copy, ValueEnum)]
+pub enum ScalingArg {
+    /// Power spectral density.
+    Density,
+    /// Power spectrum.
+    Spectrum,
+}
+
+/// Welch estimator options, shared by `spectral coherence` and `spectral spectra` (the same
+/// flags and defaults in both).
 #[derive(Args, Debug, Clone)]
 pub struct WelchOptions {
-    /// Sampling frequency in Hz (required when the file has no time column).
+    /// Sampling frequency in Hz (required when the file has no time column and no rate of
+    /// its own, e.g. raw f32/f64; checked against a time column or a WAV header).
     #[arg(long, value_name = "HZ")]
     pub fs: Option<f64>,
 
@@ -58,6 +84,16 @@ pub struct WelchOptions {
     pub scaling: ScalingArg,
 }
 
+/// A record streamed through a Welch plan, not yet averaged.
+pub struct Streamed {
+    /// Source, names and the number of rows read.
+    pub record: RecordInfo,
+    /// The sums, labelled with the record's sampling rate.
+    pub accumulator: WelchAccumulator,
+    /// The plan (for its settings: overlap, segments in a length).
+    pub welch: Welch,
+}
+
 impl WelchOptions {
     /// The Welch plan for sampling rate `fs`.
     pub fn plan(&self, fs: f64) -> Result<Welch> {
@@ -88,38 +124,101 @@ impl WelchOptions {
         config.build().context("invalid spectral parameters")
     }
 
-    /// The sampling rate: from the time column of `table` and/or `--fs` (they must agree).
-    pub fn sample_rate(&self, table: &Table) -> Result<f64> {
-        let source = &table.source;
-        let fs = match (self.fs, table.time_column()) {
-            (Some(fs), Some(time)) => {
-                let from_time = table.sample_rate_from_time(time)?;
-                if (fs - from_time).abs() > 1e-3 * from_time {
-                    bail!(
-                        "{source}: --fs {fs} Hz disagrees with the time column '{}' ({from_time} Hz)",
-                        table.names[time]
-                    );
+    /// Refuse a bad `--fs`, and a record with no way to tell its sampling rate, before any
+    /// data is read.
+    pub fn check_rate(&self, record: &dyn RecordSource) -> Result<()> {
+        if let Some(fs) = self.fs {
+            if !(fs.is_finite() && fs > 0.0) {
+                bail!("--fs must be a positive number of Hz, got {fs}");
+            }
+        } else if record.time_column().is_none() && record.stated_rate().is_none() {
+            bail!("{}", record.missing_rate());
+        }
+        Ok(())
+    }
+
+    /// Stream `record` through the plan: channels `order` (column indices) in that order.
+    ///
+    /// The record is never held in memory: each batch goes straight into the accumulator.
+    /// The sampling rate is `--fs`, the WAV header's, or the time column's; a time column is
+    /// checked row by row (see [`UniformTime`]) and its rate, known only at the end, is
+    /// applied with [`WelchAccumulator::set_sample_rate`], which gives bit for bit the plan
+    /// built with that rate. Two rates given (`--fs` and a time column or a header) must
+    /// agree to 0.1 %; `--fs` is then used. Fails when the record is shorter than a segment.
+    pub fn stream(&self, record: &mut dyn RecordSource, order: &[usize]) -> Result<Streamed> {
+        self.check_rate(record)?;
+        let header = record.info();
+        let source = &header.source;
+        let time = record.time_column();
+        let stated = record.stated_rate();
+        // Without the rate at hand it comes from the time column at the end; 1 Hz until then.
+        let welch = self.plan(self.fs.or(stated).unwrap_or(1.0))?;
+        let mut accumulator = welch
+            .accumulator(order.len())
+            .with_context(|| format!("{source}"))?;
+        let mut clock = time.map(|c| UniformTime::new(source.clone(), header.names[c].clone(), c));
+        while let Some(pieces) = record.next_batch()? {
+            for piece in pieces {
+                if let (Some(clock), Some(c)) = (clock.as_mut(), time) {
+                    for (&t, &line) in piece.columns[c].iter().zip(&piece.lines) {
+                        clock.push(t, line)?;
+                    }
+                }
+                let channels: Vec<&[f64]> =
+                    order.iter().map(|&c| piece.columns[c].as_slice()).collect();
+                accumulator
+                    .push_channels(&channels)
+                    .with_context(|| format!("{source}"))?;
+            }
+        }
+        let missing = record.missing_rate();
+        let record = record.info();
+        let (measured, what) = match (&clock, stated) {
+            (Some(clock), _) => (
+                Some(clock.finish()?),
+                format!(
+                    "the time column '{}'",
+                    header.names[time.expect("a clock has a time column")]
+                ),
+            ),
+            (None, Some(rate)) => (Some(rate), "the WAV header".to_string()),
+            (None, None) => (None, String::new()),
+        };
+        let fs = match (self.fs, measured) {
+            (Some(fs), Some(measured)) => {
+                if (fs - measured).abs() > 1e-3 * measured {
+                    bail!("{source}: --fs {fs} Hz disagrees with {what} ({measured} Hz)");
                 }
                 fs
             }
+            (None, Some(measured)) => measured,
             (Some(fs), None) => fs,
-            (None, Some(time)) => table.sample_rate_from_time(time)?,
-            (None, None) => bail!(
-                "{source}: no time column (time_s, time or t) to tell the sampling rate: give --fs HZ"
-            ),
+            (None, None) => bail!("{missing}"),
         };
-        if !(fs.is_finite() && fs > 0.0) {
-            bail!("--fs must be a positive number of Hz, got {fs}");
+        accumulator
+            .set_sample_rate(fs)
+            .with_context(|| format!("{source}"))?;
+        let rows = record.rows();
+        if rows < self.nperseg {
+            bail!(
+                "{source}: {rows} samples, fewer than one segment of --nperseg {}",
+                self.nperseg
+            );
         }
-        Ok(fs)
+        Ok(Streamed {
+            record,
+            accumulator,
+            welch,
+        })
     }
 }
 
 /// Options of `spectral spectra`.
 #[derive(Args, Debug)]
 #[command(after_help = "\
-The file has a header row. A time column (time_s, time or t) gives the sampling rate and must \
-be uniform; without one, --fs is required. By default every column except the time column is \
+The file is CSV with a header row, WAV, or raw f32/f64 (see Input format). In a CSV a time \
+column (time_s, time or t) gives the sampling rate and must be uniform; a WAV header gives \
+it; otherwise --fs is required. By default every column (channel) except the time column is \
 analysed, in file order.
 
 Output (-o): one CSV row per one-sided frequency bin with the columns
@@ -128,7 +227,7 @@ Output (-o): one CSV row per one-sided frequency bin with the columns
 and csd_<X>_<Y> is scipy.signal.csd(x, y) = E[conj(X)·Y], one-sided, in units² per Hz \
 (density) or units² (spectrum).")]
 pub struct SpectraArgs {
-    /// CSV file with a header row, or - for standard input.
+    /// CSV, WAV or raw file, or - for standard input.
     pub file: PathBuf,
 
     /// Columns (names or 1-based indices), comma-separated [default: all but the time column].
@@ -139,6 +238,10 @@ pub struct SpectraArgs {
     #[command(flatten)]
     pub welch: WelchOptions,
 
+    /// Input format options.
+    #[command(flatten)]
+    pub input: InputOptions,
+
     /// Write the spectra as CSV to this file (- for stdout).
     #[arg(short = 'o', long = "output-file", value_name = "OUT.csv")]
     pub output_file: PathBuf,
@@ -146,54 +249,47 @@ pub struct SpectraArgs {
 
 /// Run `spectral spectra`.
 pub fn run(args: SpectraArgs) -> Result<()> {
-    let table = input::read_csv(&args.file)?;
-    let source = &table.source;
-    let fs = args.welch.sample_rate(&table)?;
-    let time = table.time_column();
+    crate::output::check_output_path(&args.output_file)?;
+    let mut record = formats::open(&args.file, &args.input, args.welch.fs)?;
+    let header = record.info();
+    let source = &header.source;
+    args.welch.check_rate(&*record)?;
+    let time = record.time_column();
     let columns: Vec<usize> = match &args.columns {
         Some(keys) => {
             let mut columns = Vec::with_capacity(keys.len());
             for key in keys {
-                let column = table.column(key.trim())?;
+                let column = header.column(key.trim())?;
                 if Some(column) == time {
                     bail!(
                         "{source}: column '{}' is the time column and cannot be analysed",
-                        table.names[column]
+                        header.names[column]
                     );
                 }
                 if columns.contains(&column) {
                     bail!(
                         "{source}: column '{}' is listed twice in --columns",
-                        table.names[column]
+                        header.names[column]
                     );
                 }
                 columns.push(column);
             }
             columns
         }
-        None => (0..table.names.len())
+        None => (0..header.names.len())
             .filter(|&c| Some(c) != time)
             .collect(),
     };
     if columns.is_empty() {
         bail!("{source}: no column to analyse besides the time column");
     }
-    let welch = args.welch.plan(fs)?;
-    let rows = table.rows();
-    if rows < args.welch.nperseg {
-        bail!(
-            "{source}: {rows} samples, fewer than one segment of --nperseg {}",
-            args.welch.nperseg
-        );
-    }
-    let channels: Vec<&[f64]> = columns
-        .iter()
-        .map(|&c| table.columns[c].as_slice())
-        .collect();
-    let matrix = welch
-        .spectral_matrix(&channels)
+    let streamed = args.welch.stream(&mut *record, &columns)?;
+    let matrix = streamed
+        .accumulator
+        .finish()
         .with_context(|| format!("{source}"))?;
-    let names: Vec<&str> = columns.iter().map(|&c| table.names[c].as_str()).collect();
+    let fs = matrix.settings().fs;
+    let names: Vec<&str> = columns.iter().map(|&c| header.names[c].as_str()).collect();
     let to_stdout = args.output_file.as_os_str() == "-";
     let path = &args.output_file;
     write_atomically(path, |out| {
