@@ -525,7 +525,7 @@ impl CsvStream {
                     bail!("{source}: the file is empty; expected a header row of column names");
                 }
                 bail!(
-                    "{source}: the file has {skipped} lines, no header after --skip-rows {}",
+                    "{source}: the file ends after {skipped} of the lines skipped by --skip-rows {}, before any header row",
                     self.options.skip_rows
                 );
             }

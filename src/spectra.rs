@@ -151,6 +151,11 @@ impl WelchOptions {
         let source = &header.source;
         let time = record.time_column();
         let stated = record.stated_rate();
+        if let (Some(fs), Some(stated)) = (self.fs, stated) {
+            if (fs - stated).abs() > 1e-3 * stated {
+                bail!("{source}: --fs {fs} Hz disagrees with the WAV header ({stated} Hz)");
+            }
+        }
         // Without the rate at hand it comes from the time column at the end; 1 Hz until then.
         let welch = self.plan(self.fs.or(stated).unwrap_or(1.0))?;
         let mut accumulator = welch
