@@ -50,38 +50,42 @@ impl Format {
 /// How the input file is read: the flags shared by `spectral coherence` and `spectral
 /// spectra`. (The sampling rate of a raw file is the Welch options' `--fs`.)
 #[derive(Args, Debug, Clone, Default)]
-#[command(next_help_heading = "Input format")]
 pub struct InputOptions {
     /// Input format [default: by extension: .wav is WAV; .f32, .f64, .raw and .bin need
     /// --format; anything else (and -) is CSV].
-    #[arg(long, value_enum, value_name = "FORMAT")]
+    #[arg(long, help_heading = "Input format", value_enum, value_name = "FORMAT")]
     pub format: Option<Format>,
 
     /// Interleaved channels of a raw f32/f64 file (required for raw; checked for WAV).
-    #[arg(long, value_name = "N")]
+    #[arg(long, help_heading = "Input format", value_name = "N")]
     pub channels: Option<usize>,
 
     /// Channel names, comma-separated, for WAV and raw [default: ch1,ch2,...]; for CSV they
     /// replace the header's names.
-    #[arg(long, value_delimiter = ',', value_name = "A,B,...")]
+    #[arg(
+        long,
+        help_heading = "Input format",
+        value_delimiter = ',',
+        value_name = "A,B,..."
+    )]
     pub names: Option<Vec<String>>,
 
     /// CSV field delimiter: ',', ';', '|', ':' or tab (also '\t') [default: a comma, or ';'
     /// or tab if the header line has one of them and no comma].
-    #[arg(long, value_name = "D", value_parser = parse_delimiter)]
+    #[arg(long, help_heading = "Input format", value_name = "D", value_parser = parse_delimiter)]
     pub delimiter: Option<u8>,
 
     /// CSV lines skipped before the header (a title, metadata, a units line).
-    #[arg(long, value_name = "N")]
+    #[arg(long, help_heading = "Input format", value_name = "N")]
     pub skip_rows: Option<usize>,
 
     /// CSV header lines: the first names the columns, the others (units) are skipped
     /// [default: 1].
-    #[arg(long, value_name = "N")]
+    #[arg(long, help_heading = "Input format", value_name = "N")]
     pub header_rows: Option<usize>,
 
     /// Skip CSV lines that start with this character (e.g. '#').
-    #[arg(long, value_name = "CHAR", value_parser = parse_comment)]
+    #[arg(long, help_heading = "Input format", value_name = "CHAR", value_parser = parse_comment)]
     pub comment: Option<u8>,
 }
 
