@@ -785,43 +785,35 @@ fn parse_fast(field: &[u8]) -> Option<f64> {
 /// division `m·10^e` is correctly rounded, which is what the standard parser returns.
 #[inline]
 fn scan_number(bytes: &[u8]) -> Option<(f64, usize)> {
-    let (negative, sign) = match bytes.first()? {
+    let (negative, mut i) = match bytes.first()? {
         b'-' => (true, 1),
         b'+' => (false, 1),
         _ => (false, 0),
     };
-    let digits = &bytes[sign..];
+    // Digits before and after the point, accumulated with wrapping arithmetic: more than 19
+    // digits in all are left to the general parser below, so an overflow is never used.
     let mut significand: u64 = 0;
-    let mut count = 0usize;
-    let mut fraction = 0i32;
-    let mut seen_point = false;
-    let mut i = 0;
-    while i < digits.len() {
-        match digits[i] {
-            d @ b'0'..=b'9' => {
-                if count == 19 {
-                    return None;
-                }
-                significand = significand * 10 + u64::from(d - b'0');
-                if significand != 0 {
-                    count += 1;
-                }
-                if seen_point {
-                    fraction += 1;
-                }
-            }
-            b'.' if !seen_point => seen_point = true,
-            _ => break,
-        }
-        i += 1;
+    let integer_start = i;
+    i = scan_digits(bytes, i, &mut significand);
+    let integer_digits = i - integer_start;
+    let mut fraction_digits = 0;
+    if bytes.get(i) == Some(&b'.') {
+        let fraction_start = i + 1;
+        i = scan_digits(bytes, fraction_start, &mut significand);
+        fraction_digits = i - fraction_start;
     }
-    if i == 0 || (i == 1 && seen_point) {
+    if integer_digits + fraction_digits == 0 {
+        return None;
+    }
+    if integer_digits + fraction_digits > 19 {
+        // Leading zeros do not count towards the 19 significant digits, but such numbers
+        // are rare enough to leave to the standard parser.
         return None;
     }
     let mut exponent = 0i32;
-    if matches!(digits.get(i), Some(b'e' | b'E')) {
+    if matches!(bytes.get(i), Some(b'e' | b'E')) {
         i += 1;
-        let negative_exponent = match digits.get(i) {
+        let negative_exponent = match bytes.get(i) {
             Some(b'-') => {
                 i += 1;
                 true
@@ -833,11 +825,15 @@ fn scan_number(bytes: &[u8]) -> Option<(f64, usize)> {
             _ => false,
         };
         let start = i;
-        while i < digits.len() && digits[i].is_ascii_digit() {
+        while let Some(&d) = bytes.get(i) {
+            let digit = d.wrapping_sub(b'0');
+            if digit > 9 {
+                break;
+            }
             if i - start == 4 {
                 return None;
             }
-            exponent = exponent * 10 + i32::from(digits[i] - b'0');
+            exponent = exponent * 10 + i32::from(digit);
             i += 1;
         }
         if i == start {
@@ -850,7 +846,7 @@ fn scan_number(bytes: &[u8]) -> Option<(f64, usize)> {
     if significand > 1 << 53 {
         return None;
     }
-    let power = exponent - fraction;
+    let power = exponent - fraction_digits as i32;
     let m = significand as f64;
     let value = if (0..=22).contains(&power) {
         m * EXACT_POWERS[power as usize]
@@ -859,7 +855,54 @@ fn scan_number(bytes: &[u8]) -> Option<(f64, usize)> {
     } else {
         return None;
     };
-    Some((if negative { -value } else { value }, sign + i))
+    Some((if negative { -value } else { value }, i))
+}
+
+/// Append the decimal digits of `bytes` from `start` to `significand` (wrapping) and return
+/// the index after them: eight at a time while eight are there, then one at a time.
+#[inline]
+fn scan_digits(bytes: &[u8], start: usize, significand: &mut u64) -> usize {
+    let mut i = start;
+    while let Some(chunk) = bytes.get(i..i + 8) {
+        let word = u64::from_le_bytes(chunk.try_into().expect("eight bytes"));
+        match eight_digits(word) {
+            Some(value) => {
+                *significand = significand.wrapping_mul(100_000_000).wrapping_add(value);
+                i += 8;
+            }
+            None => break,
+        }
+    }
+    while let Some(&d) = bytes.get(i) {
+        let digit = d.wrapping_sub(b'0');
+        if digit > 9 {
+            break;
+        }
+        *significand = significand.wrapping_mul(10).wrapping_add(u64::from(digit));
+        i += 1;
+    }
+    i
+}
+
+/// The value of eight ASCII digits packed little-endian in `word` (first digit in the lowest
+/// byte), or `None` when any byte is not a digit.
+///
+/// A byte is a digit exactly when neither `byte − 0x30` (below `'0'`: borrow, top bit set;
+/// `≥ 0xb0`: top bit set) nor `byte + 0x46` (`≥ 0x3a`, above `'9'`, up to `0xb9`: top bit
+/// set) has its top bit set. A carry or borrow between bytes only starts at a byte that is
+/// itself refused, so no non-digit slips through. The digits are then combined pairwise,
+/// 8 × 1 → 4 × 2 → 2 × 4 → 1 × 8, each step multiplying the lower (earlier, more
+/// significant) half by 10, 100 or 10⁴.
+#[inline]
+fn eight_digits(word: u64) -> Option<u64> {
+    let digits = word.wrapping_sub(0x3030_3030_3030_3030);
+    let above_nine = word.wrapping_add(0x4646_4646_4646_4646);
+    if (digits | above_nine) & 0x8080_8080_8080_8080 != 0 {
+        return None;
+    }
+    let pairs = (digits.wrapping_mul(10) + (digits >> 8)) & 0x00ff_00ff_00ff_00ff;
+    let quads = (pairs.wrapping_mul(100) + (pairs >> 16)) & 0x0000_ffff_0000_ffff;
+    Some((quads.wrapping_mul(10_000) + (quads >> 32)) & 0xffff_ffff)
 }
 
 /// One row of plain numbers (`1.5,-2e-3,…`, fields separated by `delimiter`) into `columns`,

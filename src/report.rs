@@ -145,25 +145,40 @@ fn csv_columns(analysis: &Analysis, reliability: &Reliability) -> Vec<(String, V
 }
 
 /// The per-bin CSV: a header row, then one row per one-sided bin; floats round-trip.
+///
+/// Rows are formatted in fixed blocks on all threads and written in order, so the bytes do
+/// not depend on the thread count.
 pub fn write_csv(
     analysis: &Analysis,
     reliability: &Reliability,
     out: &mut dyn Write,
 ) -> Result<()> {
+    use rayon::prelude::*;
+    const ROWS_PER_BLOCK: usize = 256;
     let columns = csv_columns(analysis, reliability);
     let header: Vec<&str> = columns.iter().map(|(name, _)| name.as_str()).collect();
     writeln!(out, "{}", header.join(","))?;
-    let mut line = String::with_capacity(columns.len() * 24);
-    for k in 0..analysis.miso.frequencies.len() {
-        line.clear();
-        for (index, (_, values)) in columns.iter().enumerate() {
-            if index > 0 {
-                line.push(',');
+    let rows = analysis.miso.frequencies.len();
+    let blocks: Vec<String> = (0..rows.div_ceil(ROWS_PER_BLOCK))
+        .into_par_iter()
+        .map(|block| {
+            let start = block * ROWS_PER_BLOCK;
+            let end = (start + ROWS_PER_BLOCK).min(rows);
+            let mut text = String::with_capacity((end - start) * columns.len() * 24);
+            for k in start..end {
+                for (index, (_, values)) in columns.iter().enumerate() {
+                    if index > 0 {
+                        text.push(',');
+                    }
+                    push_float(&mut text, values[k]);
+                }
+                text.push('\n');
             }
-            push_float(&mut line, values[k]);
-        }
-        line.push('\n');
-        out.write_all(line.as_bytes())?;
+            text
+        })
+        .collect();
+    for text in blocks {
+        out.write_all(text.as_bytes())?;
     }
     Ok(())
 }

@@ -61,6 +61,7 @@
 //! `n_d − k − 1 ≤ 0` for significance levels and intervals).
 
 use crate::{Miso, SpectralError, WelchSettings};
+use rayon::prelude::*;
 use std::f64::consts::{PI, SQRT_2};
 use std::ops::RangeInclusive;
 
@@ -827,9 +828,11 @@ impl Reliability {
         let intervals = |values: &[Vec<f64>], k_of: &dyn Fn(usize) -> usize| {
             let pairs: Vec<Vec<(f64, f64)>> = (0..q)
                 .map(|i| {
+                    let k = k_of(i) as f64;
                     (0..bins)
+                        .into_par_iter()
                         .map(|b| {
-                            let m = n[b] - k_of(i) as f64;
+                            let m = n[b] - k;
                             fisher_interval_inputs(values[i][b], m, 1, quantile)
                         })
                         .collect()
@@ -850,6 +853,7 @@ impl Reliability {
         let (partial_all_others_lo, partial_all_others_hi) =
             intervals(&miso.partial_all_others, &|_| q - 1);
         let multiple: Vec<(f64, f64)> = (0..bins)
+            .into_par_iter()
             .map(|b| fisher_interval_inputs(miso.multiple[b], n[b], q, quantile))
             .collect();
         Ok(Reliability {
