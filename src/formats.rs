@@ -204,7 +204,7 @@ fn check_names(names: &[String]) -> Result<()> {
 }
 
 /// A record read in batches, whatever its format.
-pub trait RecordSource {
+pub trait RecordSource: Send {
     /// Source, channel names and the rows (frames) read so far.
     fn info(&self) -> RecordInfo;
 

@@ -280,7 +280,7 @@ pub fn read_csv(path: &Path) -> Result<Table> {
 const BATCH_BYTES: usize = 1 << 22;
 
 /// Rows of one stretch of a batch, column by column.
-#[derive(Debug, Default)]
+#[derive(Debug, Default, Clone)]
 pub struct Piece {
     /// `columns[c][row]`.
     pub columns: Vec<Vec<f64>>,

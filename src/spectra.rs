@@ -162,20 +162,41 @@ impl WelchOptions {
             .accumulator(order.len())
             .with_context(|| format!("{source}"))?;
         let mut clock = time.map(|c| UniformTime::new(source.clone(), header.names[c].clone(), c));
-        while let Some(pieces) = record.next_batch()? {
-            for piece in pieces {
-                if let (Some(clock), Some(c)) = (clock.as_mut(), time) {
-                    for (&t, &line) in piece.columns[c].iter().zip(&piece.lines) {
-                        clock.push(t, line)?;
-                    }
+        // Reading and parsing the next batch (on its own thread) overlaps the transforms of
+        // this one. Batches arrive in file order, so the first error in the file is still
+        // the one reported; one batch waits in the channel at most, so memory stays bounded.
+        std::thread::scope(|scope| -> Result<()> {
+            let (sender, batches) =
+                std::sync::mpsc::sync_channel::<Result<Vec<crate::input::Piece>>>(1);
+            let reader = &mut *record;
+            scope.spawn(move || loop {
+                let batch = match reader.next_batch() {
+                    Ok(Some(pieces)) => Ok(pieces.to_vec()),
+                    Ok(None) => break,
+                    Err(error) => Err(error),
+                };
+                let failed = batch.is_err();
+                // A closed channel means the consumer stopped at an error of its own.
+                if sender.send(batch).is_err() || failed {
+                    break;
                 }
-                let channels: Vec<&[f64]> =
-                    order.iter().map(|&c| piece.columns[c].as_slice()).collect();
-                accumulator
-                    .push_channels(&channels)
-                    .with_context(|| format!("{source}"))?;
+            });
+            for batch in batches {
+                for piece in &batch? {
+                    if let (Some(clock), Some(c)) = (clock.as_mut(), time) {
+                        for (&t, &line) in piece.columns[c].iter().zip(&piece.lines) {
+                            clock.push(t, line)?;
+                        }
+                    }
+                    let channels: Vec<&[f64]> =
+                        order.iter().map(|&c| piece.columns[c].as_slice()).collect();
+                    accumulator
+                        .push_channels(&channels)
+                        .with_context(|| format!("{source}"))?;
+                }
             }
-        }
+            Ok(())
+        })?;
         let missing = record.missing_rate();
         let record = record.info();
         let (measured, what) = match (&clock, stated) {

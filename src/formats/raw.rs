@@ -13,7 +13,7 @@ use std::path::Path;
 /// `--format`. From a pipe the same is found at the end.
 pub struct RawStream {
     source: Source,
-    reader: Box<dyn Read>,
+    reader: Box<dyn Read + Send>,
     names: Vec<String>,
     /// Bytes per sample: 4 or 8.
     width: usize,
@@ -29,8 +29,8 @@ impl RawStream {
     pub fn open(path: &Path, width: usize, names: Vec<String>) -> Result<Self> {
         let source = Source::new(path);
         let frame = width * names.len();
-        let reader: Box<dyn Read> = if path == Path::new("-") {
-            Box::new(std::io::stdin().lock())
+        let reader: Box<dyn Read + Send> = if path == Path::new("-") {
+            Box::new(std::io::stdin())
         } else {
             let file =
                 std::fs::File::open(path).with_context(|| format!("{source}: cannot open"))?;

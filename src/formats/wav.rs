@@ -7,23 +7,23 @@
 use super::{channel_label, not_finite, InputOptions, RecordSource, BATCH_FRAMES};
 use crate::input::{Piece, RecordInfo, Source};
 use anyhow::{bail, Context, Result};
-use std::cell::Cell;
 use std::io::Read;
 use std::path::Path;
-use std::rc::Rc;
+use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
+use std::sync::Arc;
 
 /// What the reader under `hound` has seen: bytes read and whether the input ended.
 #[derive(Debug, Default)]
 struct Seen {
-    bytes: Cell<u64>,
-    eof: Cell<bool>,
+    bytes: AtomicU64,
+    eof: AtomicBool,
 }
 
 /// A reader that counts for [`Seen`] (hound reads no further than it needs, so after the
 /// header the count is where the sample data starts).
 struct Counting {
-    inner: Box<dyn Read>,
-    seen: Rc<Seen>,
+    inner: Box<dyn Read + Send>,
+    seen: Arc<Seen>,
 }
 
 impl Read for Counting {
@@ -31,9 +31,9 @@ impl Read for Counting {
         loop {
             match self.inner.read(buffer) {
                 Ok(n) => {
-                    self.seen.bytes.set(self.seen.bytes.get() + n as u64);
+                    self.seen.bytes.fetch_add(n as u64, Ordering::Relaxed);
                     if n == 0 && !buffer.is_empty() {
-                        self.seen.eof.set(true);
+                        self.seen.eof.store(true, Ordering::Relaxed);
                     }
                     return Ok(n);
                 }
@@ -48,7 +48,7 @@ impl Read for Counting {
 pub struct WavStream {
     source: Source,
     reader: hound::WavReader<Counting>,
-    seen: Rc<Seen>,
+    seen: Arc<Seen>,
     names: Vec<String>,
     spec: hound::WavSpec,
     /// Frames the header declares.
@@ -65,8 +65,8 @@ impl WavStream {
     /// it, and `--names` must name every channel.
     pub fn open(path: &Path, options: &InputOptions) -> Result<Self> {
         let source = Source::new(path);
-        let (inner, size): (Box<dyn Read>, Option<u64>) = if path == Path::new("-") {
-            (Box::new(std::io::stdin().lock()), None)
+        let (inner, size): (Box<dyn Read + Send>, Option<u64>) = if path == Path::new("-") {
+            (Box::new(std::io::stdin()), None)
         } else {
             let file =
                 std::fs::File::open(path).with_context(|| format!("{source}: cannot open"))?;
@@ -82,18 +82,18 @@ impl WavStream {
         if size == Some(0) {
             bail!("{source}: the file is empty (0 bytes); expected a WAV header");
         }
-        let seen = Rc::new(Seen::default());
+        let seen = Arc::new(Seen::default());
         let counting = Counting {
             inner,
-            seen: Rc::clone(&seen),
+            seen: Arc::clone(&seen),
         };
         let reader = hound::WavReader::new(counting).map_err(|err| {
-            if seen.eof.get() && seen.bytes.get() == 0 {
+            if seen.eof.load(Ordering::Relaxed) && seen.bytes.load(Ordering::Relaxed) == 0 {
                 anyhow::anyhow!("{source}: the input is empty; expected a WAV header")
-            } else if seen.eof.get() {
+            } else if seen.eof.load(Ordering::Relaxed) {
                 anyhow::anyhow!(
                     "{source}: not a readable WAV file: the header is cut short after {} bytes",
-                    seen.bytes.get()
+                    seen.bytes.load(Ordering::Relaxed)
                 )
             } else {
                 anyhow::anyhow!("{source}: not a readable WAV file: {}", describe(&err))
@@ -116,7 +116,7 @@ impl WavStream {
         }
         if let Some(size) = size {
             // A sample takes at least ceil(bits/8) bytes (more in a wider container).
-            let header = seen.bytes.get();
+            let header = seen.bytes.load(Ordering::Relaxed);
             let least = u64::from(reader.len()) * u64::from(spec.bits_per_sample).div_ceil(8);
             let present = size.saturating_sub(header);
             if present < least {
@@ -143,7 +143,7 @@ impl WavStream {
     fn read_error(&self, err: hound::Error, frame: u64, channel: usize) -> anyhow::Error {
         let source = &self.source;
         let position = format!("frame {frame}, {}", channel_label(&self.names, channel));
-        if self.seen.eof.get() {
+        if self.seen.eof.load(Ordering::Relaxed) {
             anyhow::anyhow!(
                 "{source}: truncated: the data ends at {position}, but the header declares {} frames",
                 self.declared
