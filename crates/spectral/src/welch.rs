@@ -592,25 +592,37 @@ impl BlockWorker {
                 self.transform.run(&samples[start..start + n], output);
             }
         }
+        // Bin stripes outer, channel pairs inner: a stripe of every channel's block spectra
+        // (channels × segments × STRIPE bins, a few KB) stays in L1 while all the pairs use
+        // it, instead of each pair streaming the whole block (MBs) from the outer caches.
+        // Each entry's arithmetic and its segment order are the same either way.
         let spectra = &self.spectra;
+        let sums = &mut self.sums;
+        let row = |s: usize, c: usize| &spectra[(s * channels + c) * bins..][..bins];
+        let full = bins / TILE * TILE;
+        for stripe in (0..full).step_by(STRIPE) {
+            let end = (stripe + STRIPE).min(full);
+            let mut pair = 0;
+            for i in 0..channels {
+                for j in i..channels {
+                    let out = &mut sums[pair * bins..(pair + 1) * bins];
+                    for k in (stripe..end).step_by(TILE) {
+                        out[k..k + TILE].copy_from_slice(&tile::<TILE>(
+                            count,
+                            k,
+                            |s| row(s, i),
+                            |s| row(s, j),
+                        ));
+                    }
+                    pair += 1;
+                }
+            }
+        }
         let mut pair = 0;
         for i in 0..channels {
             for j in i..channels {
-                let out = &mut self.sums[pair * bins..(pair + 1) * bins];
-                let row = |s: usize, c: usize| &spectra[(s * channels + c) * bins..][..bins];
-                let mut k = 0;
-                while k + TILE <= bins {
-                    out[k..k + TILE].copy_from_slice(&tile::<TILE>(
-                        count,
-                        k,
-                        |s| row(s, i),
-                        |s| row(s, j),
-                    ));
-                    k += TILE;
-                }
-                while k < bins {
-                    out[k] = tile::<1>(count, k, |s| row(s, i), |s| row(s, j))[0];
-                    k += 1;
+                for k in full..bins {
+                    sums[pair * bins + k] = tile::<1>(count, k, |s| row(s, i), |s| row(s, j))[0];
                 }
                 pair += 1;
             }
@@ -623,6 +635,9 @@ const REDUCE_CHUNK: usize = 4096;
 
 /// Bins per register tile of the product loop.
 const TILE: usize = 4;
+
+/// Bins per stripe of the product loop (a multiple of [`TILE`]).
+const STRIPE: usize = 32;
 
 /// The four real partial sums `[Σ a.re·b.re, Σ a.im·b.im, Σ a.re·b.im, Σ a.im·b.re]` over the
 /// segments of a block, for bins `k .. k + W` of `a = X_i` and `b = X_j`, in segment order.
