@@ -558,81 +558,6 @@ impl SegmentTransform {
     }
 }
 
-/// Scratch of one block in flight: the transform, the spectra of its segments, its sums.
-struct BlockWorker {
-    transform: SegmentTransform,
-    /// Spectra of the block's segments, `[segment][channel][bin]`.
-    spectra: Vec<Complex64>,
-    /// The block's partial sums of `conj(X_i,s)·X_j,s` (see [`tile`]), pair-major:
-    /// `[pair][bin]`.
-    sums: Vec<[f64; 4]>,
-}
-
-impl BlockWorker {
-    fn new(plan: &Welch, channels: usize) -> Self {
-        let bins = plan.settings.bins();
-        let pairs = channels * (channels + 1) / 2;
-        BlockWorker {
-            transform: plan.segment_transform(),
-            spectra: vec![Complex64::new(0.0, 0.0); BLOCK * channels * bins],
-            sums: vec![[0.0; 4]; pairs * bins],
-        }
-    }
-
-    /// Transform segments `first .. first + count` of every channel and form the block sums.
-    fn run(&mut self, settings: &WelchSettings, data: &[&[f64]], first: usize, count: usize) {
-        let bins = settings.bins();
-        let n = settings.nperseg;
-        let step = settings.step();
-        let channels = data.len();
-        for s in 0..count {
-            let start = (first + s) * step;
-            for (c, samples) in data.iter().enumerate() {
-                let output = &mut self.spectra[(s * channels + c) * bins..][..bins];
-                self.transform.run(&samples[start..start + n], output);
-            }
-        }
-        // Bin stripes outer, channel pairs inner: a stripe of every channel's block spectra
-        // (channels × segments × STRIPE bins, a few KB) stays in L1 while all the pairs use
-        // it, instead of each pair streaming the whole block (MBs) from the outer caches.
-        // Each entry's arithmetic and its segment order are the same either way.
-        let spectra = &self.spectra;
-        let sums = &mut self.sums;
-        let row = |s: usize, c: usize| &spectra[(s * channels + c) * bins..][..bins];
-        let full = bins / TILE * TILE;
-        for stripe in (0..full).step_by(STRIPE) {
-            let end = (stripe + STRIPE).min(full);
-            let mut pair = 0;
-            for i in 0..channels {
-                for j in i..channels {
-                    let out = &mut sums[pair * bins..(pair + 1) * bins];
-                    for k in (stripe..end).step_by(TILE) {
-                        out[k..k + TILE].copy_from_slice(&tile::<TILE>(
-                            count,
-                            k,
-                            |s| row(s, i),
-                            |s| row(s, j),
-                        ));
-                    }
-                    pair += 1;
-                }
-            }
-        }
-        let mut pair = 0;
-        for i in 0..channels {
-            for j in i..channels {
-                for k in full..bins {
-                    sums[pair * bins + k] = tile::<1>(count, k, |s| row(s, i), |s| row(s, j))[0];
-                }
-                pair += 1;
-            }
-        }
-    }
-}
-
-/// Entries of the sums per parallel task of the reduction.
-const REDUCE_CHUNK: usize = 4096;
-
 /// Bins per register tile of the product loop.
 const TILE: usize = 4;
 
@@ -682,10 +607,12 @@ pub struct WelchAccumulator {
     channels: usize,
     /// Samples not yet consumed, per channel.
     pending: Vec<Vec<f64>>,
-    /// One per block in flight, made on first use.
-    workers: Vec<BlockWorker>,
-    /// Upper-triangle partial sums of `conj(X_i)·X_j` (see [`tile`]), pair-major,
-    /// `pairs × bins`.
+    /// One segment transform per thread, made on first use.
+    transforms: Vec<SegmentTransform>,
+    /// Spectra of the block being summed, `[segment][channel][bin]`.
+    spectra: Vec<Complex64>,
+    /// Upper-triangle partial sums of `conj(X_i)·X_j` (see [`tile`]), bin-major,
+    /// `bins × pairs`.
     sums: Vec<[f64; 4]>,
     segments: usize,
     samples: usize,
@@ -698,7 +625,8 @@ impl WelchAccumulator {
         let pairs = channels * (channels + 1) / 2;
         WelchAccumulator {
             pending: vec![Vec::new(); channels],
-            workers: Vec::new(),
+            transforms: Vec::new(),
+            spectra: Vec::new(),
             sums: vec![[0.0; 4]; pairs * bins],
             segments: 0,
             samples: 0,
@@ -831,45 +759,77 @@ impl WelchAccumulator {
     /// Transform segments `0 .. segments` of `data` (segment `s` starts at `s·step`) and add
     /// them to the sums. Every block but the last must be whole.
     fn run_segments(&mut self, data: &[&[f64]], segments: usize) {
-        let blocks = segments.div_ceil(BLOCK);
-        let group = rayon::current_num_threads().max(1).min(blocks);
-        while self.workers.len() < group {
-            self.workers
-                .push(BlockWorker::new(&self.plan, self.channels));
-        }
         let settings = &*self.plan.settings;
-        let mut block = 0;
-        while block < blocks {
-            let n = group.min(blocks - block);
-            let workers = &mut self.workers[..n];
-            let run = |(g, worker): (usize, &mut BlockWorker)| {
-                let first = (block + g) * BLOCK;
-                worker.run(settings, data, first, BLOCK.min(segments - first));
-            };
-            if n == 1 {
-                run((0, &mut workers[0]));
-            } else {
-                workers.par_iter_mut().enumerate().for_each(run);
-            }
-            // In block order for every entry: the reduction order is fixed by the segment
-            // index alone (the entries themselves are independent, so they are split over
-            // the threads).
-            let workers = &self.workers[..n];
-            self.sums
-                .par_chunks_mut(REDUCE_CHUNK)
+        let (bins, n, step) = (settings.bins(), settings.nperseg, settings.step());
+        let channels = self.channels;
+        let pairs = channels * (channels + 1) / 2;
+        let threads = rayon::current_num_threads().max(1);
+        while self.transforms.len() < threads {
+            self.transforms.push(self.plan.segment_transform());
+        }
+        if self.spectra.is_empty() {
+            self.spectra = vec![Complex64::new(0.0, 0.0); BLOCK * channels * bins];
+        }
+        for first in (0..segments).step_by(BLOCK) {
+            let count = BLOCK.min(segments - first);
+            // The block's transforms, (segment, channel) in order, split evenly over the
+            // threads, each with its own transform and buffers.
+            let jobs = count * channels;
+            let per_thread = jobs.div_ceil(threads);
+            self.spectra[..jobs * bins]
+                .par_chunks_mut(per_thread * bins)
+                .zip(self.transforms.par_iter_mut())
                 .enumerate()
-                .for_each(|(c, totals)| {
-                    let offset = c * REDUCE_CHUNK;
-                    for worker in workers {
-                        let parts = &worker.sums[offset..offset + totals.len()];
-                        for (total, part) in totals.iter_mut().zip(parts) {
-                            for (t, p) in total.iter_mut().zip(part) {
-                                *t += p;
+                .for_each(|(group, (outputs, transform))| {
+                    for (local, output) in outputs.chunks_mut(bins).enumerate() {
+                        let job = group * per_thread + local;
+                        let (s, c) = (job / channels, job % channels);
+                        let start = (first + s) * step;
+                        transform.run(&data[c][start..start + n], output);
+                    }
+                });
+            // The block's products, split over the threads by stripes of bins: a stripe of
+            // every channel's spectra (a few KB) stays in L1 while all the pairs use it. Each
+            // entry gets the block's partial sum over its segments in order (see [`tile`]),
+            // added to the total in block order, so the result does not depend on the
+            // thread count or on how a stream was chunked.
+            let spectra = &self.spectra;
+            let row = |s: usize, c: usize| &spectra[(s * channels + c) * bins..][..bins];
+            self.sums
+                .par_chunks_mut(STRIPE * pairs)
+                .enumerate()
+                .for_each(|(stripe, totals)| {
+                    let start = stripe * STRIPE;
+                    let end = (start + STRIPE).min(bins);
+                    let mut add = |k: usize, pair: usize, part: [f64; 4]| {
+                        let total = &mut totals[(k - start) * pairs + pair];
+                        for (t, p) in total.iter_mut().zip(part) {
+                            *t += p;
+                        }
+                    };
+                    let mut pair = 0;
+                    for i in 0..channels {
+                        for j in i..channels {
+                            let mut k = start;
+                            while k + TILE <= end {
+                                let parts = tile::<TILE>(count, k, |s| row(s, i), |s| row(s, j));
+                                for (w, part) in parts.into_iter().enumerate() {
+                                    add(k + w, pair, part);
+                                }
+                                k += TILE;
                             }
+                            while k < end {
+                                add(
+                                    k,
+                                    pair,
+                                    tile::<1>(count, k, |s| row(s, i), |s| row(s, j))[0],
+                                );
+                                k += 1;
+                            }
+                            pair += 1;
                         }
                     }
                 });
-            block += n;
         }
         self.segments += segments;
     }
@@ -893,7 +853,7 @@ impl WelchAccumulator {
             let mut pair = 0;
             for i in 0..p {
                 for j in i..p {
-                    let [rr, ii, ri, ir] = self.sums[pair * bins + k];
+                    let [rr, ii, ri, ir] = self.sums[k * (p * (p + 1) / 2) + pair];
                     let value = Complex64::new(rr + ii, ri - ir) * factor;
                     pair += 1;
                     if i == j {
