@@ -442,23 +442,33 @@ fn fisher_interval_inputs(gamma2: f64, m: f64, q: usize, quantile: f64) -> (f64,
     // valid and the mean is taken as constant.
     let u_min = (q - 1) as f64 / (2.0 * m + (q - 1) as f64);
     let floor = mean(u_min);
+    // Solve mean(r²) = target for r = |γ| by Newton's method. In r the mean
+    // atanh(r) + variance + extra/r is increasing and convex on [√u_min, 1), and the start
+    // r₀ = tanh(target − variance) lies right of the root (mean(r₀²) − target = extra/r₀ > 0),
+    // so the iterates decrease monotonically onto it.
+    let r_min = u_min.sqrt();
     let solve = |target: f64| -> Option<f64> {
         if !positive(target - floor) {
             return None;
         }
-        let (mut lo, mut hi) = (u_min, 1.0f64);
-        for _ in 0..100 {
-            let mid = 0.5 * (lo + hi);
-            if mid <= lo || mid >= hi {
+        let mut r = (target - variance).tanh().max(r_min);
+        if r >= 1.0 {
+            return Some(1.0);
+        }
+        for _ in 0..60 {
+            let excess = r.atanh() + variance + extra / r - target;
+            let slope = 1.0 / (1.0 - r * r) - extra / (r * r);
+            if excess <= 0.0 || slope.is_nan() || slope <= 0.0 {
                 break;
             }
-            if mean(mid) < target {
-                lo = mid;
-            } else {
-                hi = mid;
+            let next = (r - excess / slope).max(r_min);
+            let converged = r - next <= 4.0 * f64::EPSILON * r;
+            r = next;
+            if converged {
+                break;
             }
         }
-        Some(0.5 * (lo + hi))
+        Some(r * r)
     };
     let z = g.atanh();
     let lo = solve(z - half).unwrap_or(0.0);
