@@ -19,12 +19,19 @@ column (time_s, time or t) gives the sampling rate and must be uniform; a WAV he
 otherwise --fs is required. Columns (channels) are chosen by name or 1-based index. By default the output is the last column and the \
 inputs are all other columns in file order; the order of --inputs is the conditioning order.
 
-Output (-o): one CSV row per one-sided frequency bin with the columns
-  frequency_hz, output_psd, ordinary_<X>..., partial_<X>..., multiple,
-then partial_all_others_<X>..., conditioned_psd_<X>..., coherent_output_psd_<X>...,
-frf_<X>_re, frf_<X>_im..., noise_psd. The summary on stdout (stderr with -o -) gives, per \
-input, the min/mean/max of ordinary and partial coherence over the band and the number of \
-averaged segments.")]
+Output (-o): one CSV row per one-sided frequency bin. The first columns are exactly
+  frequency_hz, output_psd, ordinary_<X>..., partial_<X>..., multiple
+then the reliability at --level: <quantity>_<X>_lo and _hi (confidence limits of ordinary and \
+partial coherence; multiple_lo, multiple_hi), significance_ordinary, significance_<X> (the \
+level below which X's partial coherence is indistinguishable from zero), significance_multiple, \
+averages (n_d of the bin), normalised random errors (..._random_error), bias-corrected partial \
+and multiple coherence; then partial_all_others_<X> (each input conditioned on all the others) \
+with its limits, conditioned_psd_<X>, coherent_output_psd_<X>, frf_<X>_re/_im with their \
+errors, noise_psd. NaN marks a bin where a quantity is undefined (counted in the summary). \
+--json writes the same columns under \"bins\" (NaN as null) with the settings, n_s, n_d and \
+warnings. The summary on stdout (stderr with -o -) gives, per input, the min/mean/max of ordinary \
+and partial coherence over the band, its significance level and the number of bins in which it \
+is significant, with n_s segments and n_d equivalent averages.")]
 pub struct CoherenceArgs {
     /// CSV (with a header row), WAV or raw f32/f64 file, or - for standard input.
     pub file: PathBuf,
