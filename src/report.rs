@@ -325,6 +325,9 @@ pub fn summary(
     s
 }
 
+/// Relative level (to the channel's peak) below which an autospectrum is at FFT round-off.
+const ROUND_OFF_FLOOR: f64 = 1e-20;
+
 /// Everything flagged by the analysis, one sentence each.
 pub fn warning_lines(analysis: &Analysis) -> Vec<String> {
     let miso = &analysis.miso;
@@ -345,6 +348,24 @@ pub fn warning_lines(analysis: &Analysis) -> Vec<String> {
             ));
         }
     }
+    // A bin more than 200 dB below the channel's peak (a pure tone's far leakage, a filtered
+    // channel's stop band) carries FFT round-off of ~1e-16 of the peak amplitude, i.e. a
+    // relative error above ~1e-6 in its own spectrum and in every coherence that uses it.
+    let output_psd = &miso.output_psd;
+    let mut low = |name: &str, psd: &[f64]| {
+        let peak = psd.iter().copied().fold(0.0, f64::max);
+        let count = psd.iter().filter(|&&v| v < ROUND_OFF_FLOOR * peak).count();
+        if count > 0 {
+            lines.push(format!(
+                "note: {name}'s autospectrum is more than 200 dB below its peak at {count} of {bins} bins: values there, and coherences using them, carry FFT round-off (relative error up to ~1e-6)"
+            ));
+        }
+    };
+    for (i, name) in analysis.input_names.iter().enumerate() {
+        let psd: Vec<f64> = (0..bins).map(|k| analysis.matrix.get(k, i, i).re).collect();
+        low(name, &psd);
+    }
+    low(&analysis.output_name, output_psd);
     if w.noise_free_output_bins > 0 {
         lines.push(format!(
             "warning: at {} of {bins} bins the output is (to round-off) a linear function of the inputs: noise set to 0, multiple coherence 1",
