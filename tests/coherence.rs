@@ -484,3 +484,30 @@ fn a_bad_plot_path_is_refused_before_any_file_is_written_and_outputs_are_readabl
         "output mode {mode:o} is not readable by others"
     );
 }
+
+#[test]
+fn a_pure_tone_input_is_noted_where_its_spectrum_is_at_round_off() {
+    let dir = tempfile::tempdir().unwrap();
+    let mut text = String::from("time_s,tone,noise,y\n");
+    let mut state = 7u64;
+    for n in 0..40960 {
+        state = state
+            .wrapping_mul(6_364_136_223_846_793_005)
+            .wrapping_add(1_442_695_040_888_963_407);
+        let noise = (state >> 11) as f64 / (1u64 << 53) as f64 - 0.5;
+        let tone = (2.0 * std::f64::consts::PI * 43.3 * n as f64 / 10_000.0).cos();
+        let t = n as f64 / 10_000.0;
+        text.push_str(&format!("{t},{tone},{noise},{}\n", tone + noise));
+    }
+    std::fs::write(dir.path().join("in.csv"), text).unwrap();
+    // At 10 kHz and nperseg 4096 the Hann leakage of a 43.3 Hz tone falls below 1e-20 of
+    // its peak in the upper part of the band.
+    let out = spectral(&["coherence", "in.csv", "--nperseg", "4096"], dir.path());
+    assert!(out.status.success(), "{}", stderr(&out));
+    let summary = String::from_utf8_lossy(&out.stdout);
+    assert!(
+        summary.contains("note: tone's autospectrum is more than 200 dB below its peak"),
+        "{summary}"
+    );
+    assert!(!summary.contains("noise's autospectrum"), "{summary}");
+}
