@@ -2,7 +2,7 @@
 
 mod common;
 
-use common::{data, read_csv, spectral, stderr};
+use common::{assert_refusal, data, read_csv, spectral, stderr};
 
 use std::process::Command;
 
@@ -149,21 +149,7 @@ fn assert_refused(name: &str, contents: &[u8], extra: &[&str], expected: &[&str]
     let mut args = vec!["coherence", "in.csv", "--nperseg", "8", "-o", "out.csv"];
     args.extend_from_slice(extra);
     let out = spectral(&args, dir.path());
-    let message = stderr(&out);
-    assert_eq!(out.status.code(), Some(2), "{name}: {message}");
-    assert_eq!(
-        message.trim_end().lines().count(),
-        1,
-        "{name}: not one line: {message}"
-    );
-    assert!(
-        message.starts_with("spectral: error: "),
-        "{name}: {message}"
-    );
-    assert!(!message.contains("panicked"), "{name}: {message}");
-    for part in expected {
-        assert!(message.contains(part), "{name}: '{part}' not in: {message}");
-    }
+    assert_refusal(name, &out, expected);
     let left: Vec<_> = std::fs::read_dir(dir.path())
         .unwrap()
         .map(|e| e.unwrap().file_name())

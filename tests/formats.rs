@@ -10,7 +10,7 @@
 
 mod common;
 
-use common::{read_csv, spectral, stderr};
+use common::{assert_refusal, read_csv, spectral, stderr};
 
 use std::io::Write;
 use std::path::Path;
@@ -395,7 +395,7 @@ fn assert_refused(what: &str, files: &[(&str, &[u8])], args: &[&str], expected: 
         std::fs::write(dir.path().join(name), contents).unwrap();
     }
     let out = spectral(args, dir.path());
-    check_refusal(what, &out, expected);
+    assert_refusal(what, &out, expected);
     let mut left: Vec<String> = std::fs::read_dir(dir.path())
         .unwrap()
         .map(|e| e.unwrap().file_name().to_string_lossy().into_owned())
@@ -404,25 +404,6 @@ fn assert_refused(what: &str, files: &[(&str, &[u8])], args: &[&str], expected: 
     let mut written: Vec<String> = files.iter().map(|(name, _)| name.to_string()).collect();
     written.sort();
     assert_eq!(left, written, "{what}: files left behind");
-}
-
-/// The error rules on one run's output.
-fn check_refusal(what: &str, out: &Output, expected: &[&str]) {
-    let message = stderr(out);
-    assert_eq!(out.status.code(), Some(2), "{what}: {message}");
-    assert_eq!(
-        message.lines().count(),
-        1,
-        "{what}: not one line: {message}"
-    );
-    assert!(
-        message.starts_with("spectral: error: "),
-        "{what}: {message}"
-    );
-    assert!(!message.contains("panicked"), "{what}: {message}");
-    for part in expected {
-        assert!(message.contains(part), "{what}: '{part}' not in: {message}");
-    }
 }
 
 /// `spectral COMMAND FILE --nperseg 128 -o out.csv EXTRA…`.
@@ -466,7 +447,7 @@ fn bad_wav_input_is_refused_by_both_subcommands() {
             dir.path(),
             truncated,
         );
-        check_refusal(
+        assert_refusal(
             &c("truncated WAV on stdin"),
             &out,
             &[
@@ -607,7 +588,7 @@ fn bad_raw_input_is_refused_by_both_subcommands() {
             dir.path(),
             &f32s,
         );
-        check_refusal(
+        assert_refusal(
             &c("partial frame on stdin"),
             &out,
             &["<stdin>", "ends inside frame 857", "7 channels"],
@@ -871,7 +852,7 @@ fn a_read_only_output_is_refused_and_the_existing_file_kept() {
             ],
             d,
         );
-        check_refusal(
+        assert_refusal(
             &format!("{command}: output under /proc"),
             &out,
             &["/proc/spectral-out.csv", "cannot create output file"],
@@ -901,7 +882,7 @@ fn a_read_only_output_is_refused_and_the_existing_file_kept() {
                 ],
                 d,
             );
-            check_refusal(
+            assert_refusal(
                 &format!("{command}: output in a read-only directory"),
                 &out,
                 &["locked/out.csv", "cannot"],

@@ -1,18 +1,12 @@
 //! End-to-end tests of `spectral simulate` (the real binary).
 
-use std::path::Path;
-use std::process::{Command, Output};
+mod common;
+
+use common::{assert_refusal, spectral};
+use std::process::Output;
 
 const HEADER: &str =
     "time_s,frame_z_m,frame_roll_rad,inertial_force_n,engine_torque_nm,heat_flux_w";
-
-fn spectral(args: &[&str], dir: &Path) -> Output {
-    Command::new(env!("CARGO_BIN_EXE_spectral"))
-        .args(args)
-        .current_dir(dir)
-        .output()
-        .expect("run spectral")
-}
 
 fn text(bytes: &[u8]) -> String {
     String::from_utf8_lossy(bytes).into_owned()
@@ -28,10 +22,7 @@ fn summary_value(summary: &str, label: &str) -> f64 {
 }
 
 fn assert_usage_error(output: &Output, needle: &str) {
-    assert_eq!(output.status.code(), Some(2), "{}", text(&output.stderr));
-    let stderr = text(&output.stderr);
-    assert_eq!(stderr.trim_end().lines().count(), 1, "one line: {stderr}");
-    assert!(stderr.contains(needle), "`{needle}` not in: {stderr}");
+    assert_refusal("simulate", output, &[needle]);
 }
 
 #[test]

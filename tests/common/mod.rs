@@ -40,3 +40,23 @@ pub fn read_csv(path: &Path) -> (Vec<String>, Vec<Vec<f64>>) {
         .collect();
     (header, rows)
 }
+
+/// The error rules of DESIGN.md on one run: exit status 2, exactly one stderr line that
+/// starts `spectral: error: ` and contains every `expected` part, and no panic.
+pub fn assert_refusal(what: &str, out: &Output, expected: &[&str]) {
+    let message = stderr(out);
+    assert_eq!(out.status.code(), Some(2), "{what}: {message}");
+    assert_eq!(
+        message.trim_end().lines().count(),
+        1,
+        "{what}: not one line: {message}"
+    );
+    assert!(
+        message.starts_with("spectral: error: "),
+        "{what}: {message}"
+    );
+    assert!(!message.contains("panicked"), "{what}: {message}");
+    for part in expected {
+        assert!(message.contains(part), "{what}: '{part}' not in: {message}");
+    }
+}
