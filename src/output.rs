@@ -60,6 +60,13 @@ pub fn check_output_path(path: &Path) -> Result<()> {
         return Ok(());
     }
     let directory = output_directory(path);
+    if directory.exists() && !directory.is_dir() {
+        anyhow::bail!(
+            "{}: cannot write output: {} is not a directory",
+            path.display(),
+            directory.display()
+        );
+    }
     if !directory.is_dir() {
         anyhow::bail!(
             "{}: cannot write output: directory {} does not exist",

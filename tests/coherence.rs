@@ -313,6 +313,19 @@ fn unreadable_file_and_missing_output_directory() {
     );
     assert_eq!(out.status.code(), Some(2));
     assert!(stderr(&out).contains("does not exist"), "{}", stderr(&out));
+    std::fs::write(dir.path().join("file"), "").unwrap();
+    let out = spectral(
+        &[
+            "coherence",
+            "in.csv",
+            "--nperseg",
+            "8",
+            "-o",
+            "file/out.csv",
+        ],
+        dir.path(),
+    );
+    assert_refusal("output under a file", &out, &["file is not a directory"]);
 }
 
 #[test]
