@@ -810,7 +810,7 @@ impl Reliability {
             settings.noverlap,
             miso.segments,
         );
-        let nyquist = (settings.nfft % 2 == 0).then_some(settings.nfft / 2);
+        let nyquist = settings.nfft.is_multiple_of(2).then_some(settings.nfft / 2);
         let averages_per_bin: Vec<f64> = (0..bins)
             .map(|k| {
                 if k == 0 || Some(k) == nyquist {

@@ -255,7 +255,7 @@ impl WelchSettings {
 
     /// One-sided scale of bin `k`: DC and (for even `nfft`) Nyquist are not doubled.
     fn bin_scale(&self, k: usize) -> f64 {
-        let nyquist = self.nfft % 2 == 0 && k == self.nfft / 2;
+        let nyquist = self.nfft.is_multiple_of(2) && k == self.nfft / 2;
         if k == 0 || nyquist {
             self.scale
         } else {
@@ -704,7 +704,7 @@ impl WelchAccumulator {
 
     /// Add whole frames of interleaved samples (`frames[n·channels + c]` is channel `c`).
     pub fn push_interleaved(&mut self, frames: &[f64]) -> Result<(), SpectralError> {
-        if frames.len() % self.channels != 0 {
+        if !frames.len().is_multiple_of(self.channels) {
             return Err(SpectralError::PartialFrame {
                 len: frames.len(),
                 channels: self.channels,

@@ -68,7 +68,7 @@ fn naive_matrix(
             })
             .collect();
         for (k, gk) in g.iter_mut().enumerate() {
-            let one_sided = if k == 0 || (nfft % 2 == 0 && k == nfft / 2) {
+            let one_sided = if k == 0 || (nfft.is_multiple_of(2) && k == nfft / 2) {
                 1.0
             } else {
                 2.0
