@@ -9,32 +9,19 @@ use criterion::{criterion_group, criterion_main, BenchmarkId, Criterion, Through
 use spectral::{Miso, WelchConfig};
 use std::hint::black_box;
 
+mod common;
+
+use common::noise;
+
+/// Seed of the bench data.
+const SEED: u64 = 0x2545_f491_4f6c_dd1d;
+
 #[path = "../src/input.rs"]
 #[allow(dead_code)]
 mod input;
 
 const ROWS: usize = 524_288;
 const NPERSEG: usize = 8192;
-
-/// Deterministic, roughly white samples (a 64-bit LCG; no dependency).
-fn noise(channels: usize, rows: usize) -> Vec<Vec<f64>> {
-    let mut state = 0x2545_f491_4f6c_dd1du64;
-    let mut next = move || {
-        state = state
-            .wrapping_mul(6_364_136_223_846_793_005)
-            .wrapping_add(1_442_695_040_888_963_407);
-        (state >> 11) as f64 / (1u64 << 53) as f64 - 0.5
-    };
-    let mut data: Vec<Vec<f64>> = (0..channels)
-        .map(|_| (0..rows).map(|_| next()).collect())
-        .collect();
-    // Make the last channel depend on the others, as an output does.
-    for n in 0..rows {
-        let sum: f64 = data[..channels - 1].iter().map(|c| c[n]).sum();
-        data[channels - 1][n] += 0.5 * sum;
-    }
-    data
-}
 
 /// The reference workload: inputs then output, without the time column.
 fn reference() -> Vec<Vec<f64>> {
@@ -50,7 +37,7 @@ fn reference() -> Vec<Vec<f64>> {
                 .map(|(_, column)| column)
                 .collect()
         }
-        None => noise(5, ROWS),
+        None => noise(5, ROWS, SEED),
     }
 }
 
@@ -92,7 +79,7 @@ fn matrix_by_inputs(c: &mut Criterion) {
     let mut group = c.benchmark_group("welch_matrix");
     group.sample_size(20);
     for inputs in 1..=8 {
-        let data = noise(inputs + 1, rows);
+        let data = noise(inputs + 1, rows, SEED);
         let channels: Vec<&[f64]> = data.iter().map(Vec::as_slice).collect();
         // Samples per second through the whole estimator, all channels counted.
         group.throughput(Throughput::Elements((rows * channels.len()) as u64));

@@ -362,8 +362,7 @@ pub fn warning_lines(analysis: &Analysis) -> Vec<String> {
         }
     };
     for (i, name) in analysis.input_names.iter().enumerate() {
-        let psd: Vec<f64> = (0..bins).map(|k| analysis.matrix.get(k, i, i).re).collect();
-        low(name, &psd);
+        low(name, &analysis.matrix.auto(i));
     }
     low(&analysis.output_name, output_psd);
     if w.noise_free_output_bins > 0 {
