@@ -1,6 +1,7 @@
 //! CSV parsing throughput in MB/s: the streaming reader (`CsvStream`, parse only) and
 //! `read_csv` into an in-memory table, on a 6-column file like the reference workload
-//! (time + 4 inputs + output, 9 significant digits), on one thread and on all.
+//! (time + 4 inputs + output, 9 significant digits without an exponent, as the compare
+//! script's `%.9g` writes them), on one thread and on all.
 
 use criterion::{criterion_group, criterion_main, BenchmarkId, Criterion, Throughput};
 use std::hint::black_box;
@@ -25,7 +26,9 @@ fn write_workload(path: &std::path::Path) -> u64 {
     for n in 0..ROWS {
         write!(out, "{}", n as f64 / 10_000.0).unwrap();
         for _ in 0..5 {
-            write!(out, ",{:.8e}", next()).unwrap();
+            // Rounded to 9 significant digits, then written shortest: `-1.23456789`.
+            let rounded: f64 = format!("{:.8e}", next()).parse().unwrap();
+            write!(out, ",{rounded}").unwrap();
         }
         writeln!(out).unwrap();
     }

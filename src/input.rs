@@ -771,25 +771,25 @@ const EXACT_POWERS: [f64; 23] = [
 /// The common case of a decimal number, exactly as `str::parse::<f64>` would give it, or
 /// `None` to let the general parser decide.
 fn parse_fast(field: &[u8]) -> Option<f64> {
-    match scan_number(field) {
-        Some((value, used)) if used == field.len() => Some(value),
+    match scan_number_at(field, 0) {
+        Some((value, end)) if end == field.len() => Some(value),
         _ => None,
     }
 }
 
-/// A decimal number at the start of `bytes` and the bytes it took, exactly as
-/// `str::parse::<f64>` would read them, or `None` to let the general parser decide.
+/// A decimal number starting at `bytes[start]` and the index just after it, exactly as
+/// `str::parse::<f64>` would read it, or `None` to let the general parser decide.
 ///
 /// Clinger's fast path: with at most 19 digits the significand `m` is an exact integer; when
 /// `m ≤ 2^53` and the power of ten `10^e` (|e| ≤ 22) is exact too, the one multiplication or
 /// division `m·10^e` is correctly rounded, which is what the standard parser returns.
-#[inline]
-fn scan_number(bytes: &[u8]) -> Option<(f64, usize)> {
-    let (negative, mut i) = match bytes.first()? {
-        b'-' => (true, 1),
-        b'+' => (false, 1),
-        _ => (false, 0),
-    };
+#[inline(always)]
+fn scan_number_at(bytes: &[u8], start: usize) -> Option<(f64, usize)> {
+    // The sign without a branch: in measured data it is a coin toss, which no branch
+    // predictor gets right.
+    let first = *bytes.get(start)?;
+    let negative = first == b'-';
+    let mut i = start + usize::from(negative | (first == b'+'));
     // Digits before and after the point, accumulated with wrapping arithmetic: more than 19
     // digits in all are left to the general parser below, so an overflow is never used.
     let mut significand: u64 = 0;
@@ -802,12 +802,10 @@ fn scan_number(bytes: &[u8]) -> Option<(f64, usize)> {
         i = scan_digits(bytes, fraction_start, &mut significand);
         fraction_digits = i - fraction_start;
     }
-    if integer_digits + fraction_digits == 0 {
-        return None;
-    }
-    if integer_digits + fraction_digits > 19 {
-        // Leading zeros do not count towards the 19 significant digits, but such numbers
-        // are rare enough to leave to the standard parser.
+    let digits = integer_digits + fraction_digits;
+    // No digits at all, or more than 19 (leading zeros count too: such numbers are rare
+    // enough to leave to the standard parser).
+    if digits == 0 || digits > 19 {
         return None;
     }
     let mut exponent = 0i32;
@@ -824,24 +822,17 @@ fn scan_number(bytes: &[u8]) -> Option<(f64, usize)> {
             }
             _ => false,
         };
-        let start = i;
-        while let Some(&d) = bytes.get(i) {
-            let digit = d.wrapping_sub(b'0');
-            if digit > 9 {
-                break;
-            }
-            if i - start == 4 {
-                return None;
-            }
-            exponent = exponent * 10 + i32::from(digit);
-            i += 1;
-        }
-        if i == start {
+        let mut value = 0u64;
+        let exponent_start = i;
+        i = scan_digits(bytes, i, &mut value);
+        if i == exponent_start || i - exponent_start > 4 {
             return None;
         }
-        if negative_exponent {
-            exponent = -exponent;
-        }
+        exponent = if negative_exponent {
+            -(value as i32)
+        } else {
+            value as i32
+        };
     }
     if significand > 1 << 53 {
         return None;
@@ -855,54 +846,76 @@ fn scan_number(bytes: &[u8]) -> Option<(f64, usize)> {
     } else {
         return None;
     };
-    Some((if negative { -value } else { value }, i))
+    let sign = u64::from(negative) << 63;
+    Some((f64::from_bits(value.to_bits() | sign), i))
 }
 
-/// Append the decimal digits of `bytes` from `start` to `significand` (wrapping) and return
-/// the index after them: eight at a time while eight are there, then one at a time.
+/// `10^n` for `n ≤ 8`, as integers.
+const DIGIT_SCALES: [u64; 9] = [
+    1,
+    10,
+    100,
+    1_000,
+    10_000,
+    100_000,
+    1_000_000,
+    10_000_000,
+    100_000_000,
+];
+
+/// Append the run of decimal digits at `bytes[start..]` to `significand` (wrapping) and
+/// return the index after it, eight bytes at a time (see [`digit_run`]): no branch per digit.
 #[inline]
 fn scan_digits(bytes: &[u8], start: usize, significand: &mut u64) -> usize {
     let mut i = start;
-    while let Some(chunk) = bytes.get(i..i + 8) {
-        let word = u64::from_le_bytes(chunk.try_into().expect("eight bytes"));
-        match eight_digits(word) {
-            Some(value) => {
-                *significand = significand.wrapping_mul(100_000_000).wrapping_add(value);
-                i += 8;
-            }
-            None => break,
+    loop {
+        let (value, count) = digit_run(eight_bytes(bytes, i));
+        *significand = significand
+            .wrapping_mul(DIGIT_SCALES[count])
+            .wrapping_add(value);
+        i += count;
+        if count < 8 {
+            return i;
         }
     }
-    while let Some(&d) = bytes.get(i) {
-        let digit = d.wrapping_sub(b'0');
-        if digit > 9 {
-            break;
-        }
-        *significand = significand.wrapping_mul(10).wrapping_add(u64::from(digit));
-        i += 1;
-    }
-    i
 }
 
-/// The value of eight ASCII digits packed little-endian in `word` (first digit in the lowest
-/// byte), or `None` when any byte is not a digit.
+/// The eight bytes at `bytes[i..]`, little-endian, padded with zero bytes (not digits) past
+/// the end.
+#[inline]
+fn eight_bytes(bytes: &[u8], i: usize) -> u64 {
+    match bytes.get(i..i + 8) {
+        Some(chunk) => u64::from_le_bytes(chunk.try_into().expect("eight bytes")),
+        None => {
+            let mut padded = [0u8; 8];
+            let rest = bytes.get(i..).unwrap_or_default();
+            padded[..rest.len()].copy_from_slice(rest);
+            u64::from_le_bytes(padded)
+        }
+    }
+}
+
+/// The leading run of ASCII digits in `word` (eight bytes, first in the lowest byte): its
+/// value and its length (0 to 8).
 ///
 /// A byte is a digit exactly when neither `byte − 0x30` (below `'0'`: borrow, top bit set;
 /// `≥ 0xb0`: top bit set) nor `byte + 0x46` (`≥ 0x3a`, above `'9'`, up to `0xb9`: top bit
-/// set) has its top bit set. A carry or borrow between bytes only starts at a byte that is
-/// itself refused, so no non-digit slips through. The digits are then combined pairwise,
+/// set) has its top bit set. A carry or borrow only moves up from a byte that is itself
+/// refused, so the lowest refused byte is exactly the first non-digit. The run's digits are
+/// shifted to the top bytes (the bytes below become leading zeros) and combined pairwise,
 /// 8 × 1 → 4 × 2 → 2 × 4 → 1 × 8, each step multiplying the lower (earlier, more
 /// significant) half by 10, 100 or 10⁴.
 #[inline]
-fn eight_digits(word: u64) -> Option<u64> {
+fn digit_run(word: u64) -> (u64, usize) {
     let digits = word.wrapping_sub(0x3030_3030_3030_3030);
     let above_nine = word.wrapping_add(0x4646_4646_4646_4646);
-    if (digits | above_nine) & 0x8080_8080_8080_8080 != 0 {
-        return None;
-    }
-    let pairs = (digits.wrapping_mul(10) + (digits >> 8)) & 0x00ff_00ff_00ff_00ff;
+    let refused = (digits | above_nine) & 0x8080_8080_8080_8080;
+    let count = (refused.trailing_zeros() / 8) as usize;
+    let run = digits.checked_shl(64 - 8 * count as u32).unwrap_or(0);
+    let pairs = (run.wrapping_mul(10) + (run >> 8)) & 0x00ff_00ff_00ff_00ff;
     let quads = (pairs.wrapping_mul(100) + (pairs >> 16)) & 0x0000_ffff_0000_ffff;
-    Some((quads.wrapping_mul(10_000) + (quads >> 32)) & 0xffff_ffff)
+    let value = (quads.wrapping_mul(10_000) + (quads >> 32)) & 0xffff_ffff;
+    (value, count)
 }
 
 /// One row of plain numbers (`1.5,-2e-3,…`, fields separated by `delimiter`) into `columns`,
@@ -913,9 +926,9 @@ fn fast_row(text: &[u8], delimiter: u8, columns: &mut [Vec<f64>]) -> Option<usiz
     let mut pos = 0;
     let last = columns.len() - 1;
     for c in 0..columns.len() {
-        let scanned = scan_number(&text[pos..]);
-        let (value, used) = scanned.unwrap_or((0.0, 0));
-        pos += used;
+        let scanned = scan_number_at(text, pos);
+        let (value, end) = scanned.unwrap_or((0.0, pos));
+        pos = end;
         let next = text.get(pos).copied();
         let fits = scanned.is_some()
             && if c == last {
@@ -1011,12 +1024,50 @@ mod tests {
             cases.push(format!("{:.*}", (next() % 12) as usize, value));
             cases.push(format!("{}", (next() % 100_000) as f64 / 10_000.0));
         }
+        let mut taken = 0;
         for case in &cases {
             let fast = parse_fast(case.as_bytes());
             let standard = case.parse::<f64>().ok();
             if let Some(fast) = fast {
                 assert_eq!(Some(fast.to_bits()), standard.map(f64::to_bits), "{case}");
+                taken += 1;
             }
         }
+        // The fast path must be the common path, not a parser that declines everything.
+        assert!(taken > cases.len() / 2, "fast path took {taken} of {}", cases.len());
+        for short in ["0.0001", "52.4287", "-0.205110164", "1.25e-7", "123456789.5"] {
+            assert!(parse_fast(short.as_bytes()).is_some(), "{short}");
+        }
+    }
+
+    #[test]
+    fn digit_runs_of_every_length_and_any_stop_byte() {
+        for count in 0..=8 {
+            for stop in [b',', b'.', b'e', b'\n', b'/', b':', 0u8, 0xff] {
+                let mut bytes = [stop; 8];
+                let mut expected = 0u64;
+                for (i, byte) in bytes.iter_mut().take(count).enumerate() {
+                    let digit = (i * 7 + count) % 10;
+                    *byte = b'0' + digit as u8;
+                    expected = expected * 10 + digit as u64;
+                }
+                let run = digit_run(u64::from_le_bytes(bytes));
+                assert_eq!(run, (expected, count), "{count} digits then {stop:#x}");
+            }
+        }
+    }
+
+    #[test]
+    fn fast_rows_split_on_the_delimiter_and_stop_at_the_line_end() {
+        let mut columns = vec![Vec::new(); 3];
+        let text = b"0.5,-12345678901,3e2\r\n1,2\n";
+        assert_eq!(fast_row(text, b',', &mut columns), Some(22));
+        assert_eq!(columns, [vec![0.5], vec![-12345678901.0], vec![300.0]]);
+        // Two fields for three columns: refused, and nothing is left pushed.
+        assert_eq!(fast_row(&text[22..], b',', &mut columns), None);
+        assert_eq!(columns, [vec![0.5], vec![-12345678901.0], vec![300.0]]);
+        // A number running to the very end of the text (no line end, fewer than 8 bytes).
+        assert_eq!(fast_row(b"1;2;7", b';', &mut columns), Some(5));
+        assert_eq!(columns[2], [300.0, 7.0]);
     }
 }
