@@ -212,6 +212,20 @@ pub trait RecordSource: Send {
     /// position, at the first bad value; fails at the end when there were no rows at all.
     fn next_batch(&mut self) -> Result<Option<&[Piece]>>;
 
+    /// The next batch as pieces of its own, to hand to another thread; `spare` is the storage
+    /// of an earlier batch, to reuse. By default a copy of [`next_batch`](Self::next_batch)
+    /// into `spare`.
+    fn next_owned_batch(&mut self, mut spare: Vec<Piece>) -> Result<Option<Vec<Piece>>> {
+        let Some(pieces) = self.next_batch()? else {
+            return Ok(None);
+        };
+        spare.resize_with(pieces.len(), Piece::default);
+        for (copy, piece) in spare.iter_mut().zip(pieces) {
+            copy.copy_from(piece);
+        }
+        Ok(Some(spare))
+    }
+
     /// The column that gives the sampling times (a CSV's `time_s`, `time` or `t`), if any.
     fn time_column(&self) -> Option<usize> {
         None
@@ -234,6 +248,10 @@ impl RecordSource for CsvStream {
 
     fn next_batch(&mut self) -> Result<Option<&[Piece]>> {
         CsvStream::next_batch(self)
+    }
+
+    fn next_owned_batch(&mut self, spare: Vec<Piece>) -> Result<Option<Vec<Piece>>> {
+        CsvStream::next_owned_batch(self, spare)
     }
 
     fn time_column(&self) -> Option<usize> {

@@ -296,6 +296,18 @@ impl Piece {
         self.lines.len()
     }
 
+    /// Make this piece a copy of `other`, in the storage it already has.
+    pub fn copy_from(&mut self, other: &Piece) {
+        self.columns.resize_with(other.columns.len(), Vec::new);
+        for (column, source) in self.columns.iter_mut().zip(&other.columns) {
+            column.clear();
+            column.extend_from_slice(source);
+        }
+        self.lines.clear();
+        self.lines.extend_from_slice(&other.lines);
+        self.newlines = other.newlines;
+    }
+
     /// Empty the piece for `columns` columns, keeping its storage (for readers of other
     /// formats, which fill `columns` and `lines` themselves).
     pub fn clear(&mut self, columns: usize) {
@@ -665,6 +677,22 @@ impl CsvStream {
             bail!("{}: no data rows after the header", self.source);
         }
         Ok(Some(&self.pieces[..stretches]))
+    }
+
+    /// The next batch, parsed straight into `spare` (the storage of an earlier batch) and
+    /// handed over whole: no copy, and no fresh buffers once a few batches have gone round.
+    pub fn next_owned_batch(&mut self, spare: Vec<Piece>) -> Result<Option<Vec<Piece>>> {
+        let kept = std::mem::replace(&mut self.pieces, spare);
+        let stretches = match self.next_batch()? {
+            Some(pieces) => pieces.len(),
+            None => {
+                self.pieces = kept;
+                return Ok(None);
+            }
+        };
+        let mut batch = std::mem::replace(&mut self.pieces, kept);
+        batch.truncate(stretches);
+        Ok(Some(batch))
     }
 
     fn row_error(&self, line: u64, error: RowError) -> anyhow::Error {

@@ -9,7 +9,7 @@
 //! ([`WelchOptions::stream`]).
 
 use crate::formats::{self, InputOptions, RecordSource};
-use crate::input::{RecordInfo, UniformTime};
+use crate::input::{Piece, RecordInfo, UniformTime};
 use crate::output::{push_float, write_atomically};
 use anyhow::{bail, Context, Result};
 use clap::{Args, ValueEnum};
@@ -165,13 +165,17 @@ impl WelchOptions {
         // Reading and parsing the next batch (on its own thread) overlaps the transforms of
         // this one. Batches arrive in file order, so the first error in the file is still
         // the one reported; one batch waits in the channel at most, so memory stays bounded.
+        // Used batches go back to the reader, which parses the next one into their storage:
+        // fresh multi-megabyte buffers per batch cost page faults and, freed, TLB flushes on
+        // both cores.
         std::thread::scope(|scope| -> Result<()> {
-            let (sender, batches) =
-                std::sync::mpsc::sync_channel::<Result<Vec<crate::input::Piece>>>(1);
+            let (sender, batches) = std::sync::mpsc::sync_channel::<Result<Vec<Piece>>>(1);
+            let (recycle, returned) = std::sync::mpsc::channel::<Vec<Piece>>();
             let reader = &mut *record;
             scope.spawn(move || loop {
-                let batch = match reader.next_batch() {
-                    Ok(Some(pieces)) => Ok(pieces.to_vec()),
+                let spare = returned.try_recv().unwrap_or_default();
+                let batch = match reader.next_owned_batch(spare) {
+                    Ok(Some(batch)) => Ok(batch),
                     Ok(None) => break,
                     Err(error) => Err(error),
                 };
@@ -182,7 +186,8 @@ impl WelchOptions {
                 }
             });
             for batch in batches {
-                for piece in &batch? {
+                let batch = batch?;
+                for piece in &batch {
                     if let (Some(clock), Some(c)) = (clock.as_mut(), time) {
                         for (&t, &line) in piece.columns[c].iter().zip(&piece.lines) {
                             clock.push(t, line)?;
@@ -194,6 +199,8 @@ impl WelchOptions {
                         .push_channels(&channels)
                         .with_context(|| format!("{source}"))?;
                 }
+                // The reader may have finished already; then the batch is simply dropped.
+                let _ = recycle.send(batch);
             }
             Ok(())
         })?;
