@@ -31,6 +31,7 @@
 
 mod error;
 mod miso;
+mod products;
 pub mod stats;
 mod welch;
 pub mod window;

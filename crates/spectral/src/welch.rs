@@ -15,6 +15,7 @@
 //! (Random Data, 4th ed., eq. 11.101 with 11.102). Segments that do not fill `nperseg` are
 //! dropped, as scipy does. One real FFT per channel per segment serves all `p²` entries.
 
+use crate::products::{self, Isa, PAIR_SUMS, STRIPE};
 use crate::{SpectralError, Symmetry, Window};
 use num_complex::Complex64;
 use rayon::prelude::*;
@@ -558,39 +559,6 @@ impl SegmentTransform {
     }
 }
 
-/// Bins per register tile of the product loop.
-const TILE: usize = 4;
-
-/// Bins per stripe of the product loop (a multiple of [`TILE`]).
-const STRIPE: usize = 32;
-
-/// The four real partial sums `[Σ a.re·b.re, Σ a.im·b.im, Σ a.re·b.im, Σ a.im·b.re]` over the
-/// segments of a block, for bins `k .. k + W` of `a = X_i` and `b = X_j`, in segment order.
-///
-/// `conj(a)·b = (re·re + im·im, re·im − im·re)` is assembled from them only at the end
-/// ([`WelchAccumulator::finish`]): the loop is then purely element-wise, so it vectorises, and
-/// the `W` accumulators stay in registers across the segments.
-#[inline(always)]
-fn tile<'a, const W: usize>(
-    count: usize,
-    k: usize,
-    xi: impl Fn(usize) -> &'a [Complex64],
-    xj: impl Fn(usize) -> &'a [Complex64],
-) -> [[f64; 4]; W] {
-    let mut acc = [[0.0f64; 4]; W];
-    for s in 0..count {
-        let a = &xi(s)[k..k + W];
-        let b = &xj(s)[k..k + W];
-        for t in 0..W {
-            acc[t][0] += a[t].re * b[t].re;
-            acc[t][1] += a[t].im * b[t].im;
-            acc[t][2] += a[t].re * b[t].im;
-            acc[t][3] += a[t].im * b[t].re;
-        }
-    }
-    acc
-}
-
 /// Accumulates the cross-spectral matrix from chunks of samples of any size.
 ///
 /// Feeding the record in chunks gives bit for bit the result of
@@ -611,9 +579,11 @@ pub struct WelchAccumulator {
     transforms: Vec<SegmentTransform>,
     /// Spectra of the block being summed, `[segment][channel][bin]`.
     spectra: Vec<Complex64>,
-    /// Upper-triangle partial sums of `conj(X_i)·X_j` (see [`tile`]), bin-major,
-    /// `bins × pairs`.
-    sums: Vec<[f64; 4]>,
+    /// Upper-triangle partial sums of `conj(X_i)·X_j` (see [`products`]): per stripe of
+    /// bins, per pair, the "same" then the "crossed" sums of the stripe's bins.
+    sums: Vec<f64>,
+    /// The instruction set of the product loop.
+    isa: Isa,
     segments: usize,
     samples: usize,
 }
@@ -627,7 +597,8 @@ impl WelchAccumulator {
             pending: vec![Vec::new(); channels],
             transforms: Vec::new(),
             spectra: Vec::new(),
-            sums: vec![[0.0; 4]; pairs * bins],
+            sums: vec![0.0; bins.div_ceil(STRIPE) * pairs * PAIR_SUMS],
+            isa: Isa::detect(),
             segments: 0,
             samples: 0,
             channels,
@@ -767,8 +738,10 @@ impl WelchAccumulator {
         while self.transforms.len() < threads {
             self.transforms.push(self.plan.segment_transform());
         }
+        // Rows padded to whole stripes; the padding stays zero.
+        let stride = bins.div_ceil(STRIPE) * STRIPE;
         if self.spectra.is_empty() {
-            self.spectra = vec![Complex64::new(0.0, 0.0); BLOCK * channels * bins];
+            self.spectra = vec![Complex64::new(0.0, 0.0); BLOCK * channels * stride];
         }
         for first in (0..segments).step_by(BLOCK) {
             let count = BLOCK.min(segments - first);
@@ -776,60 +749,33 @@ impl WelchAccumulator {
             // threads, each with its own transform and buffers.
             let jobs = count * channels;
             let per_thread = jobs.div_ceil(threads);
-            self.spectra[..jobs * bins]
-                .par_chunks_mut(per_thread * bins)
+            self.spectra[..jobs * stride]
+                .par_chunks_mut(per_thread * stride)
                 .zip(self.transforms.par_iter_mut())
                 .enumerate()
                 .for_each(|(group, (outputs, transform))| {
-                    for (local, output) in outputs.chunks_mut(bins).enumerate() {
+                    for (local, output) in outputs.chunks_mut(stride).enumerate() {
                         let job = group * per_thread + local;
                         let (s, c) = (job / channels, job % channels);
                         let start = (first + s) * step;
-                        transform.run(&data[c][start..start + n], output);
+                        transform.run(&data[c][start..start + n], &mut output[..bins]);
                     }
                 });
-            // The block's products, split over the threads by stripes of bins: a stripe of
-            // every channel's spectra (a few KB) stays in L1 while all the pairs use it. Each
-            // entry gets the block's partial sum over its segments in order (see [`tile`]),
-            // added to the total in block order, so the result does not depend on the
+            // The block's products, split over the threads by stripes of bins (see
+            // [`products`]). Each entry gets the block's partial sum over its segments in
+            // order, added to the total in block order, so the result does not depend on the
             // thread count or on how a stream was chunked.
-            let spectra = &self.spectra;
-            let row = |s: usize, c: usize| &spectra[(s * channels + c) * bins..][..bins];
+            let block = products::Block {
+                spectra: bytemuck::cast_slice(&self.spectra[..count * channels * stride]),
+                count,
+                channels,
+                stride: 2 * stride,
+            };
+            let isa = self.isa;
             self.sums
-                .par_chunks_mut(STRIPE * pairs)
+                .par_chunks_mut(pairs * PAIR_SUMS)
                 .enumerate()
-                .for_each(|(stripe, totals)| {
-                    let start = stripe * STRIPE;
-                    let end = (start + STRIPE).min(bins);
-                    let mut add = |k: usize, pair: usize, part: [f64; 4]| {
-                        let total = &mut totals[(k - start) * pairs + pair];
-                        for (t, p) in total.iter_mut().zip(part) {
-                            *t += p;
-                        }
-                    };
-                    let mut pair = 0;
-                    for i in 0..channels {
-                        for j in i..channels {
-                            let mut k = start;
-                            while k + TILE <= end {
-                                let parts = tile::<TILE>(count, k, |s| row(s, i), |s| row(s, j));
-                                for (w, part) in parts.into_iter().enumerate() {
-                                    add(k + w, pair, part);
-                                }
-                                k += TILE;
-                            }
-                            while k < end {
-                                add(
-                                    k,
-                                    pair,
-                                    tile::<1>(count, k, |s| row(s, i), |s| row(s, j))[0],
-                                );
-                                k += 1;
-                            }
-                            pair += 1;
-                        }
-                    }
-                });
+                .for_each(|(stripe, totals)| products::add_stripe(isa, &block, stripe, totals));
         }
         self.segments += segments;
     }
@@ -845,6 +791,7 @@ impl WelchAccumulator {
             });
         }
         let p = self.channels;
+        let pairs = p * (p + 1) / 2;
         let bins = settings.bins();
         let mut matrices = vec![Complex64::new(0.0, 0.0); bins * p * p];
         let inverse_segments = 1.0 / self.segments as f64;
@@ -853,7 +800,11 @@ impl WelchAccumulator {
             let mut pair = 0;
             for i in 0..p {
                 for j in i..p {
-                    let [rr, ii, ri, ir] = self.sums[k * (p * (p + 1) / 2) + pair];
+                    let sums = &self.sums[((k / STRIPE) * pairs + pair) * PAIR_SUMS..];
+                    let (same, crossed) = sums[..PAIR_SUMS].split_at(PAIR_SUMS / 2);
+                    let within = 2 * (k % STRIPE);
+                    let (rr, ii) = (same[within], same[within + 1]);
+                    let (ri, ir) = (crossed[within], crossed[within + 1]);
                     let value = Complex64::new(rr + ii, ri - ir) * factor;
                     pair += 1;
                     if i == j {
