@@ -20,6 +20,7 @@ use crate::{SpectralError, Symmetry, Window};
 use num_complex::Complex64;
 use rayon::prelude::*;
 use realfft::{RealFftPlanner, RealToComplex};
+use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::Arc;
 
 /// Per-segment trend removal before windowing (scipy's `detrend` argument).
@@ -330,27 +331,36 @@ impl Welch {
                 });
             }
         }
-        // All channels at once; the first failing channel in channel order is reported.
-        let checks: Vec<Result<(), SpectralError>> = channels
-            .par_iter()
-            .enumerate()
-            .map(|(channel, data)| check_finite(channel, 0, data))
-            .collect();
-        checks.into_iter().collect::<Result<(), _>>()?;
-        let mut accumulator = self.accumulator(channels.len())?;
+        // Finiteness is checked segment by segment as the transforms read the samples (one
+        // pass over the record instead of two); only when something is off are the channels
+        // searched, in order, for the first bad sample to report.
         let segments = self.settings.segments_in(first.len());
-        accumulator.run_segments(channels, segments);
+        let covered = match segments {
+            0 => 0,
+            _ => (segments - 1) * self.settings.step() + self.settings.nperseg,
+        };
+        let mut accumulator = self.accumulator(channels.len())?;
+        let clean = accumulator.run_segments(channels, segments, true)
+            && channels.iter().all(|data| all_finite(&data[covered..]));
+        if !clean {
+            for (channel, data) in channels.iter().enumerate() {
+                check_finite(channel, 0, data)?;
+            }
+        }
         accumulator.samples = first.len();
         accumulator.finish()
     }
 }
 
+/// Whether every value is finite: branch-free over blocks, so that it vectorises.
+fn all_finite(data: &[f64]) -> bool {
+    data.chunks(64)
+        .all(|block| block.iter().fold(true, |ok, v| ok & v.is_finite()))
+}
+
 fn check_finite(channel: usize, offset: usize, data: &[f64]) -> Result<(), SpectralError> {
-    // Branch-free over blocks so that it vectorises; the position only once something is off.
-    let clean = data
-        .chunks(64)
-        .all(|block| block.iter().fold(true, |ok, v| ok & v.is_finite()));
-    if clean {
+    // The position only once something is off.
+    if all_finite(data) {
         return Ok(());
     }
     let i = data
@@ -718,7 +728,8 @@ impl WelchAccumulator {
         let pending = std::mem::take(&mut self.pending);
         {
             let data: Vec<&[f64]> = pending.iter().map(Vec::as_slice).collect();
-            self.run_segments(&data, segments);
+            // `push_*` checked the samples already.
+            self.run_segments(&data, segments, false);
         }
         self.pending = pending;
         let consumed = segments * settings.step();
@@ -729,7 +740,11 @@ impl WelchAccumulator {
 
     /// Transform segments `0 .. segments` of `data` (segment `s` starts at `s·step`) and add
     /// them to the sums. Every block but the last must be whole.
-    fn run_segments(&mut self, data: &[&[f64]], segments: usize) {
+    ///
+    /// With `check`, also tells whether every sample of the segments is finite (`false` when
+    /// any is not; the sums are then of no use).
+    fn run_segments(&mut self, data: &[&[f64]], segments: usize, check: bool) -> bool {
+        let finite = AtomicBool::new(true);
         let settings = &*self.plan.settings;
         let (bins, n, step) = (settings.bins(), settings.nperseg, settings.step());
         let channels = self.channels;
@@ -758,7 +773,11 @@ impl WelchAccumulator {
                         let job = group * per_thread + local;
                         let (s, c) = (job / channels, job % channels);
                         let start = (first + s) * step;
-                        transform.run(&data[c][start..start + n], &mut output[..bins]);
+                        let segment = &data[c][start..start + n];
+                        if check && !all_finite(segment) {
+                            finite.store(false, Ordering::Relaxed);
+                        }
+                        transform.run(segment, &mut output[..bins]);
                     }
                 });
             // The block's products, split over the threads by stripes of bins (see
@@ -778,6 +797,7 @@ impl WelchAccumulator {
                 .for_each(|(stripe, totals)| products::add_stripe(isa, &block, stripe, totals));
         }
         self.segments += segments;
+        finite.into_inner()
     }
 
     /// Average and scale the sums into the full Hermitian matrix per bin.
@@ -795,27 +815,31 @@ impl WelchAccumulator {
         let bins = settings.bins();
         let mut matrices = vec![Complex64::new(0.0, 0.0); bins * p * p];
         let inverse_segments = 1.0 / self.segments as f64;
-        for (k, matrix) in matrices.chunks_exact_mut(p * p).enumerate() {
-            let factor = settings.bin_scale(k) * inverse_segments;
-            let mut pair = 0;
-            for i in 0..p {
-                for j in i..p {
-                    let sums = &self.sums[((k / STRIPE) * pairs + pair) * PAIR_SUMS..];
-                    let (same, crossed) = sums[..PAIR_SUMS].split_at(PAIR_SUMS / 2);
-                    let within = 2 * (k % STRIPE);
-                    let (rr, ii) = (same[within], same[within + 1]);
-                    let (ri, ir) = (crossed[within], crossed[within + 1]);
-                    let value = Complex64::new(rr + ii, ri - ir) * factor;
-                    pair += 1;
-                    if i == j {
-                        matrix[i * p + i] = Complex64::new(value.re, 0.0);
-                    } else {
-                        matrix[i * p + j] = value;
-                        matrix[j * p + i] = value.conj();
+        let sums = &self.sums;
+        matrices
+            .par_chunks_exact_mut(p * p)
+            .enumerate()
+            .for_each(|(k, matrix)| {
+                let factor = settings.bin_scale(k) * inverse_segments;
+                let mut pair = 0;
+                for i in 0..p {
+                    for j in i..p {
+                        let sums = &sums[((k / STRIPE) * pairs + pair) * PAIR_SUMS..];
+                        let (same, crossed) = sums[..PAIR_SUMS].split_at(PAIR_SUMS / 2);
+                        let within = 2 * (k % STRIPE);
+                        let (rr, ii) = (same[within], same[within + 1]);
+                        let (ri, ir) = (crossed[within], crossed[within + 1]);
+                        let value = Complex64::new(rr + ii, ri - ir) * factor;
+                        pair += 1;
+                        if i == j {
+                            matrix[i * p + i] = Complex64::new(value.re, 0.0);
+                        } else {
+                            matrix[i * p + j] = value;
+                            matrix[j * p + i] = value.conj();
+                        }
                     }
                 }
-            }
-        }
+            });
         Ok(SpectralMatrix {
             frequencies: settings.frequencies(),
             channels: p,

@@ -287,6 +287,34 @@ fn invalid_parameters_are_refused_with_their_numbers() {
             ..
         }
     ));
+    // Wherever the bad sample is: inside segments (first in channel order wins, even when
+    // a later channel's is earlier in time), in the tail no segment covers (21 samples,
+    // segments of 8 every 4 cover 0..20), or in a record too short for any segment.
+    let clean = vec![0.5; 21];
+    let mut early = clean.clone();
+    early[2] = f64::NEG_INFINITY;
+    let mut late = clean.clone();
+    late[11] = f64::NAN;
+    let mut tail = clean.clone();
+    tail[20] = f64::INFINITY;
+    for (channels, channel, sample) in [
+        (vec![&clean, &late, &early], 1, 11),
+        (vec![&clean, &clean, &tail], 2, 20),
+    ] {
+        let channels: Vec<&[f64]> = channels.iter().map(|c| c.as_slice()).collect();
+        match welch.spectral_matrix(&channels).unwrap_err() {
+            SpectralError::NonFinite {
+                channel: c,
+                sample: n,
+                ..
+            } => assert_eq!((c, n), (channel, sample)),
+            other => panic!("{other:?}"),
+        }
+    }
+    assert!(matches!(
+        welch.spectral_matrix(&[&tail[14..]]).unwrap_err(),
+        SpectralError::NonFinite { sample: 6, .. }
+    ));
     assert_eq!(
         welch
             .spectral_matrix(&[&[0.0; 16], &[0.0; 15]])
