@@ -288,6 +288,8 @@ pub struct Piece {
     pub lines: Vec<u64>,
     /// Lines of text in the stretch (rows and empty lines).
     newlines: u64,
+    /// Scratch: positions of the delimiters and line ends of the stretch (see [`find_marks`]).
+    marks: Vec<u32>,
 }
 
 impl Piece {
@@ -735,23 +737,66 @@ fn parse_piece(
     layout: Layout,
     piece: &mut Piece,
 ) -> std::result::Result<(), (u64, RowError)> {
+    #[cfg(target_arch = "x86_64")]
+    if std::arch::is_x86_feature_detected!("sse4.1") {
+        // SAFETY: the CPU has SSE4.1 (and so SSSE3), the features the function is compiled
+        // for.
+        return unsafe { parse_piece_sse41(text, layout, piece) };
+    }
+    parse_piece_with::<false>(text, layout, piece)
+}
+
+/// [`parse_piece`] with the numbers of fast rows read by [`simd::field`].
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "sse4.1")]
+fn parse_piece_sse41(
+    text: &[u8],
+    layout: Layout,
+    piece: &mut Piece,
+) -> std::result::Result<(), (u64, RowError)> {
+    parse_piece_with::<true>(text, layout, piece)
+}
+
+/// The body of [`parse_piece`]; `SIMD` only where the CPU has SSE4.1.
+#[inline(always)]
+fn parse_piece_with<const SIMD: bool>(
+    text: &[u8],
+    layout: Layout,
+    piece: &mut Piece,
+) -> std::result::Result<(), (u64, RowError)> {
     let Layout {
         columns,
         delimiter,
         comment,
     } = layout;
     piece.clear(columns);
+    // Where every field ends, found first and all at once, so that the numbers can then be
+    // read independently of one another (see [`fast_row`]). A stretch too long for `u32`
+    // positions (a single line of gigabytes) takes the general path throughout.
+    let mut marks = std::mem::take(&mut piece.marks);
+    if u32::try_from(text.len()).is_ok() {
+        find_marks(text, delimiter, &mut marks);
+    } else {
+        marks.clear();
+    }
     let mut line = 0u64;
-    let mut rest = text;
-    while !rest.is_empty() {
-        if rest[0] != b'\n' && rest[0] != b'\r' && Some(rest[0]) != comment {
-            if let Some(used) = fast_row(rest, delimiter, &mut piece.columns) {
-                piece.lines.push(line);
-                line += 1;
-                rest = &rest[used..];
-                continue;
+    let mut row_start = 0;
+    // Index into `marks` of the first mark at or after `row_start`.
+    let mut mark = 0;
+    while row_start < text.len() {
+        let first = text[row_start];
+        if first != b'\n' && first != b'\r' && Some(first) != comment {
+            if let Some(ends) = marks.get(mark..mark + columns) {
+                if fast_row::<SIMD>(text, row_start, ends, delimiter, &mut piece.columns) {
+                    piece.lines.push(line);
+                    line += 1;
+                    row_start = ends[columns - 1] as usize + 1;
+                    mark += columns;
+                    continue;
+                }
             }
         }
+        let rest = &text[row_start..];
         let (row, next) = match rest.iter().position(|&b| b == b'\n') {
             Some(i) => (&rest[..i], &rest[i + 1..]),
             None => (rest, &rest[rest.len()..]),
@@ -775,9 +820,13 @@ fn parse_piece(
             piece.lines.push(line);
         }
         line += 1;
-        rest = next;
+        row_start = text.len() - next.len();
+        while marks.get(mark).is_some_and(|&m| (m as usize) < row_start) {
+            mark += 1;
+        }
     }
     piece.newlines = line;
+    piece.marks = marks;
     Ok(())
 }
 
@@ -946,38 +995,222 @@ fn digit_run(word: u64) -> (u64, usize) {
     (value, count)
 }
 
-/// One row of plain numbers (`1.5,-2e-3,…`, fields separated by `delimiter`) into `columns`,
-/// or `None` (with nothing pushed) for anything else: white space, quotes, a bad cell, the
-/// wrong number of fields. Returns the bytes the row took, its line end included.
-#[inline]
-fn fast_row(text: &[u8], delimiter: u8, columns: &mut [Vec<f64>]) -> Option<usize> {
-    let mut pos = 0;
-    let last = columns.len() - 1;
-    for c in 0..columns.len() {
-        let scanned = scan_number_at(text, pos);
-        let (value, end) = scanned.unwrap_or((0.0, pos));
-        pos = end;
-        let next = text.get(pos).copied();
-        let fits = scanned.is_some()
-            && if c == last {
-                matches!(next, None | Some(b'\n'))
-                    || (next == Some(b'\r') && matches!(text.get(pos + 1), None | Some(b'\n')))
-            } else {
-                next == Some(delimiter)
-            };
-        if !fits {
+/// One row of plain numbers (`1.5,-2e-3,…`) starting at `text[start]`, whose fields end at
+/// `ends` (the row's next marks, see [`find_marks`]), into `columns`; `false` (with nothing
+/// pushed) for anything else: white space, quotes, a bad cell, a line end too early or too
+/// late.
+///
+/// With the field ends known beforehand, each number is read from its own start: the reads
+/// of a row do not wait for one another, where a left-to-right scan makes every number wait
+/// for the end of the one before it.
+///
+/// With `SIMD` (only where the CPU has SSE4.1), a field of at most 16 bytes is read by
+/// [`simd::field`] first.
+#[inline(always)]
+fn fast_row<const SIMD: bool>(
+    text: &[u8],
+    start: usize,
+    ends: &[u32],
+    delimiter: u8,
+    columns: &mut [Vec<f64>],
+) -> bool {
+    let mut field_start = start;
+    let last = ends.len() - 1;
+    for (c, &end) in ends.iter().enumerate() {
+        let end = end as usize;
+        let closes = match text.get(end) {
+            Some(&b) if c < last => b == delimiter,
+            Some(&b) => b == b'\n',
+            None => c == last,
+        };
+        #[cfg(target_arch = "x86_64")]
+        if SIMD && closes {
+            // SAFETY: `SIMD` is only set on the path taken where the CPU has SSE4.1.
+            if let Some(value) = unsafe { simd::field(text, field_start, end) } {
+                columns[c].push(value);
+                field_start = end + 1;
+                continue;
+            }
+        }
+        let value = match scan_number_at(text, field_start) {
+            Some((value, stop)) if closes && stop == end => Some(value),
+            // `\r\n` line ends.
+            Some((value, stop))
+                if closes && c == last && stop + 1 == end && text[stop] == b'\r' =>
+            {
+                Some(value)
+            }
+            _ => None,
+        };
+        let Some(value) = value else {
             for column in &mut columns[..c] {
                 column.pop();
             }
+            return false;
+        };
+        columns[c].push(value);
+        field_start = end + 1;
+    }
+    true
+}
+
+#[cfg(target_arch = "x86_64")]
+mod simd {
+    //! Numbers read with SSE4.1, sixteen bytes at a time.
+
+    use super::EXACT_POWERS;
+    use std::arch::x86_64::*;
+
+    /// The number that is exactly `text[start..end]`, for the common shape only: an optional
+    /// sign, then digits with at most one point among them, at most 16 bytes and at most 15
+    /// digits in all, and 16 readable bytes from `start`; `None` for anything else (which
+    /// the general scanner then reads, or refuses).
+    ///
+    /// The bytes are classified in one go (digit, point) into bit masks; a byte shuffle then
+    /// drops the sign and the point and moves the digits to the top of a 16-byte register
+    /// (the bytes below are zero: leading zeros), and three multiply-add steps turn 16
+    /// digits into two 8-digit numbers. With at most 15 digits the significand is below
+    /// 2^53 and `10^fraction_digits` is exact, so the one division is correctly rounded
+    /// (Clinger), as the standard parser's result is.
+    #[target_feature(enable = "sse4.1")]
+    #[inline]
+    pub(super) fn field(text: &[u8], start: usize, end: usize) -> Option<f64> {
+        let len = end.checked_sub(start)?;
+        let window: &[u8; 16] = text.get(start..start + 16)?.try_into().ok()?;
+        if len == 0 || len > 16 {
             return None;
         }
-        columns[c].push(value);
-        pos += 1;
+        // SAFETY: `window` is 16 readable bytes; the load has no alignment requirement.
+        let bytes = unsafe { _mm_loadu_si128(window.as_ptr().cast()) };
+        let values = _mm_sub_epi8(bytes, _mm_set1_epi8(b'0' as i8));
+        let digit_lanes = _mm_cmpeq_epi8(_mm_min_epu8(values, _mm_set1_epi8(9)), values);
+        let digits = _mm_movemask_epi8(digit_lanes) as u32;
+        let points = _mm_movemask_epi8(_mm_cmpeq_epi8(bytes, _mm_set1_epi8(b'.' as i8))) as u32;
+        let negative = window[0] == b'-';
+        let skip = u32::from(negative | (window[0] == b'+'));
+        let field = ((1u32 << len) - 1) & !((1u32 << skip) - 1);
+        let (digits, points) = (digits & field, points & field);
+        let count = digits.count_ones();
+        if digits | points != field || points.count_ones() > 1 || count == 0 || count > 15 {
+            return None;
+        }
+        let has_point = u32::from(points != 0);
+        // Digits after the point; the point's position is `len − 1 − fraction_digits`.
+        let fraction_digits = if points != 0 {
+            len as u32 - 1 - points.trailing_zeros()
+        } else {
+            0
+        };
+        // Output byte j (0..16) takes source byte j + len − 16 if it is after the point,
+        // one further left if it is before it, and nothing (zero) below the digits.
+        let lane = _mm_setr_epi8(0, 1, 2, 3, 4, 5, 6, 7, 8, 9, 10, 11, 12, 13, 14, 15);
+        let after_point = _mm_cmpgt_epi8(lane, _mm_set1_epi8(15 - fraction_digits as i8));
+        let shift = _mm_set1_epi8(len as i8 - 16 - has_point as i8);
+        let index = _mm_sub_epi8(
+            _mm_add_epi8(lane, shift),
+            _mm_and_si128(after_point, _mm_set1_epi8(-(has_point as i8))),
+        );
+        let below = _mm_cmpgt_epi8(_mm_set1_epi8(16 - count as i8), lane);
+        let index = _mm_or_si128(index, below);
+        let aligned = _mm_shuffle_epi8(values, index);
+        let pairs = _mm_maddubs_epi16(aligned, _mm_set1_epi16(0x010a));
+        let quads = _mm_madd_epi16(pairs, _mm_set1_epi32(0x0001_0064));
+        let octets = _mm_madd_epi16(_mm_packus_epi32(quads, quads), _mm_set1_epi32(0x0001_2710));
+        let high = _mm_cvtsi128_si32(octets) as u32;
+        let low = _mm_extract_epi32::<1>(octets) as u32;
+        let significand = u64::from(high) * 100_000_000 + u64::from(low);
+        let value = significand as f64 / EXACT_POWERS[fraction_digits as usize];
+        Some(if negative { -value } else { value })
     }
-    if text.get(pos - 1) == Some(&b'\r') && text.get(pos) == Some(&b'\n') {
-        pos += 1;
+}
+
+/// The positions of every `delimiter` and line end (`\n`) in `text`, in order, and
+/// `text.len()` at the end when the text does not end with a line end, into `marks`.
+///
+/// 32 bytes at a time with AVX2 where the CPU has it, eight at a time otherwise; the
+/// positions of a block's marks are written without a branch per mark.
+fn find_marks(text: &[u8], delimiter: u8, marks: &mut Vec<u32>) {
+    marks.clear();
+    let mut count = 0;
+    let mut done = 0;
+    #[cfg(target_arch = "x86_64")]
+    if std::arch::is_x86_feature_detected!("avx2") {
+        // SAFETY: the CPU has AVX2, the only feature the function is compiled for.
+        done = unsafe { find_marks_avx2(text, delimiter, marks, &mut count) };
     }
-    Some(pos.min(text.len()))
+    for (index, chunk) in text[done..].chunks(8).enumerate() {
+        let word = eight_bytes(chunk, 0);
+        let bits = bytes_equal(word, delimiter) | bytes_equal(word, b'\n');
+        // Bit 8·i + 7 stands for byte i; a short last chunk is padded with zero bytes,
+        // which are neither.
+        mark_positions(marks, &mut count, done + 8 * index, bits, 3);
+    }
+    marks.truncate(count);
+    if text.last().is_some_and(|&b| b != b'\n') {
+        marks.push(text.len() as u32);
+    }
+}
+
+/// Find the marks of the whole 32-byte blocks of `text` (see [`find_marks`]); returns the
+/// bytes done.
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2")]
+fn find_marks_avx2(text: &[u8], delimiter: u8, marks: &mut Vec<u32>, count: &mut usize) -> usize {
+    use std::arch::x86_64::*;
+    let delimiters = _mm256_set1_epi8(delimiter as i8);
+    let newlines = _mm256_set1_epi8(b'\n' as i8);
+    let blocks = text.len() / 32;
+    for (index, block) in text.chunks_exact(32).enumerate() {
+        // SAFETY: `block` is 32 readable bytes; the load has no alignment requirement.
+        let bytes = unsafe { _mm256_loadu_si256(block.as_ptr().cast()) };
+        let hits = _mm256_or_si256(
+            _mm256_cmpeq_epi8(bytes, delimiters),
+            _mm256_cmpeq_epi8(bytes, newlines),
+        );
+        let bits = _mm256_movemask_epi8(hits) as u32;
+        mark_positions(marks, count, 32 * index, u64::from(bits), 0);
+    }
+    32 * blocks
+}
+
+/// Append `base + (bit index >> shift)` for every set bit of `bits` to `marks[..*count]`.
+///
+/// `marks` is used as a buffer beyond `count`: the first four positions are written whatever
+/// `bits` holds (unused slots are overwritten later), and only a block with more marks than
+/// that loops, so the usual block costs no mispredicted branch.
+#[inline(always)]
+fn mark_positions(marks: &mut Vec<u32>, count: &mut usize, base: usize, bits: u64, shift: u32) {
+    if marks.len() < *count + 64 {
+        marks.resize(2 * marks.len() + 64, 0);
+    }
+    let base = base as u32;
+    let slots: &mut [u32; 4] = (&mut marks[*count..*count + 4])
+        .try_into()
+        .expect("four slots");
+    let mut rest = bits;
+    for slot in slots.iter_mut() {
+        *slot = base + (rest.trailing_zeros() >> shift);
+        rest &= rest.wrapping_sub(1);
+    }
+    let mut at = *count + 4;
+    while rest != 0 {
+        marks[at] = base + (rest.trailing_zeros() >> shift);
+        rest &= rest - 1;
+        at += 1;
+    }
+    *count += bits.count_ones() as usize;
+}
+
+/// The bytes of `word` equal to `byte`, as their top bits (`0x80` in each such byte).
+///
+/// Exact for every byte, with no false positives above a match (unlike the shorter
+/// `(v − 0x01…) & !v` test): `(v & 0x7f) + 0x7f` sets the top bit of every byte whose low
+/// seven bits are not all zero, without a carry into the next byte.
+#[inline(always)]
+fn bytes_equal(word: u64, byte: u8) -> u64 {
+    let v = word ^ u64::from_ne_bytes([byte; 8]);
+    let low7 = 0x7f7f_7f7f_7f7f_7f7f;
+    !(((v & low7) + low7) | v | low7)
 }
 
 /// Parse one finite number, or say what is wrong with the cell.
@@ -1053,6 +1286,10 @@ mod tests {
             cases.push(format!("{}", (next() % 100_000) as f64 / 10_000.0));
         }
         let mut taken = 0;
+        #[cfg(target_arch = "x86_64")]
+        let sse41 = std::arch::is_x86_feature_detected!("sse4.1");
+        #[cfg(target_arch = "x86_64")]
+        let mut taken_simd = 0;
         for case in &cases {
             let fast = parse_fast(case.as_bytes());
             let standard = case.parse::<f64>().ok();
@@ -1060,10 +1297,37 @@ mod tests {
                 assert_eq!(Some(fast.to_bits()), standard.map(f64::to_bits), "{case}");
                 taken += 1;
             }
+            #[cfg(target_arch = "x86_64")]
+            if sse41 {
+                // The field followed by a delimiter and other text, as in a file.
+                let text = format!("{case},9876543210.5,\n");
+                // SAFETY: the CPU has SSE4.1.
+                if let Some(simd) = unsafe { simd::field(text.as_bytes(), 0, case.len()) } {
+                    assert_eq!(Some(simd.to_bits()), standard.map(f64::to_bits), "{case}");
+                    taken_simd += 1;
+                }
+            }
+        }
+        #[cfg(target_arch = "x86_64")]
+        if sse41 {
+            assert!(
+                taken_simd > cases.len() / 3,
+                "SSE4.1 path took {taken_simd}"
+            );
         }
         // The fast path must be the common path, not a parser that declines everything.
-        assert!(taken > cases.len() / 2, "fast path took {taken} of {}", cases.len());
-        for short in ["0.0001", "52.4287", "-0.205110164", "1.25e-7", "123456789.5"] {
+        assert!(
+            taken > cases.len() / 2,
+            "fast path took {taken} of {}",
+            cases.len()
+        );
+        for short in [
+            "0.0001",
+            "52.4287",
+            "-0.205110164",
+            "1.25e-7",
+            "123456789.5",
+        ] {
             assert!(parse_fast(short.as_bytes()).is_some(), "{short}");
         }
     }
@@ -1085,17 +1349,96 @@ mod tests {
         }
     }
 
+    /// Marks found in blocks agree with a byte-by-byte search, for every length around the
+    /// block sizes, with blocks full of marks, and with and without a final line end.
     #[test]
-    fn fast_rows_split_on_the_delimiter_and_stop_at_the_line_end() {
-        let mut columns = vec![Vec::new(); 3];
-        let text = b"0.5,-12345678901,3e2\r\n1,2\n";
-        assert_eq!(fast_row(text, b',', &mut columns), Some(22));
-        assert_eq!(columns, [vec![0.5], vec![-12345678901.0], vec![300.0]]);
-        // Two fields for three columns: refused, and nothing is left pushed.
-        assert_eq!(fast_row(&text[22..], b',', &mut columns), None);
-        assert_eq!(columns, [vec![0.5], vec![-12345678901.0], vec![300.0]]);
-        // A number running to the very end of the text (no line end, fewer than 8 bytes).
-        assert_eq!(fast_row(b"1;2;7", b';', &mut columns), Some(5));
-        assert_eq!(columns[2], [300.0, 7.0]);
+    fn marks_are_every_delimiter_and_line_end() {
+        let mut state = 5u64;
+        let mut marks = Vec::new();
+        for len in (0..100).chain([255, 256, 257, 1000]) {
+            for density in [3u64, 16] {
+                let text: Vec<u8> = (0..len)
+                    .map(|_| {
+                        state = state
+                            .wrapping_mul(6_364_136_223_846_793_005)
+                            .wrapping_add(1_442_695_040_888_963_407);
+                        match (state >> 33) % density {
+                            0 => b',',
+                            1 => b'\n',
+                            2 => b';',
+                            _ => b'0' + ((state >> 40) % 10) as u8,
+                        }
+                    })
+                    .collect();
+                let mut expected: Vec<u32> = (0..len as u32)
+                    .filter(|&i| matches!(text[i as usize], b',' | b'\n'))
+                    .collect();
+                if text.last().is_some_and(|&b| b != b'\n') {
+                    expected.push(len as u32);
+                }
+                find_marks(&text, b',', &mut marks);
+                assert_eq!(marks, expected, "length {len}, density {density}");
+            }
+        }
+    }
+
+    /// The stretch parser against a plain reference (split lines, split fields, the general
+    /// number parser) on text that mixes fast rows with every kind of row the fast path
+    /// refuses: a comment holding delimiters, quotes, blank lines, CRLF, spaces, exponents,
+    /// long numbers; with and without a final line end.
+    #[test]
+    fn stretches_parse_like_a_plain_line_by_line_reader() {
+        let lines = [
+            "0.5,-12345678901,3e2",
+            "# a comment, with delimiters,,",
+            "\"1.5\",2,3",
+            "",
+            "1.25,2,3\r",
+            " 4 ,5, 6",
+            "-0.000123456789,1234567890123456789,+7.",
+            "\r",
+            ".5,0,-0",
+            "1.5e-7,2E+3,123456789012.345",
+        ];
+        let layout = Layout {
+            columns: 3,
+            delimiter: b',',
+            comment: Some(b'#'),
+        };
+        let mut expected: Vec<Vec<u64>> = vec![Vec::new(); 3];
+        let mut expected_lines = Vec::new();
+        for (number, line) in lines.iter().enumerate() {
+            let row = line.strip_suffix('\r').unwrap_or(line);
+            if row.is_empty() || row.starts_with('#') {
+                continue;
+            }
+            for (column, field) in expected.iter_mut().zip(row.split(',')) {
+                column.push(parse_number(unquote(field.as_bytes())).unwrap().to_bits());
+            }
+            expected_lines.push(number as u64);
+        }
+        let mut piece = Piece::default();
+        for final_line_end in [true, false] {
+            let mut text = lines.join("\n");
+            if final_line_end {
+                text.push('\n');
+            }
+            parse_piece(text.as_bytes(), layout, &mut piece)
+                .map_err(|(line, _)| line)
+                .unwrap();
+            for (c, column) in piece.columns.iter().enumerate() {
+                let got: Vec<u64> = column.iter().map(|v| v.to_bits()).collect();
+                assert_eq!(got, expected[c], "column {c}");
+            }
+            assert_eq!(piece.lines, expected_lines);
+            assert_eq!(piece.newlines, lines.len() as u64);
+        }
+        // A ragged row after fast ones is reported at its own line.
+        let text = b"1,2,3\n4,5,6\n7,8\n9,10,11\n";
+        match parse_piece(text, layout, &mut piece) {
+            Err((2, RowError::Ragged { fields: 2 })) => {}
+            Err((line, _)) => panic!("error at line {line}"),
+            Ok(()) => panic!("a ragged row was accepted"),
+        }
     }
 }
