@@ -1130,11 +1130,21 @@ mod simd {
 /// 32 bytes at a time with AVX2 where the CPU has it, eight at a time otherwise; the
 /// positions of a block's marks are written without a branch per mark.
 fn find_marks(text: &[u8], delimiter: u8, marks: &mut Vec<u32>) {
+    #[cfg(target_arch = "x86_64")]
+    let wide = std::arch::is_x86_feature_detected!("avx2");
+    #[cfg(not(target_arch = "x86_64"))]
+    let wide = false;
+    find_marks_with(text, delimiter, marks, wide);
+}
+
+/// [`find_marks`], with AVX2 only when `avx2` (which must then be available).
+#[cfg_attr(not(target_arch = "x86_64"), allow(unused_variables, unused_mut))]
+fn find_marks_with(text: &[u8], delimiter: u8, marks: &mut Vec<u32>, avx2: bool) {
     marks.clear();
     let mut count = 0;
     let mut done = 0;
     #[cfg(target_arch = "x86_64")]
-    if std::arch::is_x86_feature_detected!("avx2") {
+    if avx2 {
         // SAFETY: the CPU has AVX2, the only feature the function is compiled for.
         done = unsafe { find_marks_avx2(text, delimiter, marks, &mut count) };
     }
@@ -1378,6 +1388,8 @@ mod tests {
                 }
                 find_marks(&text, b',', &mut marks);
                 assert_eq!(marks, expected, "length {len}, density {density}");
+                find_marks_with(&text, b',', &mut marks, false);
+                assert_eq!(marks, expected, "eight bytes at a time, length {len}");
             }
         }
     }
@@ -1418,12 +1430,18 @@ mod tests {
             expected_lines.push(number as u64);
         }
         let mut piece = Piece::default();
-        for final_line_end in [true, false] {
+        // The plain path, and whatever `parse_piece` picks on this CPU.
+        let parsers: [fn(&[u8], Layout, &mut Piece) -> std::result::Result<(), (u64, RowError)>;
+            2] = [parse_piece_with::<false>, parse_piece];
+        for (final_line_end, parse) in [true, false]
+            .into_iter()
+            .flat_map(|end| parsers.map(|p| (end, p)))
+        {
             let mut text = lines.join("\n");
             if final_line_end {
                 text.push('\n');
             }
-            parse_piece(text.as_bytes(), layout, &mut piece)
+            parse(text.as_bytes(), layout, &mut piece)
                 .map_err(|(line, _)| line)
                 .unwrap();
             for (c, column) in piece.columns.iter().enumerate() {
