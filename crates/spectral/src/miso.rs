@@ -35,7 +35,7 @@ use num_complex::Complex64;
 use rayon::prelude::*;
 
 /// Bins conditioned per parallel task.
-const BINS_PER_TASK: usize = 512;
+const BINS_PER_TASK: usize = 128;
 
 /// Relative size of a conditioned autospectrum below which it is taken as round-off.
 pub const DEGENERATE_RELATIVE: f64 = 1e-10;

@@ -21,7 +21,7 @@ use num_complex::Complex64;
 use rayon::prelude::*;
 use realfft::{RealFftPlanner, RealToComplex};
 use std::sync::atomic::{AtomicBool, Ordering};
-use std::sync::Arc;
+use std::sync::{Arc, Mutex};
 
 /// Per-segment trend removal before windowing (scipy's `detrend` argument).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
@@ -586,7 +586,7 @@ pub struct WelchAccumulator {
     /// Samples not yet consumed, per channel.
     pending: Vec<Vec<f64>>,
     /// One segment transform per thread, made on first use.
-    transforms: Vec<SegmentTransform>,
+    transforms: Vec<Mutex<SegmentTransform>>,
     /// Spectra of the block being summed, `[segment][channel][bin]`.
     spectra: Vec<Complex64>,
     /// Upper-triangle partial sums of `conj(X_i)·X_j` (see [`products`]): per stripe of
@@ -751,7 +751,8 @@ impl WelchAccumulator {
         let pairs = channels * (channels + 1) / 2;
         let threads = rayon::current_num_threads().max(1);
         while self.transforms.len() < threads {
-            self.transforms.push(self.plan.segment_transform());
+            self.transforms
+                .push(Mutex::new(self.plan.segment_transform()));
         }
         // Rows padded to whole stripes; the padding stays zero.
         let stride = bins.div_ceil(STRIPE) * STRIPE;
@@ -760,25 +761,25 @@ impl WelchAccumulator {
         }
         for first in (0..segments).step_by(BLOCK) {
             let count = BLOCK.min(segments - first);
-            // The block's transforms, (segment, channel) in order, split evenly over the
-            // threads, each with its own transform and buffers.
-            let jobs = count * channels;
-            let per_thread = jobs.div_ceil(threads);
-            self.spectra[..jobs * stride]
-                .par_chunks_mut(per_thread * stride)
-                .zip(self.transforms.par_iter_mut())
+            // The block's transforms, one job per (segment, channel), taken by whichever
+            // thread is free (a thread slowed down does not hold the others up); each thread
+            // uses the transform and buffers of its own slot, so the lock is never contended.
+            let transforms = &self.transforms;
+            self.spectra[..count * channels * stride]
+                .par_chunks_mut(stride)
                 .enumerate()
-                .for_each(|(group, (outputs, transform))| {
-                    for (local, output) in outputs.chunks_mut(stride).enumerate() {
-                        let job = group * per_thread + local;
-                        let (s, c) = (job / channels, job % channels);
-                        let start = (first + s) * step;
-                        let segment = &data[c][start..start + n];
-                        if check && !all_finite(segment) {
-                            finite.store(false, Ordering::Relaxed);
-                        }
-                        transform.run(segment, &mut output[..bins]);
+                .for_each(|(job, output)| {
+                    let slot = rayon::current_thread_index().unwrap_or(0) % transforms.len();
+                    let mut transform = transforms[slot]
+                        .lock()
+                        .unwrap_or_else(std::sync::PoisonError::into_inner);
+                    let (s, c) = (job / channels, job % channels);
+                    let start = (first + s) * step;
+                    let segment = &data[c][start..start + n];
+                    if check && !all_finite(segment) {
+                        finite.store(false, Ordering::Relaxed);
                     }
+                    transform.run(segment, &mut output[..bins]);
                 });
             // The block's products, split over the threads by stripes of bins (see
             // [`products`]). Each entry gets the block's partial sum over its segments in
