@@ -276,8 +276,83 @@ pub fn read_csv(path: &Path) -> Result<Table> {
     })
 }
 
+/// Bytes per read of [`ReadAhead`].
+const READ_AHEAD_BYTES: usize = 1 << 20;
+
+/// A reader that reads ahead, on a thread of its own, into a chunk or two of
+/// [`READ_AHEAD_BYTES`]: the copy out of the kernel (or the wait on a pipe) overlaps the
+/// parsing of the text before it. Chunks go back to the thread to be filled again.
+struct ReadAhead {
+    chunks: std::sync::mpsc::Receiver<std::io::Result<Vec<u8>>>,
+    spare: std::sync::mpsc::Sender<Vec<u8>>,
+    current: Vec<u8>,
+    position: usize,
+    ended: bool,
+}
+
+impl ReadAhead {
+    fn new(mut reader: Box<dyn Read + Send>) -> Self {
+        let (sender, chunks) = std::sync::mpsc::sync_channel(1);
+        let (spare, returned) = std::sync::mpsc::channel::<Vec<u8>>();
+        // The thread ends at the end of the input, at an error, or when the stream is
+        // dropped (its next send fails); on an endless pipe it waits in `read` until the
+        // process exits.
+        std::thread::spawn(move || loop {
+            let mut chunk = returned
+                .try_recv()
+                .unwrap_or_else(|_| Vec::with_capacity(READ_AHEAD_BYTES));
+            chunk.clear();
+            let read = (&mut reader)
+                .take(READ_AHEAD_BYTES as u64)
+                .read_to_end(&mut chunk);
+            let last = !matches!(read, Ok(n) if n > 0);
+            if sender.send(read.map(|_| chunk)).is_err() || last {
+                break;
+            }
+        });
+        ReadAhead {
+            chunks,
+            spare,
+            current: Vec::new(),
+            position: 0,
+            ended: false,
+        }
+    }
+
+    /// Append up to `max` bytes to `text`; 0 only at the end of the input.
+    fn append_to(&mut self, text: &mut Vec<u8>, max: usize) -> std::io::Result<usize> {
+        while self.position == self.current.len() {
+            if self.ended {
+                return Ok(0);
+            }
+            match self.chunks.recv() {
+                Ok(Ok(chunk)) => {
+                    self.ended = chunk.is_empty();
+                    let used = std::mem::replace(&mut self.current, chunk);
+                    // The thread may have ended already; the chunk is then dropped.
+                    let _ = self.spare.send(used);
+                    self.position = 0;
+                }
+                Ok(Err(error)) => {
+                    self.ended = true;
+                    return Err(error);
+                }
+                Err(_) => {
+                    self.ended = true;
+                    return Err(std::io::Error::other("the reading thread stopped"));
+                }
+            }
+        }
+        let available = &self.current[self.position..];
+        let count = available.len().min(max.max(1));
+        text.extend_from_slice(&available[..count]);
+        self.position += count;
+        Ok(count)
+    }
+}
+
 /// Text read per batch: a batch is parsed in parallel, then handed out.
-const BATCH_BYTES: usize = 1 << 22;
+const BATCH_BYTES: usize = 1 << 20;
 
 /// Rows of one stretch of a batch, column by column.
 #[derive(Debug, Default, Clone)]
@@ -388,7 +463,7 @@ fn detect_delimiter(header: &[u8]) -> std::result::Result<u8, String> {
 /// the rows of the next few MB of text as [`Piece`]s in file order, until the end.
 pub struct CsvStream {
     source: Source,
-    reader: Box<dyn Read + Send>,
+    reader: ReadAhead,
     names: Vec<String>,
     /// Text not yet parsed; starts at the beginning of a line.
     text: Vec<u8>,
@@ -430,7 +505,7 @@ impl CsvStream {
     ) -> Result<Self> {
         let mut stream = CsvStream {
             source,
-            reader,
+            reader: ReadAhead::new(reader),
             names: Vec::new(),
             text: Vec::new(),
             next_line: 1,
@@ -479,22 +554,12 @@ impl CsvStream {
 
     /// Read until `text` holds at least `want` bytes or the input ends.
     fn fill(&mut self, want: usize) -> Result<()> {
-        const READ: usize = 1 << 16;
         while !self.eof && self.text.len() < want {
-            let filled = self.text.len();
-            let room = (want - filled).max(READ);
-            self.text.resize(filled + room, 0);
-            let got = loop {
-                match self.reader.read(&mut self.text[filled..]) {
-                    Ok(n) => break n,
-                    Err(err) if err.kind() == std::io::ErrorKind::Interrupted => continue,
-                    Err(err) => {
-                        self.text.truncate(filled);
-                        bail!("{}: cannot read: {err}", self.source);
-                    }
-                }
-            };
-            self.text.truncate(filled + got);
+            let missing = want - self.text.len();
+            let got = self
+                .reader
+                .append_to(&mut self.text, missing)
+                .with_context(|| format!("{}: cannot read", self.source))?;
             if got == 0 {
                 self.eof = true;
             }
@@ -829,6 +894,10 @@ fn parse_piece_with<const SIMD: bool>(
     piece.marks = marks;
     Ok(())
 }
+
+/// The signature of [`parse_piece`] (for tests that run each of its paths).
+#[cfg(test)]
+type StretchParser = fn(&[u8], Layout, &mut Piece) -> std::result::Result<(), (u64, RowError)>;
 
 /// A cell without surrounding white space and quotes.
 fn unquote(field: &[u8]) -> &[u8] {
@@ -1431,8 +1500,7 @@ mod tests {
         }
         let mut piece = Piece::default();
         // The plain path, and whatever `parse_piece` picks on this CPU.
-        let parsers: [fn(&[u8], Layout, &mut Piece) -> std::result::Result<(), (u64, RowError)>;
-            2] = [parse_piece_with::<false>, parse_piece];
+        let parsers: [StretchParser; 2] = [parse_piece_with::<false>, parse_piece];
         for (final_line_end, parse) in [true, false]
             .into_iter()
             .flat_map(|end| parsers.map(|p| (end, p)))

@@ -7,8 +7,9 @@ use std::path::Path;
 
 /// Write through `fill` to `path` (or stdout for `-`).
 ///
-/// A file is written to a temporary file in the target directory and renamed over `path` only
-/// when `fill` succeeded, so a failure never leaves a half-written output behind.
+/// A file is written to a temporary file in the target directory and renamed to `path` only
+/// when `fill` succeeded, so a failure never leaves a half-written output behind (an
+/// existing `path` is then replaced).
 pub fn write_atomically<F>(path: &Path, fill: F) -> Result<()>
 where
     F: FnOnce(&mut dyn Write) -> Result<()>,
@@ -34,6 +35,13 @@ where
         writer
             .flush()
             .with_context(|| format!("{}: cannot write output file", path.display()))?;
+    }
+    // An existing output is removed just before the rename rather than renamed over: ext4
+    // (auto_da_alloc) starts writing a file back to disk at once when it replaces another by
+    // rename, which costs several milliseconds for a few MB. The output is still complete or
+    // absent at every moment. If the removal fails, the rename reports the problem.
+    if path.is_file() {
+        let _ = std::fs::remove_file(path);
     }
     temporary.persist(path).map_err(|err| {
         anyhow::anyhow!(

@@ -159,26 +159,44 @@ pub fn write_csv(
     let header: Vec<&str> = columns.iter().map(|(name, _)| name.as_str()).collect();
     writeln!(out, "{}", header.join(","))?;
     let rows = analysis.miso.frequencies.len();
-    let blocks: Vec<String> = (0..rows.div_ceil(ROWS_PER_BLOCK))
-        .into_par_iter()
-        .map(|block| {
-            let start = block * ROWS_PER_BLOCK;
-            let end = (start + ROWS_PER_BLOCK).min(rows);
-            let mut text = String::with_capacity((end - start) * columns.len() * 24);
-            for k in start..end {
-                for (index, (_, values)) in columns.iter().enumerate() {
-                    if index > 0 {
-                        text.push(',');
-                    }
-                    push_float(&mut text, values[k]);
+    let format_block = |block: usize, text: &mut String| {
+        let start = block * ROWS_PER_BLOCK;
+        let end = (start + ROWS_PER_BLOCK).min(rows);
+        text.clear();
+        for k in start..end {
+            for (index, (_, values)) in columns.iter().enumerate() {
+                if index > 0 {
+                    text.push(',');
                 }
-                text.push('\n');
+                push_float(text, values[k]);
             }
-            text
-        })
-        .collect();
-    for text in blocks {
-        out.write_all(text.as_bytes())?;
+            text.push('\n');
+        }
+    };
+    // Blocks of rows are formatted in parallel a group at a time, into buffers that are
+    // used again; the next group is formatted while this one is written.
+    let blocks = rows.div_ceil(ROWS_PER_BLOCK);
+    let group = 2 * rayon::current_num_threads().max(1);
+    let format_group = |first: usize, texts: &mut Vec<String>| {
+        let count = group.min(blocks.saturating_sub(first));
+        texts.resize_with(count, String::new);
+        texts
+            .par_iter_mut()
+            .enumerate()
+            .for_each(|(i, text)| format_block(first + i, text));
+    };
+    let mut current = Vec::new();
+    let mut next = Vec::new();
+    format_group(0, &mut current);
+    for first in (0..blocks).step_by(group) {
+        let written = std::thread::scope(|scope| {
+            scope.spawn(|| format_group(first + group, &mut next));
+            current
+                .iter()
+                .try_for_each(|text| out.write_all(text.as_bytes()))
+        });
+        written?;
+        std::mem::swap(&mut current, &mut next);
     }
     Ok(())
 }
