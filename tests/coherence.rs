@@ -510,3 +510,39 @@ fn a_pure_tone_input_is_noted_where_its_spectrum_is_at_round_off() {
     );
     assert!(!summary.contains("noise's autospectrum"), "{summary}");
 }
+
+/// An existing output is replaced by a run that succeeds and left exactly as it was by one
+/// that fails; no temporary file stays behind either way.
+#[test]
+fn an_existing_output_is_replaced_whole_or_left_alone() {
+    let dir = tempfile::tempdir().unwrap();
+    std::fs::write(dir.path().join("in.csv"), good_rows(40)).unwrap();
+    std::fs::write(dir.path().join("out.csv"), "old contents\n").unwrap();
+    let run = |input: &str| {
+        spectral(
+            &["coherence", input, "--nperseg", "8", "-o", "out.csv"],
+            dir.path(),
+        )
+    };
+    let first = run("in.csv");
+    assert_eq!(first.status.code(), Some(0), "{}", stderr(&first));
+    let written = std::fs::read_to_string(dir.path().join("out.csv")).unwrap();
+    assert!(written.starts_with("frequency_hz,"), "{written}");
+    std::fs::write(
+        dir.path().join("bad.csv"),
+        "time_s,x,y\n0,1,2\n0.01,1,oops\n",
+    )
+    .unwrap();
+    let failed = run("bad.csv");
+    assert_refusal("bad cell", &failed, &["bad.csv:3:3"]);
+    assert_eq!(
+        std::fs::read_to_string(dir.path().join("out.csv")).unwrap(),
+        written
+    );
+    let mut left: Vec<_> = std::fs::read_dir(dir.path())
+        .unwrap()
+        .map(|e| e.unwrap().file_name().into_string().unwrap())
+        .collect();
+    left.sort();
+    assert_eq!(left, ["bad.csv", "in.csv", "out.csv"]);
+}
