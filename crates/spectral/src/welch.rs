@@ -754,18 +754,21 @@ impl WelchAccumulator {
             self.transforms
                 .push(Mutex::new(self.plan.segment_transform()));
         }
-        // Rows padded to whole stripes; the padding stays zero.
+        // Rows padded to whole stripes; the padding stays zero. Two blocks' worth: the
+        // products of one block run while the next block is transformed.
         let stride = bins.div_ceil(STRIPE) * STRIPE;
+        let block_len = BLOCK * channels * stride;
         if self.spectra.is_empty() {
-            self.spectra = vec![Complex64::new(0.0, 0.0); BLOCK * channels * stride];
+            self.spectra = vec![Complex64::new(0.0, 0.0); 2 * block_len];
         }
-        for first in (0..segments).step_by(BLOCK) {
+        let transforms = &self.transforms;
+        // The transforms of the block starting at segment `first` into `spectra`, one job
+        // per (segment, channel), taken by whichever thread is free (a thread slowed down
+        // does not hold the others up); each thread uses the transform and buffers of its
+        // own slot, so the lock is never contended.
+        let transform_block = |first: usize, spectra: &mut [Complex64]| {
             let count = BLOCK.min(segments - first);
-            // The block's transforms, one job per (segment, channel), taken by whichever
-            // thread is free (a thread slowed down does not hold the others up); each thread
-            // uses the transform and buffers of its own slot, so the lock is never contended.
-            let transforms = &self.transforms;
-            self.spectra[..count * channels * stride]
+            spectra[..count * channels * stride]
                 .par_chunks_mut(stride)
                 .enumerate()
                 .for_each(|(job, output)| {
@@ -781,24 +784,43 @@ impl WelchAccumulator {
                     }
                     transform.run(segment, &mut output[..bins]);
                 });
-            // The block's products, split over the threads by stripes of bins (see
-            // [`products`]). Each entry gets the block's partial sum over its segments in
-            // order, added to the total in block order, so the result does not depend on the
-            // thread count or on how a stream was chunked.
+        };
+        // The products of the block starting at `first`, split over the threads by stripes
+        // of bins (see [`products`]). Each entry gets the block's partial sum over its
+        // segments in order, added to the total in block order, so the result does not
+        // depend on the thread count or on how a stream was chunked.
+        let isa = self.isa;
+        let add_block = |first: usize, spectra: &[Complex64], sums: &mut [f64]| {
+            let count = BLOCK.min(segments - first);
             let block = products::Block {
-                spectra: bytemuck::cast_slice(&self.spectra[..count * channels * stride]),
+                spectra: bytemuck::cast_slice(&spectra[..count * channels * stride]),
                 count,
                 channels,
                 stride: 2 * stride,
             };
-            let isa = self.isa;
-            self.sums
-                .par_chunks_mut(pairs * PAIR_SUMS)
+            sums.par_chunks_mut(pairs * PAIR_SUMS)
                 .enumerate()
                 .for_each(|(stripe, totals)| products::add_stripe(isa, &block, stripe, totals));
+        };
+        let (mut current, mut next) = self.spectra.split_at_mut(block_len);
+        let sums = &mut self.sums;
+        if segments > 0 {
+            transform_block(0, current);
+        }
+        for first in (0..segments).step_by(BLOCK) {
+            let following = first + BLOCK;
+            rayon::join(
+                || add_block(first, current, sums),
+                || {
+                    if following < segments {
+                        transform_block(following, next);
+                    }
+                },
+            );
+            std::mem::swap(&mut current, &mut next);
         }
         self.segments += segments;
-        finite.into_inner()
+        finite.load(Ordering::Relaxed)
     }
 
     /// Average and scale the sums into the full Hermitian matrix per bin.
