@@ -352,6 +352,19 @@ impl Welch {
     }
 }
 
+/// `n` zeros, written (not `vec![0.0; n]`).
+///
+/// `vec!` of zeros takes fresh pages that the kernel maps to its shared zero page until they
+/// are written; a buffer that is read before it is written (the sums, the padding of the
+/// spectra) then takes a second fault per page, which replaces the mapping and interrupts
+/// the other cores to flush their TLBs. On a VM those interrupts are expensive: they cost
+/// more than the first transforms on both threads. Writing the zeros maps each page once.
+fn written_zeros<T: Clone + Default>(n: usize) -> Vec<T> {
+    let mut values = Vec::with_capacity(n);
+    values.resize(n, T::default());
+    values
+}
+
 /// Whether every value is finite: branch-free over blocks, so that it vectorises.
 fn all_finite(data: &[f64]) -> bool {
     data.chunks(64)
@@ -607,7 +620,7 @@ impl WelchAccumulator {
             pending: vec![Vec::new(); channels],
             transforms: Vec::new(),
             spectra: Vec::new(),
-            sums: vec![0.0; bins.div_ceil(STRIPE) * pairs * PAIR_SUMS],
+            sums: written_zeros(bins.div_ceil(STRIPE) * pairs * PAIR_SUMS),
             isa: Isa::detect(),
             segments: 0,
             samples: 0,
@@ -759,7 +772,7 @@ impl WelchAccumulator {
         let stride = bins.div_ceil(STRIPE) * STRIPE;
         let block_len = BLOCK * channels * stride;
         if self.spectra.is_empty() {
-            self.spectra = vec![Complex64::new(0.0, 0.0); 2 * block_len];
+            self.spectra = written_zeros(2 * block_len);
         }
         let transforms = &self.transforms;
         // The transforms of the block starting at segment `first` into `spectra`, one job
@@ -836,7 +849,7 @@ impl WelchAccumulator {
         let p = self.channels;
         let pairs = p * (p + 1) / 2;
         let bins = settings.bins();
-        let mut matrices = vec![Complex64::new(0.0, 0.0); bins * p * p];
+        let mut matrices = written_zeros(bins * p * p);
         let inverse_segments = 1.0 / self.segments as f64;
         let sums = &self.sums;
         matrices
