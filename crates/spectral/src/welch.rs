@@ -361,7 +361,9 @@ impl Welch {
 /// more than the first transforms on both threads. Writing the zeros maps each page once.
 fn written_zeros<T: Clone + Default>(n: usize) -> Vec<T> {
     let mut values = Vec::with_capacity(n);
-    values.resize(n, T::default());
+    // Hidden from the optimiser, which would otherwise turn allocate-then-zero back into
+    // `calloc`.
+    values.resize(n, std::hint::black_box(T::default()));
     values
 }
 
