@@ -352,18 +352,20 @@ impl Welch {
     }
 }
 
-/// `n` zeros, written (not `vec![0.0; n]`).
+/// `n` zeros for a buffer that is read before it is written (the sums: `+=`).
 ///
 /// `vec!` of zeros takes fresh pages that the kernel maps to its shared zero page until they
-/// are written; a buffer that is read before it is written (the sums, the padding of the
-/// spectra) then takes a second fault per page, which replaces the mapping and interrupts
-/// the other cores to flush their TLBs. On a VM those interrupts are expensive: they cost
-/// more than the first transforms on both threads. Writing the zeros maps each page once.
-fn written_zeros<T: Clone + Default>(n: usize) -> Vec<T> {
-    let mut values = Vec::with_capacity(n);
-    // Hidden from the optimiser, which would otherwise turn allocate-then-zero back into
-    // `calloc`.
-    values.resize(n, std::hint::black_box(T::default()));
+/// are written; a buffer read before it is written then takes a second fault per page, which
+/// replaces the mapping and interrupts the other cores to flush their TLBs. On a VM those
+/// interrupts cost more than the first transforms on both threads. Writing the zeros first
+/// (on all threads, and hidden from the optimiser, which would otherwise drop the writes as
+/// redundant) maps each page once. Buffers whose first use is a write (the spectra, the
+/// matrices) need none of this.
+fn written_zeros(n: usize) -> Vec<f64> {
+    let mut values = vec![0.0; n];
+    values
+        .par_chunks_mut(1 << 16)
+        .for_each(|chunk| chunk.fill(std::hint::black_box(0.0)));
     values
 }
 
@@ -774,7 +776,7 @@ impl WelchAccumulator {
         let stride = bins.div_ceil(STRIPE) * STRIPE;
         let block_len = BLOCK * channels * stride;
         if self.spectra.is_empty() {
-            self.spectra = written_zeros(2 * block_len);
+            self.spectra = vec![Complex64::new(0.0, 0.0); 2 * block_len];
         }
         let transforms = &self.transforms;
         // The transforms of the block starting at segment `first` into `spectra`, one job
@@ -851,7 +853,7 @@ impl WelchAccumulator {
         let p = self.channels;
         let pairs = p * (p + 1) / 2;
         let bins = settings.bins();
-        let mut matrices = written_zeros(bins * p * p);
+        let mut matrices = vec![Complex64::new(0.0, 0.0); bins * p * p];
         let inverse_segments = 1.0 / self.segments as f64;
         let sums = &self.sums;
         matrices
