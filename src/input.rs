@@ -803,9 +803,11 @@ fn parse_piece(
     piece: &mut Piece,
 ) -> std::result::Result<(), (u64, RowError)> {
     #[cfg(target_arch = "x86_64")]
-    if std::arch::is_x86_feature_detected!("sse4.1") {
-        // SAFETY: the CPU has SSE4.1 (and so SSSE3), the features the function is compiled
-        // for.
+    if std::arch::is_x86_feature_detected!("sse4.1")
+        && std::arch::is_x86_feature_detected!("popcnt")
+    {
+        // SAFETY: the CPU has SSE4.1 (and so SSSE3) and POPCNT, the features the function is
+        // compiled for.
         return unsafe { parse_piece_sse41(text, layout, piece) };
     }
     parse_piece_with::<false>(text, layout, piece)
@@ -813,7 +815,7 @@ fn parse_piece(
 
 /// [`parse_piece`] with the numbers of fast rows read by [`simd::field`].
 #[cfg(target_arch = "x86_64")]
-#[target_feature(enable = "sse4.1")]
+#[target_feature(enable = "sse4.1,popcnt")]
 fn parse_piece_sse41(
     text: &[u8],
     layout: Layout,
@@ -1094,7 +1096,8 @@ fn fast_row<const SIMD: bool>(
         };
         #[cfg(target_arch = "x86_64")]
         if SIMD && closes {
-            // SAFETY: `SIMD` is only set on the path taken where the CPU has SSE4.1.
+            // SAFETY: `SIMD` is only set on the path taken where the CPU has SSE4.1 and
+            // POPCNT.
             if let Some(value) = unsafe { simd::field(text, field_start, end) } {
                 columns[c].push(value);
                 field_start = end + 1;
@@ -1141,7 +1144,7 @@ mod simd {
     /// digits into two 8-digit numbers. With at most 15 digits the significand is below
     /// 2^53 and `10^fraction_digits` is exact, so the one division is correctly rounded
     /// (Clinger), as the standard parser's result is.
-    #[target_feature(enable = "sse4.1")]
+    #[target_feature(enable = "sse4.1,popcnt")]
     #[inline]
     pub(super) fn field(text: &[u8], start: usize, end: usize) -> Option<f64> {
         let len = end.checked_sub(start)?;
@@ -1200,7 +1203,8 @@ mod simd {
 /// positions of a block's marks are written without a branch per mark.
 fn find_marks(text: &[u8], delimiter: u8, marks: &mut Vec<u32>) {
     #[cfg(target_arch = "x86_64")]
-    let wide = std::arch::is_x86_feature_detected!("avx2");
+    let wide = std::arch::is_x86_feature_detected!("avx2")
+        && std::arch::is_x86_feature_detected!("popcnt");
     #[cfg(not(target_arch = "x86_64"))]
     let wide = false;
     find_marks_with(text, delimiter, marks, wide);
@@ -1214,7 +1218,7 @@ fn find_marks_with(text: &[u8], delimiter: u8, marks: &mut Vec<u32>, avx2: bool)
     let mut done = 0;
     #[cfg(target_arch = "x86_64")]
     if avx2 {
-        // SAFETY: the CPU has AVX2, the only feature the function is compiled for.
+        // SAFETY: the CPU has AVX2 and POPCNT, the features the function is compiled for.
         done = unsafe { find_marks_avx2(text, delimiter, marks, &mut count) };
     }
     for (index, chunk) in text[done..].chunks(8).enumerate() {
@@ -1233,7 +1237,7 @@ fn find_marks_with(text: &[u8], delimiter: u8, marks: &mut Vec<u32>, avx2: bool)
 /// Find the marks of the whole 32-byte blocks of `text` (see [`find_marks`]); returns the
 /// bytes done.
 #[cfg(target_arch = "x86_64")]
-#[target_feature(enable = "avx2")]
+#[target_feature(enable = "avx2,popcnt")]
 fn find_marks_avx2(text: &[u8], delimiter: u8, marks: &mut Vec<u32>, count: &mut usize) -> usize {
     use std::arch::x86_64::*;
     let delimiters = _mm256_set1_epi8(delimiter as i8);
@@ -1366,7 +1370,8 @@ mod tests {
         }
         let mut taken = 0;
         #[cfg(target_arch = "x86_64")]
-        let sse41 = std::arch::is_x86_feature_detected!("sse4.1");
+        let sse41 = std::arch::is_x86_feature_detected!("sse4.1")
+            && std::arch::is_x86_feature_detected!("popcnt");
         #[cfg(target_arch = "x86_64")]
         let mut taken_simd = 0;
         for case in &cases {
@@ -1380,7 +1385,7 @@ mod tests {
             if sse41 {
                 // The field followed by a delimiter and other text, as in a file.
                 let text = format!("{case},9876543210.5,\n");
-                // SAFETY: the CPU has SSE4.1.
+                // SAFETY: the CPU has SSE4.1 and POPCNT.
                 if let Some(simd) = unsafe { simd::field(text.as_bytes(), 0, case.len()) } {
                     assert_eq!(Some(simd.to_bits()), standard.map(f64::to_bits), "{case}");
                     taken_simd += 1;
