@@ -1,5 +1,5 @@
-//! CSV parsing throughput in MB/s: the streaming reader (`CsvStream`, parse only) and
-//! `read_csv` into an in-memory table, on a 6-column file like the reference workload
+//! CSV parsing throughput in MB/s: the streaming reader (`CsvStream`, parse only), on a
+//! 6-column file like the reference workload
 //! (time + 4 inputs + output, 9 significant digits without an exponent, as the compare
 //! script's `%.9g` writes them), on one thread and on all.
 
@@ -61,9 +61,6 @@ fn csv_parsing(c: &mut Criterion) {
             .unwrap();
         group.bench_function(BenchmarkId::new("stream", threads), |b| {
             b.iter(|| pool.install(|| black_box(stream_rows(&path))))
-        });
-        group.bench_function(BenchmarkId::new("read_csv", threads), |b| {
-            b.iter(|| pool.install(|| black_box(input::read_csv(&path).unwrap().rows())))
         });
     }
     group.finish();

@@ -27,10 +27,18 @@ const NPERSEG: usize = 8192;
 fn reference() -> Vec<Vec<f64>> {
     match std::env::var_os("MISO_REFERENCE_CSV") {
         Some(path) => {
-            let table = input::read_csv(std::path::Path::new(&path)).expect("reference CSV");
-            let time = table.time_column();
-            table
-                .columns
+            let mut stream =
+                input::CsvStream::open(std::path::Path::new(&path)).expect("reference CSV");
+            let time = stream.info().time_column();
+            let mut columns = vec![Vec::new(); stream.names().len()];
+            while let Some(pieces) = stream.next_batch().expect("reference CSV") {
+                for piece in pieces {
+                    for (column, part) in columns.iter_mut().zip(&piece.columns) {
+                        column.extend_from_slice(part);
+                    }
+                }
+            }
+            columns
                 .into_iter()
                 .enumerate()
                 .filter(|&(c, _)| Some(c) != time)

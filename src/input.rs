@@ -100,41 +100,6 @@ fn resolve_column(source: &Source, names: &[String], key: &str) -> Result<usize>
     )
 }
 
-/// Channels read column by column, with their names.
-///
-/// The CLI streams ([`CsvStream`]); this in-memory form is for the benches
-/// (`benches/welch.rs`, `benches/csv.rs`), which include this file.
-#[allow(dead_code)]
-#[derive(Debug, Clone)]
-pub struct Table {
-    /// Where it came from.
-    pub source: Source,
-    /// Column names, in file order.
-    pub names: Vec<String>,
-    /// Column data, `columns[c][row]`.
-    pub columns: Vec<Vec<f64>>,
-    /// 1-based file line of each data row (for messages about a row).
-    pub lines: Vec<u64>,
-}
-
-#[allow(dead_code)]
-impl Table {
-    /// Rows (samples per column).
-    pub fn rows(&self) -> usize {
-        self.columns.first().map_or(0, Vec::len)
-    }
-
-    /// Index of the time column, if there is one (`time_s`, `time` or `t`).
-    pub fn time_column(&self) -> Option<usize> {
-        time_column(&self.names)
-    }
-
-    /// Resolve a column given by name or by 1-based index.
-    pub fn column(&self, key: &str) -> Result<usize> {
-        resolve_column(&self.source, &self.names, key)
-    }
-}
-
 /// Relative deviation from the running mean step at which a step is refused at once.
 const GROSS_STEP: f64 = 1e-2;
 /// Relative deviation from the final mean step that any step may have.
@@ -251,29 +216,6 @@ impl UniformTime {
         }
         Ok(1.0 / step)
     }
-}
-
-/// Read a CSV file (or stdin for `-`) with a header row into columns of finite numbers.
-#[allow(dead_code)] // for the benches, see [`Table`]
-pub fn read_csv(path: &Path) -> Result<Table> {
-    let mut stream = CsvStream::open(path)?;
-    let mut columns: Vec<Vec<f64>> = vec![Vec::new(); stream.names().len()];
-    let mut lines = Vec::new();
-    while let Some(pieces) = stream.next_batch()? {
-        for piece in pieces {
-            for (column, part) in columns.iter_mut().zip(&piece.columns) {
-                column.extend_from_slice(part);
-            }
-            lines.extend_from_slice(&piece.lines);
-        }
-    }
-    let info = stream.info();
-    Ok(Table {
-        source: info.source,
-        names: info.names,
-        columns,
-        lines,
-    })
 }
 
 /// Bytes per read of [`ReadAhead`].
@@ -520,7 +462,7 @@ impl CsvStream {
     }
 
     /// Column names, in file order.
-    #[allow(dead_code)] // for `read_csv`
+    #[allow(dead_code)] // for the benches
     pub fn names(&self) -> &[String] {
         &self.names
     }
