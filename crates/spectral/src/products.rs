@@ -153,85 +153,81 @@ mod x86 {
     use super::{pairs_of, Block, WIDTH};
     use std::arch::x86_64::*;
 
-    /// [`super::stripe_portable`] with AVX2.
-    #[target_feature(enable = "avx2")]
-    pub(super) fn stripe_avx2(block: &Block, stripe: usize, totals: &mut [f64]) {
-        const LANES: usize = 4;
-        // A quarter of a stripe at a time keeps the accumulators within the 16 registers.
-        const PARTS: usize = 4;
-        const PART: usize = WIDTH / PARTS;
-        const REGS: usize = PART / LANES;
-        for (i, j, sums) in pairs_of(block.channels, totals) {
-            for part in 0..PARTS {
-                let mut same = [_mm256_setzero_pd(); REGS];
-                let mut crossed = [_mm256_setzero_pd(); REGS];
-                for s in 0..block.count {
-                    let a = &block.stripe_row(s, i, stripe)[part * PART..][..PART];
-                    let b = &block.stripe_row(s, j, stripe)[part * PART..][..PART];
-                    for r in 0..REGS {
-                        // SAFETY: `a` and `b` hold PART = REGS·LANES values.
-                        let (va, vb) = unsafe {
-                            (
-                                _mm256_loadu_pd(a.as_ptr().add(r * LANES)),
-                                _mm256_loadu_pd(b.as_ptr().add(r * LANES)),
-                            )
-                        };
-                        let swapped = _mm256_permute_pd::<0b0101>(vb);
-                        same[r] = _mm256_add_pd(same[r], _mm256_mul_pd(va, vb));
-                        crossed[r] = _mm256_add_pd(crossed[r], _mm256_mul_pd(va, swapped));
-                    }
-                }
-                for r in 0..REGS {
-                    let at = part * PART + r * LANES;
-                    for (offset, vector) in [(at, same[r]), (WIDTH + at, crossed[r])] {
-                        let total = &mut sums[offset..offset + LANES];
-                        // SAFETY: `total` holds LANES values.
-                        unsafe {
-                            let sum = _mm256_add_pd(_mm256_loadu_pd(total.as_ptr()), vector);
-                            _mm256_storeu_pd(total.as_mut_ptr(), sum);
+    /// One stripe loop per instruction set: `$lanes` values per register, the stripe in
+    /// `$parts` parts so that the 2·(WIDTH/$parts/$lanes) accumulators fit the registers,
+    /// and the set's load, store, add, multiply and in-pair swap.
+    macro_rules! stripe_loop {
+        ($name:ident, $feature:literal, $what:literal, $lanes:expr, $parts:expr,
+         $zero:ident, $load:ident, $store:ident, $add:ident, $mul:ident, $swap:expr) => {
+            #[doc = concat!("[`super::stripe_portable`] with ", $what, ".")]
+            #[target_feature(enable = $feature)]
+            pub(super) fn $name(block: &Block, stripe: usize, totals: &mut [f64]) {
+                const LANES: usize = $lanes;
+                const PART: usize = WIDTH / $parts;
+                const REGS: usize = PART / LANES;
+                for (i, j, sums) in pairs_of(block.channels, totals) {
+                    for part in 0..$parts {
+                        let mut same = [$zero(); REGS];
+                        let mut crossed = [$zero(); REGS];
+                        for s in 0..block.count {
+                            let a = &block.stripe_row(s, i, stripe)[part * PART..][..PART];
+                            let b = &block.stripe_row(s, j, stripe)[part * PART..][..PART];
+                            for r in 0..REGS {
+                                // SAFETY: `a` and `b` hold PART = REGS·LANES values.
+                                let (va, vb) = unsafe {
+                                    (
+                                        $load(a.as_ptr().add(r * LANES)),
+                                        $load(b.as_ptr().add(r * LANES)),
+                                    )
+                                };
+                                same[r] = $add(same[r], $mul(va, vb));
+                                crossed[r] = $add(crossed[r], $mul(va, $swap(vb)));
+                            }
+                        }
+                        for r in 0..REGS {
+                            let at = part * PART + r * LANES;
+                            for (offset, vector) in [(at, same[r]), (WIDTH + at, crossed[r])] {
+                                let total = &mut sums[offset..offset + LANES];
+                                // SAFETY: `total` holds LANES values.
+                                unsafe {
+                                    let sum = $add($load(total.as_ptr()), vector);
+                                    $store(total.as_mut_ptr(), sum);
+                                }
+                            }
                         }
                     }
                 }
             }
-        }
+        };
     }
 
-    /// [`super::stripe_portable`] with AVX-512F.
-    #[target_feature(enable = "avx512f")]
-    pub(super) fn stripe_avx512(block: &Block, stripe: usize, totals: &mut [f64]) {
-        const LANES: usize = 8;
-        const REGS: usize = WIDTH / LANES;
-        for (i, j, sums) in pairs_of(block.channels, totals) {
-            let mut same = [_mm512_setzero_pd(); REGS];
-            let mut crossed = [_mm512_setzero_pd(); REGS];
-            for s in 0..block.count {
-                let a = block.stripe_row(s, i, stripe);
-                let b = block.stripe_row(s, j, stripe);
-                for r in 0..REGS {
-                    // SAFETY: `a` and `b` hold WIDTH = REGS·LANES values.
-                    let (va, vb) = unsafe {
-                        (
-                            _mm512_loadu_pd(a.as_ptr().add(r * LANES)),
-                            _mm512_loadu_pd(b.as_ptr().add(r * LANES)),
-                        )
-                    };
-                    let swapped = _mm512_permute_pd::<0b0101_0101>(vb);
-                    same[r] = _mm512_add_pd(same[r], _mm512_mul_pd(va, vb));
-                    crossed[r] = _mm512_add_pd(crossed[r], _mm512_mul_pd(va, swapped));
-                }
-            }
-            for r in 0..REGS {
-                for (offset, vector) in [(r * LANES, same[r]), (WIDTH + r * LANES, crossed[r])] {
-                    let total = &mut sums[offset..offset + LANES];
-                    // SAFETY: `total` holds LANES values.
-                    unsafe {
-                        let sum = _mm512_add_pd(_mm512_loadu_pd(total.as_ptr()), vector);
-                        _mm512_storeu_pd(total.as_mut_ptr(), sum);
-                    }
-                }
-            }
-        }
-    }
+    // A quarter of a stripe at a time keeps the AVX2 accumulators within 16 registers.
+    stripe_loop!(
+        stripe_avx2,
+        "avx2",
+        "AVX2",
+        4,
+        4,
+        _mm256_setzero_pd,
+        _mm256_loadu_pd,
+        _mm256_storeu_pd,
+        _mm256_add_pd,
+        _mm256_mul_pd,
+        _mm256_permute_pd::<0b0101>
+    );
+    stripe_loop!(
+        stripe_avx512,
+        "avx512f",
+        "AVX-512F",
+        8,
+        1,
+        _mm512_setzero_pd,
+        _mm512_loadu_pd,
+        _mm512_storeu_pd,
+        _mm512_add_pd,
+        _mm512_mul_pd,
+        _mm512_permute_pd::<0b0101_0101>
+    );
 }
 
 #[cfg(test)]
