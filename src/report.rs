@@ -163,6 +163,7 @@ pub fn write_csv(
         let start = block * ROWS_PER_BLOCK;
         let end = (start + ROWS_PER_BLOCK).min(rows);
         text.clear();
+        text.reserve((end - start) * columns.len() * 24);
         for k in start..end {
             for (index, (_, values)) in columns.iter().enumerate() {
                 if index > 0 {
