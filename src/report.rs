@@ -159,9 +159,13 @@ pub fn write_csv(
     let header: Vec<&str> = columns.iter().map(|(name, _)| name.as_str()).collect();
     writeln!(out, "{}", header.join(","))?;
     let rows = analysis.miso.frequencies.len();
-    let format_block = |block: usize, text: &mut String| {
+    let format_block = |block: usize, slot: &mut String| {
         let start = block * ROWS_PER_BLOCK;
         let end = (start + ROWS_PER_BLOCK).min(rows);
+        // Formatted into a String of this thread's own: the slots' headers (and their
+        // lengths, written at every push) share cache lines, and two threads pushing
+        // through them made two threads slower than one.
+        let mut text = std::mem::take(slot);
         text.clear();
         text.reserve((end - start) * columns.len() * 24);
         for k in start..end {
@@ -169,10 +173,11 @@ pub fn write_csv(
                 if index > 0 {
                     text.push(',');
                 }
-                push_float(text, values[k]);
+                push_float(&mut text, values[k]);
             }
             text.push('\n');
         }
+        *slot = text;
     };
     // Blocks of rows are formatted in parallel a group at a time, into buffers that are
     // used again; the next group is formatted while this one is written.
