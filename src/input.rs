@@ -774,9 +774,7 @@ fn parse_piece_with<const SIMD: bool>(
     piece: &mut Piece,
 ) -> std::result::Result<(), (u64, RowError)> {
     let Layout {
-        columns,
-        delimiter,
-        comment,
+        columns, delimiter, ..
     } = layout;
     piece.clear(columns);
     // Where every field ends, found first and all at once, so that the numbers can then be
@@ -788,6 +786,35 @@ fn parse_piece_with<const SIMD: bool>(
     } else {
         marks.clear();
     }
+    // The rows go into vectors whose headers are this thread's own (on its stack, and a
+    // fresh array of column headers from its own allocations): the pieces of a batch sit
+    // side by side, and threads pushing through headers that share a cache line slow each
+    // other down. Put back at the end, whatever the outcome.
+    let mut values: Vec<Vec<f64>> = Vec::with_capacity(columns);
+    values.extend(piece.columns.drain(..));
+    let mut lines = std::mem::take(&mut piece.lines);
+    let outcome = parse_rows::<SIMD>(text, layout, &marks, &mut values, &mut lines);
+    piece.columns = values;
+    piece.lines = lines;
+    piece.marks = marks;
+    piece.newlines = outcome?;
+    Ok(())
+}
+
+/// The rows of `text` (field ends at `marks`) into `values` and `lines`; the number of lines.
+#[inline(always)]
+fn parse_rows<const SIMD: bool>(
+    text: &[u8],
+    layout: Layout,
+    marks: &[u32],
+    values: &mut [Vec<f64>],
+    lines: &mut Vec<u64>,
+) -> std::result::Result<u64, (u64, RowError)> {
+    let Layout {
+        columns,
+        delimiter,
+        comment,
+    } = layout;
     let mut line = 0u64;
     let mut row_start = 0;
     // Index into `marks` of the first mark at or after `row_start`.
@@ -796,8 +823,8 @@ fn parse_piece_with<const SIMD: bool>(
         let first = text[row_start];
         if first != b'\n' && first != b'\r' && Some(first) != comment {
             if let Some(ends) = marks.get(mark..mark + columns) {
-                if fast_row::<SIMD>(text, row_start, ends, delimiter, &mut piece.columns) {
-                    piece.lines.push(line);
+                if fast_row::<SIMD>(text, row_start, ends, delimiter, values) {
+                    lines.push(line);
                     line += 1;
                     row_start = ends[columns - 1] as usize + 1;
                     mark += columns;
@@ -816,17 +843,17 @@ fn parse_piece_with<const SIMD: bool>(
             if fields != columns {
                 return Err((line, RowError::Ragged { fields }));
             }
-            for (column, (field, values)) in row
+            for (column, (field, cells)) in row
                 .split(|&b| b == delimiter)
-                .zip(&mut piece.columns)
+                .zip(values.iter_mut())
                 .enumerate()
             {
                 match parse_number(unquote(field)) {
-                    Ok(value) => values.push(value),
+                    Ok(value) => cells.push(value),
                     Err(problem) => return Err((line, RowError::Cell { column, problem })),
                 }
             }
-            piece.lines.push(line);
+            lines.push(line);
         }
         line += 1;
         row_start = text.len() - next.len();
@@ -834,9 +861,7 @@ fn parse_piece_with<const SIMD: bool>(
             mark += 1;
         }
     }
-    piece.newlines = line;
-    piece.marks = marks;
-    Ok(())
+    Ok(line)
 }
 
 /// The signature of [`parse_piece`] (for tests that run each of its paths).
