@@ -791,7 +791,7 @@ fn parse_piece_with<const SIMD: bool>(
     // side by side, and threads pushing through headers that share a cache line slow each
     // other down. Put back at the end, whatever the outcome.
     let mut values: Vec<Vec<f64>> = Vec::with_capacity(columns);
-    values.extend(piece.columns.drain(..));
+    values.append(&mut piece.columns);
     let mut lines = std::mem::take(&mut piece.lines);
     let outcome = parse_rows::<SIMD>(text, layout, &marks, &mut values, &mut lines);
     piece.columns = values;
