@@ -604,7 +604,8 @@ pub struct WelchAccumulator {
     pending: Vec<Vec<f64>>,
     /// One segment transform per thread, made on first use.
     transforms: Vec<Mutex<SegmentTransform>>,
-    /// Spectra of the block being summed, `[segment][channel][bin]`.
+    /// Spectra of two blocks (the one being summed and the one being transformed), each
+    /// `[segment][channel][bin]` with rows padded to whole stripes.
     spectra: Vec<Complex64>,
     /// Upper-triangle partial sums of `conj(X_i)·X_j` (see [`products`]): per stripe of
     /// bins, per pair, the "same" then the "crossed" sums of the stripe's bins.
