@@ -797,7 +797,11 @@ impl WelchAccumulator {
                     let (s, c) = (job / channels, job % channels);
                     let start = (first + s) * step;
                     let segment = &data[c][start..start + n];
-                    if check && !all_finite(segment) {
+                    // Each segment checks only the samples up to where the next one starts
+                    // (the last one checks all of its own): every sample once, whatever the
+                    // overlap.
+                    let own = if first + s + 1 == segments { n } else { step };
+                    if check && !all_finite(&segment[..own]) {
                         finite.store(false, Ordering::Relaxed);
                     }
                     transform.run(segment, &mut output[..bins]);

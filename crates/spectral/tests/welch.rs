@@ -311,6 +311,17 @@ fn invalid_parameters_are_refused_with_their_numbers() {
             other => panic!("{other:?}"),
         }
     }
+    // Every position of the record, whichever segment (or none) it is checked in.
+    for at in 0..clean.len() {
+        let mut bad = clean.clone();
+        bad[at] = f64::NAN;
+        match welch.spectral_matrix(&[&clean, &bad]).unwrap_err() {
+            SpectralError::NonFinite {
+                channel: 1, sample, ..
+            } => assert_eq!(sample, at),
+            other => panic!("NaN at {at}: {other:?}"),
+        }
+    }
     assert!(matches!(
         welch.spectral_matrix(&[&tail[14..]]).unwrap_err(),
         SpectralError::NonFinite { sample: 6, .. }
