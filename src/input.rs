@@ -781,11 +781,11 @@ fn parse_piece_with<const SIMD: bool>(
     // read independently of one another (see [`fast_row`]). A stretch too long for `u32`
     // positions (a single line of gigabytes) takes the general path throughout.
     let mut marks = std::mem::take(&mut piece.marks);
-    if u32::try_from(text.len()).is_ok() {
-        find_marks(text, delimiter, &mut marks);
+    let count = if u32::try_from(text.len()).is_ok() {
+        find_marks(text, delimiter, &mut marks)
     } else {
-        marks.clear();
-    }
+        0
+    };
     // The rows go into vectors whose headers are this thread's own (on its stack, and a
     // fresh array of column headers from its own allocations): the pieces of a batch sit
     // side by side, and threads pushing through headers that share a cache line slow each
@@ -793,7 +793,7 @@ fn parse_piece_with<const SIMD: bool>(
     let mut values: Vec<Vec<f64>> = Vec::with_capacity(columns);
     values.append(&mut piece.columns);
     let mut lines = std::mem::take(&mut piece.lines);
-    let outcome = parse_rows::<SIMD>(text, layout, &marks, &mut values, &mut lines);
+    let outcome = parse_rows::<SIMD>(text, layout, &marks[..count], &mut values, &mut lines);
     piece.columns = values;
     piece.lines = lines;
     piece.marks = marks;
@@ -1100,13 +1100,42 @@ mod simd {
     use super::EXACT_POWERS;
     use std::arch::x86_64::*;
 
+    /// Shuffle controls that right-align the digits of a field: entry `[len − 1][point]` is
+    /// for a field of `len` bytes (after any sign) with its point at byte `point`
+    /// (`point = 16`: no point). Output byte `j` of 16 takes the field's digit that belongs
+    /// there, or zero (`0x80`) below the digits: leading zeros.
+    static ALIGN: [[[u8; 16]; 17]; 16] = align_table();
+
+    const fn align_table() -> [[[u8; 16]; 17]; 16] {
+        let mut table = [[[0x80u8; 16]; 17]; 16];
+        let mut len = 1;
+        while len <= 16 {
+            let mut point = 0;
+            while point <= 16 {
+                // Walk the field from its last byte, filling the output from its last byte.
+                let mut source = len;
+                let mut out = 16;
+                while source > 0 {
+                    source -= 1;
+                    if source != point {
+                        out -= 1;
+                        table[len - 1][point][out] = source as u8;
+                    }
+                }
+                point += 1;
+            }
+            len += 1;
+        }
+        table
+    }
+
     /// The number that is exactly `text[start..end]`, for the common shape only: an optional
     /// sign, then digits with at most one point among them, at most 16 bytes and at most 15
-    /// digits in all, and 16 readable bytes from `start`; `None` for anything else (which
-    /// the general scanner then reads, or refuses).
+    /// digits after the sign, and 16 readable bytes after the sign; `None` for anything
+    /// else (which the general scanner then reads, or refuses).
     ///
-    /// The bytes are classified in one go (digit, point) into bit masks; a byte shuffle then
-    /// drops the sign and the point and moves the digits to the top of a 16-byte register
+    /// The bytes are classified in one go (digit, point) into bit masks; a byte shuffle from
+    /// [`ALIGN`] then drops the point and moves the digits to the top of a 16-byte register
     /// (the bytes below are zero: leading zeros), and three multiply-add steps turn 16
     /// digits into two 8-digit numbers. With at most 15 digits the significand is below
     /// 2^53 and `10^fraction_digits` is exact, so the one division is correctly rounded
@@ -1114,43 +1143,36 @@ mod simd {
     #[target_feature(enable = "sse4.1,popcnt")]
     #[inline]
     pub(super) fn field(text: &[u8], start: usize, end: usize) -> Option<f64> {
+        let first = *text.get(start)?;
+        let negative = first == b'-';
+        let start = start + usize::from(negative | (first == b'+'));
         let len = end.checked_sub(start)?;
-        let window: &[u8; 16] = text.get(start..start + 16)?.try_into().ok()?;
         if len == 0 || len > 16 {
             return None;
         }
+        let window: &[u8; 16] = text.get(start..start + 16)?.try_into().ok()?;
         // SAFETY: `window` is 16 readable bytes; the load has no alignment requirement.
         let bytes = unsafe { _mm_loadu_si128(window.as_ptr().cast()) };
         let values = _mm_sub_epi8(bytes, _mm_set1_epi8(b'0' as i8));
         let digit_lanes = _mm_cmpeq_epi8(_mm_min_epu8(values, _mm_set1_epi8(9)), values);
-        let digits = _mm_movemask_epi8(digit_lanes) as u32;
-        let points = _mm_movemask_epi8(_mm_cmpeq_epi8(bytes, _mm_set1_epi8(b'.' as i8))) as u32;
-        let negative = window[0] == b'-';
-        let skip = u32::from(negative | (window[0] == b'+'));
-        let field = ((1u32 << len) - 1) & !((1u32 << skip) - 1);
-        let (digits, points) = (digits & field, points & field);
+        let field = (1u32 << len) - 1;
+        let digits = _mm_movemask_epi8(digit_lanes) as u32 & field;
+        let points =
+            _mm_movemask_epi8(_mm_cmpeq_epi8(bytes, _mm_set1_epi8(b'.' as i8))) as u32 & field;
+        // Digits and one point at most fill the field; 1 to 15 digits.
         let count = digits.count_ones();
-        if digits | points != field || points.count_ones() > 1 || count == 0 || count > 15 {
+        if digits | points != field
+            || points & points.wrapping_sub(1) != 0
+            || count.wrapping_sub(1) >= 15
+        {
             return None;
         }
-        let has_point = u32::from(points != 0);
-        // Digits after the point; the point's position is `len − 1 − fraction_digits`.
-        let fraction_digits = if points != 0 {
-            len as u32 - 1 - points.trailing_zeros()
-        } else {
-            0
-        };
-        // Output byte j (0..16) takes source byte j + len − 16 if it is after the point,
-        // one further left if it is before it, and nothing (zero) below the digits.
-        let lane = _mm_setr_epi8(0, 1, 2, 3, 4, 5, 6, 7, 8, 9, 10, 11, 12, 13, 14, 15);
-        let after_point = _mm_cmpgt_epi8(lane, _mm_set1_epi8(15 - fraction_digits as i8));
-        let shift = _mm_set1_epi8(len as i8 - 16 - has_point as i8);
-        let index = _mm_sub_epi8(
-            _mm_add_epi8(lane, shift),
-            _mm_and_si128(after_point, _mm_set1_epi8(-(has_point as i8))),
-        );
-        let below = _mm_cmpgt_epi8(_mm_set1_epi8(16 - count as i8), lane);
-        let index = _mm_or_si128(index, below);
+        // The point's byte, 16 without one.
+        let point = (points | 1 << 16).trailing_zeros() as usize;
+        let fraction_digits = if points != 0 { len - 1 - point } else { 0 };
+        let index = ALIGN[len - 1][point];
+        // SAFETY: `index` is 16 readable bytes; the load has no alignment requirement.
+        let index = unsafe { _mm_loadu_si128(index.as_ptr().cast()) };
         let aligned = _mm_shuffle_epi8(values, index);
         let pairs = _mm_maddubs_epi16(aligned, _mm_set1_epi16(0x010a));
         let quads = _mm_madd_epi16(pairs, _mm_set1_epi32(0x0001_0064));
@@ -1158,29 +1180,31 @@ mod simd {
         let high = _mm_cvtsi128_si32(octets) as u32;
         let low = _mm_extract_epi32::<1>(octets) as u32;
         let significand = u64::from(high) * 100_000_000 + u64::from(low);
-        let value = significand as f64 / EXACT_POWERS[fraction_digits as usize];
+        let value = significand as f64 / EXACT_POWERS[fraction_digits];
         Some(if negative { -value } else { value })
     }
 }
 
 /// The positions of every `delimiter` and line end (`\n`) in `text`, in order, and
-/// `text.len()` at the end when the text does not end with a line end, into `marks`.
+/// `text.len()` at the end when the text does not end with a line end, into
+/// `marks[..count]`; returns `count`.
 ///
 /// 32 bytes at a time with AVX2 where the CPU has it, eight at a time otherwise; the
-/// positions of a block's marks are written without a branch per mark.
-fn find_marks(text: &[u8], delimiter: u8, marks: &mut Vec<u32>) {
+/// positions of a block's marks are written without a branch per mark. `marks` is a buffer
+/// that keeps its length from one call to the next, so that it is not filled with zeros
+/// again for every stretch.
+fn find_marks(text: &[u8], delimiter: u8, marks: &mut Vec<u32>) -> usize {
     #[cfg(target_arch = "x86_64")]
     let wide = std::arch::is_x86_feature_detected!("avx2")
         && std::arch::is_x86_feature_detected!("popcnt");
     #[cfg(not(target_arch = "x86_64"))]
     let wide = false;
-    find_marks_with(text, delimiter, marks, wide);
+    find_marks_with(text, delimiter, marks, wide)
 }
 
 /// [`find_marks`], with AVX2 only when `avx2` (which must then be available).
 #[cfg_attr(not(target_arch = "x86_64"), allow(unused_variables, unused_mut))]
-fn find_marks_with(text: &[u8], delimiter: u8, marks: &mut Vec<u32>, avx2: bool) {
-    marks.clear();
+fn find_marks_with(text: &[u8], delimiter: u8, marks: &mut Vec<u32>, avx2: bool) -> usize {
     let mut count = 0;
     let mut done = 0;
     #[cfg(target_arch = "x86_64")]
@@ -1195,10 +1219,12 @@ fn find_marks_with(text: &[u8], delimiter: u8, marks: &mut Vec<u32>, avx2: bool)
         // which are neither.
         mark_positions(marks, &mut count, done + 8 * index, bits, 3);
     }
-    marks.truncate(count);
     if text.last().is_some_and(|&b| b != b'\n') {
+        marks.truncate(count);
         marks.push(text.len() as u32);
+        count += 1;
     }
+    count
 }
 
 /// Find the marks of the whole 32-byte blocks of `text` (see [`find_marks`]); returns the
@@ -1383,6 +1409,43 @@ mod tests {
         }
     }
 
+    /// Every shape the SSE4.1 reader takes (sign, 1 to 16 bytes, the point anywhere or
+    /// nowhere) is read, and read as `str::parse` reads it; longer fields are declined.
+    #[cfg(target_arch = "x86_64")]
+    #[test]
+    fn sse41_fields_of_every_length_and_point_position() {
+        if !(std::arch::is_x86_feature_detected!("sse4.1")
+            && std::arch::is_x86_feature_detected!("popcnt"))
+        {
+            return;
+        }
+        for sign in ["", "-", "+"] {
+            for len in 1..=17usize {
+                for point in (0..len).map(Some).chain([None]) {
+                    for seed in 0..7u32 {
+                        let body: String = (0..len)
+                            .map(|i| match point {
+                                Some(p) if p == i => '.',
+                                _ => char::from(b'0' + ((i as u32 * 7 + seed * 3) % 10) as u8),
+                            })
+                            .collect();
+                        let case = format!("{sign}{body}");
+                        let text = format!("{case},98765432109876543,\n");
+                        let digits = len - usize::from(point.is_some());
+                        // SAFETY: the CPU has SSE4.1 and POPCNT.
+                        let got = unsafe { simd::field(text.as_bytes(), 0, case.len()) };
+                        let standard = case.parse::<f64>().ok();
+                        if len <= 16 && (1..=15).contains(&digits) {
+                            assert_eq!(got.map(f64::to_bits), standard.map(f64::to_bits), "{case}");
+                        } else {
+                            assert_eq!(got, None, "{case}");
+                        }
+                    }
+                }
+            }
+        }
+    }
+
     #[test]
     fn digit_runs_of_every_length_and_any_stop_byte() {
         for count in 0..=8 {
@@ -1427,10 +1490,15 @@ mod tests {
                 if text.last().is_some_and(|&b| b != b'\n') {
                     expected.push(len as u32);
                 }
-                find_marks(&text, b',', &mut marks);
-                assert_eq!(marks, expected, "length {len}, density {density}");
-                find_marks_with(&text, b',', &mut marks, false);
-                assert_eq!(marks, expected, "eight bytes at a time, length {len}");
+                // The buffer is used again, as a stream does, at every length.
+                let count = find_marks(&text, b',', &mut marks);
+                assert_eq!(marks[..count], expected, "length {len}, density {density}");
+                let count = find_marks_with(&text, b',', &mut marks, false);
+                assert_eq!(
+                    marks[..count],
+                    expected,
+                    "eight bytes at a time, length {len}"
+                );
             }
         }
     }

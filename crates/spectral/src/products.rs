@@ -5,11 +5,19 @@
 //! conj(a)·b = (a.re·b.re + a.im·b.im) + i·(a.re·b.im − a.im·b.re)
 //! ```
 //!
-//! The four real sums `Σ a.re·b.re, Σ a.im·b.im` ("same") and `Σ a.re·b.im, Σ a.im·b.re`
-//! ("crossed") are kept apart and assembled into the complex value only at the end. With the
-//! spectra seen as flat `[re, im, re, im, …]` rows, "same" is the element-wise product `a·b`
-//! and "crossed" the element-wise product of `a` with `b` swapped pairwise, so the loop is
-//! purely element-wise.
+//! Within a block, the four real sums `Σ a.re·b.re, Σ a.im·b.im` ("same") and
+//! `Σ a.re·b.im, Σ a.im·b.re` ("crossed") are kept apart, in registers: with the spectra seen
+//! as flat `[re, im, re, im, …]` rows, "same" is the element-wise product `a·b` and "crossed"
+//! the element-wise product of `a` with `b` swapped pairwise, so the loop over the block's
+//! segments is purely element-wise. At the end of the block they are combined into the
+//! block's complex partial sum,
+//!
+//! ```text
+//! re = Σ a.re·b.re + Σ a.im·b.im        im = Σ a.re·b.im − Σ a.im·b.re
+//! ```
+//!
+//! which is added to the complex totals (flat `[re, im, …]`, as the spectra): half the
+//! memory, and half the traffic per block, of keeping four totals.
 //!
 //! The loop exists for plain targets (any CPU), for AVX2 and for AVX-512F, and the widest
 //! the CPU has is picked once at run time. None of them fuses a multiplication with an
@@ -23,8 +31,8 @@ pub(crate) const STRIPE: usize = 32;
 /// `f64` values per stripe row (re and im of [`STRIPE`] bins).
 const WIDTH: usize = 2 * STRIPE;
 
-/// `f64` sums per pair in a stripe of the totals: "same" then "crossed", [`WIDTH`] each.
-pub(crate) const PAIR_SUMS: usize = 2 * WIDTH;
+/// `f64` totals per pair in a stripe: re and im of [`STRIPE`] bins.
+pub(crate) const PAIR_SUMS: usize = WIDTH;
 
 /// The instruction set the product loop runs with.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -97,8 +105,8 @@ impl Block<'_> {
 }
 
 /// Add the block's partial sums for stripe `stripe` (bins `stripe·STRIPE ..`) to `totals`:
-/// for each pair `(i, j ≥ i)` in row order, [`PAIR_SUMS`] values, "same" then "crossed",
-/// each in the flat `[re, im, …]` order of the bins.
+/// for each pair `(i, j ≥ i)` in row order, [`PAIR_SUMS`] values, the flat `[re, im, …]`
+/// of `Σ conj(X_i)·X_j` over the block's segments for each bin of the stripe.
 pub(crate) fn add_stripe(isa: Isa, block: &Block, stripe: usize, totals: &mut [f64]) {
     match isa {
         Isa::Portable => stripe_portable(block, stripe, totals),
@@ -134,12 +142,10 @@ fn stripe_portable(block: &Block, stripe: usize, totals: &mut [f64]) {
                 crossed[u] += a[u] * b[u ^ 1];
             }
         }
-        let (same_total, crossed_total) = sums.split_at_mut(WIDTH);
-        for (t, v) in same_total.iter_mut().zip(same) {
-            *t += v;
-        }
-        for (t, v) in crossed_total.iter_mut().zip(crossed) {
-            *t += v;
+        for (bin, total) in sums.chunks_exact_mut(2).enumerate() {
+            let (u, v) = (2 * bin, 2 * bin + 1);
+            total[0] += same[u] + same[v];
+            total[1] += crossed[u] - crossed[v];
         }
     }
 }
@@ -149,16 +155,20 @@ mod x86 {
     //! The same loop with explicit vectors: a stripe's 64 values are 8 AVX-512 or 16 AVX2
     //! registers per row; "same" and "crossed" take 16 AVX-512 accumulators, or 8 AVX2 ones
     //! for each quarter of the stripe, which stay in registers across the block's segments.
+    //! At the end, `same + swap(same)` holds `re` in its even lanes and
+    //! `swap(crossed) − crossed` holds `im` in its odd lanes; a blend takes both.
 
     use super::{pairs_of, Block, WIDTH};
     use std::arch::x86_64::*;
 
     /// One stripe loop per instruction set: `$lanes` values per register, the stripe in
     /// `$parts` parts so that the 2·(WIDTH/$parts/$lanes) accumulators fit the registers,
-    /// and the set's load, store, add, multiply and in-pair swap.
+    /// and the set's load, store, add, subtract, multiply, in-pair swap and the blend that
+    /// takes even lanes from its first and odd lanes from its second argument.
     macro_rules! stripe_loop {
         ($name:ident, $feature:literal, $what:literal, $lanes:expr, $parts:expr,
-         $zero:ident, $load:ident, $store:ident, $add:ident, $mul:ident, $swap:expr) => {
+         $zero:ident, $load:ident, $store:ident, $add:ident, $sub:ident, $mul:ident,
+         $swap:expr, $blend:expr) => {
             #[doc = concat!("[`super::stripe_portable`] with ", $what, ".")]
             #[target_feature(enable = $feature)]
             pub(super) fn $name(block: &Block, stripe: usize, totals: &mut [f64]) {
@@ -186,13 +196,13 @@ mod x86 {
                         }
                         for r in 0..REGS {
                             let at = part * PART + r * LANES;
-                            for (offset, vector) in [(at, same[r]), (WIDTH + at, crossed[r])] {
-                                let total = &mut sums[offset..offset + LANES];
-                                // SAFETY: `total` holds LANES values.
-                                unsafe {
-                                    let sum = $add($load(total.as_ptr()), vector);
-                                    $store(total.as_mut_ptr(), sum);
-                                }
+                            let re = $add(same[r], $swap(same[r]));
+                            let im = $sub($swap(crossed[r]), crossed[r]);
+                            let total = &mut sums[at..at + LANES];
+                            // SAFETY: `total` holds LANES values.
+                            unsafe {
+                                let sum = $add($load(total.as_ptr()), $blend(re, im));
+                                $store(total.as_mut_ptr(), sum);
                             }
                         }
                     }
@@ -212,8 +222,10 @@ mod x86 {
         _mm256_loadu_pd,
         _mm256_storeu_pd,
         _mm256_add_pd,
+        _mm256_sub_pd,
         _mm256_mul_pd,
-        _mm256_permute_pd::<0b0101>
+        _mm256_permute_pd::<0b0101>,
+        _mm256_blend_pd::<0b1010>
     );
     stripe_loop!(
         stripe_avx512,
@@ -225,8 +237,10 @@ mod x86 {
         _mm512_loadu_pd,
         _mm512_storeu_pd,
         _mm512_add_pd,
+        _mm512_sub_pd,
         _mm512_mul_pd,
-        _mm512_permute_pd::<0b0101_0101>
+        _mm512_permute_pd::<0b0101_0101>,
+        |even, odd| _mm512_mask_blend_pd(0b1010_1010, even, odd)
     );
 }
 
@@ -234,7 +248,8 @@ mod x86 {
 mod tests {
     use super::*;
 
-    /// Every instruction set gives the same bits as a plain four-sum loop over the bins.
+    /// Every instruction set gives the same bits as a plain loop over the bins: four sums
+    /// per bin over the block, then combined into re and im.
     #[test]
     fn every_instruction_set_matches_the_plain_loop_bit_for_bit() {
         let (count, channels, stripes) = (7, 3, 2);
@@ -272,9 +287,8 @@ mod tests {
                             parts[3] += a[1] * b[0];
                         }
                         let base = ((k / STRIPE) * pairs + pair) * PAIR_SUMS + 2 * (k % STRIPE);
-                        for (offset, part) in [0, 1, WIDTH, WIDTH + 1].into_iter().zip(parts) {
-                            expected[base + offset] += part;
-                        }
+                        expected[base] += parts[0] + parts[1];
+                        expected[base + 1] += parts[2] - parts[3];
                     }
                     pair += 1;
                 }

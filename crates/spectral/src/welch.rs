@@ -607,8 +607,8 @@ pub struct WelchAccumulator {
     /// Spectra of two blocks (the one being summed and the one being transformed), each
     /// `[segment][channel][bin]` with rows padded to whole stripes.
     spectra: Vec<Complex64>,
-    /// Upper-triangle partial sums of `conj(X_i)·X_j` (see [`products`]): per stripe of
-    /// bins, per pair, the "same" then the "crossed" sums of the stripe's bins.
+    /// Upper-triangle sums of `conj(X_i)·X_j` (see [`products`]): per stripe of bins, per
+    /// pair, the flat `[re, im, …]` of the stripe's bins.
     sums: Vec<f64>,
     /// The instruction set of the product loop.
     isa: Isa,
@@ -869,12 +869,8 @@ impl WelchAccumulator {
                 let mut pair = 0;
                 for i in 0..p {
                     for j in i..p {
-                        let sums = &sums[((k / STRIPE) * pairs + pair) * PAIR_SUMS..];
-                        let (same, crossed) = sums[..PAIR_SUMS].split_at(PAIR_SUMS / 2);
-                        let within = 2 * (k % STRIPE);
-                        let (rr, ii) = (same[within], same[within + 1]);
-                        let (ri, ir) = (crossed[within], crossed[within + 1]);
-                        let value = Complex64::new(rr + ii, ri - ir) * factor;
+                        let at = ((k / STRIPE) * pairs + pair) * PAIR_SUMS + 2 * (k % STRIPE);
+                        let value = Complex64::new(sums[at], sums[at + 1]) * factor;
                         pair += 1;
                         if i == j {
                             matrix[i * p + i] = Complex64::new(value.re, 0.0);
