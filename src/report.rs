@@ -5,6 +5,7 @@ use crate::input::RecordInfo;
 use crate::output::push_float;
 use anyhow::{bail, Context, Result};
 use spectral::stats::Reliability;
+use std::borrow::Cow;
 use std::io::Write;
 
 /// The summary band `[lo, hi]` in Hz; default everything above DC.
@@ -36,53 +37,63 @@ pub fn parse_band(text: Option<&str>, fs: f64) -> Result<(f64, f64)> {
     Ok((lo, hi))
 }
 
+/// A column of the per-bin output: its name and values (borrowed where the analysis holds
+/// them already).
+type Column<'a> = (String, Cow<'a, [f64]>);
+
 /// Columns of the per-bin CSV: name and values, in order.
 ///
 /// The contract's columns first (`frequency_hz, output_psd, ordinary_<X>…, partial_<X>…,
 /// multiple`), then the statistics of each (`_lo`/`_hi` confidence limits, significance
 /// levels, normalised random errors, bias-corrected values), then the other conditioned
 /// quantities.
-fn csv_columns(analysis: &Analysis, reliability: &Reliability) -> Vec<(String, Vec<f64>)> {
+fn csv_columns<'a>(analysis: &'a Analysis, reliability: &'a Reliability) -> Vec<Column<'a>> {
     let miso = &analysis.miso;
     let r = reliability;
     let names = &analysis.input_names;
-    let mut columns: Vec<(String, Vec<f64>)> = vec![
-        ("frequency_hz".into(), miso.frequencies.clone()),
-        ("output_psd".into(), miso.output_psd.clone()),
+    let mut columns: Vec<Column<'a>> = vec![
+        ("frequency_hz".into(), Cow::Borrowed(&miso.frequencies)),
+        ("output_psd".into(), Cow::Borrowed(&miso.output_psd)),
     ];
-    let per_input = |columns: &mut Vec<(String, Vec<f64>)>, pattern: &str, values: &[Vec<f64>]| {
+    let per_input = |columns: &mut Vec<Column<'a>>, pattern: &str, values: &'a [Vec<f64>]| {
         for (name, values) in names.iter().zip(values) {
-            columns.push((pattern.replace("{}", name), values.clone()));
+            columns.push((pattern.replace("{}", name), Cow::Borrowed(values)));
         }
     };
     per_input(&mut columns, "ordinary_{}", &miso.ordinary);
     per_input(&mut columns, "partial_{}", &miso.partial);
-    columns.push(("multiple".into(), miso.multiple.clone()));
+    columns.push(("multiple".into(), Cow::Borrowed(&miso.multiple)));
     for (name, lo, hi) in [
         ("ordinary", &r.ordinary_lo, &r.ordinary_hi),
         ("partial", &r.partial_lo, &r.partial_hi),
     ] {
         for (input, (lo, hi)) in names.iter().zip(lo.iter().zip(hi)) {
-            columns.push((format!("{name}_{input}_lo"), lo.clone()));
-            columns.push((format!("{name}_{input}_hi"), hi.clone()));
+            columns.push((format!("{name}_{input}_lo"), Cow::Borrowed(lo)));
+            columns.push((format!("{name}_{input}_hi"), Cow::Borrowed(hi)));
         }
     }
-    columns.push(("multiple_lo".into(), r.multiple_lo.clone()));
-    columns.push(("multiple_hi".into(), r.multiple_hi.clone()));
+    columns.push(("multiple_lo".into(), Cow::Borrowed(&r.multiple_lo)));
+    columns.push(("multiple_hi".into(), Cow::Borrowed(&r.multiple_hi)));
     columns.push((
         "significance_ordinary".into(),
-        r.ordinary_significance.clone(),
+        Cow::Borrowed(&r.ordinary_significance),
     ));
     per_input(&mut columns, "significance_{}", &r.partial_significance);
     columns.push((
         "significance_multiple".into(),
-        r.multiple_significance.clone(),
+        Cow::Borrowed(&r.multiple_significance),
     ));
-    columns.push(("averages".into(), r.averages_per_bin.clone()));
+    columns.push(("averages".into(), Cow::Borrowed(&r.averages_per_bin)));
     per_input(&mut columns, "ordinary_{}_random_error", &r.ordinary_error);
     per_input(&mut columns, "partial_{}_random_error", &r.partial_error);
-    columns.push(("multiple_random_error".into(), r.multiple_error.clone()));
-    columns.push(("output_psd_random_error".into(), r.output_psd_error.clone()));
+    columns.push((
+        "multiple_random_error".into(),
+        Cow::Borrowed(&r.multiple_error),
+    ));
+    columns.push((
+        "output_psd_random_error".into(),
+        Cow::Borrowed(&r.output_psd_error),
+    ));
     per_input(
         &mut columns,
         "partial_{}_bias_corrected",
@@ -90,7 +101,7 @@ fn csv_columns(analysis: &Analysis, reliability: &Reliability) -> Vec<(String, V
     );
     columns.push((
         "multiple_bias_corrected".into(),
-        r.multiple_bias_corrected.clone(),
+        Cow::Borrowed(&r.multiple_bias_corrected),
     ));
     per_input(
         &mut columns,
@@ -109,7 +120,7 @@ fn csv_columns(analysis: &Analysis, reliability: &Reliability) -> Vec<(String, V
     );
     columns.push((
         "significance_all_others".into(),
-        r.partial_all_others_significance.clone(),
+        Cow::Borrowed(&r.partial_all_others_significance),
     ));
     per_input(
         &mut columns,
@@ -128,19 +139,28 @@ fn csv_columns(analysis: &Analysis, reliability: &Reliability) -> Vec<(String, V
     );
     for (i, name) in names.iter().enumerate() {
         let frf = &miso.conditioned_frf[i];
-        columns.push((format!("frf_{name}_re"), frf.iter().map(|c| c.re).collect()));
-        columns.push((format!("frf_{name}_im"), frf.iter().map(|c| c.im).collect()));
+        columns.push((
+            format!("frf_{name}_re"),
+            Cow::Owned(frf.iter().map(|c| c.re).collect()),
+        ));
+        columns.push((
+            format!("frf_{name}_im"),
+            Cow::Owned(frf.iter().map(|c| c.im).collect()),
+        ));
         columns.push((
             format!("frf_{name}_magnitude_random_error"),
-            r.frf_magnitude_error[i].clone(),
+            Cow::Borrowed(&r.frf_magnitude_error[i]),
         ));
         columns.push((
             format!("frf_{name}_phase_sd_rad"),
-            r.frf_phase_error_rad[i].clone(),
+            Cow::Borrowed(&r.frf_phase_error_rad[i]),
         ));
     }
-    columns.push(("noise_psd".into(), miso.noise_psd.clone()));
-    columns.push(("noise_psd_random_error".into(), r.noise_psd_error.clone()));
+    columns.push(("noise_psd".into(), Cow::Borrowed(&miso.noise_psd)));
+    columns.push((
+        "noise_psd_random_error".into(),
+        Cow::Borrowed(&r.noise_psd_error),
+    ));
     columns
 }
 
@@ -154,7 +174,7 @@ pub fn write_csv(
     out: &mut dyn Write,
 ) -> Result<()> {
     use rayon::prelude::*;
-    const ROWS_PER_BLOCK: usize = 256;
+    const ROWS_PER_BLOCK: usize = 64;
     let columns = csv_columns(analysis, reliability);
     let header: Vec<&str> = columns.iter().map(|(name, _)| name.as_str()).collect();
     writeln!(out, "{}", header.join(","))?;
