@@ -200,30 +200,36 @@ pub fn write_csv(
         *slot = text;
     };
     // Blocks of rows are formatted in parallel a group at a time, into buffers that are
-    // used again; the next group is formatted while this one is written.
+    // used again, by one formatting thread; this thread writes each group while the next
+    // one is formatted. The hand-over waits for both sides, so two groups are in memory.
     let blocks = rows.div_ceil(ROWS_PER_BLOCK);
     let group = 2 * rayon::current_num_threads().max(1);
-    let format_group = |first: usize, texts: &mut Vec<String>| {
-        let count = group.min(blocks.saturating_sub(first));
-        texts.resize_with(count, String::new);
-        texts
-            .par_iter_mut()
-            .enumerate()
-            .for_each(|(i, text)| format_block(first + i, text));
-    };
-    let mut current = Vec::new();
-    let mut next = Vec::new();
-    format_group(0, &mut current);
-    for first in (0..blocks).step_by(group) {
-        let written = std::thread::scope(|scope| {
-            scope.spawn(|| format_group(first + group, &mut next));
-            current
-                .iter()
-                .try_for_each(|text| out.write_all(text.as_bytes()))
+    std::thread::scope(|scope| -> Result<()> {
+        let (formatted, to_write) = std::sync::mpsc::sync_channel::<Vec<String>>(0);
+        let (written, returned) = std::sync::mpsc::channel::<Vec<String>>();
+        let format_block = &format_block;
+        scope.spawn(move || {
+            for first in (0..blocks).step_by(group) {
+                let mut texts = returned.try_recv().unwrap_or_default();
+                texts.resize_with(group.min(blocks - first), String::new);
+                texts
+                    .par_iter_mut()
+                    .enumerate()
+                    .for_each(|(i, text)| format_block(first + i, text));
+                // A closed channel means the writer stopped at an error.
+                if formatted.send(texts).is_err() {
+                    break;
+                }
+            }
         });
-        written?;
-        std::mem::swap(&mut current, &mut next);
-    }
+        for texts in to_write {
+            for text in &texts {
+                out.write_all(text.as_bytes())?;
+            }
+            let _ = written.send(texts);
+        }
+        Ok(())
+    })?;
     Ok(())
 }
 
