@@ -34,6 +34,14 @@ const WIDTH: usize = 2 * STRIPE;
 /// `f64` totals per pair in a stripe: re and im of [`STRIPE`] bins.
 pub(crate) const PAIR_SUMS: usize = WIDTH;
 
+/// Where bin `bin` of pair `pair` (of `pairs`) sits in the totals: its re, then its im.
+///
+/// The totals are per stripe of bins, per pair, the flat `[re, im, …]` of the stripe's bins
+/// (what [`add_stripe`] adds to).
+pub(crate) fn total_index(pairs: usize, pair: usize, bin: usize) -> usize {
+    ((bin / STRIPE) * pairs + pair) * PAIR_SUMS + 2 * (bin % STRIPE)
+}
+
 /// The instruction set the product loop runs with.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub(crate) enum Isa {
@@ -286,7 +294,7 @@ mod tests {
                             parts[2] += a[0] * b[1];
                             parts[3] += a[1] * b[0];
                         }
-                        let base = ((k / STRIPE) * pairs + pair) * PAIR_SUMS + 2 * (k % STRIPE);
+                        let base = total_index(pairs, pair, k);
                         expected[base] += parts[0] + parts[1];
                         expected[base + 1] += parts[2] - parts[3];
                     }

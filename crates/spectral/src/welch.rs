@@ -607,8 +607,7 @@ pub struct WelchAccumulator {
     /// Spectra of two blocks (the one being summed and the one being transformed), each
     /// `[segment][channel][bin]` with rows padded to whole stripes.
     spectra: Vec<Complex64>,
-    /// Upper-triangle sums of `conj(X_i)·X_j` (see [`products`]): per stripe of bins, per
-    /// pair, the flat `[re, im, …]` of the stripe's bins.
+    /// Upper-triangle sums of `conj(X_i)·X_j`, laid out as [`products::total_index`] says.
     sums: Vec<f64>,
     /// The instruction set of the product loop.
     isa: Isa,
@@ -869,7 +868,7 @@ impl WelchAccumulator {
                 let mut pair = 0;
                 for i in 0..p {
                     for j in i..p {
-                        let at = ((k / STRIPE) * pairs + pair) * PAIR_SUMS + 2 * (k % STRIPE);
+                        let at = products::total_index(pairs, pair, k);
                         let value = Complex64::new(sums[at], sums[at + 1]) * factor;
                         pair += 1;
                         if i == j {
