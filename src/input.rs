@@ -900,11 +900,7 @@ fn parse_fast(field: &[u8]) -> Option<f64> {
 /// division `m·10^e` is correctly rounded, which is what the standard parser returns.
 #[inline(always)]
 fn scan_number_at(bytes: &[u8], start: usize) -> Option<(f64, usize)> {
-    // The sign without a branch: in measured data it is a coin toss, which no branch
-    // predictor gets right.
-    let first = *bytes.get(start)?;
-    let negative = first == b'-';
-    let mut i = start + usize::from(negative | (first == b'+'));
+    let (negative, mut i) = split_sign(bytes, start)?;
     // Digits before and after the point, accumulated with wrapping arithmetic: more than 19
     // digits in all are left to the general parser below, so an overflow is never used.
     let mut significand: u64 = 0;
@@ -963,6 +959,18 @@ fn scan_number_at(bytes: &[u8], start: usize) -> Option<(f64, usize)> {
     };
     let sign = u64::from(negative) << 63;
     Some((f64::from_bits(value.to_bits() | sign), i))
+}
+
+/// Whether the number at `bytes[start]` is negative, and where it goes on after its optional
+/// `-` or `+`; `None` at the end of `bytes`.
+///
+/// Without a branch: in measured data the sign is a coin toss, which no branch predictor
+/// gets right.
+#[inline(always)]
+fn split_sign(bytes: &[u8], start: usize) -> Option<(bool, usize)> {
+    let first = *bytes.get(start)?;
+    let negative = first == b'-';
+    Some((negative, start + usize::from(negative | (first == b'+'))))
 }
 
 /// `10^n` for `n ≤ 8`, as integers.
@@ -1097,7 +1105,7 @@ fn fast_row<const SIMD: bool>(
 mod simd {
     //! Numbers read with SSE4.1, sixteen bytes at a time.
 
-    use super::EXACT_POWERS;
+    use super::{split_sign, EXACT_POWERS};
     use std::arch::x86_64::*;
 
     /// Shuffle controls that right-align the digits of a field: entry `[len − 1][point]` is
@@ -1143,9 +1151,7 @@ mod simd {
     #[target_feature(enable = "sse4.1,popcnt")]
     #[inline]
     pub(super) fn field(text: &[u8], start: usize, end: usize) -> Option<f64> {
-        let first = *text.get(start)?;
-        let negative = first == b'-';
-        let start = start + usize::from(negative | (first == b'+'));
+        let (negative, start) = split_sign(text, start)?;
         let len = end.checked_sub(start)?;
         if len == 0 || len > 16 {
             return None;
@@ -1220,8 +1226,10 @@ fn find_marks_with(text: &[u8], delimiter: u8, marks: &mut Vec<u32>, avx2: bool)
         mark_positions(marks, &mut count, done + 8 * index, bits, 3);
     }
     if text.last().is_some_and(|&b| b != b'\n') {
-        marks.truncate(count);
-        marks.push(text.len() as u32);
+        if marks.len() == count {
+            marks.push(0);
+        }
+        marks[count] = text.len() as u32;
         count += 1;
     }
     count
