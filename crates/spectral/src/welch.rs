@@ -447,11 +447,28 @@ fn scale_for(scaling: Scaling, fs: f64, window: &[f64]) -> f64 {
 ///
 /// The sums are formed block by block: the products of the (at most) `BLOCK` segments of a
 /// block are added in segment order starting from zero, and the block sums are added to the
-/// total in block order. The blocks are fixed by the segment index alone, so the result is
-/// bit for bit the same whatever the number of threads, the chunking of a stream, or the
-/// order in which the blocks happen to finish. Blocking also keeps the `pairs × bins` sums
-/// out of the inner loop over segments, which is where the time went.
+/// totals of the block's lane (see [`LANES`]) in block order. The blocks are fixed by the
+/// segment index alone, so the result is bit for bit the same whatever the number of threads,
+/// the chunking of a stream, or the order in which the blocks happen to finish. Blocking also
+/// keeps the `pairs × bins` sums out of the inner loop over segments, which is where the time
+/// went.
 const BLOCK: usize = 8;
+
+/// Independent sets of totals: block `b` (segments `8b … 8b + 7`) goes to lane `b % LANES`,
+/// and `finish` adds the lanes in lane order.
+///
+/// ```text
+/// G_ij(f_k) ∝ Σ_lanes Σ_{blocks b of the lane, in order} Σ_{segments s of b, in order} conj(X_i,s(k))·X_j,s(k)
+/// ```
+///
+/// A lane transforms a block and forms its products before the next one, with a block buffer
+/// and totals of its own, so with one thread per lane each core works on data it wrote itself
+/// and keeps its own totals in its own cache. Sharing every block between the threads (by
+/// stripes of bins) instead cost a quarter of the kernel's two-thread time on a 2-core VM,
+/// in traffic between the cores. More threads than lanes still help: they take work from
+/// within a lane's block. The number is fixed (not the thread count), so the result does not
+/// depend on the thread count.
+const LANES: usize = 2;
 
 /// Precomputed tables for linear detrending.
 struct Detrender {
@@ -593,10 +610,10 @@ impl SegmentTransform {
 /// number of threads. Memory is `O(channels × nperseg)` plus the `bins × channels²` sums,
 /// whatever the record's length.
 ///
-/// Segments are transformed in fixed blocks of consecutive segments, several blocks at a time
-/// on the [rayon] thread pool (its size, e.g. `RAYON_NUM_THREADS`, sets the parallelism, not
-/// the result); a stream therefore holds back up to a few blocks' worth of samples
-/// (`threads × 8` segments) before it transforms them.
+/// Segments are transformed in fixed blocks of consecutive segments, in two lanes that run at
+/// the same time on the [rayon] thread pool (its size, e.g. `RAYON_NUM_THREADS`, sets the
+/// parallelism, not the result); a stream therefore holds back up to a few blocks' worth of
+/// samples (`threads × 8` segments) before it transforms them.
 pub struct WelchAccumulator {
     plan: Welch,
     channels: usize,
@@ -604,10 +621,11 @@ pub struct WelchAccumulator {
     pending: Vec<Vec<f64>>,
     /// One segment transform per thread, made on first use.
     transforms: Vec<Mutex<SegmentTransform>>,
-    /// Spectra of two blocks (the one being summed and the one being transformed), each
-    /// `[segment][channel][bin]` with rows padded to whole stripes.
+    /// One block of spectra per lane, `[segment][channel][bin]` with rows padded to whole
+    /// stripes.
     spectra: Vec<Complex64>,
-    /// Upper-triangle sums of `conj(X_i)·X_j`, laid out as [`products::total_index`] says.
+    /// Per lane, the upper-triangle sums of `conj(X_i)·X_j`, laid out as
+    /// [`products::total_index`] says.
     sums: Vec<f64>,
     /// The instruction set of the product loop.
     isa: Isa,
@@ -624,7 +642,7 @@ impl WelchAccumulator {
             pending: vec![Vec::new(); channels],
             transforms: Vec::new(),
             spectra: Vec::new(),
-            sums: written_zeros(bins.div_ceil(STRIPE) * pairs * PAIR_SUMS),
+            sums: written_zeros(LANES * bins.div_ceil(STRIPE) * pairs * PAIR_SUMS),
             isa: Isa::detect(),
             segments: 0,
             samples: 0,
@@ -771,12 +789,11 @@ impl WelchAccumulator {
             self.transforms
                 .push(Mutex::new(self.plan.segment_transform()));
         }
-        // Rows padded to whole stripes; the padding stays zero. Two blocks' worth: the
-        // products of one block run while the next block is transformed.
+        // Rows padded to whole stripes; the padding stays zero. One block per lane.
         let stride = bins.div_ceil(STRIPE) * STRIPE;
         let block_len = BLOCK * channels * stride;
         if self.spectra.is_empty() {
-            self.spectra = vec![Complex64::new(0.0, 0.0); 2 * block_len];
+            self.spectra = vec![Complex64::new(0.0, 0.0); LANES * block_len];
         }
         let transforms = &self.transforms;
         // The transforms of the block starting at segment `first` into `spectra`, one job
@@ -806,10 +823,9 @@ impl WelchAccumulator {
                     transform.run(segment, &mut output[..bins]);
                 });
         };
-        // The products of the block starting at `first`, split over the threads by stripes
-        // of bins (see [`products`]). Each entry gets the block's partial sum over its
-        // segments in order, added to the total in block order, so the result does not
-        // depend on the thread count or on how a stream was chunked.
+        // The products of the block starting at `first`, by stripes of bins (see
+        // [`products`]), which idle threads may take. Each entry gets the block's partial sum
+        // over its segments in order, added to the lane's total in block order.
         let isa = self.isa;
         let add_block = |first: usize, spectra: &[Complex64], sums: &mut [f64]| {
             let count = BLOCK.min(segments - first);
@@ -823,23 +839,22 @@ impl WelchAccumulator {
                 .enumerate()
                 .for_each(|(stripe, totals)| products::add_stripe(isa, &block, stripe, totals));
         };
-        let (mut current, mut next) = self.spectra.split_at_mut(block_len);
-        let sums = &mut self.sums;
-        if segments > 0 {
-            transform_block(0, current);
-        }
-        for first in (0..segments).step_by(BLOCK) {
-            let following = first + BLOCK;
-            rayon::join(
-                || add_block(first, current, sums),
-                || {
-                    if following < segments {
-                        transform_block(following, next);
-                    }
-                },
-            );
-            std::mem::swap(&mut current, &mut next);
-        }
+        // Every call but the last starts on a whole block, so `first_block` numbers the
+        // blocks of the whole record.
+        debug_assert!(self.segments.is_multiple_of(BLOCK));
+        let first_block = self.segments / BLOCK;
+        let lane_len = self.sums.len() / LANES;
+        self.spectra
+            .par_chunks_mut(block_len)
+            .zip(self.sums.par_chunks_mut(lane_len))
+            .enumerate()
+            .for_each(|(lane, (spectra, sums))| {
+                let skip = (lane + LANES - first_block % LANES) % LANES;
+                for first in (skip * BLOCK..segments).step_by(LANES * BLOCK) {
+                    transform_block(first, spectra);
+                    add_block(first, spectra, sums);
+                }
+            });
         self.segments += segments;
         finite.load(Ordering::Relaxed)
     }
@@ -859,7 +874,8 @@ impl WelchAccumulator {
         let bins = settings.bins();
         let mut matrices = vec![Complex64::new(0.0, 0.0); bins * p * p];
         let inverse_segments = 1.0 / self.segments as f64;
-        let sums = &self.sums;
+        let lane_len = self.sums.len() / LANES;
+        let (first_lane, other_lanes) = self.sums.split_at(lane_len);
         matrices
             .par_chunks_exact_mut(p * p)
             .enumerate()
@@ -869,7 +885,11 @@ impl WelchAccumulator {
                 for i in 0..p {
                     for j in i..p {
                         let at = products::total_index(pairs, pair, k);
-                        let value = Complex64::new(sums[at], sums[at + 1]) * factor;
+                        let mut sum = Complex64::new(first_lane[at], first_lane[at + 1]);
+                        for lane in other_lanes.chunks_exact(lane_len) {
+                            sum += Complex64::new(lane[at], lane[at + 1]);
+                        }
+                        let value = sum * factor;
                         pair += 1;
                         if i == j {
                             matrix[i * p + i] = Complex64::new(value.re, 0.0);
