@@ -146,47 +146,36 @@ impl Miso {
             });
         }
         let order: Vec<usize> = inputs.iter().copied().chain([output]).collect();
-        // Bins are independent: condition fixed ranges of them in parallel and join the
-        // ranges in order. Each bin's arithmetic is the same whatever the thread count.
-        let bins = matrix.bins();
-        let ranges: Vec<std::ops::Range<usize>> = (0..bins)
-            .step_by(BINS_PER_TASK)
-            .map(|start| start..(start + BINS_PER_TASK).min(bins))
-            .collect();
-        let parts: Vec<Miso> = ranges
+        // Bins are independent: fixed ranges of them are conditioned in parallel, each
+        // straight into its part of the full-length vectors. Each bin's arithmetic is the
+        // same whatever the thread count, and the counts of the warnings are sums.
+        let mut result = Miso::empty(matrix, inputs, output);
+        let warnings = result
+            .tasks()
             .into_par_iter()
-            .map(|range| {
-                let mut part = Miso::empty(matrix, inputs, output, range.clone());
+            .map(|mut task| {
                 let mut scratch = BinScratch::new(q + 1);
-                for (local, k) in range.enumerate() {
-                    scratch.load(matrix.matrix(k), matrix.channels(), &order);
-                    part.condition_bin(local, &mut scratch);
+                for local in 0..task.output_psd.len() {
+                    scratch.load(
+                        matrix.matrix(task.first_bin + local),
+                        matrix.channels(),
+                        &order,
+                    );
+                    task.condition_bin(local, &mut scratch);
                 }
-                part
+                task.warnings
             })
-            .collect();
-        let mut parts = parts.into_iter();
-        let mut result = parts
-            .next()
-            .expect("a spectral matrix has at least one bin");
-        for part in parts {
-            result.append(part);
-        }
+            .reduce(|| MisoWarnings::none(q), MisoWarnings::add);
+        result.warnings = warnings;
         Ok(result)
     }
 
-    /// An unfilled result for the bins `range` of `matrix`.
-    fn empty(
-        matrix: &SpectralMatrix,
-        inputs: &[usize],
-        output: usize,
-        range: std::ops::Range<usize>,
-    ) -> Miso {
-        let q = inputs.len();
-        let bins = range.len();
+    /// A result for the bins of `matrix`, to be filled in.
+    fn empty(matrix: &SpectralMatrix, inputs: &[usize], output: usize) -> Miso {
+        let (q, bins) = (inputs.len(), matrix.bins());
         let per_input = || vec![vec![0.0; bins]; q];
         Miso {
-            frequencies: matrix.frequencies()[range].to_vec(),
+            frequencies: matrix.frequencies().to_vec(),
             input_channels: inputs.to_vec(),
             output_channel: output,
             segments: matrix.segments(),
@@ -200,63 +189,82 @@ impl Miso {
             conditioned_frf: vec![vec![Complex64::new(0.0, 0.0); bins]; q],
             coherent_output_psd: per_input(),
             noise_psd: vec![0.0; bins],
-            warnings: MisoWarnings {
-                degenerate_input_bins: vec![0; q],
-                undefined_ordinary_bins: vec![0; q],
-                ..MisoWarnings::default()
-            },
+            warnings: MisoWarnings::none(q),
         }
     }
 
-    /// Append the bins of `next`, which follow those of `self`.
-    fn append(&mut self, next: Miso) {
-        fn join<T>(into: &mut [Vec<T>], from: Vec<Vec<T>>) {
-            for (a, b) in into.iter_mut().zip(from) {
-                a.extend(b);
+    /// The bins in ranges of [`BINS_PER_TASK`], each with its part of every vector.
+    fn tasks(&mut self) -> Vec<Task<'_>> {
+        /// Per input, the parts of its vector, transposed to per range.
+        fn split<T>(columns: &mut [Vec<T>], ranges: usize) -> Vec<Vec<&mut [T]>> {
+            let mut parts: Vec<Vec<&mut [T]>> = (0..ranges).map(|_| Vec::new()).collect();
+            for column in columns {
+                for (part, chunk) in parts.iter_mut().zip(column.chunks_mut(BINS_PER_TASK)) {
+                    part.push(chunk);
+                }
             }
+            parts
         }
-        self.frequencies.extend(next.frequencies);
-        self.output_psd.extend(next.output_psd);
-        join(&mut self.ordinary, next.ordinary);
-        join(&mut self.partial, next.partial);
-        join(&mut self.partial_all_others, next.partial_all_others);
-        self.multiple.extend(next.multiple);
-        join(&mut self.conditioned_input_psd, next.conditioned_input_psd);
-        join(
-            &mut self.conditioned_output_psd,
-            next.conditioned_output_psd,
-        );
-        join(&mut self.conditioned_frf, next.conditioned_frf);
-        join(&mut self.coherent_output_psd, next.coherent_output_psd);
-        self.noise_psd.extend(next.noise_psd);
-        let (w, v) = (&mut self.warnings, next.warnings);
-        for (a, b) in w
-            .degenerate_input_bins
-            .iter_mut()
-            .zip(v.degenerate_input_bins)
-        {
-            *a += b;
-        }
-        for (a, b) in w
-            .undefined_ordinary_bins
-            .iter_mut()
-            .zip(v.undefined_ordinary_bins)
-        {
-            *a += b;
-        }
-        w.noise_free_output_bins += v.noise_free_output_bins;
-        w.zero_output_bins += v.zero_output_bins;
-        w.rounded_to_one += v.rounded_to_one;
-        w.singular_bins += v.singular_bins;
+        let q = self.inputs();
+        let ranges = self.output_psd.len().div_ceil(BINS_PER_TASK);
+        let mut ordinary = split(&mut self.ordinary, ranges).into_iter();
+        let mut partial = split(&mut self.partial, ranges).into_iter();
+        let mut partial_all_others = split(&mut self.partial_all_others, ranges).into_iter();
+        let mut conditioned_input_psd = split(&mut self.conditioned_input_psd, ranges).into_iter();
+        let mut conditioned_output_psd =
+            split(&mut self.conditioned_output_psd, ranges).into_iter();
+        let mut conditioned_frf = split(&mut self.conditioned_frf, ranges).into_iter();
+        let mut coherent_output_psd = split(&mut self.coherent_output_psd, ranges).into_iter();
+        let mut multiple = self.multiple.chunks_mut(BINS_PER_TASK);
+        let mut noise_psd = self.noise_psd.chunks_mut(BINS_PER_TASK);
+        self.output_psd
+            .chunks_mut(BINS_PER_TASK)
+            .enumerate()
+            // Every vector has the same length, so every iterator has a part for every range.
+            .map(|(range, output_psd)| Task {
+                first_bin: range * BINS_PER_TASK,
+                output_psd,
+                ordinary: ordinary.next().unwrap_or_default(),
+                partial: partial.next().unwrap_or_default(),
+                partial_all_others: partial_all_others.next().unwrap_or_default(),
+                multiple: multiple.next().unwrap_or_default(),
+                conditioned_input_psd: conditioned_input_psd.next().unwrap_or_default(),
+                conditioned_output_psd: conditioned_output_psd.next().unwrap_or_default(),
+                conditioned_frf: conditioned_frf.next().unwrap_or_default(),
+                coherent_output_psd: coherent_output_psd.next().unwrap_or_default(),
+                noise_psd: noise_psd.next().unwrap_or_default(),
+                warnings: MisoWarnings::none(q),
+            })
+            .collect()
     }
 
     /// Number of inputs `q`.
     pub fn inputs(&self) -> usize {
         self.input_channels.len()
     }
+}
 
+/// The bins `first_bin ..` of one parallel task: its part of every vector of the result, and
+/// its own counts.
+struct Task<'a> {
+    first_bin: usize,
+    output_psd: &'a mut [f64],
+    ordinary: Vec<&'a mut [f64]>,
+    partial: Vec<&'a mut [f64]>,
+    partial_all_others: Vec<&'a mut [f64]>,
+    multiple: &'a mut [f64],
+    conditioned_input_psd: Vec<&'a mut [f64]>,
+    conditioned_output_psd: Vec<&'a mut [f64]>,
+    conditioned_frf: Vec<&'a mut [Complex64]>,
+    coherent_output_psd: Vec<&'a mut [f64]>,
+    noise_psd: &'a mut [f64],
+    warnings: MisoWarnings,
+}
+
+impl Task<'_> {
+    /// Condition the bin at `k` within the task, loaded into `s`.
     fn condition_bin(&mut self, k: usize, s: &mut BinScratch) {
-        let q = self.inputs();
+        let q = self.ordinary.len();
         let n = q + 1;
         let output_psd = s.original[q * n + q].re;
         self.output_psd[k] = output_psd;
@@ -338,6 +346,38 @@ impl Miso {
 }
 
 impl MisoWarnings {
+    /// No bin flagged, for `q` inputs.
+    fn none(q: usize) -> Self {
+        MisoWarnings {
+            degenerate_input_bins: vec![0; q],
+            undefined_ordinary_bins: vec![0; q],
+            ..MisoWarnings::default()
+        }
+    }
+
+    /// The counts of `self` and `other` together.
+    fn add(mut self, other: MisoWarnings) -> Self {
+        for (a, b) in self
+            .degenerate_input_bins
+            .iter_mut()
+            .zip(other.degenerate_input_bins)
+        {
+            *a += b;
+        }
+        for (a, b) in self
+            .undefined_ordinary_bins
+            .iter_mut()
+            .zip(other.undefined_ordinary_bins)
+        {
+            *a += b;
+        }
+        self.noise_free_output_bins += other.noise_free_output_bins;
+        self.zero_output_bins += other.zero_output_bins;
+        self.rounded_to_one += other.rounded_to_one;
+        self.singular_bins += other.singular_bins;
+        self
+    }
+
     /// A coherence that exceeds 1 only by round-off is set to 1 and counted.
     fn round_coherence(&mut self, value: f64) -> f64 {
         if value > 1.0 {
