@@ -6,63 +6,24 @@
 //! 524288 × 5 samples.
 
 use criterion::{criterion_group, criterion_main, BenchmarkId, Criterion, Throughput};
-use spectral::{Miso, WelchConfig};
+use spectral::WelchConfig;
 use std::hint::black_box;
 
 mod common;
 
 use common::noise;
 
-/// Seed of the bench data.
-const SEED: u64 = 0x2545_f491_4f6c_dd1d;
-
 #[path = "../src/input.rs"]
 #[allow(dead_code)]
 mod input;
 
-const ROWS: usize = 524_288;
-const NPERSEG: usize = 8192;
+#[path = "common/reference.rs"]
+mod reference;
 
-/// The reference workload: inputs then output, without the time column.
-fn reference() -> Vec<Vec<f64>> {
-    match std::env::var_os("MISO_REFERENCE_CSV") {
-        Some(path) => {
-            let mut stream =
-                input::CsvStream::open(std::path::Path::new(&path)).expect("reference CSV");
-            let time = stream.info().time_column();
-            let mut columns = vec![Vec::new(); stream.names().len()];
-            while let Some(pieces) = stream.next_batch().expect("reference CSV") {
-                for piece in pieces {
-                    for (column, part) in columns.iter_mut().zip(&piece.columns) {
-                        column.extend_from_slice(part);
-                    }
-                }
-            }
-            columns
-                .into_iter()
-                .enumerate()
-                .filter(|&(c, _)| Some(c) != time)
-                .map(|(_, column)| column)
-                .collect()
-        }
-        None => noise(5, ROWS, SEED),
-    }
-}
-
-fn kernel(data: &[Vec<f64>]) -> Miso {
-    let welch = WelchConfig::new(10_000.0, NPERSEG)
-        .overlap_fraction(0.5)
-        .build()
-        .unwrap();
-    let channels: Vec<&[f64]> = data.iter().map(Vec::as_slice).collect();
-    let g = welch.spectral_matrix(&channels).unwrap();
-    let q = data.len() - 1;
-    let order: Vec<usize> = (0..q).collect();
-    Miso::analyse(&g, &order, q).unwrap()
-}
+use reference::{kernel, SEED};
 
 fn reference_kernel(c: &mut Criterion) {
-    let data = reference();
+    let data = reference::reference();
     let mut group = c.benchmark_group("reference/kernel");
     group.sample_size(20);
     group.measurement_time(std::time::Duration::from_secs(8));

@@ -10,7 +10,8 @@ default) in a temporary directory, builds the release binary and the `welch` ben
 times, each at least five times (median reported):
 
 * kernel, data in memory (cross-spectral matrix + ordered conditioning):
-  - `spectral` (the criterion bench `welch`, group `reference`, on this very CSV),
+  - `spectral` (the criterion bench `welch`, group `reference`, on this very CSV, and the
+    example `thread_ratio` for the thread ratio in alternating pairs),
   - the best vectorised numpy version (stride-trick framing, one rfft over all segments and
     channels, the matrix by einsum, the recursion vectorised over frequency),
   - the scipy route (one scipy.signal.csd per channel pair, then the same recursion);
@@ -192,6 +193,12 @@ def main():
         with open(estimates / "new" / "estimates.json") as f:
             kernel[threads] = json.load(f)["median"]["point_estimate"] * 1e-9
 
+    # The same kernel in alternating 1-thread / all-thread pairs (see examples/thread_ratio.rs):
+    # the criterion groups above run some ten seconds apart.
+    paired = json.loads(subprocess.run(
+        ["cargo", "run", "--release", "--quiet", "--example", "thread_ratio", "--", "40"],
+        cwd=root, env=env, check=True, capture_output=True, text=True).stdout)
+
     frame = pd.read_csv(csv)
     x = frame[INPUTS + [OUTPUT]].to_numpy().T.copy()
     numpy_kernel = median_time(lambda: condition(numpy_matrix(x)), runs)
@@ -232,6 +239,10 @@ def main():
             ratio_text = f"(2 threads / 1 thread: {ratio:.2f}x)"
         print(f"| {stage} | {name} | {seconds * 1e3:.1f} ms | {ratio_text} |")
     print()
+    print(f"kernel in {paired['pairs']} alternating pairs (examples/thread_ratio.rs): "
+          f"1 thread {paired['one_thread_s'] * 1e3:.1f} ms, {paired['threads']} threads "
+          f"{paired['all_threads_s'] * 1e3:.1f} ms, median of the per-pair ratios "
+          f"{paired['paired_ratio']:.2f}x")
     cpu = next((l.split(":", 1)[1].strip() for l in open("/proc/cpuinfo")
                 if l.startswith("model name")), "unknown")
     print(f"machine: {os.cpu_count()} CPUs (nproc {os.cpu_count()}), {cpu}; "
