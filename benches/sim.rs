@@ -54,7 +54,7 @@ fn with_csv_rows(c: &mut Criterion) {
                         bytes += text.len();
                         text.clear();
                     }
-                    let mut buffer = ryu::Buffer::new();
+                    let mut buffer = zmij::Buffer::new();
                     for value in [
                         sample.time_s,
                         sample.frame_z_m,

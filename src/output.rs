@@ -88,18 +88,23 @@ pub fn check_output_path(path: &Path) -> Result<()> {
     Ok(())
 }
 
-/// Append `value` to `line` in the shortest form that parses back to the same `f64`.
+/// `value` in the shortest form that parses back to the same `f64` (zmij, formatted in
+/// `buffer`): `0.1`, `123.0`, `1e-7`, `1.5e+21`.
 ///
 /// Non-finite values are written as `NaN`, `inf` and `-inf`, which pandas and numpy read.
-pub fn push_float(line: &mut String, value: f64) {
+pub fn float_text(buffer: &mut zmij::Buffer, value: f64) -> &str {
     if value.is_finite() {
-        let mut buffer = ryu::Buffer::new();
-        line.push_str(buffer.format_finite(value));
+        buffer.format_finite(value)
     } else if value.is_nan() {
-        line.push_str("NaN");
+        "NaN"
     } else if value > 0.0 {
-        line.push_str("inf");
+        "inf"
     } else {
-        line.push_str("-inf");
+        "-inf"
     }
+}
+
+/// Append `value` to `line` as [`float_text`] writes it.
+pub fn push_float(line: &mut String, value: f64) {
+    line.push_str(float_text(&mut zmij::Buffer::new(), value));
 }

@@ -2,7 +2,7 @@
 
 use crate::coherence::Analysis;
 use crate::input::RecordInfo;
-use crate::output::push_float;
+use crate::output::float_text;
 use anyhow::{bail, Context, Result};
 use spectral::stats::Reliability;
 use std::borrow::Cow;
@@ -164,6 +164,77 @@ fn csv_columns<'a>(analysis: &'a Analysis, reliability: &'a Reliability) -> Vec<
     columns
 }
 
+/// Bytes per formatted value in [`BlockText`]: more than the longest text of an `f64`
+/// ([`float_text`]: 24, as in `-1.7976931348623157e+308`).
+const SLOT: usize = 32;
+
+/// The CSV text of a block of rows, with the buffers it is made in (kept from block to block).
+#[derive(Default)]
+struct BlockText {
+    /// The rows, `,`-separated, each ending in a line end, in `text[..end]`; the rest is
+    /// room to copy whole slots into, kept (not truncated) so that it is not zeroed again.
+    text: Vec<u8>,
+    end: usize,
+    /// The text of value `(row, column)` at `(row·columns + column)·SLOT`.
+    slots: Vec<u8>,
+    /// Its length.
+    lengths: Vec<u8>,
+}
+
+impl BlockText {
+    /// Format `rows` of `columns` into `text`.
+    ///
+    /// The values are formatted column by column, then laid out row by row. Consecutive values
+    /// of a column have similar sizes and lengths, so the formatter's branches predict well:
+    /// 19–21 ns per value against 30–37 ns row by row (reference output, one thread). A value
+    /// equal to the one above it (significance levels, averages and the autospectrum errors
+    /// are constant over the interior bins) is copied rather than formatted again. Each
+    /// value's slot is copied whole, a fixed-size move, and the write position then advances
+    /// by the value's length.
+    fn format(&mut self, columns: &[Column<'_>], rows: std::ops::Range<usize>) {
+        let (count, width) = (rows.len(), columns.len());
+        self.slots.resize(count * width * SLOT, 0);
+        self.lengths.resize(count * width, 0);
+        let mut buffer = zmij::Buffer::new();
+        for (column, (_, values)) in columns.iter().enumerate() {
+            let mut above: Option<u64> = None;
+            for (row, &value) in values[rows.clone()].iter().enumerate() {
+                let at = row * width + column;
+                if above == Some(value.to_bits()) {
+                    let from = at - width;
+                    self.slots
+                        .copy_within(from * SLOT..(from + 1) * SLOT, at * SLOT);
+                    self.lengths[at] = self.lengths[from];
+                } else {
+                    let text = float_text(&mut buffer, value).as_bytes();
+                    self.slots[at * SLOT..at * SLOT + text.len()].copy_from_slice(text);
+                    self.lengths[at] = text.len() as u8;
+                    above = Some(value.to_bits());
+                }
+            }
+        }
+        // Every value with its separator fits `SLOT + 1` bytes, and the last slot copied may
+        // reach `SLOT` bytes past its value's end.
+        let room = count * width * (SLOT + 1) + SLOT;
+        if self.text.len() < room {
+            self.text.resize(room, 0);
+        }
+        let mut end = 0;
+        for (at, (slot, &length)) in self.slots.chunks_exact(SLOT).zip(&self.lengths).enumerate() {
+            self.text[end..end + SLOT].copy_from_slice(slot);
+            end += usize::from(length);
+            self.text[end] = if (at + 1) % width == 0 { b'\n' } else { b',' };
+            end += 1;
+        }
+        self.end = end;
+    }
+
+    /// The formatted rows.
+    fn bytes(&self) -> &[u8] {
+        &self.text[..self.end]
+    }
+}
+
 /// The per-bin CSV: a header row, then one row per one-sided bin; floats round-trip.
 ///
 /// Rows are formatted in fixed blocks on all threads and written in order, so the bytes do
@@ -179,25 +250,9 @@ pub fn write_csv(
     let header: Vec<&str> = columns.iter().map(|(name, _)| name.as_str()).collect();
     writeln!(out, "{}", header.join(","))?;
     let rows = analysis.miso.frequencies.len();
-    let format_block = |block: usize, slot: &mut String| {
+    let format_block = |block: usize, text: &mut BlockText| {
         let start = block * ROWS_PER_BLOCK;
-        let end = (start + ROWS_PER_BLOCK).min(rows);
-        // Formatted into a String of this thread's own: the slots' headers (and their
-        // lengths, written at every push) share cache lines, and two threads pushing
-        // through them made two threads slower than one.
-        let mut text = std::mem::take(slot);
-        text.clear();
-        text.reserve((end - start) * columns.len() * 24);
-        for k in start..end {
-            for (index, (_, values)) in columns.iter().enumerate() {
-                if index > 0 {
-                    text.push(',');
-                }
-                push_float(&mut text, values[k]);
-            }
-            text.push('\n');
-        }
-        *slot = text;
+        text.format(&columns, start..(start + ROWS_PER_BLOCK).min(rows));
     };
     // Blocks of rows are formatted in parallel a group at a time, into buffers that are
     // used again, by one formatting thread; this thread writes each group while the next
@@ -205,13 +260,13 @@ pub fn write_csv(
     let blocks = rows.div_ceil(ROWS_PER_BLOCK);
     let group = 2 * rayon::current_num_threads().max(1);
     std::thread::scope(|scope| -> Result<()> {
-        let (formatted, to_write) = std::sync::mpsc::sync_channel::<Vec<String>>(0);
-        let (written, returned) = std::sync::mpsc::channel::<Vec<String>>();
+        let (formatted, to_write) = std::sync::mpsc::sync_channel::<Vec<BlockText>>(0);
+        let (written, returned) = std::sync::mpsc::channel::<Vec<BlockText>>();
         let format_block = &format_block;
         scope.spawn(move || {
             for first in (0..blocks).step_by(group) {
                 let mut texts = returned.try_recv().unwrap_or_default();
-                texts.resize_with(group.min(blocks - first), String::new);
+                texts.resize_with(group.min(blocks - first), BlockText::default);
                 texts
                     .par_iter_mut()
                     .enumerate()
@@ -224,7 +279,7 @@ pub fn write_csv(
         });
         for texts in to_write {
             for text in &texts {
-                out.write_all(text.as_bytes())?;
+                out.write_all(text.bytes())?;
             }
             let _ = written.send(texts);
         }
@@ -500,4 +555,80 @@ pub fn write_json(
     serde_json::to_writer(&mut *out, &document).context("cannot write JSON")?;
     writeln!(out)?;
     Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::output::push_float;
+
+    /// Row by row, value by value: what [`BlockText::format`] must reproduce.
+    fn naive(columns: &[Column<'_>], rows: std::ops::Range<usize>) -> String {
+        let mut text = String::new();
+        for k in rows {
+            for (index, (_, values)) in columns.iter().enumerate() {
+                if index > 0 {
+                    text.push(',');
+                }
+                push_float(&mut text, values[k]);
+            }
+            text.push('\n');
+        }
+        text
+    }
+
+    #[test]
+    fn block_text_matches_row_by_row_formatting() {
+        let mut state = 7u64;
+        let mut next = move || {
+            state = state
+                .wrapping_mul(6_364_136_223_846_793_005)
+                .wrapping_add(1_442_695_040_888_963_407);
+            state
+        };
+        let rows = 150;
+        let special = [
+            f64::NAN,
+            f64::INFINITY,
+            f64::NEG_INFINITY,
+            0.0,
+            -0.0,
+            -f64::MAX,
+            -f64::MIN_POSITIVE,
+            -2.225_073_858_507_201e-308,
+            5e-324,
+            1e21,
+            123.0,
+        ];
+        // Random bit patterns (any magnitude), repeated values, and runs of the specials.
+        let data: Vec<Vec<f64>> = vec![
+            (0..rows).map(|_| f64::from_bits(next())).collect(),
+            (0..rows).map(|k| ((k / 7) as f64).sqrt()).collect(),
+            (0..rows).map(|k| special[k % special.len()]).collect(),
+            (0..rows)
+                .map(|k| special[(k / 3) % special.len()])
+                .collect(),
+            vec![0.024_8; rows],
+        ];
+        let columns: Vec<Column<'_>> = data
+            .iter()
+            .map(|values| (String::new(), Cow::Borrowed(values.as_slice())))
+            .collect();
+        let longest = columns[2].1.iter().map(|&v| {
+            let mut line = String::new();
+            push_float(&mut line, v);
+            line.len()
+        });
+        assert!(longest.max().unwrap() <= SLOT);
+        let mut block = BlockText::default();
+        // Blocks of several sizes into the same buffers, as the writer uses them.
+        for range in [0..64, 64..128, 128..150, 3..4, 0..150, 10..10] {
+            block.format(&columns, range.clone());
+            assert_eq!(
+                std::str::from_utf8(block.bytes()).unwrap(),
+                naive(&columns, range.clone()),
+                "rows {range:?}"
+            );
+        }
+    }
 }

@@ -206,7 +206,7 @@ fn push_row(values: &mut Vec<f64>, sample: &Sample, extra: bool) {
     }
 }
 
-/// CSV text of a block of rows (`columns` values each): shortest round-trip floats (ryu).
+/// CSV text of a block of rows (`columns` values each): shortest round-trip floats (zmij).
 fn format_block(values: &[f64], columns: usize) -> String {
     let mut text = String::with_capacity(values.len() * 24);
     for row in values.chunks_exact(columns) {
