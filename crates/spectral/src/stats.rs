@@ -830,42 +830,50 @@ impl Reliability {
                 .map(|&m| if m == n_d { interior } else { edge })
                 .collect()
         };
-        let per_input = |f: &dyn Fn(usize, usize) -> f64| -> Vec<Vec<f64>> {
+        // Per input and bin, over the bins in parallel (each value on its own, so the result
+        // does not depend on the thread count).
+        let per_input = |f: &(dyn Fn(usize, usize) -> f64 + Sync)| -> Vec<Vec<f64>> {
             (0..q)
-                .map(|i| (0..bins).map(|k| f(i, k)).collect())
+                .map(|i| (0..bins).into_par_iter().map(|k| f(i, k)).collect())
                 .collect()
         };
-        let intervals = |values: &[Vec<f64>], k_of: &dyn Fn(usize) -> usize| {
-            let pairs: Vec<Vec<(f64, f64)>> = (0..q)
-                .map(|i| {
+        type Bounds = (Vec<f64>, Vec<f64>);
+        let intervals = |values: &[Vec<f64>], k_of: &(dyn Fn(usize) -> usize + Sync)| {
+            let (lo, hi): (Vec<Vec<f64>>, Vec<Vec<f64>>) = (0..q)
+                .map(|i| -> Bounds {
                     let k = k_of(i) as f64;
                     (0..bins)
                         .into_par_iter()
-                        .map(|b| {
-                            let m = n[b] - k;
-                            fisher_interval_inputs(values[i][b], m, 1, quantile)
-                        })
-                        .collect()
+                        .map(|b| fisher_interval_inputs(values[i][b], n[b] - k, 1, quantile))
+                        .unzip()
                 })
-                .collect();
-            let lo = pairs
-                .iter()
-                .map(|p| p.iter().map(|v| v.0).collect())
-                .collect();
-            let hi = pairs
-                .iter()
-                .map(|p| p.iter().map(|v| v.1).collect())
-                .collect();
+                .unzip();
             (lo, hi)
         };
-        let (ordinary_lo, ordinary_hi) = intervals(&miso.ordinary, &|_| 0);
-        let (partial_lo, partial_hi) = intervals(&miso.partial, &|i| i);
-        let (partial_all_others_lo, partial_all_others_hi) =
-            intervals(&miso.partial_all_others, &|_| q - 1);
-        let multiple: Vec<(f64, f64)> = (0..bins)
-            .into_par_iter()
-            .map(|b| fisher_interval_inputs(miso.multiple[b], n[b], q, quantile))
-            .collect();
+        // The four families of intervals at the same time (each over the bins in parallel):
+        // one small loop after another left the second thread idle between them.
+        let (
+            ((ordinary_lo, ordinary_hi), (partial_lo, partial_hi)),
+            ((partial_all_others_lo, partial_all_others_hi), (multiple_lo, multiple_hi)),
+        ) = rayon::join(
+            || {
+                rayon::join(
+                    || intervals(&miso.ordinary, &|_| 0),
+                    || intervals(&miso.partial, &|i| i),
+                )
+            },
+            || {
+                rayon::join(
+                    || intervals(&miso.partial_all_others, &|_| q - 1),
+                    || -> Bounds {
+                        (0..bins)
+                            .into_par_iter()
+                            .map(|b| fisher_interval_inputs(miso.multiple[b], n[b], q, quantile))
+                            .unzip()
+                    },
+                )
+            },
+        );
         Ok(Reliability {
             level,
             alpha,
@@ -877,8 +885,8 @@ impl Reliability {
             partial_hi,
             partial_all_others_lo,
             partial_all_others_hi,
-            multiple_lo: multiple.iter().map(|v| v.0).collect(),
-            multiple_hi: multiple.iter().map(|v| v.1).collect(),
+            multiple_lo,
+            multiple_hi,
             ordinary_significance: per_averages(&|m| coherence_significance(m, 0, alpha)),
             partial_significance: (0..q)
                 .map(|i| per_averages(&|m| coherence_significance(m, i, alpha)))
@@ -890,6 +898,7 @@ impl Reliability {
             ordinary_error: per_input(&|i, b| coherence_random_error(miso.ordinary[i][b], n[b], 0)),
             partial_error: per_input(&|i, b| coherence_random_error(miso.partial[i][b], n[b], i)),
             multiple_error: (0..bins)
+                .into_par_iter()
                 .map(|b| multiple_coherence_random_error(miso.multiple[b], n[b], q))
                 .collect(),
             output_psd_error: n.iter().map(|&m| autospectrum_random_error(m, 0)).collect(),
@@ -910,6 +919,7 @@ impl Reliability {
                 bias_corrected_coherence(miso.partial[i][b], n[b], i)
             }),
             multiple_bias_corrected: (0..bins)
+                .into_par_iter()
                 .map(|b| bias_corrected_multiple_coherence(miso.multiple[b], n[b], q))
                 .collect(),
             averages_per_bin,
