@@ -123,6 +123,8 @@ pub struct UniformTime {
     name: String,
     column: usize,
     rows: u64,
+    /// `rows − 1` as a float once there is a row: the steps so far.
+    steps: f64,
     first: f64,
     first_line: u64,
     previous: f64,
@@ -138,6 +140,7 @@ impl UniformTime {
             name,
             column,
             rows: 0,
+            steps: -1.0,
             first: 0.0,
             first_line: 0,
             previous: 0.0,
@@ -155,7 +158,16 @@ impl UniformTime {
         )
     }
 
+    /// The times `times` of the next rows, at file lines `lines` (as many).
+    pub fn push_rows(&mut self, times: &[f64], lines: &[u64]) -> Result<()> {
+        for (&t, &line) in times.iter().zip(lines) {
+            self.push(t, line)?;
+        }
+        Ok(())
+    }
+
     /// The time `t` of the next row, at file line `line`.
+    #[inline]
     pub fn push(&mut self, t: f64, line: u64) -> Result<()> {
         if self.rows == 0 {
             self.first = t;
@@ -170,8 +182,11 @@ impl UniformTime {
             }
             let here = t - self.previous;
             if self.rows >= 2 {
-                let mean = (self.previous - self.first) / (self.rows - 1) as f64;
-                if (here - mean).abs() > GROSS_STEP * mean {
+                // |here − mean| > GROSS_STEP·mean with mean = span/(rows − 1), multiplied
+                // through by rows − 1 so that a row costs no division.
+                let span = self.previous - self.first;
+                if (here * self.steps - span).abs() > GROSS_STEP * span {
+                    let mean = span / self.steps;
                     bail!(
                         "{}: time step {here} s differs from the mean step so far {mean} s by {:.1} % (sampling must be uniform; resample, or give --fs to ignore the time column)",
                         self.position(line),
@@ -188,6 +203,7 @@ impl UniformTime {
         }
         self.previous = t;
         self.rows += 1;
+        self.steps += 1.0;
         Ok(())
     }
 

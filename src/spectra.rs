@@ -189,9 +189,7 @@ impl WelchOptions {
                 let batch = batch?;
                 for piece in &batch {
                     if let (Some(clock), Some(c)) = (clock.as_mut(), time) {
-                        for (&t, &line) in piece.columns[c].iter().zip(&piece.lines) {
-                            clock.push(t, line)?;
-                        }
+                        clock.push_rows(&piece.columns[c], &piece.lines)?;
                     }
                     let channels: Vec<&[f64]> =
                         order.iter().map(|&c| piece.columns[c].as_slice()).collect();
