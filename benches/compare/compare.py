@@ -21,8 +21,9 @@ times, each at least five times (median reported):
   - the numpy version as a whole `python3` process (interpreter, imports, read, compute,
     write the result CSV).
 
-and prints one table with the ratios pair by pair. numpy, scipy and pandas are installed
-with pip when missing.
+and prints one table with the ratios pair by pair. The three end-to-end runs take turns
+within each round, so that they meet the same conditions of the machine. numpy, scipy and
+pandas are installed with pip when missing.
 """
 
 import argparse
@@ -154,12 +155,23 @@ pd.DataFrame(columns).to_csv(sys.argv[2], index=False)
 
 
 def median_time(function, runs):
-    times = []
+    return median_times([function], runs)[0]
+
+
+def median_times(functions, runs):
+    """Median time of each function, the functions run in turn within each round.
+
+    Interleaved, the implementations meet the same conditions of the machine: on a VM whose
+    speed drifts over tens of seconds, timing one implementation after the other can put
+    them in different phases.
+    """
+    times = [[] for _ in functions]
     for _ in range(runs):
-        start = time.perf_counter()
-        function()
-        times.append(time.perf_counter() - start)
-    return statistics.median(times)
+        for function, spent in zip(functions, times):
+            start = time.perf_counter()
+            function()
+            spent.append(time.perf_counter() - start)
+    return [statistics.median(spent) for spent in times]
 
 
 def main():
@@ -208,14 +220,14 @@ def main():
 
     command = [str(binary), "coherence", str(csv), "--nperseg", str(NPERSEG), "--overlap",
                "0.5", "-o", str(work / "spectral.csv")]
-    spectral_e2e = median_time(
-        lambda: subprocess.run(command, check=True, stdout=subprocess.DEVNULL), runs)
-    numpy_e2e = median_time(lambda: numpy_end_to_end(csv), runs)
     script = work / "numpy_version.py"
     script.write_text(WHOLE_PROCESS)
-    numpy_process = median_time(
+    spectral_e2e, numpy_e2e, numpy_process = median_times([
+        lambda: subprocess.run(command, check=True, stdout=subprocess.DEVNULL),
+        lambda: numpy_end_to_end(csv),
         lambda: subprocess.run([sys.executable, str(script), str(csv), str(work / "numpy.csv")],
-                               check=True), runs)
+                               check=True),
+    ], runs)
 
     rows = [
         ("kernel", "spectral, 2 threads", kernel["2"], None),
