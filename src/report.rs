@@ -168,33 +168,71 @@ fn csv_columns<'a>(analysis: &'a Analysis, reliability: &'a Reliability) -> Vec<
 /// ([`float_text`]: 24, as in `-1.7976931348623157e+308`).
 const SLOT: usize = 32;
 
-/// The CSV text of a block of rows, with the buffers it is made in (kept from block to block).
+/// The CSV text of a block of rows, in a buffer that is kept from block to block.
 #[derive(Default)]
 struct BlockText {
     /// The rows, `,`-separated, each ending in a line end, in `text[..end]`; the rest is
     /// room to copy whole slots into, kept (not truncated) so that it is not zeroed again.
     text: Vec<u8>,
     end: usize,
+}
+
+/// The values of a block as text, before they are laid out in rows: one per thread.
+#[derive(Default)]
+struct Slots {
     /// The text of value `(row, column)` at `(row·columns + column)·SLOT`.
-    slots: Vec<u8>,
+    bytes: Vec<u8>,
     /// Its length.
     lengths: Vec<u8>,
+}
+
+thread_local! {
+    static SLOTS: std::cell::RefCell<Slots> = std::cell::RefCell::new(Slots::default());
+}
+
+/// Copy `source` (at most 16 bytes past the first 16, at most [`SLOT`] in all) to the start
+/// of `slot` with fixed-size moves: two that may overlap instead of a call to `memcpy`.
+#[inline]
+fn copy_short(slot: &mut [u8], source: &[u8]) {
+    let n = source.len();
+    if n >= 16 {
+        slot[..16].copy_from_slice(&source[..16]);
+        slot[n - 16..n].copy_from_slice(&source[n - 16..]);
+    } else if n >= 8 {
+        slot[..8].copy_from_slice(&source[..8]);
+        slot[n - 8..n].copy_from_slice(&source[n - 8..]);
+    } else {
+        slot[..n].copy_from_slice(source);
+    }
 }
 
 impl BlockText {
     /// Format `rows` of `columns` into `text`.
     ///
-    /// The values are formatted column by column, then laid out row by row. Consecutive values
-    /// of a column have similar sizes and lengths, so the formatter's branches predict well:
-    /// 19–21 ns per value against 30–37 ns row by row (reference output, one thread). A value
-    /// equal to the one above it (significance levels, averages and the autospectrum errors
-    /// are constant over the interior bins) is copied rather than formatted again. Each
-    /// value's slot is copied whole, a fixed-size move, and the write position then advances
-    /// by the value's length.
+    /// The values are formatted column by column (into this thread's [`Slots`]), then laid
+    /// out row by row. Consecutive values of a column have similar sizes and lengths, so the
+    /// formatter's branches predict well: 19–21 ns per value against 30–37 ns row by row
+    /// (reference output, one thread). A value equal to the one above it (significance
+    /// levels, averages and the autospectrum errors are constant over the interior bins) is
+    /// copied rather than formatted again. Each value's slot is copied whole, a fixed-size
+    /// move, and the write position then advances by the value's length.
     fn format(&mut self, columns: &[Column<'_>], rows: std::ops::Range<usize>) {
+        SLOTS.with_borrow_mut(|slots| self.format_with(slots, columns, rows));
+    }
+
+    fn format_with(
+        &mut self,
+        slots: &mut Slots,
+        columns: &[Column<'_>],
+        rows: std::ops::Range<usize>,
+    ) {
         let (count, width) = (rows.len(), columns.len());
-        self.slots.resize(count * width * SLOT, 0);
-        self.lengths.resize(count * width, 0);
+        if width == 0 {
+            self.end = 0;
+            return;
+        }
+        slots.bytes.resize(count * width * SLOT, 0);
+        slots.lengths.resize(count * width, 0);
         let mut buffer = zmij::Buffer::new();
         for (column, (_, values)) in columns.iter().enumerate() {
             let mut above: Option<u64> = None;
@@ -202,13 +240,14 @@ impl BlockText {
                 let at = row * width + column;
                 if above == Some(value.to_bits()) {
                     let from = at - width;
-                    self.slots
+                    slots
+                        .bytes
                         .copy_within(from * SLOT..(from + 1) * SLOT, at * SLOT);
-                    self.lengths[at] = self.lengths[from];
+                    slots.lengths[at] = slots.lengths[from];
                 } else {
                     let text = float_text(&mut buffer, value).as_bytes();
-                    self.slots[at * SLOT..at * SLOT + text.len()].copy_from_slice(text);
-                    self.lengths[at] = text.len() as u8;
+                    copy_short(&mut slots.bytes[at * SLOT..(at + 1) * SLOT], text);
+                    slots.lengths[at] = text.len() as u8;
                     above = Some(value.to_bits());
                 }
             }
@@ -220,11 +259,15 @@ impl BlockText {
             self.text.resize(room, 0);
         }
         let mut end = 0;
-        for (at, (slot, &length)) in self.slots.chunks_exact(SLOT).zip(&self.lengths).enumerate() {
-            self.text[end..end + SLOT].copy_from_slice(slot);
-            end += usize::from(length);
-            self.text[end] = if (at + 1) % width == 0 { b'\n' } else { b',' };
-            end += 1;
+        let rows_of_slots = slots.bytes.chunks_exact(width * SLOT);
+        for (row, lengths) in rows_of_slots.zip(slots.lengths.chunks_exact(width)) {
+            for (slot, &length) in row.chunks_exact(SLOT).zip(lengths) {
+                self.text[end..end + SLOT].copy_from_slice(slot);
+                end += usize::from(length);
+                self.text[end] = b',';
+                end += 1;
+            }
+            self.text[end - 1] = b'\n';
         }
         self.end = end;
     }
@@ -599,6 +642,9 @@ mod tests {
             5e-324,
             1e21,
             123.0,
+            12_345.678,
+            0.123_456_7,
+            1.5e-7,
         ];
         // Random bit patterns (any magnitude), repeated values, and runs of the specials.
         let data: Vec<Vec<f64>> = vec![
