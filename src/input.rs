@@ -240,6 +240,11 @@ const READ_AHEAD_BYTES: usize = 1 << 20;
 /// A reader that reads ahead, on a thread of its own, into a chunk or two of
 /// [`READ_AHEAD_BYTES`]: the copy out of the kernel (or the wait on a pipe) overlaps the
 /// parsing of the text before it. Chunks go back to the thread to be filled again.
+///
+/// A chunk ends at a line end where it can: the partial line after the chunk's last line
+/// end starts the next chunk instead (a line longer than a chunk is sent as it is). A reader
+/// that has used up its text can then take a whole chunk as its text, without a copy
+/// ([`take_chunk`](Self::take_chunk)).
 struct ReadAhead {
     chunks: std::sync::mpsc::Receiver<std::io::Result<Vec<u8>>>,
     spare: std::sync::mpsc::Sender<Vec<u8>>,
@@ -255,17 +260,34 @@ impl ReadAhead {
         // The thread ends at the end of the input, at an error, or when the stream is
         // dropped (its next send fails); on an endless pipe it waits in `read` until the
         // process exits.
-        std::thread::spawn(move || loop {
-            let mut chunk = returned
-                .try_recv()
-                .unwrap_or_else(|_| Vec::with_capacity(READ_AHEAD_BYTES));
-            chunk.clear();
-            let read = (&mut reader)
-                .take(READ_AHEAD_BYTES as u64)
-                .read_to_end(&mut chunk);
-            let last = !matches!(read, Ok(n) if n > 0);
-            if sender.send(read.map(|_| chunk)).is_err() || last {
-                break;
+        std::thread::spawn(move || {
+            // The partial line at the end of the last chunk read.
+            let mut carry: Vec<u8> = Vec::new();
+            loop {
+                let mut chunk = returned
+                    .try_recv()
+                    .unwrap_or_else(|_| Vec::with_capacity(READ_AHEAD_BYTES + (1 << 16)));
+                chunk.clear();
+                chunk.append(&mut carry);
+                let read = (&mut reader)
+                    .take(READ_AHEAD_BYTES as u64)
+                    .read_to_end(&mut chunk);
+                let last = match read {
+                    // The end of the input: what was carried goes first, on its own, then
+                    // an empty chunk says that this was all.
+                    Ok(0) => chunk.is_empty(),
+                    Ok(_) => {
+                        if let Some(end) = chunk.iter().rposition(|&b| b == b'\n') {
+                            carry.extend_from_slice(&chunk[end + 1..]);
+                            chunk.truncate(end + 1);
+                        }
+                        false
+                    }
+                    Err(_) => true,
+                };
+                if sender.send(read.map(|_| chunk)).is_err() || last {
+                    break;
+                }
             }
         });
         ReadAhead {
@@ -274,6 +296,38 @@ impl ReadAhead {
             current: Vec::new(),
             position: 0,
             ended: false,
+        }
+    }
+
+    /// Whether the chunk [`append_to`](Self::append_to) reads from is used up, so that the
+    /// next one can be taken whole.
+    fn between_chunks(&self) -> bool {
+        self.position == self.current.len()
+    }
+
+    /// Make the next chunk `text` (which must be empty), without copying it; its length, 0
+    /// only at the end of the input. The old buffer of `text` goes back to the thread.
+    fn take_chunk(&mut self, text: &mut Vec<u8>) -> std::io::Result<usize> {
+        debug_assert!(text.is_empty() && self.between_chunks());
+        if self.ended {
+            return Ok(0);
+        }
+        match self.chunks.recv() {
+            Ok(Ok(chunk)) => {
+                self.ended = chunk.is_empty();
+                let used = std::mem::replace(text, chunk);
+                // The thread may have ended already; the buffer is then dropped.
+                let _ = self.spare.send(used);
+                Ok(text.len())
+            }
+            Ok(Err(error)) => {
+                self.ended = true;
+                Err(error)
+            }
+            Err(_) => {
+                self.ended = true;
+                Err(std::io::Error::other("the reading thread stopped"))
+            }
         }
     }
 
@@ -510,14 +564,24 @@ impl CsvStream {
         }
     }
 
-    /// Read until `text` holds at least `want` bytes or the input ends.
+    /// Read until `text` holds at least `want` bytes or the input ends, or until it holds
+    /// complete lines up to the end of a chunk of the read-ahead.
+    ///
+    /// Chunks end at line ends, so text that ends where a chunk ended is a batch as it is;
+    /// once it is used up, the next chunk is taken whole as the text, without a copy.
     fn fill(&mut self, want: usize) -> Result<()> {
         while !self.eof && self.text.len() < want {
-            let missing = want - self.text.len();
-            let got = self
-                .reader
-                .append_to(&mut self.text, missing)
-                .with_context(|| format!("{}: cannot read", self.source))?;
+            let between = self.reader.between_chunks();
+            if between && self.text.last() == Some(&b'\n') {
+                break;
+            }
+            let got = if between && self.text.is_empty() {
+                self.reader.take_chunk(&mut self.text)
+            } else {
+                let missing = want - self.text.len();
+                self.reader.append_to(&mut self.text, missing)
+            }
+            .with_context(|| format!("{}: cannot read", self.source))?;
             if got == 0 {
                 self.eof = true;
             }
@@ -1590,5 +1654,91 @@ mod tests {
             Err((line, _)) => panic!("error at line {line}"),
             Ok(()) => panic!("a ragged row was accepted"),
         }
+    }
+
+    /// A reader that hands out its text in reads of varying, mostly small, sizes.
+    struct Trickle {
+        text: Vec<u8>,
+        at: usize,
+        read: usize,
+    }
+
+    impl Read for Trickle {
+        fn read(&mut self, out: &mut [u8]) -> std::io::Result<usize> {
+            self.read += 1;
+            let size = [1, 7, 4096, 65_536, 300_000][self.read % 5];
+            let n = size.min(out.len()).min(self.text.len() - self.at);
+            out[..n].copy_from_slice(&self.text[self.at..self.at + n]);
+            self.at += n;
+            Ok(n)
+        }
+    }
+
+    /// Every row and its file line, batch by batch through [`CsvStream`], or the error.
+    fn stream_rows(text: &[u8]) -> Result<(Vec<Vec<u64>>, Vec<u64>)> {
+        let reader = Trickle {
+            text: text.to_vec(),
+            at: 0,
+            read: 0,
+        };
+        let source = Source::new(Path::new("chunks.csv"));
+        let mut stream =
+            CsvStream::from_reader_with(source, Box::new(reader), CsvOptions::default())?;
+        let mut columns: Vec<Vec<u64>> = vec![Vec::new(); stream.names().len()];
+        let mut lines = Vec::new();
+        while let Some(pieces) = stream.next_batch()? {
+            for piece in pieces {
+                for (column, part) in columns.iter_mut().zip(&piece.columns) {
+                    column.extend(part.iter().map(|v| v.to_bits()));
+                }
+                lines.extend_from_slice(&piece.lines);
+            }
+        }
+        Ok((columns, lines))
+    }
+
+    #[test]
+    fn read_ahead_chunks_cut_at_line_ends_lose_and_repeat_nothing() {
+        // About 3.4 MB of rows of varying length, so that reads and chunks end anywhere in a
+        // line, and one row longer than a chunk (1.2 MB of leading zeros).
+        let mut text = String::from("t,a,b\n");
+        let mut expected: Vec<Vec<u64>> = vec![Vec::new(); 3];
+        let mut expected_lines = Vec::new();
+        for n in 0..120_000u64 {
+            let row = if n == 70_000 {
+                format!("{n},{}1.5,-2", "0".repeat(1_200_000))
+            } else {
+                format!("{n},{},{}", (n as f64 * 0.37).sin(), n % 1000)
+            };
+            for (column, field) in expected.iter_mut().zip(row.split(',')) {
+                column.push(field.parse::<f64>().unwrap().to_bits());
+            }
+            // The header is line 1.
+            expected_lines.push(n + 2);
+            text.push_str(&row);
+            text.push('\n');
+        }
+        assert!(text.len() > 4 * READ_AHEAD_BYTES);
+        let (columns, lines) = stream_rows(text.as_bytes()).unwrap();
+        assert_eq!(lines, expected_lines);
+        assert!(columns == expected, "values differ");
+        // Without a final line end, the last row is still read.
+        text.pop();
+        let (columns, lines) = stream_rows(text.as_bytes()).unwrap();
+        assert_eq!(lines, expected_lines);
+        assert!(
+            columns == expected,
+            "values differ without a final line end"
+        );
+        // A bad cell far past the first chunks is reported at its own line and column.
+        let bad_line = 100_002;
+        let mut rows: Vec<&str> = text.split('\n').collect();
+        let broken = rows[bad_line - 1].replacen(',', ",x", 1);
+        rows[bad_line - 1] = &broken;
+        let message = format!("{:#}", stream_rows(rows.join("\n").as_bytes()).unwrap_err());
+        assert!(
+            message.starts_with(&format!("chunks.csv:{bad_line}:2: column 'a'")),
+            "{message}"
+        );
     }
 }
