@@ -400,21 +400,51 @@ fn two_sided_quantile(level: f64) -> f64 {
     }
 }
 
-/// Two-sided interval from the Fisher z transform with a constant bias and variance in z;
-/// `quantile` is [`two_sided_quantile`] of the level.
-fn fisher_interval(gamma2: f64, bias: f64, variance: f64, quantile: f64) -> (f64, f64) {
+/// The two-sided interval from the Fisher z transform with a constant bias and variance in z,
+/// `quantile` being [`two_sided_quantile`] of the level,
+///
+/// ```text
+/// z = atanh|γ|,   limits  tanh(max(z − bias ∓ h, 0))²,   h = quantile·√variance,
+/// ```
+///
+/// needs besides the estimate only `(tanh(−bias − h), tanh(−bias + h))`, which this returns;
+/// [`fisher_limits`] then gives the limits. `None` when the variance or the quantile is not
+/// positive.
+fn fisher_shifts(bias: f64, variance: f64, quantile: f64) -> Option<(f64, f64)> {
+    if !positive(variance) || !positive(quantile) {
+        return None;
+    }
+    let half = quantile * variance.sqrt();
+    Some(((-bias - half).tanh(), (-bias + half).tanh()))
+}
+
+/// The limits of the Fisher interval of `gamma2` from its [`fisher_shifts`], without a transcendental
+/// function: by the addition theorem `tanh(atanh g + s) = (g + tanh s)/(1 + g·tanh s)`, and
+/// `atanh g + s ≤ 0` exactly when `g + tanh s ≤ 0`.
+fn fisher_limits(gamma2: f64, (lower, upper): (f64, f64)) -> (f64, f64) {
     let g = magnitude(gamma2);
-    if g.is_nan() || !positive(variance) || !positive(quantile) {
+    if g.is_nan() {
         return (f64::NAN, f64::NAN);
     }
-    let z = g.atanh();
-    let half = quantile * variance.sqrt();
-    let centre = z - bias;
-    let back = |z: f64| {
-        let t = z.max(0.0).tanh();
-        t * t
+    let back = |t: f64| {
+        let sum = g + t;
+        if sum <= 0.0 {
+            return 0.0;
+        }
+        let r = sum / (1.0 + g * t);
+        r * r
     };
-    (back(centre - half), back(centre + half))
+    (back(lower), back(upper))
+}
+
+/// [`fisher_shifts`] of a 1-input coherence of `m` averages: bias and variance
+/// `1/(2(m − 1))`; `None` when `m ≤ 1`.
+fn single_input_shifts(m: f64, quantile: f64) -> Option<(f64, f64)> {
+    if !positive(m - 1.0) {
+        return None;
+    }
+    let variance = 1.0 / (2.0 * (m - 1.0));
+    fisher_shifts(variance, variance, quantile)
 }
 
 /// Fisher-z interval of a `q`-input coherence of `m` averages (see
@@ -425,10 +455,13 @@ fn fisher_interval_inputs(gamma2: f64, m: f64, q: usize, quantile: f64) -> (f64,
     if g.is_nan() || q == 0 || !positive(m - 1.0) || !positive(quantile) {
         return (f64::NAN, f64::NAN);
     }
-    let variance = 1.0 / (2.0 * (m - 1.0));
     if q == 1 {
-        return fisher_interval(gamma2, variance, variance, quantile);
+        return match single_input_shifts(m, quantile) {
+            Some(shifts) => fisher_limits(gamma2, shifts),
+            None => (f64::NAN, f64::NAN),
+        };
     }
+    let variance = 1.0 / (2.0 * (m - 1.0));
     if gamma2 == 1.0 {
         return (1.0, 1.0);
     }
@@ -838,13 +871,23 @@ impl Reliability {
                 .collect()
         };
         type Bounds = (Vec<f64>, Vec<f64>);
+        // As `fisher_interval_inputs(value, n[b] − k, 1, quantile)`, with the shifts, which
+        // depend on the bin only through n_d, computed once for each of its two values.
         let intervals = |values: &[Vec<f64>], k_of: &(dyn Fn(usize) -> usize + Sync)| {
             let (lo, hi): (Vec<Vec<f64>>, Vec<Vec<f64>>) = (0..q)
                 .map(|i| -> Bounds {
                     let k = k_of(i) as f64;
+                    let interior = single_input_shifts(n_d - k, quantile);
+                    let edge = single_input_shifts(0.5 * n_d - k, quantile);
                     (0..bins)
                         .into_par_iter()
-                        .map(|b| fisher_interval_inputs(values[i][b], n[b] - k, 1, quantile))
+                        .map(|b| {
+                            let shifts = if n[b] == n_d { interior } else { edge };
+                            match shifts {
+                                Some(shifts) => fisher_limits(values[i][b], shifts),
+                                None => (f64::NAN, f64::NAN),
+                            }
+                        })
                         .unzip()
                 })
                 .unzip();
@@ -1042,6 +1085,40 @@ mod tests {
         // More inputs, higher level at the same n_d.
         assert!(multiple_coherence_significance(30.0, 3, 0.05) > x);
         assert!(multiple_coherence_significance(3.0, 3, 0.05).is_nan());
+    }
+
+    #[test]
+    fn fisher_limits_equal_the_transform_and_back() {
+        // The addition theorem against tanh(max(atanh|γ| + s, 0))², directly, over the
+        // whole range of γ² and of averages.
+        for m in [2.5f64, 8.0, 60.2, 255.0, 5000.0] {
+            let variance = 1.0 / (2.0 * (m - 1.0));
+            let quantile = two_sided_quantile(0.95);
+            let half = quantile * variance.sqrt();
+            let shifts = fisher_shifts(variance, variance, quantile).unwrap();
+            for step in 0..=1000 {
+                let gamma2 = step as f64 / 1000.0;
+                let direct = |s: f64| {
+                    let t = (gamma2.sqrt().atanh() + s).max(0.0).tanh();
+                    t * t
+                };
+                let (lo, hi) = fisher_limits(gamma2, shifts);
+                for (got, want) in [
+                    (lo, direct(-variance - half)),
+                    (hi, direct(-variance + half)),
+                ] {
+                    // Near the clamp both routes cancel (z + s, or g + tanh s): an absolute
+                    // term for that.
+                    assert!(
+                        (got - want).abs() <= 1e-14 * want + 1e-16,
+                        "m {m}, γ² {gamma2}: {got} against {want}"
+                    );
+                }
+            }
+        }
+        assert!(fisher_limits(f64::NAN, (0.1, 0.2)).0.is_nan());
+        assert!(fisher_limits(1.5, (0.1, 0.2)).1.is_nan());
+        assert!(fisher_shifts(0.1, 0.0, 1.96).is_none());
     }
 
     #[test]
