@@ -377,6 +377,9 @@ pub struct Piece {
     newlines: u64,
     /// Scratch: positions of the delimiters and line ends of the stretch (see [`find_marks`]).
     marks: Vec<u32>,
+    /// Scratch: the stretch's numbers row by row (see [`RowMajor`]), before they are split
+    /// into `columns`.
+    row_major: Vec<f64>,
 }
 
 impl Piece {
@@ -868,17 +871,70 @@ fn parse_piece_with<const SIMD: bool>(
     };
     // The rows go into vectors whose headers are this thread's own (on its stack, and a
     // fresh array of column headers from its own allocations): the pieces of a batch sit
-    // side by side, and threads pushing through headers that share a cache line slow each
+    // side by side, and threads writing through headers that share a cache line slow each
     // other down. Put back at the end, whatever the outcome.
+    let mut row_major = std::mem::take(&mut piece.row_major);
+    let mut lines = std::mem::take(&mut piece.lines);
+    let mut rows = RowMajor {
+        values: &mut row_major,
+        columns,
+        rows: 0,
+    };
+    let outcome = parse_rows::<SIMD>(text, layout, &marks[..count], &mut rows, &mut lines);
+    let kept = rows.rows * columns;
     let mut values: Vec<Vec<f64>> = Vec::with_capacity(columns);
     values.append(&mut piece.columns);
-    let mut lines = std::mem::take(&mut piece.lines);
-    let outcome = parse_rows::<SIMD>(text, layout, &marks[..count], &mut values, &mut lines);
+    if outcome.is_ok() {
+        for (c, column) in values.iter_mut().enumerate() {
+            column.extend(row_major[..kept].chunks_exact(columns).map(|row| row[c]));
+        }
+    }
     piece.columns = values;
     piece.lines = lines;
     piece.marks = marks;
+    piece.row_major = row_major;
     piece.newlines = outcome?;
     Ok(())
+}
+
+/// The numbers of a stretch, row by row, `columns` to a row, in a buffer kept from one
+/// stretch to the next.
+///
+/// One running row index instead of a push into each column's vector: a push loads and
+/// stores the vector's length, and costed about 20 instructions a number.
+struct RowMajor<'a> {
+    values: &'a mut Vec<f64>,
+    columns: usize,
+    /// Rows kept so far.
+    rows: usize,
+}
+
+impl RowMajor<'_> {
+    /// Room for at least `rows` rows.
+    fn reserve(&mut self, rows: usize) {
+        let wanted = rows * self.columns;
+        if self.values.len() < wanted {
+            self.values.resize(wanted, 0.0);
+        }
+    }
+
+    /// The place of the next row, to fill and then [`keep`](Self::keep) (or leave, to be
+    /// written over).
+    #[inline(always)]
+    fn next(&mut self) -> &mut [f64] {
+        let end = (self.rows + 1) * self.columns;
+        if self.values.len() < end {
+            let grown = (2 * self.values.len()).max(end);
+            self.values.resize(grown, 0.0);
+        }
+        &mut self.values[end - self.columns..end]
+    }
+
+    /// Count the row at [`next`](Self::next) as read.
+    #[inline(always)]
+    fn keep(&mut self) {
+        self.rows += 1;
+    }
 }
 
 /// The rows of `text` (field ends at `marks`) into `values` and `lines`; the number of lines.
@@ -887,7 +943,7 @@ fn parse_rows<const SIMD: bool>(
     text: &[u8],
     layout: Layout,
     marks: &[u32],
-    values: &mut [Vec<f64>],
+    values: &mut RowMajor<'_>,
     lines: &mut Vec<u64>,
 ) -> std::result::Result<u64, (u64, RowError)> {
     let Layout {
@@ -895,6 +951,8 @@ fn parse_rows<const SIMD: bool>(
         delimiter,
         comment,
     } = layout;
+    // As many rows as the marks allow, which the usual stretch has.
+    values.reserve(marks.len() / columns.max(1) + 1);
     let mut line = 0u64;
     let mut row_start = 0;
     // Index into `marks` of the first mark at or after `row_start`.
@@ -903,7 +961,8 @@ fn parse_rows<const SIMD: bool>(
         let first = text[row_start];
         if first != b'\n' && first != b'\r' && Some(first) != comment {
             if let Some(ends) = marks.get(mark..mark + columns) {
-                if fast_row::<SIMD>(text, row_start, ends, delimiter, values) {
+                if fast_row::<SIMD>(text, row_start, ends, delimiter, values.next()) {
+                    values.keep();
                     lines.push(line);
                     line += 1;
                     row_start = ends[columns - 1] as usize + 1;
@@ -923,16 +982,18 @@ fn parse_rows<const SIMD: bool>(
             if fields != columns {
                 return Err((line, RowError::Ragged { fields }));
             }
-            for (column, (field, cells)) in row
+            let slots = values.next();
+            for (column, (field, slot)) in row
                 .split(|&b| b == delimiter)
-                .zip(values.iter_mut())
+                .zip(slots.iter_mut())
                 .enumerate()
             {
                 match parse_number(unquote(field)) {
-                    Ok(value) => cells.push(value),
+                    Ok(value) => *slot = value,
                     Err(problem) => return Err((line, RowError::Cell { column, problem })),
                 }
             }
+            values.keep();
             lines.push(line);
         }
         line += 1;
@@ -1122,8 +1183,8 @@ fn digit_run(word: u64) -> (u64, usize) {
 }
 
 /// One row of plain numbers (`1.5,-2e-3,…`) starting at `text[start]`, whose fields end at
-/// `ends` (the row's next marks, see [`find_marks`]), into `columns`; `false` (with nothing
-/// pushed) for anything else: white space, quotes, a bad cell, a line end too early or too
+/// `ends` (the row's next marks, see [`find_marks`]), into `row` (one place per column);
+/// `false` (`row` then holds nothing of use) for anything else: white space, quotes, a bad cell, a line end too early or too
 /// late.
 ///
 /// With the field ends known beforehand, each number is read from its own start: the reads
@@ -1138,7 +1199,7 @@ fn fast_row<const SIMD: bool>(
     start: usize,
     ends: &[u32],
     delimiter: u8,
-    columns: &mut [Vec<f64>],
+    row: &mut [f64],
 ) -> bool {
     let mut field_start = start;
     let last = ends.len() - 1;
@@ -1154,7 +1215,7 @@ fn fast_row<const SIMD: bool>(
             // SAFETY: `SIMD` is only set on the path taken where the CPU has SSE4.1 and
             // POPCNT.
             if let Some(value) = unsafe { simd::field(text, field_start, end) } {
-                columns[c].push(value);
+                row[c] = value;
                 field_start = end + 1;
                 continue;
             }
@@ -1170,12 +1231,9 @@ fn fast_row<const SIMD: bool>(
             _ => None,
         };
         let Some(value) = value else {
-            for column in &mut columns[..c] {
-                column.pop();
-            }
             return false;
         };
-        columns[c].push(value);
+        row[c] = value;
         field_start = end + 1;
     }
     true
