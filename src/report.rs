@@ -211,8 +211,9 @@ impl BlockText {
     ///
     /// The values are formatted column by column (into this thread's [`Slots`]), then laid
     /// out row by row. Consecutive values of a column have similar sizes and lengths, so the
-    /// formatter's branches predict well: 19–21 ns per value against 30–37 ns row by row
-    /// (reference output, one thread). A value equal to the one above it (significance
+    /// formatter's branches predict better: on the reference output's values, one thread,
+    /// 26–35 ns per value with the layout, against 40–47 ns formatting row by row into one
+    /// buffer (scratch harnesses, not committed). A value equal to the one above it (significance
     /// levels, averages and the autospectrum errors are constant over the interior bins) is
     /// copied rather than formatted again. Each value's slot is copied whole, a fixed-size
     /// move, and the write position then advances by the value's length.
