@@ -622,8 +622,10 @@ pub struct WelchAccumulator {
     /// One segment transform per thread, made on first use.
     transforms: Vec<Mutex<SegmentTransform>>,
     /// One block of spectra per lane, `[segment][channel][bin]` with rows padded to whole
-    /// stripes.
-    spectra: Vec<Complex64>,
+    /// stripes, as flat `[re, im, …]`: a `vec!` of `f64` zeros takes fresh zero pages, which
+    /// the transforms (on whichever thread) then map by writing, where a `vec!` of complex
+    /// zeros would write all of it first, on the calling thread.
+    spectra: Vec<f64>,
     /// Per lane, the upper-triangle sums of `conj(X_i)·X_j`, laid out as
     /// [`products::total_index`] says.
     sums: Vec<f64>,
@@ -793,7 +795,7 @@ impl WelchAccumulator {
         let stride = bins.div_ceil(STRIPE) * STRIPE;
         let block_len = BLOCK * channels * stride;
         if self.spectra.is_empty() {
-            self.spectra = vec![Complex64::new(0.0, 0.0); LANES * block_len];
+            self.spectra = vec![0.0; 2 * LANES * block_len];
         }
         let transforms = &self.transforms;
         // The transforms of the block starting at segment `first` into `spectra`, one job
@@ -845,10 +847,11 @@ impl WelchAccumulator {
         let first_block = self.segments / BLOCK;
         let lane_len = self.sums.len() / LANES;
         self.spectra
-            .par_chunks_mut(block_len)
+            .par_chunks_mut(2 * block_len)
             .zip(self.sums.par_chunks_mut(lane_len))
             .enumerate()
             .for_each(|(lane, (spectra, sums))| {
+                let spectra: &mut [Complex64] = bytemuck::cast_slice_mut(spectra);
                 let skip = (lane + LANES - first_block % LANES) % LANES;
                 for first in (skip * BLOCK..segments).step_by(LANES * BLOCK) {
                     transform_block(first, spectra);
