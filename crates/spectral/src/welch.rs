@@ -640,8 +640,12 @@ impl WelchAccumulator {
         let settings = plan.settings.clone();
         let bins = settings.bins();
         let pairs = channels * (channels + 1) / 2;
+        // Room for what a stream holds back at most (see `drain_segments`) with a chunk of
+        // the same again: the buffers then do not grow by copying themselves as it starts.
+        let held_back = (rayon::current_num_threads().max(1) + 1) * BLOCK * settings.step();
+        let room = 2 * (held_back + settings.nperseg);
         WelchAccumulator {
-            pending: vec![Vec::new(); channels],
+            pending: (0..channels).map(|_| Vec::with_capacity(room)).collect(),
             transforms: Vec::new(),
             spectra: Vec::new(),
             sums: written_zeros(LANES * bins.div_ceil(STRIPE) * pairs * PAIR_SUMS),
