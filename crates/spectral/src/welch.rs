@@ -369,6 +369,15 @@ fn written_zeros(n: usize) -> Vec<f64> {
     values
 }
 
+/// `n` complex zeros for a buffer whose first use is a write (the spectra, the matrices).
+///
+/// `vec!` of complex zeros writes every value on the calling thread (a memset of megabytes,
+/// and every page fault, there); zeroed memory from the allocator is fresh zero pages, which
+/// the first writes, on whichever thread makes them, then map.
+fn fresh_zeros(n: usize) -> Vec<Complex64> {
+    bytemuck::zeroed_vec(n)
+}
+
 /// Whether every value is finite: branch-free over blocks, so that it vectorises.
 fn all_finite(data: &[f64]) -> bool {
     data.chunks(64)
@@ -622,10 +631,8 @@ pub struct WelchAccumulator {
     /// One segment transform per thread, made on first use.
     transforms: Vec<Mutex<SegmentTransform>>,
     /// One block of spectra per lane, `[segment][channel][bin]` with rows padded to whole
-    /// stripes, as flat `[re, im, …]`: a `vec!` of `f64` zeros takes fresh zero pages, which
-    /// the transforms (on whichever thread) then map by writing, where a `vec!` of complex
-    /// zeros would write all of it first, on the calling thread.
-    spectra: Vec<f64>,
+    /// stripes. Made by [`fresh_zeros`].
+    spectra: Vec<Complex64>,
     /// Per lane, the upper-triangle sums of `conj(X_i)·X_j`, laid out as
     /// [`products::total_index`] says.
     sums: Vec<f64>,
@@ -799,7 +806,7 @@ impl WelchAccumulator {
         let stride = bins.div_ceil(STRIPE) * STRIPE;
         let block_len = BLOCK * channels * stride;
         if self.spectra.is_empty() {
-            self.spectra = vec![0.0; 2 * LANES * block_len];
+            self.spectra = fresh_zeros(LANES * block_len);
         }
         let transforms = &self.transforms;
         // The transforms of the block starting at segment `first` into `spectra`, one job
@@ -851,11 +858,10 @@ impl WelchAccumulator {
         let first_block = self.segments / BLOCK;
         let lane_len = self.sums.len() / LANES;
         self.spectra
-            .par_chunks_mut(2 * block_len)
+            .par_chunks_mut(block_len)
             .zip(self.sums.par_chunks_mut(lane_len))
             .enumerate()
             .for_each(|(lane, (spectra, sums))| {
-                let spectra: &mut [Complex64] = bytemuck::cast_slice_mut(spectra);
                 let skip = (lane + LANES - first_block % LANES) % LANES;
                 for first in (skip * BLOCK..segments).step_by(LANES * BLOCK) {
                     transform_block(first, spectra);
@@ -879,7 +885,7 @@ impl WelchAccumulator {
         let p = self.channels;
         let pairs = p * (p + 1) / 2;
         let bins = settings.bins();
-        let mut matrices = vec![Complex64::new(0.0, 0.0); bins * p * p];
+        let mut matrices = fresh_zeros(bins * p * p);
         let inverse_segments = 1.0 / self.segments as f64;
         let lane_len = self.sums.len() / LANES;
         let (first_lane, other_lanes) = self.sums.split_at(lane_len);
