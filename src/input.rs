@@ -4,9 +4,9 @@
 //! Every error names the source and, where it applies, the line (1-based, as an editor shows
 //! it) and the column (1-based, with its name).
 //!
-//! [`CsvStream`] reads a file in batches of a few MB and parses each batch on all threads
+//! [`CsvStream`] reads a file in batches of about 1 MB and parses each batch on all threads
 //! (rayon), so memory stays constant whatever the length of the record (an endless stdin
-//! included); [`read_csv`] collects a stream into an in-memory [`Table`]. Data rows are split
+//! included). Data rows are split
 //! at the delimiter (see [`CsvOptions`]: a comma, or `;` or tab told from the header line)
 //! and at lines (`\n` or `\r\n`); cells are trimmed of ASCII white space and may be quoted
 //! (`"1.5"`); empty lines (and comment lines, if asked) are skipped but counted. The header
