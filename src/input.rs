@@ -123,8 +123,6 @@ pub struct UniformTime {
     name: String,
     column: usize,
     rows: u64,
-    /// `rows − 1` as a float once there is a row: the steps so far.
-    steps: f64,
     first: f64,
     first_line: u64,
     previous: f64,
@@ -140,7 +138,6 @@ impl UniformTime {
             name,
             column,
             rows: 0,
-            steps: -1.0,
             first: 0.0,
             first_line: 0,
             previous: 0.0,
@@ -185,8 +182,9 @@ impl UniformTime {
                 // |here − mean| > GROSS_STEP·mean with mean = span/(rows − 1), multiplied
                 // through by rows − 1 so that a row costs no division.
                 let span = self.previous - self.first;
-                if (here * self.steps - span).abs() > GROSS_STEP * span {
-                    let mean = span / self.steps;
+                let steps = (self.rows - 1) as f64;
+                if (here * steps - span).abs() > GROSS_STEP * span {
+                    let mean = span / steps;
                     bail!(
                         "{}: time step {here} s differs from the mean step so far {mean} s by {:.1} % (sampling must be uniform; resample, or give --fs to ignore the time column)",
                         self.position(line),
@@ -203,7 +201,6 @@ impl UniformTime {
         }
         self.previous = t;
         self.rows += 1;
-        self.steps += 1.0;
         Ok(())
     }
 
@@ -901,7 +898,7 @@ fn parse_piece_with<const SIMD: bool>(
 /// stretch to the next.
 ///
 /// One running row index instead of a push into each column's vector: a push loads and
-/// stores the vector's length, and costed about 20 instructions a number.
+/// stores the vector's length, and cost about 20 instructions a number.
 struct RowMajor<'a> {
     values: &'a mut Vec<f64>,
     columns: usize,
@@ -910,14 +907,6 @@ struct RowMajor<'a> {
 }
 
 impl RowMajor<'_> {
-    /// Room for at least `rows` rows.
-    fn reserve(&mut self, rows: usize) {
-        let wanted = rows * self.columns;
-        if self.values.len() < wanted {
-            self.values.resize(wanted, 0.0);
-        }
-    }
-
     /// The place of the next row, to fill and then [`keep`](Self::keep) (or leave, to be
     /// written over).
     #[inline(always)]
@@ -951,8 +940,6 @@ fn parse_rows<const SIMD: bool>(
         delimiter,
         comment,
     } = layout;
-    // As many rows as the marks allow, which the usual stretch has.
-    values.reserve(marks.len() / columns.max(1) + 1);
     let mut line = 0u64;
     let mut row_start = 0;
     // Index into `marks` of the first mark at or after `row_start`.
@@ -1184,8 +1171,8 @@ fn digit_run(word: u64) -> (u64, usize) {
 
 /// One row of plain numbers (`1.5,-2e-3,…`) starting at `text[start]`, whose fields end at
 /// `ends` (the row's next marks, see [`find_marks`]), into `row` (one place per column);
-/// `false` (`row` then holds nothing of use) for anything else: white space, quotes, a bad cell, a line end too early or too
-/// late.
+/// `false` (`row` then holds nothing of use) for anything else: white space, quotes, a bad
+/// cell, a line end too early or too late.
 ///
 /// With the field ends known beforehand, each number is read from its own start: the reads
 /// of a row do not wait for one another, where a left-to-right scan makes every number wait

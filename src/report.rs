@@ -213,9 +213,9 @@ impl BlockText {
     /// out row by row. Consecutive values of a column have similar sizes and lengths, so the
     /// formatter's branches predict better: on the reference output's values, one thread,
     /// 26–35 ns per value with the layout, against 40–47 ns formatting row by row into one
-    /// buffer (scratch harnesses, not committed). A value equal to the one above it (significance
-    /// levels, averages and the autospectrum errors are constant over the interior bins) is
-    /// copied rather than formatted again. Each value's slot is copied whole, a fixed-size
+    /// buffer (scratch harnesses, not committed). A value equal to the one above it
+    /// (significance levels, averages and the autospectrum errors are constant over the
+    /// interior bins) is copied rather than formatted again. Each value's slot is copied whole, a fixed-size
     /// move, and the write position then advances by the value's length.
     fn format(&mut self, columns: &[Column<'_>], rows: std::ops::Range<usize>) {
         SLOTS.with_borrow_mut(|slots| self.format_with(slots, columns, rows));
