@@ -7,10 +7,6 @@ use criterion::{criterion_group, criterion_main, BenchmarkId, Criterion, Through
 use std::hint::black_box;
 use std::io::Write;
 
-#[path = "../src/input.rs"]
-#[allow(dead_code)]
-mod input;
-
 const ROWS: usize = 262_144;
 
 fn write_workload(path: &std::path::Path) -> u64 {
@@ -38,7 +34,7 @@ fn write_workload(path: &std::path::Path) -> u64 {
 }
 
 fn stream_rows(path: &std::path::Path) -> usize {
-    let mut stream = input::CsvStream::open(path).unwrap();
+    let mut stream = records::csv::CsvStream::open(path).unwrap();
     let mut rows = 0;
     while let Some(pieces) = stream.next_batch().unwrap() {
         rows += pieces.iter().map(|p| p.rows()).sum::<usize>();

@@ -1,5 +1,5 @@
 //! The Welch cross-spectral matrix for 1…8 inputs plus an output, and the reference kernel of
-//! issue 5 (matrix + ordered conditioning, data in memory) on one thread and on all.
+//! the project (matrix + ordered conditioning, data in memory) on one thread and on all.
 //!
 //! `MISO_REFERENCE_CSV=path` makes the reference group read its data from that CSV (the
 //! compare script passes the workload it generated); otherwise the bench makes its own
@@ -12,10 +12,6 @@ use std::hint::black_box;
 mod common;
 
 use common::noise;
-
-#[path = "../src/input.rs"]
-#[allow(dead_code)]
-mod input;
 
 #[path = "common/reference.rs"]
 mod reference;

@@ -14,10 +14,6 @@
 #[path = "../benches/common/mod.rs"]
 mod common;
 
-#[path = "../src/input.rs"]
-#[allow(dead_code)]
-mod input;
-
 #[path = "../benches/common/reference.rs"]
 #[allow(dead_code)]
 mod reference;

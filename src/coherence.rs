@@ -1,12 +1,13 @@
 //! `spectral coherence`: MISO analysis of a recorded or simulated record (CSV, WAV or raw).
 
-use crate::formats::{self, InputOptions, RecordSource};
-use crate::input::RecordInfo;
+use crate::formats::{self, InputOptions};
 use crate::output::write_atomically;
 use crate::report::{parse_band, summary, write_csv, write_json};
 use crate::spectra::WelchOptions;
 use anyhow::{bail, Context, Result};
 use clap::Args;
+use records::RecordInfo;
+use records::RecordSource;
 use spectral::stats::Reliability;
 use spectral::{Miso, SpectralMatrix};
 use std::path::PathBuf;
@@ -151,7 +152,7 @@ pub fn analyse(
         .filter(|&c| Some(c) != time)
         .collect();
     let output = match &args.output {
-        Some(key) => header.column(key)?,
+        Some(key) => record.column(key)?,
         None => *data_columns
             .last()
             .with_context(|| format!("{source}: no data column besides the time column"))?,
@@ -159,8 +160,8 @@ pub fn analyse(
     let inputs: Vec<usize> = match &args.inputs {
         Some(keys) => keys
             .iter()
-            .map(|key| header.column(key.trim()))
-            .collect::<Result<_>>()?,
+            .map(|key| record.column(key.trim()))
+            .collect::<records::Result<_>>()?,
         None => data_columns
             .iter()
             .copied()

@@ -8,7 +8,6 @@ use clap::{Parser, Subcommand};
 
 mod coherence;
 mod formats;
-mod input;
 mod output;
 mod plot;
 mod report;

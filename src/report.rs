@@ -1,9 +1,9 @@
 //! What `spectral coherence` reports: the per-bin CSV, the JSON document and the summary.
 
 use crate::coherence::Analysis;
-use crate::input::RecordInfo;
 use crate::output::float_text;
 use anyhow::{bail, Context, Result};
+use records::RecordInfo;
 use spectral::stats::Reliability;
 use std::borrow::Cow;
 use std::io::Write;

@@ -8,11 +8,12 @@
 //! the one streaming path from any input format into a Welch accumulator
 //! ([`WelchOptions::stream`]).
 
-use crate::formats::{self, InputOptions, RecordSource};
-use crate::input::{Piece, RecordInfo, UniformTime};
+use crate::formats::{self, InputOptions};
 use crate::output::{push_float, write_atomically};
 use anyhow::{bail, Context, Result};
 use clap::{Args, ValueEnum};
+use records::RecordSource;
+use records::{Piece, RecordInfo, UniformTime};
 use spectral::{Detrend, Scaling, Symmetry, Welch, WelchAccumulator, WelchConfig, Window};
 use std::io::Write;
 use std::path::PathBuf;
@@ -92,6 +93,8 @@ pub struct Streamed {
     pub accumulator: WelchAccumulator,
     /// The plan (for its settings: overlap, segments in a length).
     pub welch: Welch,
+    /// What the reader wants the user to know (a truncated block dropped).
+    pub warnings: Vec<String>,
 }
 
 impl WelchOptions {
@@ -132,7 +135,7 @@ impl WelchOptions {
                 bail!("--fs must be a positive number of Hz, got {fs}");
             }
         } else if record.time_column().is_none() && record.stated_rate().is_none() {
-            bail!("{}", record.missing_rate());
+            return Err(record.missing_rate().into());
         }
         Ok(())
     }
@@ -146,18 +149,19 @@ impl WelchOptions {
     /// built with that rate. Two rates given (`--fs` and a time column or a header) must
     /// agree to 0.1 %; `--fs` is then used. Fails when the record is shorter than a segment.
     pub fn stream(&self, record: &mut dyn RecordSource, order: &[usize]) -> Result<Streamed> {
+        record.select(order)?;
         self.check_rate(record)?;
         let header = record.info();
         let source = &header.source;
         let time = record.time_column();
         let stated = record.stated_rate();
-        if let (Some(fs), Some(stated)) = (self.fs, stated) {
+        if let (Some(fs), Some((stated, what))) = (self.fs, &stated) {
             if (fs - stated).abs() > 1e-3 * stated {
-                bail!("{source}: --fs {fs} Hz disagrees with the WAV header ({stated} Hz)");
+                bail!("{source}: --fs {fs} Hz disagrees with {what} ({stated} Hz)");
             }
         }
         // Without the rate at hand it comes from the time column at the end; 1 Hz until then.
-        let welch = self.plan(self.fs.or(stated).unwrap_or(1.0))?;
+        let welch = self.plan(self.fs.or(stated.as_ref().map(|s| s.0)).unwrap_or(1.0))?;
         let mut accumulator = welch
             .accumulator(order.len())
             .with_context(|| format!("{source}"))?;
@@ -169,7 +173,7 @@ impl WelchOptions {
         // fresh multi-megabyte buffers per batch cost page faults and, freed, TLB flushes on
         // both cores.
         std::thread::scope(|scope| -> Result<()> {
-            let (sender, batches) = std::sync::mpsc::sync_channel::<Result<Vec<Piece>>>(1);
+            let (sender, batches) = std::sync::mpsc::sync_channel::<records::Result<Vec<Piece>>>(1);
             let (recycle, returned) = std::sync::mpsc::channel::<Vec<Piece>>();
             let reader = &mut *record;
             scope.spawn(move || loop {
@@ -203,6 +207,7 @@ impl WelchOptions {
             Ok(())
         })?;
         let missing = record.missing_rate();
+        let warnings = record.warnings();
         let record = record.info();
         let (measured, what) = match (&clock, stated) {
             (Some(clock), _) => (
@@ -212,7 +217,7 @@ impl WelchOptions {
                     header.names[time.expect("a clock has a time column")]
                 ),
             ),
-            (None, Some(rate)) => (Some(rate), "the WAV header".to_string()),
+            (None, Some((rate, what))) => (Some(rate), what),
             (None, None) => (None, String::new()),
         };
         let fs = match (self.fs, measured) {
@@ -224,7 +229,7 @@ impl WelchOptions {
             }
             (None, Some(measured)) => measured,
             (Some(fs), None) => fs,
-            (None, None) => bail!("{missing}"),
+            (None, None) => return Err(missing.into()),
         };
         accumulator
             .set_sample_rate(fs)
@@ -240,6 +245,7 @@ impl WelchOptions {
             record,
             accumulator,
             welch,
+            warnings,
         })
     }
 }
@@ -290,7 +296,7 @@ pub fn run(args: SpectraArgs) -> Result<()> {
         Some(keys) => {
             let mut columns = Vec::with_capacity(keys.len());
             for key in keys {
-                let column = header.column(key.trim())?;
+                let column = record.column(key.trim())?;
                 if Some(column) == time {
                     bail!(
                         "{source}: column '{}' is the time column and cannot be analysed",

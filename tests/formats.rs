@@ -479,13 +479,13 @@ fn bad_wav_input_is_refused_by_both_subcommands() {
             &c("NaN in a float WAV"),
             &[("rig.wav", &nan)],
             &args(command, "rig.wav", &[]),
-            &["rig.wav: frame 1203, channel 2 (ch2): value NaN is not finite"],
+            &["rig.wav: sample 1203 (byte 14508), channel 2 (ch2): value NaN is not finite"],
         );
         assert_refused(
             &c("Inf in a float WAV"),
             &[("rig.wav", &inf)],
             &args(command, "rig.wav", &["--names", "x,z,out"]),
-            &["rig.wav: frame 7, channel 3 (out): value inf is not finite"],
+            &["rig.wav: sample 7 (byte 160), channel 3 (out): value inf is not finite"],
         );
         assert_refused(
             &c("duplicate names"),
@@ -603,7 +603,7 @@ fn bad_raw_input_is_refused_by_both_subcommands() {
             &c("NaN in a raw f32 file"),
             &[("rig.f32", &nan)],
             &args(command, "rig.f32", &raw),
-            &["rig.f32: frame 1203 (byte 14440), channel 2 (ch2): value NaN is not finite"],
+            &["rig.f32: sample 1203 (byte 14440), channel 2 (ch2): value NaN is not finite"],
         );
         assert_refused(
             &c("-inf in a raw f64 file"),
@@ -613,7 +613,7 @@ fn bad_raw_input_is_refused_by_both_subcommands() {
                 "rig.f64",
                 &["--format", "f64", "--channels", "3", "--fs", "1000"],
             ),
-            &["rig.f64: frame 3 (byte 72), channel 1 (ch1): value -inf is not finite"],
+            &["rig.f64: sample 3 (byte 72), channel 1 (ch1): value -inf is not finite"],
         );
         assert_refused(
             &c("empty raw file"),

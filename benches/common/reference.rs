@@ -1,8 +1,7 @@
-//! The reference workload of issue 5 and its kernel (cross-spectral matrix + ordered
+//! The reference workload and its kernel (cross-spectral matrix + ordered
 //! conditioning, data in memory), shared by the `welch` bench and the `thread_ratio` example.
 //!
-//! The includer declares `mod common;` (for [`noise`](super::common::noise)) and
-//! `mod input;` (`src/input.rs`) at its root.
+//! The includer declares `mod common;` (for [`noise`](super::common::noise)) at its root.
 
 use spectral::{Miso, WelchConfig};
 
@@ -21,7 +20,7 @@ pub fn reference() -> Vec<Vec<f64>> {
     match std::env::var_os("MISO_REFERENCE_CSV") {
         Some(path) => {
             let mut stream =
-                super::input::CsvStream::open(std::path::Path::new(&path)).expect("reference CSV");
+                records::csv::CsvStream::open(std::path::Path::new(&path)).expect("reference CSV");
             let time = stream.info().time_column();
             let mut columns = vec![Vec::new(); stream.names().len()];
             while let Some(pieces) = stream.next_batch().expect("reference CSV") {

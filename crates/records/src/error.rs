@@ -68,7 +68,9 @@ impl fmt::Display for Position {
         match self {
             Position::File => Ok(()),
             Position::Text { line, column } => match column {
-                // `file:line:column (column 'name')`, as today's CSV messages read.
+                // `file:line:column (column 'name')`; a column without a name (a header
+                // cell) is just `file:line:column`.
+                Some(c) if c.name.is_empty() => write!(f, "{line}:{}", c.index + 1),
                 Some(c) => write!(f, "{line}:{} (column '{}')", c.index + 1, c.name),
                 None => write!(f, "{line}"),
             },
@@ -139,6 +141,9 @@ pub enum ErrorKind {
     Channel(String),
     /// An option that does not fit the file (a channel count, names, a format option).
     Option(String),
+    /// The content is not what the format allows (a header without names, a row with no
+    /// data), described.
+    Invalid(String),
 }
 
 impl fmt::Display for ErrorKind {
@@ -165,7 +170,8 @@ impl fmt::Display for ErrorKind {
             ErrorKind::NonUniform(what)
             | ErrorKind::NoRate(what)
             | ErrorKind::Channel(what)
-            | ErrorKind::Option(what) => f.write_str(what),
+            | ErrorKind::Option(what)
+            | ErrorKind::Invalid(what) => f.write_str(what),
         }
     }
 }
@@ -234,14 +240,9 @@ impl fmt::Display for ReadError {
     }
 }
 
-impl std::error::Error for ReadError {
-    fn source(&self) -> Option<&(dyn std::error::Error + 'static)> {
-        match &self.kind {
-            ErrorKind::Io(err) => Some(err),
-            _ => None,
-        }
-    }
-}
+/// The message already holds the I/O error's text, so no source is chained (a chain would
+/// print it twice).
+impl std::error::Error for ReadError {}
 
 /// The result of a read.
 pub type Result<T, E = ReadError> = std::result::Result<T, E>;
@@ -260,7 +261,10 @@ mod tests {
             },
             ErrorKind::NotANumber { text: "x1".into() },
         );
-        assert_eq!(text.to_string(), "a.csv:7:3 (column 'y'): 'x1' is not a number");
+        assert_eq!(
+            text.to_string(),
+            "a.csv:7:3 (column 'y'): 'x1' is not a number"
+        );
         let binary = ReadError::new(
             Path::new("r.tdms"),
             Position::Binary {

@@ -6,11 +6,23 @@
 //! position (line and column for text, byte offset, channel and sample for binary formats).
 //! Nothing here knows about command-line flags; the `spectral` binary turns its flags into
 //! these option structs and renders the errors.
+//!
+//! Two interfaces: [`Recording`] is what a rig-format reader implements (channel metadata
+//! and blocks of samples per channel); [`RecordSource`] is what every format offers the
+//! analysis (batches of rows, column by column), with [`open`] choosing the reader.
 
 #![deny(missing_docs)]
 
+pub mod batch;
+pub mod csv;
 pub mod error;
+pub mod raw;
 pub mod recording;
+pub mod rig;
+pub mod source;
+pub mod wav;
 
+pub use batch::{resolve_column, Piece, RecordInfo, Source, UniformTime, TIME_COLUMNS};
 pub use error::{ChannelRef, ErrorKind, Position, ReadError, Result};
 pub use recording::{ChannelInfo, FileInfo, ReadOptions, Recording};
+pub use source::{open, Format, OpenOptions, RecordSource};

@@ -1,10 +1,13 @@
 //! Raw little-endian `f32` or `f64` samples, channels interleaved frame by frame, no header.
 
-use super::{channel_label, not_finite, read_full, RecordSource, BATCH_FRAMES};
-use crate::input::{Piece, RecordInfo, Source};
-use anyhow::{bail, Context, Result};
+use crate::batch::{Piece, RecordInfo, Source};
+use crate::error::{ChannelRef, ErrorKind, Position, Result};
+use crate::source::{read_full, OpenOptions, RecordSource, BATCH_FRAMES};
 use std::io::Read;
 use std::path::Path;
+
+/// The most channels a raw file may interleave.
+pub const MAX_CHANNELS: usize = 1 << 16;
 
 /// A raw file (or stdin) read in batches of frames, in constant memory.
 ///
@@ -25,53 +28,65 @@ pub struct RawStream {
 }
 
 impl RawStream {
-    /// Open `path` (or stdin for `-`) holding `names.len()` channels of `width`-byte floats.
-    pub fn open(path: &Path, width: usize, names: Vec<String>) -> Result<Self> {
+    /// Open `path` (or stdin for `-`) holding `channels` interleaved channels of
+    /// `width`-byte floats, named by `options.names` (or `ch1…chN`).
+    ///
+    /// The channel count is checked against the file's size before anything is allocated
+    /// for it: a frame larger than the file is refused, as is a count above
+    /// [`MAX_CHANNELS`].
+    pub fn open(path: &Path, width: usize, channels: usize, options: &OpenOptions) -> Result<Self> {
         let source = Source::new(path);
-        let frame = width * names.len();
-        let reader: Box<dyn Read + Send> = if path == Path::new("-") {
+        if channels > MAX_CHANNELS {
+            return Err(source.error(ErrorKind::Option(format!(
+                "--channels {channels} is more than the {MAX_CHANNELS} channels a raw file may interleave"
+            ))));
+        }
+        let frame = width * channels;
+        let reader: Box<dyn Read + Send> = if source.is_stdin() {
             Box::new(std::io::stdin())
         } else {
-            let file =
-                std::fs::File::open(path).with_context(|| format!("{source}: cannot open"))?;
+            let file = std::fs::File::open(path).map_err(|err| source.io("cannot open", err))?;
             let metadata = file
                 .metadata()
-                .with_context(|| format!("{source}: cannot open"))?;
+                .map_err(|err| source.io("cannot open", err))?;
             if metadata.is_file() {
                 let size = metadata.len();
                 if size == 0 {
-                    bail!("{source}: the file is empty (0 bytes)");
+                    return Err(source.invalid("the file is empty (0 bytes)"));
                 }
                 let remainder = size % frame as u64;
                 if remainder != 0 {
-                    bail!(
-                        "{source}: {size} bytes is not a whole number of frames of {} channels × {width} bytes ({} frames and {remainder} bytes over): wrong --channels or --format?",
-                        names.len(),
+                    return Err(source.error(ErrorKind::Option(format!(
+                        "{size} bytes is not a whole number of frames of {channels} channels × {width} bytes ({} frames and {remainder} bytes over): wrong --channels or --format?",
                         size / frame as u64
-                    );
+                    ))));
                 }
             }
             Box::new(file)
         };
+        let names = options.channel_names(&source, channels)?;
+        // About 16 MB of bytes per batch at most, and at least one frame.
+        let batch_frames = BATCH_FRAMES.min((1 << 24) / frame).max(1);
         Ok(RawStream {
             source,
             reader,
             names,
             width,
             frames: 0,
-            bytes: vec![0; BATCH_FRAMES * frame],
+            bytes: vec![0; batch_frames * frame],
             piece: [Piece::default()],
             done: false,
         })
     }
 
     /// The position of sample `channel` of frame `frame`, for messages.
-    fn position(&self, frame: u64, channel: usize) -> String {
+    fn position(&self, frame: u64, channel: usize) -> Position {
         let byte = (frame * self.names.len() as u64 + channel as u64) * self.width as u64;
-        format!(
-            "frame {frame} (byte {byte}), {}",
-            channel_label(&self.names, channel)
-        )
+        Position::Binary {
+            byte,
+            channel: Some(ChannelRef::new(channel, self.names[channel].clone())),
+            sample: Some(frame),
+        }
     }
 }
 
@@ -91,22 +106,21 @@ impl RecordSource for RawStream {
         let channels = self.names.len();
         let frame = self.width * channels;
         let got = read_full(&mut *self.reader, &mut self.bytes)
-            .with_context(|| format!("{}: cannot read", self.source))?;
+            .map_err(|err| self.source.io("cannot read", err))?;
         if got < self.bytes.len() {
             self.done = true;
         }
         if got % frame != 0 {
             let whole = self.frames + (got / frame) as u64;
-            bail!(
-                "{}: the data ends inside frame {whole} ({} of its {frame} bytes): not a whole number of frames of {channels} channels × {} bytes: wrong --channels or --format?",
-                self.source,
+            return Err(self.source.invalid(format!(
+                "the data ends inside frame {whole} ({} of its {frame} bytes): not a whole number of frames of {channels} channels × {} bytes: wrong --channels or --format?",
                 got % frame,
                 self.width
-            );
+            )));
         }
         if got == 0 {
             if self.frames == 0 {
-                bail!("{}: the file is empty (0 bytes)", self.source);
+                return Err(self.source.invalid("the file is empty (0 bytes)"));
             }
             return Ok(None);
         }
@@ -135,10 +149,9 @@ impl RecordSource for RawStream {
             }
         }
         if let Some((frame, channel, value)) = bad {
-            return Err(not_finite(
-                &self.source,
-                &self.position(frame, channel),
-                value,
+            return Err(self.source.error_at(
+                self.position(frame, channel),
+                ErrorKind::NotFinite { value },
             ));
         }
         piece.lines.extend(first..first + frames as u64);
@@ -146,10 +159,9 @@ impl RecordSource for RawStream {
         Ok(Some(&self.piece[..]))
     }
 
-    fn missing_rate(&self) -> String {
-        format!(
-            "{}: raw samples carry no sampling rate: give --fs HZ",
-            self.source
-        )
+    fn missing_rate(&self) -> crate::ReadError {
+        self.source.error(ErrorKind::NoRate(
+            "raw samples carry no sampling rate: give --fs HZ".to_string(),
+        ))
     }
 }

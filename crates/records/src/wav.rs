@@ -4,9 +4,9 @@
 //! `1/2^(b−1)` to `[−1, 1)`: 16-bit `x` becomes exactly `x/32768`. 32-bit float samples are
 //! taken as they are (exactly, as `f64`), and must be finite.
 
-use super::{channel_label, not_finite, InputOptions, RecordSource, BATCH_FRAMES};
-use crate::input::{Piece, RecordInfo, Source};
-use anyhow::{bail, Context, Result};
+use crate::batch::{Piece, RecordInfo, Source};
+use crate::error::{ChannelRef, ErrorKind, Position, ReadError, Result};
+use crate::source::{OpenOptions, RecordSource, BATCH_FRAMES};
 use std::io::Read;
 use std::path::Path;
 use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
@@ -55,6 +55,8 @@ pub struct WavStream {
     declared: u64,
     /// Frames read so far.
     frames: u64,
+    /// Bytes of the header (where the sample data starts).
+    seen_header: u64,
     /// Interleaved samples of the batch being decoded.
     samples: Vec<f64>,
     piece: [Piece; 1],
@@ -63,16 +65,15 @@ pub struct WavStream {
 impl WavStream {
     /// Open `path` (or stdin for `-`) and read its header; `--channels`, if given, must match
     /// it, and `--names` must name every channel.
-    pub fn open(path: &Path, options: &InputOptions) -> Result<Self> {
+    pub fn open(path: &Path, options: &OpenOptions) -> Result<Self> {
         let source = Source::new(path);
         let (inner, size): (Box<dyn Read + Send>, Option<u64>) = if path == Path::new("-") {
             (Box::new(std::io::stdin()), None)
         } else {
-            let file =
-                std::fs::File::open(path).with_context(|| format!("{source}: cannot open"))?;
+            let file = std::fs::File::open(path).map_err(|err| source.io("cannot open", err))?;
             let metadata = file
                 .metadata()
-                .with_context(|| format!("{source}: cannot open"))?;
+                .map_err(|err| source.io("cannot open", err))?;
             let size = metadata.is_file().then_some(metadata.len());
             (
                 Box::new(std::io::BufReader::with_capacity(1 << 16, file)),
@@ -80,7 +81,7 @@ impl WavStream {
             )
         };
         if size == Some(0) {
-            bail!("{source}: the file is empty (0 bytes); expected a WAV header");
+            return Err(source.invalid("the file is empty (0 bytes); expected a WAV header"));
         }
         let seen = Arc::new(Seen::default());
         let counting = Counting {
@@ -89,30 +90,32 @@ impl WavStream {
         };
         let reader = hound::WavReader::new(counting).map_err(|err| {
             if seen.eof.load(Ordering::Relaxed) && seen.bytes.load(Ordering::Relaxed) == 0 {
-                anyhow::anyhow!("{source}: the input is empty; expected a WAV header")
+                source.invalid("the input is empty; expected a WAV header")
             } else if seen.eof.load(Ordering::Relaxed) {
-                anyhow::anyhow!(
-                    "{source}: not a readable WAV file: the header is cut short after {} bytes",
+                source.invalid(format!(
+                    "not a readable WAV file: the header is cut short after {} bytes",
                     seen.bytes.load(Ordering::Relaxed)
-                )
+                ))
             } else {
-                anyhow::anyhow!("{source}: not a readable WAV file: {}", describe(&err))
+                source.invalid(format!("not a readable WAV file: {}", describe(&err)))
             }
         })?;
         let spec = reader.spec();
         let channels = usize::from(spec.channels);
         if let Some(given) = options.channels {
             if given != channels {
-                bail!("{source}: --channels {given}, but the WAV header says {channels} channels");
+                return Err(source.invalid(format!(
+                    "--channels {given}, but the WAV header says {channels} channels"
+                )));
             }
         }
         let names = options.channel_names(&source, channels)?;
         if spec.sample_rate == 0 {
-            bail!("{source}: the WAV header gives a sampling rate of 0 Hz");
+            return Err(source.invalid("the WAV header gives a sampling rate of 0 Hz"));
         }
         let declared = u64::from(reader.duration());
         if declared == 0 {
-            bail!("{source}: no samples: the WAV header declares 0 frames");
+            return Err(source.invalid("no samples: the WAV header declares 0 frames"));
         }
         if let Some(size) = size {
             // A sample takes at least ceil(bits/8) bytes (more in a wider container).
@@ -120,12 +123,11 @@ impl WavStream {
             let least = u64::from(reader.len()) * u64::from(spec.bits_per_sample).div_ceil(8);
             let present = size.saturating_sub(header);
             if present < least {
-                bail!(
-                    "{source}: truncated: the header declares {declared} frames of {channels} channels × {} bits ({least} bytes of data) but only {present} bytes follow the {header}-byte header",
-                    spec.bits_per_sample
-                );
+                return Err(source.invalid(format!("truncated: the header declares {declared} frames of {channels} channels × {} bits ({least} bytes of data) but only {present} bytes follow the {header}-byte header",
+                    spec.bits_per_sample)));
             }
         }
+        let header_bytes = seen.bytes.load(Ordering::Relaxed);
         Ok(WavStream {
             source,
             reader,
@@ -133,6 +135,7 @@ impl WavStream {
             names,
             spec,
             declared,
+            seen_header: header_bytes,
             frames: 0,
             samples: Vec::with_capacity(BATCH_FRAMES * channels),
             piece: [Piece::default()],
@@ -140,16 +143,20 @@ impl WavStream {
     }
 
     /// The error for a sample that could not be read, at `frame`, `channel`.
-    fn read_error(&self, err: hound::Error, frame: u64, channel: usize) -> anyhow::Error {
+    fn read_error(&self, err: hound::Error, frame: u64, channel: usize) -> ReadError {
         let source = &self.source;
-        let position = format!("frame {frame}, {}", channel_label(&self.names, channel));
+        let position = format!(
+            "frame {frame}, channel {} ({})",
+            channel + 1,
+            self.names[channel]
+        );
         if self.seen.eof.load(Ordering::Relaxed) {
-            anyhow::anyhow!(
-                "{source}: truncated: the data ends at {position}, but the header declares {} frames",
+            source.invalid(format!(
+                "truncated: the data ends at {position}, but the header declares {} frames",
                 self.declared
-            )
+            ))
         } else {
-            anyhow::anyhow!("{source}: {position}: cannot read: {}", describe(&err))
+            source.invalid(format!("{position}: cannot read: {}", describe(&err)))
         }
     }
 
@@ -190,12 +197,22 @@ impl WavStream {
             return Err(self.read_error(err, first + (at / channels) as u64, at % channels));
         }
         if let Some(at) = self.samples.iter().position(|v| !v.is_finite()) {
-            let position = format!(
-                "frame {}, {}",
-                first + (at / channels) as u64,
-                channel_label(&self.names, at % channels)
-            );
-            return Err(not_finite(&self.source, &position, self.samples[at]));
+            let channel = at % channels;
+            // Where the sample is: the data starts right after the header hound read.
+            let header = self.seen_header;
+            let width = u64::from(self.spec.bits_per_sample).div_ceil(8);
+            let sample = first + (at / channels) as u64;
+            let position = Position::Binary {
+                byte: header + (sample * channels as u64 + channel as u64) * width,
+                channel: Some(ChannelRef::new(channel, self.names[channel].clone())),
+                sample: Some(sample),
+            };
+            return Err(self.source.error_at(
+                position,
+                ErrorKind::NotFinite {
+                    value: self.samples[at],
+                },
+            ));
         }
         Ok(())
     }
@@ -240,14 +257,16 @@ impl RecordSource for WavStream {
         Ok(Some(&self.piece[..]))
     }
 
-    fn stated_rate(&self) -> Option<f64> {
-        Some(f64::from(self.spec.sample_rate))
+    fn stated_rate(&self) -> Option<(f64, String)> {
+        Some((
+            f64::from(self.spec.sample_rate),
+            "the WAV header".to_string(),
+        ))
     }
 
-    fn missing_rate(&self) -> String {
-        format!(
-            "{}: the WAV header states no sampling rate: give --fs HZ",
-            self.source
-        )
+    fn missing_rate(&self) -> ReadError {
+        self.source.error(ErrorKind::NoRate(
+            "the WAV header states no sampling rate: give --fs HZ".to_string(),
+        ))
     }
 }

@@ -12,224 +12,11 @@
 //! (`"1.5"`); empty lines (and comment lines, if asked) are skipped but counted. The header
 //! row is read with the `csv` crate's rules.
 
-use anyhow::{bail, Context, Result};
+use crate::batch::{Piece, RecordInfo, Source};
+use crate::error::{ChannelRef, ErrorKind, Position, ReadError, Result};
 use rayon::prelude::*;
-use std::fmt;
 use std::io::Read;
-use std::path::{Path, PathBuf};
-
-/// Names of a time column, in order of preference.
-pub const TIME_COLUMNS: [&str; 3] = ["time_s", "time", "t"];
-
-/// Where the data came from, for messages.
-#[derive(Debug, Clone)]
-pub struct Source(PathBuf);
-
-impl Source {
-    /// A file path, or `-` for standard input.
-    pub fn new(path: &Path) -> Self {
-        Source(path.to_path_buf())
-    }
-
-    fn is_stdin(&self) -> bool {
-        self.0 == Path::new("-")
-    }
-}
-
-impl fmt::Display for Source {
-    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
-        if self.is_stdin() {
-            f.write_str("<stdin>")
-        } else {
-            write!(f, "{}", self.0.display())
-        }
-    }
-}
-
-/// What is known about a record without holding its samples: source, names, row count.
-#[derive(Debug, Clone)]
-pub struct RecordInfo {
-    /// Where it came from.
-    pub source: Source,
-    /// Column names, in file order.
-    pub names: Vec<String>,
-    /// Data rows read.
-    pub rows: usize,
-}
-
-impl RecordInfo {
-    /// Rows (samples per column).
-    pub fn rows(&self) -> usize {
-        self.rows
-    }
-
-    /// Index of the time column, if there is one (`time_s`, `time` or `t`).
-    pub fn time_column(&self) -> Option<usize> {
-        time_column(&self.names)
-    }
-
-    /// Resolve a column given by name or by 1-based index.
-    pub fn column(&self, key: &str) -> Result<usize> {
-        resolve_column(&self.source, &self.names, key)
-    }
-}
-
-fn time_column(names: &[String]) -> Option<usize> {
-    TIME_COLUMNS
-        .iter()
-        .find_map(|time| names.iter().position(|name| name == time))
-}
-
-fn resolve_column(source: &Source, names: &[String], key: &str) -> Result<usize> {
-    if let Some(index) = names.iter().position(|name| name == key) {
-        return Ok(index);
-    }
-    if let Ok(number) = key.parse::<usize>() {
-        if (1..=names.len()).contains(&number) {
-            return Ok(number - 1);
-        }
-        bail!(
-            "{source}: column {number} does not exist: the file has {} columns ({})",
-            names.len(),
-            names.join(", ")
-        );
-    }
-    bail!(
-        "{source}: unknown column '{key}' (columns: {})",
-        names.join(", ")
-    )
-}
-
-/// Relative deviation from the running mean step at which a step is refused at once.
-const GROSS_STEP: f64 = 1e-2;
-/// Relative deviation from the final mean step that any step may have.
-const UNIFORM_STEP: f64 = 1e-3;
-
-/// The sampling rate of a time column, checked row by row as a stream goes by.
-///
-/// Accepted exactly when every time is after the previous one and every step is within
-/// 0.1 % of the mean step `(t_last − t_0)/(n − 1)`; then `fs = (n − 1)/(t_last − t_0)`.
-/// The mean step is only known at the end, so the check is in two parts:
-///
-/// * at each row, a time that does not increase, or a step more than 1 % away from the mean
-///   of the steps so far (a dropped or repeated sample, a jump), is refused at that row, at
-///   once; a file that passes the 0.1 % rule never trips this, because the running mean is
-///   then itself within 0.1 % of the final mean;
-/// * at the end, the smallest and the largest step are compared with the mean step; the
-///   error names the row of the step that is furthest off.
-#[derive(Debug, Clone)]
-pub struct UniformTime {
-    source: Source,
-    name: String,
-    column: usize,
-    rows: u64,
-    first: f64,
-    first_line: u64,
-    previous: f64,
-    smallest: (f64, u64),
-    largest: (f64, u64),
-}
-
-impl UniformTime {
-    /// A check of column `column` (0-based) named `name` of `source`.
-    pub fn new(source: Source, name: String, column: usize) -> Self {
-        UniformTime {
-            source,
-            name,
-            column,
-            rows: 0,
-            first: 0.0,
-            first_line: 0,
-            previous: 0.0,
-            smallest: (f64::INFINITY, 0),
-            largest: (f64::NEG_INFINITY, 0),
-        }
-    }
-
-    fn position(&self, line: u64) -> String {
-        format!(
-            "{}:{line}:{} (column '{}')",
-            self.source,
-            self.column + 1,
-            self.name
-        )
-    }
-
-    /// The times `times` of the next rows, at file lines `lines` (as many).
-    pub fn push_rows(&mut self, times: &[f64], lines: &[u64]) -> Result<()> {
-        for (&t, &line) in times.iter().zip(lines) {
-            self.push(t, line)?;
-        }
-        Ok(())
-    }
-
-    /// The time `t` of the next row, at file line `line`.
-    #[inline]
-    pub fn push(&mut self, t: f64, line: u64) -> Result<()> {
-        if self.rows == 0 {
-            self.first = t;
-            self.first_line = line;
-        } else {
-            if t <= self.previous {
-                bail!(
-                    "{}: time {t} is not after the previous {} (time must increase)",
-                    self.position(line),
-                    self.previous
-                );
-            }
-            let here = t - self.previous;
-            if self.rows >= 2 {
-                // |here − mean| > GROSS_STEP·mean with mean = span/(rows − 1), multiplied
-                // through by rows − 1 so that a row costs no division.
-                let span = self.previous - self.first;
-                let steps = (self.rows - 1) as f64;
-                if (here * steps - span).abs() > GROSS_STEP * span {
-                    let mean = span / steps;
-                    bail!(
-                        "{}: time step {here} s differs from the mean step so far {mean} s by {:.1} % (sampling must be uniform; resample, or give --fs to ignore the time column)",
-                        self.position(line),
-                        100.0 * (here - mean).abs() / mean
-                    );
-                }
-            }
-            if here < self.smallest.0 {
-                self.smallest = (here, line);
-            }
-            if here > self.largest.0 {
-                self.largest = (here, line);
-            }
-        }
-        self.previous = t;
-        self.rows += 1;
-        Ok(())
-    }
-
-    /// The sampling rate, once every row is in.
-    pub fn finish(&self) -> Result<f64> {
-        if self.rows < 2 {
-            bail!(
-                "{}: one sample is not enough to tell the sampling rate",
-                self.position(self.first_line)
-            );
-        }
-        let step = (self.previous - self.first) / (self.rows - 1) as f64;
-        let low = step - self.smallest.0;
-        let high = self.largest.0 - step;
-        let (deviation, (here, line)) = if high >= low {
-            (high, self.largest)
-        } else {
-            (low, self.smallest)
-        };
-        if deviation > UNIFORM_STEP * step {
-            bail!(
-                "{}: time step {here} s differs from the mean step {step} s by {:.1} % (sampling must be uniform; resample, or give --fs to ignore the time column)",
-                self.position(line),
-                100.0 * deviation / step
-            );
-        }
-        Ok(1.0 / step)
-    }
-}
+use std::path::Path;
 
 /// Bytes per read of [`ReadAhead`].
 const READ_AHEAD_BYTES: usize = 1 << 20;
@@ -363,52 +150,6 @@ impl ReadAhead {
 /// Text read per batch: a batch is parsed in parallel, then handed out.
 const BATCH_BYTES: usize = 1 << 20;
 
-/// Rows of one stretch of a batch, column by column.
-#[derive(Debug, Default, Clone)]
-pub struct Piece {
-    /// `columns[c][row]`.
-    pub columns: Vec<Vec<f64>>,
-    /// 1-based file line of each row (for binary formats, the 0-based frame index).
-    pub lines: Vec<u64>,
-    /// Lines of text in the stretch (rows and empty lines).
-    newlines: u64,
-    /// Scratch: positions of the delimiters and line ends of the stretch (see [`find_marks`]).
-    marks: Vec<u32>,
-    /// Scratch: the stretch's numbers row by row (see [`RowMajor`]), before they are split
-    /// into `columns`.
-    row_major: Vec<f64>,
-}
-
-impl Piece {
-    /// Rows in the piece.
-    pub fn rows(&self) -> usize {
-        self.lines.len()
-    }
-
-    /// Make this piece a copy of `other`, in the storage it already has.
-    pub fn copy_from(&mut self, other: &Piece) {
-        self.columns.resize_with(other.columns.len(), Vec::new);
-        for (column, source) in self.columns.iter_mut().zip(&other.columns) {
-            column.clear();
-            column.extend_from_slice(source);
-        }
-        self.lines.clear();
-        self.lines.extend_from_slice(&other.lines);
-        self.newlines = other.newlines;
-    }
-
-    /// Empty the piece for `columns` columns, keeping its storage (for readers of other
-    /// formats, which fill `columns` and `lines` themselves).
-    pub fn clear(&mut self, columns: usize) {
-        self.columns.resize_with(columns, Vec::new);
-        for column in &mut self.columns {
-            column.clear();
-        }
-        self.lines.clear();
-        self.newlines = 0;
-    }
-}
-
 /// What went wrong in a row of a piece, before the line number is known.
 enum RowError {
     Ragged { fields: usize },
@@ -502,8 +243,7 @@ impl CsvStream {
         let reader: Box<dyn Read + Send> = if source.is_stdin() {
             Box::new(std::io::stdin())
         } else {
-            let file =
-                std::fs::File::open(path).with_context(|| format!("{source}: cannot open"))?;
+            let file = std::fs::File::open(path).map_err(|err| source.io("cannot open", err))?;
             Box::new(file)
         };
         Self::from_reader_with(source, reader, options)
@@ -543,13 +283,12 @@ impl CsvStream {
     /// caller's to check).
     pub fn rename(&mut self, names: &[String]) -> Result<()> {
         if names.len() != self.names.len() {
-            bail!(
-                "{}: --names gives {} names but the file has {} columns ({})",
-                self.source,
+            return Err(self.source.invalid(format!(
+                "--names gives {} names but the file has {} columns ({})",
                 names.len(),
                 self.names.len(),
                 self.names.join(", ")
-            );
+            )));
         }
         self.names = names.to_vec();
         Ok(())
@@ -581,7 +320,7 @@ impl CsvStream {
                 let missing = want - self.text.len();
                 self.reader.append_to(&mut self.text, missing)
             }
-            .with_context(|| format!("{}: cannot read", self.source))?;
+            .map_err(|err| self.source.io("cannot read", err))?;
             if got == 0 {
                 self.eof = true;
             }
@@ -623,12 +362,12 @@ impl CsvStream {
         for skipped in 0..self.options.skip_rows {
             if !self.skip_line()? {
                 if empty {
-                    bail!("{source}: the file is empty; expected a header row of column names");
+                    return Err(
+                        source.invalid("the file is empty; expected a header row of column names")
+                    );
                 }
-                bail!(
-                    "{source}: the file ends after {skipped} of the lines skipped by --skip-rows {}, before any header row",
-                    self.options.skip_rows
-                );
+                return Err(source.invalid(format!("the file ends after {skipped} of the lines skipped by --skip-rows {}, before any header row",
+                    self.options.skip_rows)));
             }
         }
         // Skip empty lines (and comment lines) before the header, as the csv crate does.
@@ -643,17 +382,30 @@ impl CsvStream {
             }
             if end.is_none() {
                 if empty {
-                    bail!("{source}: the file is empty; expected a header row of column names");
+                    return Err(
+                        source.invalid("the file is empty; expected a header row of column names")
+                    );
                 }
-                bail!("{source}: no header row of column names (only empty, skipped or comment lines)");
+                return Err(source.invalid(
+                    "no header row of column names (only empty, skipped or comment lines)",
+                ));
             }
             self.text.drain(..stop + 1);
             self.next_line += 1;
         };
         let header_line = self.next_line;
+        let at_header = |column: Option<usize>, message: String| {
+            source.error_at(
+                Position::Text {
+                    line: header_line,
+                    column: column.map(|c| ChannelRef::new(c, "")),
+                },
+                ErrorKind::Invalid(message),
+            )
+        };
         if self.options.delimiter.is_none() {
             self.delimiter = detect_delimiter(trim_cr(&self.text[start..end]))
-                .map_err(|problem| anyhow::anyhow!("{source}:{header_line}: {problem}"))?;
+                .map_err(|problem| at_header(None, problem))?;
         }
         let mut csv = csv::ReaderBuilder::new()
             .has_headers(false)
@@ -664,26 +416,22 @@ impl CsvStream {
         let mut record = csv::ByteRecord::new();
         if !csv
             .read_byte_record(&mut record)
-            .map_err(|err| anyhow::anyhow!("{source}:{header_line}: {err}"))?
+            .map_err(|err| at_header(None, err.to_string()))?
         {
-            bail!("{source}: the file is empty; expected a header row of column names");
+            return Err(source.invalid("the file is empty; expected a header row of column names"));
         }
         for (index, field) in record.iter().enumerate() {
             let name = std::str::from_utf8(field).map_err(|_| {
-                anyhow::anyhow!(
-                    "{source}:{header_line}:{}: column name is not valid UTF-8",
-                    index + 1
-                )
+                at_header(Some(index), "column name is not valid UTF-8".to_string())
             })?;
             if name.is_empty() {
-                bail!("{source}:{header_line}:{}: empty column name", index + 1);
+                return Err(at_header(Some(index), "empty column name".to_string()));
             }
             if let Some(first) = self.names.iter().position(|n| n == name) {
-                bail!(
-                    "{source}:{header_line}:{}: duplicate column name '{name}' (also column {})",
-                    index + 1,
-                    first + 1
-                );
+                return Err(at_header(
+                    Some(index),
+                    format!("duplicate column name '{name}' (also column {})", first + 1),
+                ));
             }
             self.names.push(name.to_string());
         }
@@ -692,7 +440,7 @@ impl CsvStream {
         self.next_line += 1;
         for _ in 1..self.options.header_rows {
             if !self.skip_line()? {
-                bail!("{source}: no data rows after the header");
+                return Err(source.invalid("no data rows after the header"));
             }
         }
         Ok(())
@@ -715,7 +463,7 @@ impl CsvStream {
         };
         if complete == 0 {
             if self.rows == 0 {
-                bail!("{}: no data rows after the header", self.source);
+                return Err(self.source.invalid("no data rows after the header"));
             }
             return Ok(None);
         }
@@ -763,7 +511,7 @@ impl CsvStream {
         self.next_line = line;
         self.text.drain(..complete);
         if self.rows == 0 && self.eof && self.text.is_empty() {
-            bail!("{}: no data rows after the header", self.source);
+            return Err(self.source.invalid("no data rows after the header"));
         }
         Ok(Some(&self.pieces[..stretches]))
     }
@@ -784,22 +532,26 @@ impl CsvStream {
         Ok(Some(batch))
     }
 
-    fn row_error(&self, line: u64, error: RowError) -> anyhow::Error {
-        let source = &self.source;
+    fn row_error(&self, line: u64, error: RowError) -> ReadError {
         match error {
-            RowError::Ragged { fields } => anyhow::anyhow!(
-                "{source}:{line}: {fields} fields, but the header has {} (ragged row{})",
-                self.names.len(),
-                if self.delimiter == b',' {
-                    String::new()
-                } else {
-                    format!("; delimiter {}", delimiter_name(self.delimiter))
-                }
+            RowError::Ragged { fields } => self.source.error_at(
+                Position::Text { line, column: None },
+                ErrorKind::Invalid(format!(
+                    "{fields} fields, but the header has {} (ragged row{})",
+                    self.names.len(),
+                    if self.delimiter == b',' {
+                        String::new()
+                    } else {
+                        format!("; delimiter {}", delimiter_name(self.delimiter))
+                    }
+                )),
             ),
-            RowError::Cell { column, problem } => anyhow::anyhow!(
-                "{source}:{line}:{}: column '{}': {problem}",
-                column + 1,
-                self.names[column]
+            RowError::Cell { column, problem } => self.source.error_at(
+                Position::Text {
+                    line,
+                    column: Some(ChannelRef::new(column, self.names[column].clone())),
+                },
+                ErrorKind::Invalid(problem),
             ),
         }
     }
@@ -1782,7 +1534,7 @@ mod tests {
         rows[bad_line - 1] = &broken;
         let message = format!("{:#}", stream_rows(rows.join("\n").as_bytes()).unwrap_err());
         assert!(
-            message.starts_with(&format!("chunks.csv:{bad_line}:2: column 'a'")),
+            message.starts_with(&format!("chunks.csv:{bad_line}:2 (column 'a')")),
             "{message}"
         );
     }

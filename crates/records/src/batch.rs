@@ -1,0 +1,302 @@
+//! What every reader hands out, and the checks shared by all of them: where the data came
+//! from ([`Source`]), the record's names and row count ([`RecordInfo`]), rows column by
+//! column ([`Piece`]), the choice of a column by name ([`resolve_column`]) and the check of
+//! a time column ([`UniformTime`]).
+
+use crate::error::{ChannelRef, ErrorKind, Position, ReadError, Result};
+use std::fmt;
+use std::path::{Path, PathBuf};
+
+/// Names of a time column, in order of preference.
+pub const TIME_COLUMNS: [&str; 3] = ["time_s", "time", "t"];
+
+/// Where the data came from, for messages.
+#[derive(Debug, Clone)]
+pub struct Source(PathBuf);
+
+impl Source {
+    /// A file path, or `-` for standard input.
+    pub fn new(path: &Path) -> Self {
+        Source(path.to_path_buf())
+    }
+
+    /// The path (`-` for standard input).
+    pub fn path(&self) -> &Path {
+        &self.0
+    }
+
+    /// Whether this is standard input.
+    pub fn is_stdin(&self) -> bool {
+        self.0 == Path::new("-")
+    }
+
+    /// An error of `kind` about the whole file.
+    pub fn error(&self, kind: ErrorKind) -> ReadError {
+        ReadError::file(&self.0, kind)
+    }
+
+    /// An error of `kind` at `position`.
+    pub fn error_at(&self, position: Position, kind: ErrorKind) -> ReadError {
+        ReadError::new(&self.0, position, kind)
+    }
+
+    /// A file-level [`ErrorKind::Invalid`] error with this message.
+    pub fn invalid(&self, message: impl Into<String>) -> ReadError {
+        self.error(ErrorKind::Invalid(message.into()))
+    }
+
+    /// An I/O error while doing `what` ("cannot open", "cannot read").
+    pub fn io(&self, what: &str, err: std::io::Error) -> ReadError {
+        self.invalid(format!("{what}: {err}"))
+    }
+}
+
+impl fmt::Display for Source {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        if self.is_stdin() {
+            f.write_str("<stdin>")
+        } else {
+            write!(f, "{}", self.0.display())
+        }
+    }
+}
+
+/// What is known about a record without holding its samples: source, names, row count.
+#[derive(Debug, Clone)]
+pub struct RecordInfo {
+    /// Where it came from.
+    pub source: Source,
+    /// Column names, in file order.
+    pub names: Vec<String>,
+    /// Data rows read.
+    pub rows: usize,
+}
+
+impl RecordInfo {
+    /// Rows (samples per column).
+    pub fn rows(&self) -> usize {
+        self.rows
+    }
+
+    /// Index of the time column, if there is one (`time_s`, `time` or `t`).
+    pub fn time_column(&self) -> Option<usize> {
+        time_column(&self.names)
+    }
+
+    /// Resolve a column given by name or by 1-based index.
+    pub fn column(&self, key: &str) -> Result<usize> {
+        resolve_column(&self.source, &self.names, key)
+    }
+}
+
+fn time_column(names: &[String]) -> Option<usize> {
+    TIME_COLUMNS
+        .iter()
+        .find_map(|time| names.iter().position(|name| name == time))
+}
+
+/// The index of the column `key` of `names`: a name, or a 1-based number.
+pub fn resolve_column(source: &Source, names: &[String], key: &str) -> Result<usize> {
+    if let Some(index) = names.iter().position(|name| name == key) {
+        return Ok(index);
+    }
+    if let Ok(number) = key.parse::<usize>() {
+        if (1..=names.len()).contains(&number) {
+            return Ok(number - 1);
+        }
+        return Err(source.error(ErrorKind::Channel(format!(
+            "column {number} does not exist: the file has {} columns ({})",
+            names.len(),
+            names.join(", ")
+        ))));
+    }
+    Err(source.error(ErrorKind::Channel(format!(
+        "unknown column '{key}' (columns: {})",
+        names.join(", ")
+    ))))
+}
+
+/// Relative deviation from the running mean step at which a step is refused at once.
+const GROSS_STEP: f64 = 1e-2;
+/// Relative deviation from the final mean step that any step may have.
+const UNIFORM_STEP: f64 = 1e-3;
+
+/// The sampling rate of a time column, checked row by row as a stream goes by.
+///
+/// Accepted exactly when every time is after the previous one and every step is within
+/// 0.1 % of the mean step `(t_last − t_0)/(n − 1)`; then `fs = (n − 1)/(t_last − t_0)`.
+/// The mean step is only known at the end, so the check is in two parts:
+///
+/// * at each row, a time that does not increase, or a step more than 1 % away from the mean
+///   of the steps so far (a dropped or repeated sample, a jump), is refused at that row, at
+///   once; a file that passes the 0.1 % rule never trips this, because the running mean is
+///   then itself within 0.1 % of the final mean;
+/// * at the end, the smallest and the largest step are compared with the mean step; the
+///   error names the row of the step that is furthest off.
+#[derive(Debug, Clone)]
+pub struct UniformTime {
+    source: Source,
+    name: String,
+    column: usize,
+    rows: u64,
+    first: f64,
+    first_line: u64,
+    previous: f64,
+    smallest: (f64, u64),
+    largest: (f64, u64),
+}
+
+impl UniformTime {
+    /// A check of column `column` (0-based) named `name` of `source`.
+    pub fn new(source: Source, name: String, column: usize) -> Self {
+        UniformTime {
+            source,
+            name,
+            column,
+            rows: 0,
+            first: 0.0,
+            first_line: 0,
+            previous: 0.0,
+            smallest: (f64::INFINITY, 0),
+            largest: (f64::NEG_INFINITY, 0),
+        }
+    }
+
+    /// An error at `line` of the time column.
+    fn error(&self, line: u64, message: String) -> ReadError {
+        self.source.error_at(
+            Position::Text {
+                line,
+                column: Some(ChannelRef::new(self.column, self.name.clone())),
+            },
+            ErrorKind::NonUniform(message),
+        )
+    }
+
+    /// The times `times` of the next rows, at file lines `lines` (as many).
+    pub fn push_rows(&mut self, times: &[f64], lines: &[u64]) -> Result<()> {
+        for (&t, &line) in times.iter().zip(lines) {
+            self.push(t, line)?;
+        }
+        Ok(())
+    }
+
+    /// The time `t` of the next row, at file line `line`.
+    #[inline]
+    pub fn push(&mut self, t: f64, line: u64) -> Result<()> {
+        if self.rows == 0 {
+            self.first = t;
+            self.first_line = line;
+        } else {
+            if t <= self.previous {
+                return Err(self.error(
+                    line,
+                    format!(
+                        "time {t} is not after the previous {} (time must increase)",
+                        self.previous
+                    ),
+                ));
+            }
+            let here = t - self.previous;
+            if self.rows >= 2 {
+                // |here − mean| > GROSS_STEP·mean with mean = span/(rows − 1), multiplied
+                // through by rows − 1 so that a row costs no division.
+                let span = self.previous - self.first;
+                let steps = (self.rows - 1) as f64;
+                if (here * steps - span).abs() > GROSS_STEP * span {
+                    let mean = span / steps;
+                    return Err(self.error(
+                        line,
+                        format!(
+                            "time step {here} s differs from the mean step so far {mean} s by {:.1} % (sampling must be uniform; resample, or give --fs to ignore the time column)",
+                            100.0 * (here - mean).abs() / mean
+                        ),
+                    ));
+                }
+            }
+            if here < self.smallest.0 {
+                self.smallest = (here, line);
+            }
+            if here > self.largest.0 {
+                self.largest = (here, line);
+            }
+        }
+        self.previous = t;
+        self.rows += 1;
+        Ok(())
+    }
+
+    /// The sampling rate, once every row is in.
+    pub fn finish(&self) -> Result<f64> {
+        if self.rows < 2 {
+            return Err(self.error(
+                self.first_line,
+                "one sample is not enough to tell the sampling rate".to_string(),
+            ));
+        }
+        let step = (self.previous - self.first) / (self.rows - 1) as f64;
+        let low = step - self.smallest.0;
+        let high = self.largest.0 - step;
+        let (deviation, (here, line)) = if high >= low {
+            (high, self.largest)
+        } else {
+            (low, self.smallest)
+        };
+        if deviation > UNIFORM_STEP * step {
+            return Err(self.error(
+                line,
+                format!(
+                    "time step {here} s differs from the mean step {step} s by {:.1} % (sampling must be uniform; resample, or give --fs to ignore the time column)",
+                    100.0 * deviation / step
+                ),
+            ));
+        }
+        Ok(1.0 / step)
+    }
+}
+
+/// Rows of one stretch of a batch, column by column.
+#[derive(Debug, Default, Clone)]
+pub struct Piece {
+    /// `columns[c][row]`.
+    pub columns: Vec<Vec<f64>>,
+    /// 1-based file line of each row (for binary formats, the 0-based frame index).
+    pub lines: Vec<u64>,
+    /// Lines of text in the stretch (rows and empty lines).
+    pub(crate) newlines: u64,
+    /// Scratch: positions of the delimiters and line ends of the stretch (see [`find_marks`]).
+    pub(crate) marks: Vec<u32>,
+    /// Scratch: the stretch's numbers row by row (see [`RowMajor`]), before they are split
+    /// into `columns`.
+    pub(crate) row_major: Vec<f64>,
+}
+
+impl Piece {
+    /// Rows in the piece.
+    pub fn rows(&self) -> usize {
+        self.lines.len()
+    }
+
+    /// Make this piece a copy of `other`, in the storage it already has.
+    pub fn copy_from(&mut self, other: &Piece) {
+        self.columns.resize_with(other.columns.len(), Vec::new);
+        for (column, source) in self.columns.iter_mut().zip(&other.columns) {
+            column.clear();
+            column.extend_from_slice(source);
+        }
+        self.lines.clear();
+        self.lines.extend_from_slice(&other.lines);
+        self.newlines = other.newlines;
+    }
+
+    /// Empty the piece for `columns` columns, keeping its storage (for readers of other
+    /// formats, which fill `columns` and `lines` themselves).
+    pub fn clear(&mut self, columns: usize) {
+        self.columns.resize_with(columns, Vec::new);
+        for column in &mut self.columns {
+            column.clear();
+        }
+        self.lines.clear();
+        self.newlines = 0;
+    }
+}

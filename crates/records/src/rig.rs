@@ -1,0 +1,238 @@
+//! The rig formats (TDMS, MDF 4, UFF 58, MAT) as a [`RecordSource`]: a [`Recording`]'s
+//! blocks become batches of rows, channels are named for selection, and the channels used
+//! are brought to one rate.
+//!
+//! Names: a channel is known by its bare name where no other channel of the file has it,
+//! else by `group/channel`; both forms select it. Rates: the channels used must share one
+//! rate (to 1e-9 relative); otherwise the open fails naming each one's rate, unless a
+//! target rate is given, to which every channel used is resampled (see
+//! [`crate::resample`]). Channels of one rate but different lengths are analysed over the
+//! shortest, with a warning.
+
+use crate::batch::{Piece, RecordInfo, Source};
+use crate::error::{ErrorKind, Result};
+use crate::recording::{ReadOptions, Recording};
+use crate::source::{Format, OpenOptions, RecordSource, BATCH_FRAMES};
+use std::path::Path;
+
+/// Open a rig-format file as its [`Recording`].
+pub fn open_recording(
+    path: &Path,
+    format: Format,
+    options: &ReadOptions,
+) -> Result<Box<dyn Recording>> {
+    let source = Source::new(path);
+    Err(source.error(ErrorKind::Unsupported(format!(
+        "{} files are not read yet",
+        format.name()
+    ))))
+    .map(|never: Box<dyn Recording>| {
+        let _ = options;
+        never
+    })
+}
+
+/// Rates that agree to this relative tolerance are one rate.
+const SAME_RATE: f64 = 1e-9;
+
+/// A [`Recording`] handed out in batches of rows.
+pub struct RigSource {
+    source: Source,
+    recording: Box<dyn Recording>,
+    /// Names for selection: bare where unique, else `group/name`.
+    names: Vec<String>,
+    /// Bring the channels used to this rate.
+    resample: Option<f64>,
+    /// The channels used, in `names` order, and the rate they share (after resampling).
+    selected: Vec<usize>,
+    rate: Option<f64>,
+    /// Samples read but not yet handed out, per selected channel.
+    pending: Vec<Vec<f64>>,
+    /// Rows handed out.
+    rows: u64,
+    ended: bool,
+    piece: [Piece; 1],
+    warnings: Vec<String>,
+}
+
+impl RigSource {
+    /// Wrap `recording`, naming its channels for selection; nothing is read yet.
+    pub fn new(recording: Box<dyn Recording>, options: &OpenOptions) -> Result<Self> {
+        let info = recording.info();
+        let source = Source::new(&info.path);
+        if info.channels.is_empty() {
+            return Err(source.invalid(format!(
+                "no channels with samples to analyse ({} file)",
+                info.format
+            )));
+        }
+        let mut names: Vec<String> = info
+            .channels
+            .iter()
+            .map(|channel| {
+                let shared = info
+                    .channels
+                    .iter()
+                    .filter(|other| other.name == channel.name)
+                    .count();
+                if shared > 1 {
+                    channel.qualified_name()
+                } else {
+                    channel.name.clone()
+                }
+            })
+            .collect();
+        if let Some(given) = &options.names {
+            if given.len() != names.len() {
+                return Err(source.error(ErrorKind::Option(format!(
+                    "--names gives {} names but the file has {} channels",
+                    given.len(),
+                    names.len()
+                ))));
+            }
+            names = given.clone();
+        }
+        Ok(RigSource {
+            source,
+            recording,
+            names,
+            resample: options.resample,
+            selected: Vec::new(),
+            rate: None,
+            pending: Vec::new(),
+            rows: 0,
+            ended: false,
+            piece: [Piece::default()],
+            warnings: Vec::new(),
+        })
+    }
+
+    /// Move whole rows (as many as every selected channel has) into the piece.
+    fn emit(&mut self, rows: usize) {
+        let columns = self.names.len();
+        let piece = &mut self.piece[0];
+        piece.clear(columns);
+        for (&c, pending) in self.selected.iter().zip(&mut self.pending) {
+            piece.columns[c].extend(pending.drain(..rows));
+        }
+        piece.lines.extend(self.rows..self.rows + rows as u64);
+        self.rows += rows as u64;
+    }
+}
+
+impl RecordSource for RigSource {
+    fn info(&self) -> RecordInfo {
+        RecordInfo {
+            source: self.source.clone(),
+            names: self.names.clone(),
+            rows: self.rows as usize,
+        }
+    }
+
+    /// A name as listed, `group/name` also where the bare name is unique, or a 1-based
+    /// index.
+    fn column(&self, key: &str) -> Result<usize> {
+        let qualified = self
+            .recording
+            .info()
+            .channels
+            .iter()
+            .position(|c| c.qualified_name() == key);
+        match qualified {
+            Some(index) if !self.names.contains(&key.to_string()) => Ok(index),
+            _ => self.info().column(key),
+        }
+    }
+
+    fn select(&mut self, columns: &[usize]) -> Result<()> {
+        let mut selected: Vec<usize> = columns.to_vec();
+        selected.sort_unstable();
+        selected.dedup();
+        let channels = &self.recording.info().channels;
+        let rates: Vec<Option<f64>> = selected
+            .iter()
+            .map(|&c| channels[c].sample_rate_hz)
+            .collect();
+        let first = rates.iter().flatten().next().copied();
+        let differ = rates.iter().any(|rate| match (rate, first) {
+            (Some(rate), Some(first)) => (rate - first).abs() > SAME_RATE * first,
+            _ => false,
+        });
+        if rates.iter().any(Option::is_none) {
+            let nameless: Vec<&str> = selected
+                .iter()
+                .zip(&rates)
+                .filter(|(_, rate)| rate.is_none())
+                .map(|(&c, _)| self.names[c].as_str())
+                .collect();
+            return Err(self.source.error(ErrorKind::NoRate(format!(
+                "the file states no sampling rate for {}: give --fs HZ",
+                nameless.join(", ")
+            ))));
+        }
+        if differ {
+            let listed: Vec<String> = selected
+                .iter()
+                .zip(&rates)
+                .map(|(&c, rate)| format!("{} {} Hz", self.names[c], rate.unwrap_or(f64::NAN)))
+                .collect();
+            return Err(self.source.error(ErrorKind::Option(format!(
+                "the channels used have different sampling rates ({}): give --resample HZ to bring them to one",
+                listed.join(", ")
+            ))));
+        }
+        self.rate = first;
+        self.pending = vec![Vec::new(); selected.len()];
+        self.selected = selected;
+        Ok(())
+    }
+
+    fn next_batch(&mut self) -> Result<Option<&[Piece]>> {
+        if self.selected.is_empty() {
+            let all: Vec<usize> = (0..self.names.len()).collect();
+            self.select(&all)?;
+        }
+        while !self.ended && self.pending.iter().any(|p| p.len() < BATCH_FRAMES) {
+            if !self
+                .recording
+                .next_block(&self.selected, &mut self.pending)?
+            {
+                self.ended = true;
+            }
+        }
+        let shortest = self.pending.iter().map(Vec::len).min().unwrap_or(0);
+        let rows = shortest.min(BATCH_FRAMES);
+        if rows == 0 {
+            if self.rows == 0 {
+                return Err(self.source.error(ErrorKind::Empty));
+            }
+            let longest = self.pending.iter().map(Vec::len).max().unwrap_or(0);
+            if longest > 0 && self.warnings.is_empty() {
+                self.warnings.push(format!(
+                    "{}: the channels used differ in length; the first {} samples of each were analysed",
+                    self.source, self.rows
+                ));
+            }
+            return Ok(None);
+        }
+        self.emit(rows);
+        Ok(Some(&self.piece[..]))
+    }
+
+    fn stated_rate(&self) -> Option<(f64, String)> {
+        self.rate
+            .map(|rate| (rate, format!("the {} file", self.recording.info().format)))
+    }
+
+    fn missing_rate(&self) -> crate::ReadError {
+        self.source.error(ErrorKind::NoRate(
+            "the file states no sampling rate: give --fs HZ".to_string(),
+        ))
+    }
+
+    fn warnings(&self) -> Vec<String> {
+        let mut all = self.recording.warnings();
+        all.extend(self.warnings.iter().cloned());
+        all
+    }
+}

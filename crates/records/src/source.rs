@@ -1,0 +1,396 @@
+//! Every input format behind one trait, [`RecordSource`]: CSV ([`crate::csv::CsvStream`]),
+//! WAV ([`crate::wav::WavStream`], read with `hound`), raw little-endian `f32`/`f64`
+//! interleaved samples ([`crate::raw::RawStream`]) and the rig formats (through
+//! [`crate::rig::RigSource`]).
+//!
+//! A [`RecordSource`] hands out the record in batches of [`Piece`]s, column by column, so
+//! any format streams into the same Welch accumulator in constant memory. [`OpenOptions`]
+//! choose and describe the format.
+//!
+//! Positions in messages: CSV errors name `file:line:column` (1-based, as an editor shows
+//! them); binary errors name the file, the frame or sample (0-based, the sample index as
+//! numpy counts it), the byte offset where known, and the channel (1-based, with its name).
+
+use crate::batch::{Piece, RecordInfo, Source};
+use crate::csv::{CsvOptions, CsvStream};
+use crate::error::{ErrorKind, ReadError, Result};
+use crate::recording::ReadOptions;
+use std::path::Path;
+
+/// Frames handed out per batch by the binary readers.
+pub(crate) const BATCH_FRAMES: usize = 1 << 16;
+
+/// The formats read.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Format {
+    /// Text with a header row of column names.
+    Csv,
+    /// RIFF WAVE: 8/16/24/32-bit integer or 32-bit float samples, rate from the header.
+    Wav,
+    /// Raw little-endian 32-bit floats, channels interleaved.
+    F32,
+    /// Raw little-endian 64-bit floats, channels interleaved.
+    F64,
+    /// NI TDMS.
+    Tdms,
+    /// ASAM MDF 4.
+    Mdf4,
+    /// Universal file format, dataset 58 (ASCII) and 58b (binary).
+    Uff,
+    /// MATLAB .mat, v5 and v7.3.
+    Mat,
+}
+
+impl Format {
+    /// Every format, in the order `--format` lists them.
+    pub const ALL: [Format; 8] = [
+        Format::Csv,
+        Format::Wav,
+        Format::F32,
+        Format::F64,
+        Format::Tdms,
+        Format::Mdf4,
+        Format::Uff,
+        Format::Mat,
+    ];
+
+    /// The name used by `--format`.
+    pub fn name(self) -> &'static str {
+        match self {
+            Format::Csv => "csv",
+            Format::Wav => "wav",
+            Format::F32 => "f32",
+            Format::F64 => "f64",
+            Format::Tdms => "tdms",
+            Format::Mdf4 => "mdf4",
+            Format::Uff => "uff",
+            Format::Mat => "mat",
+        }
+    }
+
+    /// Whether the format is one of the rig formats read through [`crate::Recording`].
+    pub fn is_rig(self) -> bool {
+        matches!(
+            self,
+            Format::Tdms | Format::Mdf4 | Format::Uff | Format::Mat
+        )
+    }
+
+    /// The format a file's extension says, if it says one (`None`: read as CSV).
+    ///
+    /// Raw extensions (`.f32`, `.f64`, `.raw`, `.bin`) are refused: they need the format
+    /// and the channel count told.
+    pub fn from_extension(path: &Path) -> Result<Option<Format>> {
+        let extension = path
+            .extension()
+            .and_then(|e| e.to_str())
+            .map(str::to_ascii_lowercase);
+        Ok(match extension.as_deref() {
+            Some("wav" | "wave") => Some(Format::Wav),
+            Some("tdms") => Some(Format::Tdms),
+            Some("mf4" | "mdf" | "mdf4") => Some(Format::Mdf4),
+            Some("uff" | "unv" | "58") => Some(Format::Uff),
+            Some("mat") => Some(Format::Mat),
+            Some(ext @ ("f32" | "f64" | "raw" | "bin")) => {
+                return Err(ReadError::file(
+                    path,
+                    ErrorKind::Option(format!(
+                    "a .{ext} file is raw samples: give --format f32|f64, --channels N and --fs HZ"
+                )),
+                ))
+            }
+            _ => None,
+        })
+    }
+}
+
+/// How a file is read: the format, its layout, and what to do with rates and truncation.
+/// Every field left at its default means "as the file says".
+#[derive(Debug, Clone, Default, PartialEq)]
+pub struct OpenOptions {
+    /// The format; `None` tells it from the extension (anything unknown, and `-`, is CSV).
+    pub format: Option<Format>,
+    /// Interleaved channels of a raw file (required for raw; checked for WAV).
+    pub channels: Option<usize>,
+    /// Channel names that replace the file's (WAV and raw: instead of `ch1…chN`).
+    pub names: Option<Vec<String>>,
+    /// CSV field delimiter (`None`: told from the header line).
+    pub delimiter: Option<u8>,
+    /// CSV lines skipped before the header.
+    pub skip_rows: Option<usize>,
+    /// CSV header lines (the first names the columns).
+    pub header_rows: Option<usize>,
+    /// CSV comment character.
+    pub comment: Option<u8>,
+    /// Sampling rate where the file has none, and what the rig readers need to know.
+    pub read: ReadOptions,
+    /// Bring every channel used to this rate (Hz), for files whose channels differ in rate.
+    pub resample: Option<f64>,
+}
+
+impl OpenOptions {
+    /// The format of `path`: [`format`](Self::format), or told from the extension.
+    pub fn format_of(&self, path: &Path) -> Result<Format> {
+        match self.format {
+            Some(format) => Ok(format),
+            None => Ok(Format::from_extension(path)?.unwrap_or(Format::Csv)),
+        }
+    }
+
+    /// The CSV layout these options describe.
+    pub fn csv(&self) -> CsvOptions {
+        CsvOptions {
+            delimiter: self.delimiter,
+            skip_rows: self.skip_rows.unwrap_or(0),
+            header_rows: self.header_rows.unwrap_or(1),
+            comment: self.comment,
+        }
+    }
+
+    /// Refuse options that do not apply to `format`, so that a mistake is not ignored.
+    fn check_applicable(&self, path: &Path, format: Format) -> Result<()> {
+        let refuse = |message: String| Err(ReadError::file(path, ErrorKind::Option(message)));
+        if format != Format::Csv {
+            for (given, flag) in [
+                (self.delimiter.is_some(), "--delimiter"),
+                (self.skip_rows.is_some(), "--skip-rows"),
+                (self.header_rows.is_some(), "--header-rows"),
+                (self.comment.is_some(), "--comment"),
+            ] {
+                if given {
+                    return refuse(format!(
+                        "{flag} applies to CSV input only, not to {} input",
+                        format.name()
+                    ));
+                }
+            }
+        }
+        if !matches!(format, Format::Wav | Format::F32 | Format::F64) && self.channels.is_some() {
+            return refuse(
+                "--channels applies to WAV and raw input only (the file itself gives its channels)"
+                    .to_string(),
+            );
+        }
+        if self.header_rows == Some(0) {
+            return refuse(
+                "--header-rows must be at least 1 (the line of column names)".to_string(),
+            );
+        }
+        if let Some(rate) = self.resample {
+            if !(rate.is_finite() && rate > 0.0) {
+                return refuse(format!(
+                    "--resample must be a positive number of Hz, got {rate}"
+                ));
+            }
+        }
+        if let Some(names) = &self.names {
+            check_names(path, names)?;
+        }
+        Ok(())
+    }
+
+    /// The channel names of a binary record with `channels` channels: [`names`](Self::names),
+    /// or `ch1…chN`.
+    pub(crate) fn channel_names(&self, source: &Source, channels: usize) -> Result<Vec<String>> {
+        match &self.names {
+            Some(names) if names.len() != channels => {
+                Err(source.error(ErrorKind::Option(format!(
+                    "--names gives {} names but the file has {channels} channels",
+                    names.len()
+                ))))
+            }
+            Some(names) => Ok(names.clone()),
+            None => Ok((1..=channels).map(|c| format!("ch{c}")).collect()),
+        }
+    }
+}
+
+/// `--names`: non-empty and all different.
+fn check_names(path: &Path, names: &[String]) -> Result<()> {
+    let refuse = |message: String| Err(ReadError::file(path, ErrorKind::Option(message)));
+    for (index, name) in names.iter().enumerate() {
+        if name.trim().is_empty() {
+            return refuse(format!("--names: name {} is empty", index + 1));
+        }
+        if names[..index].contains(name) {
+            return refuse(format!("--names: '{name}' is given twice"));
+        }
+    }
+    Ok(())
+}
+
+/// A record read in batches, whatever its format.
+pub trait RecordSource: Send {
+    /// Source, channel names and the rows (frames) read so far.
+    fn info(&self) -> RecordInfo;
+
+    /// The column `key` names: a name as [`info`](Self::info) lists it, or a 1-based index.
+    fn column(&self, key: &str) -> Result<usize> {
+        self.info().column(key)
+    }
+
+    /// Tell the source which columns will be used (indices into `info().names`), before
+    /// the first batch. Sources that can skip channels read only these; the rig formats
+    /// check here that the channels used share one rate (or are resampled to one). By
+    /// default every column is read.
+    fn select(&mut self, _columns: &[usize]) -> Result<()> {
+        Ok(())
+    }
+
+    /// The next batch of rows, column by column; `None` at the end. Fails, naming the
+    /// position, at the first bad value; fails at the end when there were no rows at all.
+    /// Columns not [selected](Self::select) may be left empty.
+    fn next_batch(&mut self) -> Result<Option<&[Piece]>>;
+
+    /// The next batch as pieces of its own, to hand to another thread; `spare` is the storage
+    /// of an earlier batch, to reuse. By default a copy of [`next_batch`](Self::next_batch)
+    /// into `spare`.
+    fn next_owned_batch(&mut self, mut spare: Vec<Piece>) -> Result<Option<Vec<Piece>>> {
+        let Some(pieces) = self.next_batch()? else {
+            return Ok(None);
+        };
+        spare.resize_with(pieces.len(), Piece::default);
+        for (copy, piece) in spare.iter_mut().zip(pieces) {
+            copy.copy_from(piece);
+        }
+        Ok(Some(spare))
+    }
+
+    /// The column that gives the sampling times (a CSV's `time_s`, `time` or `t`), if any.
+    fn time_column(&self) -> Option<usize> {
+        None
+    }
+
+    /// The sampling rate the file itself states (a WAV header, a TDMS increment), if any,
+    /// with what states it ("the WAV header").
+    fn stated_rate(&self) -> Option<(f64, String)> {
+        None
+    }
+
+    /// Why the rate is unknown when the file has no time column, no stated rate and no
+    /// `--fs` was given.
+    fn missing_rate(&self) -> ReadError;
+
+    /// Things the user should know that did not stop the read (a truncated final block
+    /// that was dropped). Complete once the last batch is out.
+    fn warnings(&self) -> Vec<String> {
+        Vec::new()
+    }
+}
+
+impl RecordSource for CsvStream {
+    fn info(&self) -> RecordInfo {
+        CsvStream::info(self)
+    }
+
+    fn next_batch(&mut self) -> Result<Option<&[Piece]>> {
+        CsvStream::next_batch(self)
+    }
+
+    fn next_owned_batch(&mut self, spare: Vec<Piece>) -> Result<Option<Vec<Piece>>> {
+        CsvStream::next_owned_batch(self, spare)
+    }
+
+    fn time_column(&self) -> Option<usize> {
+        CsvStream::info(self).time_column()
+    }
+
+    fn missing_rate(&self) -> ReadError {
+        CsvStream::info(self).source.error(ErrorKind::NoRate(
+            "no time column (time_s, time or t) to tell the sampling rate: give --fs HZ"
+                .to_string(),
+        ))
+    }
+}
+
+/// Open `path` (or stdin for `-`) as `options` say and read its header.
+///
+/// A raw file needs `options.read.fs`, so its absence is refused here, before any work.
+pub fn open(path: &Path, options: &OpenOptions) -> Result<Box<dyn RecordSource>> {
+    let format = options.format_of(path)?;
+    options.check_applicable(path, format)?;
+    let source = Source::new(path);
+    if format.is_rig() && source.is_stdin() {
+        return Err(source.error(ErrorKind::Option(format!(
+            "{} files are read from a file, not from standard input",
+            format.name()
+        ))));
+    }
+    Ok(match format {
+        Format::Csv => {
+            let mut stream = CsvStream::open_with(path, options.csv())?;
+            if let Some(names) = &options.names {
+                stream.rename(names)?;
+            }
+            Box::new(stream)
+        }
+        Format::Wav => Box::new(crate::wav::WavStream::open(path, options)?),
+        Format::F32 | Format::F64 => {
+            let Some(channels) = options.channels else {
+                return Err(source.error(ErrorKind::Option(format!(
+                    "raw {} samples need --channels N (how many channels are interleaved)",
+                    format.name()
+                ))));
+            };
+            if channels == 0 {
+                return Err(source.error(ErrorKind::Option(
+                    "--channels must be at least 1".to_string(),
+                )));
+            }
+            if options.read.fs.is_none() {
+                return Err(source.error(ErrorKind::NoRate(
+                    "raw samples carry no sampling rate: give --fs HZ".to_string(),
+                )));
+            }
+            let width = if format == Format::F32 { 4 } else { 8 };
+            Box::new(crate::raw::RawStream::open(path, width, channels, options)?)
+        }
+        Format::Tdms | Format::Mdf4 | Format::Uff | Format::Mat => {
+            let recording = crate::rig::open_recording(path, format, &options.read)?;
+            Box::new(crate::rig::RigSource::new(recording, options)?)
+        }
+    })
+}
+
+/// Read into `buffer` until it is full or the input ends; the bytes read.
+pub(crate) fn read_full(
+    reader: &mut dyn std::io::Read,
+    buffer: &mut [u8],
+) -> std::io::Result<usize> {
+    let mut filled = 0;
+    while filled < buffer.len() {
+        match reader.read(&mut buffer[filled..]) {
+            Ok(0) => break,
+            Ok(n) => filled += n,
+            Err(err) if err.kind() == std::io::ErrorKind::Interrupted => {}
+            Err(err) => return Err(err),
+        }
+    }
+    Ok(filled)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn format_by_extension() {
+        let options = OpenOptions::default();
+        assert_eq!(options.format_of(Path::new("a.WAV")).unwrap(), Format::Wav);
+        assert_eq!(options.format_of(Path::new("a.txt")).unwrap(), Format::Csv);
+        assert_eq!(options.format_of(Path::new("-")).unwrap(), Format::Csv);
+        assert_eq!(
+            options.format_of(Path::new("r.tdms")).unwrap(),
+            Format::Tdms
+        );
+        assert_eq!(options.format_of(Path::new("r.MF4")).unwrap(), Format::Mdf4);
+        assert_eq!(options.format_of(Path::new("r.unv")).unwrap(), Format::Uff);
+        assert_eq!(options.format_of(Path::new("r.mat")).unwrap(), Format::Mat);
+        let message = options
+            .format_of(Path::new("rig.f32"))
+            .unwrap_err()
+            .to_string();
+        assert!(message.contains("--format f32|f64"), "{message}");
+        assert!(message.starts_with("rig.f32: "), "{message}");
+    }
+}
