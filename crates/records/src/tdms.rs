@@ -229,7 +229,7 @@ fn render_time(secs: i64, frac: u64) -> String {
         (Some(secs), micros)
     };
     let Some(unix) = secs.and_then(|s| s.checked_sub(2_082_844_800)) else {
-        return format!("{secs:?} s since 1904");
+        return format!("{secs:?} s since 1904", secs = secs.unwrap_or(i64::MAX));
     };
     let days = unix.div_euclid(86_400);
     let sod = unix.rem_euclid(86_400);
@@ -1343,5 +1343,37 @@ impl Recording for Reader {
 
     fn warnings(&self) -> Vec<String> {
         self.warnings.clone()
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn paths_with_quotes() {
+        assert_eq!(parse_path("/"), Some(Kind::Root));
+        assert_eq!(parse_path("/'a''b'"), Some(Kind::Group("a'b".into())));
+        assert_eq!(
+            parse_path("/'g'/'c/d'"),
+            Some(Kind::Channel("g".into(), "c/d".into()))
+        );
+        for bad in ["", "g", "/g", "/'g", "/'g'x", "/'a'/'b'/'c'", "/'g'/"] {
+            assert_eq!(parse_path(bad), None, "{bad}");
+        }
+    }
+
+    #[test]
+    fn time_stamps_in_utc() {
+        assert_eq!(render_time(0, 0), "1904-01-01T00:00:00Z");
+        assert_eq!(
+            render_time(2_082_844_800, 1 << 63),
+            "1970-01-01T00:00:00.500000Z"
+        );
+        // 2000-02-29T23:59:59, a leap day.
+        assert_eq!(render_time(3_034_713_599, 0), "2000-02-29T23:59:59Z");
+        assert_eq!(render_time(-86_400, 0), "1903-12-31T00:00:00Z");
+        // A fraction that rounds up to the next second.
+        assert_eq!(render_time(0, u64::MAX), "1904-01-01T00:00:01Z");
     }
 }
