@@ -20,6 +20,7 @@ pub mod raw;
 pub mod recording;
 pub mod rig;
 pub mod source;
+pub mod tdms;
 pub mod wav;
 
 pub use batch::{resolve_column, Piece, RecordInfo, Source, UniformTime, TIME_COLUMNS};
