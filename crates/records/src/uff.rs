@@ -17,9 +17,11 @@
 //! - record 6, field 1 (I5): the function type; only 1, a time response, is a channel;
 //! - record 7 (3I10, 3E13.5): ordinate data type (2 real f32, 4 real f64, 5 and 6 complex),
 //!   number of values, abscissa spacing (1 even, 0 uneven), abscissa minimum and increment.
-//!   The sample rate is 1 / increment (the abscissa is taken to be in seconds); where the
-//!   increment is not a positive number, [`ReadOptions::fs`] gives the rate, or the file is
-//!   refused ([`ErrorKind::NoRate`]);
+//!   The sample rate is 1 / increment (the abscissa is taken to be in seconds), or the whole
+//!   number of hertz whose increment, rounded to the digits written, is the one in the file
+//!   (E13.5 keeps 6 digits: 48 kHz is written `2.08333E-05`, whose inverse is 48000.08).
+//!   Where the increment is not a positive number, [`ReadOptions::fs`] gives the rate, or
+//!   the file is refused ([`ErrorKind::NoRate`]);
 //! - record 9, field 6 (columns 47–67): the ordinate's unit label (`NONE` is no unit).
 //!
 //! Record 12, the data, is text in ASCII dataset 58: numbers in fixed-width fields (E13.5,
@@ -55,9 +57,10 @@
 //!
 //! # Memory
 //!
-//! [`open`] reads the file once, line by line (skipping over binary data), to index the
+//! [`open`] reads the file once, line by line (seeking over binary data), to index the
 //! records: where each channel's data starts, how many values it holds and how they are
-//! stored. No sample is kept. [`Recording::next_block`] then reads, for each selected
+//! stored; it checks that every text value reads as a number and that each record holds the
+//! values record 7 declares. No sample is kept. [`Recording::next_block`] then reads, for each selected
 //! channel in turn, up to [`BLOCK_VALUES`] values (text: whole lines, so a block may hold up
 //! to a line more) from that channel's own position in the file.
 
@@ -73,6 +76,9 @@ pub const BLOCK_VALUES: usize = 65536;
 
 /// The longest line read; universal files have 80 columns.
 const MAX_LINE: usize = 64 * 1024;
+
+/// Skipped datasets 58 that get a warning of their own (the rest are counted).
+const MAX_SKIP_NOTES: u64 = 10;
 
 /// Function types of record 6, for the messages about skipped datasets.
 const FUNCTION_TYPES: [&str; 28] = [
@@ -290,6 +296,37 @@ fn number(cell: &[u8]) -> Option<f64> {
     std::str::from_utf8(&buf[..cell.len()]).ok()?.parse().ok()
 }
 
+/// A number and the significant digits of its mantissa as written.
+fn decimal(cell: &[u8]) -> Option<(f64, u32)> {
+    let v = number(cell)?;
+    let mantissa = cell
+        .iter()
+        .take_while(|b| !matches!(b, b'e' | b'E' | b'd' | b'D'))
+        .filter(|b| b.is_ascii_digit())
+        .skip_while(|&&b| b == b'0')
+        .count();
+    Some((v, mantissa.max(1) as u32))
+}
+
+/// The sample rate an abscissa increment written with `digits` significant digits stands
+/// for: the whole number of hertz whose increment rounds to it, where there is one
+/// (E13.5 keeps 6 digits: 48 kHz is written 2.08333E-05, whose inverse is 48000.08), else
+/// 1 / increment.
+fn sample_rate(increment: f64, digits: u32) -> f64 {
+    let inverse = 1.0 / increment;
+    let whole = inverse.round();
+    if !(1.0..=1e12).contains(&whole) {
+        return inverse;
+    }
+    let exponent = increment.log10().floor() as i32;
+    let half_unit = 0.5 * 10f64.powi(exponent - digits as i32 + 1);
+    if (1.0 / whole - increment).abs() <= half_unit * (1.0 + 1e-9) {
+        whole
+    } else {
+        inverse
+    }
+}
+
 fn integer(cell: &[u8]) -> Option<i64> {
     std::str::from_utf8(cell).ok()?.parse().ok()
 }
@@ -491,6 +528,8 @@ struct Header58 {
     values: u64,
     even: bool,
     increment: f64,
+    /// Significant digits the increment is written with.
+    increment_digits: u32,
 }
 
 /// Everything `open` gathers.
@@ -500,6 +539,8 @@ struct Index {
     metadata: Option<Vec<(String, String)>>,
     warnings: Vec<String>,
     datasets_58: u64,
+    /// Datasets 58 skipped (only the first [`MAX_SKIP_NOTES`] get a warning each).
+    skipped: u64,
     other_datasets: Vec<String>,
     binary_58: bool,
     text_58: bool,
@@ -533,6 +574,7 @@ pub fn open(path: &Path, options: &ReadOptions) -> Result<Reader> {
         metadata: None,
         warnings: Vec::new(),
         datasets_58: 0,
+        skipped: 0,
         other_datasets: Vec::new(),
         binary_58: false,
         text_58: false,
@@ -557,6 +599,12 @@ pub fn open(path: &Path, options: &ReadOptions) -> Result<Reader> {
                 break;
             }
         }
+    }
+    if index.skipped > MAX_SKIP_NOTES {
+        let more = index.skipped - MAX_SKIP_NOTES;
+        index
+            .warnings
+            .push(format!("{more} more datasets 58 skipped likewise"));
     }
     if let Some(cut) = cut {
         truncated(path, len, &mut index, cut, options)?;
@@ -745,7 +793,9 @@ fn dataset(
     let (number, binary) = dataset_line(scan, id.start, buf)?;
     if number != 58 {
         let name = format!("{number}{}", if binary.is_some() { "b" } else { "" });
-        if !index.other_datasets.contains(&name) {
+        if (index.other_datasets.len() as u64) < MAX_SKIP_NOTES
+            && !index.other_datasets.contains(&name)
+        {
             index.other_datasets.push(name.clone());
         }
         let what = format!("dataset {name} at byte {}", id.start);
@@ -844,16 +894,19 @@ fn dataset(
         header.name.clone()
     };
     let (Some(precision), None) = (precision, &skip_reason) else {
-        index.warnings.push(format!(
-            "{what} ('{name}'): {}; skipped",
-            skip_reason.unwrap_or_default()
-        ));
+        index.skipped += 1;
+        if index.skipped <= MAX_SKIP_NOTES {
+            index.warnings.push(format!(
+                "{what} ('{name}'): {}; skipped",
+                skip_reason.unwrap_or_default()
+            ));
+        }
         return skip_dataset(scan, buf, binary.as_ref(), 11, what);
     };
     let rate = if !header.even {
         None
     } else if header.increment.is_finite() && header.increment > 0.0 {
-        Some(1.0 / header.increment)
+        Some(sample_rate(header.increment, header.increment_digits))
     } else if let Some(fs) = options.fs {
         Some(fs)
     } else {
@@ -956,7 +1009,7 @@ fn header_58(scan: &Scan, k: u64, records: &[Vec<u8>], starts: &[u64]) -> Result
         integer(field(r7, 0, 10)),
         integer(field(r7, 10, 10)),
         integer(field(r7, 20, 10)),
-        number(field(r7, 43, 13)),
+        decimal(field(r7, 43, 13)),
     );
     let (ordinate_type, values, spacing, increment) = match fixed {
         (Some(a), Some(b), Some(c), Some(d)) => (a, b, c, d),
@@ -966,7 +1019,7 @@ fn header_58(scan: &Scan, k: u64, records: &[Vec<u8>], starts: &[u64]) -> Result
                 f.first().and_then(|c| integer(c)),
                 f.get(1).and_then(|c| integer(c)),
                 f.get(2).and_then(|c| integer(c)),
-                f.get(4).and_then(|c| number(c)),
+                f.get(4).and_then(|c| decimal(c)),
             ) {
                 (Some(a), Some(b), Some(c), Some(d)) => (a, b, c, d),
                 _ => {
@@ -997,7 +1050,8 @@ fn header_58(scan: &Scan, k: u64, records: &[Vec<u8>], starts: &[u64]) -> Result
         ordinate_type,
         values,
         even,
-        increment,
+        increment: increment.0,
+        increment_digits: increment.1,
     })
 }
 
@@ -1066,6 +1120,7 @@ fn text_data(
 ) -> Result<Result<(), u64>> {
     let want = record.samples;
     let mut got = 0u64;
+    let mut last_line = scan.pos;
     while got < want {
         let Some(line) = scan.line(buf)? else {
             return Ok(Err(got));
@@ -1087,10 +1142,11 @@ fn text_data(
             not_a_number(scan.path, &line, col, index_of, channel, got, cell)
         })?;
         got += values.len() as u64;
+        last_line = line.start;
     }
     if got > want {
         return Err(scan.corrupt(
-            scan.pos,
+            last_line,
             format!("{what}: record 7 declares {want} values, the data holds more"),
         ));
     }

@@ -416,7 +416,7 @@ fn big_endian_f32_58b_and_touching_text_numbers() {
     }
     bytes.extend(b"    -1\n");
     // Fortran-style text: numbers that touch, a D exponent, CRLF line ends.
-    bytes.extend(header("    58", "touch", (1, 2), 7, 1, "5.00000E-04", "NONE").into_bytes());
+    bytes.extend(header("    58", "touch", (1, 2), 7, 1, "2.08333E-05", "NONE").into_bytes());
     bytes.extend(b"-1.00000E+00-2.00000E+00 3.00000E+00  0.25000D+01\r\n");
     bytes.extend(b" -1.2500000E-01-5.0000000E+02\r\n");
     bytes.extend(b"      7.00000\r\n    -1\r\n");
@@ -428,6 +428,8 @@ fn big_endian_f32_58b_and_touching_text_numbers() {
     assert_eq!(info.channels[0].sample_rate_hz, Some(2000.0));
     assert_eq!(info.channels[0].unit, "V");
     assert_eq!(info.channels[1].unit, "");
+    // 48 kHz, its increment kept to 6 digits: the whole rate it stands for.
+    assert_eq!(info.channels[1].sample_rate_hz, Some(48000.0));
     assert_eq!(
         info.metadata,
         vec![("ID line 2".to_string(), "second id line".to_string())]
@@ -452,7 +454,7 @@ fn a_number_with_a_dropped_exponent_letter_is_refused_not_split() {
 
 #[test]
 fn uneven_abscissa_is_listed_and_refused_when_selected() {
-    let mut text = header("    58", "even", (1, 4), 2, 1, "1.00000E-02", "m");
+    let mut text = header("    58", "even", (1, 4), 2, 1, "3.00000E-03", "m");
     text.push_str("   1.00000000000e+00   2.00000000000e+00\n    -1\n");
     text.push_str(&header("    58", "", (1, 4), 2, 0, "0.00000E+00", "m"));
     text.push_str("  0.00000e+00   1.00000000000e+00  1.00000e-02   2.00000000000e+00\n    -1\n");
@@ -460,6 +462,8 @@ fn uneven_abscissa_is_listed_and_refused_when_selected() {
     let mut reader = open(&file.0).unwrap();
     let info = reader.info().clone();
     assert_eq!(info.channels.len(), 2);
+    // No whole rate has this increment: 1 / increment.
+    assert_eq!(info.channels[0].sample_rate_hz, Some(1.0 / 0.003));
     assert_eq!(info.channels[1].name, "record2");
     assert_eq!(info.channels[1].sample_rate_hz, None);
     let err = read_all(&mut reader, &[0, 1]).unwrap_err();
@@ -553,4 +557,55 @@ fn no_panic_on_any_cut_or_flipped_byte() {
             }
         }
     }
+}
+
+#[test]
+fn a_cut_outside_the_data_keeps_the_complete_channels() {
+    let good = std::fs::read(fixture("rig_ascii.uff")).unwrap();
+    let (_, cols) = twin("rig_ascii.csv");
+    // Inside the header of the third channel (its ID line 2).
+    let third = good.windows(9).position(|w| w == b"roll_rad ").unwrap();
+    let file = Temp::new("cut_header.uff", &good[..third + 30]);
+    let err = open(&file.0).unwrap_err();
+    assert!(
+        matches!(
+            err.kind,
+            ErrorKind::Truncated {
+                complete_samples: 4096
+            }
+        ),
+        "{err}"
+    );
+    let mut reader = open_truncated(&file.0).unwrap();
+    assert_eq!(reader.info().channels.len(), 2);
+    assert!(reader.warnings()[0].contains("the header of dataset 58"));
+    let got = read_all(&mut reader, &[0, 1]).unwrap();
+    assert_eq!(got, cols[..2]);
+
+    // After the last values, before the closing '-1': complete.
+    let end = good.len() - "    -1\n".len();
+    let file = Temp::new("no_closing.uff", &good[..end]);
+    let mut reader = open(&file.0).unwrap();
+    assert!(reader.warnings().is_empty());
+    assert_eq!(read_all(&mut reader, &[4]).unwrap()[0], cols[4]);
+}
+
+#[test]
+fn a_record_that_holds_more_values_than_it_claims() {
+    let bytes = std::fs::read(fixture("short_record.uff")).unwrap();
+    let at = bytes.windows(10).position(|w| w == b"        60").unwrap();
+    let mut bytes = bytes.clone();
+    bytes[at..at + 10].copy_from_slice(b"        47");
+    let file = Temp::new("long_record.uff", &bytes);
+    let err = open(&file.0).unwrap_err();
+    match &err.kind {
+        ErrorKind::Corrupt(what) => {
+            assert!(
+                what.contains("declares 47 values, the data holds more"),
+                "{what}"
+            )
+        }
+        other => panic!("{other:?}"),
+    }
+    assert!(message(&err).contains("long_record.uff: byte "), "{err}");
 }
