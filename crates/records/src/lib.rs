@@ -21,6 +21,7 @@ pub mod recording;
 pub mod rig;
 pub mod source;
 pub mod tdms;
+pub mod uff;
 pub mod wav;
 
 pub use batch::{resolve_column, Piece, RecordInfo, Source, UniformTime, TIME_COLUMNS};
