@@ -10,6 +10,7 @@
 #![deny(missing_docs)]
 
 pub mod error;
+pub mod mdf4;
 pub mod recording;
 
 pub use error::{ChannelRef, ErrorKind, Position, ReadError, Result};
