@@ -1591,7 +1591,7 @@ impl Fragments {
             return Ok(());
         }
         let (id, length, links) = src.header(at)?;
-        let data_at = at + HEADER_LEN + 8 * links;
+        let data_at = at.saturating_add(HEADER_LEN + 8 * links);
         match &id {
             b"##DT" => {
                 let len = length - HEADER_LEN - 8 * links;

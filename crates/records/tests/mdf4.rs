@@ -516,13 +516,137 @@ fn any_cut_or_flipped_byte_gives_an_error_or_data_never_a_panic() {
         cases.push(b);
     }
     let path = temp("fuzz.mf4", &[]);
+    let (mut read, mut refused) = (0, 0);
     for bytes in cases {
         std::fs::write(&path, &bytes).unwrap();
-        if let Ok(mut reader) = mdf4::open(&path, &ReadOptions::default()) {
-            let all: Vec<usize> = (0..reader.info().channels.len()).collect();
-            let mut out = vec![Vec::new(); all.len()];
-            while let Ok(true) = reader.next_block(&all, &mut out) {}
+        match mdf4::open(&path, &ReadOptions::default()) {
+            Ok(mut reader) => {
+                let all: Vec<usize> = (0..reader.info().channels.len()).collect();
+                let mut out = vec![Vec::new(); all.len()];
+                loop {
+                    match reader.next_block(&all, &mut out) {
+                        Ok(true) => {}
+                        Ok(false) => {
+                            read += 1;
+                            break;
+                        }
+                        Err(e) => {
+                            assert!(matches!(e.position, Position::Binary { .. }), "{e}");
+                            refused += 1;
+                            break;
+                        }
+                    }
+                }
+            }
+            Err(e) => {
+                assert!(e.to_string().starts_with(&path.display().to_string()));
+                refused += 1;
+            }
         }
     }
     std::fs::remove_file(&path).unwrap();
+    // Both outcomes occur: flips inside sample bytes read as other values.
+    assert!(read > 0 && refused > 0, "{read} read, {refused} refused");
+}
+
+/// Appends `blocks` (DT blocks of the given data) under a new DL at the end of `bytes` and
+/// points the first DG's data link at that DL.
+fn relink_as_dts(bytes: &mut Vec<u8>, blocks: &[Vec<u8>]) {
+    let mut addresses = Vec::new();
+    for data in blocks {
+        bytes.resize(bytes.len().next_multiple_of(8), 0);
+        addresses.push(bytes.len() as u64);
+        bytes.extend_from_slice(b"##DT\0\0\0\0");
+        bytes.extend_from_slice(&(24 + data.len() as u64).to_le_bytes());
+        bytes.extend_from_slice(&0u64.to_le_bytes());
+        bytes.extend_from_slice(data);
+    }
+    bytes.resize(bytes.len().next_multiple_of(8), 0);
+    let dl = bytes.len() as u64;
+    let n = blocks.len();
+    bytes.extend_from_slice(b"##DL\0\0\0\0");
+    bytes.extend_from_slice(&((24 + 8 * (n + 1) + 8 + 8 * n) as u64).to_le_bytes());
+    bytes.extend_from_slice(&((n + 1) as u64).to_le_bytes());
+    bytes.extend_from_slice(&0u64.to_le_bytes());
+    for a in &addresses {
+        bytes.extend_from_slice(&a.to_le_bytes());
+    }
+    bytes.extend_from_slice(&[0, 0, 0, 0]);
+    bytes.extend_from_slice(&(n as u32).to_le_bytes());
+    let mut offset = 0u64;
+    for data in blocks {
+        bytes.extend_from_slice(&offset.to_le_bytes());
+        offset += data.len() as u64;
+    }
+    let (field, _) = first_data_link(bytes);
+    bytes[field..field + 8].copy_from_slice(&dl.to_le_bytes());
+}
+
+/// The record bytes of small_uncompressed.mf4 (one DT block), and the file.
+fn small_records() -> (Vec<u8>, Vec<u8>) {
+    let bytes = std::fs::read(fixture("small_uncompressed.mf4")).unwrap();
+    let (_, dt) = first_data_link(&bytes);
+    assert_eq!(&bytes[dt..dt + 4], b"##DT");
+    let len = u64_at(&bytes, dt + 8) as usize;
+    (bytes[dt + 24..dt + len].to_vec(), bytes)
+}
+
+#[test]
+fn records_straddling_data_blocks() {
+    let (records, mut bytes) = small_records();
+    assert_eq!(records.len(), 512 * 48);
+    // Cuts inside records: 1000 = 20 records + 40 bytes, then 7 bytes, then the rest.
+    let blocks = vec![
+        records[..1000].to_vec(),
+        records[1000..1007].to_vec(),
+        records[1007..].to_vec(),
+    ];
+    relink_as_dts(&mut bytes, &blocks);
+    let path = temp("straddle.mf4", &bytes);
+    let mut reader = open(&path);
+    let (got, _) = read_all(&mut reader, &[0, 1, 2, 3, 4]);
+    std::fs::remove_file(&path).unwrap();
+    let (_, columns) = twin("small.csv");
+    for k in 0..5 {
+        assert_eq!(got[k], columns[k + 1], "{}", NAMES[k]);
+    }
+}
+
+#[test]
+fn records_with_a_record_id_byte() {
+    let (records, mut bytes) = small_records();
+    let mut with_id = Vec::new();
+    for record in records.chunks_exact(48) {
+        with_id.push(1u8);
+        with_id.extend_from_slice(record);
+    }
+    relink_as_dts(&mut bytes, &[with_id]);
+    let dg = link(&bytes, 64, 0);
+    bytes[dg + 24 + 4 * 8] = 1; // dg_rec_id_size
+    let path = temp("record-id.mf4", &bytes);
+    let mut reader = open(&path);
+    assert_eq!(reader.info().channels[0].sample_rate_hz, Some(1000.0));
+    let (got, _) = read_all(&mut reader, &[3, 1]);
+    std::fs::remove_file(&path).unwrap();
+    let (_, columns) = twin("small.csv");
+    assert_eq!(got[0], columns[4]);
+    assert_eq!(got[1], columns[2]);
+}
+
+#[test]
+fn an_unsorted_data_group_is_refused() {
+    let mut bytes = std::fs::read(fixture("two_rates.mf4")).unwrap();
+    let dg1 = link(&bytes, 64, 0);
+    let dg2 = link(&bytes, dg1, 0);
+    let cg1 = link(&bytes, dg1, 1);
+    let cg2 = link(&bytes, dg2, 1);
+    // Both channel groups in the first data group, with 1-byte record IDs.
+    bytes[cg1 + 24..cg1 + 32].copy_from_slice(&(cg2 as u64).to_le_bytes());
+    bytes[dg1 + 24 + 4 * 8] = 1;
+    let path = temp("unsorted.mf4", &bytes);
+    let err = open_err(&path);
+    std::fs::remove_file(&path).unwrap();
+    assert!(matches!(err.kind, ErrorKind::Unsupported(_)), "{err}");
+    assert_eq!(byte_of(&err), dg1 as u64);
+    assert!(err.to_string().contains("unsorted"), "{err}");
 }
