@@ -90,6 +90,8 @@ pub struct Analysis {
     pub matrix: SpectralMatrix,
     /// The conditioning result.
     pub miso: Miso,
+    /// What the reader flagged (a truncated final block that was dropped).
+    pub record_warnings: Vec<String>,
 }
 
 /// Run `spectral coherence`.
@@ -211,6 +213,7 @@ pub fn analyse(
         output_name: header.names[output].clone(),
         matrix,
         miso,
+        record_warnings: streamed.warnings,
     };
     Ok((streamed.record, analysis))
 }

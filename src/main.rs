@@ -8,6 +8,7 @@ use clap::{Parser, Subcommand};
 
 mod coherence;
 mod formats;
+mod info;
 mod output;
 mod plot;
 mod report;
@@ -31,6 +32,8 @@ enum Command {
     Simulate(simulate::SimulateArgs),
     /// Welch auto and cross spectra of chosen columns (scipy.signal.welch / csd), as CSV.
     Spectra(Box<spectra::SpectraArgs>),
+    /// What a recording holds: channels with group, unit, rate, samples and type; metadata.
+    Info(info::InfoArgs),
     /// The paper's study in one command: both mount types, Tables 5-7, Fig. 5, 6, 9, report.md.
     Reproduce(Box<reproduce::ReproduceArgs>),
 }
@@ -60,6 +63,7 @@ fn main() {
         Command::Simulate(args) => simulate::run(args),
         Command::Spectra(args) => spectra::run(*args),
         Command::Reproduce(args) => reproduce::run(*args),
+        Command::Info(args) => info::run(args),
     };
     if let Err(err) = result {
         // One line: the context chain joined, newlines folded.

@@ -482,7 +482,11 @@ pub fn warning_lines(analysis: &Analysis) -> Vec<String> {
     let miso = &analysis.miso;
     let w = &miso.warnings;
     let bins = miso.frequencies.len();
-    let mut lines = Vec::new();
+    let mut lines: Vec<String> = analysis
+        .record_warnings
+        .iter()
+        .map(|w| format!("warning: {w}"))
+        .collect();
     for (i, name) in analysis.input_names.iter().enumerate() {
         if w.degenerate_input_bins[i] > 0 {
             lines.push(format!(

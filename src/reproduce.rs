@@ -259,6 +259,7 @@ pub fn run(args: ReproduceArgs) -> Result<()> {
                 output_name: CHANNELS[output].to_string(),
                 matrix: run.matrix.clone(),
                 miso,
+                record_warnings: Vec::new(),
             };
             let case = summarise(r, output, run, &analysis, args.level)?;
             cases.push(case);

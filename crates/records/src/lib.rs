@@ -28,4 +28,4 @@ pub mod wav;
 pub use batch::{resolve_column, Piece, RecordInfo, Source, UniformTime, TIME_COLUMNS};
 pub use error::{ChannelRef, ErrorKind, Position, ReadError, Result};
 pub use recording::{ChannelInfo, FileInfo, ReadOptions, Recording};
-pub use source::{open, Format, OpenOptions, RecordSource};
+pub use source::{describe, open, Format, OpenOptions, RecordSource};

@@ -21,14 +21,18 @@ pub fn open_recording(
     format: Format,
     options: &ReadOptions,
 ) -> Result<Box<dyn Recording>> {
-    let source = Source::new(path);
-    Err(source.error(ErrorKind::Unsupported(format!(
-        "{} files are not read yet",
-        format.name()
-    ))))
-    .map(|never: Box<dyn Recording>| {
-        let _ = options;
-        never
+    Ok(match format {
+        Format::Tdms => Box::new(crate::tdms::open(path, options)?),
+        Format::Mdf4 => Box::new(crate::mdf4::open(path, options)?),
+        Format::Uff => Box::new(crate::uff::open(path, options)?),
+        Format::Mat => {
+            return Err(Source::new(path).error(ErrorKind::Unsupported(
+                "MATLAB files are not read yet".to_string(),
+            )))
+        }
+        Format::Csv | Format::Wav | Format::F32 | Format::F64 => {
+            unreachable!("{} is not a rig format", format.name())
+        }
     })
 }
 
@@ -219,9 +223,15 @@ impl RecordSource for RigSource {
         Ok(Some(&self.piece[..]))
     }
 
+    /// The rate the channels used share (before [`select`](RecordSource::select): the
+    /// first channel's, which `select` then checks against the others).
     fn stated_rate(&self) -> Option<(f64, String)> {
-        self.rate
-            .map(|rate| (rate, format!("the {} file", self.recording.info().format)))
+        let info = self.recording.info();
+        let rate = match self.selected.is_empty() {
+            true => info.channels.iter().find_map(|c| c.sample_rate_hz),
+            false => self.rate,
+        };
+        rate.map(|rate| (rate, format!("the {} file", info.format)))
     }
 
     fn missing_rate(&self) -> crate::ReadError {

@@ -394,3 +394,65 @@ mod tests {
         assert!(message.starts_with("rig.f32: "), "{message}");
     }
 }
+
+/// What `path` holds, without analysing it: every channel with group, name, unit, rate,
+/// sample count and type, and the file's own metadata.
+///
+/// The rig formats tell this from their metadata. CSV, WAV and raw files are read through
+/// once (in constant memory) to count the rows; a CSV's rate comes from its time column,
+/// checked as [`UniformTime`](crate::UniformTime) does.
+pub fn describe(path: &Path, options: &OpenOptions) -> Result<crate::FileInfo> {
+    let format = options.format_of(path)?;
+    options.check_applicable(path, format)?;
+    if format.is_rig() {
+        return Ok(crate::rig::open_recording(path, format, &options.read)?
+            .info()
+            .clone());
+    }
+    let mut record = open(path, options)?;
+    let time = record.time_column();
+    let header = record.info();
+    let mut clock =
+        time.map(|c| crate::UniformTime::new(header.source.clone(), header.names[c].clone(), c));
+    while let Some(pieces) = record.next_batch()? {
+        for piece in pieces {
+            if let (Some(clock), Some(c)) = (clock.as_mut(), time) {
+                clock.push_rows(&piece.columns[c], &piece.lines)?;
+            }
+        }
+    }
+    let rate = match &clock {
+        Some(clock) => Some(clock.finish()?),
+        None => record
+            .stated_rate()
+            .map(|(rate, _)| rate)
+            .or(options.read.fs),
+    };
+    let info = record.info();
+    let data_type = match format {
+        Format::Csv => "text",
+        Format::Wav => "wav",
+        Format::F32 => "f32",
+        _ => "f64",
+    };
+    let channels = info
+        .names
+        .iter()
+        .enumerate()
+        .filter(|&(c, _)| Some(c) != time)
+        .map(|(_, name)| crate::ChannelInfo {
+            group: String::new(),
+            name: name.clone(),
+            unit: String::new(),
+            sample_rate_hz: rate,
+            samples: Some(info.rows as u64),
+            data_type: data_type.to_string(),
+        })
+        .collect();
+    Ok(crate::FileInfo {
+        path: path.to_path_buf(),
+        format: format.name().to_ascii_uppercase(),
+        channels,
+        metadata: Vec::new(),
+    })
+}
