@@ -10,6 +10,7 @@
 #![deny(missing_docs)]
 
 pub mod error;
+pub mod mat;
 pub mod recording;
 
 pub use error::{ChannelRef, ErrorKind, Position, ReadError, Result};
