@@ -429,6 +429,7 @@ fn survive(path: &Path) {
 
 #[test]
 fn cut_and_damaged_files_never_panic() {
+    const ROUNDS: usize = 150;
     let dir = std::env::temp_dir().join(format!("miso-mat-{}", std::process::id()));
     std::fs::create_dir_all(&dir).unwrap();
     let tmp = dir.join("x.mat");
@@ -438,6 +439,8 @@ fn cut_and_damaged_files_never_panic() {
         "nan.mat",
         "rig_single.mat",
         "truncated_v73.mat",
+        "rig_v73.mat",
+        "rig_v5_compressed.mat",
     ] {
         let good = std::fs::read(fixture(file)).unwrap();
         let step = (good.len() / 150).max(1);
@@ -446,7 +449,7 @@ fn cut_and_damaged_files_never_panic() {
             survive(&tmp);
         }
         let mut state = 0x2545_f491_u32;
-        for _ in 0..150 {
+        for _ in 0..ROUNDS {
             let mut bad = good.clone();
             for _ in 0..3 {
                 state ^= state << 13;
