@@ -16,6 +16,7 @@
 pub mod batch;
 pub mod csv;
 pub mod error;
+pub mod mat;
 pub mod mdf4;
 pub mod raw;
 pub mod recording;

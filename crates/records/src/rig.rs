@@ -25,11 +25,7 @@ pub fn open_recording(
         Format::Tdms => Box::new(crate::tdms::open(path, options)?),
         Format::Mdf4 => Box::new(crate::mdf4::open(path, options)?),
         Format::Uff => Box::new(crate::uff::open(path, options)?),
-        Format::Mat => {
-            return Err(Source::new(path).error(ErrorKind::Unsupported(
-                "MATLAB files are not read yet".to_string(),
-            )))
-        }
+        Format::Mat => Box::new(crate::mat::open(path, options)?),
         Format::Csv | Format::Wav | Format::F32 | Format::F64 => {
             unreachable!("{} is not a rig format", format.name())
         }
