@@ -67,7 +67,14 @@ fn main() {
     };
     if let Err(err) = result {
         // One line: the context chain joined, newlines folded.
-        let message = format!("{err:#}").replace('\n', " ");
+        let mut message = format!("{err:#}").replace('\n', " ");
+        if let Some(records::ReadError {
+            kind: records::ErrorKind::Truncated { .. },
+            ..
+        }) = err.downcast_ref()
+        {
+            message.push_str(" (--allow-truncated analyses them)");
+        }
         eprintln!("spectral: error: {message}");
         std::process::exit(2);
     }

@@ -152,7 +152,7 @@ impl fmt::Display for ErrorKind {
             ErrorKind::Io(err) => write!(f, "{err}"),
             ErrorKind::Empty => f.write_str("the file holds no data"),
             ErrorKind::BadMagic { format, expected } => {
-                write!(f, "not a {format} file (it does not start with {expected})")
+                write!(f, "no {format} signature ({expected}) at the start of the file")
             }
             ErrorKind::Truncated { complete_samples } => write!(
                 f,
