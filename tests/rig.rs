@@ -231,16 +231,19 @@ fn non_finite_samples_name_channel_and_sample() {
     let dir = tempfile::tempdir().unwrap();
     for (file, expected) in [
         ("uff/nan_value.uff", ["sample 7", "channel 2 (road_m)"]),
-        ("mat/nan.mat", ["sample", "channel"]),
+        ("mat/nan.mat", ["sample 17 (byte 320)", "channel 1 (x)"]),
     ] {
+        let out = dir.path().join("s.csv");
         let run = spectral(
             &[
-                "coherence",
+                "spectra",
                 data(&format!("rig/{file}")).to_str().unwrap(),
                 "--nperseg",
                 "16",
                 "--fs",
                 "1000",
+                "-o",
+                out.to_str().unwrap(),
             ],
             dir.path(),
         );
