@@ -11,6 +11,7 @@
 
 pub mod error;
 pub mod recording;
+pub mod resample;
 
 pub use error::{ChannelRef, ErrorKind, Position, ReadError, Result};
 pub use recording::{ChannelInfo, FileInfo, ReadOptions, Recording};
