@@ -20,6 +20,7 @@ pub mod mat;
 pub mod mdf4;
 pub mod raw;
 pub mod recording;
+pub mod resample;
 pub mod rig;
 pub mod source;
 pub mod tdms;
