@@ -2,6 +2,24 @@
 
 use thiserror::Error;
 
+/// `bytes` for people: `16.0 GB`, `3.2 MB`, `512 bytes` (decimal units).
+pub(crate) fn human_bytes(bytes: usize) -> String {
+    const UNITS: [(&str, f64); 5] = [
+        ("PB", 1e15),
+        ("TB", 1e12),
+        ("GB", 1e9),
+        ("MB", 1e6),
+        ("kB", 1e3),
+    ];
+    let value = bytes as f64;
+    for (unit, size) in UNITS {
+        if value >= size {
+            return format!("{:.1} {unit}", value / size);
+        }
+    }
+    format!("{bytes} bytes")
+}
+
 /// Everything that can be wrong with a spectral estimate's parameters or data.
 ///
 /// Each variant carries the numbers that make it wrong, so a caller can say precisely what to
@@ -125,4 +143,52 @@ pub enum SpectralError {
         /// Bins of the analysis.
         analysis_bins: usize,
     },
+    /// An FFT length (`nperseg` or `nfft`) above [`crate::MAX_FFT_LEN`].
+    #[error("{what} {length} is above the largest supported FFT length 2^30 = 1073741824")]
+    FftTooLong {
+        /// `"nperseg"` or `"nfft"`.
+        what: &'static str,
+        /// The length asked for.
+        length: usize,
+    },
+    /// A buffer size that does not fit in `usize` (the parameters ask for more memory than the
+    /// address space holds).
+    #[error("{what}: the size in bytes overflows the address space ({detail})")]
+    SizeOverflow {
+        /// The buffer.
+        what: &'static str,
+        /// The numbers that overflowed.
+        detail: String,
+    },
+    /// Memory that the allocator refused.
+    #[error("{what} needs {}; the system cannot provide that much memory", human_bytes(*.bytes))]
+    OutOfMemory {
+        /// What the memory is for.
+        what: &'static str,
+        /// Bytes asked for.
+        bytes: usize,
+    },
+    /// Two Welch estimates with different settings cannot be merged (or a state does not fit
+    /// the plan it is loaded with).
+    #[error("Welch settings differ: {what} is {ours} here, {theirs} in the other estimate")]
+    SettingsDiffer {
+        /// The setting: `"window"`, `"nperseg"`, `"noverlap"`, `"nfft"`, `"detrend"`,
+        /// `"scaling"`, `"symmetry"`, `"channels"` or `"sample rate"`.
+        what: &'static str,
+        /// Its value in the receiving estimate.
+        ours: String,
+        /// Its value in the other one.
+        theirs: String,
+    },
+    /// A saved Welch state of a layout version this library does not read.
+    #[error("Welch state has format version {found}; this library reads version {supported}")]
+    StateVersion {
+        /// Version in the state.
+        found: u32,
+        /// The version this library writes and reads.
+        supported: u32,
+    },
+    /// A saved Welch state that is truncated, corrupt or inconsistent.
+    #[error("invalid Welch state: {0}")]
+    InvalidState(String),
 }

@@ -5,7 +5,10 @@
 //!
 //! 1. [`Window`]: scipy-compatible data windows.
 //! 2. [`WelchConfig`] → [`Welch`]: parameters validated once into a plan (window, scaling,
-//!    FFT plan); [`WelchAccumulator`] streams chunks of any size.
+//!    FFT plan); [`WelchAccumulator`] streams chunks of any size. Its
+//!    [`state`](WelchAccumulator::state) is a [`WelchState`] that can be saved (JSON or the
+//!    binary form [`WelchState::to_bytes`]), loaded and continued, and
+//!    [`merge`](WelchAccumulator::merge) adds the estimate of another record.
 //! 3. [`SpectralMatrix`]: the one-sided Hermitian matrix `G(f)` of all channels, identical to
 //!    `scipy.signal.csd` for every pair.
 //! 4. [`Miso`]: ordered conditioning of the inputs and the output; ordinary, partial and
@@ -27,6 +30,38 @@
 //! let miso = Miso::analyse(&g, &[0, 1], 2).unwrap();
 //! assert!(miso.multiple[10] > 0.95);
 //! ```
+//!
+//! # Merged records
+//!
+//! Records estimated apart (in other processes, from saved states) merge into one estimate,
+//! the segment-weighted mean of theirs: no segment spans two records, and
+//!
+//! ```text
+//! G_ij(f) = c(f) · (Σ_records Σ_segments conj(X_i,s(f))·X_j,s(f)) / (Σ_records n_s)
+//!         = Σ_records n_s,r · G_ij,r(f) / Σ_records n_s,r      (to rounding)
+//! ```
+//!
+//! with `c(f)` the density or spectrum scale (see [`WelchConfig`]) and `n_s,r` the segments
+//! of record `r`.
+//! The sums are added in merge order, so the bits depend on the records and that order
+//! alone, not on threads or chunking.
+//!
+//! ```
+//! use spectral::{WelchConfig, WelchState};
+//! let welch = WelchConfig::new(100.0, 64).build().unwrap();
+//! let a: Vec<f64> = (0..1000).map(|n| (0.3 * n as f64).sin()).collect();
+//! let b: Vec<f64> = (0..700).map(|n| (0.3 * n as f64).cos()).collect();
+//! let mut first = welch.accumulator(1).unwrap();
+//! first.push_channels(&[&a]).unwrap();
+//! // Saved by one process, loaded by another.
+//! let mut second = welch.accumulator(1).unwrap();
+//! second.push_channels(&[&b]).unwrap();
+//! let bytes = second.state().to_bytes();
+//! let loaded = WelchState::from_bytes(&bytes).unwrap().into_accumulator().unwrap();
+//! first.merge(loaded).unwrap();
+//! let g = first.finish().unwrap();
+//! assert_eq!(g.segments(), 30 + 20);
+//! ```
 #![deny(missing_docs)]
 
 mod error;
@@ -41,6 +76,7 @@ pub use miso::{Miso, MisoWarnings, DEGENERATE_RELATIVE};
 pub use num_complex::Complex64;
 pub use welch::{
     Detrend, Scaling, SegmentTransform, SpectralMatrix, Welch, WelchAccumulator, WelchConfig,
-    WelchSettings,
+    WelchSettings, WelchState, MAX_FFT_LEN, SAMPLE_RATE_TOLERANCE, STATE_FORMAT_VERSION,
+    STATE_MAGIC,
 };
 pub use window::{Symmetry, Window};

@@ -23,8 +23,19 @@ use realfft::{RealFftPlanner, RealToComplex};
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::{Arc, Mutex};
 
+mod state;
+pub use state::{WelchState, SAMPLE_RATE_TOLERANCE, STATE_FORMAT_VERSION, STATE_MAGIC};
+
+/// The largest FFT length, and so the largest `nperseg` and `nfft`, a plan accepts: `2^30`.
+///
+/// Beyond it the window alone is 8 GB and the block buffers of an accumulator hundreds of GB;
+/// the limit turns such a request into [`SpectralError::FftTooLong`] before anything is
+/// allocated.
+pub const MAX_FFT_LEN: usize = 1 << 30;
+
 /// Per-segment trend removal before windowing (scipy's `detrend` argument).
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, serde::Serialize, serde::Deserialize)]
+#[serde(rename_all = "lowercase")]
 pub enum Detrend {
     /// Use the samples as they are.
     None,
@@ -36,7 +47,8 @@ pub enum Detrend {
 }
 
 /// Units of the estimate (scipy's `scaling` argument).
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, serde::Serialize, serde::Deserialize)]
+#[serde(rename_all = "lowercase")]
 pub enum Scaling {
     /// Power spectral density, units²/Hz: `1/(fs·Σw²)`.
     #[default]
@@ -136,6 +148,11 @@ impl WelchConfig {
     }
 
     /// Validate the parameters and make the plan: window, scale factor and FFT plan.
+    ///
+    /// `nperseg` and `nfft` above [`MAX_FFT_LEN`] are [`SpectralError::FftTooLong`]. Before
+    /// the window and FFT are made, the bytes of the plan and of a one-channel accumulator
+    /// are counted and asked of the allocator (see [`Welch::accumulator`]): a plan that could
+    /// not serve a single channel is [`SpectralError::OutOfMemory`] before it allocates.
     pub fn build(self) -> Result<Welch, SpectralError> {
         if !(self.fs.is_finite() && self.fs > 0.0) {
             return Err(SpectralError::SampleRate(self.fs));
@@ -160,12 +177,25 @@ impl WelchConfig {
             });
         }
         let nfft = self.nfft.unwrap_or(self.nperseg);
+        for (what, length) in [("nperseg", self.nperseg), ("nfft", nfft)] {
+            if length > MAX_FFT_LEN {
+                return Err(SpectralError::FftTooLong { what, length });
+            }
+        }
         if nfft < self.nperseg {
             return Err(SpectralError::FftTooShort {
                 nfft,
                 nperseg: self.nperseg,
             });
         }
+        // A plan that could not serve even a one-channel estimate is refused before its window
+        // and FFT are made (see `Footprint`).
+        let footprint = Footprint::new(self.nperseg, noverlap, nfft, self.detrend);
+        let least = footprint
+            .plan()?
+            .checked_add(footprint.accumulator(1, 1)?)
+            .ok_or_else(|| overflow("Welch plan", "plan and accumulator bytes"))?;
+        reserve_probe("Welch plan with a one-channel accumulator", least)?;
         let window = self.window.samples(self.nperseg, self.symmetry)?;
         let scale = scale_for(self.scaling, self.fs, &window);
         if !scale.is_finite() {
@@ -301,11 +331,22 @@ impl Welch {
     }
 
     /// A streaming accumulator for `channels` channels.
+    ///
+    /// The bytes it will need (sums, block spectra, one segment transform per thread of the
+    /// current pool, the samples a stream holds back, the matrices of `finish`) are counted
+    /// from the parameters first, in checked arithmetic, and asked of the allocator as one
+    /// block before anything is made: a count that overflows is
+    /// [`SpectralError::SizeOverflow`], a size the system refuses
+    /// [`SpectralError::OutOfMemory`] with its bytes.
     pub fn accumulator(&self, channels: usize) -> Result<WelchAccumulator, SpectralError> {
         if channels == 0 {
             return Err(SpectralError::NoChannels);
         }
-        Ok(WelchAccumulator::new(self.clone(), channels))
+        let settings = &self.settings;
+        let bytes =
+            Footprint::of(settings).accumulator(channels, rayon::current_num_threads().max(1))?;
+        reserve_probe("Welch accumulator", bytes)?;
+        WelchAccumulator::new(self.clone(), channels)
     }
 
     /// The cross-spectral matrix of equal-length channels, in one call.
@@ -340,7 +381,7 @@ impl Welch {
             _ => (segments - 1) * self.settings.step() + self.settings.nperseg,
         };
         let mut accumulator = self.accumulator(channels.len())?;
-        let clean = accumulator.run_segments(channels, segments, true)
+        let clean = accumulator.run_segments(channels, segments, true)?
             && channels.iter().all(|data| all_finite(&data[covered..]));
         if !clean {
             for (channel, data) in channels.iter().enumerate() {
@@ -348,6 +389,7 @@ impl Welch {
             }
         }
         accumulator.samples = first.len();
+        accumulator.record_samples = first.len();
         accumulator.finish()
     }
 }
@@ -361,12 +403,12 @@ impl Welch {
 /// (on all threads, and hidden from the optimiser, which would otherwise drop the writes as
 /// redundant) maps each page once. Buffers whose first use is a write (the spectra, the
 /// matrices) need none of this.
-fn written_zeros(n: usize) -> Vec<f64> {
-    let mut values = vec![0.0; n];
+fn written_zeros(what: &'static str, n: usize) -> Result<Vec<f64>, SpectralError> {
+    let mut values = try_zeroed(what, n)?;
     values
         .par_chunks_mut(1 << 16)
         .for_each(|chunk| chunk.fill(std::hint::black_box(0.0)));
-    values
+    Ok(values)
 }
 
 /// `n` complex zeros for a buffer whose first use is a write (the spectra, the matrices).
@@ -374,8 +416,153 @@ fn written_zeros(n: usize) -> Vec<f64> {
 /// `vec!` of complex zeros writes every value on the calling thread (a memset of megabytes,
 /// and every page fault, there); zeroed memory from the allocator is fresh zero pages, which
 /// the first writes, on whichever thread makes them, then map.
-fn fresh_zeros(n: usize) -> Vec<Complex64> {
-    bytemuck::zeroed_vec(n)
+fn fresh_zeros(what: &'static str, n: usize) -> Result<Vec<Complex64>, SpectralError> {
+    try_zeroed(what, n)
+}
+
+/// `n` zeroed values from the allocator, or [`SpectralError::OutOfMemory`] with the bytes.
+fn try_zeroed<T: bytemuck::Zeroable>(
+    what: &'static str,
+    n: usize,
+) -> Result<Vec<T>, SpectralError> {
+    let bytes = n
+        .checked_mul(std::mem::size_of::<T>())
+        .ok_or_else(|| overflow(what, &format!("{n} values")))?;
+    bytemuck::try_zeroed_vec(n).map_err(|()| SpectralError::OutOfMemory { what, bytes })
+}
+
+/// Room for `additional` more values in `values`, or [`SpectralError::OutOfMemory`].
+fn try_grow<T>(
+    what: &'static str,
+    values: &mut Vec<T>,
+    additional: usize,
+) -> Result<(), SpectralError> {
+    values
+        .try_reserve(additional)
+        .map_err(|_| SpectralError::OutOfMemory {
+            what,
+            bytes: values
+                .len()
+                .saturating_add(additional)
+                .saturating_mul(std::mem::size_of::<T>()),
+        })
+}
+
+fn overflow(what: &'static str, detail: &str) -> SpectralError {
+    SpectralError::SizeOverflow {
+        what,
+        detail: detail.to_string(),
+    }
+}
+
+/// Ask the allocator for `bytes` as one block and give it back at once, untouched.
+///
+/// A size the system cannot provide (more than its memory and swap, under Linux's default
+/// overcommit policy) is then refused up front, with its byte count, instead of failing
+/// part-way through, or aborting, when the buffers are made. Untouched pages cost nothing, so
+/// a size that is granted costs only the two calls. It is a check, not a reservation: the
+/// buffers themselves are allocated fallibly too.
+fn reserve_probe(what: &'static str, bytes: usize) -> Result<(), SpectralError> {
+    let mut probe: Vec<u8> = Vec::new();
+    probe
+        .try_reserve_exact(bytes)
+        .map_err(|_| SpectralError::OutOfMemory { what, bytes })
+}
+
+/// The bytes a plan and its accumulators need, from the parameters alone, in checked
+/// arithmetic (an overflow is [`SpectralError::SizeOverflow`]).
+///
+/// Plan: the window (`8·nperseg`) and the FFT plan (twiddles, counted as `16·nfft`). Per
+/// thread: a segment transform (frame `8·nfft`, FFT scratch counted as `16·nfft`, and for
+/// linear detrending `8·nperseg`). Per accumulator of `p` channels: the lane totals
+/// `LANES · p(p+1)/2 · stripes · PAIR_SUMS · 8`, the block spectra
+/// `LANES · BLOCK · p · stride · 16`, the samples a stream holds back,
+/// `p · ((threads + 1)·BLOCK·step + nperseg) · 8`, and what `finish` makes, `bins · p² · 16`.
+#[derive(Debug, Clone, Copy)]
+struct Footprint {
+    nperseg: usize,
+    step: usize,
+    nfft: usize,
+    linear: bool,
+}
+
+impl Footprint {
+    fn new(nperseg: usize, noverlap: usize, nfft: usize, detrend: Detrend) -> Self {
+        Footprint {
+            nperseg,
+            step: nperseg - noverlap,
+            nfft,
+            linear: detrend == Detrend::Linear,
+        }
+    }
+
+    fn of(settings: &WelchSettings) -> Self {
+        Footprint::new(
+            settings.nperseg,
+            settings.noverlap,
+            settings.nfft,
+            settings.detrend,
+        )
+    }
+
+    /// Window and FFT plan.
+    fn plan(&self) -> Result<usize, SpectralError> {
+        product_sum("Welch plan", &[&[self.nperseg, 8], &[self.nfft, 16]])
+    }
+
+    /// One segment transform.
+    fn transform(&self) -> Result<usize, SpectralError> {
+        let detrender = if self.linear { self.nperseg } else { 0 };
+        product_sum(
+            "segment transform",
+            &[&[self.nfft, 8], &[self.nfft, 16], &[detrender, 8]],
+        )
+    }
+
+    /// An accumulator of `channels` channels run on `threads` threads.
+    fn accumulator(&self, channels: usize, threads: usize) -> Result<usize, SpectralError> {
+        let what = "Welch accumulator";
+        let bins = self.nfft / 2 + 1;
+        let stripes = bins.div_ceil(STRIPE);
+        let stride = stripes * STRIPE;
+        let pairs = channels
+            .checked_add(1)
+            .and_then(|c| c.checked_mul(channels))
+            .map(|c| c / 2)
+            .ok_or_else(|| overflow(what, &format!("{channels} channels")))?;
+        let held = threads
+            .checked_add(1)
+            .and_then(|t| t.checked_mul(BLOCK * self.step))
+            .and_then(|t| t.checked_add(self.nperseg))
+            .ok_or_else(|| overflow(what, &format!("{threads} threads")))?;
+        let transforms = threads
+            .checked_mul(self.transform()?)
+            .ok_or_else(|| overflow(what, &format!("{threads} threads")))?;
+        let terms = product_sum(
+            what,
+            &[
+                &[LANES, pairs, stripes, PAIR_SUMS, 8],
+                &[LANES, BLOCK, channels, stride, 16],
+                &[channels, held, 8],
+                &[bins, channels, channels, 16],
+                &[bins, 8],
+            ],
+        )?;
+        terms
+            .checked_add(transforms)
+            .ok_or_else(|| overflow(what, "total bytes"))
+    }
+}
+
+/// `Σ_terms Π_factors`, or [`SpectralError::SizeOverflow`].
+fn product_sum(what: &'static str, terms: &[&[usize]]) -> Result<usize, SpectralError> {
+    terms.iter().try_fold(0usize, |total, factors| {
+        factors
+            .iter()
+            .try_fold(1usize, |product, &factor| product.checked_mul(factor))
+            .and_then(|bytes| total.checked_add(bytes))
+            .ok_or_else(|| overflow(what, &format!("{factors:?}")))
+    })
 }
 
 /// Whether every value is finite: branch-free over blocks, so that it vectorises.
@@ -452,6 +639,10 @@ fn scale_for(scaling: Scaling, fs: f64, window: &[f64]) -> f64 {
     }
 }
 
+/// Samples per channel an accumulator reserves for its stream before any arrive (8 MB); a
+/// stream that holds back more grows its buffers with the data.
+const PENDING_ROOM: usize = 1 << 20;
+
 /// Segments per reduction block.
 ///
 /// The sums are formed block by block: the products of the (at most) `BLOCK` segments of a
@@ -479,7 +670,7 @@ const BLOCK: usize = 8;
 /// depend on the thread count.
 const LANES: usize = 2;
 
-/// Precomputed tables for linear detrending.
+/// Precomputed tables for linear detrending (empty for the other detrends, which need none).
 struct Detrender {
     /// Centred sample index `n − (N−1)/2`.
     centred_index: Vec<f64>,
@@ -488,18 +679,26 @@ struct Detrender {
 }
 
 impl Detrender {
-    fn new(n: usize) -> Self {
+    fn new(n: usize, detrend: Detrend) -> Result<Self, SpectralError> {
+        if detrend != Detrend::Linear {
+            return Ok(Detrender {
+                centred_index: Vec::new(),
+                inverse_index_energy: 0.0,
+            });
+        }
         let centre = (n as f64 - 1.0) / 2.0;
-        let centred_index: Vec<f64> = (0..n).map(|i| i as f64 - centre).collect();
+        let mut centred_index = Vec::new();
+        try_grow("linear detrend table", &mut centred_index, n)?;
+        centred_index.extend((0..n).map(|i| i as f64 - centre));
         let index_energy: f64 = centred_index.iter().map(|c| c * c).sum();
-        Detrender {
+        Ok(Detrender {
             centred_index,
             inverse_index_energy: if index_energy > 0.0 {
                 1.0 / index_energy
             } else {
                 0.0
             },
-        }
+        })
     }
 
     /// Detrend and window `samples` into the first `samples.len()` entries of `frame`.
@@ -565,13 +764,25 @@ impl std::fmt::Debug for SegmentTransform {
 
 impl Welch {
     /// The per-segment stage of this plan, with its own buffers.
+    ///
+    /// # Panics
+    ///
+    /// When the buffers (`nfft` values and the FFT's scratch) cannot be allocated; see
+    /// [`try_segment_transform`](Self::try_segment_transform).
     pub fn segment_transform(&self) -> SegmentTransform {
-        SegmentTransform {
+        self.try_segment_transform()
+            .unwrap_or_else(|error| panic!("{error}"))
+    }
+
+    /// [`segment_transform`](Self::segment_transform), with allocation failure as
+    /// [`SpectralError::OutOfMemory`].
+    pub fn try_segment_transform(&self) -> Result<SegmentTransform, SpectralError> {
+        Ok(SegmentTransform {
             plan: self.clone(),
-            detrender: Detrender::new(self.settings.nperseg),
-            frame: self.fft.make_input_vec(),
-            fft_scratch: self.fft.make_scratch_vec(),
-        }
+            detrender: Detrender::new(self.settings.nperseg, self.settings.detrend)?,
+            frame: try_zeroed("FFT frame", self.fft.len())?,
+            fft_scratch: try_zeroed("FFT scratch", self.fft.get_scratch_len())?,
+        })
     }
 }
 
@@ -623,6 +834,16 @@ impl SegmentTransform {
 /// the same time on the [rayon] thread pool (its size, e.g. `RAYON_NUM_THREADS`, sets the
 /// parallelism, not the result); a stream therefore holds back up to a few blocks' worth of
 /// samples (`threads × 8` segments) before it transforms them.
+///
+/// [`state`](Self::state) saves the accumulator at any point ([`WelchState`]) and
+/// [`from_state`](Self::from_state) restores it, bit for bit; [`merge`](Self::merge) adds
+/// the estimate of another record (the segment-weighted mean of the two).
+///
+/// Sizes come from the parameters: [`Welch::accumulator`] refuses, as
+/// [`SpectralError::SizeOverflow`] or [`SpectralError::OutOfMemory`], an accumulator whose
+/// buffers could not be had, and the buffers only segments need (transforms, block spectra)
+/// are made when the first segment is complete, so a record shorter than `nperseg` never
+/// allocates them.
 pub struct WelchAccumulator {
     plan: Welch,
     channels: usize,
@@ -631,37 +852,97 @@ pub struct WelchAccumulator {
     /// One segment transform per thread, made on first use.
     transforms: Vec<Mutex<SegmentTransform>>,
     /// One block of spectra per lane, `[segment][channel][bin]` with rows padded to whole
-    /// stripes. Made by [`fresh_zeros`].
+    /// stripes. Made by [`fresh_zeros`] when the first segment is complete.
     spectra: Vec<Complex64>,
     /// Per lane, the upper-triangle sums of `conj(X_i)·X_j`, laid out as
-    /// [`products::total_index`] says.
+    /// [`products::total_index`] says: of every record merged in, then of the open one.
     sums: Vec<f64>,
     /// The instruction set of the product loop.
     isa: Isa,
+    /// Segments summed, over all records.
     segments: usize,
+    /// Samples per channel received, over all records.
     samples: usize,
+    /// Segments summed of the open record (the one `push_*` adds to); the blocks, and so the
+    /// lanes, are numbered from its start.
+    record_segments: usize,
+    /// Samples per channel received of the open record.
+    record_samples: usize,
 }
 
 impl WelchAccumulator {
-    fn new(plan: Welch, channels: usize) -> Self {
+    /// An empty accumulator; `Footprint::accumulator` has checked that the sizes fit.
+    fn new(plan: Welch, channels: usize) -> Result<Self, SpectralError> {
         let settings = plan.settings.clone();
-        let bins = settings.bins();
         let pairs = channels * (channels + 1) / 2;
         // Room for what a stream holds back at most (see `drain_segments`) with a chunk of
         // the same again: the buffers then do not grow by copying themselves as it starts.
-        let held_back = (rayon::current_num_threads().max(1) + 1) * BLOCK * settings.step();
-        let room = 2 * (held_back + settings.nperseg);
-        WelchAccumulator {
-            pending: (0..channels).map(|_| Vec::with_capacity(room)).collect(),
+        // Up to `PENDING_ROOM` samples per channel; beyond that they grow with the data.
+        let held_back =
+            (rayon::current_num_threads().max(1) + 1).saturating_mul(BLOCK * settings.step());
+        let room = held_back
+            .saturating_add(settings.nperseg)
+            .saturating_mul(2)
+            .min(PENDING_ROOM);
+        let mut pending = Vec::new();
+        try_grow("pending samples", &mut pending, channels)?;
+        for _ in 0..channels {
+            let mut samples = Vec::new();
+            try_grow("pending samples", &mut samples, room)?;
+            pending.push(samples);
+        }
+        Ok(WelchAccumulator {
+            pending,
             transforms: Vec::new(),
             spectra: Vec::new(),
-            sums: written_zeros(LANES * bins.div_ceil(STRIPE) * pairs * PAIR_SUMS),
+            sums: written_zeros(
+                "Welch sums",
+                LANES * settings.bins().div_ceil(STRIPE) * pairs * PAIR_SUMS,
+            )?,
             isa: Isa::detect(),
             segments: 0,
             samples: 0,
+            record_segments: 0,
+            record_samples: 0,
             channels,
             plan,
+        })
+    }
+
+    /// Make what transforming segments needs (one segment transform per thread and the block
+    /// spectra), if not made yet: only once a segment is complete, so a record shorter than
+    /// `nperseg` never allocates them.
+    fn prepare_transforms(&mut self) -> Result<(), SpectralError> {
+        let threads = rayon::current_num_threads().max(1);
+        if self.transforms.len() < threads {
+            let missing = threads - self.transforms.len();
+            try_grow("segment transforms", &mut self.transforms, missing)?;
+            while self.transforms.len() < threads {
+                self.transforms
+                    .push(Mutex::new(self.plan.try_segment_transform()?));
+            }
         }
+        if self.spectra.is_empty() {
+            let bins = self.plan.settings.bins();
+            let stride = bins.div_ceil(STRIPE) * STRIPE;
+            self.spectra = fresh_zeros(
+                "Welch block spectra",
+                LANES * BLOCK * self.channels * stride,
+            )?;
+        }
+        Ok(())
+    }
+
+    /// Room in `pending` for `len` more samples per channel, and the transforms if those
+    /// complete a segment: everything a push may need, before it changes anything.
+    fn prepare_push(&mut self, len: usize) -> Result<(), SpectralError> {
+        for pending in &mut self.pending {
+            try_grow("pending samples", pending, len)?;
+        }
+        if self.pending[0].len() + len >= self.plan.settings.nperseg {
+            self.prepare_transforms()?;
+        }
+        Ok(())
     }
 
     /// Number of channels.
@@ -721,14 +1002,15 @@ impl WelchAccumulator {
                     got: data.len(),
                 });
             }
-            check_finite(channel, self.samples, data)?;
+            check_finite(channel, self.record_samples, data)?;
         }
+        self.prepare_push(len)?;
         for (pending, data) in self.pending.iter_mut().zip(chunk) {
             pending.extend_from_slice(data);
         }
         self.samples += len;
-        self.drain_segments(false);
-        Ok(())
+        self.record_samples += len;
+        self.drain_segments(false)
     }
 
     /// Add whole frames of interleaved samples (`frames[n·channels + c]` is channel `c`).
@@ -742,23 +1024,25 @@ impl WelchAccumulator {
         if let Some(i) = frames.iter().position(|v| !v.is_finite()) {
             return Err(SpectralError::NonFinite {
                 channel: i % self.channels,
-                sample: self.samples + i / self.channels,
+                sample: self.record_samples + i / self.channels,
                 value: frames[i],
             });
         }
+        let len = frames.len() / self.channels;
+        self.prepare_push(len)?;
         for (c, pending) in self.pending.iter_mut().enumerate() {
             pending.extend(frames.iter().skip(c).step_by(self.channels));
         }
-        self.samples += frames.len() / self.channels;
-        self.drain_segments(false);
-        Ok(())
+        self.samples += len;
+        self.record_samples += len;
+        self.drain_segments(false)
     }
 
     /// Transform the segments held in `pending` and keep the samples later segments need.
     ///
     /// Unless `all`, only whole blocks are transformed, and only once there are enough of them
     /// to keep every thread busy.
-    fn drain_segments(&mut self, all: bool) {
+    fn drain_segments(&mut self, all: bool) -> Result<(), SpectralError> {
         let settings = self.plan.settings.clone();
         let available = settings.segments_in(self.pending[0].len());
         let segments = if all {
@@ -766,24 +1050,26 @@ impl WelchAccumulator {
         } else {
             let blocks = available / BLOCK;
             if blocks < rayon::current_num_threads().max(1) {
-                return;
+                return Ok(());
             }
             blocks * BLOCK
         };
         if segments == 0 {
-            return;
+            return Ok(());
         }
         let pending = std::mem::take(&mut self.pending);
-        {
+        let run = {
             let data: Vec<&[f64]> = pending.iter().map(Vec::as_slice).collect();
             // `push_*` checked the samples already.
-            self.run_segments(&data, segments, false);
-        }
+            self.run_segments(&data, segments, false)
+        };
         self.pending = pending;
+        run?;
         let consumed = segments * settings.step();
         for p in &mut self.pending {
             p.drain(..consumed.min(p.len()));
         }
+        Ok(())
     }
 
     /// Transform segments `0 .. segments` of `data` (segment `s` starts at `s·step`) and add
@@ -791,23 +1077,24 @@ impl WelchAccumulator {
     ///
     /// With `check`, also tells whether every sample of the segments is finite (`false` when
     /// any is not; the sums are then of no use).
-    fn run_segments(&mut self, data: &[&[f64]], segments: usize, check: bool) -> bool {
+    fn run_segments(
+        &mut self,
+        data: &[&[f64]],
+        segments: usize,
+        check: bool,
+    ) -> Result<bool, SpectralError> {
+        if segments == 0 {
+            return Ok(true);
+        }
         let finite = AtomicBool::new(true);
+        self.prepare_transforms()?;
         let settings = &*self.plan.settings;
         let (bins, n, step) = (settings.bins(), settings.nperseg, settings.step());
         let channels = self.channels;
         let pairs = channels * (channels + 1) / 2;
-        let threads = rayon::current_num_threads().max(1);
-        while self.transforms.len() < threads {
-            self.transforms
-                .push(Mutex::new(self.plan.segment_transform()));
-        }
         // Rows padded to whole stripes; the padding stays zero. One block per lane.
         let stride = bins.div_ceil(STRIPE) * STRIPE;
         let block_len = BLOCK * channels * stride;
-        if self.spectra.is_empty() {
-            self.spectra = fresh_zeros(LANES * block_len);
-        }
         let transforms = &self.transforms;
         // The transforms of the block starting at segment `first` into `spectra`, one job
         // per (segment, channel), taken by whichever thread is free (a thread slowed down
@@ -852,10 +1139,10 @@ impl WelchAccumulator {
                 .enumerate()
                 .for_each(|(stripe, totals)| products::add_stripe(isa, &block, stripe, totals));
         };
-        // Every call but the last starts on a whole block, so `first_block` numbers the
-        // blocks of the whole record.
-        debug_assert!(self.segments.is_multiple_of(BLOCK));
-        let first_block = self.segments / BLOCK;
+        // Every call but the last of a record starts on a whole block, so `first_block`
+        // numbers the blocks of the whole record.
+        debug_assert!(self.record_segments.is_multiple_of(BLOCK));
+        let first_block = self.record_segments / BLOCK;
         let lane_len = self.sums.len() / LANES;
         self.spectra
             .par_chunks_mut(block_len)
@@ -869,12 +1156,13 @@ impl WelchAccumulator {
                 }
             });
         self.segments += segments;
-        finite.load(Ordering::Relaxed)
+        self.record_segments += segments;
+        Ok(finite.load(Ordering::Relaxed))
     }
 
     /// Average and scale the sums into the full Hermitian matrix per bin.
     pub fn finish(mut self) -> Result<SpectralMatrix, SpectralError> {
-        self.drain_segments(true);
+        self.drain_segments(true)?;
         let settings = self.plan.settings.clone();
         if self.segments == 0 {
             return Err(SpectralError::NotEnoughSamples {
@@ -885,7 +1173,7 @@ impl WelchAccumulator {
         let p = self.channels;
         let pairs = p * (p + 1) / 2;
         let bins = settings.bins();
-        let mut matrices = fresh_zeros(bins * p * p);
+        let mut matrices = fresh_zeros("spectral matrices", bins * p * p)?;
         let inverse_segments = 1.0 / self.segments as f64;
         let lane_len = self.sums.len() / LANES;
         let (first_lane, other_lanes) = self.sums.split_at(lane_len);
@@ -1001,5 +1289,44 @@ impl SpectralMatrix {
                 }
             })
             .collect()
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn record_buffers_wait_for_the_first_whole_segment() {
+        let welch = WelchConfig::new(1.0, 1 << 18).build().unwrap();
+        let mut accumulator = welch.accumulator(2).unwrap();
+        let data = vec![0.25; 5000];
+        accumulator.push_channels(&[&data, &data]).unwrap();
+        assert!(accumulator.spectra.is_empty());
+        assert!(accumulator.transforms.is_empty());
+        assert!(accumulator.pending[0].capacity() <= PENDING_ROOM.max(5000));
+        // A segment's worth makes them.
+        let more = vec![0.25; 1 << 18];
+        accumulator.push_channels(&[&more, &more]).unwrap();
+        assert!(!accumulator.spectra.is_empty());
+        assert!(!accumulator.transforms.is_empty());
+        assert_eq!(accumulator.finish().unwrap().segments(), 1);
+    }
+
+    #[test]
+    fn the_footprint_counts_every_buffer_of_a_small_estimate() {
+        let welch = WelchConfig::new(1.0, 64).build().unwrap();
+        let footprint = Footprint::of(welch.settings());
+        let (channels, threads) = (3, 2);
+        let bytes = footprint.accumulator(channels, threads).unwrap();
+        let mut accumulator = welch.accumulator(channels).unwrap();
+        accumulator.prepare_transforms().unwrap();
+        let held = (threads + 1) * BLOCK * 32 + 64;
+        let made = accumulator.sums.len() * 8
+            + accumulator.spectra.len() * 16
+            + channels * held * 8
+            + welch.bins() * channels * channels * 16
+            + welch.bins() * 8;
+        assert!(bytes >= made, "{bytes} < {made}");
     }
 }

@@ -11,7 +11,8 @@ use std::fmt;
 use std::str::FromStr;
 
 /// A window shape and its parameter.
-#[derive(Debug, Clone, Copy, PartialEq)]
+#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize, serde::Deserialize)]
+#[serde(rename_all = "lowercase")]
 pub enum Window {
     /// Hann: `0.5 + 0.5·cos(x)`, `x ∈ [−π, π]`.
     Hann,
@@ -36,7 +37,8 @@ pub enum Window {
 }
 
 /// Symmetric (filter design) or periodic (spectral analysis, scipy's default) sampling.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, serde::Serialize, serde::Deserialize)]
+#[serde(rename_all = "lowercase")]
 pub enum Symmetry {
     /// Length `M + 1` symmetric window truncated to `M` (scipy `sym=False`, `fftbins=True`).
     #[default]
@@ -90,25 +92,34 @@ impl Window {
         if len <= 1 {
             return Ok(vec![1.0; len]);
         }
+        // The length comes from outside: ask for the memory, and say so when there is none.
+        let out_of_memory = SpectralError::OutOfMemory {
+            what: "window",
+            bytes: len
+                .saturating_add(1)
+                .saturating_mul(std::mem::size_of::<f64>()),
+        };
         let full = match symmetry {
-            Symmetry::Periodic => len + 1,
+            Symmetry::Periodic => len.checked_add(1).ok_or(out_of_memory.clone())?,
             Symmetry::Symmetric => len,
         };
-        let mut w = self.symmetric(full);
+        let mut w = Vec::new();
+        w.try_reserve_exact(full).map_err(|_| out_of_memory)?;
+        self.symmetric(full, &mut w);
         w.truncate(len);
         Ok(w)
     }
 
-    /// Symmetric window of `m ≥ 2` samples.
-    fn symmetric(&self, m: usize) -> Vec<f64> {
+    /// Symmetric window of `m ≥ 2` samples, appended to `w` (which has room for them).
+    fn symmetric(&self, m: usize, w: &mut Vec<f64>) {
         match *self {
-            Window::Hann => cosine_sum(m, &[0.5, 0.5]),
-            Window::Hamming => cosine_sum(m, &[0.54, 0.46]),
-            Window::Blackman => cosine_sum(m, &[0.42, 0.50, 0.08]),
-            Window::Flattop => cosine_sum(m, &FLATTOP),
-            Window::Boxcar => vec![1.0; m],
-            Window::Tukey { alpha } => tukey(m, alpha),
-            Window::Kaiser { beta } => kaiser(m, beta),
+            Window::Hann => cosine_sum(m, &[0.5, 0.5], w),
+            Window::Hamming => cosine_sum(m, &[0.54, 0.46], w),
+            Window::Blackman => cosine_sum(m, &[0.42, 0.50, 0.08], w),
+            Window::Flattop => cosine_sum(m, &FLATTOP, w),
+            Window::Boxcar => w.resize(m, 1.0),
+            Window::Tukey { alpha } => tukey(m, alpha, w),
+            Window::Kaiser { beta } => kaiser(m, beta, w),
         }
     }
 
@@ -176,58 +187,52 @@ impl FromStr for Window {
 }
 
 /// `Σ_k a_k·cos(k·x)` on `x = linspace(−π, π, m)`, scipy's `general_cosine`.
-fn cosine_sum(m: usize, coefficients: &[f64]) -> Vec<f64> {
+fn cosine_sum(m: usize, coefficients: &[f64], w: &mut Vec<f64>) {
     let step = 2.0 * PI / (m - 1) as f64;
-    (0..m)
-        .map(|n| {
-            let x = if n == m - 1 {
-                PI
-            } else {
-                -PI + n as f64 * step
-            };
-            coefficients
-                .iter()
-                .enumerate()
-                .map(|(k, a)| a * (k as f64 * x).cos())
-                .sum()
-        })
-        .collect()
+    w.extend((0..m).map(|n| {
+        let x = if n == m - 1 {
+            PI
+        } else {
+            -PI + n as f64 * step
+        };
+        coefficients
+            .iter()
+            .enumerate()
+            .map(|(k, a)| a * (k as f64 * x).cos())
+            .sum::<f64>()
+    }));
 }
 
 /// Tukey window of `m` samples, scipy's piecewise definition.
-fn tukey(m: usize, alpha: f64) -> Vec<f64> {
+fn tukey(m: usize, alpha: f64, w: &mut Vec<f64>) {
     if alpha <= 0.0 {
-        return vec![1.0; m];
+        return w.resize(m, 1.0);
     }
     if alpha >= 1.0 {
-        return cosine_sum(m, &[0.5, 0.5]);
+        return cosine_sum(m, &[0.5, 0.5], w);
     }
     let last = (m - 1) as f64;
     let width = (alpha * last / 2.0).floor() as usize;
-    (0..m)
-        .map(|n| {
-            let nf = n as f64;
-            if n <= width {
-                0.5 * (1.0 + (PI * (-1.0 + 2.0 * nf / alpha / last)).cos())
-            } else if n < m - width - 1 {
-                1.0
-            } else {
-                0.5 * (1.0 + (PI * (-2.0 / alpha + 1.0 + 2.0 * nf / alpha / last)).cos())
-            }
-        })
-        .collect()
+    w.extend((0..m).map(|n| {
+        let nf = n as f64;
+        if n <= width {
+            0.5 * (1.0 + (PI * (-1.0 + 2.0 * nf / alpha / last)).cos())
+        } else if n < m - width - 1 {
+            1.0
+        } else {
+            0.5 * (1.0 + (PI * (-2.0 / alpha + 1.0 + 2.0 * nf / alpha / last)).cos())
+        }
+    }));
 }
 
 /// Kaiser window of `m` samples.
-fn kaiser(m: usize, beta: f64) -> Vec<f64> {
+fn kaiser(m: usize, beta: f64, w: &mut Vec<f64>) {
     let centre = (m - 1) as f64 / 2.0;
     let denominator = bessel_i0(beta);
-    (0..m)
-        .map(|n| {
-            let r = (n as f64 - centre) / centre;
-            bessel_i0(beta * (1.0 - r * r).max(0.0).sqrt()) / denominator
-        })
-        .collect()
+    w.extend((0..m).map(|n| {
+        let r = (n as f64 - centre) / centre;
+        bessel_i0(beta * (1.0 - r * r).max(0.0).sqrt()) / denominator
+    }));
 }
 
 /// Modified Bessel function of the first kind, order 0, by its power series
