@@ -101,21 +101,25 @@ pub fn run(args: CoherenceArgs) -> Result<()> {
     if let Some(path) = &args.plot {
         crate::plot::check_plot_path(path)?;
     }
-    let stdout = std::path::Path::new("-");
-    if outputs
+    let named = [
+        ("-o", &args.output_file),
+        ("--json", &args.json),
+        ("--plot", &args.plot),
+    ];
+    let named: Vec<_> = named
         .iter()
-        .filter(|p| p.as_deref() == Some(stdout))
-        .count()
-        > 1
-    {
-        bail!("only one of -o, --json and --plot can write to stdout (-)");
-    }
+        .filter_map(|(option, path)| Some((*option, path.as_deref()?)))
+        .collect();
+    crate::output::check_distinct(&[("input", &args.file)], &named)?;
     let mut record = formats::open(&args.file, &args.input, args.welch.fs)?;
     let (table, analysis) = analyse(&mut *record, &args)?;
     let band = parse_band(args.band.as_deref(), analysis.matrix.settings().fs)?;
     let reliability = Reliability::compute(&analysis.miso, analysis.matrix.settings(), args.level)
         .context("--level")?;
-    let to_stdout = args.output_file.as_deref() == Some(std::path::Path::new("-"));
+    let to_stdout = args
+        .output_file
+        .as_deref()
+        .is_some_and(crate::output::is_stdout);
     if let Some(path) = &args.output_file {
         write_atomically(path, |out| write_csv(&analysis, &reliability, out))?;
     }
@@ -128,12 +132,7 @@ pub fn run(args: CoherenceArgs) -> Result<()> {
         crate::plot::coherence_plot(path, &analysis, args.log_frequency)?;
     }
     let summary = summary(&table, &analysis, &reliability, band);
-    if to_stdout {
-        eprint!("{summary}");
-    } else {
-        print!("{summary}");
-    }
-    Ok(())
+    crate::sink::summary(to_stdout, &summary)
 }
 
 /// Resolve the columns, then stream the record through the estimator

@@ -2,10 +2,13 @@
 //!
 //! Subcommands join the `spectral` library (Welch spectra, conditioning, statistics) and the
 //! `sim` library (the FAP 1314 powertrain-mount model) to files. Every user-facing failure is a
-//! single line on stderr and exit status 2.
+//! single line on stderr and exit status 2. A reader of stdout that goes away early
+//! (`spectral simulate -o - | head`) ends the program quietly with status 0.
 
 use clap::{Parser, Subcommand};
+use std::io::Write;
 
+mod cleanup;
 mod coherence;
 mod formats;
 mod input;
@@ -14,6 +17,7 @@ mod plot;
 mod report;
 mod reproduce;
 mod simulate;
+mod sink;
 mod spectra;
 
 /// Which of several correlated excitations drives a response, and at which frequency.
@@ -52,8 +56,7 @@ fn main() {
                 .find(|l| !l.trim().is_empty())
                 .unwrap_or("error");
             let first = first.trim_start_matches("error: ");
-            eprintln!("spectral: error: {first} (see --help)");
-            std::process::exit(2);
+            fail(&format!("{first} (see --help)"));
         }
     };
     let result = match cli.command {
@@ -63,9 +66,18 @@ fn main() {
         Command::Reproduce(args) => reproduce::run(*args),
     };
     if let Err(err) = result {
+        if sink::is_closed_stream(&err) {
+            // The reader of stdout (or stderr) is gone, as with `| head`: nothing to report.
+            std::process::exit(0);
+        }
         // One line: the context chain joined, newlines folded.
-        let message = format!("{err:#}").replace('\n', " ");
-        eprintln!("spectral: error: {message}");
-        std::process::exit(2);
+        fail(&format!("{err:#}").replace('\n', " "));
     }
+}
+
+/// Report `message` as the one line of a failure and exit with status 2. A closed or full
+/// stderr loses the message, not the status.
+fn fail(message: &str) -> ! {
+    let _ = writeln!(std::io::stderr().lock(), "spectral: error: {message}");
+    std::process::exit(2);
 }

@@ -79,7 +79,8 @@ Runs the paper's study on the built-in parameters (data/fap1314.toml) and writes
   fig5_heat_amount.svg, fig6_heat_flux_<mounts>.svg, fig9_coherence_<mounts>_<output>.svg
 Takes a few seconds in a release build (two runs of 524288 RK4 steps).")]
 pub struct ReproduceArgs {
-    /// Directory for the report, CSVs and figures (created if missing).
+    /// Directory for the report, CSVs and figures (created if missing; an existing one that
+    /// holds only these files is replaced whole, one holding anything else is refused).
     #[arg(long, default_value = "reproduce-out", value_name = "DIR")]
     pub out: PathBuf,
 
@@ -194,7 +195,16 @@ pub fn run(args: ReproduceArgs) -> Result<()> {
             args.nperseg
         );
     }
-    prepare_directory(&args.out)?;
+    let names = output_names();
+    crate::output::check_directory_target(&args.out, &names)?;
+    let outputs: Vec<PathBuf> = names.iter().map(|name| args.out.join(name)).collect();
+    let outputs: Vec<_> = outputs.iter().map(|p| ("--out", p.as_path())).collect();
+    let inputs: Vec<_> = args
+        .params
+        .iter()
+        .map(|p| ("--params", p.as_path()))
+        .collect();
+    crate::output::check_distinct(&inputs, &outputs)?;
 
     let hydraulic = mount_mask(
         &params.simulation.hydraulic_mounts,
@@ -268,83 +278,95 @@ pub fn run(args: ReproduceArgs) -> Result<()> {
     progress.finish_and_clear();
     let elapsed_analysis = started.elapsed();
 
-    // Everything is computed: write the files.
-    let out = &args.out;
+    // Everything is computed: write the files, into a directory that takes --out's place
+    // once they are all written.
     let table5 = table5_rows(&runs, &two_mounts, &params);
-    write_atomically(&out.join("table5.csv"), |w| write_table5_csv(&table5, w))?;
-    write_atomically(&out.join("partial_coherence_tables.csv"), |w| {
-        write_tables_csv(&runs, &cases, w)
-    })?;
-    for (case, analysis) in cases.iter().zip(&analyses) {
-        let path = out.join(format!("coherence_{}.csv", case.file_stem));
-        let reliability = spectral::stats::Reliability::compute(
-            &analysis.miso,
-            analysis.matrix.settings(),
-            args.level,
-        )?;
-        write_atomically(&path, |w| {
-            crate::report::write_csv(analysis, &reliability, w)
+    crate::output::write_directory(&args.out, |out| {
+        write_atomically(&out.join("table5.csv"), |w| write_table5_csv(&table5, w))?;
+        write_atomically(&out.join("partial_coherence_tables.csv"), |w| {
+            write_tables_csv(&runs, &cases, w)
         })?;
-        let run = &runs[case.run];
-        let level = case.rows.first().map(|r| r.level).unwrap_or(f64::NAN);
-        plot::coherence_plot_with(
-            &out.join(format!("fig9_coherence_{}.svg", case.file_stem)),
-            analysis,
-            &CoherenceOptions {
-                log_frequency: true,
-                title: Some(format!("{} mounts, {}", run.name, CHANNELS[case.output])),
-                significance: level.is_finite().then(|| {
-                    (
-                        level,
-                        format!(
-                            "{:.0} % significance level (n_d = {:.0})",
-                            100.0 * (1.0 - args.level),
-                            case.n_d
-                        ),
-                    )
-                }),
-            },
-        )?;
-    }
-    for run in &runs {
-        write_atomically(&out.join(format!("heat_{}_envelope.csv", run.name)), |w| {
-            write_envelope_csv(run, w)
-        })?;
-        heat_flux_figure(&out.join(format!("fig6_heat_flux_{}.svg", run.name)), run)?;
-    }
-    heat_amount_figure(&out.join("fig5_heat_amount.svg"), &runs)?;
-    let report = report_markdown(&ReportInputs {
-        args: &args,
-        params: &params,
-        params_source: &params_source,
-        steps,
-        runs: &runs,
-        two_mounts: &two_mounts,
-        table5: &table5,
-        cases: &cases,
-        elapsed: elapsed_analysis,
-    });
-    write_atomically(&out.join("report.md"), |w| {
-        w.write_all(report.as_bytes())?;
-        Ok(())
+        for (case, analysis) in cases.iter().zip(&analyses) {
+            let path = out.join(format!("coherence_{}.csv", case.file_stem));
+            let reliability = spectral::stats::Reliability::compute(
+                &analysis.miso,
+                analysis.matrix.settings(),
+                args.level,
+            )?;
+            write_atomically(&path, |w| {
+                crate::report::write_csv(analysis, &reliability, w)
+            })?;
+            let run = &runs[case.run];
+            let level = case.rows.first().map(|r| r.level).unwrap_or(f64::NAN);
+            plot::coherence_plot_with(
+                &out.join(format!("fig9_coherence_{}.svg", case.file_stem)),
+                analysis,
+                &CoherenceOptions {
+                    log_frequency: true,
+                    title: Some(format!("{} mounts, {}", run.name, CHANNELS[case.output])),
+                    significance: level.is_finite().then(|| {
+                        (
+                            level,
+                            format!(
+                                "{:.0} % significance level (n_d = {:.0})",
+                                100.0 * (1.0 - args.level),
+                                case.n_d
+                            ),
+                        )
+                    }),
+                },
+            )?;
+        }
+        for run in &runs {
+            write_atomically(&out.join(format!("heat_{}_envelope.csv", run.name)), |w| {
+                write_envelope_csv(run, w)
+            })?;
+            heat_flux_figure(&out.join(format!("fig6_heat_flux_{}.svg", run.name)), run)?;
+        }
+        heat_amount_figure(&out.join("fig5_heat_amount.svg"), &runs)?;
+        let report = report_markdown(&ReportInputs {
+            args: &args,
+            params: &params,
+            params_source: &params_source,
+            steps,
+            runs: &runs,
+            two_mounts: &two_mounts,
+            table5: &table5,
+            cases: &cases,
+            elapsed: elapsed_analysis,
+        });
+        write_atomically(&out.join("report.md"), |w| {
+            w.write_all(report.as_bytes())?;
+            Ok(())
+        })
     })?;
 
-    print!("{}", terminal_summary(&table5, &runs, &cases));
-    println!(
-        "wrote {} ({:.1} s)",
-        out.join("report.md").display(),
+    let summary = format!(
+        "{}wrote {} ({:.1} s)\n",
+        terminal_summary(&table5, &runs, &cases),
+        args.out.join("report.md").display(),
         started.elapsed().as_secs_f64()
     );
-    Ok(())
+    crate::sink::summary(false, &summary)
 }
 
-/// Create `dir` if needed; it must be a writable directory.
-fn prepare_directory(dir: &Path) -> Result<()> {
-    if dir.exists() && !dir.is_dir() {
-        bail!("{}: --out exists and is not a directory", dir.display());
+/// The names of the files written into `--out`: a directory holding only these can be
+/// replaced by a new run.
+fn output_names() -> Vec<String> {
+    let mut names: Vec<String> = ["table5.csv", "partial_coherence_tables.csv", "report.md"]
+        .map(String::from)
+        .into();
+    names.push("fig5_heat_amount.svg".to_string());
+    for run in ["classic", "hydraulic"] {
+        for &(output, _) in &RESPONSES {
+            let stem = format!("{run}_{}", CHANNELS[output]);
+            names.push(format!("coherence_{stem}.csv"));
+            names.push(format!("fig9_coherence_{stem}.svg"));
+        }
+        names.push(format!("heat_{run}_envelope.csv"));
+        names.push(format!("fig6_heat_flux_{run}.svg"));
     }
-    std::fs::create_dir_all(dir)
-        .with_context(|| format!("{}: cannot create the output directory", dir.display()))
+    names
 }
 
 /// Simulate one mount configuration, streaming the samples into the spectral accumulator

@@ -89,6 +89,15 @@ pub struct SimulateArgs {
 
 /// Run `spectral simulate`.
 pub fn run(args: SimulateArgs) -> Result<()> {
+    if let Some(path) = &args.output {
+        crate::output::check_output_path(path)?;
+        let inputs: Vec<_> = args
+            .params
+            .iter()
+            .map(|p| ("--params", p.as_path()))
+            .collect();
+        crate::output::check_distinct(&inputs, &[("-o", path)])?;
+    }
     let params = load_params(&args)?;
     let kind = match (args.mounts, &args.hydraulic_mounts) {
         (Some(Mounts::Classic), Some(_)) => {
@@ -135,12 +144,8 @@ pub fn run(args: SimulateArgs) -> Result<()> {
         }
     };
     let report = format_summary(&args, &options, &summary);
-    if args.output.as_deref() == Some(std::path::Path::new("-")) {
-        eprint!("{report}");
-    } else {
-        print!("{report}");
-    }
-    Ok(())
+    let to_stdout = args.output.as_deref().is_some_and(crate::output::is_stdout);
+    crate::sink::summary(to_stdout, &report)
 }
 
 fn load_params(args: &SimulateArgs) -> Result<Params> {

@@ -281,6 +281,7 @@ pub struct SpectraArgs {
 /// Run `spectral spectra`.
 pub fn run(args: SpectraArgs) -> Result<()> {
     crate::output::check_output_path(&args.output_file)?;
+    crate::output::check_distinct(&[("input", &args.file)], &[("-o", &args.output_file)])?;
     let mut record = formats::open(&args.file, &args.input, args.welch.fs)?;
     let header = record.info();
     let source = &header.source;
@@ -321,7 +322,7 @@ pub fn run(args: SpectraArgs) -> Result<()> {
         .with_context(|| format!("{source}"))?;
     let fs = matrix.settings().fs;
     let names: Vec<&str> = columns.iter().map(|&c| header.names[c].as_str()).collect();
-    let to_stdout = args.output_file.as_os_str() == "-";
+    let to_stdout = crate::output::is_stdout(&args.output_file);
     let path = &args.output_file;
     write_atomically(path, |out| {
         write_spectra(&matrix, &names, out)
@@ -339,12 +340,7 @@ pub fn run(args: SpectraArgs) -> Result<()> {
         matrix.bins(),
         fs / settings.nfft as f64,
     );
-    if to_stdout {
-        eprint!("{summary}");
-    } else {
-        print!("{summary}");
-    }
-    Ok(())
+    crate::sink::summary(to_stdout, &summary)
 }
 
 /// The CSV: `frequency_hz`, then `psd_<X>` per channel, then `csd_<X>_<Y>_re/_im` for X
