@@ -338,3 +338,55 @@ fn info_lists_channels_rates_units_and_metadata() {
     assert_eq!(value["channels"][0]["sample_rate_hz"], 500.0);
     assert_eq!(value["channels"][0]["samples"], 3000);
 }
+
+/// The band-mean ordinary coherence of the first input, from `spectral coherence --json`.
+fn band_coherence(json: &Path) -> (f64, f64) {
+    let value: serde_json::Value = serde_json::from_slice(&std::fs::read(json).unwrap()).unwrap();
+    let bins = &value["bins"];
+    let frequencies = bins["frequency_hz"].as_array().unwrap();
+    let coherence = bins["ordinary_force_n"].as_array().unwrap();
+    let inside: Vec<f64> = frequencies
+        .iter()
+        .zip(coherence)
+        .filter(|(f, _)| (5.0..=140.0).contains(&f.as_f64().unwrap()))
+        .map(|(_, c)| c.as_f64().unwrap())
+        .collect();
+    let least = inside.iter().copied().fold(f64::INFINITY, f64::min);
+    (least, inside.iter().sum::<f64>() / inside.len() as f64)
+}
+
+#[test]
+fn resampling_brings_two_rates_together_and_keeps_a_linear_systems_coherence() {
+    let dir = tempfile::tempdir().unwrap();
+    let file = data("rig/resample/two_rates_linear.mf4");
+    // Without --resample: refused, naming both rates.
+    let run = spectral(&["coherence", file.to_str().unwrap()], dir.path());
+    assert_refusal("two rates", &run, &["force_n 1000 Hz", "response_m 500 Hz"]);
+    // The force (1000 Hz) and the response (500 Hz) of a linear system below 150 Hz keep
+    // their coherence through the resampler, for a target at either rate or between them.
+    for rate in ["500", "400", "1000"] {
+        let json = dir.path().join(format!("r{rate}.json"));
+        let run = spectral(
+            &[
+                "coherence",
+                file.to_str().unwrap(),
+                "--resample",
+                rate,
+                "--nperseg",
+                "512",
+                "--json",
+                json.to_str().unwrap(),
+            ],
+            dir.path(),
+        );
+        assert!(run.status.success(), "{}", stderr(&run));
+        let summary = String::from_utf8_lossy(&run.stdout);
+        assert!(summary.contains(&format!("at {rate} Hz")), "{summary}");
+        let (least, mean) = band_coherence(&json);
+        assert!(
+            least >= 0.9,
+            "--resample {rate}: coherence {least} in the passband"
+        );
+        assert!(mean >= 0.99, "--resample {rate}: mean coherence {mean}");
+    }
+}

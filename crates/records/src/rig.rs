@@ -12,6 +12,7 @@
 use crate::batch::{Piece, RecordInfo, Source};
 use crate::error::{ErrorKind, Result};
 use crate::recording::{ReadOptions, Recording};
+use crate::resample::Resampler;
 use crate::source::{Format, OpenOptions, RecordSource, BATCH_FRAMES};
 use std::path::Path;
 
@@ -46,8 +47,12 @@ pub struct RigSource {
     /// The channels used, in `names` order, and the rate they share (after resampling).
     selected: Vec<usize>,
     rate: Option<f64>,
-    /// Samples read but not yet handed out, per selected channel.
+    /// Samples read but not yet handed out, per selected channel (after resampling).
     pending: Vec<Vec<f64>>,
+    /// Per selected channel, the resampler to the common rate, where one is asked for.
+    resamplers: Vec<Option<Resampler>>,
+    /// Samples as the file gave them, before resampling.
+    raw: Vec<Vec<f64>>,
     /// Rows handed out.
     rows: u64,
     ended: bool,
@@ -100,6 +105,8 @@ impl RigSource {
             selected: Vec::new(),
             rate: None,
             pending: Vec::new(),
+            resamplers: Vec::new(),
+            raw: Vec::new(),
             rows: 0,
             ended: false,
             piece: [Piece::default()],
@@ -117,6 +124,30 @@ impl RigSource {
         }
         piece.lines.extend(self.rows..self.rows + rows as u64);
         self.rows += rows as u64;
+    }
+
+    /// Read one more block of the selected channels into `pending`, through the resamplers;
+    /// at the end, flush them. False at the end.
+    fn read_block(&mut self) -> Result<bool> {
+        let more = self.recording.next_block(&self.selected, &mut self.raw)?;
+        for ((raw, pending), resampler) in self
+            .raw
+            .iter_mut()
+            .zip(&mut self.pending)
+            .zip(&mut self.resamplers)
+        {
+            match resampler {
+                Some(resampler) => {
+                    resampler.push(raw, pending);
+                    if !more {
+                        resampler.finish(pending);
+                    }
+                    raw.clear();
+                }
+                None => pending.append(raw),
+            }
+        }
+        Ok(more)
     }
 }
 
@@ -170,7 +201,16 @@ impl RecordSource for RigSource {
                 nameless.join(", ")
             ))));
         }
-        if differ {
+        if let Some(target) = self.resample {
+            self.resamplers = Vec::with_capacity(selected.len());
+            for rate in &rates {
+                let from = rate.expect("every rate is known here");
+                let resampler = Resampler::new(from, target)
+                    .map_err(|e| e.into_read_error(self.source.path()))?;
+                self.resamplers.push(Some(resampler));
+            }
+            self.rate = Some(target);
+        } else if differ {
             let listed: Vec<String> = selected
                 .iter()
                 .zip(&rates)
@@ -180,9 +220,12 @@ impl RecordSource for RigSource {
                 "the channels used have different sampling rates ({}): give --resample HZ to bring them to one",
                 listed.join(", ")
             ))));
+        } else {
+            self.resamplers = selected.iter().map(|_| None).collect();
+            self.rate = first;
         }
-        self.rate = first;
         self.pending = vec![Vec::new(); selected.len()];
+        self.raw = vec![Vec::new(); selected.len()];
         self.selected = selected;
         Ok(())
     }
@@ -193,10 +236,7 @@ impl RecordSource for RigSource {
             self.select(&all)?;
         }
         while !self.ended && self.pending.iter().any(|p| p.len() < BATCH_FRAMES) {
-            if !self
-                .recording
-                .next_block(&self.selected, &mut self.pending)?
-            {
+            if !self.read_block()? {
                 self.ended = true;
             }
         }
@@ -207,7 +247,9 @@ impl RecordSource for RigSource {
                 return Err(self.source.error(ErrorKind::Empty));
             }
             let longest = self.pending.iter().map(Vec::len).max().unwrap_or(0);
-            if longest > 0 && self.warnings.is_empty() {
+            // Resampled channels of one duration may differ by a sample of rounding.
+            let slack = usize::from(self.resample.is_some());
+            if longest > slack && self.warnings.is_empty() {
                 self.warnings.push(format!(
                     "{}: the channels used differ in length; the first {} samples of each were analysed",
                     self.source, self.rows
