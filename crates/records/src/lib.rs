@@ -10,11 +10,14 @@
 //! Two interfaces: [`Recording`] is what a rig-format reader implements (channel metadata
 //! and blocks of samples per channel); [`RecordSource`] is what every format offers the
 //! analysis (batches of rows, column by column), with [`open`] choosing the reader.
+//! [`derive::Derived`] wraps any of them with channels computed from the others
+//! (`v=diff(x)`, `x_cube=x^3`) while the record streams.
 
 #![deny(missing_docs)]
 
 pub mod batch;
 pub mod csv;
+pub mod derive;
 pub mod error;
 pub mod mdf4;
 pub mod raw;
