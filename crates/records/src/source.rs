@@ -369,32 +369,6 @@ pub(crate) fn read_full(
     Ok(filled)
 }
 
-#[cfg(test)]
-mod tests {
-    use super::*;
-
-    #[test]
-    fn format_by_extension() {
-        let options = OpenOptions::default();
-        assert_eq!(options.format_of(Path::new("a.WAV")).unwrap(), Format::Wav);
-        assert_eq!(options.format_of(Path::new("a.txt")).unwrap(), Format::Csv);
-        assert_eq!(options.format_of(Path::new("-")).unwrap(), Format::Csv);
-        assert_eq!(
-            options.format_of(Path::new("r.tdms")).unwrap(),
-            Format::Tdms
-        );
-        assert_eq!(options.format_of(Path::new("r.MF4")).unwrap(), Format::Mdf4);
-        assert_eq!(options.format_of(Path::new("r.unv")).unwrap(), Format::Uff);
-        assert_eq!(options.format_of(Path::new("r.mat")).unwrap(), Format::Mat);
-        let message = options
-            .format_of(Path::new("rig.f32"))
-            .unwrap_err()
-            .to_string();
-        assert!(message.contains("--format f32|f64"), "{message}");
-        assert!(message.starts_with("rig.f32: "), "{message}");
-    }
-}
-
 /// What `path` holds, without analysing it: every channel with group, name, unit, rate,
 /// sample count and type, and the file's own metadata.
 ///
@@ -455,4 +429,30 @@ pub fn describe(path: &Path, options: &OpenOptions) -> Result<crate::FileInfo> {
         channels,
         metadata: Vec::new(),
     })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn format_by_extension() {
+        let options = OpenOptions::default();
+        assert_eq!(options.format_of(Path::new("a.WAV")).unwrap(), Format::Wav);
+        assert_eq!(options.format_of(Path::new("a.txt")).unwrap(), Format::Csv);
+        assert_eq!(options.format_of(Path::new("-")).unwrap(), Format::Csv);
+        assert_eq!(
+            options.format_of(Path::new("r.tdms")).unwrap(),
+            Format::Tdms
+        );
+        assert_eq!(options.format_of(Path::new("r.MF4")).unwrap(), Format::Mdf4);
+        assert_eq!(options.format_of(Path::new("r.unv")).unwrap(), Format::Uff);
+        assert_eq!(options.format_of(Path::new("r.mat")).unwrap(), Format::Mat);
+        let message = options
+            .format_of(Path::new("rig.f32"))
+            .unwrap_err()
+            .to_string();
+        assert!(message.contains("--format f32|f64"), "{message}");
+        assert!(message.starts_with("rig.f32: "), "{message}");
+    }
 }
