@@ -5,7 +5,6 @@ use crate::output::float_text;
 use anyhow::{bail, Context, Result};
 use records::RecordInfo;
 use spectral::stats::Reliability;
-use std::borrow::Cow;
 use std::io::Write;
 
 /// The summary band `[lo, hi]` in Hz; default everything above DC.
@@ -37,131 +36,12 @@ pub fn parse_band(text: Option<&str>, fs: f64) -> Result<(f64, f64)> {
     Ok((lo, hi))
 }
 
-/// A column of the per-bin output: its name and values (borrowed where the analysis holds
-/// them already).
-type Column<'a> = (String, Cow<'a, [f64]>);
-
-/// Columns of the per-bin CSV: name and values, in order.
-///
-/// The contract's columns first (`frequency_hz, output_psd, ordinary_<X>…, partial_<X>…,
-/// multiple`), then the statistics of each (`_lo`/`_hi` confidence limits, significance
-/// levels, normalised random errors, bias-corrected values), then the other conditioned
-/// quantities.
-fn csv_columns<'a>(analysis: &'a Analysis, reliability: &'a Reliability) -> Vec<Column<'a>> {
-    let miso = &analysis.miso;
-    let r = reliability;
-    let names = &analysis.input_names;
-    let mut columns: Vec<Column<'a>> = vec![
-        ("frequency_hz".into(), Cow::Borrowed(&miso.frequencies)),
-        ("output_psd".into(), Cow::Borrowed(&miso.output_psd)),
-    ];
-    let per_input = |columns: &mut Vec<Column<'a>>, pattern: &str, values: &'a [Vec<f64>]| {
-        for (name, values) in names.iter().zip(values) {
-            columns.push((pattern.replace("{}", name), Cow::Borrowed(values)));
-        }
-    };
-    per_input(&mut columns, "ordinary_{}", &miso.ordinary);
-    per_input(&mut columns, "partial_{}", &miso.partial);
-    columns.push(("multiple".into(), Cow::Borrowed(&miso.multiple)));
-    for (name, lo, hi) in [
-        ("ordinary", &r.ordinary_lo, &r.ordinary_hi),
-        ("partial", &r.partial_lo, &r.partial_hi),
-    ] {
-        for (input, (lo, hi)) in names.iter().zip(lo.iter().zip(hi)) {
-            columns.push((format!("{name}_{input}_lo"), Cow::Borrowed(lo)));
-            columns.push((format!("{name}_{input}_hi"), Cow::Borrowed(hi)));
-        }
-    }
-    columns.push(("multiple_lo".into(), Cow::Borrowed(&r.multiple_lo)));
-    columns.push(("multiple_hi".into(), Cow::Borrowed(&r.multiple_hi)));
-    columns.push((
-        "significance_ordinary".into(),
-        Cow::Borrowed(&r.ordinary_significance),
-    ));
-    per_input(&mut columns, "significance_{}", &r.partial_significance);
-    columns.push((
-        "significance_multiple".into(),
-        Cow::Borrowed(&r.multiple_significance),
-    ));
-    columns.push(("averages".into(), Cow::Borrowed(&r.averages_per_bin)));
-    per_input(&mut columns, "ordinary_{}_random_error", &r.ordinary_error);
-    per_input(&mut columns, "partial_{}_random_error", &r.partial_error);
-    columns.push((
-        "multiple_random_error".into(),
-        Cow::Borrowed(&r.multiple_error),
-    ));
-    columns.push((
-        "output_psd_random_error".into(),
-        Cow::Borrowed(&r.output_psd_error),
-    ));
-    per_input(
-        &mut columns,
-        "partial_{}_bias_corrected",
-        &r.partial_bias_corrected,
-    );
-    columns.push((
-        "multiple_bias_corrected".into(),
-        Cow::Borrowed(&r.multiple_bias_corrected),
-    ));
-    per_input(
-        &mut columns,
-        "partial_all_others_{}",
-        &miso.partial_all_others,
-    );
-    per_input(
-        &mut columns,
-        "partial_all_others_{}_lo",
-        &r.partial_all_others_lo,
-    );
-    per_input(
-        &mut columns,
-        "partial_all_others_{}_hi",
-        &r.partial_all_others_hi,
-    );
-    columns.push((
-        "significance_all_others".into(),
-        Cow::Borrowed(&r.partial_all_others_significance),
-    ));
-    per_input(
-        &mut columns,
-        "conditioned_psd_{}",
-        &miso.conditioned_input_psd,
-    );
-    per_input(
-        &mut columns,
-        "coherent_output_psd_{}",
-        &miso.coherent_output_psd,
-    );
-    per_input(
-        &mut columns,
-        "coherent_output_psd_{}_random_error",
-        &r.coherent_output_error,
-    );
-    for (i, name) in names.iter().enumerate() {
-        let frf = &miso.conditioned_frf[i];
-        columns.push((
-            format!("frf_{name}_re"),
-            Cow::Owned(frf.iter().map(|c| c.re).collect()),
-        ));
-        columns.push((
-            format!("frf_{name}_im"),
-            Cow::Owned(frf.iter().map(|c| c.im).collect()),
-        ));
-        columns.push((
-            format!("frf_{name}_magnitude_random_error"),
-            Cow::Borrowed(&r.frf_magnitude_error[i]),
-        ));
-        columns.push((
-            format!("frf_{name}_phase_sd_rad"),
-            Cow::Borrowed(&r.frf_phase_error_rad[i]),
-        ));
-    }
-    columns.push(("noise_psd".into(), Cow::Borrowed(&miso.noise_psd)));
-    columns.push((
-        "noise_psd_random_error".into(),
-        Cow::Borrowed(&r.noise_psd_error),
-    ));
-    columns
+/// Columns of the per-bin CSV (see [`spectral::table::columns`]).
+fn csv_columns<'a>(
+    analysis: &'a Analysis,
+    reliability: &'a Reliability,
+) -> Vec<spectral::table::Column<'a>> {
+    spectral::table::columns(&analysis.miso, reliability, &analysis.input_names)
 }
 
 /// Bytes per formatted value in [`BlockText`]: more than the longest text of an `f64`
@@ -217,14 +97,14 @@ impl BlockText {
     /// (significance levels, averages and the autospectrum errors are constant over the
     /// interior bins) is copied rather than formatted again. Each value's slot is copied whole, a fixed-size
     /// move, and the write position then advances by the value's length.
-    fn format(&mut self, columns: &[Column<'_>], rows: std::ops::Range<usize>) {
+    fn format(&mut self, columns: &[spectral::table::Column<'_>], rows: std::ops::Range<usize>) {
         SLOTS.with_borrow_mut(|slots| self.format_with(slots, columns, rows));
     }
 
     fn format_with(
         &mut self,
         slots: &mut Slots,
-        columns: &[Column<'_>],
+        columns: &[spectral::table::Column<'_>],
         rows: std::ops::Range<usize>,
     ) {
         let (count, width) = (rows.len(), columns.len());
@@ -611,7 +491,7 @@ mod tests {
     use crate::output::push_float;
 
     /// Row by row, value by value: what [`BlockText::format`] must reproduce.
-    fn naive(columns: &[Column<'_>], rows: std::ops::Range<usize>) -> String {
+    fn naive(columns: &[spectral::table::Column<'_>], rows: std::ops::Range<usize>) -> String {
         let mut text = String::new();
         for k in rows {
             for (index, (_, values)) in columns.iter().enumerate() {

@@ -68,6 +68,7 @@ mod error;
 mod miso;
 mod products;
 pub mod stats;
+pub mod table;
 mod welch;
 pub mod window;
 
