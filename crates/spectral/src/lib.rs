@@ -10,6 +10,10 @@
 //!    `scipy.signal.csd` for every pair.
 //! 4. [`Miso`]: ordered conditioning of the inputs and the output; ordinary, partial and
 //!    multiple coherence, conditioned FRFs, coherent output and noise spectra.
+//! 5. [`Principal`]: principal (virtual) inputs, the eigen-decomposition of the input matrix
+//!    ([`eigen`]), whose virtual coherences add up to the multiple coherence in any order.
+//! 6. [`order`]: help with the conditioning order: [`order::auto_order`] by ordinary
+//!    coherence, [`order::order_ranges`] over every order.
 //!
 //! ```
 //! use spectral::{Miso, WelchConfig};
@@ -29,8 +33,11 @@
 //! ```
 #![deny(missing_docs)]
 
+pub mod eigen;
 mod error;
 mod miso;
+pub mod order;
+mod principal;
 mod products;
 pub mod stats;
 mod welch;
@@ -39,6 +46,10 @@ pub mod window;
 pub use error::SpectralError;
 pub use miso::{Miso, MisoWarnings, DEGENERATE_RELATIVE};
 pub use num_complex::Complex64;
+pub use principal::{
+    principal_bin, InputScaling, Principal, PrincipalBin, PrincipalWarnings,
+    EIGEN_DEGENERATE_RELATIVE,
+};
 pub use welch::{
     Detrend, Scaling, SegmentTransform, SpectralMatrix, Welch, WelchAccumulator, WelchConfig,
     WelchSettings,
