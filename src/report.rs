@@ -541,9 +541,9 @@ mod tests {
                 .collect(),
             vec![0.024_8; rows],
         ];
-        let columns: Vec<Column<'_>> = data
+        let columns: Vec<spectral::table::Column<'_>> = data
             .iter()
-            .map(|values| (String::new(), Cow::Borrowed(values.as_slice())))
+            .map(|values| (String::new(), std::borrow::Cow::Borrowed(values.as_slice())))
             .collect();
         let longest = columns[2].1.iter().map(|&v| {
             let mut line = String::new();
