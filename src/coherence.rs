@@ -78,12 +78,48 @@ pub struct CoherenceArgs {
     /// Confidence level of the intervals; 1 − level is the significance α.
     #[arg(long, default_value_t = 0.95, value_name = "P")]
     pub level: f64,
+
+    /// Conditioning order: `given` (the order of --inputs, or the file's) or `auto`
+    /// (descending band-mean ordinary coherence with the output: a heuristic, shown in the
+    /// summary).
+    #[arg(long, value_enum, default_value_t = OrderArg::Given, value_name = "ORDER")]
+    pub order: OrderArg,
+
+    /// For up to 5 inputs, each input's band-mean partial coherence (and share of the output
+    /// spectrum) over every conditioning order: how much the conclusion depends on the order.
+    #[arg(long)]
+    pub orders: bool,
+
+    /// Principal (virtual) inputs: per bin the eigen-decomposition of the input spectral
+    /// matrix, with eigenvalue_<k> and virtual_coherence_<k> (k = 1 the largest) in the CSV
+    /// and JSON; their sum is the multiple coherence, whatever the order.
+    #[arg(long)]
+    pub principal: bool,
+}
+
+/// `--order` values.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
+pub enum OrderArg {
+    /// The order given.
+    Given,
+    /// By band-mean ordinary coherence with the output, highest first.
+    Auto,
 }
 
 /// The analysis as a whole: what was read, what was computed.
 pub struct Analysis {
     /// Input column names, in conditioning order.
     pub input_names: Vec<String>,
+    /// The channel of each input (in conditioning order) in `matrix`.
+    pub input_channels: Vec<usize>,
+    /// Whether the conditioning order was chosen by `--order auto`.
+    pub auto_order: bool,
+    /// `--orders`: each input's partial coherence range over all orders (inputs as given).
+    pub order_ranges: Option<Vec<spectral::order::OrderRange>>,
+    /// `--principal`: the principal-input decomposition.
+    pub principal: Option<spectral::Principal>,
+    /// Derived channels (`NAME=EXPR`), as evaluated.
+    pub derived: Vec<String>,
     /// Output column name.
     pub output_name: String,
     /// The spectral matrix of inputs then output.
@@ -205,10 +241,40 @@ pub fn analyse(
         .accumulator
         .finish()
         .with_context(|| format!("{source}"))?;
-    let order: Vec<usize> = (0..inputs.len()).collect();
-    let miso = Miso::analyse(&matrix, &order, inputs.len()).with_context(|| format!("{source}"))?;
+    let given: Vec<usize> = (0..inputs.len()).collect();
+    let output_channel = inputs.len();
+    let band = parse_band(args.band.as_deref(), matrix.settings().fs)?;
+    let order = match args.order {
+        OrderArg::Given => given.clone(),
+        OrderArg::Auto => spectral::order::auto_order(&matrix, &given, output_channel, Some(band))
+            .with_context(|| format!("{source}: --order auto"))?,
+    };
+    let miso =
+        Miso::analyse(&matrix, &order, output_channel).with_context(|| format!("{source}"))?;
+    let order_ranges = match args.orders {
+        false => None,
+        true => Some(
+            spectral::order::order_ranges(&matrix, &given, output_channel, Some(band))
+                .with_context(|| format!("{source}: --orders"))?,
+        ),
+    };
+    let principal = match args.principal {
+        false => None,
+        true => Some(
+            spectral::Principal::analyse(&matrix, &given, output_channel)
+                .with_context(|| format!("{source}: --principal"))?,
+        ),
+    };
     let analysis = Analysis {
-        input_names: inputs.iter().map(|&c| header.names[c].clone()).collect(),
+        input_names: order
+            .iter()
+            .map(|&i| header.names[inputs[i]].clone())
+            .collect(),
+        input_channels: order.clone(),
+        auto_order: args.order == OrderArg::Auto,
+        derived: args.input.definitions()?,
+        order_ranges,
+        principal,
         output_name: header.names[output].clone(),
         matrix,
         miso,

@@ -89,6 +89,22 @@ pub struct InputOptions {
     #[arg(long, help_heading = "Input format", value_name = "HZ")]
     pub resample: Option<f64>,
 
+    /// A derived channel NAME=EXPR, evaluated while streaming (repeatable): channel names,
+    /// numbers, + - * /, ^ with integer exponents, abs, sign, sqrt, diff (forward
+    /// difference × fs), gradient (central, as numpy.gradient), integral (trapezoidal from
+    /// 0), lag(x, k). A derived channel is usable as input or output.
+    #[arg(
+        long = "derive",
+        help_heading = "Derived channels",
+        value_name = "NAME=EXPR"
+    )]
+    pub derive: Vec<String>,
+
+    /// Nonlinear functions of channels as extra channels: X:square (X_square = X²), X:cube
+    /// (X_cube = X³), X:abs-square (X_abs_square = X·|X|), comma-separated.
+    #[arg(long, help_heading = "Derived channels", value_name = "X:KIND,...")]
+    pub nonlinear: Option<String>,
+
     /// Analyse a file that ends inside a block (an interrupted recording) up to its last
     /// complete sample, with a warning, instead of refusing it.
     #[arg(long, help_heading = "Input format")]
@@ -141,11 +157,64 @@ impl InputOptions {
     }
 }
 
-/// Open `path` (or stdin for `-`) as the flags say and read its header.
+impl InputOptions {
+    /// Every derived channel as `NAME=EXPR`: `--nonlinear` shorthands first, then `--derive`
+    /// in the order given.
+    pub fn definitions(&self) -> Result<Vec<String>> {
+        let mut definitions = Vec::new();
+        if let Some(spec) = &self.nonlinear {
+            let terms = records::derive::nonlinear_terms(spec)
+                .map_err(|err| anyhow::anyhow!("--nonlinear {err}"))?;
+            definitions.extend(
+                terms
+                    .iter()
+                    .map(|(name, expression)| records::derive::definition(name, expression)),
+            );
+        }
+        definitions.extend(self.derive.iter().cloned());
+        Ok(definitions)
+    }
+}
+
+/// Open `path` (or stdin for `-`) as the flags say and read its header; with derived
+/// channels, wrap the record so that they are computed while it streams.
 ///
 /// `fs` is `--fs`: a raw file needs it, so its absence is refused here, before any work.
+/// Derived channels that differentiate or integrate need the rate before the first row: it
+/// is `--fs`, the rate the file states, or, for a CSV file with a time column, the time
+/// column's rate, read (and checked) in a first pass over the file.
 pub fn open(path: &Path, options: &InputOptions, fs: Option<f64>) -> Result<Box<dyn RecordSource>> {
-    Ok(records::open(path, &options.open_options(fs))?)
+    let open_options = options.open_options(fs);
+    let record = records::open(path, &open_options)?;
+    let definitions = options.definitions()?;
+    if definitions.is_empty() {
+        return Ok(record);
+    }
+    let rate = match fs.or_else(|| record.stated_rate().map(|(rate, _)| rate)) {
+        Some(rate) => Some(rate),
+        None if record.time_column().is_some() && !records::Source::new(path).is_stdin() => {
+            drop(record);
+            let rate = records::describe(path, &open_options)?
+                .channels
+                .first()
+                .and_then(|c| c.sample_rate_hz);
+            return wrap(records::open(path, &open_options)?, &definitions, rate);
+        }
+        None => None,
+    };
+    wrap(record, &definitions, rate)
+}
+
+/// `record` with the derived channels `definitions` at rate `fs`.
+fn wrap(
+    record: Box<dyn RecordSource>,
+    definitions: &[String],
+    fs: Option<f64>,
+) -> Result<Box<dyn RecordSource>> {
+    let source = record.info().source;
+    let derived = records::derive::Derived::new(record, definitions, fs)
+        .map_err(|err| anyhow::anyhow!("{source}: --derive {err}"))?;
+    Ok(Box::new(derived))
 }
 
 #[cfg(test)]

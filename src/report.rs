@@ -5,6 +5,7 @@ use crate::output::float_text;
 use anyhow::{bail, Context, Result};
 use records::RecordInfo;
 use spectral::stats::Reliability;
+use std::borrow::Cow;
 use std::io::Write;
 
 /// The summary band `[lo, hi]` in Hz; default everything above DC.
@@ -41,7 +42,23 @@ fn csv_columns<'a>(
     analysis: &'a Analysis,
     reliability: &'a Reliability,
 ) -> Vec<spectral::table::Column<'a>> {
-    spectral::table::columns(&analysis.miso, reliability, &analysis.input_names)
+    let mut columns = spectral::table::columns(&analysis.miso, reliability, &analysis.input_names);
+    if let Some(principal) = &analysis.principal {
+        for (k, values) in principal.eigenvalues.iter().enumerate() {
+            columns.push((format!("eigenvalue_{}", k + 1), Cow::Borrowed(values)));
+        }
+        for (k, values) in principal.virtual_coherence.iter().enumerate() {
+            columns.push((
+                format!("virtual_coherence_{}", k + 1),
+                Cow::Borrowed(values),
+            ));
+        }
+        columns.push((
+            "virtual_multiple".into(),
+            Cow::Borrowed(&principal.virtual_multiple),
+        ));
+    }
+    columns
 }
 
 /// Bytes per formatted value in [`BlockText`]: more than the longest text of an `f64`
@@ -245,6 +262,16 @@ fn count_above(values: &[f64], levels: &[f64], bins: &[usize]) -> usize {
     bins.iter().filter(|&&k| values[k] > levels[k]).count()
 }
 
+/// The inputs' names in the order given (before `--order auto`), the order of the
+/// spectral matrix.
+fn given_names(analysis: &Analysis) -> Vec<&str> {
+    let mut names = vec![""; analysis.input_names.len()];
+    for (name, &channel) in analysis.input_names.iter().zip(&analysis.input_channels) {
+        names[channel] = name;
+    }
+    names
+}
+
 /// The human summary: settings, averages, significance levels, and per input the
 /// min/mean/max of ordinary and partial coherence over the band with the number of bins in
 /// which the partial coherence is significant.
@@ -264,10 +291,18 @@ pub fn summary(
     let _ = writeln!(s, "spectral coherence: {}", table.source);
     let _ = writeln!(
         s,
-        "  output {}; inputs in conditioning order: {}",
+        "  output {}; inputs in conditioning order: {}{}",
         analysis.output_name,
-        analysis.input_names.join(", ")
+        analysis.input_names.join(", "),
+        if analysis.auto_order {
+            " (--order auto: by band-mean ordinary coherence, a heuristic)"
+        } else {
+            ""
+        }
     );
+    for definition in &analysis.derived {
+        let _ = writeln!(s, "  derived: {definition}");
+    }
     let _ = writeln!(
         s,
         "  {rows} samples at {} Hz ({} s); {} window, nperseg {}, noverlap {}, nfft {}, detrend {}",
@@ -348,6 +383,44 @@ pub fn summary(
         "  (sig.level of the i-th input's partial coherence uses n_d − (i − 1) averages; ordinary: {:.4})",
         r.ordinary_significance[interior]
     );
+    if let Some(ranges) = &analysis.order_ranges {
+        let names = given_names(analysis);
+        let _ = writeln!(
+            s,
+            "\n  over all {} orders (band means)    partial min / max     share of output min / max",
+            (1..=names.len()).product::<usize>()
+        );
+        for (name, range) in names.iter().zip(ranges) {
+            let _ = writeln!(
+                s,
+                "  {name:width$}  {:>28.4}  {:>7.4}  {:>14.4}  {:>7.4}",
+                range.partial.min,
+                range.partial.max,
+                range.coherent_fraction.min,
+                range.coherent_fraction.max,
+            );
+        }
+    }
+    if let Some(principal) = &analysis.principal {
+        let _ = writeln!(
+            s,
+            "\n  principal inputs (descending eigenvalue)  virtual coherence min / mean / max"
+        );
+        for (k, values) in principal.virtual_coherence.iter().enumerate() {
+            let _ = writeln!(
+                s,
+                "  {:width$}  {:>26}",
+                format!("principal {}", k + 1),
+                format3(min_mean_max(values, &bins))
+            );
+        }
+        let _ = writeln!(
+            s,
+            "  {:width$}  {:>26}  (= multiple coherence)",
+            "sum",
+            format3(min_mean_max(&principal.virtual_multiple, &bins))
+        );
+    }
     for line in warning_lines(analysis) {
         let _ = writeln!(s, "  {line}");
     }
@@ -394,8 +467,8 @@ pub fn warning_lines(analysis: &Analysis) -> Vec<String> {
             ));
         }
     };
-    for (i, name) in analysis.input_names.iter().enumerate() {
-        low(name, &analysis.matrix.auto(i));
+    for (name, &channel) in analysis.input_names.iter().zip(&analysis.input_channels) {
+        low(name, &analysis.matrix.auto(channel));
     }
     low(&analysis.output_name, output_psd);
     if w.noise_free_output_bins > 0 {
@@ -463,6 +536,8 @@ pub fn write_json(
             "detrend": format!("{:?}", settings.detrend).to_lowercase(),
             "scaling": format!("{:?}", settings.scaling).to_lowercase(),
             "frequency_resolution_hz": settings.fs / settings.nfft as f64,
+            "derived": analysis.derived,
+            "order": if analysis.auto_order { "auto" } else { "given" },
         },
         "segments": miso.segments,
         "equivalent_averages": reliability.equivalent_averages,
@@ -470,6 +545,29 @@ pub fn write_json(
         "significance_alpha": reliability.alpha,
         "summary_band_hz": [band.0, band.1],
         "bins": Value::Object(bins),
+        "orders": analysis.order_ranges.as_ref().map(|ranges| {
+            let names = given_names(analysis);
+            let order_names = |order: &[usize]| -> Vec<&str> { order.iter().map(|&c| names[c]).collect() };
+            ranges
+                .iter()
+                .zip(&names)
+                .map(|(range, name)| {
+                    json!({
+                        "input": name,
+                        "partial_min": range.partial.min,
+                        "partial_min_order": order_names(&range.partial.min_order),
+                        "partial_max": range.partial.max,
+                        "partial_max_order": order_names(&range.partial.max_order),
+                        "coherent_fraction_min": range.coherent_fraction.min,
+                        "coherent_fraction_max": range.coherent_fraction.max,
+                    })
+                })
+                .collect::<Vec<_>>()
+        }),
+        "principal": analysis.principal.as_ref().map(|p| json!({
+            "scaling": format!("{:?}", p.scaling).to_lowercase(),
+            "degenerate_eigenvalue_bins": p.warnings.degenerate_eigenvalue_bins,
+        })),
         "warnings": {
             "messages": warning_lines(analysis),
             "degenerate_input_bins": w.degenerate_input_bins,

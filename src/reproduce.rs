@@ -270,6 +270,11 @@ pub fn run(args: ReproduceArgs) -> Result<()> {
                 matrix: run.matrix.clone(),
                 miso,
                 record_warnings: Vec::new(),
+                input_channels: (0..4).collect(),
+                auto_order: false,
+                order_ranges: None,
+                principal: None,
+                derived: Vec::new(),
             };
             let case = summarise(r, output, run, &analysis, args.level)?;
             cases.push(case);
