@@ -1,0 +1,11 @@
+//! The bytes as a MATLAB .mat file (v5 or v7.3), read to the end (see `miso_fuzz::rig_target`).
+#![no_main]
+
+use libfuzzer_sys::fuzz_target;
+use records::{Format, Recording};
+
+fuzz_target!(|bytes: &[u8]| {
+    miso_fuzz::rig_target(bytes, Format::Mat, |path, options| {
+        records::mat::open(path, options).map(|r| Box::new(r) as Box<dyn Recording>)
+    });
+});

@@ -1,0 +1,11 @@
+//! The bytes as an ASAM MDF 4 file, read to the end (see `miso_fuzz::rig_target`).
+#![no_main]
+
+use libfuzzer_sys::fuzz_target;
+use records::{Format, Recording};
+
+fuzz_target!(|bytes: &[u8]| {
+    miso_fuzz::rig_target(bytes, Format::Mdf4, |path, options| {
+        records::mdf4::open(path, options).map(|r| Box::new(r) as Box<dyn Recording>)
+    });
+});

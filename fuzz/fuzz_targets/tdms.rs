@@ -1,0 +1,11 @@
+//! The bytes as an NI TDMS file, read to the end (see `miso_fuzz::rig_target`).
+#![no_main]
+
+use libfuzzer_sys::fuzz_target;
+use records::{Format, Recording};
+
+fuzz_target!(|bytes: &[u8]| {
+    miso_fuzz::rig_target(bytes, Format::Tdms, |path, options| {
+        records::tdms::open(path, options).map(|r| Box::new(r) as Box<dyn Recording>)
+    });
+});
