@@ -150,8 +150,13 @@ pub fn run(args: CoherenceArgs) -> Result<()> {
         .filter_map(|(option, path)| Some((*option, path.as_deref()?)))
         .collect();
     crate::output::check_distinct(&[("input", &args.file)], &named)?;
-    let mut record = formats::open(&args.file, &args.input, args.welch.fs)?;
-    let (table, analysis) = analyse(&mut *record, &args)?;
+    let (table, analysis) = match crate::state::read_state(&args.file)? {
+        Some(file) => analyse_state(file, &args)?,
+        None => {
+            let mut record = formats::open(&args.file, &args.input, args.welch.fs)?;
+            analyse(&mut *record, &args)?
+        }
+    };
     let band = parse_band(args.band.as_deref(), analysis.matrix.settings().fs)?;
     let reliability = Reliability::compute(&analysis.miso, analysis.matrix.settings(), args.level)
         .context("--level")?;
@@ -174,6 +179,57 @@ pub fn run(args: CoherenceArgs) -> Result<()> {
     crate::sink::summary(to_stdout, &summary)
 }
 
+/// The inputs (in the order given) and the output of `args` among the channels `header`
+/// names (`time`: the time column, never analysed), each resolved by `column`.
+pub fn choose_channels(
+    header: &RecordInfo,
+    time: Option<usize>,
+    column: &dyn Fn(&str) -> records::Result<usize>,
+    args: &CoherenceArgs,
+) -> Result<(Vec<usize>, usize)> {
+    let source = &header.source;
+    let data_columns: Vec<usize> = (0..header.names.len())
+        .filter(|&c| Some(c) != time)
+        .collect();
+    let output = match &args.output {
+        Some(key) => column(key)?,
+        None => *data_columns
+            .last()
+            .with_context(|| format!("{source}: no data column besides the time column"))?,
+    };
+    let inputs: Vec<usize> = match &args.inputs {
+        Some(keys) => keys
+            .iter()
+            .map(|key| column(key.trim()))
+            .collect::<records::Result<_>>()?,
+        None => data_columns
+            .iter()
+            .copied()
+            .filter(|&c| c != output)
+            .collect(),
+    };
+    if inputs.is_empty() {
+        bail!("{source}: no input columns: the file needs at least one column besides the output");
+    }
+    for &c in inputs.iter().chain([&output]) {
+        if Some(c) == time && (args.inputs.is_some() || args.output.is_some()) {
+            bail!(
+                "{source}: column '{}' is the time column and cannot be analysed",
+                header.names[c]
+            );
+        }
+    }
+    for (position, &c) in inputs.iter().enumerate() {
+        if c == output || inputs[..position].contains(&c) {
+            bail!(
+                "{source}: column '{}' is used twice among the inputs and the output",
+                header.names[c]
+            );
+        }
+    }
+    Ok((inputs, output))
+}
+
 /// Resolve the columns, then stream the record through the estimator
 /// ([`WelchOptions::stream`]: any input format, constant memory, the rate from `--fs`, a WAV
 /// header or a time column) and condition.
@@ -185,45 +241,7 @@ pub fn analyse(
     let source = &header.source;
     args.welch.check_rate(record)?;
     let time = record.time_column();
-    let data_columns: Vec<usize> = (0..header.names.len())
-        .filter(|&c| Some(c) != time)
-        .collect();
-    let output = match &args.output {
-        Some(key) => record.column(key)?,
-        None => *data_columns
-            .last()
-            .with_context(|| format!("{source}: no data column besides the time column"))?,
-    };
-    let inputs: Vec<usize> = match &args.inputs {
-        Some(keys) => keys
-            .iter()
-            .map(|key| record.column(key.trim()))
-            .collect::<records::Result<_>>()?,
-        None => data_columns
-            .iter()
-            .copied()
-            .filter(|&c| c != output)
-            .collect(),
-    };
-    if inputs.is_empty() {
-        bail!("{source}: no input columns: the file needs at least one column besides the output");
-    }
-    for &column in inputs.iter().chain([&output]) {
-        if Some(column) == time && (args.inputs.is_some() || args.output.is_some()) {
-            bail!(
-                "{source}: column '{}' is the time column and cannot be analysed",
-                header.names[column]
-            );
-        }
-    }
-    for (position, &column) in inputs.iter().enumerate() {
-        if column == output || inputs[..position].contains(&column) {
-            bail!(
-                "{source}: column '{}' is used twice among the inputs and the output",
-                header.names[column]
-            );
-        }
-    }
+    let (inputs, output) = choose_channels(&header, time, &|key| record.column(key), args)?;
     let order: Vec<usize> = inputs.iter().copied().chain([output]).collect();
     let streamed = args.welch.stream(record, &order)?;
     let rows = streamed.record.rows();
@@ -242,7 +260,53 @@ pub fn analyse(
         .finish()
         .with_context(|| format!("{source}"))?;
     let given: Vec<usize> = (0..inputs.len()).collect();
-    let output_channel = inputs.len();
+    let names: Vec<String> = order.iter().map(|&c| header.names[c].clone()).collect();
+    let analysis = conclude(
+        source,
+        matrix,
+        &names,
+        &given,
+        inputs.len(),
+        args,
+        streamed.warnings,
+    )?;
+    Ok((streamed.record, analysis))
+}
+
+/// The analysis of a state file of `spectral accumulate`, as of a recording.
+fn analyse_state(
+    file: spectral::state_file::StateFile,
+    args: &CoherenceArgs,
+) -> Result<(RecordInfo, Analysis)> {
+    let state = crate::state::finish_state(&args.file, file, &args.welch, &args.input)?;
+    let header = state.header;
+    let column = |key: &str| records::resolve_column(&header.source, &header.names, key);
+    let (inputs, output) = choose_channels(&header, None, &column, args)?;
+    let analysis = conclude(
+        &header.source,
+        state.matrix,
+        &header.names,
+        &inputs,
+        output,
+        args,
+        Vec::new(),
+    )?;
+    Ok((header, analysis))
+}
+
+/// The analysis of `matrix` (channels named `names`): the inputs `given` (matrix channels,
+/// in the order given) against the output channel `output_channel`, as `args` ask (order,
+/// order ranges, principal inputs).
+pub fn conclude(
+    source: &records::Source,
+    matrix: SpectralMatrix,
+    names: &[String],
+    given: &[usize],
+    output_channel: usize,
+    args: &CoherenceArgs,
+    record_warnings: Vec<String>,
+) -> Result<Analysis> {
+    let given = given.to_vec();
     let band = parse_band(args.band.as_deref(), matrix.settings().fs)?;
     let order = match args.order {
         OrderArg::Given => given.clone(),
@@ -266,19 +330,16 @@ pub fn analyse(
         ),
     };
     let analysis = Analysis {
-        input_names: order
-            .iter()
-            .map(|&i| header.names[inputs[i]].clone())
-            .collect(),
+        input_names: order.iter().map(|&c| names[c].clone()).collect(),
         input_channels: order.clone(),
         auto_order: args.order == OrderArg::Auto,
         derived: args.input.definitions()?,
         order_ranges,
         principal,
-        output_name: header.names[output].clone(),
+        output_name: names[output_channel].clone(),
         matrix,
         miso,
-        record_warnings: streamed.warnings,
+        record_warnings,
     };
-    Ok((streamed.record, analysis))
+    Ok(analysis)
 }

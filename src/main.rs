@@ -19,6 +19,7 @@ mod reproduce;
 mod simulate;
 mod sink;
 mod spectra;
+mod state;
 
 /// Which of several correlated excitations drives a response, and at which frequency.
 #[derive(Parser, Debug)]
@@ -36,6 +37,10 @@ enum Command {
     Simulate(simulate::SimulateArgs),
     /// Welch auto and cross spectra of chosen columns (scipy.signal.welch / csd), as CSV.
     Spectra(Box<spectra::SpectraArgs>),
+    /// Welch sums of many recordings (each file's segments separate) in one state file.
+    Accumulate(Box<state::AccumulateArgs>),
+    /// Merge state files of `spectral accumulate` in the order given.
+    Merge(state::MergeArgs),
     /// What a recording holds: channels with group, unit, rate, samples and type; metadata.
     Info(info::InfoArgs),
     /// The paper's study in one command: both mount types, Tables 5-7, Fig. 5, 6, 9, report.md.
@@ -67,6 +72,8 @@ fn main() {
         Command::Spectra(args) => spectra::run(*args),
         Command::Reproduce(args) => reproduce::run(*args),
         Command::Info(args) => info::run(args),
+        Command::Accumulate(args) => state::accumulate(*args),
+        Command::Merge(args) => state::merge(args),
     };
     if let Err(err) = result {
         if sink::is_closed_stream(&err) {

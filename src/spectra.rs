@@ -98,6 +98,16 @@ pub struct Streamed {
 }
 
 impl WelchOptions {
+    /// The options as they are when no flag is given.
+    pub fn defaults() -> WelchOptions {
+        #[derive(clap::Parser)]
+        struct Only {
+            #[command(flatten)]
+            welch: WelchOptions,
+        }
+        <Only as clap::Parser>::parse_from(["spectral"]).welch
+    }
+
     /// The Welch plan for sampling rate `fs`.
     pub fn plan(&self, fs: f64) -> Result<Welch> {
         let window: Window = self.window.parse().context("--window")?;
@@ -284,20 +294,20 @@ pub struct SpectraArgs {
     pub output_file: PathBuf,
 }
 
-/// Run `spectral spectra`.
-pub fn run(args: SpectraArgs) -> Result<()> {
-    crate::output::check_output_path(&args.output_file)?;
-    crate::output::check_distinct(&[("input", &args.file)], &[("-o", &args.output_file)])?;
-    let mut record = formats::open(&args.file, &args.input, args.welch.fs)?;
-    let header = record.info();
+/// The channels `keys` names (all but the time column when `None`) among those `header`
+/// names, each resolved by `column`: none twice, not the time column.
+pub fn choose_columns(
+    header: &RecordInfo,
+    time: Option<usize>,
+    column: &dyn Fn(&str) -> records::Result<usize>,
+    keys: Option<&[String]>,
+) -> Result<Vec<usize>> {
     let source = &header.source;
-    args.welch.check_rate(&*record)?;
-    let time = record.time_column();
-    let columns: Vec<usize> = match &args.columns {
+    let columns: Vec<usize> = match keys {
         Some(keys) => {
             let mut columns = Vec::with_capacity(keys.len());
             for key in keys {
-                let column = record.column(key.trim())?;
+                let column = column(key.trim())?;
                 if Some(column) == time {
                     bail!(
                         "{source}: column '{}' is the time column and cannot be analysed",
@@ -321,17 +331,50 @@ pub fn run(args: SpectraArgs) -> Result<()> {
     if columns.is_empty() {
         bail!("{source}: no column to analyse besides the time column");
     }
-    let streamed = args.welch.stream(&mut *record, &columns)?;
-    let matrix = streamed
-        .accumulator
-        .finish()
-        .with_context(|| format!("{source}"))?;
+    Ok(columns)
+}
+
+/// Run `spectral spectra`.
+pub fn run(args: SpectraArgs) -> Result<()> {
+    crate::output::check_output_path(&args.output_file)?;
+    crate::output::check_distinct(&[("input", &args.file)], &[("-o", &args.output_file)])?;
+    let (header, matrix, channels) = match crate::state::read_state(&args.file)? {
+        Some(file) => {
+            let state = crate::state::finish_state(&args.file, file, &args.welch, &args.input)?;
+            let header = state.header;
+            let column = |key: &str| records::resolve_column(&header.source, &header.names, key);
+            let channels = choose_columns(&header, None, &column, args.columns.as_deref())?;
+            (header, state.matrix, channels)
+        }
+        None => {
+            let mut record = formats::open(&args.file, &args.input, args.welch.fs)?;
+            let header = record.info();
+            args.welch.check_rate(&*record)?;
+            let time = record.time_column();
+            let columns = choose_columns(
+                &header,
+                time,
+                &|key| record.column(key),
+                args.columns.as_deref(),
+            )?;
+            let streamed = args.welch.stream(&mut *record, &columns)?;
+            let matrix = streamed
+                .accumulator
+                .finish()
+                .with_context(|| format!("{}", header.source))?;
+            let names = columns.iter().map(|&c| header.names[c].clone()).collect();
+            let header = RecordInfo { names, ..header };
+            let channels = (0..columns.len()).collect();
+            (header, matrix, channels)
+        }
+    };
+    let source = &header.source;
     let fs = matrix.settings().fs;
-    let names: Vec<&str> = columns.iter().map(|&c| header.names[c].as_str()).collect();
+    let names: Vec<&str> = channels.iter().map(|&c| header.names[c].as_str()).collect();
     let to_stdout = crate::output::is_stdout(&args.output_file);
     let path = &args.output_file;
     write_atomically(path, |out| {
-        write_spectra(&matrix, &names, out)
+        write_spectra(&matrix, &channels, &names, out)
             .with_context(|| format!("{}: cannot write output file", path.display()))
     })?;
     let settings = matrix.settings();
@@ -353,6 +396,7 @@ pub fn run(args: SpectraArgs) -> Result<()> {
 /// before Y.
 pub fn write_spectra(
     matrix: &spectral::SpectralMatrix,
+    channels: &[usize],
     names: &[&str],
     out: &mut dyn Write,
 ) -> Result<()> {
@@ -376,11 +420,11 @@ pub fn write_spectra(
         push_float(&mut line, f);
         for i in 0..p {
             line.push(',');
-            push_float(&mut line, matrix.get(k, i, i).re);
+            push_float(&mut line, matrix.get(k, channels[i], channels[i]).re);
         }
         for i in 0..p {
             for j in i + 1..p {
-                let value = matrix.get(k, i, j);
+                let value = matrix.get(k, channels[i], channels[j]);
                 line.push(',');
                 push_float(&mut line, value.re);
                 line.push(',');

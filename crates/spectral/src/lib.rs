@@ -74,6 +74,7 @@ mod miso;
 pub mod order;
 mod principal;
 mod products;
+pub mod state_file;
 pub mod stats;
 pub mod table;
 mod welch;

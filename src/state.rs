@@ -1,0 +1,270 @@
+//! `spectral accumulate` and `spectral merge`: Welch sums of many recordings in one state
+//! file, and the reading of a state where a recording is expected.
+//!
+//! Welch sums are additive: a test campaign is one state per file (each file's segments
+//! its own, none spanning two files), merged in the order given. `spectral coherence STATE`
+//! and `spectral spectra STATE` analyse the merged sums as they would a recording; the
+//! options that would change the sums (segment length, window, detrend…) come from the
+//! state.
+
+use crate::formats::{self, InputOptions};
+use crate::output::write_atomically;
+use crate::spectra::{choose_columns, WelchOptions};
+use anyhow::{bail, Context, Result};
+use clap::Args;
+use records::{RecordInfo, Source};
+use spectral::state_file::StateFile;
+use spectral::{SpectralMatrix, WelchAccumulator};
+use std::io::Read;
+use std::path::{Path, PathBuf};
+
+/// Options of `spectral accumulate`.
+#[derive(Args, Debug)]
+#[command(after_help = "\
+Each file is streamed through the Welch estimator on its own (its segments never span two \
+files) and the sums are merged in the order given; every file must have the chosen columns \
+under the same names and, to 1e-9 relative, the same sampling rate. The state (-o) holds the \
+sums, the column names and the file names; `spectral coherence STATE` and `spectral spectra \
+STATE` analyse it as a recording, and `spectral merge` joins states.")]
+pub struct AccumulateArgs {
+    /// Recordings (any format `spectral coherence` reads).
+    #[arg(required = true)]
+    pub files: Vec<PathBuf>,
+
+    /// Columns to keep (names or 1-based indices) [default: every column but the time
+    /// column].
+    #[arg(long, value_delimiter = ',', value_name = "A,B,...")]
+    pub columns: Option<Vec<String>>,
+
+    /// Welch options.
+    #[command(flatten)]
+    pub welch: WelchOptions,
+
+    /// Input format options.
+    #[command(flatten)]
+    pub input: InputOptions,
+
+    /// The state file to write.
+    #[arg(short = 'o', long = "output-file", value_name = "STATE")]
+    pub output_file: PathBuf,
+}
+
+/// Options of `spectral merge`.
+#[derive(Args, Debug)]
+pub struct MergeArgs {
+    /// State files (from `spectral accumulate` or `spectral merge`), merged in this order.
+    #[arg(required = true)]
+    pub states: Vec<PathBuf>,
+
+    /// The merged state file to write.
+    #[arg(short = 'o', long = "output-file", value_name = "STATE")]
+    pub output_file: PathBuf,
+}
+
+/// Run `spectral accumulate`.
+pub fn accumulate(args: AccumulateArgs) -> Result<()> {
+    check_outputs(&args.files, &args.output_file)?;
+    let mut merged: Option<(WelchAccumulator, Vec<String>)> = None;
+    for file in &args.files {
+        let mut record = formats::open(file, &args.input, args.welch.fs)?;
+        let header = record.info();
+        args.welch.check_rate(&*record)?;
+        let time = record.time_column();
+        let columns = choose_columns(
+            &header,
+            time,
+            &|key| record.column(key),
+            args.columns.as_deref(),
+        )?;
+        let names: Vec<String> = columns.iter().map(|&c| header.names[c].clone()).collect();
+        let streamed = args.welch.stream(&mut *record, &columns)?;
+        merged = Some(match merged {
+            None => (streamed.accumulator, names),
+            Some((mut accumulator, first)) => {
+                if names != first {
+                    bail!(
+                        "{}: columns {} differ from the first file's {}: give --columns",
+                        header.source,
+                        names.join(", "),
+                        first.join(", ")
+                    );
+                }
+                accumulator
+                    .merge(streamed.accumulator)
+                    .with_context(|| format!("{}", header.source))?;
+                (accumulator, first)
+            }
+        });
+    }
+    let (accumulator, names) = merged.expect("clap requires one file at least");
+    let file = StateFile {
+        names,
+        records: args.files.iter().map(|f| f.display().to_string()).collect(),
+        state: accumulator.state(),
+    };
+    write_state(&args.output_file, &file)?;
+    let summary = format!(
+        "{}: {} files, {} channels, {} segments of {} samples, fs {} Hz\n",
+        args.output_file.display(),
+        file.records.len(),
+        file.names.len(),
+        file.state.segments(),
+        accumulator.settings().nperseg,
+        file.state.fs()
+    );
+    crate::sink::summary(crate::output::is_stdout(&args.output_file), &summary)
+}
+
+/// Run `spectral merge`.
+pub fn merge(args: MergeArgs) -> Result<()> {
+    check_outputs(&args.states, &args.output_file)?;
+    let mut merged: Option<(WelchAccumulator, StateFile)> = None;
+    for path in &args.states {
+        let file = read_state(path)?.with_context(|| {
+            format!(
+                "{}: not a state file of spectral accumulate",
+                path.display()
+            )
+        })?;
+        let accumulator = file
+            .state
+            .clone()
+            .into_accumulator()
+            .with_context(|| format!("{}", path.display()))?;
+        merged = Some(match merged {
+            None => (accumulator, file),
+            Some((mut total, mut first)) => {
+                if file.names != first.names {
+                    bail!(
+                        "{}: channels {} differ from the first state's {}",
+                        path.display(),
+                        file.names.join(", "),
+                        first.names.join(", ")
+                    );
+                }
+                total
+                    .merge(accumulator)
+                    .with_context(|| format!("{}", path.display()))?;
+                first.records.extend(file.records);
+                (total, first)
+            }
+        });
+    }
+    let (total, mut file) = merged.expect("clap requires one state at least");
+    file.state = total.state();
+    write_state(&args.output_file, &file)?;
+    let summary = format!(
+        "{}: {} records, {} channels, {} segments\n",
+        args.output_file.display(),
+        file.records.len(),
+        file.names.len(),
+        file.state.segments()
+    );
+    crate::sink::summary(crate::output::is_stdout(&args.output_file), &summary)
+}
+
+/// Refuse an output that is one of the inputs, before any work.
+fn check_outputs(inputs: &[PathBuf], output: &Path) -> Result<()> {
+    crate::output::check_output_path(output)?;
+    let inputs: Vec<(&str, &Path)> = inputs.iter().map(|p| ("input", p.as_path())).collect();
+    crate::output::check_distinct(&inputs, &[("-o", output)])
+}
+
+fn write_state(path: &Path, file: &StateFile) -> Result<()> {
+    let bytes = file.to_bytes();
+    write_atomically(path, |out| {
+        out.write_all(&bytes)
+            .with_context(|| format!("{}: cannot write", path.display()))
+    })
+}
+
+/// The state in `path`, if the file is one (it starts with the state signature); `None` for
+/// anything else (a recording), and for standard input.
+pub fn read_state(path: &Path) -> Result<Option<StateFile>> {
+    if path == Path::new("-") {
+        return Ok(None);
+    }
+    let mut start = [0u8; 8];
+    let Ok(mut file) = std::fs::File::open(path) else {
+        return Ok(None);
+    };
+    if file.read_exact(&mut start).is_err() || !StateFile::is_state_file(&start) {
+        return Ok(None);
+    }
+    let bytes = std::fs::read(path).with_context(|| format!("{}: cannot read", path.display()))?;
+    let state = StateFile::from_bytes(&bytes)
+        .with_context(|| format!("{}: corrupt state", path.display()))?;
+    Ok(Some(state))
+}
+
+/// A state analysed as a recording: its matrix, and the record as the reports name it.
+pub struct StateRecord {
+    /// Source (the state file), channel names, and the samples accumulated.
+    pub header: RecordInfo,
+    /// The averaged spectral matrix.
+    pub matrix: SpectralMatrix,
+}
+
+/// Finish `file` (read from `path`), refusing options that would have changed its sums.
+pub fn finish_state(
+    path: &Path,
+    file: StateFile,
+    welch: &WelchOptions,
+    input: &InputOptions,
+) -> Result<StateRecord> {
+    let source = Source::new(path);
+    if !input.definitions()?.is_empty() {
+        bail!("{source}: a state holds finished Welch sums: derived channels must be given to spectral accumulate");
+    }
+    let plan = file.state.plan().with_context(|| format!("{source}"))?;
+    let settings = plan.settings();
+    let defaults = WelchOptions::defaults();
+    let mut differ = Vec::new();
+    if welch.nperseg != defaults.nperseg && welch.nperseg != settings.nperseg {
+        differ.push(format!(
+            "--nperseg {} (the state's is {})",
+            welch.nperseg, settings.nperseg
+        ));
+    }
+    if welch.window != defaults.window && welch.window.parse().ok() != Some(settings.window_kind) {
+        differ.push(format!(
+            "--window {} (the state's is {})",
+            welch.window, settings.window_kind
+        ));
+    }
+    if let Some(nfft) = welch.nfft.filter(|&n| n != settings.nfft) {
+        differ.push(format!("--nfft {nfft} (the state's is {})", settings.nfft));
+    }
+    if let Some(noverlap) = welch.noverlap.filter(|&n| n != settings.noverlap) {
+        differ.push(format!(
+            "--noverlap {noverlap} (the state's is {})",
+            settings.noverlap
+        ));
+    }
+    if let Some(fs) = welch
+        .fs
+        .filter(|&fs| (fs - settings.fs).abs() > 1e-3 * settings.fs)
+    {
+        differ.push(format!("--fs {fs} (the state's is {})", settings.fs));
+    }
+    if !differ.is_empty() {
+        bail!(
+            "{source}: the state's Welch sums were made with other settings: {}; leave these options out",
+            differ.join(", ")
+        );
+    }
+    let rows = file.state.samples();
+    let accumulator = file
+        .state
+        .into_accumulator()
+        .with_context(|| format!("{source}"))?;
+    let matrix = accumulator.finish().with_context(|| format!("{source}"))?;
+    Ok(StateRecord {
+        header: RecordInfo {
+            source,
+            names: file.names,
+            rows: rows as usize,
+        },
+        matrix,
+    })
+}
