@@ -418,9 +418,9 @@ pub fn write_spectra(
     for (k, &f) in matrix.frequencies().iter().enumerate() {
         line.clear();
         push_float(&mut line, f);
-        for i in 0..p {
+        for &c in channels {
             line.push(',');
-            push_float(&mut line, matrix.get(k, channels[i], channels[i]).re);
+            push_float(&mut line, matrix.get(k, c, c).re);
         }
         for i in 0..p {
             for j in i + 1..p {
