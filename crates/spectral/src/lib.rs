@@ -32,6 +32,7 @@
 mod error;
 mod miso;
 mod products;
+mod soa;
 pub mod stats;
 mod welch;
 pub mod window;

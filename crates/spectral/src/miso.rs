@@ -30,6 +30,8 @@
 //! partial coherence and FRF are NaN at that bin, it takes no part in later conditioning
 //! (`L = 0`, coherent output 0), and the bin is counted in [`MisoWarnings`].
 
+use crate::products::Isa;
+use crate::soa::{Stripe, LANES};
 use crate::{SpectralError, SpectralMatrix};
 use num_complex::Complex64;
 use rayon::prelude::*;
@@ -145,14 +147,60 @@ impl Miso {
                 got: matrix.segments(),
             });
         }
+        Ok(Miso::analyse_with(matrix, inputs, output, Isa::detect()))
+    }
+
+    /// [`Miso::analyse`] of checked arguments with the instruction set `isa`.
+    ///
+    /// Bins are independent: fixed ranges of them are conditioned in parallel, each straight
+    /// into its part of the full-length vectors, in stripes of [`LANES`] bins (the last one
+    /// filled up with copies of the range's last bin, whose results are dropped). Each bin's
+    /// arithmetic is the same whatever the thread count and the instruction set, and the
+    /// counts of the warnings are sums.
+    pub(crate) fn analyse_with(
+        matrix: &SpectralMatrix,
+        inputs: &[usize],
+        output: usize,
+        isa: Isa,
+    ) -> Miso {
+        let q = inputs.len();
         let order: Vec<usize> = inputs.iter().copied().chain([output]).collect();
-        // Bins are independent: fixed ranges of them are conditioned in parallel, each
-        // straight into its part of the full-length vectors. Each bin's arithmetic is the
-        // same whatever the thread count, and the counts of the warnings are sums.
         let mut result = Miso::empty(matrix, inputs, output);
         let warnings = result
             .tasks()
             .into_par_iter()
+            .map(|mut task| {
+                let mut stripe = Stripe::new(q + 1);
+                let bins = task.output_psd.len();
+                for start in (0..bins).step_by(LANES) {
+                    let used = LANES.min(bins - start);
+                    for lane in 0..LANES {
+                        let bin = task.first_bin + start + lane.min(used - 1);
+                        stripe.load(lane, matrix.matrix(bin), matrix.channels(), &order);
+                    }
+                    task.condition_stripe(start, used, &mut stripe, isa);
+                }
+                task.warnings
+            })
+            .reduce(|| MisoWarnings::none(q), MisoWarnings::add);
+        result.warnings = warnings;
+        result
+    }
+
+    /// [`Miso::analyse_with`] one bin at a time in scalar complex arithmetic: the reference
+    /// the stripes are checked against.
+    #[cfg(test)]
+    pub(crate) fn analyse_per_bin(
+        matrix: &SpectralMatrix,
+        inputs: &[usize],
+        output: usize,
+    ) -> Miso {
+        let q = inputs.len();
+        let order: Vec<usize> = inputs.iter().copied().chain([output]).collect();
+        let mut result = Miso::empty(matrix, inputs, output);
+        let warnings = result
+            .tasks()
+            .into_iter()
             .map(|mut task| {
                 let mut scratch = BinScratch::new(q + 1);
                 for local in 0..task.output_psd.len() {
@@ -165,9 +213,9 @@ impl Miso {
                 }
                 task.warnings
             })
-            .reduce(|| MisoWarnings::none(q), MisoWarnings::add);
+            .fold(MisoWarnings::none(q), MisoWarnings::add);
         result.warnings = warnings;
-        Ok(result)
+        result
     }
 
     /// A result for the bins of `matrix`, to be filled in.
@@ -262,7 +310,93 @@ struct Task<'a> {
 }
 
 impl Task<'_> {
-    /// Condition the bin at `k` within the task, loaded into `s`.
+    /// Condition the `used` bins from `start` within the task, loaded into the first `used`
+    /// lanes of `s`.
+    fn condition_stripe(&mut self, start: usize, used: usize, s: &mut Stripe, isa: Isa) {
+        let q = self.ordinary.len();
+        s.eliminate(isa);
+        let mut singular = [false; LANES];
+        for (lane, singular) in singular.iter_mut().enumerate().take(used) {
+            let k = start + lane;
+            let output_psd = s.original(q, q, lane).re;
+            self.output_psd[k] = output_psd;
+            for i in 0..q {
+                let input_psd = s.original(i, i, lane).re;
+                let denominator = input_psd * output_psd;
+                self.ordinary[i][k] = if denominator > 0.0 {
+                    let value = s.original(i, q, lane).norm_sqr() / denominator;
+                    self.warnings.round_coherence(value)
+                } else {
+                    self.warnings.undefined_ordinary_bins[i] += 1;
+                    f64::NAN
+                };
+            }
+            if output_psd <= 0.0 {
+                self.warnings.zero_output_bins += 1;
+            }
+            for r in 0..q {
+                let pivot = s.pivot[r][lane];
+                let remaining_output = s.remaining_output[r][lane];
+                self.conditioned_input_psd[r][k] = pivot;
+                self.conditioned_output_psd[r][k] = remaining_output;
+                if s.degenerate[r][lane] {
+                    self.warnings.degenerate_input_bins[r] += 1;
+                    self.partial[r][k] = f64::NAN;
+                    self.conditioned_frf[r][k] = Complex64::new(f64::NAN, f64::NAN);
+                    self.coherent_output_psd[r][k] = 0.0;
+                    *singular = true;
+                    continue;
+                }
+                let cross = s.cross[r][lane];
+                self.conditioned_frf[r][k] = cross / pivot;
+                self.coherent_output_psd[r][k] = cross.norm_sqr() / pivot;
+                if remaining_output <= DEGENERATE_RELATIVE * output_psd {
+                    self.partial[r][k] = f64::NAN;
+                } else {
+                    let value = cross.norm_sqr() / (pivot * remaining_output);
+                    self.partial[r][k] = self.warnings.round_coherence(value);
+                }
+            }
+            let noise = s.noise[lane];
+            if output_psd <= 0.0 {
+                self.noise_psd[k] = 0.0;
+                self.multiple[k] = f64::NAN;
+                *singular = true;
+            } else if noise <= DEGENERATE_RELATIVE * output_psd {
+                self.warnings.noise_free_output_bins += 1;
+                self.noise_psd[k] = 0.0;
+                self.multiple[k] = 1.0;
+                *singular = true;
+            } else {
+                self.noise_psd[k] = noise;
+                self.multiple[k] = 1.0 - noise / output_psd;
+            }
+        }
+        let inverted = if singular[..used].iter().all(|&s| s) {
+            [false; LANES]
+        } else {
+            s.invert(isa)
+        };
+        for lane in 0..used {
+            let k = start + lane;
+            if singular[lane] || !inverted[lane] {
+                self.warnings.singular_bins += 1;
+                for i in 0..q {
+                    self.partial_all_others[i][k] = f64::NAN;
+                }
+            } else {
+                let g_yy = s.inverse(q, q, lane).re;
+                for i in 0..q {
+                    let value =
+                        s.inverse(i, q, lane).norm_sqr() / (s.inverse(i, i, lane).re * g_yy);
+                    self.partial_all_others[i][k] = self.warnings.round_coherence(value);
+                }
+            }
+        }
+    }
+
+    /// Condition the bin at `k` within the task, loaded into `s`, one bin at a time.
+    #[cfg(test)]
     fn condition_bin(&mut self, k: usize, s: &mut BinScratch) {
         let q = self.ordinary.len();
         let n = q + 1;
@@ -390,6 +524,7 @@ impl MisoWarnings {
 }
 
 /// Per-bin buffers, made once per analysis.
+#[cfg(test)]
 struct BinScratch {
     n: usize,
     original: Vec<Complex64>,
@@ -398,6 +533,7 @@ struct BinScratch {
     augmented: Vec<Complex64>,
 }
 
+#[cfg(test)]
 impl BinScratch {
     fn new(n: usize) -> Self {
         let zero = Complex64::new(0.0, 0.0);
@@ -449,7 +585,8 @@ impl BinScratch {
 ///
 /// Magnitudes are compared squared, `|p|² ≤ DEGENERATE_RELATIVE²·max |a_ii|²`, which picks
 /// the same pivots without a `hypot` per candidate (a fifth of the conditioning's time).
-pub(crate) fn invert_into(
+#[cfg(test)]
+fn invert_into(
     matrix: &[Complex64],
     n: usize,
     augmented: &mut [Complex64],
@@ -512,4 +649,274 @@ pub(crate) fn invert_into(
         }
     }
     true
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::WelchConfig;
+
+    /// Seeded uniform noise in [−0.5, 0.5).
+    fn noise(state: &mut u64) -> f64 {
+        *state = state
+            .wrapping_mul(6_364_136_223_846_793_005)
+            .wrapping_add(1_442_695_040_888_963_407);
+        (*state >> 11) as f64 / (1u64 << 53) as f64 - 0.5
+    }
+
+    /// `channels` records of `len` samples, each white noise plus `mix` times the previous
+    /// record (correlated inputs, the matrix increasingly ill-conditioned with `mix`).
+    fn records(channels: usize, len: usize, mix: f64, seed: u64) -> Vec<Vec<f64>> {
+        let mut state = seed;
+        let mut out: Vec<Vec<f64>> = Vec::with_capacity(channels);
+        for c in 0..channels {
+            let mut x: Vec<f64> = (0..len).map(|_| noise(&mut state)).collect();
+            if c > 0 {
+                for (v, p) in x.iter_mut().zip(&out[c - 1]) {
+                    *v += mix * p;
+                }
+            }
+            out.push(x);
+        }
+        out
+    }
+
+    fn spectral_matrix(data: &[Vec<f64>], nperseg: usize) -> SpectralMatrix {
+        let channels: Vec<&[f64]> = data.iter().map(Vec::as_slice).collect();
+        WelchConfig::new(1.0, nperseg)
+            .build()
+            .unwrap()
+            .spectral_matrix(&channels)
+            .unwrap()
+    }
+
+    fn same_bits(a: &[f64], b: &[f64], what: &str) {
+        assert_eq!(a.len(), b.len(), "{what}");
+        for (k, (x, y)) in a.iter().zip(b).enumerate() {
+            assert_eq!(x.to_bits(), y.to_bits(), "{what}, bin {k}: {x} against {y}");
+        }
+    }
+
+    /// Every output of `a` has the bits of the same output of `b`.
+    fn assert_identical(a: &Miso, b: &Miso, what: &str) {
+        same_bits(&a.output_psd, &b.output_psd, what);
+        same_bits(&a.multiple, &b.multiple, what);
+        same_bits(&a.noise_psd, &b.noise_psd, what);
+        for i in 0..a.inputs() {
+            let w = format!("{what}, input {i}");
+            same_bits(&a.ordinary[i], &b.ordinary[i], &w);
+            same_bits(&a.partial[i], &b.partial[i], &w);
+            same_bits(&a.partial_all_others[i], &b.partial_all_others[i], &w);
+            same_bits(&a.conditioned_input_psd[i], &b.conditioned_input_psd[i], &w);
+            same_bits(
+                &a.conditioned_output_psd[i],
+                &b.conditioned_output_psd[i],
+                &w,
+            );
+            same_bits(&a.coherent_output_psd[i], &b.coherent_output_psd[i], &w);
+            let re = |m: &Miso| {
+                m.conditioned_frf[i]
+                    .iter()
+                    .map(|v| v.re)
+                    .collect::<Vec<_>>()
+            };
+            let im = |m: &Miso| {
+                m.conditioned_frf[i]
+                    .iter()
+                    .map(|v| v.im)
+                    .collect::<Vec<_>>()
+            };
+            same_bits(&re(a), &re(b), &w);
+            same_bits(&im(a), &im(b), &w);
+        }
+        assert_eq!(a.warnings, b.warnings, "{what}");
+    }
+
+    /// Stripes of every instruction set against one bin at a time, on `g`.
+    fn check(g: &SpectralMatrix, inputs: &[usize], output: usize, what: &str) -> MisoWarnings {
+        let reference = Miso::analyse_per_bin(g, inputs, output);
+        let isas = Isa::available();
+        assert!(isas.contains(&Isa::detect()));
+        for isa in isas {
+            let stripes = Miso::analyse_with(g, inputs, output, isa);
+            assert_identical(&stripes, &reference, &format!("{what}, {isa:?}"));
+        }
+        reference.warnings
+    }
+
+    #[test]
+    fn stripes_equal_one_bin_at_a_time_bit_for_bit_at_64_channels() {
+        // 257 bins: three tasks, the last one a part stripe of one bin; 70 segments.
+        let data = records(64, 256 * 71, 0.9, 3);
+        let g = spectral_matrix(&data, 512);
+        let inputs: Vec<usize> = (0..63).collect();
+        let warnings = check(&g, &inputs, 63, "64 channels");
+        assert_eq!(warnings.singular_bins, 0, "{warnings:?}");
+        // Another order and output: the matrix is taken apart by `order`.
+        let inputs: Vec<usize> = (1..64).rev().collect();
+        check(&g, &inputs, 0, "64 channels reversed");
+    }
+
+    #[test]
+    fn stripes_equal_one_bin_at_a_time_bit_for_bit_for_few_inputs() {
+        for (channels, nperseg) in [(2, 16), (3, 64), (5, 128), (17, 64)] {
+            let data = records(channels, 40 * nperseg, 0.5, channels as u64);
+            let g = spectral_matrix(&data, nperseg);
+            let inputs: Vec<usize> = (0..channels - 1).collect();
+            check(&g, &inputs, channels - 1, &format!("{channels} channels"));
+        }
+    }
+
+    #[test]
+    fn stripes_equal_one_bin_at_a_time_bit_for_bit_where_bins_are_degenerate() {
+        let len = 64 * 40;
+        let mut data = records(4, len, 0.3, 17);
+        // An input that is a combination of earlier ones, a zero input, a noise-free output
+        // and a zero output.
+        let combination: Vec<f64> = data[0]
+            .iter()
+            .zip(&data[1])
+            .map(|(a, b)| a - 2.0 * b)
+            .collect();
+        let noise_free: Vec<f64> = data[0]
+            .iter()
+            .zip(&data[2])
+            .map(|(a, b)| 0.5 * a + b)
+            .collect();
+        data.push(combination);
+        data.push(vec![0.0; len]);
+        data.push(noise_free);
+        data.push(vec![0.0; len]);
+        let g = spectral_matrix(&data, 64);
+        let w = check(&g, &[0, 1, 4, 2, 3], 3, "combination input");
+        assert!(w.degenerate_input_bins[2] > 0, "{w:?}");
+        let w = check(&g, &[0, 5, 1], 2, "zero input");
+        assert!(w.undefined_ordinary_bins[1] > 0, "{w:?}");
+        let w = check(&g, &[0, 1, 2], 6, "noise-free output");
+        assert!(w.noise_free_output_bins > 0, "{w:?}");
+        let w = check(&g, &[0, 1, 2], 7, "zero output");
+        assert!(w.zero_output_bins > 0, "{w:?}");
+    }
+
+    /// Equal bits, or both zero (of either sign).
+    fn equal(a: Complex64, b: Complex64) -> bool {
+        let same = |x: f64, y: f64| x.to_bits() == y.to_bits() || (x == 0.0 && y == 0.0);
+        same(a.re, b.re) && same(a.im, b.im)
+    }
+
+    /// The kernels on hand-made Hermitian matrices that take the other branches: exact zero
+    /// factors (block-diagonal lanes), row exchanges, a singular lane among regular ones.
+    #[test]
+    fn kernels_equal_one_bin_at_a_time_on_structured_matrices() {
+        let n = 6;
+        let mut state = 5u64;
+        let mut lanes: Vec<Vec<Complex64>> = Vec::new();
+        for lane in 0..LANES {
+            // B·Bᴴ with B random, then per lane a structure.
+            let b: Vec<Complex64> = (0..n * n)
+                .map(|_| Complex64::new(noise(&mut state), noise(&mut state)))
+                .collect();
+            let mut m = vec![Complex64::new(0.0, 0.0); n * n];
+            for i in 0..n {
+                for j in 0..n {
+                    let mut sum = Complex64::new(0.0, 0.0);
+                    for k in 0..n {
+                        sum += b[i * n + k] * b[j * n + k].conj();
+                    }
+                    m[i * n + j] = sum;
+                }
+            }
+            for i in 0..n {
+                m[i * n + i].im = 0.0;
+                for j in 0..i {
+                    m[i * n + j] = m[j * n + i].conj();
+                }
+            }
+            match lane % 4 {
+                // Block-diagonal: zero factors in both eliminations.
+                1 => {
+                    for i in 0..n {
+                        for j in 0..n {
+                            if (i < 3) != (j < 3) {
+                                m[i * n + j] = Complex64::new(0.0, 0.0);
+                            }
+                        }
+                    }
+                }
+                // Small diagonal: Gauss–Jordan exchanges rows.
+                2 => {
+                    for i in 0..n {
+                        m[i * n + i].re *= 0.2;
+                        m[i * n + i].re += 1e-3;
+                    }
+                    for i in 0..n {
+                        for j in 0..n {
+                            if i != j {
+                                m[i * n + j] *= 0.9 - 0.1 * (i + j) as f64;
+                            }
+                        }
+                    }
+                }
+                // Two equal rows and columns: singular, an input degenerate.
+                3 => {
+                    for j in 0..n {
+                        m[2 * n + j] = m[n + j];
+                    }
+                    for i in 0..n {
+                        m[i * n + 2] = m[i * n + 1];
+                    }
+                }
+                _ => {}
+            }
+            lanes.push(m);
+        }
+        let order: Vec<usize> = (0..n).collect();
+        for isa in Isa::available() {
+            let mut stripe = Stripe::new(n);
+            for (lane, m) in lanes.iter().enumerate() {
+                stripe.load(lane, m, n, &order);
+            }
+            stripe.eliminate(isa);
+            let inverted = stripe.invert(isa);
+            for (lane, m) in lanes.iter().enumerate() {
+                let mut scratch = BinScratch::new(n);
+                scratch.load(m, n, &order);
+                // The elimination, as `condition_bin` does it.
+                let a = &mut scratch.work;
+                for r in 0..n - 1 {
+                    let pivot = a[r * n + r].re;
+                    assert_eq!(pivot.to_bits(), stripe.pivot[r][lane].to_bits());
+                    assert!(equal(a[r * n + n - 1], stripe.cross[r][lane]));
+                    let degenerate = pivot <= DEGENERATE_RELATIVE * scratch.original[r * n + r].re;
+                    assert_eq!(
+                        degenerate, stripe.degenerate[r][lane],
+                        "{isa:?} lane {lane}"
+                    );
+                    if degenerate {
+                        continue;
+                    }
+                    let inverse_pivot = 1.0 / pivot;
+                    for j in r + 1..n {
+                        let l_rj = a[r * n + j] * inverse_pivot;
+                        for i in r + 1..n {
+                            let g_ir = a[i * n + r];
+                            a[i * n + j] -= l_rj * g_ir;
+                        }
+                    }
+                }
+                assert_eq!(a[n * n - 1].re.to_bits(), stripe.noise[lane].to_bits());
+                let ok = scratch.invert();
+                assert_eq!(ok, inverted[lane], "{isa:?} lane {lane}");
+                assert_eq!(ok, lane % 4 != 3, "{isa:?} lane {lane}");
+                if ok {
+                    for i in 0..n {
+                        for j in 0..n {
+                            let (x, y) = (stripe.inverse(i, j, lane), scratch.inverse[i * n + j]);
+                            assert!(equal(x, y), "{isa:?} lane {lane} ({i}, {j}): {x} {y}");
+                        }
+                    }
+                }
+            }
+        }
+    }
 }

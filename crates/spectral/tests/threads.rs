@@ -143,3 +143,44 @@ fn conditioning_is_identical_for_1_to_3_threads() {
         assert_eq!(other.warnings, reference.warnings);
     }
 }
+
+#[test]
+fn conditioning_of_many_inputs_is_identical_for_1_to_3_threads() {
+    // 23 inputs and an output, 257 bins: three parallel tasks, the last a part stripe.
+    let mut channels = noise(24, 256 * 41, 21);
+    for c in 1..24 {
+        let (before, rest) = channels.split_at_mut(c);
+        for (v, p) in rest[0].iter_mut().zip(&before[c - 1]) {
+            *v += 0.8 * p;
+        }
+    }
+    let slices: Vec<&[f64]> = channels.iter().map(|c| c.as_slice()).collect();
+    let matrix = WelchConfig::new(1.0, 512)
+        .build()
+        .unwrap()
+        .spectral_matrix(&slices)
+        .unwrap();
+    let inputs: Vec<usize> = (0..23).collect();
+    let bits = |m: &Miso| -> Vec<u64> {
+        let mut all: Vec<f64> = Vec::new();
+        for i in 0..23 {
+            all.extend(&m.ordinary[i]);
+            all.extend(&m.partial[i]);
+            all.extend(&m.partial_all_others[i]);
+            all.extend(&m.conditioned_input_psd[i]);
+            all.extend(&m.conditioned_output_psd[i]);
+            all.extend(&m.coherent_output_psd[i]);
+            all.extend(m.conditioned_frf[i].iter().flat_map(|v| [v.re, v.im]));
+        }
+        all.extend(&m.multiple);
+        all.extend(&m.noise_psd);
+        all.iter().map(|v| v.to_bits()).collect()
+    };
+    let reference = in_pool(1, || Miso::analyse(&matrix, &inputs, 23).unwrap());
+    assert_eq!(reference.warnings.singular_bins, 0);
+    for threads in 2..=3 {
+        let other = in_pool(threads, || Miso::analyse(&matrix, &inputs, 23).unwrap());
+        assert_eq!(bits(&other), bits(&reference), "{threads} threads");
+        assert_eq!(other.warnings, reference.warnings, "{threads} threads");
+    }
+}
