@@ -42,8 +42,14 @@ pub struct CoherenceArgs {
     pub inputs: Option<Vec<String>>,
 
     /// Output column (name or 1-based index) [default: the last column].
-    #[arg(long, value_name = "Y")]
+    #[arg(long, value_name = "Y", conflicts_with = "outputs")]
     pub output: Option<String>,
+
+    /// Several outputs, each analysed against the same inputs from one spectral matrix (one
+    /// pass over the data); -o is then a directory receiving <output>.csv for each, the same
+    /// bytes as a run with --output <output>; the summary and --json carry every output.
+    #[arg(long, value_delimiter = ',', value_name = "Y1,Y2,...")]
+    pub outputs: Option<Vec<String>>,
 
     /// Welch options.
     #[command(flatten)]
@@ -150,52 +156,103 @@ pub fn run(args: CoherenceArgs) -> Result<()> {
         .filter_map(|(option, path)| Some((*option, path.as_deref()?)))
         .collect();
     crate::output::check_distinct(&[("input", &args.file)], &named)?;
-    let (table, analysis) = match crate::state::read_state(&args.file)? {
+    if args.outputs.is_some() && args.plot.is_some() {
+        bail!("--plot draws one output: use --output, or leave --plot out with --outputs");
+    }
+    let (table, analyses) = match crate::state::read_state(&args.file)? {
         Some(file) => analyse_state(file, &args)?,
         None => {
             let mut record = formats::open(&args.file, &args.input, args.welch.fs)?;
             analyse(&mut *record, &args)?
         }
     };
-    let band = parse_band(args.band.as_deref(), analysis.matrix.settings().fs)?;
-    let reliability = Reliability::compute(&analysis.miso, analysis.matrix.settings(), args.level)
-        .context("--level")?;
     let to_stdout = args
         .output_file
         .as_deref()
         .is_some_and(crate::output::is_stdout);
+    let mut reports = Vec::with_capacity(analyses.len());
+    for analysis in &analyses {
+        let band = parse_band(args.band.as_deref(), analysis.matrix.settings().fs)?;
+        let reliability =
+            Reliability::compute(&analysis.miso, analysis.matrix.settings(), args.level)
+                .context("--level")?;
+        reports.push((band, reliability));
+    }
     if let Some(path) = &args.output_file {
-        write_atomically(path, |out| write_csv(&analysis, &reliability, out))?;
+        if args.outputs.is_some() {
+            write_directory(path, &analyses, &reports)?;
+        } else {
+            write_atomically(path, |out| write_csv(&analyses[0], &reports[0].1, out))?;
+        }
     }
     if let Some(path) = &args.json {
         write_atomically(path, |out| {
-            write_json(&table, &analysis, &reliability, band, out)
+            if args.outputs.is_none() {
+                return write_json(&table, &analyses[0], &reports[0].1, reports[0].0, out);
+            }
+            // One document per output, in the order given, as a JSON array under "outputs".
+            out.write_all(b"{\"outputs\": [\n")?;
+            for (n, (analysis, (band, reliability))) in analyses.iter().zip(&reports).enumerate() {
+                if n > 0 {
+                    out.write_all(b",\n")?;
+                }
+                write_json(&table, analysis, reliability, *band, out)?;
+            }
+            out.write_all(b"]}\n")?;
+            Ok(())
         })?;
     }
     if let Some(path) = &args.plot {
-        crate::plot::coherence_plot(path, &analysis, args.log_frequency)?;
+        crate::plot::coherence_plot(path, &analyses[0], args.log_frequency)?;
     }
-    let summary = summary(&table, &analysis, &reliability, band);
-    crate::sink::summary(to_stdout, &summary)
+    let summaries: Vec<String> = analyses
+        .iter()
+        .zip(&reports)
+        .map(|(analysis, (band, reliability))| summary(&table, analysis, reliability, *band))
+        .collect();
+    crate::sink::summary(to_stdout, &summaries.join("\n"))
 }
 
-/// The inputs (in the order given) and the output of `args` among the channels `header`
+/// `-o DIR` with `--outputs`: `DIR/<output>.csv` for each output, the directory made if
+/// missing; each file complete or absent.
+fn write_directory(
+    directory: &std::path::Path,
+    analyses: &[Analysis],
+    reports: &[((f64, f64), Reliability)],
+) -> Result<()> {
+    if crate::output::is_stdout(directory) {
+        bail!("-o - cannot hold one CSV per output: give a directory with --outputs");
+    }
+    std::fs::create_dir_all(directory)
+        .with_context(|| format!("{}: cannot create the directory", directory.display()))?;
+    for (analysis, (_, reliability)) in analyses.iter().zip(reports) {
+        let path = directory.join(format!("{}.csv", analysis.output_name.replace('/', "_")));
+        write_atomically(&path, |out| write_csv(analysis, reliability, out))?;
+    }
+    Ok(())
+}
+
+/// The inputs (in the order given) and the outputs of `args` among the channels `header`
 /// names (`time`: the time column, never analysed), each resolved by `column`.
 pub fn choose_channels(
     header: &RecordInfo,
     time: Option<usize>,
     column: &dyn Fn(&str) -> records::Result<usize>,
     args: &CoherenceArgs,
-) -> Result<(Vec<usize>, usize)> {
+) -> Result<(Vec<usize>, Vec<usize>)> {
     let source = &header.source;
     let data_columns: Vec<usize> = (0..header.names.len())
         .filter(|&c| Some(c) != time)
         .collect();
-    let output = match &args.output {
-        Some(key) => column(key)?,
-        None => *data_columns
+    let outputs: Vec<usize> = match (&args.outputs, &args.output) {
+        (Some(keys), _) => keys
+            .iter()
+            .map(|key| column(key.trim()))
+            .collect::<records::Result<_>>()?,
+        (None, Some(key)) => vec![column(key)?],
+        (None, None) => vec![*data_columns
             .last()
-            .with_context(|| format!("{source}: no data column besides the time column"))?,
+            .with_context(|| format!("{source}: no data column besides the time column"))?],
     };
     let inputs: Vec<usize> = match &args.inputs {
         Some(keys) => keys
@@ -205,29 +262,30 @@ pub fn choose_channels(
         None => data_columns
             .iter()
             .copied()
-            .filter(|&c| c != output)
+            .filter(|c| !outputs.contains(c))
             .collect(),
     };
     if inputs.is_empty() {
         bail!("{source}: no input columns: the file needs at least one column besides the output");
     }
-    for &c in inputs.iter().chain([&output]) {
-        if Some(c) == time && (args.inputs.is_some() || args.output.is_some()) {
+    for &c in inputs.iter().chain(&outputs) {
+        if Some(c) == time {
             bail!(
                 "{source}: column '{}' is the time column and cannot be analysed",
                 header.names[c]
             );
         }
     }
-    for (position, &c) in inputs.iter().enumerate() {
-        if c == output || inputs[..position].contains(&c) {
+    let all: Vec<usize> = inputs.iter().chain(&outputs).copied().collect();
+    for (position, &c) in all.iter().enumerate() {
+        if all[..position].contains(&c) {
             bail!(
                 "{source}: column '{}' is used twice among the inputs and the output",
                 header.names[c]
             );
         }
     }
-    Ok((inputs, output))
+    Ok((inputs, outputs))
 }
 
 /// Resolve the columns, then stream the record through the estimator
@@ -236,13 +294,13 @@ pub fn choose_channels(
 pub fn analyse(
     record: &mut dyn RecordSource,
     args: &CoherenceArgs,
-) -> Result<(RecordInfo, Analysis)> {
+) -> Result<(RecordInfo, Vec<Analysis>)> {
     let header = record.info();
     let source = &header.source;
     args.welch.check_rate(record)?;
     let time = record.time_column();
-    let (inputs, output) = choose_channels(&header, time, &|key| record.column(key), args)?;
-    let order: Vec<usize> = inputs.iter().copied().chain([output]).collect();
+    let (inputs, outputs) = choose_channels(&header, time, &|key| record.column(key), args)?;
+    let order: Vec<usize> = inputs.iter().chain(&outputs).copied().collect();
     let streamed = args.welch.stream(record, &order)?;
     let rows = streamed.record.rows();
     let segments = streamed.welch.settings().segments_in(rows);
@@ -261,37 +319,46 @@ pub fn analyse(
         .with_context(|| format!("{source}"))?;
     let given: Vec<usize> = (0..inputs.len()).collect();
     let names: Vec<String> = order.iter().map(|&c| header.names[c].clone()).collect();
-    let analysis = conclude(
-        source,
-        matrix,
-        &names,
-        &given,
-        inputs.len(),
-        args,
-        streamed.warnings,
-    )?;
-    Ok((streamed.record, analysis))
+    let analyses = (0..outputs.len())
+        .map(|m| {
+            conclude(
+                source,
+                matrix.clone(),
+                &names,
+                &given,
+                inputs.len() + m,
+                args,
+                streamed.warnings.clone(),
+            )
+        })
+        .collect::<Result<_>>()?;
+    Ok((streamed.record, analyses))
 }
 
 /// The analysis of a state file of `spectral accumulate`, as of a recording.
 fn analyse_state(
     file: spectral::state_file::StateFile,
     args: &CoherenceArgs,
-) -> Result<(RecordInfo, Analysis)> {
+) -> Result<(RecordInfo, Vec<Analysis>)> {
     let state = crate::state::finish_state(&args.file, file, &args.welch, &args.input)?;
     let header = state.header;
     let column = |key: &str| records::resolve_column(&header.source, &header.names, key);
-    let (inputs, output) = choose_channels(&header, None, &column, args)?;
-    let analysis = conclude(
-        &header.source,
-        state.matrix,
-        &header.names,
-        &inputs,
-        output,
-        args,
-        Vec::new(),
-    )?;
-    Ok((header, analysis))
+    let (inputs, outputs) = choose_channels(&header, None, &column, args)?;
+    let analyses = outputs
+        .iter()
+        .map(|&output| {
+            conclude(
+                &header.source,
+                state.matrix.clone(),
+                &header.names,
+                &inputs,
+                output,
+                args,
+                Vec::new(),
+            )
+        })
+        .collect::<Result<_>>()?;
+    Ok((header, analyses))
 }
 
 /// The analysis of `matrix` (channels named `names`): the inputs `given` (matrix channels,

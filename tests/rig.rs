@@ -390,3 +390,78 @@ fn resampling_brings_two_rates_together_and_keeps_a_linear_systems_coherence() {
         assert!(mean >= 0.99, "--resample {rate}: mean coherence {mean}");
     }
 }
+
+#[test]
+fn several_outputs_from_one_pass_equal_single_output_runs() {
+    let dir = tempfile::tempdir().unwrap();
+    let file = data("rig/tdms/rig.tdms");
+    let file = file.to_str().unwrap();
+    let outputs = ["roll_rad", "torque_nm", "response_m"];
+    let run = spectral(
+        &[
+            "coherence",
+            file,
+            "--nperseg",
+            "512",
+            "--inputs",
+            "engine_n,road_m",
+            "--outputs",
+            &outputs.join(","),
+            "-o",
+            "each",
+            "--json",
+            "all.json",
+        ],
+        dir.path(),
+    );
+    assert!(run.status.success(), "{}", stderr(&run));
+    let summary = String::from_utf8_lossy(&run.stdout);
+    assert_eq!(
+        summary.matches("spectral coherence:").count(),
+        3,
+        "{summary}"
+    );
+    let value: serde_json::Value =
+        serde_json::from_slice(&std::fs::read(dir.path().join("all.json")).unwrap()).unwrap();
+    let listed: Vec<&str> = value["outputs"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|o| o["output"].as_str().unwrap())
+        .collect();
+    assert_eq!(listed, outputs);
+    for output in outputs {
+        let single = dir.path().join(format!("{output}.single.csv"));
+        let run = spectral(
+            &[
+                "coherence",
+                file,
+                "--nperseg",
+                "512",
+                "--inputs",
+                "engine_n,road_m",
+                "--output",
+                output,
+                "-o",
+                single.to_str().unwrap(),
+            ],
+            dir.path(),
+        );
+        assert!(run.status.success(), "{}", stderr(&run));
+        let one = std::fs::read(&single).unwrap();
+        let many = std::fs::read(dir.path().join("each").join(format!("{output}.csv"))).unwrap();
+        assert!(one == many, "{output}: --outputs differs from --output");
+    }
+    let run = spectral(
+        &[
+            "coherence",
+            file,
+            "--outputs",
+            "road_m",
+            "--output",
+            "roll_rad",
+        ],
+        dir.path(),
+    );
+    assert_eq!(run.status.code(), Some(2));
+}
