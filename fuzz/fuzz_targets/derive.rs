@@ -32,7 +32,9 @@ fuzz_target!(|bytes: &[u8]| {
         return;
     }
     match Derived::new(record(), &definitions, Some(100.0)) {
-        Ok(mut derived) => miso_fuzz::drain_source(&mut derived),
+        Ok(mut derived) => {
+            miso_fuzz::drain_source(&mut derived);
+        }
         Err(err) => {
             let length = err.expression.chars().count();
             assert!(err.position >= 1 && err.position <= length + 1, "{err}");
