@@ -16,11 +16,18 @@ fn record() -> Box<dyn RecordSource> {
     let mut text = String::from("x,y,z\n");
     for k in 0..64 {
         let t = f64::from(k) * 0.1;
-        text.push_str(&format!("{},{},{}\n", t.sin(), t.cos() - 0.5, f64::from(k % 5) - 2.0));
+        text.push_str(&format!(
+            "{},{},{}\n",
+            t.sin(),
+            t.cos() - 0.5,
+            f64::from(k % 5) - 2.0
+        ));
     }
     let reader = Box::new(std::io::Cursor::new(text.into_bytes()));
     let source = Source::new(Path::new("fuzz.csv"));
-    Box::new(CsvStream::from_reader_with(source, reader, CsvOptions::default()).expect("a valid CSV"))
+    Box::new(
+        CsvStream::from_reader_with(source, reader, CsvOptions::default()).expect("a valid CSV"),
+    )
 }
 
 fuzz_target!(|bytes: &[u8]| {
