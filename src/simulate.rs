@@ -32,6 +32,10 @@ pub enum Mounts {
     Hydraulic,
 }
 
+/// The most RK4 steps a run may take: 10¹² steps (about 100 TB of CSV, a month of one
+/// core) bound what a typing slip can start.
+const MAX_STEPS: u64 = 1_000_000_000_000;
+
 /// Options of `spectral simulate`.
 #[derive(Args, Debug)]
 #[command(after_help = "\
@@ -112,6 +116,12 @@ pub fn run(args: SimulateArgs) -> Result<()> {
     }
     options.seed = args.seed;
     if let Some(steps) = args.steps {
+        if steps > MAX_STEPS {
+            bail!(
+                "--steps {steps} is more than {MAX_STEPS} steps (the CSV would take about {:.0} TB): simulate in parts",
+                steps as f64 * 100.0 / 1e12
+            );
+        }
         options.steps = steps;
     }
     if let Some(dt) = args.dt {

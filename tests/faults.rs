@@ -4,7 +4,7 @@
 
 mod common;
 
-use common::{assert_refusal, spectral, stderr};
+use common::{assert_refusal, data, spectral, stderr};
 use std::ffi::CString;
 use std::io::Read;
 use std::os::unix::ffi::OsStrExt;
@@ -528,4 +528,75 @@ fn reproduce_interrupted_while_writing_its_files_leaves_nothing() {
         assert_eq!(status.signal(), Some(signal), "{status:?}");
         assert!(listing(d).is_empty(), "signal {signal}: {:?}", listing(d));
     }
+}
+
+#[test]
+fn sizes_from_options_are_refused_before_anything_is_allocated() {
+    let dir = tempfile::tempdir().unwrap();
+    let small = data("miso_small.csv");
+    let small = small.to_str().unwrap();
+    std::fs::write(dir.path().join("x.raw"), [0u8; 16]).unwrap();
+    let cases: [(&[&str], &[&str]); 6] = [
+        (
+            &["coherence", small, "--nperseg", "1000000000"],
+            &["needs", "GB"],
+        ),
+        (
+            &["coherence", small, "--nperseg", "9223372036854775808"],
+            &["largest supported FFT length 2^30"],
+        ),
+        (
+            &[
+                "coherence",
+                small,
+                "--nperseg",
+                "256",
+                "--nfft",
+                "1099511627776",
+            ],
+            &["nfft 1099511627776", "2^30"],
+        ),
+        (
+            &[
+                "coherence",
+                "x.raw",
+                "--format",
+                "f32",
+                "--fs",
+                "1000",
+                "--channels",
+                "4294967296",
+            ],
+            &["--channels 4294967296", "65536"],
+        ),
+        (
+            &[
+                "simulate",
+                "--steps",
+                "18446744073709551615",
+                "-o",
+                "big.csv",
+            ],
+            &["--steps", "TB"],
+        ),
+        (
+            &["coherence", small, "--skip-rows", "18446744073709551615"],
+            &["--skip-rows"],
+        ),
+    ];
+    for (args, expected) in cases {
+        let start = std::time::Instant::now();
+        let out = spectral(args, dir.path());
+        assert_refusal(&args.join(" "), &out, expected);
+        assert!(
+            start.elapsed().as_secs() < 10,
+            "{args:?} took {:?}",
+            start.elapsed()
+        );
+    }
+    let left: Vec<_> = std::fs::read_dir(dir.path())
+        .unwrap()
+        .map(|e| e.unwrap().file_name())
+        .collect();
+    assert_eq!(left, ["x.raw"], "files left behind");
 }
