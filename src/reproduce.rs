@@ -1,15 +1,19 @@
 //! `spectral reproduce`: the paper's whole study in one command.
 //!
 //! Simulates the FAP 1314 powertrain on classic and on hydraulic mounts (built-in
-//! `data/fap1314.toml`, read as in `MODEL.md`), compares the heat with the paper's Table 5,
+//! `data/fap1314.toml`, read as in `docs/model.md`), compares the heat with the paper's Table 5,
 //! runs the MISO analysis of the heat flux on the four excitations in the paper's order
 //! (Tables 6 and 7) and the same analysis of two linear responses (deformation and force of
-//! mount 1), and writes the CSVs, the figures (Fig. 5, 6, 9) and a `report.md` into one
-//! directory.
+//! mount 1), then the heat flux on nonlinear functions of the frame velocity (its squares and
+//! the cube at the mounts, from forward differences; again with central differences) with the
+//! inertial force and the torque, whose coherent output spectra say which excitation supplies
+//! how much of the heat, and writes the CSVs, the figures (Fig. 5, 6, 9 and the coherent
+//! output spectra) and a `report.md` into one directory.
 //!
 //! Memory stays small whatever the run's length: the samples stream from the simulator into
-//! a Welch accumulator (one segment per channel pending) and into plot envelopes (a few
-//! thousand points); nothing holds the time series.
+//! two Welch accumulators (one segment per channel pending; the derived channels one sample
+//! late, as they need the next sample) and into plot envelopes (a few thousand points);
+//! nothing holds the time series.
 
 use crate::coherence::Analysis;
 use crate::output::{push_float, write_atomically};
@@ -64,6 +68,55 @@ const RESPONSES: [(usize, &str); 3] = [
     (6, "force F_1 of mount 1 (eq. 4 + 5), nearly linear"),
 ];
 
+/// Channels of the nonlinear analysis of the heat flux, streamed into a second spectral
+/// estimate: the frame-velocity terms from forward differences (the conditioning order of
+/// that analysis: nonlinear terms first), the inertial force and torque, the heat flux, then
+/// the same frame-velocity terms from central differences.
+///
+/// With `u_z = diff(frame_z_m)`, `u_φ = diff(frame_roll_rad)` (forward differences, the
+/// frame velocity of each step) and `b_i` the mounts' lever arms: `u_z²`, `u_φ²` and
+/// `Σ_i |u_z − b_i·u_φ|³`, the cube of the frame's velocity at each mount.
+const NONLINEAR_CHANNELS: [&str; 9] = [
+    "frame_z_rate_sq",
+    "frame_roll_rate_sq",
+    "frame_rate_cube_sum",
+    "inertial_force_n",
+    "engine_torque_nm",
+    "heat_flux_w",
+    "frame_z_rate_sq_central",
+    "frame_roll_rate_sq_central",
+    "frame_rate_cube_sum_central",
+];
+
+/// The nonlinear analysis's inputs (forward differences) in conditioning order, its output,
+/// and the inputs with central differences.
+const NONLINEAR_INPUTS: [usize; 5] = [0, 1, 2, 3, 4];
+const NONLINEAR_OUTPUT: usize = 5;
+const NONLINEAR_CENTRAL_INPUTS: [usize; 5] = [6, 7, 8, 3, 4];
+
+/// Definitions of the nonlinear inputs, as `spectral coherence --derive` writes them (the
+/// cube with the lever arms of the run's parameters).
+fn nonlinear_definitions(b: &[f64; 4]) -> [String; 5] {
+    let cube = b
+        .iter()
+        .map(|b| {
+            if *b < 0.0 {
+                format!("abs(diff(frame_z_m) + {}*diff(frame_roll_rad))^3", -b)
+            } else {
+                format!("abs(diff(frame_z_m) - {b}*diff(frame_roll_rad))^3")
+            }
+        })
+        .collect::<Vec<_>>()
+        .join(" + ");
+    [
+        "diff(frame_z_m)^2".to_string(),
+        "diff(frame_roll_rad)^2".to_string(),
+        cube,
+        "inertial_force_n".to_string(),
+        "engine_torque_nm".to_string(),
+    ]
+}
+
 /// Samples per pixel column of the time-series figures: about this many columns.
 const ENVELOPE_COLUMNS: usize = 1500;
 
@@ -76,7 +129,11 @@ Runs the paper's study on the built-in parameters (data/fap1314.toml) and writes
   partial_coherence_tables.csv    Tables 6/7 form for every analysis (min/max, n_d, significance)
   coherence_<mounts>_<output>.csv per-bin MISO results (same columns as `spectral coherence -o`)
   heat_<mounts>_envelope.csv      heat flux min/max and heat amount per plotted time block
-  fig5_heat_amount.svg, fig6_heat_flux_<mounts>.svg, fig9_coherence_<mounts>_<output>.svg
+  sources_heat_flux_<mounts>.csv  heat flux on the frame-velocity terms, D, E: coherent output
+                                  spectra, noise, multiple coherence (forward and central diff.)
+  sources_heat_flux_shares.csv    their band-integrated shares of the heat-flux power
+  fig5_heat_amount.svg, fig6_heat_flux_<mounts>.svg, fig9_coherence_<mounts>_<output>.svg,
+  sources_heat_flux_<mounts>.svg
 Takes a few seconds in a release build (two runs of 524288 RK4 steps).")]
 pub struct ReproduceArgs {
     /// Directory for the report, CSVs and figures (created if missing; an existing one that
@@ -120,6 +177,8 @@ struct Run {
     /// A(52 s), when the run is at least 52 s long.
     energy_at_52_s: Option<f64>,
     matrix: SpectralMatrix,
+    /// Spectral matrix of [`NONLINEAR_CHANNELS`].
+    nonlinear: SpectralMatrix,
     heat_flux: Envelope,
     heat_energy: Envelope,
 }
@@ -236,7 +295,7 @@ pub fn run(args: ReproduceArgs) -> Result<()> {
         let run = simulate(&params, name, mounts, args.seed, steps, &welch, &progress)?;
         runs.push(run);
     }
-    // Sensitivity: hydraulic damping on one mount per side only (MODEL.md).
+    // Sensitivity: hydraulic damping on one mount per side only (docs/model.md).
     progress.set_message("two-mount variant");
     let two_mounts = {
         let mut options = Options::new(&params, MountKind::Classic);
@@ -281,6 +340,12 @@ pub fn run(args: ReproduceArgs) -> Result<()> {
             analyses.push(analysis);
         }
     }
+    let sources = runs
+        .iter()
+        .enumerate()
+        .map(|(r, run)| analyse_sources(r, run))
+        .collect::<Result<Vec<_>>>()?;
+    let definitions = nonlinear_definitions(&params.mounts.b_m);
     progress.finish_and_clear();
     let elapsed_analysis = started.elapsed();
 
@@ -330,6 +395,21 @@ pub fn run(args: ReproduceArgs) -> Result<()> {
             heat_flux_figure(&out.join(format!("fig6_heat_flux_{}.svg", run.name)), run)?;
         }
         heat_amount_figure(&out.join("fig5_heat_amount.svg"), &runs)?;
+        for source in &sources {
+            let run = &runs[source.run];
+            write_atomically(
+                &out.join(format!("sources_heat_flux_{}.csv", run.name)),
+                |w| write_sources_csv(source, w),
+            )?;
+            sources_figure(
+                &out.join(format!("sources_heat_flux_{}.svg", run.name)),
+                run,
+                source,
+            )?;
+        }
+        write_atomically(&out.join("sources_heat_flux_shares.csv"), |w| {
+            write_shares_csv(&runs, &sources, &definitions, w)
+        })?;
         let report = report_markdown(&ReportInputs {
             args: &args,
             params: &params,
@@ -339,6 +419,8 @@ pub fn run(args: ReproduceArgs) -> Result<()> {
             two_mounts: &two_mounts,
             table5: &table5,
             cases: &cases,
+            sources: &sources,
+            definitions: &definitions,
             elapsed: elapsed_analysis,
         });
         write_atomically(&out.join("report.md"), |w| {
@@ -349,7 +431,7 @@ pub fn run(args: ReproduceArgs) -> Result<()> {
 
     let summary = format!(
         "{}wrote {} ({:.1} s)\n",
-        terminal_summary(&table5, &runs, &cases),
+        terminal_summary(&table5, &runs, &cases, &sources),
         args.out.join("report.md").display(),
         started.elapsed().as_secs_f64()
     );
@@ -363,6 +445,7 @@ fn output_names() -> Vec<String> {
         .map(String::from)
         .into();
     names.push("fig5_heat_amount.svg".to_string());
+    names.push("sources_heat_flux_shares.csv".to_string());
     for run in ["classic", "hydraulic"] {
         for &(output, _) in &RESPONSES {
             let stem = format!("{run}_{}", CHANNELS[output]);
@@ -371,6 +454,8 @@ fn output_names() -> Vec<String> {
         }
         names.push(format!("heat_{run}_envelope.csv"));
         names.push(format!("fig6_heat_flux_{run}.svg"));
+        names.push(format!("sources_heat_flux_{run}.csv"));
+        names.push(format!("sources_heat_flux_{run}.svg"));
     }
     names
 }
@@ -393,8 +478,14 @@ fn simulate(
     let dt = options.dt_s;
     let simulation = Simulation::new(params, options).map_err(|err| anyhow!("{name}: {err}"))?;
     let mut accumulator = welch.accumulator(CHANNELS.len())?;
+    let mut nonlinear = welch.accumulator(NONLINEAR_CHANNELS.len())?;
     let chunk = 8192usize;
     let mut frames: Vec<f64> = Vec::with_capacity(chunk * CHANNELS.len());
+    let mut nonlinear_frames: Vec<f64> = Vec::with_capacity(chunk * NONLINEAR_CHANNELS.len());
+    let mut rows = NonlinearRows::new(1.0 / dt, params.mounts.b_m);
+    let diverged = |err: spectral::SpectralError| {
+        anyhow!("{name} mounts: the simulation diverged ({err}); check the parameters")
+    };
     let mut heat_flux = Envelope::new(steps, ENVELOPE_COLUMNS);
     let mut heat_energy = Envelope::new(steps, ENVELOPE_COLUMNS);
     // A(t + dt) is reported with step n; A(52 s) is that of step 52/dt − 1.
@@ -410,23 +501,39 @@ fn simulate(
             s.mount_deformation_m[0],
             s.mount_force_n[0],
         ]);
+        rows.push(
+            FrameRow {
+                frame_z: s.frame_z_m,
+                frame_roll: s.frame_roll_rad,
+                inertial_force: s.inertial_force_n,
+                torque: s.engine_torque_nm,
+                heat_flux: s.heat_flux_w,
+            },
+            &mut nonlinear_frames,
+        );
         heat_flux.push(s.time_s, s.heat_flux_w);
         heat_energy.push(s.time_s + dt, s.heat_energy_j);
         if step_52 >= 1 && s.step == step_52 - 1 {
             energy_at_52_s = Some(s.heat_energy_j);
         }
         if frames.len() == frames.capacity() {
-            accumulator.push_interleaved(&frames).map_err(|err| {
-                anyhow!("{name} mounts: the simulation diverged ({err}); check the parameters")
-            })?;
+            accumulator.push_interleaved(&frames).map_err(diverged)?;
             frames.clear();
             progress.inc(chunk as u64);
         }
+        if nonlinear_frames.len() >= chunk * NONLINEAR_CHANNELS.len() {
+            nonlinear
+                .push_interleaved(&nonlinear_frames)
+                .map_err(diverged)?;
+            nonlinear_frames.clear();
+        }
         Ok(())
     })?;
-    accumulator.push_interleaved(&frames).map_err(|err| {
-        anyhow!("{name} mounts: the simulation diverged ({err}); check the parameters")
-    })?;
+    accumulator.push_interleaved(&frames).map_err(diverged)?;
+    rows.finish(&mut nonlinear_frames);
+    nonlinear
+        .push_interleaved(&nonlinear_frames)
+        .map_err(diverged)?;
     progress.inc((frames.len() / CHANNELS.len()) as u64);
     if !summary.is_finite() {
         bail!("{name} mounts: the simulation diverged (non-finite state); check the parameters");
@@ -439,9 +546,111 @@ fn simulate(
         summary,
         energy_at_52_s,
         matrix: accumulator.finish()?,
+        nonlinear: nonlinear.finish()?,
         heat_flux,
         heat_energy,
     })
+}
+
+/// The samples of one step that the nonlinear analysis needs.
+#[derive(Clone, Copy)]
+struct FrameRow {
+    frame_z: f64,
+    frame_roll: f64,
+    inertial_force: f64,
+    torque: f64,
+    heat_flux: f64,
+}
+
+/// Forms the rows of [`NONLINEAR_CHANNELS`] while the samples stream: a row needs the next
+/// sample's frame (forward and central differences) and the previous one's (central), so
+/// the rows come out one sample late and the last at [`NonlinearRows::finish`].
+///
+/// The arithmetic is that of `spectral coherence --derive`: `diff(x)` is
+/// `(x[k+1] − x[k])·fs` with the last sample repeating the last difference, `gradient(x)`
+/// is `(x[k+1] − x[k−1])/(2h)` inside and one-sided `(x[1] − x[0])/h`, `(x[n−1] − x[n−2])/h`
+/// at the ends (`h = 1/fs`), `x^2 = x·x` and `abs(x)^3 = (|x|·|x|)·|x|`.
+struct NonlinearRows {
+    fs: f64,
+    h: f64,
+    b: [f64; 4],
+    /// Samples k − 1 and k (k is the row to be formed next).
+    previous: Option<FrameRow>,
+    current: Option<FrameRow>,
+    /// The last forward differences `(u_z, u_φ)`, repeated by the last row.
+    last_forward: (f64, f64),
+}
+
+impl NonlinearRows {
+    fn new(fs: f64, b: [f64; 4]) -> Self {
+        Self {
+            fs,
+            h: 1.0 / fs,
+            b,
+            previous: None,
+            current: None,
+            last_forward: (0.0, 0.0),
+        }
+    }
+
+    /// Take sample k + 1; append row k (if there is one) to `frames`.
+    fn push(&mut self, next: FrameRow, frames: &mut Vec<f64>) {
+        if let Some(current) = self.current {
+            let forward = (
+                (next.frame_z - current.frame_z) * self.fs,
+                (next.frame_roll - current.frame_roll) * self.fs,
+            );
+            let central = match self.previous {
+                Some(previous) => (
+                    (next.frame_z - previous.frame_z) / (2.0 * self.h),
+                    (next.frame_roll - previous.frame_roll) / (2.0 * self.h),
+                ),
+                None => (
+                    (next.frame_z - current.frame_z) / self.h,
+                    (next.frame_roll - current.frame_roll) / self.h,
+                ),
+            };
+            self.last_forward = forward;
+            self.emit(&current, forward, central, frames);
+        }
+        self.previous = self.current;
+        self.current = Some(next);
+    }
+
+    /// Append the last row.
+    fn finish(&mut self, frames: &mut Vec<f64>) {
+        if let Some(current) = self.current.take() {
+            let central = match self.previous {
+                Some(previous) => (
+                    (current.frame_z - previous.frame_z) / self.h,
+                    (current.frame_roll - previous.frame_roll) / self.h,
+                ),
+                None => (0.0, 0.0),
+            };
+            let forward = self.last_forward;
+            self.emit(&current, forward, central, frames);
+        }
+    }
+
+    fn emit(
+        &self,
+        row: &FrameRow,
+        forward: (f64, f64),
+        central: (f64, f64),
+        frames: &mut Vec<f64>,
+    ) {
+        let terms = |(z_rate, roll_rate): (f64, f64)| {
+            let c = self.b.map(|b| {
+                let rate = (z_rate - b * roll_rate).abs();
+                (rate * rate) * rate
+            });
+            let cube = ((c[0] + c[1]) + c[2]) + c[3];
+            [z_rate * z_rate, roll_rate * roll_rate, cube]
+        };
+        frames.extend_from_slice(&terms(forward));
+        frames.extend_from_slice(&[row.inertial_force, row.torque, row.heat_flux]);
+        frames.extend_from_slice(&terms(central));
+    }
 }
 
 /// Min and max over the finite values of `values` at bins `from..`, and how many are finite.
@@ -514,6 +723,206 @@ fn summarise(run: usize, output: usize, r: &Run, analysis: &Analysis, level: f64
         warnings: crate::report::warning_lines(analysis),
         file_stem: format!("{}_{}", r.name, CHANNELS[output]),
     })
+}
+
+/// The heat flux analysed on the nonlinear frame-velocity inputs of one run.
+struct Sources {
+    run: usize,
+    /// Inputs from forward differences, in the order of [`NONLINEAR_INPUTS`].
+    forward: Miso,
+    /// The same with central differences ([`NONLINEAR_CENTRAL_INPUTS`]).
+    central: Miso,
+    /// Per input: its coherent output spectrum integrated over the band, as a fraction of
+    /// the output spectrum integrated over the band.
+    shares: Vec<f64>,
+    /// The noise spectrum's fraction, likewise.
+    noise_share: f64,
+    /// Min, mean and max of the multiple coherence over the band (forward differences).
+    multiple: (f64, f64, f64),
+    /// The same with central differences.
+    central_multiple: (f64, f64, f64),
+    /// The shares of the inputs and of the noise with central differences.
+    central_shares: Vec<f64>,
+    central_noise_share: f64,
+    /// What the two conditionings flagged.
+    warnings: Vec<String>,
+}
+
+/// Min, mean and max of the finite values of `values` at bins `from..`.
+fn band_stats(values: &[f64], from: usize) -> (f64, f64, f64) {
+    let (lo, hi, n) = finite_range(values, from);
+    let sum: f64 = values[from..].iter().filter(|v| v.is_finite()).sum();
+    (lo, if n == 0 { f64::NAN } else { sum / n as f64 }, hi)
+}
+
+/// `spectra` integrated over the bins `from..` as fractions of `total` integrated so
+/// (equal bin widths: sums).
+fn band_shares(spectra: &[Vec<f64>], total: &[f64], from: usize) -> Vec<f64> {
+    let total: f64 = total[from..].iter().sum();
+    spectra
+        .iter()
+        .map(|spectrum| spectrum[from..].iter().sum::<f64>() / total)
+        .collect()
+}
+
+/// The heat flux on the nonlinear inputs: conditioning order [`NONLINEAR_INPUTS`] (the
+/// frame-velocity terms first, then the inertial force and the torque), and the same with
+/// central differences. The band is every bin above 0 Hz, as for Tables 6 and 7.
+fn analyse_sources(r: usize, run: &Run) -> Result<Sources> {
+    let forward = Miso::analyse(&run.nonlinear, &NONLINEAR_INPUTS, NONLINEAR_OUTPUT)
+        .with_context(|| format!("{} run, nonlinear inputs", run.name))?;
+    let central = Miso::analyse(&run.nonlinear, &NONLINEAR_CENTRAL_INPUTS, NONLINEAR_OUTPUT)
+        .with_context(|| format!("{} run, nonlinear inputs (central differences)", run.name))?;
+    // What the conditioning flagged, in the words of `spectral coherence`.
+    let flagged = |miso: Miso, inputs: &[usize]| {
+        let analysis = Analysis {
+            input_names: inputs
+                .iter()
+                .map(|&i| NONLINEAR_CHANNELS[i].to_string())
+                .collect(),
+            output_name: NONLINEAR_CHANNELS[NONLINEAR_OUTPUT].to_string(),
+            matrix: run.nonlinear.clone(),
+            miso,
+            record_warnings: Vec::new(),
+            input_channels: inputs.to_vec(),
+            auto_order: false,
+            order_ranges: None,
+            principal: None,
+            derived: Vec::new(),
+        };
+        let lines = crate::report::warning_lines(&analysis);
+        (analysis.miso, lines)
+    };
+    let (forward, mut warnings) = flagged(forward, &NONLINEAR_INPUTS);
+    let (central, central_warnings) = flagged(central, &NONLINEAR_CENTRAL_INPUTS);
+    warnings.extend(
+        central_warnings
+            .into_iter()
+            .map(|line| format!("{line} (central differences)")),
+    );
+    let shares = band_shares(&forward.coherent_output_psd, &forward.output_psd, 1);
+    let noise_share = band_shares(
+        std::slice::from_ref(&forward.noise_psd),
+        &forward.output_psd,
+        1,
+    )[0];
+    let central_shares = band_shares(&central.coherent_output_psd, &central.output_psd, 1);
+    let central_noise_share = band_shares(
+        std::slice::from_ref(&central.noise_psd),
+        &central.output_psd,
+        1,
+    )[0];
+    Ok(Sources {
+        run: r,
+        multiple: band_stats(&forward.multiple, 1),
+        central_multiple: band_stats(&central.multiple, 1),
+        forward,
+        central,
+        shares,
+        noise_share,
+        central_shares,
+        central_noise_share,
+        warnings,
+    })
+}
+
+/// Per-bin values of the nonlinear analysis: the output spectrum, each input's coherent
+/// output spectrum, the noise spectrum, and the multiple coherence with forward and with
+/// central differences.
+fn write_sources_csv(sources: &Sources, w: &mut dyn Write) -> Result<()> {
+    let miso = &sources.forward;
+    let mut header = String::from("frequency_hz,output_psd");
+    for &i in &NONLINEAR_INPUTS {
+        let _ = write!(header, ",coherent_output_psd_{}", NONLINEAR_CHANNELS[i]);
+    }
+    header.push_str(",noise_psd,multiple,multiple_central");
+    writeln!(w, "{header}")?;
+    for k in 0..miso.frequencies.len() {
+        let mut line = String::new();
+        push_float(&mut line, miso.frequencies[k]);
+        for value in std::iter::once(miso.output_psd[k])
+            .chain(miso.coherent_output_psd.iter().map(|c| c[k]))
+            .chain([
+                miso.noise_psd[k],
+                miso.multiple[k],
+                sources.central.multiple[k],
+            ])
+        {
+            line.push(',');
+            push_float(&mut line, value);
+        }
+        writeln!(w, "{line}")?;
+    }
+    Ok(())
+}
+
+/// The band-integrated shares of every run: one row per input and one for the noise.
+fn write_shares_csv(
+    runs: &[Run],
+    sources: &[Sources],
+    definitions: &[String; 5],
+    w: &mut dyn Write,
+) -> Result<()> {
+    writeln!(
+        w,
+        "mounts,input,definition,share,share_central,multiple_min,multiple_mean,multiple_max,\
+         multiple_central_min,multiple_central_mean,multiple_central_max"
+    )?;
+    for source in sources {
+        let name = runs[source.run].name;
+        let rows = NONLINEAR_INPUTS
+            .iter()
+            .enumerate()
+            .map(|(i, &channel)| {
+                (
+                    NONLINEAR_CHANNELS[channel],
+                    definitions[i].as_str(),
+                    source.shares[i],
+                    source.central_shares[i],
+                )
+            })
+            .chain(std::iter::once((
+                "noise",
+                "not explained by the inputs",
+                source.noise_share,
+                source.central_noise_share,
+            )));
+        for (input, definition, share, central) in rows {
+            let mut line = format!("{name},{input},\"{definition}\"");
+            let (m, c) = (source.multiple, source.central_multiple);
+            for value in [share, central, m.0, m.1, m.2, c.0, c.1, c.2] {
+                line.push(',');
+                push_float(&mut line, value);
+            }
+            writeln!(w, "{line}")?;
+        }
+    }
+    Ok(())
+}
+
+fn sources_figure(path: &Path, run: &Run, sources: &Sources) -> Result<()> {
+    let names: Vec<String> = NONLINEAR_INPUTS
+        .iter()
+        .map(|&i| NONLINEAR_CHANNELS[i].to_string())
+        .collect();
+    plot::sources_plot(
+        path,
+        &plot::SourcesPlot {
+            title: format!(
+                "{} mounts, heat_flux_w on the frame-velocity terms",
+                run.name
+            ),
+            psd_label: "heat-flux PSD (W²/Hz), log scale".into(),
+            input_names: &names,
+            miso: &sources.forward,
+            other_multiple: vec![(
+                "multiple coherence, central differences".into(),
+                &sources.central.multiple,
+            )],
+            log_frequency: true,
+            floor: 1e-8,
+        },
+    )
 }
 
 /// The small linear part of the heat flux: the mean engine torque preloads the mounts in
@@ -618,7 +1027,7 @@ fn table5_rows(runs: &[Run], two_mounts: &Summary, params: &Params) -> Vec<Table
             ours: s.mean_heat_flux_w,
         });
         rows.push(Table5Row {
-            quantity: format!("{}: analytic mean heat flux (MODEL.md)", run.name),
+            quantity: format!("{}: analytic mean heat flux (docs/model.md)", run.name),
             unit: "W",
             paper: None,
             ours: analytic_mean_heat_flux(params, &run.mounts),
@@ -651,7 +1060,7 @@ fn table5_rows(runs: &[Run], two_mounts: &Summary, params: &Params) -> Vec<Table
     rows
 }
 
-/// `4·Σ (k1·E[v²] + k2·E[|v|³])`-style estimate of the mean heat flux (MODEL.md): the body
+/// `4·Σ (k1·E[v²] + k2·E[|v|³])`-style estimate of the mean heat flux (docs/model.md): the body
 /// cannot follow the 10 kHz frame input, so a mount's deformation rate is the frame's,
 /// `v_i = −Z0' + b_i·φ0'`, each a difference of two uniform draws over one step
 /// (a triangular variable), and the elastic work averages out.
@@ -856,6 +1265,8 @@ struct ReportInputs<'a> {
     two_mounts: &'a Summary,
     table5: &'a [Table5Row],
     cases: &'a [Case],
+    sources: &'a [Sources],
+    definitions: &'a [String; 5],
     elapsed: std::time::Duration,
 }
 
@@ -925,6 +1336,208 @@ fn case_markdown(run: &Run, case: &Case, level: f64) -> String {
     s
 }
 
+/// A fraction as a percentage with enough digits to be read (at least 2 significant ones).
+fn percent(fraction: f64) -> String {
+    let value = 100.0 * fraction;
+    if !value.is_finite() {
+        "–".into()
+    } else if value.abs() >= 10.0 {
+        // 99.96 % is not "100.0 %".
+        let text = format!("{value:.1}");
+        if text == "100.0" && value < 100.0 {
+            format!("{value:.2} %")
+        } else {
+            format!("{text} %")
+        }
+    } else if value.abs() >= 0.1 {
+        format!("{value:.2} %")
+    } else {
+        format!("{value:.1e} %")
+    }
+}
+
+/// The report's section on the heat flux with the nonlinear frame-velocity inputs.
+fn sources_markdown(c: &ReportInputs<'_>) -> String {
+    let mut s = String::new();
+    let p = c.params;
+    let fs = 1.0 / p.simulation.dt_s;
+    let b = p.mounts.b_m;
+    let sum_b: f64 = b.iter().sum();
+    let sum_b2: f64 = b.iter().map(|b| b * b).sum();
+    let d = c.definitions;
+    let _ = writeln!(
+        s,
+        "## What drives the heat: the heat flux on nonlinear frame-velocity inputs\n"
+    );
+    let _ = writeln!(
+        s,
+        "The heat flux is not linear in any excitation, so Tables 6/7 cannot say which one \
+         drives it; conditioning on inputs that are the right *functions* of the excitations \
+         can. The damping power of mount i is k1·Δ'_i² + k2·|Δ'_i|³ (eq. 5 times Δ'_i), and \
+         the body cannot follow the {:.0} Hz frame input, so the deformation rate \
+         Δ'_i = Z' − Z0' − b_i(φ' − φ0') is nearly the frame's velocity at the mount, \
+         −(Z0' − b_i·φ0'). With u_z = diff(frame_z_m) and u_φ = diff(frame_roll_rad), the \
+         inputs, in the conditioning order (nonlinear terms first, then the two other \
+         excitations as they are; the method and the order are explained in \
+         docs/reverse-path.md in the miso repository):\n",
+        fs
+    );
+    let _ = writeln!(
+        s,
+        "| # | input | definition (`spectral coherence --derive`) | what it stands for |"
+    );
+    let _ = writeln!(s, "|---|---|---|---|");
+    let meaning = [
+        format!(
+            "vertical frame velocity squared; Σ_i b_i = {sum_b} here, so Σ_i (u_z − b_i·u_φ)² = 4·u_z² + {sum_b2:.2}·u_φ² \
+             exactly: the k1 part of the heat is a sum of this input and the next"
+        ),
+        "roll frame velocity squared".to_string(),
+        format!(
+            "the k2 part: the cube of the frame's velocity at each mount (b = {b:?} m); after the squares it takes \
+             only what they do not explain"
+        ),
+        "D, second-order inertial force, linear".to_string(),
+        "E, engine torque reaction, linear".to_string(),
+    ];
+    for (i, &channel) in NONLINEAR_INPUTS.iter().enumerate() {
+        let _ = writeln!(
+            s,
+            "| {} | `{}` | `{}` | {} |",
+            i + 1,
+            NONLINEAR_CHANNELS[channel],
+            d[i],
+            meaning[i]
+        );
+    }
+    let _ = writeln!(
+        s,
+        "\nThe cube is of the frame's velocity at the mount, not of the mount's deformation rate Δ'_i: an input built from the \
+         frame excitation alone keeps the attribution to the excitations, while Δ'_i also holds the body's response to D and E.\n"
+    );
+    let central_text: Vec<String> = c
+        .sources
+        .iter()
+        .map(|source| {
+            let m = source.central_multiple;
+            format!(
+                "{:.3} in the band mean ({:.3}–{:.3}) on {} mounts",
+                m.1, m.0, m.2, c.runs[source.run].name
+            )
+        })
+        .collect();
+    let _ = writeln!(
+        s,
+        "**The derivative.** u_z and u_φ are *forward* differences: diff(x)[k] = (x[k+1] − x[k])·fs with fs = {fs} Hz, the \
+         last sample repeating the last difference. This is exactly the frame velocity the model applies during step k: the \
+         frame displacement is drawn at every step and linear in between (see docs/model.md in the miso repository), so the \
+         forward difference at k is the velocity of the step from t_k to t_(k+1). A *central* difference, (x[k+1] − x[k−1])·fs/2 \
+         (numpy.gradient; `gradient()` of `--derive`), is the mean of two independent steps' velocities, and its square is \
+         neither step's square: with the same three terms from central differences the multiple coherence of this run is {}. \
+         The definition of the derivative is part of the result.\n",
+        central_text.join(" and ")
+    );
+    let _ = writeln!(
+        s,
+        "Shares: each input's coherent output spectrum |L_iy|²·G_ii·(i−1)! and the noise spectrum G_yy·5!, integrated over \
+         every bin above 0 Hz, as fractions of the heat-flux spectrum integrated so (the heat flux's variance); at every bin \
+         they add up to the heat-flux spectrum, so the shares with the noise add up to 1.\n"
+    );
+    let mut header = String::from("| input |");
+    let mut rule = String::from("|---|");
+    for source in c.sources {
+        let name = c.runs[source.run].name;
+        let _ = write!(
+            header,
+            " {name}: share | {name}: share, central differences |"
+        );
+        rule.push_str("---:|---:|");
+    }
+    let _ = writeln!(s, "{header}\n{rule}");
+    for (i, &channel) in NONLINEAR_INPUTS.iter().enumerate() {
+        let mut line = format!("| {} `{}` |", i + 1, NONLINEAR_CHANNELS[channel]);
+        for source in c.sources {
+            let _ = write!(
+                line,
+                " {} | {} |",
+                percent(source.shares[i]),
+                percent(source.central_shares[i])
+            );
+        }
+        let _ = writeln!(s, "{line}");
+    }
+    let mut line = String::from("| noise (not explained) |");
+    for source in c.sources {
+        let _ = write!(
+            line,
+            " {} | {} |",
+            percent(source.noise_share),
+            percent(source.central_noise_share)
+        );
+    }
+    let _ = writeln!(s, "{line}");
+    let mut line = String::from("| multiple coherence min / mean / max |");
+    for source in c.sources {
+        let (m, k) = (source.multiple, source.central_multiple);
+        let _ = write!(
+            line,
+            " {:.4} / {:.4} / {:.4} | {:.4} / {:.4} / {:.4} |",
+            m.0, m.1, m.2, k.0, k.1, k.2
+        );
+    }
+    let _ = writeln!(s, "{line}\n");
+    let n_d = c.cases.first().map_or(f64::NAN, |case| case.n_d);
+    for source in c.sources {
+        let run = &c.runs[source.run];
+        let sh = &source.shares;
+        let under = |x: f64| {
+            if x < 0.01 {
+                format!("{} (under 1 %)", percent(x))
+            } else {
+                percent(x)
+            }
+        };
+        let _ = writeln!(
+            s,
+            "**What drives the heat, {} mounts.** The frame's vertical and roll velocities, through the damping, supply {} \
+             and {} of the heat-flux power, and their cubic term at the mounts a further {} (the squares, ordered first, also take \
+             the part of the cubic term that goes with them): {} from the frame velocity in all. The inertial force supplies {} \
+             and the torque {}: the share that an input unrelated to the heat flux gets by chance is about the noise share \
+             divided by n_d = {:.1}, here {}, so neither supplies anything measurable. The five inputs leave {} unexplained, \
+             which includes the elastic work Σ(c1Δ_i + c2Δ_i² + c3Δ_i³)·Δ'_i that none of them represents. The multiple \
+             coherence is {:.4}–{:.4} over the bins (mean {:.4}), against {:.4} (mean) with central differences.\n",
+            run.name,
+            percent(sh[0]),
+            percent(sh[1]),
+            percent(sh[2]),
+            percent(sh[0] + sh[1] + sh[2]),
+            under(sh[3]),
+            under(sh[4]),
+            n_d,
+            percent(source.noise_share / n_d),
+            percent(source.noise_share),
+            source.multiple.0,
+            source.multiple.2,
+            source.multiple.1,
+            source.central_multiple.1
+        );
+        let _ = writeln!(
+            s,
+            "![coherent output spectra, {0} mounts](sources_heat_flux_{0}.svg)\n",
+            run.name
+        );
+    }
+    let _ = writeln!(
+        s,
+        "Per-bin values: `sources_heat_flux_<mounts>.csv`; the shares and multiple coherences: `sources_heat_flux_shares.csv`. \
+         The same analysis of a recording: `spectral coherence FILE --derive 'frame_z_rate_sq={}' --derive \
+         'frame_roll_rate_sq={}' --derive 'frame_rate_cube_sum={}' --inputs frame_z_rate_sq,frame_roll_rate_sq,\
+         frame_rate_cube_sum,inertial_force_n,engine_torque_nm --output heat_flux_w`.\n",
+        d[0], d[1], d[2]
+    );
+    s
+}
+
 /// Whether an input's partial coherence is significant anywhere: its largest value must
 /// exceed the level that the largest of the defined bins' estimates passes by chance with
 /// probability α; with many bins about α of them exceed the per-bin level by chance.
@@ -959,7 +1572,7 @@ fn report_markdown(c: &ReportInputs<'_>) -> String {
         "Generated by `spectral reproduce --seed {} --steps {} --nperseg {}` (miso {}). \
          Simulation and analysis took {:.1} s. The paper is Demić & Glišović, *Contribution to \
          research of thermal loads in commercial vehicles powertrain mounts*; the model is read \
-         as in `MODEL.md`.\n",
+         as in docs/model.md in the miso repository.\n",
         c.args.seed,
         c.steps,
         c.args.nperseg,
@@ -1047,9 +1660,9 @@ fn report_markdown(c: &ReportInputs<'_>) -> String {
         "(the heat amount is not comparable: the run is shorter than 52 s) ".to_string()
     };
     let _ = writeln!(s, "**What matches.** Classic mounts: {energy_text}the effective heat flux {:+.1} % from the paper's. \
-        The reading of MODEL.md (frame velocity as the finite difference of a displacement drawn fresh every step, heat flux averaged over the RK4 stages, \"effective value\" = standard deviation of P, \
+        The reading of docs/model.md (frame velocity as the finite difference of a displacement drawn fresh every step, heat flux averaged over the RK4 stages, \"effective value\" = standard deviation of P, \
         which is below the paper's own mean flux A/T, so it cannot be an RMS) reproduces the classic numbers to within a few per cent. \
-        The mean flux A(T)/T agrees with the analytic estimate of MODEL.md (damping power of the frame velocity: the body cannot follow a 10 kHz input) to {:+.1} % (classic) and {:+.1} % (hydraulic).\n",
+        The mean flux A(T)/T agrees with the analytic estimate of docs/model.md (damping power of the frame velocity: the body cannot follow a 10 kHz input) to {:+.1} % (classic) and {:+.1} % (hydraulic).\n",
         rel(classic.summary.std_heat_flux_w, paper::CLASSIC_EFFECTIVE_W),
         rel(classic.summary.mean_heat_flux_w, analytic_mean_heat_flux(p, &classic.mounts)),
         rel(hydraulic.summary.mean_heat_flux_w, analytic_mean_heat_flux(p, &hydraulic.mounts)),
@@ -1061,7 +1674,7 @@ fn report_markdown(c: &ReportInputs<'_>) -> String {
         so the ratio is the damping ratio (k1: 62000/620 = 100, k2: 100/1 = 100), whatever the seed; no reading with four identical mounts gives 49. \
         Hydraulic damping on only two mounts, one per side (an option of `spectral simulate --hydraulic-mounts 1,2`, off by default because the paper says all four \
         mounts were alike), gives a ratio of {:.1}, close to the paper's: a plausible explanation of the paper's number, not a claim. The absolute values also \
-        depend on dt (heat ∝ dt⁻², MODEL.md): they are properties of the paper's excitation model, not of real mounts, as the paper itself notes.\n",
+        depend on dt (heat ∝ dt⁻², docs/model.md): they are properties of the paper's excitation model, not of real mounts, as the paper itself notes.\n",
         if hydraulic.energy_at_52_s.is_some() {
             format!("{:.2}×", hydraulic_energy / paper::HYDRAULIC_ENERGY_J)
         } else {
@@ -1149,7 +1762,7 @@ fn report_markdown(c: &ReportInputs<'_>) -> String {
         very few averages (about 7, where 1/n_d ≈ 0.14 and the maximum over many bins approaches 1): estimation bias, not coupling. So Tables 6/7 are not a \
         target for the estimator; they are why this toolkit prints n_d and a significance level next to every coherence. The inertial force D is a pure \
         tone at {:.2} Hz: away from its line its spectrum is only window leakage, so its partial coherence there carries no information; where its \
-        conditioned spectrum is at round-off it is flagged and NaN ({}).\n",
+        conditioned spectrum is at round-off it is flagged and NaN ({}). Which excitation does drive the heat is answered in the section after the next note, with nonlinear functions of the excitations as inputs.\n",
         heat_max,
         c.cases[0].n_d,
         1.0 / c.cases[0].n_d,
@@ -1159,6 +1772,8 @@ fn report_markdown(c: &ReportInputs<'_>) -> String {
 
     let preload = preload_note(p, c.runs, c.cases[0].n_d);
     let _ = writeln!(s, "{preload}\n");
+
+    s.push_str(&sources_markdown(c));
 
     // Linear responses.
     let _ = writeln!(s, "## The same analysis on linear responses of the model\n");
@@ -1228,7 +1843,12 @@ fn report_markdown(c: &ReportInputs<'_>) -> String {
     }
     let _ = writeln!(
         s,
-        "- Fig. 9, ordinary, partial and multiple coherence: the `fig9_coherence_*.svg` files linked above.\n"
+        "- Fig. 9, ordinary, partial and multiple coherence: the `fig9_coherence_*.svg` files linked above."
+    );
+    let _ = writeln!(
+        s,
+        "- Coherent output spectra of the heat flux on the frame-velocity terms, with the multiple coherence: the \
+         `sources_heat_flux_*.svg` files linked above.\n"
     );
     let _ = writeln!(s, "## Files\n");
     let _ = writeln!(s, "- `table5.csv`: the Table 5 comparison above.");
@@ -1236,7 +1856,12 @@ fn report_markdown(c: &ReportInputs<'_>) -> String {
     let _ = writeln!(s, "- `coherence_<mounts>_<output>.csv`: per-bin results of each analysis (columns of `spectral coherence -o`).");
     let _ = writeln!(
         s,
-        "- `heat_<mounts>_envelope.csv`: the plotted heat-flux envelope and heat amount.\n"
+        "- `heat_<mounts>_envelope.csv`: the plotted heat-flux envelope and heat amount."
+    );
+    let _ = writeln!(s, "- `sources_heat_flux_<mounts>.csv`: per bin, the heat-flux spectrum, the coherent output spectrum of each frame-velocity term, D and E, the noise spectrum, and the multiple coherence with forward and with central differences.");
+    let _ = writeln!(
+        s,
+        "- `sources_heat_flux_shares.csv`: the band-integrated shares and the multiple coherence's min/mean/max.\n"
     );
     let _ = writeln!(s, "## Warnings of the analyses\n");
     for case in c.cases {
@@ -1245,11 +1870,25 @@ fn report_markdown(c: &ReportInputs<'_>) -> String {
             let _ = writeln!(s, "- {} / {}: {}", run.name, CHANNELS[case.output], warning);
         }
     }
+    for source in c.sources {
+        for warning in &source.warnings {
+            let _ = writeln!(
+                s,
+                "- {} / heat_flux_w on the frame-velocity terms: {}",
+                c.runs[source.run].name, warning
+            );
+        }
+    }
     s
 }
 
 /// What is printed on stdout: Table 5 and the Tables 6/7 style rows.
-fn terminal_summary(table5: &[Table5Row], runs: &[Run], cases: &[Case]) -> String {
+fn terminal_summary(
+    table5: &[Table5Row],
+    runs: &[Run],
+    cases: &[Case],
+    sources: &[Sources],
+) -> String {
     let mut s = String::new();
     let _ = writeln!(s, "Table 5 (paper vs ours)");
     for row in table5.iter().filter(|r| r.paper.is_some()) {
@@ -1293,6 +1932,24 @@ fn terminal_summary(table5: &[Table5Row], runs: &[Run], cases: &[Case]) -> Strin
                 verdict(row, case.alpha)
             );
         }
+    }
+    for source in sources {
+        let (m, k) = (source.multiple, source.central_multiple);
+        let _ = writeln!(
+            s,
+            "{} mounts, heat_flux_w on the frame-velocity terms: multiple coherence {:.4}–{:.4} (mean {:.4}; central differences: mean {:.4})",
+            runs[source.run].name, m.0, m.2, m.1, k.1
+        );
+        let shares: Vec<String> = NONLINEAR_INPUTS
+            .iter()
+            .zip(&source.shares)
+            .map(|(&i, &share)| format!("{} {}", NONLINEAR_CHANNELS[i], percent(share)))
+            .chain(std::iter::once(format!(
+                "noise {}",
+                percent(source.noise_share)
+            )))
+            .collect();
+        let _ = writeln!(s, "  share of the heat-flux power: {}", shares.join(", "));
     }
     s
 }

@@ -1,5 +1,5 @@
 //! End-to-end tests of `spectral reproduce`: a short run, the full default run (the paper's
-//! 524288 steps, about a second in the test profile) and its bad inputs.
+//! 524288 steps, a few seconds in the test profile) and its bad inputs.
 
 mod common;
 
@@ -98,11 +98,14 @@ fn short_run_writes_every_file_with_sound_numbers() {
         "fig5_heat_amount.svg".to_string(),
         "partial_coherence_tables.csv".to_string(),
         "report.md".to_string(),
+        "sources_heat_flux_shares.csv".to_string(),
         "table5.csv".to_string(),
     ];
     for mounts in ["classic", "hydraulic"] {
         expected.push(format!("heat_{mounts}_envelope.csv"));
         expected.push(format!("fig6_heat_flux_{mounts}.svg"));
+        expected.push(format!("sources_heat_flux_{mounts}.csv"));
+        expected.push(format!("sources_heat_flux_{mounts}.svg"));
         for output in ["heat_flux_w", "mount1_deformation_m", "mount1_force_n"] {
             expected.push(format!("coherence_{mounts}_{output}.csv"));
             expected.push(format!("fig9_coherence_{mounts}_{output}.svg"));
@@ -112,7 +115,7 @@ fn short_run_writes_every_file_with_sound_numbers() {
     assert_eq!(files, expected, "no temporary file may be left either");
 
     // Table 5: a 4 s run has no value at 52 s, but the effective flux and the ratios settle
-    // within seconds (MODEL.md: classic std ≈ 8.35e6 W, ratio ≈ 100, two mounts ≈ 50).
+    // within seconds (docs/model.md: classic std ≈ 8.35e6 W, ratio ≈ 100, two mounts ≈ 50).
     let t = table5(&out_dir);
     assert!(t["classic: heat amount A at 52 s"].1.is_nan());
     assert_eq!(t["classic: heat amount A at 52 s"].0, Some(4.85e8));
@@ -125,7 +128,7 @@ fn short_run_writes_every_file_with_sound_numbers() {
     // The mean flux is the analytic damping power of the frame velocity.
     for mounts in ["classic", "hydraulic"] {
         let mean = t[&format!("{mounts}: mean heat flux A(T)/T")].1;
-        let analytic = t[&format!("{mounts}: analytic mean heat flux (MODEL.md)")].1;
+        let analytic = t[&format!("{mounts}: analytic mean heat flux (docs/model.md)")].1;
         assert!(
             (mean / analytic - 1.0).abs() < 0.02,
             "{mounts}: {mean} vs {analytic}"
@@ -177,6 +180,14 @@ fn short_run_writes_every_file_with_sound_numbers() {
         "### classic mounts (paper: Table 6)",
         "### hydraulic mounts (paper: Table 7)",
         "**What does not match, and why.**",
+        "## What drives the heat: the heat flux on nonlinear frame-velocity inputs",
+        "**The derivative.** u_z and u_φ are *forward* differences",
+        "| noise (not explained) |",
+        "**What drives the heat, classic mounts.** The frame's vertical and roll velocities, \
+         through the damping, supply",
+        "](sources_heat_flux_classic.svg)",
+        "**What drives the heat, hydraulic mounts.**",
+        "](sources_heat_flux_hydraulic.svg)",
         "## The same analysis on linear responses",
         "## Figures",
         "## Files",
@@ -189,6 +200,99 @@ fn short_run_writes_every_file_with_sound_numbers() {
     assert!(report.contains("--seed 3 --steps 40000 --nperseg 1024"));
     assert!(report.contains("not comparable"), "short run must say so");
     assert!(report.contains("](fig9_coherence_classic_heat_flux_w.svg)"));
+    // The report names nothing outside the repository.
+    for outside in ["shared/", "MODEL.md"] {
+        assert!(!report.contains(outside), "{outside}");
+    }
+    assert!(report.contains("docs/model.md in the miso repository"));
+
+    check_sources(&out_dir, 1024);
+}
+
+/// Mean over the bins above 0 Hz of a per-bin column.
+fn band_mean(rows: &[Vec<f64>], column: usize) -> f64 {
+    rows[1..].iter().map(|r| r[column]).sum::<f64>() / (rows.len() - 1) as f64
+}
+
+/// The heat flux on the frame-velocity terms: forward differences explain it, central ones
+/// do not; the coherent output spectra and the noise add up to the heat-flux spectrum, per
+/// bin and integrated; the figure and the CSVs are written.
+fn check_sources(out_dir: &Path, nperseg: usize) {
+    let shares = rows(&out_dir.join("sources_heat_flux_shares.csv"));
+    assert_eq!(shares.len(), 2 * 6);
+    for mounts in ["classic", "hydraulic"] {
+        let (header, bins) =
+            common::read_csv(&out_dir.join(format!("sources_heat_flux_{mounts}.csv")));
+        assert_eq!(
+            header,
+            [
+                "frequency_hz",
+                "output_psd",
+                "coherent_output_psd_frame_z_rate_sq",
+                "coherent_output_psd_frame_roll_rate_sq",
+                "coherent_output_psd_frame_rate_cube_sum",
+                "coherent_output_psd_inertial_force_n",
+                "coherent_output_psd_engine_torque_nm",
+                "noise_psd",
+                "multiple",
+                "multiple_central",
+            ]
+        );
+        assert_eq!(bins.len(), nperseg / 2 + 1);
+        let forward = band_mean(&bins, 8);
+        let central = band_mean(&bins, 9);
+        assert!(forward > 0.98, "{mounts}: forward differences {forward}");
+        assert!(central < 0.3, "{mounts}: central differences {central}");
+        // Σ coherent output spectra + noise = output spectrum, at every bin.
+        for row in &bins[1..] {
+            let sum: f64 = row[2..8].iter().sum();
+            assert!((sum / row[1] - 1.0).abs() < 1e-9, "{row:?}");
+        }
+        // The shares are those spectra integrated over the bins above 0 Hz, and add up to 1.
+        let mine: Vec<_> = shares.iter().filter(|r| r["mounts"] == mounts).collect();
+        assert_eq!(mine.len(), 6);
+        assert_eq!(mine[5]["input"], "noise");
+        let total: f64 = bins[1..].iter().map(|r| r[1]).sum();
+        for (i, row) in mine.iter().enumerate() {
+            let integrated = bins[1..].iter().map(|r| r[2 + i]).sum::<f64>() / total;
+            let share = number(row, "share");
+            assert!(
+                (share - integrated).abs() < 1e-12,
+                "{mounts} {}",
+                row["input"]
+            );
+            assert!((number(row, "multiple_mean") - forward).abs() < 1e-12);
+            assert!((number(row, "multiple_central_mean") - central).abs() < 1e-12);
+        }
+        let sum: f64 = mine.iter().map(|r| number(r, "share")).sum();
+        assert!((sum - 1.0).abs() < 1e-9, "{mounts}: shares add up to {sum}");
+        let sum: f64 = mine.iter().map(|r| number(r, "share_central")).sum();
+        assert!(
+            (sum - 1.0).abs() < 1e-9,
+            "{mounts}: central shares add up to {sum}"
+        );
+        // The frame velocity supplies the heat; D and E next to nothing.
+        let frame: f64 = mine[..3].iter().map(|r| number(r, "share")).sum();
+        assert!(frame > 0.98, "{mounts}: {frame}");
+        for row in &mine[3..5] {
+            assert!(number(row, "share") < 0.01, "{mounts}: {row:?}");
+        }
+        let figure =
+            std::fs::read_to_string(out_dir.join(format!("sources_heat_flux_{mounts}.svg")))
+                .unwrap();
+        assert!(figure.starts_with("<svg"), "{mounts}");
+        for text in [
+            "coherent output spectra",
+            "coherent output of frame_z_rate_sq",
+            "noise spectrum",
+            "multiple coherence, central differences",
+        ] {
+            assert!(
+                figure.contains(text),
+                "{mounts}: '{text}' missing from the figure"
+            );
+        }
+    }
 }
 
 #[test]
@@ -200,7 +304,7 @@ fn full_default_run_reproduces_the_classic_numbers_of_table_5() {
     eprintln!("spectral reproduce (default) took {:?}", started.elapsed());
     let out_dir = dir.path().join("reproduce-out");
     let t = table5(&out_dir);
-    // MODEL.md: classic within 1-2 % of the paper; hydraulic about 2× the paper; ratio ≈ 100.
+    // docs/model.md: classic within 1-2 % of the paper; hydraulic about 2× the paper; ratio ≈ 100.
     let (paper, ours) = t["classic: heat amount A at 52 s"];
     assert!((ours / paper.unwrap() - 1.0).abs() < 0.03, "{ours}");
     let (paper, ours) = t["classic: effective heat flux (std of P)"];
@@ -221,6 +325,105 @@ fn full_default_run_reproduces_the_classic_numbers_of_table_5() {
     }
     let report = std::fs::read_to_string(out_dir.join("report.md")).unwrap();
     assert!(report.contains("| classic: heat amount A at 52 s | J | 4.850e8 |"));
+    check_sources(&out_dir, 4096);
+}
+
+/// The nonlinear inputs that `reproduce` forms in memory are those of `spectral coherence
+/// --derive` on the simulated record: forward differences with `diff()`, central ones with
+/// `gradient()`; the per-bin results agree to the last digit.
+#[test]
+fn sources_equal_the_coherence_command_on_the_simulated_record() {
+    let dir = tempfile::tempdir().unwrap();
+    let d = dir.path();
+    let (steps, nperseg) = ("20000", "1024");
+    let out = spectral(
+        &[
+            "reproduce",
+            "--out",
+            "out",
+            "--steps",
+            steps,
+            "--nperseg",
+            nperseg,
+            "--seed",
+            "3",
+        ],
+        d,
+    );
+    assert!(out.status.success(), "{}", stderr(&out));
+    let out = spectral(
+        &["simulate", "--seed", "3", "--steps", steps, "-o", "run.csv"],
+        d,
+    );
+    assert!(out.status.success(), "{}", stderr(&out));
+    let ours = rows(&d.join("out/sources_heat_flux_classic.csv"));
+    let shares = rows(&d.join("out/sources_heat_flux_shares.csv"));
+    for (derivative, column) in [("diff", "multiple"), ("gradient", "multiple_central")] {
+        let rate = |x: &str| format!("{derivative}({x})");
+        let (z, roll) = (rate("frame_z_m"), rate("frame_roll_rad"));
+        let cube = format!(
+            "abs({z} - 0.4*{roll})^3 + abs({z} + 0.4*{roll})^3 + abs({z} - 0.4*{roll})^3 + abs({z} + 0.4*{roll})^3"
+        );
+        // The definitions as the report and the shares file state them (forward differences).
+        if derivative == "diff" {
+            let stated: Vec<&str> = shares[..3]
+                .iter()
+                .map(|r| r["definition"].as_str())
+                .collect();
+            assert_eq!(
+                stated,
+                [format!("{z}^2"), format!("{roll}^2"), cube.clone()]
+            );
+        }
+        let out = spectral(
+            &[
+                "coherence",
+                "run.csv",
+                "--fs",
+                "10000",
+                "--nperseg",
+                nperseg,
+                "--derive",
+                &format!("frame_z_rate_sq={z}^2"),
+                "--derive",
+                &format!("frame_roll_rate_sq={roll}^2"),
+                "--derive",
+                &format!("frame_rate_cube_sum={cube}"),
+                "--inputs",
+                "frame_z_rate_sq,frame_roll_rate_sq,frame_rate_cube_sum,inertial_force_n,engine_torque_nm",
+                "--output",
+                "heat_flux_w",
+                "-o",
+                &format!("{derivative}.csv"),
+            ],
+            d,
+        );
+        assert!(out.status.success(), "{}", stderr(&out));
+        let theirs = rows(&d.join(format!("{derivative}.csv")));
+        assert_eq!(theirs.len(), ours.len());
+        for (a, b) in ours.iter().zip(&theirs) {
+            assert_eq!(
+                a[column], b["multiple"],
+                "{derivative} at {} Hz",
+                a["frequency_hz"]
+            );
+            if derivative == "diff" {
+                for key in ["frequency_hz", "output_psd", "noise_psd"] {
+                    assert_eq!(a[key], b[key], "{key} at {} Hz", a["frequency_hz"]);
+                }
+                for name in [
+                    "frame_z_rate_sq",
+                    "frame_roll_rate_sq",
+                    "frame_rate_cube_sum",
+                    "inertial_force_n",
+                    "engine_torque_nm",
+                ] {
+                    let key = format!("coherent_output_psd_{name}");
+                    assert_eq!(a[&key], b[&key], "{key} at {} Hz", a["frequency_hz"]);
+                }
+            }
+        }
+    }
 }
 
 #[test]
