@@ -1,0 +1,475 @@
+"""The public functions and classes of `miso` (re-exported by the package)."""
+
+import os
+
+import numpy as np
+
+from . import _miso, _options
+from ._miso import MisoError
+from ._result import CoherenceResult
+
+
+def spectral_matrix(
+    x,
+    fs,
+    nperseg=4096,
+    noverlap=None,
+    nfft=None,
+    window="hann",
+    detrend="constant",
+    scaling="density",
+    symmetric_window=False,
+):
+    """The Welch cross-spectral matrix of the columns of ``x``.
+
+    ``x`` has shape ``(n_samples, n_channels)`` (any memory order; converted to float64).
+    Returns ``(f, G)``: the bin frequencies and a complex128 array of shape
+    ``(bins, n_channels, n_channels)`` with ``G[k, i, j]`` equal to
+    ``scipy.signal.csd(x[:, i], x[:, j], fs=fs, nperseg=nperseg, noverlap=noverlap,
+    nfft=nfft, window=window, detrend=detrend, scaling=scaling)[1][k]``
+    (``detrend="none"`` is scipy's ``detrend=False``). ``noverlap`` defaults to
+    ``nperseg // 2``. Windows: ``hann``, ``hamming``, ``blackman``, ``boxcar``, ``flattop``,
+    ``("tukey", alpha)`` and ``("kaiser", beta)`` (also spelled ``"tukey:0.25"``);
+    ``symmetric_window=True`` is scipy's ``fftbins=False``.
+    """
+    x = np.asarray(x, dtype=np.float64)
+    if x.ndim != 2:
+        raise MisoError(f"x must have shape (n_samples, n_channels), got shape {x.shape}")
+    welch = _options.welch_args(
+        nperseg, None, noverlap, nfft, window, detrend, scaling, symmetric_window
+    )
+    return _miso.spectral_matrix(x, float(fs), welch)
+
+
+def _key_index(source, names, key):
+    """A column given by name, by 0-based position (int) or, as on the command line, by a
+    1-based number in a string."""
+    if isinstance(key, (int, np.integer)) and not isinstance(key, bool):
+        if 0 <= key < len(names):
+            return int(key)
+        raise MisoError(
+            f"{source}: column index {key} does not exist: the data has {len(names)} "
+            f"columns ({', '.join(names)})"
+        )
+    key = str(key)
+    if key in names:
+        return names.index(key)
+    if key.strip().isdigit():
+        number = int(key)
+        if 1 <= number <= len(names):
+            return number - 1
+        raise MisoError(
+            f"{source}: column {number} does not exist: the file has {len(names)} "
+            f"columns ({', '.join(names)})"
+        )
+    raise MisoError(f"{source}: unknown column '{key}' (columns: {', '.join(names)})")
+
+
+def _time_column(names):
+    for name in _options.TIME_COLUMNS:
+        if name in names:
+            return names.index(name)
+    return None
+
+
+def _coherence_columns(source, names, time, inputs, output):
+    """The command line's choice of inputs and output, for in-memory columns."""
+    data = [c for c in range(len(names)) if c != time]
+    if output is not None:
+        out = _key_index(source, names, output)
+    elif data:
+        out = data[-1]
+    else:
+        raise MisoError(f"{source}: no data column besides the time column")
+    if inputs is not None:
+        if isinstance(inputs, (str, int, np.integer)):
+            inputs = [inputs]
+        ins = [_key_index(source, names, key) for key in inputs]
+    else:
+        ins = [c for c in data if c != out]
+    if not ins:
+        raise MisoError(
+            f"{source}: no input columns: the file needs at least one column besides the output"
+        )
+    for column in ins + [out]:
+        if column == time and (inputs is not None or output is not None):
+            raise MisoError(
+                f"{source}: column '{names[column]}' is the time column and cannot be analysed"
+            )
+    for position, column in enumerate(ins):
+        if column == out or column in ins[:position]:
+            raise MisoError(
+                f"{source}: column '{names[column]}' is used twice among the inputs and the output"
+            )
+    return ins, out
+
+
+def _float_column(source, name, values):
+    try:
+        array = np.asarray(values, dtype=np.float64)
+    except (TypeError, ValueError):
+        raise MisoError(f"{source}: column '{name}' is not numeric") from None
+    if array.ndim != 1:
+        raise MisoError(f"{source}: column '{name}' is not one-dimensional (shape {array.shape})")
+    return np.ascontiguousarray(array)
+
+
+def _table(data, names):
+    """``(source, names, columns)`` of in-memory data: a DataFrame, a dict of 1-D arrays,
+    a Recording, or a 2-D array (columns named by ``names``, else ``ch1…chN``)."""
+    if isinstance(data, Recording):
+        columns = list(data._columns)
+        labels = list(data.names)
+        if data.time is not None:
+            columns.insert(0, data.time)
+            labels.insert(0, data.time_name)
+        return data.source, labels, columns, data.fs
+    if hasattr(data, "columns") and hasattr(data, "iloc"):
+        source = "<DataFrame>"
+        labels = [str(c) for c in data.columns]
+        if len(set(labels)) != len(labels):
+            raise MisoError(f"{source}: column names are not unique: {', '.join(labels)}")
+        columns = [_float_column(source, label, data.iloc[:, i]) for i, label in enumerate(labels)]
+        return source, labels, columns, None
+    if isinstance(data, dict):
+        source = "<dict>"
+        labels = [str(k) for k in data]
+        columns = [_float_column(source, label, v) for label, v in zip(labels, data.values())]
+        return source, labels, columns, None
+    array = np.asarray(data, dtype=np.float64)
+    source = "<array>"
+    if array.ndim != 2:
+        raise MisoError(
+            f"{source}: data must be a path, a DataFrame, a dict of 1-D arrays or a 2-D array "
+            f"of shape (n_samples, n_channels); got shape {array.shape}"
+        )
+    if names is None:
+        labels = [f"ch{c + 1}" for c in range(array.shape[1])]
+    else:
+        labels = [str(n) for n in names]
+        if len(labels) != array.shape[1]:
+            raise MisoError(
+                f"{source}: names gives {len(labels)} names but the array has "
+                f"{array.shape[1]} columns"
+            )
+    columns = [np.ascontiguousarray(array[:, c]) for c in range(array.shape[1])]
+    return source, labels, columns, None
+
+
+def coherence(
+    data,
+    fs=None,
+    inputs=None,
+    output=None,
+    nperseg=4096,
+    overlap=0.5,
+    noverlap=None,
+    nfft=None,
+    window="hann",
+    detrend="constant",
+    level=0.95,
+    band=None,
+    names=None,
+    scaling="density",
+    symmetric_window=False,
+    **read_options,
+):
+    """Ordinary, partial and multiple coherence of an output with ordered inputs.
+
+    What ``spectral coherence`` computes, with its defaults and checks.
+
+    ``data`` is a path (str or PathLike) to any file the command line reads, a pandas
+    DataFrame (column names are channel names), a dict of 1-D arrays, a 2-D array of shape
+    ``(n_samples, n_channels)`` with ``names=``, or a :class:`Recording`. A column named
+    ``time_s``, ``time`` or ``t`` is the time column: it gives ``fs`` (uniform to 0.1 %) and
+    is not analysed. Otherwise give ``fs``; given both, they must agree to 0.1 %.
+
+    ``output`` defaults to the last column other than the time column, ``inputs`` to all the
+    others in order; their order is the conditioning order. Columns are given by name, by
+    0-based position (int), or by 1-based number in a string (as on the command line).
+
+    ``overlap`` is a fraction of ``nperseg`` (``noverlap = floor(overlap * nperseg)``);
+    ``noverlap`` in samples overrides it. ``level`` is the confidence level of the
+    intervals; ``band`` (``"LO:HI"`` or ``(lo, hi)`` in Hz) the band of
+    :meth:`CoherenceResult.summary`.
+
+    For a path, the file is streamed in Rust exactly as the command line streams it
+    (constant memory); ``read_options`` are the command line's input-format flags:
+    ``format`` (csv, wav, f32, f64, tdms, mdf4, uff, mat), ``channels``, ``names`` (also the
+    ``names`` argument), ``delimiter``, ``skip_rows``, ``header_rows``, ``comment``,
+    ``resample`` and ``allow_truncated``.
+
+    Raises :class:`MisoError` with the command line's one-line message on bad input.
+    """
+    welch = _options.welch_args(
+        nperseg, overlap, noverlap, nfft, window, detrend, scaling, symmetric_window
+    )
+    level = float(level)
+    _options.parse_band(band, float("inf"))
+    if _options.is_path(data):
+        if names is not None:
+            read_options["names"] = names
+        read = _options.read_args(fs, read_options, "coherence")
+        keys = None
+        if inputs is not None:
+            if isinstance(inputs, (str, int, np.integer)):
+                inputs = [inputs]
+            keys = [_path_key(k) for k in inputs]
+        info, analysis = _miso.stream_coherence(
+            os.fsdecode(data),
+            read,
+            welch,
+            keys,
+            None if output is None else _path_key(output),
+            level,
+        )
+        names = info["names"]
+        return CoherenceResult(
+            analysis, names[:-1], names[-1], info["source"], band, info["warnings"]
+        )
+    if read_options:
+        raise TypeError(
+            f"coherence() got reading option(s) {', '.join(sorted(read_options))} "
+            "for data that is not a file"
+        )
+    source, labels, columns, stated = _table(data, names)
+    time = _time_column(labels)
+    ins, out = _coherence_columns(source, labels, time, inputs, output)
+    order = ins + [out]
+    if fs is None and time is None:
+        fs = stated
+    analysis = _miso.analyse_channels(
+        [columns[c] for c in order],
+        [labels[c] for c in order],
+        source,
+        None if fs is None else float(fs),
+        welch,
+        level,
+        time=None if time is None else columns[time],
+        time_name=None if time is None else labels[time],
+        time_column=0 if time is None else time,
+    )
+    return CoherenceResult(analysis, [labels[c] for c in ins], labels[out], source, band)
+
+
+def _path_key(key):
+    """A column key for a file: a name, or a 0-based int turned into the 1-based number the
+    command line takes."""
+    if isinstance(key, (int, np.integer)) and not isinstance(key, bool):
+        if key < 0:
+            raise MisoError(f"column index {key} does not exist")
+        return str(int(key) + 1)
+    return str(key)
+
+
+class Recording:
+    """A file read whole into memory (unlike :func:`coherence` on a path, which streams).
+
+    Attributes: ``source``, ``format``, ``names`` and ``units`` of the data channels (units
+    from the rig formats; empty where the format has none), ``fs`` (from the time column, the
+    file, or the ``fs`` given; ``None`` if unknown), ``time`` and ``time_name`` (a CSV's time
+    column, else ``None``), ``warnings``.
+    """
+
+    def __init__(self, read):
+        self.source = read["source"]
+        self.format = read["format"]
+        self.names = list(read["names"])
+        self.units = list(read["units"])
+        self.fs = read["fs"]
+        self.time = read["time"]
+        self.time_name = read["time_name"]
+        self.warnings = list(read["warnings"])
+        self._columns = list(read["columns"])
+
+    def __len__(self):
+        return len(self._columns[0]) if self._columns else 0
+
+    @property
+    def n_samples(self):
+        return len(self)
+
+    def column(self, name):
+        """One channel's samples (no copy)."""
+        return self._columns[self.names.index(name)]
+
+    def to_numpy(self):
+        """The data channels as a float64 array of shape ``(n_samples, n_channels)``."""
+        if not self._columns:
+            return np.empty((0, 0))
+        return np.stack(self._columns, axis=1)
+
+    def to_pandas(self):
+        """A DataFrame: the time column first (if the file has one), then the channels."""
+        import pandas as pd
+
+        data = {}
+        if self.time is not None:
+            data[self.time_name] = self.time
+        for name, values in zip(self.names, self._columns):
+            data[name] = values
+        return pd.DataFrame(data, copy=False)
+
+    def __repr__(self):
+        return (
+            f"<Recording {self.source} ({self.format}): {len(self.names)} channels, "
+            f"{len(self)} samples, fs {self.fs} Hz>"
+        )
+
+
+def read(path, fs=None, **options):
+    """Read a whole file into memory as a :class:`Recording` (every format
+    :func:`coherence` reads; same reading options). The samples are held in memory, so
+    this suits files that fit in it; :func:`coherence` on the path streams instead."""
+    args = _options.read_args(fs, options, "read")
+    return Recording(_miso.read_file(os.fsdecode(path), args))
+
+
+class Accumulator:
+    """Welch sums of ``channels`` channels, fed block by block.
+
+    ``push`` takes blocks of shape ``(rows, channels)`` of any size and memory order: the
+    result is the same to the bit whatever the blocking. ``merge`` adds the estimate of
+    another record (its own segments; the segment-weighted mean). An accumulator pickles
+    (``WelchState`` bytes) and continues after unpickling to the same bits; ``to_bytes`` /
+    ``from_bytes`` read and write the raw ``WelchState::to_bytes`` form. Channels are named
+    by ``names`` (else ``ch1…chN``).
+    """
+
+    def __init__(
+        self,
+        fs,
+        channels,
+        nperseg=4096,
+        noverlap=None,
+        nfft=None,
+        window="hann",
+        detrend="constant",
+        scaling="density",
+        symmetric_window=False,
+        names=None,
+        overlap=None,
+    ):
+        welch = _options.welch_args(
+            nperseg, overlap, noverlap, nfft, window, detrend, scaling, symmetric_window
+        )
+        channels = _options.count("channels", channels, optional=False)
+        self._raw = _miso.Accumulator(float(fs), channels, welch)
+        self.names = self._check_names(names)
+
+    def _check_names(self, names):
+        if names is None:
+            return None
+        names = [str(n) for n in names]
+        if len(names) != self._raw.channels:
+            raise MisoError(
+                f"names gives {len(names)} names but the accumulator has "
+                f"{self._raw.channels} channels"
+            )
+        if len(set(names)) != len(names):
+            raise MisoError(f"names are not unique: {', '.join(names)}")
+        return names
+
+    @classmethod
+    def _wrap(cls, raw, names=None):
+        self = cls.__new__(cls)
+        self._raw = raw
+        self.names = self._check_names(names)
+        return self
+
+    @classmethod
+    def from_bytes(cls, data, names=None):
+        """An accumulator from ``WelchState::to_bytes`` bytes (as ``to_bytes`` writes)."""
+        return cls._wrap(_miso.Accumulator.from_bytes(bytes(data)), names)
+
+    def to_bytes(self):
+        """The state as ``WelchState::to_bytes`` writes it."""
+        return self._raw.to_bytes()
+
+    def __getstate__(self):
+        return {"state": self._raw.to_bytes(), "names": self.names}
+
+    def __setstate__(self, state):
+        self._raw = _miso.Accumulator.from_bytes(state["state"])
+        self.names = state["names"]
+
+    def copy(self):
+        """An independent copy."""
+        return Accumulator._wrap(self._raw.copy(), self.names)
+
+    def push(self, block):
+        """Add the next rows: an array of shape ``(rows, channels)`` (1-D for one channel)."""
+        block = np.asarray(block, dtype=np.float64)
+        if block.ndim == 1 and self._raw.channels == 1:
+            block = block.reshape(-1, 1)
+        if block.ndim != 2:
+            raise MisoError(
+                f"a block must have shape (rows, {self._raw.channels}), got shape {block.shape}"
+            )
+        self._raw.push(block)
+        return self
+
+    def merge(self, other):
+        """Add the estimate of another record (``other`` is left unchanged). Settings that
+        differ are a :class:`MisoError`."""
+        if not isinstance(other, Accumulator):
+            raise TypeError(f"merge() takes an Accumulator, got {type(other).__name__}")
+        if other is self:
+            other = self.copy()
+        if self.names is not None and other.names is not None and self.names != other.names:
+            raise MisoError(
+                f"channel names differ: {', '.join(self.names)} here, "
+                f"{', '.join(other.names)} in the other estimate"
+            )
+        self._raw.merge(other._raw)
+        if self.names is None:
+            self.names = other.names
+        return self
+
+    def spectral_matrix(self):
+        """``(f, G)`` of what was pushed so far, as :func:`spectral_matrix` returns it."""
+        return self._raw.spectral_matrix()
+
+    def _labels(self, names):
+        names = self._check_names(names) if names is not None else self.names
+        return names or [f"ch{c + 1}" for c in range(self._raw.channels)]
+
+    def coherence(self, inputs=None, output=None, names=None, level=0.95, band=None):
+        """Condition ``output`` on ``inputs`` (channel indices, or names once known; the
+        defaults: the last channel, and all the others in order) → :class:`CoherenceResult`.
+        """
+        labels = self._labels(names)
+        _options.parse_band(band, float("inf"))
+        source = "<accumulator>"
+        ins, out = _coherence_columns(source, labels, None, inputs, output)
+        analysis = self._raw.analyse(ins, out, [labels[c] for c in ins], float(level))
+        return CoherenceResult(analysis, [labels[c] for c in ins], labels[out], source, band)
+
+    @property
+    def channels(self):
+        return self._raw.channels
+
+    @property
+    def segments(self):
+        """Segments the estimate averages if finished now."""
+        return self._raw.segments
+
+    @property
+    def samples(self):
+        """Samples per channel pushed (over every record merged in)."""
+        return self._raw.samples
+
+    @property
+    def settings(self):
+        return self._raw.settings
+
+    @property
+    def fs(self):
+        return self._raw.settings["fs"]
+
+    def __repr__(self):
+        s = self._raw.settings
+        return (
+            f"<Accumulator {self.channels} channels, fs {s['fs']} Hz, nperseg {s['nperseg']}, "
+            f"{self.samples} samples>"
+        )

@@ -1,0 +1,183 @@
+//! Conditioning and statistics of a finished estimate, handed to Python as a dict of arrays.
+
+use crate::error::{Context, Res};
+use numpy::{PyArray1, PyArrayMethods};
+use pyo3::prelude::*;
+use pyo3::types::{PyDict, PyList};
+use spectral::stats::Reliability;
+use spectral::{Complex64, Miso, SpectralError, SpectralMatrix};
+
+/// Everything computed for one analysis.
+pub struct Analysed {
+    pub matrix: SpectralMatrix,
+    pub miso: Miso,
+    pub reliability: Reliability,
+}
+
+/// Refuse a confidence level outside (0, 1) before any work, with the message
+/// [`Reliability::compute`] would give.
+pub fn check_level(level: f64) -> Res<()> {
+    if level > 0.0 && level < 1.0 {
+        Ok(())
+    } else {
+        Err(SpectralError::Probability {
+            what: "confidence level",
+            value: level,
+        })
+        .context("--level")
+    }
+}
+
+/// Condition `inputs` and `output` (channels of `matrix`) and compute the reliability at
+/// `level`; `source` (if any) prefixes the conditioning's errors, as on the command line.
+pub fn analyse(
+    matrix: SpectralMatrix,
+    inputs: &[usize],
+    output: usize,
+    level: f64,
+    source: Option<&str>,
+) -> Res<Analysed> {
+    let miso = match source {
+        Some(source) => Miso::analyse(&matrix, inputs, output).context(source)?,
+        None => Miso::analyse(&matrix, inputs, output)?,
+    };
+    let reliability = Reliability::compute(&miso, matrix.settings(), level).context("--level")?;
+    Ok(Analysed {
+        matrix,
+        miso,
+        reliability,
+    })
+}
+
+fn array<'py>(py: Python<'py>, values: &[f64]) -> Bound<'py, PyArray1<f64>> {
+    PyArray1::from_slice(py, values)
+}
+
+fn arrays<'py>(py: Python<'py>, values: &[Vec<f64>]) -> PyResult<Bound<'py, PyList>> {
+    PyList::new(py, values.iter().map(|v| array(py, v)))
+}
+
+fn complex_arrays<'py>(py: Python<'py>, values: &[Vec<Complex64>]) -> PyResult<Bound<'py, PyList>> {
+    PyList::new(py, values.iter().map(|v| PyArray1::from_slice(py, v)))
+}
+
+/// Welch settings of an estimate, as a dict.
+pub fn settings_dict<'py>(
+    py: Python<'py>,
+    settings: &spectral::WelchSettings,
+) -> PyResult<Bound<'py, PyDict>> {
+    let d = PyDict::new(py);
+    d.set_item("fs", settings.fs)?;
+    d.set_item("nperseg", settings.nperseg)?;
+    d.set_item("noverlap", settings.noverlap)?;
+    d.set_item("nfft", settings.nfft)?;
+    d.set_item("window", settings.window_kind.to_string())?;
+    d.set_item(
+        "symmetric_window",
+        settings.symmetry == spectral::Symmetry::Symmetric,
+    )?;
+    d.set_item("detrend", format!("{:?}", settings.detrend).to_lowercase())?;
+    d.set_item("scaling", format!("{:?}", settings.scaling).to_lowercase())?;
+    Ok(d)
+}
+
+/// The frequencies and the `(bins, p, p)` matrix.
+pub fn matrix_arrays<'py>(
+    py: Python<'py>,
+    matrix: &SpectralMatrix,
+) -> PyResult<(Bound<'py, PyArray1<f64>>, Bound<'py, PyAny>)> {
+    let (bins, p) = (matrix.bins(), matrix.channels());
+    let mut flat = Vec::with_capacity(bins * p * p);
+    for k in 0..bins {
+        flat.extend_from_slice(matrix.matrix(k));
+    }
+    let g = PyArray1::from_vec(py, flat).reshape([bins, p, p])?;
+    Ok((array(py, matrix.frequencies()), g.into_any()))
+}
+
+/// The analysis as a dict: the per-bin table's columns (`spectral::table::columns`, in
+/// order), the conditioned quantities and the reliability, per input in conditioning order.
+pub fn to_dict<'py>(
+    py: Python<'py>,
+    analysed: &Analysed,
+    names: &[String],
+) -> PyResult<Bound<'py, PyDict>> {
+    let (m, r) = (&analysed.miso, &analysed.reliability);
+    let d = PyDict::new(py);
+    let table = spectral::table::columns(m, r, names);
+    let columns = PyList::empty(py);
+    for (name, values) in &table {
+        columns.append((name, array(py, values)))?;
+    }
+    d.set_item("columns", columns)?;
+    d.set_item("settings", settings_dict(py, analysed.matrix.settings())?)?;
+    d.set_item("samples", analysed.matrix.samples())?;
+    d.set_item("segments", m.segments)?;
+    d.set_item("frequency_hz", array(py, &m.frequencies))?;
+    d.set_item("output_psd", array(py, &m.output_psd))?;
+    d.set_item("ordinary", arrays(py, &m.ordinary)?)?;
+    d.set_item("partial", arrays(py, &m.partial)?)?;
+    d.set_item("partial_all_others", arrays(py, &m.partial_all_others)?)?;
+    d.set_item("multiple", array(py, &m.multiple))?;
+    d.set_item(
+        "conditioned_input_psd",
+        arrays(py, &m.conditioned_input_psd)?,
+    )?;
+    d.set_item(
+        "conditioned_output_psd",
+        arrays(py, &m.conditioned_output_psd)?,
+    )?;
+    d.set_item("frf", complex_arrays(py, &m.conditioned_frf)?)?;
+    d.set_item("coherent_output_psd", arrays(py, &m.coherent_output_psd)?)?;
+    d.set_item("noise_psd", array(py, &m.noise_psd))?;
+    let w = &m.warnings;
+    let warnings = PyDict::new(py);
+    warnings.set_item("degenerate_input_bins", w.degenerate_input_bins.clone())?;
+    warnings.set_item("undefined_ordinary_bins", w.undefined_ordinary_bins.clone())?;
+    warnings.set_item("noise_free_output_bins", w.noise_free_output_bins)?;
+    warnings.set_item("zero_output_bins", w.zero_output_bins)?;
+    warnings.set_item("rounded_to_one", w.rounded_to_one)?;
+    warnings.set_item("singular_bins", w.singular_bins)?;
+    d.set_item("warnings", warnings)?;
+    let s = PyDict::new(py);
+    s.set_item("level", r.level)?;
+    s.set_item("alpha", r.alpha)?;
+    s.set_item("equivalent_averages", r.equivalent_averages)?;
+    s.set_item("averages_per_bin", array(py, &r.averages_per_bin))?;
+    for (key, values) in [
+        ("ordinary_lo", &r.ordinary_lo),
+        ("ordinary_hi", &r.ordinary_hi),
+        ("partial_lo", &r.partial_lo),
+        ("partial_hi", &r.partial_hi),
+        ("partial_all_others_lo", &r.partial_all_others_lo),
+        ("partial_all_others_hi", &r.partial_all_others_hi),
+        ("partial_significance", &r.partial_significance),
+        ("ordinary_random_error", &r.ordinary_error),
+        ("partial_random_error", &r.partial_error),
+        ("frf_magnitude_random_error", &r.frf_magnitude_error),
+        ("frf_phase_sd_rad", &r.frf_phase_error_rad),
+        ("coherent_output_psd_random_error", &r.coherent_output_error),
+        ("ordinary_bias_corrected", &r.ordinary_bias_corrected),
+        ("partial_bias_corrected", &r.partial_bias_corrected),
+    ] {
+        s.set_item(key, arrays(py, values)?)?;
+    }
+    for (key, values) in [
+        ("multiple_lo", &r.multiple_lo),
+        ("multiple_hi", &r.multiple_hi),
+        ("ordinary_significance", &r.ordinary_significance),
+        (
+            "partial_all_others_significance",
+            &r.partial_all_others_significance,
+        ),
+        ("multiple_significance", &r.multiple_significance),
+        ("multiple_random_error", &r.multiple_error),
+        ("output_psd_random_error", &r.output_psd_error),
+        ("noise_psd_random_error", &r.noise_psd_error),
+        ("multiple_bias_corrected", &r.multiple_bias_corrected),
+    ] {
+        s.set_item(key, array(py, values))?;
+    }
+    d.set_item("statistics", s)?;
+    Ok(d)
+}

@@ -1,0 +1,167 @@
+//! The Welch and reading options, as the Python package hands them over (dicts with every
+//! key), turned into the crates' plans and option structs as the command line does.
+
+use crate::error::{fail, Context, Res};
+use pyo3::prelude::*;
+use records::{Format, OpenOptions, ReadOptions};
+use spectral::{Detrend, Scaling, Symmetry, Welch, WelchConfig, Window};
+
+/// Welch options: `--nperseg`, `--overlap`/`--noverlap`, `--nfft`, `--window`,
+/// `--symmetric-window`, `--detrend`, `--scaling`.
+#[derive(Debug, Clone, FromPyObject)]
+#[pyo3(from_item_all)]
+pub struct WelchArgs {
+    pub nperseg: usize,
+    /// Fraction of nperseg; `None` (and no `noverlap`) is half a segment.
+    pub overlap: Option<f64>,
+    pub noverlap: Option<usize>,
+    pub nfft: Option<usize>,
+    pub window: String,
+    pub symmetric_window: bool,
+    pub detrend: String,
+    pub scaling: String,
+}
+
+fn choice<T: Copy>(what: &str, text: &str, values: &[(&str, T)]) -> Res<T> {
+    let lower = text.trim().to_ascii_lowercase();
+    match values.iter().find(|(name, _)| *name == lower) {
+        Some((_, value)) => Ok(*value),
+        None => {
+            let names: Vec<&str> = values.iter().map(|(name, _)| *name).collect();
+            Err(fail(format!(
+                "invalid value '{text}' for '--{what}' [possible values: {}]",
+                names.join(", ")
+            )))
+        }
+    }
+}
+
+impl WelchArgs {
+    /// The plan for sampling rate `fs`, with the command line's messages.
+    pub fn plan(&self, fs: f64) -> Res<Welch> {
+        let window: Window = self.window.parse().context("--window")?;
+        let detrend = choice(
+            "detrend",
+            &self.detrend,
+            &[
+                ("none", Detrend::None),
+                ("constant", Detrend::Constant),
+                ("linear", Detrend::Linear),
+            ],
+        )?;
+        let scaling = choice(
+            "scaling",
+            &self.scaling,
+            &[
+                ("density", Scaling::Density),
+                ("spectrum", Scaling::Spectrum),
+            ],
+        )?;
+        let mut config = WelchConfig::new(fs, self.nperseg)
+            .window(window)
+            .symmetry(if self.symmetric_window {
+                Symmetry::Symmetric
+            } else {
+                Symmetry::Periodic
+            })
+            .detrend(detrend)
+            .scaling(scaling);
+        config = match (self.noverlap, self.overlap) {
+            (Some(noverlap), _) => config.noverlap(noverlap),
+            (None, Some(fraction)) => config.overlap_fraction(fraction),
+            (None, None) => config,
+        };
+        if let Some(nfft) = self.nfft {
+            config = config.nfft(nfft);
+        }
+        config.build().context("invalid spectral parameters")
+    }
+}
+
+/// Reading options: the command line's input-format flags and `--fs`.
+#[derive(Debug, Clone, FromPyObject)]
+#[pyo3(from_item_all)]
+pub struct ReadArgs {
+    pub fs: Option<f64>,
+    pub format: Option<String>,
+    pub channels: Option<usize>,
+    pub names: Option<Vec<String>>,
+    pub delimiter: Option<String>,
+    pub skip_rows: Option<usize>,
+    pub header_rows: Option<usize>,
+    pub comment: Option<String>,
+    pub resample: Option<f64>,
+    pub allow_truncated: bool,
+}
+
+/// `--delimiter`, as the command line parses it.
+fn parse_delimiter(text: &str) -> Res<u8> {
+    match text {
+        "," | "comma" => Ok(b','),
+        ";" | "semicolon" => Ok(b';'),
+        "|" => Ok(b'|'),
+        ":" => Ok(b':'),
+        "\t" | "\\t" | "tab" => Ok(b'\t'),
+        _ => Err(fail(format!(
+            "invalid value '{text}' for '--delimiter <D>': '{text}' is not a delimiter: use ',', ';', '|', ':' or tab"
+        ))),
+    }
+}
+
+/// `--comment`, as the command line parses it.
+fn parse_comment(text: &str) -> Res<u8> {
+    match text.as_bytes() {
+        [c] if c.is_ascii_graphic() && !c.is_ascii_alphanumeric() && !b"+-.\"".contains(c) => {
+            Ok(*c)
+        }
+        _ => Err(fail(format!(
+            "invalid value '{text}' for '--comment <CHAR>': '{text}' is not a comment character: use one symbol such as '#' or '%'"
+        ))),
+    }
+}
+
+impl ReadArgs {
+    /// `--fs`, refused unless positive (the command line's check, before any reading).
+    pub fn checked_fs(&self) -> Res<Option<f64>> {
+        match self.fs {
+            Some(fs) if !(fs.is_finite() && fs > 0.0) => Err(fail(format!(
+                "--fs must be a positive number of Hz, got {fs}"
+            ))),
+            fs => Ok(fs),
+        }
+    }
+
+    /// The reader library's options.
+    pub fn open_options(&self) -> Res<OpenOptions> {
+        let format = match &self.format {
+            None => None,
+            Some(name) => {
+                let lower = name.trim().to_ascii_lowercase();
+                match Format::ALL.iter().find(|f| f.name() == lower) {
+                    Some(format) => Some(*format),
+                    None => {
+                        let names: Vec<&str> = Format::ALL.iter().map(|f| f.name()).collect();
+                        return Err(fail(format!(
+                            "invalid value '{name}' for '--format <FORMAT>' [possible values: {}]",
+                            names.join(", ")
+                        )));
+                    }
+                }
+            }
+        };
+        Ok(OpenOptions {
+            format,
+            channels: self.channels,
+            names: self.names.clone(),
+            delimiter: self.delimiter.as_deref().map(parse_delimiter).transpose()?,
+            skip_rows: self.skip_rows,
+            header_rows: self.header_rows,
+            comment: self.comment.as_deref().map(parse_comment).transpose()?,
+            read: ReadOptions {
+                fs: self.fs,
+                allow_truncated: self.allow_truncated,
+            },
+            resample: self.resample,
+        })
+    }
+}

@@ -1,0 +1,168 @@
+//! Data already in memory: the spectral matrix of an array, and the analysis of channels
+//! (DataFrame columns, dict values) with the command line's rules for the sampling rate.
+
+use crate::analysis;
+use crate::args::WelchArgs;
+use crate::error::{detached, fail, Res};
+use numpy::{PyArray1, PyReadonlyArray1, PyReadonlyArray2, PyUntypedArrayMethods};
+use pyo3::prelude::*;
+use pyo3::types::PyDict;
+use records::{Source, UniformTime};
+use spectral::SpectralError;
+use std::path::Path;
+
+/// `(frequencies, G)` of the columns of `x`, shape `(samples, channels)`: `G[k, i, j]` is
+/// `scipy.signal.csd(x[:, i], x[:, j])[1][k]`.
+#[pyfunction]
+pub fn spectral_matrix<'py>(
+    py: Python<'py>,
+    x: PyReadonlyArray2<'py, f64>,
+    fs: f64,
+    welch: WelchArgs,
+) -> PyResult<(Bound<'py, PyArray1<f64>>, Bound<'py, PyAny>)> {
+    let [rows, channels] = [x.shape()[0], x.shape()[1]];
+    let copy;
+    // Column-major data is used in place; anything else is copied into columns.
+    let (data, column_major) = match x.as_slice() {
+        Ok(data) => (data, x.is_fortran_contiguous()),
+        Err(_) => {
+            copy = x
+                .as_array()
+                .reversed_axes()
+                .as_standard_layout()
+                .into_owned();
+            (copy.as_slice().expect("standard layout"), true)
+        }
+    };
+    let matrix = detached(py, move || {
+        let plan = welch.plan(fs)?;
+        let transposed: Vec<f64>;
+        let columns: Vec<&[f64]> = if rows == 0 {
+            vec![&[]; channels]
+        } else if column_major {
+            data.chunks_exact(rows).collect()
+        } else {
+            transposed = (0..channels)
+                .flat_map(|c| data.iter().skip(c).step_by(channels).copied())
+                .collect();
+            transposed.chunks_exact(rows).collect()
+        };
+        Ok(plan.spectral_matrix(&columns)?)
+    })?;
+    analysis::matrix_arrays(py, &matrix)
+}
+
+/// The sampling rate of in-memory channels: `fs`, the time column's, or both if they agree
+/// to 0.1 % (then `fs`), as the command line decides it for a CSV.
+fn rate(
+    source: &str,
+    fs: Option<f64>,
+    time: Option<(&[f64], &str, usize)>,
+    rows: usize,
+) -> Res<f64> {
+    if let Some(fs) = fs {
+        if !(fs.is_finite() && fs > 0.0) {
+            return Err(fail(format!(
+                "--fs must be a positive number of Hz, got {fs}"
+            )));
+        }
+    }
+    let Some((times, name, column)) = time else {
+        return fs.ok_or_else(|| {
+            fail(format!(
+                "{source}: no time column (time_s, time or t) to tell the sampling rate: give --fs HZ"
+            ))
+        });
+    };
+    if times.len() != rows {
+        return Err(fail(format!(
+            "{source}: the time column '{name}' has {} rows, the channels {rows}",
+            times.len()
+        )));
+    }
+    let mut clock = UniformTime::new(Source::new(Path::new(source)), name.to_string(), column);
+    let lines: Vec<u64> = (0..times.len() as u64).collect();
+    clock.push_rows(times, &lines)?;
+    let measured = clock.finish()?;
+    match fs {
+        Some(fs) if (fs - measured).abs() > 1e-3 * measured => Err(fail(format!(
+            "{source}: --fs {fs} Hz disagrees with the time column '{name}' ({measured} Hz)"
+        ))),
+        Some(fs) => Ok(fs),
+        None => Ok(measured),
+    }
+}
+
+/// Analyse in-memory channels (inputs in conditioning order, then the output): the
+/// command line's `coherence` on a table that is already read. `names` has every channel's
+/// name (inputs, then output); `time` is the time column (its name and 0-based index in the
+/// table), whose row `r` is reported as line `r`.
+#[pyfunction]
+#[pyo3(signature = (channels, names, source, fs, welch, level, time=None, time_name=None, time_column=0))]
+#[allow(clippy::too_many_arguments)]
+pub fn analyse_channels<'py>(
+    py: Python<'py>,
+    channels: Vec<PyReadonlyArray1<'py, f64>>,
+    names: Vec<String>,
+    source: String,
+    fs: Option<f64>,
+    welch: WelchArgs,
+    level: f64,
+    time: Option<PyReadonlyArray1<'py, f64>>,
+    time_name: Option<String>,
+    time_column: usize,
+) -> PyResult<Bound<'py, PyDict>> {
+    let slices: Vec<&[f64]> = channels
+        .iter()
+        .map(|c| c.as_slice().map_err(|e| fail(e.to_string())))
+        .collect::<Res<_>>()?;
+    let times = match &time {
+        Some(t) => Some(t.as_slice().map_err(|e| fail(e.to_string()))?),
+        None => None,
+    };
+    if names.len() != slices.len() || slices.len() < 2 {
+        return Err(fail("names must name every channel, inputs then output").into());
+    }
+    let q = slices.len() - 1;
+    let time_name = time_name.unwrap_or_else(|| "time_s".to_string());
+    let analysed = detached(py, || {
+        analysis::check_level(level)?;
+        let rows = slices[0].len();
+        let fs = rate(
+            &source,
+            fs,
+            times.map(|t| (t, time_name.as_str(), time_column)),
+            rows,
+        )?;
+        let plan = welch.plan(fs)?;
+        if rows < welch.nperseg {
+            return Err(fail(format!(
+                "{source}: {rows} samples, fewer than one segment of --nperseg {}",
+                welch.nperseg
+            )));
+        }
+        let segments = plan.settings().segments_in(rows);
+        if segments < q + 1 {
+            return Err(fail(format!(
+                "{source}: {rows} samples give {segments} segments of {} (overlap {}); {q} inputs need at least {} averages: use a smaller --nperseg or a longer record",
+                welch.nperseg,
+                plan.noverlap(),
+                q + 1
+            )));
+        }
+        let matrix = plan.spectral_matrix(&slices).map_err(|err| match err {
+            SpectralError::NonFinite {
+                channel,
+                sample,
+                value,
+            } => fail(format!(
+                "{source}: column '{}', row {sample}: value {value} is not finite (NaN and Inf are not data)",
+                names[channel]
+            )),
+            other => fail(format!("{source}: {other}")),
+        })?;
+        let inputs: Vec<usize> = (0..q).collect();
+        analysis::analyse(matrix, &inputs, q, level, Some(&source))
+    })?;
+    analysis::to_dict(py, &analysed, &names[..q])
+}
