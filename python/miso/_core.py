@@ -152,7 +152,10 @@ def _table(data, names):
                 f"{source}: names gives {len(labels)} names but the array has "
                 f"{array.shape[1]} columns"
             )
-    columns = [np.ascontiguousarray(array[:, c]) for c in range(array.shape[1])]
+    if array.flags.f_contiguous:
+        columns = [array[:, c] for c in range(array.shape[1])]  # contiguous views
+    else:
+        columns = _miso.columns(np.ascontiguousarray(array))
     return source, labels, columns, None
 
 

@@ -14,12 +14,27 @@ from ._miso import MisoError
 from ._result import CoherenceResult
 
 
+def _worker_threads():
+    """On a Dask worker, its thread count (each of its threads runs one file); else None."""
+    try:
+        from distributed import get_worker
+
+        worker = get_worker()
+    except (ImportError, ValueError):
+        return None
+    threads = getattr(getattr(worker, "state", None), "nthreads", None)
+    return threads or getattr(worker, "nthreads", None)
+
+
 def _file_state(path, mode, selection, read, welch):
-    """One file's Welch state: ``(info, state bytes)``. Runs where the file is read."""
+    """One file's Welch state: ``(info, state bytes)``. Runs where the file is read: on a
+    Dask worker with as many threads as it runs tasks at once (the bits do not depend on
+    it), so that workers do not compete for the cores."""
+    threads = _worker_threads()
     if mode == "coherence":
         inputs, output = selection
-        return _miso.stream_coherence(path, read, welch, inputs, output, None)
-    return _miso.stream_columns(path, read, welch, selection)
+        return _miso.stream_coherence(path, read, welch, inputs, output, None, threads)
+    return _miso.stream_columns(path, read, welch, selection, threads)
 
 
 def _states(paths, mode, selection, read, welch, client):

@@ -7,6 +7,7 @@ use crate::error::{detached, fail, Res};
 use numpy::{PyArray1, PyReadonlyArray1, PyReadonlyArray2, PyUntypedArrayMethods};
 use pyo3::prelude::*;
 use pyo3::types::PyDict;
+use rayon::prelude::*;
 use records::{Source, UniformTime};
 use spectral::SpectralError;
 use std::path::Path;
@@ -36,20 +37,71 @@ pub fn spectral_matrix<'py>(
     };
     let matrix = detached(py, move || {
         let plan = welch.plan(fs)?;
-        let transposed: Vec<f64>;
+        let transposed: Vec<Vec<f64>>;
         let columns: Vec<&[f64]> = if rows == 0 {
             vec![&[]; channels]
         } else if column_major {
             data.chunks_exact(rows).collect()
         } else {
-            transposed = (0..channels)
-                .flat_map(|c| data.iter().skip(c).step_by(channels).copied())
-                .collect();
-            transposed.chunks_exact(rows).collect()
+            transposed = deinterleave(data, channels);
+            transposed.iter().map(Vec::as_slice).collect()
         };
         Ok(plan.spectral_matrix(&columns)?)
     })?;
     analysis::matrix_arrays(py, &matrix)
+}
+
+/// The columns of row-major `(rows, channels)` samples, copied in parallel by blocks of rows.
+fn deinterleave(data: &[f64], channels: usize) -> Vec<Vec<f64>> {
+    const ROWS: usize = 4096;
+    let rows = data.len() / channels;
+    let mut columns: Vec<Vec<f64>> = (0..channels).map(|_| vec![0.0; rows]).collect();
+    // Per block of rows, the part of every column it fills.
+    let mut blocks: Vec<Vec<&mut [f64]>> = (0..rows.div_ceil(ROWS)).map(|_| Vec::new()).collect();
+    for column in &mut columns {
+        for (block, part) in blocks.iter_mut().zip(column.chunks_mut(ROWS)) {
+            block.push(part);
+        }
+    }
+    blocks
+        .into_par_iter()
+        .enumerate()
+        .for_each(|(b, mut parts)| {
+            let frames = &data[b * ROWS * channels..];
+            for (r, frame) in frames
+                .chunks_exact(channels)
+                .take(parts[0].len())
+                .enumerate()
+            {
+                for (part, &value) in parts.iter_mut().zip(frame) {
+                    part[r] = value;
+                }
+            }
+        });
+    columns
+}
+
+/// The columns of a row-major `(rows, channels)` array, as float64 arrays.
+#[pyfunction]
+pub fn columns<'py>(
+    py: Python<'py>,
+    x: PyReadonlyArray2<'py, f64>,
+) -> PyResult<Vec<Bound<'py, PyArray1<f64>>>> {
+    let channels = x.shape()[1];
+    let data = x
+        .as_slice()
+        .ok()
+        .filter(|_| x.is_c_contiguous())
+        .ok_or_else(|| fail("columns: the array is not C-contiguous"))?;
+    let columns = if channels == 0 {
+        Vec::new()
+    } else {
+        py.detach(|| deinterleave(data, channels))
+    };
+    Ok(columns
+        .into_iter()
+        .map(|c| PyArray1::from_vec(py, c))
+        .collect())
 }
 
 /// The sampling rate of in-memory channels: `fs`, the time column's, or both if they agree

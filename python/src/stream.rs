@@ -260,12 +260,38 @@ impl Info {
     }
 }
 
+/// The state bytes of a file's estimate with its record closed: the segments still held
+/// back summed, the samples short of a segment dropped (no segment spans two files). Much
+/// smaller than the open state, and what a merge makes of it anyway.
+fn closed_state(accumulator: WelchAccumulator, welch: &WelchArgs) -> Res<Vec<u8>> {
+    let mut closed = welch
+        .plan(accumulator.settings().fs)?
+        .accumulator(accumulator.channels())?;
+    closed.merge(accumulator)?;
+    Ok(closed.state().to_bytes())
+}
+
+/// Run `work` on a pool of its own of `threads` threads (`None`: the global pool). The
+/// results do not depend on the thread count; a worker of a cluster that runs one file per
+/// thread uses one, so that its processes do not compete for the cores.
+fn in_pool<T: Send>(threads: Option<usize>, work: impl FnOnce() -> Res<T> + Send) -> Res<T> {
+    match threads {
+        None => work(),
+        Some(threads) => rayon::ThreadPoolBuilder::new()
+            .num_threads(threads.max(1))
+            .build()
+            .map_err(|err| fail(format!("cannot start {threads} threads: {err}")))?
+            .install(work),
+    }
+}
+
 /// `spectral coherence FILE`: open, choose the columns, stream inputs then output. With
-/// `level`, condition at once and return the analysis; without, return the state bytes
-/// (for merging with other files). Returns `(info, analysis or state)`; `info` has the
+/// `level`, condition at once and return the analysis; without, return the closed state bytes
+/// (for merging with other files); `threads` as [`in_pool`]. Returns `(info, analysis or state)`; `info` has the
 /// source, the names (inputs then output), the rows and the reader's warnings.
 #[pyfunction]
-#[pyo3(signature = (path, read, welch, inputs=None, output=None, level=None))]
+#[pyo3(signature = (path, read, welch, inputs=None, output=None, level=None, threads=None))]
+#[allow(clippy::too_many_arguments)]
 pub fn stream_coherence<'py>(
     py: Python<'py>,
     path: std::path::PathBuf,
@@ -274,51 +300,54 @@ pub fn stream_coherence<'py>(
     inputs: Option<Vec<String>>,
     output: Option<String>,
     level: Option<f64>,
+    threads: Option<usize>,
 ) -> PyResult<(Bound<'py, PyDict>, Bound<'py, PyAny>)> {
     enum Outcome {
         Analysed(Box<analysis::Analysed>),
         State(Vec<u8>),
     }
     let (info, names, outcome) = detached(py, || {
-        let mut record = records::open(&path, &read.open_options()?)?;
-        check_rate(read.fs, &*record)?;
-        let (input_columns, output_column) =
-            coherence_columns(&*record, inputs.as_deref(), output.as_deref())?;
-        if let Some(level) = level {
-            analysis::check_level(level)?;
-        }
-        let header = record.info();
-        let source = header.source.to_string();
-        let q = input_columns.len();
-        let order: Vec<usize> = input_columns
-            .iter()
-            .copied()
-            .chain([output_column])
-            .collect();
-        let streamed = stream(&mut *record, &order, read.fs, &welch)?;
-        let rows = streamed.record.rows();
-        let settings = streamed.accumulator.settings();
-        let segments = settings.segments_in(rows);
-        if segments < q + 1 {
-            return Err(fail(format!(
+        in_pool(threads, || {
+            let mut record = records::open(&path, &read.open_options()?)?;
+            check_rate(read.fs, &*record)?;
+            let (input_columns, output_column) =
+                coherence_columns(&*record, inputs.as_deref(), output.as_deref())?;
+            if let Some(level) = level {
+                analysis::check_level(level)?;
+            }
+            let header = record.info();
+            let source = header.source.to_string();
+            let q = input_columns.len();
+            let order: Vec<usize> = input_columns
+                .iter()
+                .copied()
+                .chain([output_column])
+                .collect();
+            let streamed = stream(&mut *record, &order, read.fs, &welch)?;
+            let rows = streamed.record.rows();
+            let settings = streamed.accumulator.settings();
+            let segments = settings.segments_in(rows);
+            if segments < q + 1 {
+                return Err(fail(format!(
                 "{source}: {rows} samples give {segments} segments of {} (overlap {}); {q} inputs need at least {} averages: use a smaller --nperseg or a longer record",
                 welch.nperseg,
                 settings.noverlap,
                 q + 1
             )));
-        }
-        let names: Vec<String> = order.iter().map(|&c| header.names[c].clone()).collect();
-        let info = Info::of(&streamed);
-        let outcome = match level {
-            Some(level) => {
-                let matrix = streamed.accumulator.finish().context(&source)?;
-                let inputs: Vec<usize> = (0..q).collect();
-                let analysed = analysis::analyse(matrix, &inputs, q, level, Some(&source))?;
-                Outcome::Analysed(Box::new(analysed))
             }
-            None => Outcome::State(streamed.accumulator.state().to_bytes()),
-        };
-        Ok((info, names, outcome))
+            let names: Vec<String> = order.iter().map(|&c| header.names[c].clone()).collect();
+            let info = Info::of(&streamed);
+            let outcome = match level {
+                Some(level) => {
+                    let matrix = streamed.accumulator.finish().context(&source)?;
+                    let inputs: Vec<usize> = (0..q).collect();
+                    let analysed = analysis::analyse(matrix, &inputs, q, level, Some(&source))?;
+                    Outcome::Analysed(Box::new(analysed))
+                }
+                None => Outcome::State(closed_state(streamed.accumulator, &welch)?),
+            };
+            Ok((info, names, outcome))
+        })
     })?;
     let q = names.len() - 1;
     let result = match &outcome {
@@ -328,28 +357,32 @@ pub fn stream_coherence<'py>(
     Ok((info.to_dict(py, names)?, result))
 }
 
-/// `spectral spectra FILE [--columns …]` up to the sums: `(info, state bytes)`.
+/// `spectral spectra FILE [--columns …]` up to the sums: `(info, closed state bytes)`; `threads`
+/// as [`in_pool`].
 #[pyfunction]
-#[pyo3(signature = (path, read, welch, columns=None))]
+#[pyo3(signature = (path, read, welch, columns=None, threads=None))]
 pub fn stream_columns<'py>(
     py: Python<'py>,
     path: std::path::PathBuf,
     read: ReadArgs,
     welch: WelchArgs,
     columns: Option<Vec<String>>,
+    threads: Option<usize>,
 ) -> PyResult<(Bound<'py, PyDict>, Bound<'py, PyBytes>)> {
     let (info, names, bytes) = detached(py, || {
-        let mut record = records::open(&path, &read.open_options()?)?;
-        check_rate(read.fs, &*record)?;
-        let order = spectra_columns(&*record, columns.as_deref())?;
-        let header = record.info();
-        let streamed = stream(&mut *record, &order, read.fs, &welch)?;
-        let names: Vec<String> = order.iter().map(|&c| header.names[c].clone()).collect();
-        Ok((
-            Info::of(&streamed),
-            names,
-            streamed.accumulator.state().to_bytes(),
-        ))
+        in_pool(threads, || {
+            let mut record = records::open(&path, &read.open_options()?)?;
+            check_rate(read.fs, &*record)?;
+            let order = spectra_columns(&*record, columns.as_deref())?;
+            let header = record.info();
+            let streamed = stream(&mut *record, &order, read.fs, &welch)?;
+            let names: Vec<String> = order.iter().map(|&c| header.names[c].clone()).collect();
+            Ok((
+                Info::of(&streamed),
+                names,
+                closed_state(streamed.accumulator, &welch)?,
+            ))
+        })
     })?;
     Ok((info.to_dict(py, names)?, PyBytes::new(py, &bytes)))
 }
