@@ -60,12 +60,12 @@ def write_all(directory, x):
     scipy.io.savemat(path, {n: x[i] for i, n in enumerate(NAMES)} | {"fs": compare.FS})
     files["mat_v5"] = path
     path = directory / "rig_v73.mat"
-    with open(path, "wb") as fh:
-        fh.write(b"MATLAB 7.3 MAT-file".ljust(512, b" "))
-    with h5py.File(path, "a", userblock_size=512) as h5:
+    with h5py.File(path, "w", userblock_size=512, libver="earliest") as h5:
         for i, n in enumerate(NAMES):
             h5.create_dataset(n, data=x[i][None, :]).attrs["MATLAB_class"] = np.bytes_("double")
         h5.create_dataset("fs", data=np.array([[compare.FS]])).attrs["MATLAB_class"] = np.bytes_("double")
+    with open(path, "r+b") as fh:
+        fh.write(b"MATLAB 7.3 MAT-file, written by readers.py".ljust(116) + b"\x00" * 8 + b"\x00\x02IM")
     files["mat_v73"] = path
     path = directory / "rig.csv"
     with open(path, "w") as fh:

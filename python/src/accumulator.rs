@@ -97,7 +97,15 @@ impl Accumulator {
     /// An accumulator from `WelchState::to_bytes` bytes.
     #[staticmethod]
     fn from_bytes(py: Python<'_>, data: &[u8]) -> PyResult<Self> {
-        let inner = detached(py, || Ok(WelchState::from_bytes(data)?.into_accumulator()?))?;
+        // A state file of `spectral accumulate` (channel names around the Welch state), or the
+        // bare Welch state of `to_bytes`.
+        let inner = detached(py, || {
+            let state = match spectral::state_file::StateFile::is_state_file(data) {
+                true => spectral::state_file::StateFile::from_bytes(data)?.state,
+                false => WelchState::from_bytes(data)?,
+            };
+            Ok(state.into_accumulator()?)
+        })?;
         Ok(Accumulator { inner })
     }
 
