@@ -41,7 +41,7 @@ pub fn read_csv(path: &Path) -> (Vec<String>, Vec<Vec<f64>>) {
     (header, rows)
 }
 
-/// The error rules of DESIGN.md on one run: exit status 2, exactly one stderr line that
+/// The error rules of the command line (docs/cli.md) on one run: exit status 2, exactly one stderr line that
 /// starts `spectral: error: ` and contains every `expected` part, and no panic.
 pub fn assert_refusal(what: &str, out: &Output, expected: &[&str]) {
     let message = stderr(out);

@@ -1,7 +1,7 @@
 //! FAP 1314 powertrain-mount model: excitations, RK4 integration and mount heat flux.
 //!
 //! The model of Demić & Glišović (thermal loads in commercial-vehicle powertrain mounts), read
-//! as in `MODEL.md`: a rigid powertrain with bounce `Z` and roll `φ` on four mounts with
+//! as in `docs/model.md`: a rigid powertrain with bounce `Z` and roll `φ` on four mounts with
 //! nonlinear stiffness (eq. 4) and damping (eq. 5), excited by the frame (eq. 11 and an assumed
 //! roll), the second-order inertial force (eq. 8, 9) and the engine torque (eq. 10). The heat
 //! flux is the power of the mount forces, `P = Σ F_i·Δ'_i` (eq. 12).

@@ -20,7 +20,7 @@ pub enum MountKind {
 pub struct Excitations {
     /// Frame vertical displacement Z0 (eq. 11).
     pub frame_z: bool,
-    /// Frame roll φ0 (assumed, MODEL.md).
+    /// Frame roll φ0 (assumed, docs/model.md).
     pub frame_roll: bool,
     /// Second-order inertial force F_in (eq. 8) and its moment (eq. 9).
     pub inertial_force: bool,
@@ -281,7 +281,7 @@ struct ForceCoefficients<V> {
 
 /// A configured run of the model: parameters reduced to coefficients, plus [`Options`].
 ///
-/// Equations (paper numbers; MODEL.md for the reading):
+/// Equations (paper numbers; docs/model.md for the reading):
 /// - deformation of mount i, eq. 6/7: `Δ_i = Z − Z0 − b_i(φ − φ0)`,
 ///   `Δ'_i = Z' − Z0' − b_i(φ' − φ0')`;
 /// - mount force, eq. 4 + 5: `F_i = c1Δ + c2Δ² + c3Δ³ + k1Δ' + k2Δ'²·sign(Δ')`;
@@ -585,7 +585,7 @@ impl Simulation {
             } else {
                 0.0
             };
-            // The frame is linear within the step (MODEL.md): middle value per mount.
+            // The frame is linear within the step (docs/model.md): middle value per mount.
             let frame_middle = sp(0.5) * (frame_start + frame_end);
             let frame_after = frame_at_mounts(frame_sample_after);
             let frame_rate_next = (frame_after - frame_end) * sp(inverse_dt);

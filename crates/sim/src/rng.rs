@@ -78,7 +78,7 @@ impl Pcg32 {
 pub enum Stream {
     /// Frame vertical displacement, eq. 11.
     FrameZ = 1,
-    /// Frame roll angle (not given in the paper; MODEL.md).
+    /// Frame roll angle (not given in the paper; docs/model.md).
     FrameRoll = 2,
     /// Random factor of the engine torque, eq. 10.
     EngineTorque = 3,

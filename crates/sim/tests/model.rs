@@ -154,7 +154,7 @@ fn predicted_mean_flux(params: &Params, options: &Options, samples: &[Sample]) -
 #[test]
 fn mean_heat_flux_matches_the_damping_of_the_frame_velocity() {
     // The body cannot follow the 10 kHz frame input, so Δ'_i ≈ −(Z0' − b_i φ0') and the
-    // mean flux is Σ_i (k1 E[v_i²] + k2 E[|v_i|³]) (MODEL.md).
+    // mean flux is Σ_i (k1 E[v_i²] + k2 E[|v_i|³]) (docs/model.md).
     let params = Params::fap1314();
     for kind in [MountKind::Classic, MountKind::Hydraulic] {
         let mut options = Options::new(&params, kind);
