@@ -8,6 +8,7 @@
 use clap::{Parser, Subcommand};
 use std::io::Write;
 
+mod bench;
 mod cleanup;
 mod coherence;
 mod formats;
@@ -40,6 +41,9 @@ enum Command {
     Info(info::InfoArgs),
     /// The paper's study in one command: both mount types, Tables 5-7, Fig. 5, 6, 9, report.md.
     Reproduce(Box<reproduce::ReproduceArgs>),
+    /// How fast this machine runs each stage: FFT GFLOP/s, Welch segments and products,
+    /// conditioning per bin.
+    Bench(bench::BenchArgs),
 }
 
 fn main() {
@@ -67,6 +71,7 @@ fn main() {
         Command::Spectra(args) => spectra::run(*args),
         Command::Reproduce(args) => reproduce::run(*args),
         Command::Info(args) => info::run(args),
+        Command::Bench(args) => bench::run(args),
     };
     if let Err(err) = result {
         if sink::is_closed_stream(&err) {

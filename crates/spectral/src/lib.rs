@@ -68,6 +68,7 @@
 //! ```
 #![deny(missing_docs)]
 
+mod cpu;
 pub mod eigen;
 mod error;
 mod miso;
@@ -79,6 +80,7 @@ pub mod table;
 mod welch;
 pub mod window;
 
+pub use cpu::simd_level;
 pub use error::SpectralError;
 pub use miso::{Miso, MisoWarnings, DEGENERATE_RELATIVE};
 pub use num_complex::Complex64;
