@@ -4,6 +4,7 @@
 Usage (from the workspace root):
 
     python3 benches/compare/compare.py [--runs 7] [--rows 524288] [--keep DIR]
+    python3 benches/compare/compare.py --sweep [2,4,8,16,32,64] [--runs 3] [--binary PATH]
 
 It generates the reference workload (time + 4 inputs + 1 output, fs 10 kHz, 524288 rows by
 default) in a temporary directory, builds the release binary and the `welch` bench, then
@@ -24,6 +25,19 @@ times, each at least five times (median reported):
 and prints one table with the ratios pair by pair. The three end-to-end runs take turns
 within each round, so that they meet the same conditions of the machine. numpy, scipy and
 pandas are installed with pip when missing.
+
+With --sweep, it times instead how both scale with the number of channels p (2, 4, ..., 64 by
+default): for each p, a raw f64 file of 262144 samples x p channels (p - 1 correlated inputs
+and an output driven by them), and, taking turns in each round,
+
+* `spectral coherence FILE --format f64 --channels p --fs 10000 --nperseg 4096` as a process
+  (wall time: start, read, Welch, conditioning, statistics, summary),
+* the numpy pipeline in this process: the file read with numpy.fromfile, one rfft over all
+  segments and channels, the matrices F^H F of every bin by one batched matmul, and the
+  ordered conditioning of every bin by one batched numpy.linalg.cholesky,
+
+and prints a markdown table of the medians (at least 3 rounds). Before timing, spectral's
+multiple coherence (`-o`) is checked against numpy's for each p.
 """
 
 import argparse
@@ -174,16 +188,134 @@ def median_times(functions, runs):
     return [statistics.median(spent) for spent in times]
 
 
+# --- the channel sweep --------------------------------------------------------------------
+
+SWEEP_CHANNELS = (2, 4, 8, 16, 32, 64)
+SWEEP_SAMPLES = 262144
+SWEEP_NPERSEG = 4096
+
+
+def generate_raw(path, channels, samples=SWEEP_SAMPLES, seed=1314):
+    """Raw little-endian f64, channels interleaved: channels - 1 inputs, mixed so that they
+    are correlated, and a last channel driven by all of them plus noise."""
+    rng = np.random.default_rng(seed + channels)
+    q = channels - 1
+    white = rng.standard_normal((channels, samples))
+    mixing = np.eye(q) + 0.3 * rng.standard_normal((q, q)) / np.sqrt(q)
+    inputs = mixing @ white[:q]
+    inputs[0] = scipy.signal.lfilter([1.0], [1.0, -0.9], inputs[0])
+    gains = rng.uniform(0.2, 1.0, q)
+    output = gains @ inputs + 0.5 * white[q]
+    frames = np.vstack([inputs, output[None, :]]).T  # (samples, channels)
+    np.ascontiguousarray(frames, dtype="<f8").tofile(path)
+
+
+def numpy_batched(path, channels, fs=FS, nperseg=SWEEP_NPERSEG):
+    """The numpy pipeline: read, frame, one rfft, G = F^H F by batched matmul, and ordered
+    conditioning by batched Cholesky. Inputs 0 .. p-2 in order, output p-1."""
+    x = np.fromfile(path, dtype="<f8").reshape(-1, channels).T  # (channels, samples)
+    noverlap = nperseg // 2
+    step = nperseg - noverlap
+    window = scipy.signal.get_window("hann", nperseg)
+    segments = (x.shape[1] - noverlap) // step
+    frames = np.lib.stride_tricks.sliding_window_view(x, nperseg, axis=1)[:, ::step][:, :segments]
+    frames = (frames - frames.mean(axis=-1, keepdims=True)) * window
+    spectra = np.fft.rfft(frames, axis=-1)  # (channels, segments, bins)
+    # Contiguous per bin, so that matmul hands each bin's product to BLAS.
+    f = np.ascontiguousarray(spectra.transpose(2, 1, 0))  # (bins, segments, channels)
+    g = f.conj().transpose(0, 2, 1) @ f  # G[k, i, j] = sum_s conj(X_i) X_j
+    scale = np.full(g.shape[0], 2.0 / (fs * (window**2).sum() * segments))
+    scale[0] /= 2
+    if nperseg % 2 == 0:
+        scale[-1] /= 2
+    g *= scale[:, None, None]
+    # Ordered conditioning: with G = L L^H, |L[q, r]|^2 is the output spectrum coherent with
+    # input r conditioned on the inputs before it, and the sum of |L[q, m]|^2 for m >= r the
+    # output spectrum conditioned on the inputs before r.
+    q = channels - 1
+    lower = np.linalg.cholesky(g)
+    row = np.abs(lower[:, q, :]) ** 2  # (bins, channels)
+    remaining = np.cumsum(row[:, ::-1], axis=1)[:, ::-1]
+    gyy = g[:, q, q].real
+    diagonal = np.einsum("kii->ki", g).real
+    ordinary = np.abs(g[:, :q, q]) ** 2 / (diagonal[:, :q] * gyy[:, None])
+    partial = row[:, :q] / remaining[:, :q]
+    multiple = 1.0 - row[:, q] / gyy
+    return ordinary, partial, multiple
+
+
+def release_binary(root):
+    """Build the release binary and return its path (CARGO_TARGET_DIR or target/)."""
+    subprocess.check_call(["cargo", "build", "--release", "--quiet"], cwd=root)
+    target = Path(os.environ.get("CARGO_TARGET_DIR", root / "target"))
+    if not target.is_absolute():
+        target = root / target
+    return target / "release" / "spectral"
+
+
+def sweep(channel_counts, runs, binary, work):
+    rows = []
+    for channels in channel_counts:
+        path = work / f"sweep_{channels}.f64"
+        if not path.exists():
+            generate_raw(path, channels)
+        command = [str(binary), "coherence", str(path), "--format", "f64", "--channels",
+                   str(channels), "--fs", f"{FS:g}", "--nperseg", str(SWEEP_NPERSEG)]
+        # The two agree before they are timed.
+        checked = work / f"sweep_{channels}.csv"
+        subprocess.run(command + ["-o", str(checked)], check=True, stdout=subprocess.DEVNULL)
+        _, _, multiple = numpy_batched(path, channels)
+        theirs = pd.read_csv(checked)["multiple"].to_numpy()
+        assert np.allclose(theirs, multiple, rtol=1e-6, atol=1e-9), channels
+        spectral_s, numpy_s = median_times([
+            lambda: subprocess.run(command, check=True, stdout=subprocess.DEVNULL),
+            lambda: numpy_batched(path, channels),
+        ], runs)
+        rows.append((channels, spectral_s, numpy_s))
+        print(f"p = {channels}: spectral {spectral_s:.3f} s, numpy {numpy_s:.3f} s",
+              file=sys.stderr, flush=True)
+    print(f"workload: {SWEEP_SAMPLES} samples x p channels, raw f64, fs {FS:g} Hz, nperseg "
+          f"{SWEEP_NPERSEG}, 50 % overlap, inputs 1 .. p-1 and the output p; median of {runs} "
+          f"rounds, the two taking turns")
+    print()
+    print("| p | spectral s | numpy s | ratio |")
+    print("|---:|---:|---:|---:|")
+    for channels, spectral_s, numpy_s in rows:
+        print(f"| {channels} | {spectral_s:.3f} | {numpy_s:.3f} | {numpy_s / spectral_s:.2f} |")
+    print()
+    print("spectral s: `spectral coherence FILE --format f64 --channels p --fs 10000 --nperseg "
+          "4096` as a process; numpy s: numpy.fromfile, one rfft, batched matmul F^H F, batched "
+          "numpy.linalg.cholesky, in this process; ratio: numpy s / spectral s")
+
+
+def channel_list(text):
+    counts = [int(v) for v in text.split(",") if v.strip()]
+    if not counts or any(c < 2 for c in counts):
+        raise argparse.ArgumentTypeError("channel counts must be 2 or more")
+    return counts
+
+
 def main():
     parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     parser.add_argument("--runs", type=int, default=7)
     parser.add_argument("--rows", type=int, default=524288)
     parser.add_argument("--keep", type=Path, help="keep the workload in this directory")
+    parser.add_argument("--sweep", type=channel_list, nargs="?",
+                        const=list(SWEEP_CHANNELS), metavar="P,P,...",
+                        help="time spectral and numpy by channel count instead "
+                             "(default counts: 2,4,8,16,32,64)")
+    parser.add_argument("--binary", type=Path,
+                        help="the spectral binary for --sweep (default: build the release one)")
     args = parser.parse_args()
     runs = max(args.runs, 5)
     root = Path(__file__).resolve().parents[2]
     work = Path(args.keep or tempfile.mkdtemp(prefix="miso-compare-"))
     work.mkdir(parents=True, exist_ok=True)
+    if args.sweep:
+        binary = args.binary or release_binary(root)
+        sweep(args.sweep, max(args.runs, 3), binary, work)
+        print("command: python3 benches/compare/compare.py " + " ".join(sys.argv[1:]))
+        return
     csv = work / "reference.csv"
     if not csv.exists():
         generate(csv, args.rows)
