@@ -28,6 +28,24 @@ fn binary() -> Command {
     Command::new(env!("CARGO_BIN_EXE_spectral"))
 }
 
+/// `command` with SIGINT, SIGTERM and SIGHUP at their default action in the child: a test
+/// run from a background job inherits SIGINT ignored, and `spectral` rightly leaves an
+/// ignored signal ignored, which is not what these tests are about.
+fn with_default_signals(mut command: Command) -> Command {
+    use std::os::unix::process::CommandExt;
+    // SAFETY: between fork and exec the closure only calls `signal`, which is
+    // async-signal-safe, and allocates nothing.
+    unsafe {
+        command.pre_exec(|| {
+            for signal in [libc::SIGINT, libc::SIGTERM, libc::SIGHUP] {
+                libc::signal(signal, libc::SIG_DFL);
+            }
+            Ok(())
+        });
+    }
+    command
+}
+
 fn c_path(path: &Path) -> CString {
     CString::new(path.as_os_str().as_bytes()).unwrap()
 }
@@ -237,7 +255,7 @@ fn written(pid: u32) -> u64 {
 fn a_signal_while_writing_leaves_no_file_behind() {
     for signal in [libc::SIGKILL, libc::SIGINT, libc::SIGTERM] {
         let dir = tempfile::tempdir().unwrap();
-        let mut child = binary()
+        let mut child = with_default_signals(binary())
             .args(["simulate", "--steps", "3000000", "-o", "big.csv"])
             .current_dir(dir.path())
             .stdout(Stdio::null())
@@ -496,7 +514,7 @@ fn reproduce_interrupted_while_writing_its_files_leaves_nothing() {
     for signal in [libc::SIGINT, libc::SIGTERM] {
         let dir = tempfile::tempdir().unwrap();
         let d = dir.path();
-        let mut child = binary()
+        let mut child = with_default_signals(binary())
             .args(["reproduce", "--quiet", "--out", "rep", "--steps", "40000"])
             .args(["--nperseg", "1024"])
             .current_dir(d)
