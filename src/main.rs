@@ -5,11 +5,12 @@
 //! single line on stderr and exit status 2. A reader of stdout that goes away early
 //! (`spectral simulate -o - | head`) ends the program quietly with status 0.
 
-use clap::{Parser, Subcommand};
+use clap::{CommandFactory, Parser, Subcommand};
 use std::io::Write;
 
 mod cleanup;
 mod coherence;
+mod docs;
 mod formats;
 mod info;
 mod output;
@@ -40,6 +41,13 @@ enum Command {
     Info(info::InfoArgs),
     /// The paper's study in one command: both mount types, Tables 5-7, Fig. 5, 6, 9, report.md.
     Reproduce(Box<reproduce::ReproduceArgs>),
+    /// Shell completions (bash, zsh, fish, powershell, elvish), to stdout.
+    Completions(docs::CompletionsArgs),
+    /// The manual page (roff) of spectral or of one subcommand, to stdout.
+    Man(docs::ManArgs),
+    /// The Markdown of docs/cli.md (every subcommand's --help), to stdout.
+    #[command(hide = true)]
+    HelpMarkdown,
 }
 
 fn main() {
@@ -67,6 +75,9 @@ fn main() {
         Command::Spectra(args) => spectra::run(*args),
         Command::Reproduce(args) => reproduce::run(*args),
         Command::Info(args) => info::run(args),
+        Command::Completions(args) => docs::completions(args, Cli::command()),
+        Command::Man(args) => docs::man(args, Cli::command()),
+        Command::HelpMarkdown => docs::help_markdown(Cli::command()),
     };
     if let Err(err) = result {
         if sink::is_closed_stream(&err) {
