@@ -34,7 +34,8 @@ warnings. The summary on stdout (stderr with -o -) gives, per input, the min/mea
 and partial coherence over the band, its significance level and the number of bins in which it \
 is significant, with n_s segments and n_d equivalent averages.")]
 pub struct CoherenceArgs {
-    /// CSV (with a header row), WAV or raw f32/f64 file, or - for standard input.
+    /// The recording: CSV (with a header row), WAV, raw f32/f64, TDMS, MDF 4, UFF 58 or MATLAB
+    /// file, a state file of `spectral accumulate`, or - for CSV on standard input.
     pub file: PathBuf,
 
     /// Input columns (names or 1-based indices), comma-separated, in conditioning order.

@@ -5,12 +5,13 @@
 //! single line on stderr and exit status 2. A reader of stdout that goes away early
 //! (`spectral simulate -o - | head`) ends the program quietly with status 0.
 
-use clap::{Parser, Subcommand};
+use clap::{CommandFactory, Parser, Subcommand};
 use std::io::Write;
 
 mod bench;
 mod cleanup;
 mod coherence;
+mod docs;
 mod formats;
 mod info;
 mod output;
@@ -49,6 +50,13 @@ enum Command {
     /// How fast this machine runs each stage: FFT GFLOP/s, Welch segments and products,
     /// conditioning per bin.
     Bench(bench::BenchArgs),
+    /// Shell completions (bash, zsh, fish, powershell, elvish), to stdout.
+    Completions(docs::CompletionsArgs),
+    /// The manual page (roff) of spectral or of one subcommand, to stdout.
+    Man(docs::ManArgs),
+    /// The Markdown of docs/cli.md (every subcommand's --help), to stdout.
+    #[command(hide = true)]
+    HelpMarkdown,
 }
 
 fn main() {
@@ -79,6 +87,9 @@ fn main() {
         Command::Accumulate(args) => state::accumulate(*args),
         Command::Merge(args) => state::merge(args),
         Command::Bench(args) => bench::run(args),
+        Command::Completions(args) => docs::completions(args, Cli::command()),
+        Command::Man(args) => docs::man(args, Cli::command()),
+        Command::HelpMarkdown => docs::help_markdown(Cli::command()),
     };
     if let Err(err) = result {
         if sink::is_closed_stream(&err) {

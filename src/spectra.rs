@@ -274,7 +274,8 @@ Output (-o): one CSV row per one-sided frequency bin with the columns
 and csd_<X>_<Y> is scipy.signal.csd(x, y) = E[conj(X)·Y], one-sided, in units² per Hz \
 (density) or units² (spectrum).")]
 pub struct SpectraArgs {
-    /// CSV, WAV or raw file, or - for standard input.
+    /// The recording (any format `spectral coherence` reads), a state file of
+    /// `spectral accumulate`, or - for CSV on standard input.
     pub file: PathBuf,
 
     /// Columns (names or 1-based indices), comma-separated [default: all but the time column].
