@@ -1,34 +1,19 @@
 //! The MATLAB reader against files written by scipy.io.savemat and h5py
 //! (tests/data/rig/generate_mat.py), and their CSV twins.
 
+mod common;
+
 use records::mat;
 use records::{ErrorKind, Position, ReadError, ReadOptions, Recording};
 use std::path::{Path, PathBuf};
 
 fn fixture(name: &str) -> PathBuf {
-    Path::new(env!("CARGO_MANIFEST_DIR"))
-        .join("../../tests/data/rig/mat")
-        .join(name)
+    common::rig_fixture("mat", name)
 }
 
 /// Header names (without time_s) and columns of a CSV twin.
 fn twin(name: &str) -> (Vec<String>, Vec<Vec<f64>>) {
-    let text = std::fs::read_to_string(fixture(name)).unwrap();
-    let mut lines = text.lines();
-    let names: Vec<String> = lines
-        .next()
-        .unwrap()
-        .split(',')
-        .skip(1)
-        .map(str::to_string)
-        .collect();
-    let mut cols = vec![Vec::new(); names.len()];
-    for line in lines {
-        for (k, cell) in line.split(',').skip(1).enumerate() {
-            cols[k].push(cell.parse::<f64>().unwrap());
-        }
-    }
-    (names, cols)
+    common::read_twin(&fixture(name))
 }
 
 fn open(name: &str) -> mat::Reader {

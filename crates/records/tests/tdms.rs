@@ -1,35 +1,20 @@
 //! The TDMS reader against the fixtures in tests/data/rig/tdms (written by nptdms, or built
 //! byte by byte and checked with nptdms, see generate_tdms.py) and against files built here.
 
+mod common;
+
 use records::tdms;
 use records::{ErrorKind, ReadError, ReadOptions, Recording};
 use std::path::{Path, PathBuf};
 use std::sync::atomic::{AtomicUsize, Ordering};
 
 fn fixture(name: &str) -> PathBuf {
-    Path::new(env!("CARGO_MANIFEST_DIR"))
-        .join("../../tests/data/rig/tdms")
-        .join(name)
+    common::rig_fixture("tdms", name)
 }
 
 /// The CSV twin: column names (without time_s) and columns.
 fn csv(name: &str) -> (Vec<String>, Vec<Vec<f64>>) {
-    let text = std::fs::read_to_string(fixture(name)).unwrap();
-    let mut lines = text.lines();
-    let names: Vec<String> = lines
-        .next()
-        .unwrap()
-        .split(',')
-        .skip(1)
-        .map(String::from)
-        .collect();
-    let mut columns = vec![Vec::new(); names.len()];
-    for line in lines {
-        for (k, cell) in line.split(',').skip(1).enumerate() {
-            columns[k].push(cell.parse::<f64>().unwrap());
-        }
-    }
-    (names, columns)
+    common::read_twin(&fixture(name))
 }
 
 fn open(path: &Path) -> tdms::Reader {

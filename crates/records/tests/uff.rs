@@ -2,34 +2,19 @@
 //! CSV twins, the corrupt fixtures, and small files written here for the cases pyuff does
 //! not write (big-endian f32 58b, touching numbers, uneven abscissa, FRF only).
 
+mod common;
+
 use records::uff::{self, BLOCK_VALUES};
 use records::{ErrorKind, Position, ReadError, ReadOptions, Recording};
 use std::path::{Path, PathBuf};
 
 fn fixture(name: &str) -> PathBuf {
-    Path::new(env!("CARGO_MANIFEST_DIR"))
-        .join("../../tests/data/rig/uff")
-        .join(name)
+    common::rig_fixture("uff", name)
 }
 
 /// Names and columns of a CSV twin (time_s left out).
 fn twin(name: &str) -> (Vec<String>, Vec<Vec<f64>>) {
-    let text = std::fs::read_to_string(fixture(name)).unwrap();
-    let mut lines = text.lines();
-    let names: Vec<String> = lines
-        .next()
-        .unwrap()
-        .split(',')
-        .skip(1)
-        .map(String::from)
-        .collect();
-    let mut cols = vec![Vec::new(); names.len()];
-    for line in lines {
-        for (col, cell) in cols.iter_mut().zip(line.split(',').skip(1)) {
-            col.push(cell.parse::<f64>().unwrap());
-        }
-    }
-    (names, cols)
+    common::read_twin(&fixture(name))
 }
 
 /// Every sample of `channels`, through next_block.
