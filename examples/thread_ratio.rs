@@ -1,4 +1,4 @@
-//! The reference kernel of issue 5 on one thread and on all, in alternating pairs.
+//! The reference kernel on one thread and on all, in alternating pairs.
 //!
 //! ```text
 //! MISO_REFERENCE_CSV=reference.csv cargo run --release --example thread_ratio -- [pairs]

@@ -1,5 +1,5 @@
 //! `spectral simulate`: run the FAP 1314 powertrain-mount model and write its excitations and
-//! heat flux as CSV (issue 3).
+//! heat flux as CSV.
 
 use crate::output::{push_float, write_atomically};
 use anyhow::{bail, Context, Result};

@@ -1,4 +1,4 @@
-//! Monte Carlo proof of the reliability statistics of `spectral::stats` (issue 6).
+//! Monte Carlo proof of the reliability statistics of `spectral::stats`.
 //!
 //! Every record is drawn from a seeded SplitMix64 generator with Box–Muller normals; the
 //! seeds and numbers of records are stated in each test and printed with the measured

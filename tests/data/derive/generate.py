@@ -16,7 +16,7 @@ pow (one rounding) where the evaluator multiplies (one rounding per product): th
 columns are given a tolerance of 4 ulp (a product of three factors is within 2 ulp of the
 exact cube, pow within 1).
 
-Run with /work/venv/bin/python (numpy, scipy): python generate.py
+Run with a Python that has numpy and scipy: python generate.py
 """
 
 import os
