@@ -764,25 +764,7 @@ impl Recording for Reader {
     }
 
     fn next_block(&mut self, channels: &[usize], out: &mut [Vec<f64>]) -> Result<bool> {
-        if channels.len() != out.len() {
-            return Err(ReadError::file(
-                &self.info.path,
-                ErrorKind::Option(format!(
-                    "{} channels asked for but {} output vectors given",
-                    channels.len(),
-                    out.len()
-                )),
-            ));
-        }
-        if let Some(&bad) = channels.iter().find(|&&c| c >= self.chans.len()) {
-            return Err(ReadError::file(
-                &self.info.path,
-                ErrorKind::Channel(format!(
-                    "channel index {bad} out of range: the file has {} channels",
-                    self.chans.len()
-                )),
-            ));
-        }
+        crate::recording::check_selection(&self.info.path, channels, out.len(), self.chans.len())?;
         let starts: Vec<usize> = out.iter().map(Vec::len).collect();
         let mut any = false;
         for p in 0..channels.len() {

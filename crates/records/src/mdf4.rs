@@ -158,25 +158,12 @@ impl Recording for Reader {
     }
 
     fn next_block(&mut self, channels: &[usize], out: &mut [Vec<f64>]) -> Result<bool> {
-        if channels.len() != out.len() {
-            return Err(ReadError::file(
-                &self.src.path,
-                ErrorKind::Option(format!(
-                    "{} channels selected but {} output vectors given",
-                    channels.len(),
-                    out.len()
-                )),
-            ));
-        }
-        if let Some(&bad) = channels.iter().find(|&&c| c >= self.channels.len()) {
-            return Err(ReadError::file(
-                &self.src.path,
-                ErrorKind::Channel(format!(
-                    "channel index {bad}: the file has {} channels",
-                    self.channels.len()
-                )),
-            ));
-        }
+        crate::recording::check_selection(
+            &self.src.path,
+            channels,
+            out.len(),
+            self.channels.len(),
+        )?;
         let mut groups: Vec<usize> = Vec::new();
         for &c in channels {
             let g = self.channels[c].group;

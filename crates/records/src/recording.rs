@@ -2,8 +2,8 @@
 //! sample count and type, and the file's own metadata) and the samples, block by block,
 //! through the [`Recording`] trait.
 
-use crate::error::Result;
-use std::path::PathBuf;
+use crate::error::{ErrorKind, ReadError, Result};
+use std::path::{Path, PathBuf};
 
 /// One channel of a recording, as `spectral info` lists it.
 #[derive(Debug, Clone, PartialEq)]
@@ -80,4 +80,33 @@ pub trait Recording: Send {
     fn warnings(&self) -> Vec<String> {
         Vec::new()
     }
+}
+
+/// The check every [`Recording::next_block`] starts with: as many output vectors as
+/// channels asked for ([`ErrorKind::Option`] otherwise), and every index below `available`
+/// ([`ErrorKind::Channel`] otherwise).
+pub fn check_selection(
+    path: &Path,
+    channels: &[usize],
+    outputs: usize,
+    available: usize,
+) -> Result<()> {
+    if channels.len() != outputs {
+        return Err(ReadError::file(
+            path,
+            ErrorKind::Option(format!(
+                "{} channels selected but {outputs} output vectors given",
+                channels.len()
+            )),
+        ));
+    }
+    if let Some(&bad) = channels.iter().find(|&&c| c >= available) {
+        return Err(ReadError::file(
+            path,
+            ErrorKind::Channel(format!(
+                "channel index {bad} is out of range: the file has {available} channels"
+            )),
+        ));
+    }
+    Ok(())
 }

@@ -1208,24 +1208,7 @@ impl Recording for Reader {
 
     fn next_block(&mut self, channels: &[usize], out: &mut [Vec<f64>]) -> Result<bool> {
         let n = self.info.channels.len();
-        if channels.len() != out.len() {
-            return Err(ReadError::file(
-                &self.path,
-                ErrorKind::Option(format!(
-                    "{} channels asked for, but {} output vectors given",
-                    channels.len(),
-                    out.len()
-                )),
-            ));
-        }
-        if let Some(&bad) = channels.iter().find(|&&c| c >= n) {
-            return Err(ReadError::file(
-                &self.path,
-                ErrorKind::Option(format!(
-                    "channel index {bad} is out of range (the file has {n} channels)"
-                )),
-            ));
-        }
+        crate::recording::check_selection(&self.path, channels, out.len(), n)?;
         self.slot.iter_mut().for_each(|s| *s = usize::MAX);
         for (k, &c) in channels.iter().enumerate().rev() {
             self.slot[c] = k;

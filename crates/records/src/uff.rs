@@ -1379,16 +1379,7 @@ impl Recording for Reader {
     }
 
     fn next_block(&mut self, channels: &[usize], out: &mut [Vec<f64>]) -> Result<bool> {
-        if channels.len() != out.len() {
-            return Err(ReadError::file(
-                &self.path,
-                ErrorKind::Option(format!(
-                    "{} channels selected but {} output vectors given",
-                    channels.len(),
-                    out.len()
-                )),
-            ));
-        }
+        crate::recording::check_selection(&self.path, channels, out.len(), self.records.len())?;
         let n = self.records.len();
         for &c in channels {
             if c >= n {

@@ -134,7 +134,7 @@ fn bad_channel_selection_is_an_option_error() {
     let mut reader = open(&fixture("rig.tdms"));
     let mut out = vec![Vec::new()];
     let err = reader.next_block(&[5], &mut out).unwrap_err();
-    assert!(matches!(err.kind, ErrorKind::Option(_)), "{err}");
+    assert!(matches!(err.kind, ErrorKind::Channel(_)), "{err}");
     let err = reader.next_block(&[0, 1], &mut out).unwrap_err();
     assert!(matches!(err.kind, ErrorKind::Option(_)), "{err}");
 }
