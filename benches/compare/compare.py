@@ -75,8 +75,8 @@ INPUTS = ["frame_z", "roll", "force", "torque"]
 OUTPUT = "heat_flux"
 
 
-def generate(path, rows, seed=1314):
-    """Four correlated inputs and an output driven by all four plus noise."""
+def signals(rows, seed=1314):
+    """Four correlated inputs and an output driven by all four plus noise: (rows, 5)."""
     rng = np.random.default_rng(seed)
     white = rng.standard_normal((5, rows))
     x1 = scipy.signal.lfilter([1.0], [1.0, -0.9], white[0])
@@ -90,10 +90,15 @@ def generate(path, rows, seed=1314):
         + 0.8 * x4
         + 0.2 * white[4]
     )
-    frame = pd.DataFrame(
-        {"time_s": np.arange(rows) / FS, INPUTS[0]: x1, INPUTS[1]: x2, INPUTS[2]: x3,
-         INPUTS[3]: x4, OUTPUT: y}
-    )
+    return np.column_stack([x1, x2, x3, x4, y])
+
+
+def generate(path, rows, seed=1314):
+    """The workload of `signals` as CSV with a time column, 9 significant digits."""
+    x = signals(rows, seed)
+    frame = pd.DataFrame({"time_s": np.arange(rows) / FS})
+    for name, column in zip(INPUTS + [OUTPUT], x.T):
+        frame[name] = column
     frame.to_csv(path, index=False, float_format="%.9g")
 
 

@@ -35,23 +35,8 @@ NAMES = compare.INPUTS + [compare.OUTPUT]
 
 
 def workload(rows, seed=1314):
-    """The compare.py recipe: four correlated inputs and an output driven by all of them."""
-    import scipy.signal
-
-    rng = np.random.default_rng(seed)
-    white = rng.standard_normal((5, rows))
-    x1 = scipy.signal.lfilter([1.0], [1.0, -0.9], white[0])
-    x2 = 0.6 * x1 + scipy.signal.lfilter([0.5, 0.5], [1.0], white[1])
-    x3 = 0.3 * x2 - 0.2 * x1 + white[2]
-    x4 = scipy.signal.lfilter([1.0, -0.5], [1.0, -0.3], white[3]) + 0.1 * x3
-    y = (
-        scipy.signal.lfilter([0.2, 0.3], [1.0, -0.5], x1)
-        + 0.5 * x2
-        - 0.3 * np.roll(x3, 3)
-        + 0.8 * x4
-        + 0.2 * white[4]
-    )
-    return np.column_stack([x1, x2, x3, x4, y])
+    """The compare.py workload: four correlated inputs and an output driven by all of them."""
+    return compare.signals(rows, seed)
 
 
 def medians(functions, runs):

@@ -112,6 +112,41 @@ pub struct Miso {
     pub warnings: MisoWarnings,
 }
 
+/// The arguments every analysis of `matrix` checks first: at least one input, every index in
+/// range and none twice among the inputs and the output, and at least `inputs + 1` segments
+/// averaged (with fewer, the input matrix is singular at every bin).
+pub(crate) fn check_selection(
+    matrix: &SpectralMatrix,
+    inputs: &[usize],
+    output: usize,
+) -> Result<(), SpectralError> {
+    let q = inputs.len();
+    if q == 0 {
+        return Err(SpectralError::NoInputs);
+    }
+    let mut used = vec![false; matrix.channels()];
+    for &index in inputs.iter().chain(std::iter::once(&output)) {
+        if index >= matrix.channels() {
+            return Err(SpectralError::ChannelIndex {
+                index,
+                channels: matrix.channels(),
+            });
+        }
+        if used[index] {
+            return Err(SpectralError::RepeatedChannel(index));
+        }
+        used[index] = true;
+    }
+    if matrix.segments() < q + 1 {
+        return Err(SpectralError::TooFewAverages {
+            inputs: q,
+            needed: q + 1,
+            got: matrix.segments(),
+        });
+    }
+    Ok(())
+}
+
 impl Miso {
     /// Condition the `inputs` (channel indices, in order) and the `output` of `matrix`.
     ///
@@ -123,30 +158,7 @@ impl Miso {
         inputs: &[usize],
         output: usize,
     ) -> Result<Miso, SpectralError> {
-        let q = inputs.len();
-        if q == 0 {
-            return Err(SpectralError::NoInputs);
-        }
-        let mut used = vec![false; matrix.channels()];
-        for &index in inputs.iter().chain(std::iter::once(&output)) {
-            if index >= matrix.channels() {
-                return Err(SpectralError::ChannelIndex {
-                    index,
-                    channels: matrix.channels(),
-                });
-            }
-            if used[index] {
-                return Err(SpectralError::RepeatedChannel(index));
-            }
-            used[index] = true;
-        }
-        if matrix.segments() < q + 1 {
-            return Err(SpectralError::TooFewAverages {
-                inputs: q,
-                needed: q + 1,
-                got: matrix.segments(),
-            });
-        }
+        check_selection(matrix, inputs, output)?;
         Ok(Miso::analyse_with(matrix, inputs, output, Isa::detect()))
     }
 

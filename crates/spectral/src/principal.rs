@@ -271,7 +271,7 @@ impl Principal {
         output: usize,
         scaling: InputScaling,
     ) -> Result<Principal, SpectralError> {
-        validate(matrix, inputs, output)?;
+        crate::miso::check_selection(matrix, inputs, output)?;
         let q = inputs.len();
         let p = matrix.channels();
         let bins: Vec<PrincipalBin> = (0..matrix.bins())
@@ -342,36 +342,6 @@ impl Principal {
         let q = self.inputs();
         (0..q).map(|i| self.eigenvectors[bin][i * q + k]).collect()
     }
-}
-
-/// The checks of [`crate::Miso::analyse`]: inputs present, indices in range and distinct,
-/// enough segments for a non-singular input matrix.
-fn validate(matrix: &SpectralMatrix, inputs: &[usize], output: usize) -> Result<(), SpectralError> {
-    let q = inputs.len();
-    if q == 0 {
-        return Err(SpectralError::NoInputs);
-    }
-    let mut used = vec![false; matrix.channels()];
-    for &index in inputs.iter().chain(std::iter::once(&output)) {
-        if index >= matrix.channels() {
-            return Err(SpectralError::ChannelIndex {
-                index,
-                channels: matrix.channels(),
-            });
-        }
-        if used[index] {
-            return Err(SpectralError::RepeatedChannel(index));
-        }
-        used[index] = true;
-    }
-    if matrix.segments() < q + 1 {
-        return Err(SpectralError::TooFewAverages {
-            inputs: q,
-            needed: q + 1,
-            got: matrix.segments(),
-        });
-    }
-    Ok(())
 }
 
 #[cfg(test)]
