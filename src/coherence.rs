@@ -234,59 +234,18 @@ fn write_directory(
 }
 
 /// The inputs (in the order given) and the outputs of `args` among the channels `header`
-/// names (`time`: the time column, never analysed), each resolved by `column`.
+/// names (`time`: the time column, never analysed), each resolved by `column`
+/// ([`pipeline::coherence_channels`]).
 pub fn choose_channels(
     header: &RecordInfo,
     time: Option<usize>,
     column: &dyn Fn(&str) -> records::Result<usize>,
     args: &CoherenceArgs,
 ) -> Result<(Vec<usize>, Vec<usize>)> {
-    let source = &header.source;
-    let data_columns: Vec<usize> = (0..header.names.len())
-        .filter(|&c| Some(c) != time)
-        .collect();
-    let outputs: Vec<usize> = match (&args.outputs, &args.output) {
-        (Some(keys), _) => keys
-            .iter()
-            .map(|key| column(key.trim()))
-            .collect::<records::Result<_>>()?,
-        (None, Some(key)) => vec![column(key)?],
-        (None, None) => vec![*data_columns
-            .last()
-            .with_context(|| format!("{source}: no data column besides the time column"))?],
-    };
-    let inputs: Vec<usize> = match &args.inputs {
-        Some(keys) => keys
-            .iter()
-            .map(|key| column(key.trim()))
-            .collect::<records::Result<_>>()?,
-        None => data_columns
-            .iter()
-            .copied()
-            .filter(|c| !outputs.contains(c))
-            .collect(),
-    };
-    if inputs.is_empty() {
-        bail!("{source}: no input columns: the file needs at least one column besides the output");
-    }
-    for &c in inputs.iter().chain(&outputs) {
-        if Some(c) == time {
-            bail!(
-                "{source}: column '{}' is the time column and cannot be analysed",
-                header.names[c]
-            );
-        }
-    }
-    let all: Vec<usize> = inputs.iter().chain(&outputs).copied().collect();
-    for (position, &c) in all.iter().enumerate() {
-        if all[..position].contains(&c) {
-            bail!(
-                "{source}: column '{}' is used twice among the inputs and the output",
-                header.names[c]
-            );
-        }
-    }
-    Ok((inputs, outputs))
+    let single = args.output.as_ref().map(|key| vec![key.clone()]);
+    let outputs = args.outputs.as_deref().or(single.as_deref());
+    pipeline::coherence_channels(header, time, column, args.inputs.as_deref(), outputs)
+        .map_err(crate::pipeline_error)
 }
 
 /// Resolve the columns, then stream the record through the estimator
@@ -303,17 +262,11 @@ pub fn analyse(
     let (inputs, outputs) = choose_channels(&header, time, &|key| record.column(key), args)?;
     let order: Vec<usize> = inputs.iter().chain(&outputs).copied().collect();
     let streamed = args.welch.stream(record, &order)?;
-    let rows = streamed.record.rows();
-    let segments = streamed.welch.settings().segments_in(rows);
-    if segments < inputs.len() + 1 {
-        bail!(
-            "{source}: {rows} samples give {segments} segments of {} (overlap {}); {} inputs need at least {} averages: use a smaller --nperseg or a longer record",
-            args.welch.nperseg,
-            streamed.welch.noverlap(),
-            inputs.len(),
-            inputs.len() + 1
-        );
-    }
+    streamed
+        .welch
+        .settings()
+        .check_length(streamed.record.rows(), inputs.len())
+        .with_context(|| format!("{source}"))?;
     let matrix = streamed
         .accumulator
         .finish()

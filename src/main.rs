@@ -109,6 +109,15 @@ fn main() {
     }
 }
 
+/// The pipeline's error as the binary's: a reader's error stays one (so that a truncation
+/// gets its hint), the others keep their message.
+fn pipeline_error(error: pipeline::PipelineError) -> anyhow::Error {
+    match error {
+        pipeline::PipelineError::Read(read) => read.into(),
+        other => other.into(),
+    }
+}
+
 /// Report `message` as the one line of a failure and exit with status 2. A closed or full
 /// stderr loses the message, not the status.
 fn fail(message: &str) -> ! {

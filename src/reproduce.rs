@@ -236,24 +236,16 @@ pub fn run(args: ReproduceArgs) -> Result<()> {
         ),
     };
     let steps = args.steps.unwrap_or(params.simulation.steps);
-    if steps < args.nperseg as u64 {
-        bail!(
-            "--steps {steps} is shorter than one segment of --nperseg {}",
-            args.nperseg
-        );
-    }
     let dt = params.simulation.dt_s;
     let fs = 1.0 / dt;
     let welch = WelchConfig::new(fs, args.nperseg)
         .build()
         .context("invalid spectral parameters")?;
-    let segments = welch.settings().segments_in(steps as usize);
-    if segments < LETTERS.len() + 1 {
-        bail!(
-            "--steps {steps} gives {segments} segments of --nperseg {}; the four inputs need at least 5 averages",
-            args.nperseg
-        );
-    }
+    let samples = usize::try_from(steps).unwrap_or(usize::MAX);
+    welch
+        .settings()
+        .check_length(samples, LETTERS.len())
+        .with_context(|| format!("--steps {steps} with --nperseg {}", args.nperseg))?;
     let names = output_names();
     crate::output::check_directory_target(&args.out, &names)?;
     let outputs: Vec<PathBuf> = names.iter().map(|name| args.out.join(name)).collect();

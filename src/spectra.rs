@@ -4,17 +4,16 @@
 //! `csd_<X>_<Y>_re`/`_im` equal `scipy.signal.csd(x, y)` (one-sided, `conj(X)·Y`), with the
 //! same window, segment, overlap, detrend and scaling options.
 //!
-//! Also home of the Welch options shared with `spectral coherence` ([`WelchOptions`]) and of
-//! the one streaming path from any input format into a Welch accumulator
-//! ([`WelchOptions::stream`]).
+//! Also home of the Welch options shared with `spectral coherence` ([`WelchOptions`]), which
+//! hand the library's streaming path ([`pipeline::stream`]) its configuration.
 
 use crate::formats::{self, InputOptions};
 use crate::output::{push_float, write_atomically};
-use anyhow::{bail, Context, Result};
+use anyhow::{Context, Result};
 use clap::{Args, ValueEnum};
-use records::RecordSource;
-use records::{Piece, RecordInfo, UniformTime};
-use spectral::{Detrend, Scaling, Symmetry, Welch, WelchAccumulator, WelchConfig, Window};
+use pipeline::Streamed;
+use records::{RecordInfo, RecordSource};
+use spectral::{Detrend, Scaling, Symmetry, WelchConfig, Window};
 use std::io::Write;
 use std::path::PathBuf;
 
@@ -85,18 +84,6 @@ pub struct WelchOptions {
     pub scaling: ScalingArg,
 }
 
-/// A record streamed through a Welch plan, not yet averaged.
-pub struct Streamed {
-    /// Source, names and the number of rows read.
-    pub record: RecordInfo,
-    /// The sums, labelled with the record's sampling rate.
-    pub accumulator: WelchAccumulator,
-    /// The plan (for its settings: overlap, segments in a length).
-    pub welch: Welch,
-    /// What the reader wants the user to know (a truncated block dropped).
-    pub warnings: Vec<String>,
-}
-
 impl WelchOptions {
     /// The options as they are when no flag is given.
     pub fn defaults() -> WelchOptions {
@@ -108,10 +95,11 @@ impl WelchOptions {
         <Only as clap::Parser>::parse_from(["spectral"]).welch
     }
 
-    /// The Welch plan for sampling rate `fs`.
-    pub fn plan(&self, fs: f64) -> Result<Welch> {
+    /// The Welch options as the library's configuration (at `--fs`, or 1 Hz until the
+    /// record's own rate is known).
+    pub fn config(&self) -> Result<WelchConfig> {
         let window: Window = self.window.parse().context("--window")?;
-        let mut config = WelchConfig::new(fs, self.nperseg)
+        let mut config = WelchConfig::new(self.fs.unwrap_or(1.0), self.nperseg)
             .window(window)
             .symmetry(if self.symmetric_window {
                 Symmetry::Symmetric
@@ -134,129 +122,22 @@ impl WelchOptions {
         if let Some(nfft) = self.nfft {
             config = config.nfft(nfft);
         }
-        config.build().context("invalid spectral parameters")
+        Ok(config)
     }
 
     /// Refuse a bad `--fs`, and a record with no way to tell its sampling rate, before any
-    /// data is read.
+    /// data is read ([`pipeline::check_rate`]).
     pub fn check_rate(&self, record: &dyn RecordSource) -> Result<()> {
-        if let Some(fs) = self.fs {
-            if !(fs.is_finite() && fs > 0.0) {
-                bail!("--fs must be a positive number of Hz, got {fs}");
-            }
-        } else if record.time_column().is_none() && record.stated_rate().is_none() {
-            return Err(record.missing_rate().into());
-        }
-        Ok(())
+        pipeline::check_rate(self.fs, record).map_err(crate::pipeline_error)
     }
 
-    /// Stream `record` through the plan: channels `order` (column indices) in that order.
-    ///
-    /// The record is never held in memory: each batch goes straight into the accumulator.
-    /// The sampling rate is `--fs`, the WAV header's, or the time column's; a time column is
-    /// checked row by row (see [`UniformTime`]) and its rate, known only at the end, is
-    /// applied with [`WelchAccumulator::set_sample_rate`], which gives bit for bit the plan
-    /// built with that rate. Two rates given (`--fs` and a time column or a header) must
-    /// agree to 0.1 %; `--fs` is then used. Fails when the record is shorter than a segment.
+    /// Stream channels `order` (column indices) of `record` through the plan, in that order
+    /// ([`pipeline::stream`]: constant memory, the rate from `--fs`, a header or a time
+    /// column, two of them agreeing to 0.1 %). Fails when the record is shorter than a
+    /// segment.
     pub fn stream(&self, record: &mut dyn RecordSource, order: &[usize]) -> Result<Streamed> {
-        record.select(order)?;
-        self.check_rate(record)?;
-        let header = record.info();
-        let source = &header.source;
-        let time = record.time_column();
-        let stated = record.stated_rate();
-        if let (Some(fs), Some((stated, what))) = (self.fs, &stated) {
-            if (fs - stated).abs() > 1e-3 * stated {
-                bail!("{source}: --fs {fs} Hz disagrees with {what} ({stated} Hz)");
-            }
-        }
-        // Without the rate at hand it comes from the time column at the end; 1 Hz until then.
-        let welch = self.plan(self.fs.or(stated.as_ref().map(|s| s.0)).unwrap_or(1.0))?;
-        let mut accumulator = welch
-            .accumulator(order.len())
-            .with_context(|| format!("{source}"))?;
-        let mut clock = time.map(|c| UniformTime::new(source.clone(), header.names[c].clone(), c));
-        // Reading and parsing the next batch (on its own thread) overlaps the transforms of
-        // this one. Batches arrive in file order, so the first error in the file is still
-        // the one reported; one batch waits in the channel at most, so memory stays bounded.
-        // Used batches go back to the reader, which parses the next one into their storage:
-        // fresh multi-megabyte buffers per batch cost page faults and, freed, TLB flushes on
-        // both cores.
-        std::thread::scope(|scope| -> Result<()> {
-            let (sender, batches) = std::sync::mpsc::sync_channel::<records::Result<Vec<Piece>>>(1);
-            let (recycle, returned) = std::sync::mpsc::channel::<Vec<Piece>>();
-            let reader = &mut *record;
-            scope.spawn(move || loop {
-                let spare = returned.try_recv().unwrap_or_default();
-                let batch = match reader.next_owned_batch(spare) {
-                    Ok(Some(batch)) => Ok(batch),
-                    Ok(None) => break,
-                    Err(error) => Err(error),
-                };
-                let failed = batch.is_err();
-                // A closed channel means the consumer stopped at an error of its own.
-                if sender.send(batch).is_err() || failed {
-                    break;
-                }
-            });
-            for batch in batches {
-                let batch = batch?;
-                for piece in &batch {
-                    if let (Some(clock), Some(c)) = (clock.as_mut(), time) {
-                        clock.push_rows(&piece.columns[c], &piece.lines)?;
-                    }
-                    let channels: Vec<&[f64]> =
-                        order.iter().map(|&c| piece.columns[c].as_slice()).collect();
-                    accumulator
-                        .push_channels(&channels)
-                        .with_context(|| format!("{source}"))?;
-                }
-                // The reader may have finished already; then the batch is simply dropped.
-                let _ = recycle.send(batch);
-            }
-            Ok(())
-        })?;
-        let missing = record.missing_rate();
-        let warnings = record.warnings();
-        let record = record.info();
-        let (measured, what) = match (&clock, stated) {
-            (Some(clock), _) => (
-                Some(clock.finish()?),
-                format!(
-                    "the time column '{}'",
-                    header.names[time.expect("a clock has a time column")]
-                ),
-            ),
-            (None, Some((rate, what))) => (Some(rate), what),
-            (None, None) => (None, String::new()),
-        };
-        let fs = match (self.fs, measured) {
-            (Some(fs), Some(measured)) => {
-                if (fs - measured).abs() > 1e-3 * measured {
-                    bail!("{source}: --fs {fs} Hz disagrees with {what} ({measured} Hz)");
-                }
-                fs
-            }
-            (None, Some(measured)) => measured,
-            (Some(fs), None) => fs,
-            (None, None) => return Err(missing.into()),
-        };
-        accumulator
-            .set_sample_rate(fs)
-            .with_context(|| format!("{source}"))?;
-        let rows = record.rows();
-        if rows < self.nperseg {
-            bail!(
-                "{source}: {rows} samples, fewer than one segment of --nperseg {}",
-                self.nperseg
-            );
-        }
-        Ok(Streamed {
-            record,
-            accumulator,
-            welch,
-            warnings,
-        })
+        let config = self.config()?;
+        pipeline::stream(record, order, &config, self.fs).map_err(crate::pipeline_error)
     }
 }
 
@@ -296,43 +177,15 @@ pub struct SpectraArgs {
 }
 
 /// The channels `keys` names (all but the time column when `None`) among those `header`
-/// names, each resolved by `column`: none twice, not the time column.
+/// names, each resolved by `column`: none twice, not the time column
+/// ([`pipeline::spectra_columns`]).
 pub fn choose_columns(
     header: &RecordInfo,
     time: Option<usize>,
     column: &dyn Fn(&str) -> records::Result<usize>,
     keys: Option<&[String]>,
 ) -> Result<Vec<usize>> {
-    let source = &header.source;
-    let columns: Vec<usize> = match keys {
-        Some(keys) => {
-            let mut columns = Vec::with_capacity(keys.len());
-            for key in keys {
-                let column = column(key.trim())?;
-                if Some(column) == time {
-                    bail!(
-                        "{source}: column '{}' is the time column and cannot be analysed",
-                        header.names[column]
-                    );
-                }
-                if columns.contains(&column) {
-                    bail!(
-                        "{source}: column '{}' is listed twice in --columns",
-                        header.names[column]
-                    );
-                }
-                columns.push(column);
-            }
-            columns
-        }
-        None => (0..header.names.len())
-            .filter(|&c| Some(c) != time)
-            .collect(),
-    };
-    if columns.is_empty() {
-        bail!("{source}: no column to analyse besides the time column");
-    }
-    Ok(columns)
+    pipeline::spectra_columns(header, time, column, keys).map_err(crate::pipeline_error)
 }
 
 /// Run `spectral spectra`.

@@ -254,13 +254,13 @@ fn every_bad_input_class_is_one_line_exit_2_and_no_file() {
         "fewer samples than nperseg",
         good_rows(5).as_bytes(),
         &[],
-        &["in.csv", "5 samples", "--nperseg 8"],
+        &["in.csv", "not enough samples: one segment needs 8, got 5"],
     );
     assert_refused(
         "too few averages",
         good_rows(9).as_bytes(),
         &["--inputs", "x", "--noverlap", "0"],
-        &["in.csv", "1 segments", "at least 2"],
+        &["in.csv", "1 inputs need at least 2 segments, got 1"],
     );
     assert_refused(
         "bad window",

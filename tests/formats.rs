@@ -643,7 +643,7 @@ fn bad_raw_input_is_refused_by_both_subcommands() {
             &c("raw shorter than a segment"),
             &[("rig.f32", &f32s[..12 * 100])],
             &args(command, "rig.f32", &raw),
-            &["rig.f32", "100 samples", "--nperseg 128"],
+            &["rig.f32", "one segment needs 128, got 100"],
         );
         assert_refused(
             &c("unknown channel by name"),

@@ -436,11 +436,11 @@ fn bad_inputs_exit_2_with_one_line() {
         (vec!["reproduce", "--out", "a_file"], "not a directory"),
         (
             vec!["reproduce", "--steps", "100"],
-            "shorter than one segment",
+            "--steps 100 with --nperseg 4096: not enough samples",
         ),
         (
             vec!["reproduce", "--steps", "5000", "--nperseg", "2048"],
-            "at least 5 averages",
+            "4 inputs need at least 5 segments, got 3",
         ),
         (
             vec!["reproduce", "--params", "missing.toml"],

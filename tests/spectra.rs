@@ -214,7 +214,7 @@ fn bad_inputs_exit_2_with_one_line_and_no_file() {
     assert_rejected(
         d,
         &["spectra", input, "--nperseg", "4096", "-o", "out.csv"],
-        "fewer than one segment",
+        "not enough samples: one segment needs 4096",
     );
     assert_rejected(
         d,

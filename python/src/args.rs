@@ -39,6 +39,14 @@ fn choice<T: Copy>(what: &str, text: &str, values: &[(&str, T)]) -> Res<T> {
 impl WelchArgs {
     /// The plan for sampling rate `fs`, with the command line's messages.
     pub fn plan(&self, fs: f64) -> Res<Welch> {
+        self.config()?
+            .sample_rate(fs)
+            .build()
+            .context("invalid spectral parameters")
+    }
+
+    /// The library's configuration (at 1 Hz until the rate is known).
+    pub fn config(&self) -> Res<WelchConfig> {
         let window: Window = self.window.parse().context("--window")?;
         let detrend = choice(
             "detrend",
@@ -57,7 +65,7 @@ impl WelchArgs {
                 ("spectrum", Scaling::Spectrum),
             ],
         )?;
-        let mut config = WelchConfig::new(fs, self.nperseg)
+        let mut config = WelchConfig::new(1.0, self.nperseg)
             .window(window)
             .symmetry(if self.symmetric_window {
                 Symmetry::Symmetric
@@ -74,7 +82,7 @@ impl WelchArgs {
         if let Some(nfft) = self.nfft {
             config = config.nfft(nfft);
         }
-        config.build().context("invalid spectral parameters")
+        Ok(config)
     }
 }
 
@@ -123,12 +131,8 @@ fn parse_comment(text: &str) -> Res<u8> {
 impl ReadArgs {
     /// `--fs`, refused unless positive (the command line's check, before any reading).
     pub fn checked_fs(&self) -> Res<Option<f64>> {
-        match self.fs {
-            Some(fs) if !(fs.is_finite() && fs > 0.0) => Err(fail(format!(
-                "--fs must be a positive number of Hz, got {fs}"
-            ))),
-            fs => Ok(fs),
-        }
+        pipeline::check_given_rate(self.fs)?;
+        Ok(self.fs)
     }
 
     /// The reader library's options.

@@ -27,6 +27,15 @@ impl From<records::ReadError> for Fail {
     }
 }
 
+impl From<pipeline::PipelineError> for Fail {
+    fn from(err: pipeline::PipelineError) -> Self {
+        match err {
+            pipeline::PipelineError::Read(read) => read.into(),
+            other => Fail(other.to_string()),
+        }
+    }
+}
+
 impl From<Fail> for PyErr {
     fn from(fail: Fail) -> PyErr {
         MisoError::new_err(fail.0.replace('\n', " "))

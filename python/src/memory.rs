@@ -112,13 +112,7 @@ fn rate(
     time: Option<(&[f64], &str, usize)>,
     rows: usize,
 ) -> Res<f64> {
-    if let Some(fs) = fs {
-        if !(fs.is_finite() && fs > 0.0) {
-            return Err(fail(format!(
-                "--fs must be a positive number of Hz, got {fs}"
-            )));
-        }
-    }
+    pipeline::check_given_rate(fs)?;
     let Some((times, name, column)) = time else {
         return fs.ok_or_else(|| {
             fail(format!(
@@ -135,14 +129,9 @@ fn rate(
     let mut clock = UniformTime::new(Source::new(Path::new(source)), name.to_string(), column);
     let lines: Vec<u64> = (0..times.len() as u64).collect();
     clock.push_rows(times, &lines)?;
-    let measured = clock.finish()?;
-    match fs {
-        Some(fs) if (fs - measured).abs() > 1e-3 * measured => Err(fail(format!(
-            "{source}: --fs {fs} Hz disagrees with the time column '{name}' ({measured} Hz)"
-        ))),
-        Some(fs) => Ok(fs),
-        None => Ok(measured),
-    }
+    let measured = (clock.finish()?, format!("the time column '{name}'"));
+    let rate = pipeline::agree_rates(source, fs, Some(measured))?;
+    Ok(rate.expect("a measured rate"))
 }
 
 /// Analyse in-memory channels (inputs in conditioning order, then the output): the
@@ -187,21 +176,9 @@ pub fn analyse_channels<'py>(
             rows,
         )?;
         let plan = welch.plan(fs)?;
-        if rows < welch.nperseg {
-            return Err(fail(format!(
-                "{source}: {rows} samples, fewer than one segment of --nperseg {}",
-                welch.nperseg
-            )));
-        }
-        let segments = plan.settings().segments_in(rows);
-        if segments < q + 1 {
-            return Err(fail(format!(
-                "{source}: {rows} samples give {segments} segments of {} (overlap {}); {q} inputs need at least {} averages: use a smaller --nperseg or a longer record",
-                welch.nperseg,
-                plan.noverlap(),
-                q + 1
-            )));
-        }
+        plan.settings()
+            .check_length(rows, q)
+            .map_err(|err| fail(format!("{source}: {err}")))?;
         let matrix = plan.spectral_matrix(&slices).map_err(|err| match err {
             SpectralError::NonFinite {
                 channel,

@@ -1,237 +1,25 @@
-//! Files: streamed into a Welch accumulator exactly as `spectral coherence` and `spectral
-//! spectra` stream them (the same column choice, rate rules, checks and messages), or read
+//! Files: streamed into a Welch accumulator by the pipeline `spectral coherence` and
+//! `spectral spectra` use (the same column choice, rate rules, checks and messages), or read
 //! whole into memory.
-//!
-//! The command line's streaming loop lives in its binary, out of reach of a library; the few
-//! lines of it are repeated here over the same `records` and `spectral` calls.
 
 use crate::analysis;
 use crate::args::{ReadArgs, WelchArgs};
 use crate::error::{detached, fail, Context, Res};
 use numpy::PyArray1;
+use pipeline::Streamed;
 use pyo3::prelude::*;
 use pyo3::types::{PyBytes, PyDict, PyList};
-use records::{Piece, RecordInfo, RecordSource, UniformTime};
+use records::{RecordSource, UniformTime};
 use spectral::WelchAccumulator;
 
-/// A record streamed through a Welch plan, not yet averaged.
-struct Streamed {
-    record: RecordInfo,
-    accumulator: WelchAccumulator,
-    warnings: Vec<String>,
-}
-
-/// Refuse a bad `--fs`, and a record with no way to tell its rate, before reading.
-fn check_rate(fs: Option<f64>, record: &dyn RecordSource) -> Res<()> {
-    if let Some(fs) = fs {
-        if !(fs.is_finite() && fs > 0.0) {
-            return Err(fail(format!(
-                "--fs must be a positive number of Hz, got {fs}"
-            )));
-        }
-    } else if record.time_column().is_none() && record.stated_rate().is_none() {
-        return Err(record.missing_rate().into());
-    }
-    Ok(())
-}
-
-/// The sampling rate once the record is read: `--fs`, the time column's or the stated one,
-/// two of them agreeing to 0.1 %.
-fn final_rate(
-    source: &str,
-    fs: Option<f64>,
-    measured: Option<(f64, String)>,
-    record: &dyn RecordSource,
-) -> Res<f64> {
-    match (fs, measured) {
-        (Some(fs), Some((measured, what))) => {
-            if (fs - measured).abs() > 1e-3 * measured {
-                return Err(fail(format!(
-                    "{source}: --fs {fs} Hz disagrees with {what} ({measured} Hz)"
-                )));
-            }
-            Ok(fs)
-        }
-        (None, Some((measured, _))) => Ok(measured),
-        (Some(fs), None) => Ok(fs),
-        (None, None) => Err(record.missing_rate().into()),
-    }
-}
-
-/// Stream channels `order` of `record` through the plan, as `WelchOptions::stream` of the
-/// command line does: batches read on their own thread, a time column checked row by row
-/// and its rate applied at the end, refusing a record shorter than a segment.
+/// Stream channels `order` of `record` through the plan ([`pipeline::stream`]).
 fn stream(
     record: &mut dyn RecordSource,
     order: &[usize],
     fs: Option<f64>,
     welch: &WelchArgs,
 ) -> Res<Streamed> {
-    record.select(order)?;
-    check_rate(fs, record)?;
-    let header = record.info();
-    let source = header.source.to_string();
-    let time = record.time_column();
-    let stated = record.stated_rate();
-    if let (Some(fs), Some((stated, what))) = (fs, &stated) {
-        if (fs - stated).abs() > 1e-3 * stated {
-            return Err(fail(format!(
-                "{source}: --fs {fs} Hz disagrees with {what} ({stated} Hz)"
-            )));
-        }
-    }
-    let plan = welch.plan(fs.or(stated.as_ref().map(|s| s.0)).unwrap_or(1.0))?;
-    let mut accumulator = plan.accumulator(order.len()).context(&source)?;
-    let mut clock =
-        time.map(|c| UniformTime::new(header.source.clone(), header.names[c].clone(), c));
-    std::thread::scope(|scope| -> Res<()> {
-        let (sender, batches) = std::sync::mpsc::sync_channel::<records::Result<Vec<Piece>>>(1);
-        let (recycle, returned) = std::sync::mpsc::channel::<Vec<Piece>>();
-        let reader = &mut *record;
-        scope.spawn(move || loop {
-            let spare = returned.try_recv().unwrap_or_default();
-            let batch = match reader.next_owned_batch(spare) {
-                Ok(Some(batch)) => Ok(batch),
-                Ok(None) => break,
-                Err(error) => Err(error),
-            };
-            let failed = batch.is_err();
-            if sender.send(batch).is_err() || failed {
-                break;
-            }
-        });
-        for batch in batches {
-            let batch = batch?;
-            for piece in &batch {
-                if let (Some(clock), Some(c)) = (clock.as_mut(), time) {
-                    clock.push_rows(&piece.columns[c], &piece.lines)?;
-                }
-                let channels: Vec<&[f64]> =
-                    order.iter().map(|&c| piece.columns[c].as_slice()).collect();
-                accumulator.push_channels(&channels).context(&source)?;
-            }
-            let _ = recycle.send(batch);
-        }
-        Ok(())
-    })?;
-    let warnings = record.warnings();
-    let info = record.info();
-    let measured = match (&clock, stated) {
-        (Some(clock), _) => Some((
-            clock.finish()?,
-            format!(
-                "the time column '{}'",
-                header.names[time.expect("a clock has a time column")]
-            ),
-        )),
-        (None, stated) => stated,
-    };
-    let fs = final_rate(&source, fs, measured, record)?;
-    accumulator.set_sample_rate(fs).context(&source)?;
-    let rows = info.rows();
-    if rows < welch.nperseg {
-        return Err(fail(format!(
-            "{source}: {rows} samples, fewer than one segment of --nperseg {}",
-            welch.nperseg
-        )));
-    }
-    Ok(Streamed {
-        record: info,
-        accumulator,
-        warnings,
-    })
-}
-
-/// The inputs and output of `spectral coherence FILE [--inputs …] [--output …]`: by default
-/// the last data column is the output and the others, in file order, the inputs.
-fn coherence_columns(
-    record: &dyn RecordSource,
-    inputs: Option<&[String]>,
-    output: Option<&str>,
-) -> Res<(Vec<usize>, usize)> {
-    let header = record.info();
-    let source = &header.source;
-    let time = record.time_column();
-    let data_columns: Vec<usize> = (0..header.names.len())
-        .filter(|&c| Some(c) != time)
-        .collect();
-    let output_column = match output {
-        Some(key) => record.column(key)?,
-        None => *data_columns
-            .last()
-            .ok_or_else(|| fail(format!("{source}: no data column besides the time column")))?,
-    };
-    let input_columns: Vec<usize> = match inputs {
-        Some(keys) => keys
-            .iter()
-            .map(|key| record.column(key.trim()))
-            .collect::<records::Result<_>>()?,
-        None => data_columns
-            .iter()
-            .copied()
-            .filter(|&c| c != output_column)
-            .collect(),
-    };
-    if input_columns.is_empty() {
-        return Err(fail(format!(
-            "{source}: no input columns: the file needs at least one column besides the output"
-        )));
-    }
-    for &column in input_columns.iter().chain([&output_column]) {
-        if Some(column) == time && (inputs.is_some() || output.is_some()) {
-            return Err(fail(format!(
-                "{source}: column '{}' is the time column and cannot be analysed",
-                header.names[column]
-            )));
-        }
-    }
-    for (position, &column) in input_columns.iter().enumerate() {
-        if column == output_column || input_columns[..position].contains(&column) {
-            return Err(fail(format!(
-                "{source}: column '{}' is used twice among the inputs and the output",
-                header.names[column]
-            )));
-        }
-    }
-    Ok((input_columns, output_column))
-}
-
-/// The columns of `spectral spectra FILE [--columns …]`: by default all but the time column.
-fn spectra_columns(record: &dyn RecordSource, keys: Option<&[String]>) -> Res<Vec<usize>> {
-    let header = record.info();
-    let source = &header.source;
-    let time = record.time_column();
-    let columns: Vec<usize> = match keys {
-        Some(keys) => {
-            let mut columns = Vec::with_capacity(keys.len());
-            for key in keys {
-                let column = record.column(key.trim())?;
-                if Some(column) == time {
-                    return Err(fail(format!(
-                        "{source}: column '{}' is the time column and cannot be analysed",
-                        header.names[column]
-                    )));
-                }
-                if columns.contains(&column) {
-                    return Err(fail(format!(
-                        "{source}: column '{}' is listed twice in --columns",
-                        header.names[column]
-                    )));
-                }
-                columns.push(column);
-            }
-            columns
-        }
-        None => (0..header.names.len())
-            .filter(|&c| Some(c) != time)
-            .collect(),
-    };
-    if columns.is_empty() {
-        return Err(fail(format!(
-            "{source}: no column to analyse besides the time column"
-        )));
-    }
-    Ok(columns)
+    Ok(pipeline::stream(record, order, &welch.config()?, fs)?)
 }
 
 /// What the caller learns of a streamed record besides its sums.
@@ -309,13 +97,20 @@ pub fn stream_coherence<'py>(
     let (info, names, outcome) = detached(py, || {
         in_pool(threads, || {
             let mut record = records::open(&path, &read.open_options()?)?;
-            check_rate(read.fs, &*record)?;
-            let (input_columns, output_column) =
-                coherence_columns(&*record, inputs.as_deref(), output.as_deref())?;
+            pipeline::check_rate(read.fs, &*record)?;
+            let header = record.info();
+            let outputs = output.map(|key| vec![key]);
+            let (input_columns, output_columns) = pipeline::coherence_channels(
+                &header,
+                record.time_column(),
+                &|key| record.column(key),
+                inputs.as_deref(),
+                outputs.as_deref(),
+            )?;
+            let output_column = output_columns[0];
             if let Some(level) = level {
                 analysis::check_level(level)?;
             }
-            let header = record.info();
             let source = header.source.to_string();
             let q = input_columns.len();
             let order: Vec<usize> = input_columns
@@ -324,17 +119,11 @@ pub fn stream_coherence<'py>(
                 .chain([output_column])
                 .collect();
             let streamed = stream(&mut *record, &order, read.fs, &welch)?;
-            let rows = streamed.record.rows();
-            let settings = streamed.accumulator.settings();
-            let segments = settings.segments_in(rows);
-            if segments < q + 1 {
-                return Err(fail(format!(
-                "{source}: {rows} samples give {segments} segments of {} (overlap {}); {q} inputs need at least {} averages: use a smaller --nperseg or a longer record",
-                welch.nperseg,
-                settings.noverlap,
-                q + 1
-            )));
-            }
+            streamed
+                .welch
+                .settings()
+                .check_length(streamed.record.rows(), q)
+                .context(&source)?;
             let names: Vec<String> = order.iter().map(|&c| header.names[c].clone()).collect();
             let info = Info::of(&streamed);
             let outcome = match level {
@@ -372,9 +161,14 @@ pub fn stream_columns<'py>(
     let (info, names, bytes) = detached(py, || {
         in_pool(threads, || {
             let mut record = records::open(&path, &read.open_options()?)?;
-            check_rate(read.fs, &*record)?;
-            let order = spectra_columns(&*record, columns.as_deref())?;
+            pipeline::check_rate(read.fs, &*record)?;
             let header = record.info();
+            let order = pipeline::spectra_columns(
+                &header,
+                record.time_column(),
+                &|key| record.column(key),
+                columns.as_deref(),
+            )?;
             let streamed = stream(&mut *record, &order, read.fs, &welch)?;
             let names: Vec<String> = order.iter().map(|&c| header.names[c].clone()).collect();
             Ok((
@@ -444,7 +238,7 @@ pub fn read_file<'py>(
         };
         let fs = match (fs, measured) {
             (None, None) => None,
-            (fs, measured) => Some(final_rate(&source, fs, measured, &*record)?),
+            (fs, measured) => Some(pipeline::final_rate(&*record, fs, measured)?),
         };
         let units = if format.is_rig() {
             let info = records::describe(&path, &options)?;

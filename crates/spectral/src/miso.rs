@@ -137,14 +137,7 @@ pub(crate) fn check_selection(
         }
         used[index] = true;
     }
-    if matrix.segments() < q + 1 {
-        return Err(SpectralError::TooFewAverages {
-            inputs: q,
-            needed: q + 1,
-            got: matrix.segments(),
-        });
-    }
-    Ok(())
+    crate::welch::require_averages(matrix.segments(), q)
 }
 
 impl Miso {

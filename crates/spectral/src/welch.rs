@@ -89,6 +89,20 @@ enum Overlap {
     Fraction(f64),
 }
 
+/// Conditioning on `inputs` inputs needs `inputs + 1` averaged segments at least: with fewer,
+/// the averaged input matrix of rank `segments` is singular. `segments < inputs + 1` is
+/// [`SpectralError::TooFewAverages`].
+pub fn require_averages(segments: usize, inputs: usize) -> Result<(), SpectralError> {
+    if segments < inputs + 1 {
+        return Err(SpectralError::TooFewAverages {
+            inputs,
+            needed: inputs + 1,
+            got: segments,
+        });
+    }
+    Ok(())
+}
+
 impl WelchConfig {
     /// Sampling frequency `fs` in Hz and segment length `nperseg`; periodic Hann window,
     /// `noverlap = nperseg / 2`, `nfft = nperseg`, constant detrend, density scaling.
@@ -144,6 +158,12 @@ impl WelchConfig {
     /// Density or spectrum scaling.
     pub fn scaling(mut self, scaling: Scaling) -> Self {
         self.scaling = scaling;
+        self
+    }
+
+    /// Sampling frequency `fs` in Hz, in place of the one given to [`WelchConfig::new`].
+    pub fn sample_rate(mut self, fs: f64) -> Self {
+        self.fs = fs;
         self
     }
 
@@ -276,6 +296,39 @@ impl WelchSettings {
         } else {
             (samples - self.noverlap) / self.step()
         }
+    }
+
+    /// The record-length rule: `samples` give at least one segment, and the `inputs + 1`
+    /// averages that conditioning on `inputs` inputs needs (`inputs = 0`: spectra only).
+    /// Returns the segments, [`segments_in`](Self::segments_in).
+    ///
+    /// Fewer samples than `nperseg` are [`SpectralError::NotEnoughSamples`]; fewer segments
+    /// than `inputs + 1` are [`SpectralError::TooFewAverages`] (see [`require_averages`]).
+    ///
+    /// ```
+    /// use spectral::{SpectralError, WelchConfig};
+    /// let welch = WelchConfig::new(100.0, 64).build().unwrap();
+    /// // 256 samples, half overlap: (256 - 32) / 32 = 7 segments.
+    /// assert_eq!(welch.settings().check_length(256, 4).unwrap(), 7);
+    /// assert!(matches!(
+    ///     welch.settings().check_length(256, 7),
+    ///     Err(SpectralError::TooFewAverages { needed: 8, got: 7, .. })
+    /// ));
+    /// assert!(matches!(
+    ///     welch.settings().check_length(63, 0),
+    ///     Err(SpectralError::NotEnoughSamples { needed: 64, got: 63 })
+    /// ));
+    /// ```
+    pub fn check_length(&self, samples: usize, inputs: usize) -> Result<usize, SpectralError> {
+        if samples < self.nperseg {
+            return Err(SpectralError::NotEnoughSamples {
+                needed: self.nperseg,
+                got: samples,
+            });
+        }
+        let segments = self.segments_in(samples);
+        require_averages(segments, inputs)?;
+        Ok(segments)
     }
 
     /// Bin frequencies `k·fs/nfft`, Hz.

@@ -1,0 +1,390 @@
+//! From a recording to Welch sums: the one path shared by `spectral coherence`, `spectral
+//! spectra`, `spectral accumulate` and the Python package.
+//!
+//! Three steps, each written once here:
+//!
+//! 1. **Which channels**: [`coherence_channels`] (inputs, then one or more outputs; by
+//!    default the last data column is the output and the others the inputs) and
+//!    [`spectra_columns`] (every data column by default). Neither takes the time column, nor
+//!    a channel twice.
+//! 2. **Which rate**: [`check_rate`] before any data is read (a given rate must be a positive
+//!    number; without one the record must tell its own), and after the read the given rate,
+//!    a stated one (a header's, a rig channel's) and a time column's must agree to 0.1 %.
+//! 3. **Streaming**: [`stream`] pushes the chosen channels batch by batch into a
+//!    [`WelchAccumulator`], never holding the record in memory, reading the next batch on its
+//!    own thread while this one is transformed.
+//!
+//! The record-length rule (one segment at least; `q + 1` averages for `q` inputs) is the
+//! spectral library's, [`WelchSettings::check_length`](spectral::WelchSettings::check_length).
+//!
+//! The messages name the command line's flags (`--fs`, `--columns`), which the Python
+//! package's keyword arguments mirror.
+#![deny(missing_docs)]
+
+use records::{Piece, ReadError, RecordInfo, RecordSource, UniformTime};
+use spectral::{SpectralError, Welch, WelchAccumulator, WelchConfig};
+
+/// Why a recording could not be brought to Welch sums.
+#[derive(Debug, thiserror::Error)]
+pub enum PipelineError {
+    /// The reader's error, with its file and position.
+    #[error(transparent)]
+    Read(#[from] ReadError),
+    /// The estimator refused the data of `file` (a non-finite sample, too short a record).
+    #[error("{file}: {error}")]
+    Spectral {
+        /// The record.
+        file: String,
+        /// What the estimator said.
+        error: SpectralError,
+    },
+    /// The Welch options make no plan.
+    #[error("invalid spectral parameters: {0}")]
+    Plan(SpectralError),
+    /// A given sampling rate that is not a positive number.
+    #[error("--fs must be a positive number of Hz, got {0}")]
+    InvalidRate(f64),
+    /// A given sampling rate that disagrees with the record's own by more than 0.1 %.
+    #[error("{file}: --fs {given} Hz disagrees with {what} ({measured} Hz)")]
+    RateDisagrees {
+        /// The record.
+        file: String,
+        /// The rate given, Hz.
+        given: f64,
+        /// The record's rate, Hz.
+        measured: f64,
+        /// Where the record's rate comes from ("the time column 'time_s'", "the WAV header").
+        what: String,
+    },
+    /// No data column to take as the output.
+    #[error("{file}: no data column besides the time column")]
+    NoDataColumn {
+        /// The record.
+        file: String,
+    },
+    /// No input column left besides the outputs.
+    #[error("{file}: no input columns: the file needs at least one column besides the output")]
+    NoInputs {
+        /// The record.
+        file: String,
+    },
+    /// No column to analyse.
+    #[error("{file}: no column to analyse besides the time column")]
+    NoColumns {
+        /// The record.
+        file: String,
+    },
+    /// The time column named as a channel to analyse.
+    #[error("{file}: column '{name}' is the time column and cannot be analysed")]
+    TimeColumn {
+        /// The record.
+        file: String,
+        /// The column's name.
+        name: String,
+    },
+    /// A channel named twice among the inputs and the outputs.
+    #[error("{file}: column '{name}' is used twice among the inputs and the output")]
+    UsedTwice {
+        /// The record.
+        file: String,
+        /// The column's name.
+        name: String,
+    },
+    /// A column named twice in `--columns`.
+    #[error("{file}: column '{name}' is listed twice in --columns")]
+    ListedTwice {
+        /// The record.
+        file: String,
+        /// The column's name.
+        name: String,
+    },
+}
+
+impl PipelineError {
+    /// The reader's error, when that is what this is (the command line adds a hint to a
+    /// truncation).
+    pub fn as_read(&self) -> Option<&ReadError> {
+        match self {
+            PipelineError::Read(error) => Some(error),
+            _ => None,
+        }
+    }
+
+    /// The estimator's error `error` about `file`.
+    pub fn spectral(file: impl ToString, error: SpectralError) -> Self {
+        PipelineError::Spectral {
+            file: file.to_string(),
+            error,
+        }
+    }
+}
+
+/// What the pipeline returns.
+pub type Result<T, E = PipelineError> = std::result::Result<T, E>;
+
+/// The columns of `header` other than the time column `time`, in file order.
+fn data_columns(header: &RecordInfo, time: Option<usize>) -> Vec<usize> {
+    (0..header.names.len())
+        .filter(|&c| Some(c) != time)
+        .collect()
+}
+
+/// The inputs (in the order given) and the outputs among the channels `header` names, each
+/// key resolved by `column` (a name or a 1-based index, as [`records::resolve_column`]).
+///
+/// `outputs: None` is the last data column; `inputs: None` is every other data column, in
+/// file order. The time column `time` is never analysed, and no channel may appear twice.
+pub fn coherence_channels(
+    header: &RecordInfo,
+    time: Option<usize>,
+    column: &dyn Fn(&str) -> records::Result<usize>,
+    inputs: Option<&[String]>,
+    outputs: Option<&[String]>,
+) -> Result<(Vec<usize>, Vec<usize>)> {
+    let file = header.source.to_string();
+    let data = data_columns(header, time);
+    let outputs: Vec<usize> = match outputs {
+        Some(keys) => keys
+            .iter()
+            .map(|key| column(key.trim()))
+            .collect::<records::Result<_>>()?,
+        None => vec![*data
+            .last()
+            .ok_or_else(|| PipelineError::NoDataColumn { file: file.clone() })?],
+    };
+    let inputs: Vec<usize> = match inputs {
+        Some(keys) => keys
+            .iter()
+            .map(|key| column(key.trim()))
+            .collect::<records::Result<_>>()?,
+        None => data
+            .iter()
+            .copied()
+            .filter(|c| !outputs.contains(c))
+            .collect(),
+    };
+    if inputs.is_empty() {
+        return Err(PipelineError::NoInputs { file });
+    }
+    let all: Vec<usize> = inputs.iter().chain(&outputs).copied().collect();
+    if let Some(&c) = all.iter().find(|&&c| Some(c) == time) {
+        let name = header.names[c].clone();
+        return Err(PipelineError::TimeColumn { file, name });
+    }
+    for (position, &c) in all.iter().enumerate() {
+        if all[..position].contains(&c) {
+            let name = header.names[c].clone();
+            return Err(PipelineError::UsedTwice { file, name });
+        }
+    }
+    Ok((inputs, outputs))
+}
+
+/// The channels `keys` names among those of `header` (every data column when `None`), each
+/// resolved by `column`: none twice, not the time column `time`.
+pub fn spectra_columns(
+    header: &RecordInfo,
+    time: Option<usize>,
+    column: &dyn Fn(&str) -> records::Result<usize>,
+    keys: Option<&[String]>,
+) -> Result<Vec<usize>> {
+    let file = || header.source.to_string();
+    let columns = match keys {
+        Some(keys) => {
+            let mut columns = Vec::with_capacity(keys.len());
+            for key in keys {
+                let c = column(key.trim())?;
+                let name = header.names[c].clone();
+                if Some(c) == time {
+                    return Err(PipelineError::TimeColumn { file: file(), name });
+                }
+                if columns.contains(&c) {
+                    return Err(PipelineError::ListedTwice { file: file(), name });
+                }
+                columns.push(c);
+            }
+            columns
+        }
+        None => data_columns(header, time),
+    };
+    if columns.is_empty() {
+        return Err(PipelineError::NoColumns { file: file() });
+    }
+    Ok(columns)
+}
+
+/// Refuse a given rate `fs` that is not a positive number.
+pub fn check_given_rate(fs: Option<f64>) -> Result<()> {
+    match fs {
+        Some(fs) if !(fs.is_finite() && fs > 0.0) => Err(PipelineError::InvalidRate(fs)),
+        _ => Ok(()),
+    }
+}
+
+/// Refuse a given rate `fs` that is not a positive number, and a record with no way to tell
+/// its sampling rate (no rate given, no time column, none stated), before any data is read.
+pub fn check_rate(fs: Option<f64>, record: &dyn RecordSource) -> Result<()> {
+    check_given_rate(fs)?;
+    if fs.is_none() && record.time_column().is_none() && record.stated_rate().is_none() {
+        return Err(record.missing_rate().into());
+    }
+    Ok(())
+}
+
+/// The sampling rate of `file` from the given `fs` and the `measured` one (`(rate, where it
+/// comes from)`): both at hand, they must agree to 0.1 % and `fs` is used; one of them, that
+/// one; neither, `None`.
+///
+/// ```
+/// use pipeline::{agree_rates, PipelineError};
+/// let header = Some((1000.0, "the WAV header".to_string()));
+/// assert_eq!(agree_rates("a.wav", Some(1000.5), header.clone()).unwrap(), Some(1000.5));
+/// assert_eq!(agree_rates("a.wav", None, header.clone()).unwrap(), Some(1000.0));
+/// assert!(matches!(
+///     agree_rates("a.wav", Some(1002.0), header),
+///     Err(PipelineError::RateDisagrees { .. })
+/// ));
+/// assert_eq!(agree_rates("a.wav", None, None).unwrap(), None);
+/// ```
+pub fn agree_rates(
+    file: &str,
+    fs: Option<f64>,
+    measured: Option<(f64, String)>,
+) -> Result<Option<f64>> {
+    match (fs, measured) {
+        (Some(given), Some((measured, what))) => {
+            if (given - measured).abs() > 1e-3 * measured {
+                return Err(PipelineError::RateDisagrees {
+                    file: file.to_string(),
+                    given,
+                    measured,
+                    what,
+                });
+            }
+            Ok(Some(given))
+        }
+        (None, Some((measured, _))) => Ok(Some(measured)),
+        (given, None) => Ok(given),
+    }
+}
+
+/// The sampling rate of a record read to the end: [`agree_rates`] of the given `fs` and the
+/// `measured` one; neither at hand, the record's [`RecordSource::missing_rate`] error.
+pub fn final_rate(
+    record: &dyn RecordSource,
+    fs: Option<f64>,
+    measured: Option<(f64, String)>,
+) -> Result<f64> {
+    let file = record.info().source.to_string();
+    agree_rates(&file, fs, measured)?.ok_or_else(|| record.missing_rate().into())
+}
+
+/// A record streamed through a Welch plan, not yet averaged.
+pub struct Streamed {
+    /// Source, names and the number of rows read.
+    pub record: RecordInfo,
+    /// The sums, labelled with the record's sampling rate.
+    pub accumulator: WelchAccumulator,
+    /// The plan (for its settings: overlap, segments in a length).
+    pub welch: Welch,
+    /// What the reader wants the user to know (a truncated block dropped).
+    pub warnings: Vec<String>,
+}
+
+/// Stream channels `order` (column indices, in that order) of `record` through the plan
+/// `config` describes, at the given rate `fs` or the record's own.
+///
+/// The record is never held in memory: each batch goes straight into the accumulator. The
+/// rate is `fs`, a stated one ([`RecordSource::stated_rate`]) or the time column's; a time
+/// column is checked row by row (see [`UniformTime`]) and its rate, known only at the end, is
+/// applied with [`WelchAccumulator::set_sample_rate`], which gives bit for bit the plan built
+/// with that rate (until then the plan runs at `config`'s rate). Two rates at hand must agree
+/// to 0.1 % (see [`final_rate`]). A record shorter than one segment is refused.
+pub fn stream(
+    record: &mut dyn RecordSource,
+    order: &[usize],
+    config: &WelchConfig,
+    fs: Option<f64>,
+) -> Result<Streamed> {
+    record.select(order)?;
+    check_rate(fs, record)?;
+    let header = record.info();
+    let file = header.source.to_string();
+    let time = record.time_column();
+    let stated = record.stated_rate();
+    if stated.is_some() {
+        agree_rates(&file, fs, stated.clone())?;
+    }
+    let mut config = config.clone();
+    if let Some(rate) = fs.or(stated.as_ref().map(|s| s.0)) {
+        config = config.sample_rate(rate);
+    }
+    let welch = config.build().map_err(PipelineError::Plan)?;
+    let mut accumulator = welch
+        .accumulator(order.len())
+        .map_err(|error| PipelineError::spectral(&file, error))?;
+    let mut clock =
+        time.map(|c| UniformTime::new(header.source.clone(), header.names[c].clone(), c));
+    // Reading and parsing the next batch (on its own thread) overlaps the transforms of this
+    // one. Batches arrive in file order, so the first error in the file is still the one
+    // reported; one batch waits in the channel at most, so memory stays bounded. Used batches
+    // go back to the reader, which parses the next one into their storage: fresh
+    // multi-megabyte buffers per batch cost page faults and, freed, TLB flushes on both cores.
+    std::thread::scope(|scope| -> Result<()> {
+        let (sender, batches) = std::sync::mpsc::sync_channel::<records::Result<Vec<Piece>>>(1);
+        let (recycle, returned) = std::sync::mpsc::channel::<Vec<Piece>>();
+        let reader = &mut *record;
+        scope.spawn(move || loop {
+            let spare = returned.try_recv().unwrap_or_default();
+            let batch = match reader.next_owned_batch(spare) {
+                Ok(Some(batch)) => Ok(batch),
+                Ok(None) => break,
+                Err(error) => Err(error),
+            };
+            let failed = batch.is_err();
+            // A closed channel means the consumer stopped at an error of its own.
+            if sender.send(batch).is_err() || failed {
+                break;
+            }
+        });
+        for batch in batches {
+            let batch = batch?;
+            for piece in &batch {
+                if let (Some(clock), Some(c)) = (clock.as_mut(), time) {
+                    clock.push_rows(&piece.columns[c], &piece.lines)?;
+                }
+                let channels: Vec<&[f64]> =
+                    order.iter().map(|&c| piece.columns[c].as_slice()).collect();
+                accumulator
+                    .push_channels(&channels)
+                    .map_err(|error| PipelineError::spectral(&file, error))?;
+            }
+            // The reader may have finished already; then the batch is simply dropped.
+            let _ = recycle.send(batch);
+        }
+        Ok(())
+    })?;
+    let warnings = record.warnings();
+    let info = record.info();
+    let measured = match (&clock, stated) {
+        (Some(clock), _) => {
+            let name = &header.names[time.expect("a clock has a time column")];
+            Some((clock.finish()?, format!("the time column '{name}'")))
+        }
+        (None, stated) => stated,
+    };
+    let rate = final_rate(record, fs, measured)?;
+    accumulator
+        .set_sample_rate(rate)
+        .map_err(|error| PipelineError::spectral(&file, error))?;
+    welch
+        .settings()
+        .check_length(info.rows(), 0)
+        .map_err(|error| PipelineError::spectral(&file, error))?;
+    Ok(Streamed {
+        record: info,
+        accumulator,
+        welch,
+        warnings,
+    })
+}
