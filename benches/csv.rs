@@ -12,13 +12,8 @@ const ROWS: usize = 262_144;
 fn write_workload(path: &std::path::Path) -> u64 {
     let mut out = std::io::BufWriter::new(std::fs::File::create(path).unwrap());
     writeln!(out, "time_s,frame_z,roll,force,torque,heat_flux").unwrap();
-    let mut state = 7u64;
-    let mut next = move || {
-        state = state
-            .wrapping_mul(6_364_136_223_846_793_005)
-            .wrapping_add(1_442_695_040_888_963_407);
-        (state >> 11) as f64 / (1u64 << 53) as f64 * 4.0 - 2.0
-    };
+    let mut lcg = testkit::Lcg::new(7);
+    let mut next = move || lcg.uniform() * 4.0 - 2.0;
     for n in 0..ROWS {
         write!(out, "{}", n as f64 / 10_000.0).unwrap();
         for _ in 0..5 {

@@ -323,16 +323,11 @@ fn fft_flops(n: usize) -> f64 {
 
 /// `channels` channels of `len` samples of uniform noise in `[−0.5, 0.5)`, each its own.
 fn noise(channels: usize, len: usize) -> Vec<Vec<f64>> {
-    let mut state = 0x2545_f491_4f6c_dd1du64;
+    let mut rng = sim::rng::Pcg32::new(0x2545_f491_4f6c_dd1d, 1);
     (0..channels)
         .map(|_| {
             (0..len)
-                .map(|_| {
-                    state = state
-                        .wrapping_mul(6_364_136_223_846_793_005)
-                        .wrapping_add(1_442_695_040_888_963_407);
-                    (state >> 11) as f64 / (1u64 << 53) as f64 - 0.5
-                })
+                .map(|_| sim::rng::next_unit(&mut rng) - 0.5)
                 .collect()
         })
         .collect()

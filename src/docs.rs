@@ -305,17 +305,15 @@ fn columns_section() -> Result<String> {
 
 /// The column names of a one-input analysis whose input is called `<X>`.
 fn column_patterns() -> Result<Vec<String>> {
-    // Any record will do: only the names matter. A deterministic pseudo-random input and an
-    // output made of it.
-    let mut state = 1u64;
-    let mut next = move || {
-        state = state
-            .wrapping_mul(6364136223846793005)
-            .wrapping_add(1442695040888963407);
-        (state >> 11) as f64 / (1u64 << 53) as f64 - 0.5
-    };
-    let x: Vec<f64> = (0..1024).map(|_| next()).collect();
-    let y: Vec<f64> = x.iter().map(|v| 2.0 * v + 0.1 * next()).collect();
+    // Any record will do: only the names matter. Two chirps, the output mostly the input.
+    let chirp =
+        |rate: f64| -> Vec<f64> { (0..1024).map(|n| (rate * (n * n) as f64).sin()).collect() };
+    let (x, other) = (chirp(1.5e-3), chirp(2.3e-3));
+    let y: Vec<f64> = x
+        .iter()
+        .zip(&other)
+        .map(|(a, b)| 2.0 * a + 0.1 * b)
+        .collect();
     let welch = spectral::WelchConfig::new(1.0, 64).build()?;
     let matrix = welch.spectral_matrix(&[&x, &y])?;
     let miso = spectral::Miso::analyse(&matrix, &[0], 1)?;

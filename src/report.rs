@@ -605,13 +605,8 @@ mod tests {
 
     #[test]
     fn block_text_matches_row_by_row_formatting() {
-        let mut state = 7u64;
-        let mut next = move || {
-            state = state
-                .wrapping_mul(6_364_136_223_846_793_005)
-                .wrapping_add(1_442_695_040_888_963_407);
-            state
-        };
+        let mut lcg = testkit::Lcg::new(7);
+        let mut next = move || lcg.next_u64();
         let rows = 150;
         let special = [
             f64::NAN,

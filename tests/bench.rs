@@ -1,9 +1,7 @@
 //! `spectral bench`: the table, JSON and CSV outputs on a short run, and the refusal of bad
 //! options before any work. No speed is asserted.
 
-mod common;
-
-use common::{assert_refusal, spectral, stderr};
+use crate::common::{assert_refusal, spectral, stderr};
 use std::time::{Duration, Instant};
 
 /// A short run: two sizes, two runs per measure, no time budget.

@@ -1,8 +1,6 @@
 //! End-to-end tests of `spectral coherence`: the real binary in temporary directories.
 
-mod common;
-
-use common::{assert_refusal, data, read_csv, spectral, stderr};
+use crate::common::{assert_refusal, data, read_csv, spectral, stderr};
 
 use std::process::Command;
 
@@ -488,12 +486,9 @@ fn a_bad_plot_path_is_refused_before_any_file_is_written_and_outputs_are_readabl
 fn a_pure_tone_input_is_noted_where_its_spectrum_is_at_round_off() {
     let dir = tempfile::tempdir().unwrap();
     let mut text = String::from("time_s,tone,noise,y\n");
-    let mut state = 7u64;
+    let mut lcg = testkit::Lcg::new(7);
     for n in 0..40960 {
-        state = state
-            .wrapping_mul(6_364_136_223_846_793_005)
-            .wrapping_add(1_442_695_040_888_963_407);
-        let noise = (state >> 11) as f64 / (1u64 << 53) as f64 - 0.5;
+        let noise = lcg.centred();
         let tone = (2.0 * std::f64::consts::PI * 43.3 * n as f64 / 10_000.0).cos();
         let t = n as f64 / 10_000.0;
         text.push_str(&format!("{t},{tone},{noise},{}\n", tone + noise));

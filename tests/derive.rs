@@ -3,9 +3,7 @@
 //! by its generate.py), byte for byte; expression errors are one line naming the expression
 //! and the position.
 
-mod common;
-
-use common::{assert_refusal, data, spectral, stderr};
+use crate::common::{assert_refusal, data, spectral, stderr};
 use std::path::Path;
 
 /// `time_s,x,y,z` of the record, then the numpy columns `extra` of the reference, as CSV text.

@@ -1,9 +1,7 @@
 //! The documentation made from the command-line definition: `docs/cli.md` must be what
 //! `spectral help-markdown` prints now, and the completions and man pages must come out.
 
-mod common;
-
-use common::{spectral, stderr};
+use crate::common::{spectral, stderr};
 use std::path::Path;
 
 /// The command that brings `docs/cli.md` up to date.

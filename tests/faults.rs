@@ -2,9 +2,7 @@
 //! while writing, an output that is an input or another output, and a full disk. Each
 //! failure is one line on stderr, exit status 2, no panic, and nothing left behind.
 
-mod common;
-
-use common::{assert_refusal, data, spectral, stderr};
+use crate::common::{assert_refusal, data, spectral, stderr};
 use std::ffi::CString;
 use std::io::Read;
 use std::os::unix::ffi::OsStrExt;

@@ -8,9 +8,7 @@
 //! spectra and coherences; the largest relative difference is printed and must be ≤ 1e-12
 //! (it is 0: the same f64 samples go through the same streaming accumulator).
 
-mod common;
-
-use common::{assert_refusal, read_csv, spectral, stderr};
+use crate::common::{assert_refusal, read_csv, spectral, stderr};
 
 use std::io::Write;
 use std::path::Path;
@@ -27,13 +25,8 @@ const NAMES: [&str; 3] = ["a", "b", "y"];
 
 /// Three correlated channels in (−1, 1): inputs `a`, `b` (partly `a`), output `y`.
 fn samples() -> [Vec<f64>; 3] {
-    let mut state = 11u64;
-    let mut next = move || {
-        state = state
-            .wrapping_mul(6_364_136_223_846_793_005)
-            .wrapping_add(1_442_695_040_888_963_407);
-        (state >> 11) as f64 / (1u64 << 53) as f64 - 0.5
-    };
+    let mut lcg = testkit::Lcg::new(11);
+    let mut next = move || lcg.centred();
     let mut channels = [Vec::new(), Vec::new(), Vec::new()];
     for _ in 0..FRAMES {
         let a = next();

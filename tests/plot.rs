@@ -1,9 +1,7 @@
 //! End-to-end tests of the plots: `spectral coherence --plot` and the figures of
 //! `spectral reproduce`, checked as SVG text (series, legends, axis labels, size).
 
-mod common;
-
-use common::{data, spectral, stderr};
+use crate::common::{data, spectral, stderr};
 
 use std::path::Path;
 
@@ -105,12 +103,9 @@ fn degenerate_input_breaks_the_line_instead_of_writing_nan() {
     let dir = tempfile::tempdir().unwrap();
     // b is exactly 2·a: its conditioned spectrum is round-off, its partial coherence NaN.
     let mut csv = String::from("time_s,a,b,y\n");
-    let mut state = 12345u64;
+    let mut lcg = testkit::Lcg::new(12345);
     for n in 0..4096 {
-        state = state
-            .wrapping_mul(6364136223846793005)
-            .wrapping_add(1442695040888963407);
-        let a = (state >> 11) as f64 / (1u64 << 53) as f64 - 0.5;
+        let a = lcg.centred();
         let y = a + 0.1 * ((n % 7) as f64 - 3.0);
         csv.push_str(&format!("{},{a},{},{y}\n", n as f64 * 0.001, 2.0 * a));
     }

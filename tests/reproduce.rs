@@ -1,9 +1,7 @@
 //! End-to-end tests of `spectral reproduce`: a short run, the full default run (the paper's
 //! 524288 steps, a few seconds in the test profile) and its bad inputs.
 
-mod common;
-
-use common::{spectral, stderr};
+use crate::common::{spectral, stderr};
 
 use std::collections::HashMap;
 use std::path::Path;
@@ -222,7 +220,7 @@ fn check_sources(out_dir: &Path, nperseg: usize) {
     assert_eq!(shares.len(), 2 * 6);
     for mounts in ["classic", "hydraulic"] {
         let (header, bins) =
-            common::read_csv(&out_dir.join(format!("sources_heat_flux_{mounts}.csv")));
+            crate::common::read_csv(&out_dir.join(format!("sources_heat_flux_{mounts}.csv")));
         assert_eq!(
             header,
             [

@@ -3,9 +3,7 @@
 //! equals the analysis of its CSV twin (the same samples as text), and every corrupt class
 //! is refused with one line naming the file and the byte offset, leaving no output.
 
-mod common;
-
-use common::{assert_refusal, data, read_csv, spectral, stderr};
+use crate::common::{assert_refusal, data, read_csv, spectral, stderr};
 use std::path::Path;
 
 /// `spectral coherence FILE` with the five fixture channels, as CSV in `dir/name`.

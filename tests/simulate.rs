@@ -1,8 +1,6 @@
 //! End-to-end tests of `spectral simulate` (the real binary).
 
-mod common;
-
-use common::{assert_refusal, spectral};
+use crate::common::{assert_refusal, spectral};
 use std::process::Output;
 
 const HEADER: &str =

@@ -1,9 +1,7 @@
 //! End-to-end tests of `spectral spectra`: the real binary in temporary directories, against
 //! scipy.signal.welch / csd references made by `tests/data/spectra_scipy.py`.
 
-mod common;
-
-use common::{data, read_csv, spectral, stderr};
+use crate::common::{data, read_csv, spectral, stderr};
 
 use std::path::Path;
 

@@ -1,9 +1,7 @@
 //! `spectral accumulate` and `spectral merge` end to end: a state analysed like a
 //! recording, merging in steps equal to accumulating at once, and the refusals.
 
-mod common;
-
-use common::{assert_refusal, data, read_csv, spectral, stderr};
+use crate::common::{assert_refusal, data, read_csv, spectral, stderr};
 use std::path::Path;
 
 fn run_ok(args: &[&str], dir: &Path) -> String {

@@ -30,13 +30,8 @@ fn spectral(args: &[&str], dir: &Path, threads: &str, stdin: Option<&[u8]>) -> O
 fn long_record(rows: usize) -> String {
     let mut text = String::with_capacity(rows * 60);
     text.push_str("time_s,a,b,y\n");
-    let mut state = 3u64;
-    let mut next = move || {
-        state = state
-            .wrapping_mul(6_364_136_223_846_793_005)
-            .wrapping_add(1_442_695_040_888_963_407);
-        (state >> 11) as f64 / (1u64 << 53) as f64 - 0.5
-    };
+    let mut lcg = testkit::Lcg::new(3);
+    let mut next = move || lcg.centred();
     for n in 0..rows {
         let a = next();
         let b = 0.5 * a + next();

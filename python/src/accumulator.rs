@@ -116,7 +116,7 @@ impl Accumulator {
     ) -> PyResult<(Bound<'py, PyArray1<f64>>, Bound<'py, PyAny>)> {
         let inner = &self.inner;
         let matrix = detached(py, move || Ok(duplicate(inner)?.finish()?))?;
-        analysis::matrix_arrays(py, &matrix)
+        analysis::matrix_arrays(py, matrix)
     }
 
     /// Condition `inputs` and `output` (channel indices) of what was pushed so far; `names`

@@ -1,7 +1,7 @@
 //! Conditioning and statistics of a finished estimate, handed to Python as a dict of arrays.
 
 use crate::error::{Context, Res};
-use numpy::{PyArray1, PyArrayMethods};
+use numpy::{PyArray1, PyArray3};
 use pyo3::prelude::*;
 use pyo3::types::{PyDict, PyList};
 use spectral::stats::Reliability;
@@ -81,18 +81,14 @@ pub fn settings_dict<'py>(
     Ok(d)
 }
 
-/// The frequencies and the `(bins, p, p)` matrix.
+/// The frequencies and the `(bins, p, p)` matrix, whose storage numpy takes over (no copy).
 pub fn matrix_arrays<'py>(
     py: Python<'py>,
-    matrix: &SpectralMatrix,
+    matrix: SpectralMatrix,
 ) -> PyResult<(Bound<'py, PyArray1<f64>>, Bound<'py, PyAny>)> {
-    let (bins, p) = (matrix.bins(), matrix.channels());
-    let mut flat = Vec::with_capacity(bins * p * p);
-    for k in 0..bins {
-        flat.extend_from_slice(matrix.matrix(k));
-    }
-    let g = PyArray1::from_vec(py, flat).reshape([bins, p, p])?;
-    Ok((array(py, matrix.frequencies()), g.into_any()))
+    let frequencies = array(py, matrix.frequencies());
+    let g = PyArray3::from_owned_array(py, matrix.into_array());
+    Ok((frequencies, g.into_any()))
 }
 
 /// The analysis as a dict: the per-bin table's columns (`spectral::table::columns`, in

@@ -48,7 +48,7 @@ pub fn spectral_matrix<'py>(
         };
         Ok(plan.spectral_matrix(&columns)?)
     })?;
-    analysis::matrix_arrays(py, &matrix)
+    analysis::matrix_arrays(py, matrix)
 }
 
 /// The columns of row-major `(rows, channels)` samples, copied in parallel by blocks of rows.

@@ -1,19 +1,17 @@
 //! The MATLAB reader against files written by scipy.io.savemat and h5py
 //! (tests/data/rig/generate_mat.py), and their CSV twins.
 
-mod common;
-
 use records::mat;
 use records::{ErrorKind, Position, ReadError, ReadOptions, Recording};
 use std::path::{Path, PathBuf};
 
 fn fixture(name: &str) -> PathBuf {
-    common::rig_fixture("mat", name)
+    crate::common::rig_fixture("mat", name)
 }
 
 /// Header names (without time_s) and columns of a CSV twin.
 fn twin(name: &str) -> (Vec<String>, Vec<Vec<f64>>) {
-    common::read_twin(&fixture(name))
+    crate::common::read_twin(&fixture(name))
 }
 
 fn open(name: &str) -> mat::Reader {

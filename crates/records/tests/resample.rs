@@ -16,15 +16,8 @@ fn tone(f: f64, amplitude: f64, phase: f64, fs: f64, n: usize) -> Vec<f64> {
 
 /// Deterministic white-ish noise in [-1, 1).
 fn noise(n: usize) -> Vec<f64> {
-    let mut state = 0x2545_f491_4f6c_dd1du64;
-    (0..n)
-        .map(|_| {
-            state = state
-                .wrapping_mul(6_364_136_223_846_793_005)
-                .wrapping_add(1_442_695_040_888_963_407);
-            (state >> 11) as f64 / (1u64 << 52) as f64 - 1.0
-        })
-        .collect()
+    let mut lcg = testkit::Lcg::new(0x2545_f491_4f6c_dd1d);
+    (0..n).map(|_| 2.0 * lcg.uniform() - 1.0).collect()
 }
 
 /// The whole signal through a fresh resampler, pushed in chunks of `chunk`.

@@ -1,20 +1,18 @@
 //! The TDMS reader against the fixtures in tests/data/rig/tdms (written by nptdms, or built
 //! byte by byte and checked with nptdms, see generate_tdms.py) and against files built here.
 
-mod common;
-
 use records::tdms;
 use records::{ErrorKind, ReadError, ReadOptions, Recording};
 use std::path::{Path, PathBuf};
 use std::sync::atomic::{AtomicUsize, Ordering};
 
 fn fixture(name: &str) -> PathBuf {
-    common::rig_fixture("tdms", name)
+    crate::common::rig_fixture("tdms", name)
 }
 
 /// The CSV twin: column names (without time_s) and columns.
 fn csv(name: &str) -> (Vec<String>, Vec<Vec<f64>>) {
-    common::read_twin(&fixture(name))
+    crate::common::read_twin(&fixture(name))
 }
 
 fn open(path: &Path) -> tdms::Reader {

@@ -2,19 +2,17 @@
 //! CSV twins, the corrupt fixtures, and small files written here for the cases pyuff does
 //! not write (big-endian f32 58b, touching numbers, uneven abscissa, FRF only).
 
-mod common;
-
 use records::uff::{self, BLOCK_VALUES};
 use records::{ErrorKind, Position, ReadError, ReadOptions, Recording};
 use std::path::{Path, PathBuf};
 
 fn fixture(name: &str) -> PathBuf {
-    common::rig_fixture("uff", name)
+    crate::common::rig_fixture("uff", name)
 }
 
 /// Names and columns of a CSV twin (time_s left out).
 fn twin(name: &str) -> (Vec<String>, Vec<Vec<f64>>) {
-    common::read_twin(&fixture(name))
+    crate::common::read_twin(&fixture(name))
 }
 
 /// Every sample of `channels`, through next_block.

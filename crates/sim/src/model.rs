@@ -2,7 +2,7 @@
 
 use crate::lanes::{F64x4, Lanes};
 use crate::params::Params;
-use crate::rng::{stream, Pcg32, Stream};
+use crate::rng::{next_unit, stream, Pcg32, Stream};
 use crate::SimError;
 use std::convert::Infallible;
 
@@ -515,7 +515,7 @@ impl Simulation {
             if amplitude == 0.0 {
                 0.0
             } else {
-                amplitude * (rng.next_unit() - 0.5)
+                amplitude * (next_unit(rng) - 0.5)
             }
         };
         let (z_amplitude, roll_amplitude) =
@@ -581,7 +581,7 @@ impl Simulation {
         for n in 0..o.steps {
             let frame_sample_after = draw_frame();
             let torque = if torque_on {
-                self.torque_base_nm + self.torque_random_nm * torque_rng.next_unit()
+                self.torque_base_nm + self.torque_random_nm * next_unit(&mut torque_rng)
             } else {
                 0.0
             };

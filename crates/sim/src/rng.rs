@@ -1,79 +1,28 @@
-//! Seeded, platform-independent random numbers: PCG32 streams seeded through SplitMix64.
+//! Seeded, platform-independent random numbers: PCG32 streams (`rand_pcg`) seeded through
+//! SplitMix64 (`rand_xoshiro`).
 //!
-//! Both generators are defined by integer arithmetic only, so a seed gives the same bits on
-//! every platform and with every compiler; nothing here depends on an external crate's
-//! release.
+//! Both generators are value-stable (their crates promise the same output for a seed across
+//! releases and platforms) and are the reference algorithms: the tests below check them
+//! against the outputs of the reference C implementations, so a seed gives the same
+//! excitations as it always has.
 
-/// SplitMix64 (Steele, Lea & Flood 2014; the seeding generator of Vigna's xoshiro family).
+use rand::{RngCore, SeedableRng};
+pub use rand_pcg::Pcg32;
+use rand_xoshiro::SplitMix64;
+
+/// A uniform number on [0, 1) from 32 random bits: `next_u32 / 2^32`, exact in `f64`.
 ///
-/// Used only to turn one user seed into well-mixed initial states for the excitation streams.
-#[derive(Debug, Clone)]
-pub struct SplitMix64 {
-    state: u64,
-}
-
-impl SplitMix64 {
-    /// A generator whose first output is the mix of `seed + 0x9e3779b97f4a7c15`.
-    pub fn new(seed: u64) -> Self {
-        Self { state: seed }
-    }
-
-    /// The next 64-bit output.
-    pub fn next_u64(&mut self) -> u64 {
-        self.state = self.state.wrapping_add(0x9e37_79b9_7f4a_7c15);
-        let mut z = self.state;
-        z = (z ^ (z >> 30)).wrapping_mul(0xbf58_476d_1ce4_e5b9);
-        z = (z ^ (z >> 27)).wrapping_mul(0x94d0_49bb_1331_11eb);
-        z ^ (z >> 31)
-    }
-}
-
-/// PCG32: O'Neill's PCG-XSH-RR with 64-bit state and 32-bit output (`pcg32_random_r` of the
-/// reference C implementation), with a selectable stream (the LCG increment).
-#[derive(Debug, Clone)]
-pub struct Pcg32 {
-    state: u64,
-    increment: u64,
-}
-
-const PCG_MULTIPLIER: u64 = 6_364_136_223_846_793_005;
-
-impl Pcg32 {
-    /// Seed like the reference `pcg32_srandom_r(initstate, initseq)`.
-    pub fn new(initstate: u64, initseq: u64) -> Self {
-        let mut rng = Self {
-            state: 0,
-            increment: (initseq << 1) | 1,
-        };
-        rng.next_u32();
-        rng.state = rng.state.wrapping_add(initstate);
-        rng.next_u32();
-        rng
-    }
-
-    /// The next 32-bit output.
-    #[inline]
-    pub fn next_u32(&mut self) -> u32 {
-        let old = self.state;
-        self.state = old
-            .wrapping_mul(PCG_MULTIPLIER)
-            .wrapping_add(self.increment);
-        let xorshifted = (((old >> 18) ^ old) >> 27) as u32;
-        let rotation = (old >> 59) as u32;
-        xorshifted.rotate_right(rotation)
-    }
-
-    /// A uniform number on [0, 1) with 32 random bits (`next_u32 / 2^32`, exact in `f64`).
-    #[inline]
-    pub fn next_unit(&mut self) -> f64 {
-        f64::from(self.next_u32()) * (1.0 / 4_294_967_296.0)
-    }
+/// Not `rand`'s `f64` sampling (53 bits from `next_u64`): the model's streams have always
+/// drawn one 32-bit output per number.
+#[inline]
+pub fn next_unit(rng: &mut Pcg32) -> f64 {
+    f64::from(rng.next_u32()) * (1.0 / 4_294_967_296.0)
 }
 
 /// Identifiers of the independent random streams of the model.
 ///
-/// Stream `k` is `Pcg32::new(s_k, k)` where `s_k` is the k-th output (1-based) of
-/// `SplitMix64::new(seed)`: different initial states *and* different LCG increments.
+/// Stream `k` is `Pcg32::new(s_k, k)` where `s_k` is the k-th output (1-based) of SplitMix64
+/// seeded with `seed`: different initial states *and* different LCG increments.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum Stream {
     /// Frame vertical displacement, eq. 11.
@@ -86,7 +35,7 @@ pub enum Stream {
 
 /// The generator of one excitation stream for a user seed.
 pub fn stream(seed: u64, which: Stream) -> Pcg32 {
-    let mut mixer = SplitMix64::new(seed);
+    let mut mixer = SplitMix64::seed_from_u64(seed);
     let mut initstate = 0;
     for _ in 0..(which as u64) {
         initstate = mixer.next_u64();
@@ -118,7 +67,7 @@ mod tests {
     #[test]
     fn splitmix64_matches_the_reference_sequence() {
         // Vigna's splitmix64.c seeded with 1234567.
-        let mut rng = SplitMix64::new(1_234_567);
+        let mut rng = SplitMix64::seed_from_u64(1_234_567);
         let expected = [
             6_457_827_717_110_365_317u64,
             3_203_168_211_198_807_973,
@@ -137,7 +86,7 @@ mod tests {
         let n = 200_000;
         let (mut sum, mut sum2) = (0.0, 0.0);
         for _ in 0..n {
-            let u = rng.next_unit();
+            let u = next_unit(&mut rng);
             assert!((0.0..1.0).contains(&u));
             sum += u;
             sum2 += u * u;
@@ -158,9 +107,9 @@ mod tests {
         let (mut ab, mut ac, mut bc) = (0.0, 0.0, 0.0);
         for _ in 0..n {
             let (x, y, z) = (
-                a.next_unit() - 0.5,
-                b.next_unit() - 0.5,
-                c.next_unit() - 0.5,
+                next_unit(&mut a) - 0.5,
+                next_unit(&mut b) - 0.5,
+                next_unit(&mut c) - 0.5,
             );
             ab += x * y;
             ac += x * z;

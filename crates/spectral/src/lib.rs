@@ -21,11 +21,9 @@
 //! ```
 //! use spectral::{Miso, WelchConfig};
 //! // y = x1 + x2 + noise, with x2 partly made of x1.
-//! let mut state = 1u64;
-//! let mut noise = move || {
-//!     state = state.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
-//!     (state >> 11) as f64 / (1u64 << 53) as f64 - 0.5
-//! };
+//! // Seeded white noise in [-0.5, 0.5) (the workspace's test signals).
+//! let mut lcg = testkit::Lcg::new(1);
+//! let mut noise = move || lcg.centred();
 //! let x1: Vec<f64> = (0..8192).map(|_| noise()).collect();
 //! let x2: Vec<f64> = x1.iter().map(|v| 0.5 * v + noise()).collect();
 //! let y: Vec<f64> = x1.iter().zip(&x2).map(|(a, b)| a + b + 0.1 * noise()).collect();
@@ -85,6 +83,7 @@ pub mod window;
 pub use cpu::simd_level;
 pub use error::SpectralError;
 pub use miso::{Miso, MisoWarnings, DEGENERATE_RELATIVE};
+pub use ndarray;
 pub use num_complex::Complex64;
 pub use principal::{
     principal_bin, InputScaling, Principal, PrincipalBin, PrincipalWarnings,

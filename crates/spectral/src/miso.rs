@@ -661,21 +661,13 @@ mod tests {
     use super::*;
     use crate::WelchConfig;
 
-    /// Seeded uniform noise in [−0.5, 0.5).
-    fn noise(state: &mut u64) -> f64 {
-        *state = state
-            .wrapping_mul(6_364_136_223_846_793_005)
-            .wrapping_add(1_442_695_040_888_963_407);
-        (*state >> 11) as f64 / (1u64 << 53) as f64 - 0.5
-    }
-
     /// `channels` records of `len` samples, each white noise plus `mix` times the previous
     /// record (correlated inputs, the matrix increasingly ill-conditioned with `mix`).
     fn records(channels: usize, len: usize, mix: f64, seed: u64) -> Vec<Vec<f64>> {
-        let mut state = seed;
+        let mut lcg = testkit::Lcg::new(seed);
         let mut out: Vec<Vec<f64>> = Vec::with_capacity(channels);
         for c in 0..channels {
-            let mut x: Vec<f64> = (0..len).map(|_| noise(&mut state)).collect();
+            let mut x = lcg.centred_vec(len);
             if c > 0 {
                 for (v, p) in x.iter_mut().zip(&out[c - 1]) {
                     *v += mix * p;
@@ -814,12 +806,12 @@ mod tests {
     #[test]
     fn kernels_equal_one_bin_at_a_time_on_structured_matrices() {
         let n = 6;
-        let mut state = 5u64;
+        let mut lcg = testkit::Lcg::new(5);
         let mut lanes: Vec<Vec<Complex64>> = Vec::new();
         for lane in 0..LANES {
             // B·Bᴴ with B random, then per lane a structure.
             let b: Vec<Complex64> = (0..n * n)
-                .map(|_| Complex64::new(noise(&mut state), noise(&mut state)))
+                .map(|_| Complex64::new(lcg.centred(), lcg.centred()))
                 .collect();
             let mut m = vec![Complex64::new(0.0, 0.0); n * n];
             for i in 0..n {

@@ -17,11 +17,9 @@
 //! ```
 //! use spectral::order::{auto_order, order_ranges};
 //! use spectral::WelchConfig;
-//! let mut state = 3u64;
-//! let mut noise = move || {
-//!     state = state.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
-//!     (state >> 11) as f64 / (1u64 << 53) as f64 - 0.5
-//! };
+//! // Seeded white noise in [-0.5, 0.5) (the workspace's test signals).
+//! let mut lcg = testkit::Lcg::new(3);
+//! let mut noise = move || lcg.centred();
 //! let x1: Vec<f64> = (0..8192).map(|_| noise()).collect();
 //! let x2: Vec<f64> = x1.iter().map(|v| 0.9 * v + 0.2 * noise()).collect();
 //! let y: Vec<f64> = x1.iter().zip(&x2).map(|(a, b)| 0.2 * a + b + 0.3 * noise()).collect();

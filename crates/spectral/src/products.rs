@@ -262,15 +262,8 @@ mod tests {
     fn every_instruction_set_matches_the_plain_loop_bit_for_bit() {
         let (count, channels, stripes) = (7, 3, 2);
         let stride = stripes * WIDTH;
-        let mut state = 0x9e37_79b9_7f4a_7c15u64;
-        let spectra: Vec<f64> = (0..count * channels * stride)
-            .map(|_| {
-                state = state
-                    .wrapping_mul(6_364_136_223_846_793_005)
-                    .wrapping_add(1_442_695_040_888_963_407);
-                (state >> 11) as f64 / (1u64 << 53) as f64 - 0.5
-            })
-            .collect();
+        let spectra =
+            testkit::Lcg::new(0x9e37_79b9_7f4a_7c15).centred_vec(count * channels * stride);
         let block = Block {
             spectra: &spectra,
             count,

@@ -801,11 +801,9 @@ impl Reliability {
     ///
     /// ```
     /// use spectral::{stats::Reliability, Miso, WelchConfig};
-    /// let mut state = 7u64;
-    /// let mut noise = move || {
-    ///     state = state.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
-    ///     (state >> 11) as f64 / (1u64 << 53) as f64 - 0.5
-    /// };
+    /// // Seeded white noise in [-0.5, 0.5) (the workspace's test signals).
+    /// let mut lcg = testkit::Lcg::new(7);
+    /// let mut noise = move || lcg.centred();
     /// let x: Vec<f64> = (0..8192).map(|_| noise()).collect();
     /// let y: Vec<f64> = x.iter().map(|v| v + noise()).collect();
     /// let welch = WelchConfig::new(1.0, 256).build().unwrap();

@@ -1314,6 +1314,33 @@ impl SpectralMatrix {
         &self.matrices[k * size..(k + 1) * size]
     }
 
+    /// The matrices as an `ndarray` view of shape `(bins, p, p)` over their storage (no
+    /// copy): `view[[k, i, j]]` is [`get(k, i, j)`](Self::get).
+    ///
+    /// ```
+    /// use spectral::WelchConfig;
+    /// let x: Vec<f64> = (0..512).map(|n| (0.3 * n as f64).sin()).collect();
+    /// let y: Vec<f64> = x.iter().map(|v| 2.0 * v).collect();
+    /// let matrix = WelchConfig::new(1.0, 64).build().unwrap().spectral_matrix(&[&x, &y]).unwrap();
+    /// let view = matrix.view();
+    /// assert_eq!(view.shape(), &[33, 2, 2]);
+    /// assert_eq!(view[[5, 0, 1]], matrix.get(5, 0, 1));
+    /// // G_yy = 4 G_xx for y = 2x.
+    /// assert!((view[[5, 1, 1]].re - 4.0 * view[[5, 0, 0]].re).abs() < 1e-12 * view[[5, 1, 1]].re);
+    /// ```
+    pub fn view(&self) -> ndarray::ArrayView3<'_, Complex64> {
+        let p = self.channels;
+        ndarray::ArrayView3::from_shape((self.bins(), p, p), &self.matrices)
+            .expect("bins × p × p values, row-major")
+    }
+
+    /// The matrices as an owned `(bins, p, p)` array, their storage moved (no copy).
+    pub fn into_array(self) -> ndarray::Array3<Complex64> {
+        let (bins, p) = (self.bins(), self.channels);
+        ndarray::Array3::from_shape_vec((bins, p, p), self.matrices)
+            .expect("bins × p × p values, row-major")
+    }
+
     /// `G_ij` at bin `k`.
     pub fn get(&self, k: usize, i: usize, j: usize) -> Complex64 {
         self.matrix(k)[i * self.channels + j]

@@ -3,9 +3,7 @@
 
 #![allow(clippy::needless_range_loop)] // index loops read as the matrix formulas
 
-mod common;
-
-use common::{add, fir, fir_response, naive_inverse, scaled, Rng};
+use crate::common::{add, fir, fir_response, naive_inverse, scaled, Rng};
 use spectral::{Complex64, Miso, SpectralError, SpectralMatrix, WelchConfig};
 
 /// Three correlated inputs and an output: x2 and x3 share parts of x1 and each other.

@@ -3,9 +3,7 @@
 
 #![allow(clippy::needless_range_loop)] // the shared helpers index their matrices
 
-mod common;
-
-use common::{add, fir, scaled, Rng};
+use crate::common::{add, fir, scaled, Rng};
 use spectral::order::{auto_order, order_ranges, OrderError, MAX_ORDER_INPUTS};
 use spectral::{Complex64, SpectralError, SpectralMatrix, WelchConfig};
 

@@ -4,9 +4,7 @@
 
 #![allow(clippy::needless_range_loop)] // index loops read as the matrix formulas
 
-mod common;
-
-use common::{add, fir, scaled, Rng};
+use crate::common::{add, fir, scaled, Rng};
 use spectral::eigen::hermitian_eigen;
 use spectral::{
     principal_bin, Complex64, InputScaling, Miso, Principal, SpectralError, SpectralMatrix,

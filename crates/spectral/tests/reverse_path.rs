@@ -6,9 +6,7 @@
 
 #![allow(clippy::needless_range_loop)] // the shared helpers index their matrices
 
-mod common;
-
-use common::Rng;
+use crate::common::Rng;
 use spectral::{Complex64, Miso, WelchConfig};
 use std::f64::consts::PI;
 

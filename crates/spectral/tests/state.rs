@@ -3,9 +3,7 @@
 //! mismatched settings and corrupt input.
 #![allow(clippy::needless_range_loop)] // the shared helpers' index loops read as the formulas
 
-mod common;
-
-use common::Rng;
+use crate::common::Rng;
 use spectral::{
     Detrend, Scaling, SpectralError, SpectralMatrix, Symmetry, Welch, WelchAccumulator,
     WelchConfig, WelchState, Window, STATE_FORMAT_VERSION,

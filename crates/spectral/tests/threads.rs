@@ -3,18 +3,7 @@
 
 use spectral::{Detrend, Miso, SpectralMatrix, WelchConfig};
 
-fn noise(channels: usize, len: usize, seed: u64) -> Vec<Vec<f64>> {
-    let mut state = seed;
-    let mut next = move || {
-        state = state
-            .wrapping_mul(6_364_136_223_846_793_005)
-            .wrapping_add(1_442_695_040_888_963_407);
-        (state >> 11) as f64 / (1u64 << 53) as f64 - 0.5
-    };
-    (0..channels)
-        .map(|_| (0..len).map(|_| next()).collect())
-        .collect()
-}
+use testkit::noise;
 
 fn assert_bit_identical(a: &SpectralMatrix, b: &SpectralMatrix, what: &str) {
     assert_eq!(a.segments(), b.segments(), "{what}");

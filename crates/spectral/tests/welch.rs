@@ -3,9 +3,7 @@
 
 #![allow(clippy::needless_range_loop)] // index loops read as the matrix formulas
 
-mod common;
-
-use common::Rng;
+use crate::common::Rng;
 use proptest::prelude::*;
 use spectral::{Complex64, Detrend, Scaling, SpectralError, SpectralMatrix, WelchConfig, Window};
 use std::f64::consts::PI;
@@ -100,12 +98,13 @@ fn assert_close_to_naive(g: &SpectralMatrix, naive: &[Vec<Vec<Complex64>>]) {
 fn three_channels(len: usize, seed: u64) -> Vec<Vec<f64>> {
     let mut rng = Rng::new(seed);
     let a = rng.white(len);
-    let b = common::add(&common::fir(&[0.5, -0.3], &a), &rng.white(len));
-    let c: Vec<f64> = common::add(&common::fir(&[0.2, 0.4, 0.1], &b), &rng.white(len))
-        .iter()
-        .enumerate()
-        .map(|(n, v)| v + 0.01 * n as f64)
-        .collect();
+    let b = crate::common::add(&crate::common::fir(&[0.5, -0.3], &a), &rng.white(len));
+    let c: Vec<f64> =
+        crate::common::add(&crate::common::fir(&[0.2, 0.4, 0.1], &b), &rng.white(len))
+            .iter()
+            .enumerate()
+            .map(|(n, v)| v + 0.01 * n as f64)
+            .collect();
     vec![a, b, c]
 }
 

@@ -1,41 +1,12 @@
-//! Helpers shared by the spectral integration tests: a seeded generator, FIR filtering and a
+//! Helpers shared by the spectral integration tests: the seeded generator, FIR filtering and a
 //! naive complex matrix inverse (written independently of the library's own).
 #![allow(dead_code)]
+#![allow(clippy::needless_range_loop)] // the matrix helpers index as the formulas do
 
 use spectral::Complex64;
 
-/// SplitMix64: a small, fully specified generator, so the tests' data is the same everywhere.
-pub struct Rng(u64);
-
-impl Rng {
-    pub fn new(seed: u64) -> Self {
-        Rng(seed)
-    }
-
-    pub fn next_u64(&mut self) -> u64 {
-        self.0 = self.0.wrapping_add(0x9E37_79B9_7F4A_7C15);
-        let mut z = self.0;
-        z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
-        z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
-        z ^ (z >> 31)
-    }
-
-    /// Uniform on [0, 1).
-    pub fn uniform(&mut self) -> f64 {
-        (self.next_u64() >> 11) as f64 / (1u64 << 53) as f64
-    }
-
-    /// Standard normal (Box–Muller).
-    pub fn normal(&mut self) -> f64 {
-        let u1 = 1.0 - self.uniform();
-        let u2 = self.uniform();
-        (-2.0 * u1.ln()).sqrt() * (2.0 * std::f64::consts::PI * u2).cos()
-    }
-
-    pub fn white(&mut self, len: usize) -> Vec<f64> {
-        (0..len).map(|_| self.normal()).collect()
-    }
-}
+/// The seeded generator of the tests (SplitMix64 with Box–Muller normals).
+pub use testkit::SplitMix as Rng;
 
 /// Causal FIR filter `y[n] = Σ_m h[m]·x[n − m]` (zero initial state).
 pub fn fir(h: &[f64], x: &[f64]) -> Vec<f64> {

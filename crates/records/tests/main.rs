@@ -1,0 +1,10 @@
+//! The integration tests of this package, one test binary: one module per subject.
+
+mod common;
+
+mod derive;
+mod mat;
+mod mdf4;
+mod resample;
+mod tdms;
+mod uff;

@@ -1,0 +1,14 @@
+//! The integration tests of this package, one test binary: one module per subject.
+
+mod common;
+
+mod limits;
+mod miso;
+mod order;
+mod principal;
+mod reverse_path;
+mod scipy_fixtures;
+mod state;
+mod stats_monte_carlo;
+mod threads;
+mod welch;

@@ -1,0 +1,17 @@
+//! The integration tests of this package, one test binary: one module per subject.
+
+mod common;
+
+mod bench;
+mod coherence;
+mod derive;
+mod docs;
+mod faults;
+mod formats;
+mod plot;
+mod reproduce;
+mod rig;
+mod simulate;
+mod spectra;
+mod state;
+mod streaming;
