@@ -64,6 +64,9 @@ if ! cargo fuzz --version >/dev/null 2>&1; then
         cargo install cargo-fuzz --version "$CARGO_FUZZ_VERSION" --locked >&2
 fi
 
+# The leak reports that are not leaks (see the file); the fuzzing processes inherit it.
+export LSAN_OPTIONS="suppressions=$fuzz_dir/lsan.supp:print_suppressions=0${LSAN_OPTIONS:+:$LSAN_OPTIONS}"
+
 target_dir="${CARGO_TARGET_DIR:-$fuzz_dir/target}"
 triple="$(rustc +nightly -vV | sed -n 's/^host: //p')"
 for target in "${selected[@]}"; do
@@ -81,6 +84,7 @@ for target in "${selected[@]}"; do
     seeds="$fuzz_dir/corpus/$target"
     mkdir -p "$seeds"
     status=0
+    started=$(date +%s)
     # New inputs go to the first corpus directory (the scratch one); the seeds are only read.
     "$binary" "$scratch/corpus" "$seeds" \
         -max_total_time="$seconds" \
@@ -89,6 +93,7 @@ for target in "${selected[@]}"; do
         -artifact_prefix="$scratch/artifacts/" \
         -print_final_stats=1 \
         >"$scratch/log" 2>&1 || status=$?
+    elapsed=$(($(date +%s) - started))
     executions="$(sed -n 's/^stat::number_of_executed_units: *//p' "$scratch/log" | tail -1)"
     # libFuzzer's last status line: "corp: INPUTS/SIZE".
     corpus="$(grep -o 'corp: [0-9]*/[0-9]*[a-zA-Z]*' "$scratch/log" | tail -1 |
@@ -106,11 +111,11 @@ for target in "${selected[@]}"; do
         found="${crashes[*]:-none written, exit status $status}"
         summary="$(grep -m1 -E "panicked at|ERROR: (libFuzzer|AddressSanitizer)" "$scratch/log" || true)"
         printf '%-8s executions %s in %s s, corpus %s, crashes 1: %s\n' \
-            "$target" "${executions:-?}" "$seconds" "${corpus:-?}" "$found"
+            "$target" "${executions:-?}" "$elapsed" "${corpus:-?}" "$found"
         [[ -n "$summary" ]] && printf '         %s (log: %s)\n' "$summary" "${scratch#"$root"/}/log"
     else
         printf '%-8s executions %s in %s s, corpus %s, crashes 0\n' \
-            "$target" "${executions:-?}" "$seconds" "${corpus:-?}"
+            "$target" "${executions:-?}" "$elapsed" "${corpus:-?}"
     fi
 done
 exit "$failed"
