@@ -1,9 +1,10 @@
 //! `spectral coherence`: MISO analysis of a recorded or simulated record (CSV, WAV or raw).
 
+pub use crate::analysis::Analysis;
 use crate::formats::{self, InputOptions};
 use crate::output::write_atomically;
 use crate::report::{parse_band, summary, write_csv, write_json};
-use crate::spectra::WelchOptions;
+use crate::welch_options::WelchOptions;
 use anyhow::{bail, Context, Result};
 use clap::Args;
 use records::RecordInfo;
@@ -111,30 +112,6 @@ pub enum OrderArg {
     Given,
     /// By band-mean ordinary coherence with the output, highest first.
     Auto,
-}
-
-/// The analysis as a whole: what was read, what was computed.
-pub struct Analysis {
-    /// Input column names, in conditioning order.
-    pub input_names: Vec<String>,
-    /// The channel of each input (in conditioning order) in `matrix`.
-    pub input_channels: Vec<usize>,
-    /// Whether the conditioning order was chosen by `--order auto`.
-    pub auto_order: bool,
-    /// `--orders`: each input's partial coherence range over all orders (inputs as given).
-    pub order_ranges: Option<Vec<spectral::order::OrderRange>>,
-    /// `--principal`: the principal-input decomposition.
-    pub principal: Option<spectral::Principal>,
-    /// Derived channels (`NAME=EXPR`), as evaluated.
-    pub derived: Vec<String>,
-    /// Output column name.
-    pub output_name: String,
-    /// The spectral matrix of inputs then output.
-    pub matrix: SpectralMatrix,
-    /// The conditioning result.
-    pub miso: Miso,
-    /// What the reader flagged (a truncated final block that was dropped).
-    pub record_warnings: Vec<String>,
 }
 
 /// Run `spectral coherence`.

@@ -8,6 +8,7 @@
 use clap::{CommandFactory, Parser, Subcommand};
 use std::io::Write;
 
+mod analysis;
 mod bench;
 mod cleanup;
 mod coherence;
@@ -22,6 +23,7 @@ mod simulate;
 mod sink;
 mod spectra;
 mod state;
+mod welch_options;
 
 /// Which of several correlated excitations drives a response, and at which frequency.
 #[derive(Parser, Debug)]

@@ -12,7 +12,7 @@
 //! shows every excursion. Non-finite values (for example the NaN of a degenerate bin) break a
 //! line instead of being drawn.
 
-use crate::coherence::Analysis;
+use crate::analysis::Analysis;
 use anyhow::{anyhow, bail, Context, Result};
 use plotters::coord::ranged1d::{AsRangedCoord, ValueFormatter};
 use plotters::coord::Shift;

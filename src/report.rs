@@ -1,6 +1,6 @@
 //! What `spectral coherence` reports: the per-bin CSV, the JSON document and the summary.
 
-use crate::coherence::Analysis;
+use crate::analysis::Analysis;
 use crate::output::float_text;
 use anyhow::{bail, Context, Result};
 use records::RecordInfo;

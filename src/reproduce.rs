@@ -15,7 +15,7 @@
 //! late, as they need the next sample) and into plot envelopes (a few thousand points);
 //! nothing holds the time series.
 
-use crate::coherence::Analysis;
+use crate::analysis::Analysis;
 use crate::output::{push_float, write_atomically};
 use crate::plot::{self, colour, CoherenceOptions, Envelope, Panel, Series};
 use anyhow::{anyhow, bail, Context, Result};

@@ -9,7 +9,7 @@
 
 use crate::formats::{self, InputOptions};
 use crate::output::write_atomically;
-use crate::spectra::{choose_columns, WelchOptions};
+use crate::welch_options::{choose_columns, WelchOptions};
 use anyhow::{bail, Context, Result};
 use clap::Args;
 use records::{RecordInfo, Source};

@@ -8,6 +8,7 @@ mod derive;
 mod docs;
 mod faults;
 mod formats;
+mod layout;
 mod plot;
 mod reproduce;
 mod rig;

@@ -21,6 +21,7 @@ pub mod derive;
 pub mod error;
 pub mod mat;
 pub mod mdf4;
+mod open;
 pub mod raw;
 pub mod recording;
 pub mod resample;
@@ -32,5 +33,6 @@ pub mod wav;
 
 pub use batch::{resolve_column, Piece, RecordInfo, Source, UniformTime, TIME_COLUMNS};
 pub use error::{ChannelRef, ErrorKind, Position, ReadError, Result};
+pub use open::{describe, open};
 pub use recording::{ChannelInfo, FileInfo, ReadOptions, Recording};
-pub use source::{describe, open, Format, OpenOptions, RecordSource};
+pub use source::{Format, OpenOptions, RecordSource};

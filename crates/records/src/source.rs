@@ -1,7 +1,6 @@
-//! Every input format behind one trait, [`RecordSource`]: CSV ([`crate::csv::CsvStream`]),
-//! WAV ([`crate::wav::WavStream`], read with `hound`), raw little-endian `f32`/`f64`
-//! interleaved samples ([`crate::raw::RawStream`]) and the rig formats (through
-//! [`crate::rig::RigSource`]).
+//! Every input format behind one trait, [`RecordSource`]: CSV ([`CsvStream`]), WAV, raw
+//! little-endian `f32`/`f64` interleaved samples and the rig formats implement it;
+//! `crate::open` opens a path as the right one.
 //!
 //! A [`RecordSource`] hands out the record in batches of [`Piece`]s, column by column, so
 //! any format streams into the same Welch accumulator in constant memory. [`OpenOptions`]
@@ -148,7 +147,7 @@ impl OpenOptions {
     }
 
     /// Refuse options that do not apply to `format`, so that a mistake is not ignored.
-    fn check_applicable(&self, path: &Path, format: Format) -> Result<()> {
+    pub(crate) fn check_applicable(&self, path: &Path, format: Format) -> Result<()> {
         let refuse = |message: String| Err(ReadError::file(path, ErrorKind::Option(message)));
         if format != Format::Csv {
             for (given, flag) in [
@@ -303,55 +302,6 @@ impl RecordSource for CsvStream {
     }
 }
 
-/// Open `path` (or stdin for `-`) as `options` say and read its header.
-///
-/// A raw file needs `options.read.fs`, so its absence is refused here, before any work.
-pub fn open(path: &Path, options: &OpenOptions) -> Result<Box<dyn RecordSource>> {
-    let format = options.format_of(path)?;
-    options.check_applicable(path, format)?;
-    let source = Source::new(path);
-    if format.is_rig() && source.is_stdin() {
-        return Err(source.error(ErrorKind::Option(format!(
-            "{} files are read from a file, not from standard input",
-            format.name()
-        ))));
-    }
-    Ok(match format {
-        Format::Csv => {
-            let mut stream = CsvStream::open_with(path, options.csv())?;
-            if let Some(names) = &options.names {
-                stream.rename(names)?;
-            }
-            Box::new(stream)
-        }
-        Format::Wav => Box::new(crate::wav::WavStream::open(path, options)?),
-        Format::F32 | Format::F64 => {
-            let Some(channels) = options.channels else {
-                return Err(source.error(ErrorKind::Option(format!(
-                    "raw {} samples need --channels N (how many channels are interleaved)",
-                    format.name()
-                ))));
-            };
-            if channels == 0 {
-                return Err(source.error(ErrorKind::Option(
-                    "--channels must be at least 1".to_string(),
-                )));
-            }
-            if options.read.fs.is_none() {
-                return Err(source.error(ErrorKind::NoRate(
-                    "raw samples carry no sampling rate: give --fs HZ".to_string(),
-                )));
-            }
-            let width = if format == Format::F32 { 4 } else { 8 };
-            Box::new(crate::raw::RawStream::open(path, width, channels, options)?)
-        }
-        Format::Tdms | Format::Mdf4 | Format::Uff | Format::Mat => {
-            let recording = crate::rig::open_recording(path, format, &options.read)?;
-            Box::new(crate::rig::RigSource::new(recording, options)?)
-        }
-    })
-}
-
 /// Read into `buffer` until it is full or the input ends; the bytes read.
 pub(crate) fn read_full(
     reader: &mut dyn std::io::Read,
@@ -367,68 +317,6 @@ pub(crate) fn read_full(
         }
     }
     Ok(filled)
-}
-
-/// What `path` holds, without analysing it: every channel with group, name, unit, rate,
-/// sample count and type, and the file's own metadata.
-///
-/// The rig formats tell this from their metadata. CSV, WAV and raw files are read through
-/// once (in constant memory) to count the rows; a CSV's rate comes from its time column,
-/// checked as [`UniformTime`](crate::UniformTime) does.
-pub fn describe(path: &Path, options: &OpenOptions) -> Result<crate::FileInfo> {
-    let format = options.format_of(path)?;
-    options.check_applicable(path, format)?;
-    if format.is_rig() {
-        return Ok(crate::rig::open_recording(path, format, &options.read)?
-            .info()
-            .clone());
-    }
-    let mut record = open(path, options)?;
-    let time = record.time_column();
-    let header = record.info();
-    let mut clock =
-        time.map(|c| crate::UniformTime::new(header.source.clone(), header.names[c].clone(), c));
-    while let Some(pieces) = record.next_batch()? {
-        for piece in pieces {
-            if let (Some(clock), Some(c)) = (clock.as_mut(), time) {
-                clock.push_rows(&piece.columns[c], &piece.lines)?;
-            }
-        }
-    }
-    let rate = match &clock {
-        Some(clock) => Some(clock.finish()?),
-        None => record
-            .stated_rate()
-            .map(|(rate, _)| rate)
-            .or(options.read.fs),
-    };
-    let info = record.info();
-    let data_type = match format {
-        Format::Csv => "text",
-        Format::Wav => "wav",
-        Format::F32 => "f32",
-        _ => "f64",
-    };
-    let channels = info
-        .names
-        .iter()
-        .enumerate()
-        .filter(|&(c, _)| Some(c) != time)
-        .map(|(_, name)| crate::ChannelInfo {
-            group: String::new(),
-            name: name.clone(),
-            unit: String::new(),
-            sample_rate_hz: rate,
-            samples: Some(info.rows as u64),
-            data_type: data_type.to_string(),
-        })
-        .collect();
-    Ok(crate::FileInfo {
-        path: path.to_path_buf(),
-        format: format.name().to_ascii_uppercase(),
-        channels,
-        metadata: Vec::new(),
-    })
 }
 
 #[cfg(test)]

@@ -25,8 +25,8 @@ pub mod model;
 pub mod params;
 pub mod rng;
 
-pub use model::{mount_mask, Excitations, MountKind, Options, Sample, Simulation, State, Summary};
-pub use params::Params;
+pub use model::{Excitations, Options, Sample, Simulation, State, Summary};
+pub use params::{mount_mask, MountKind, Params};
 
 /// Errors of the model: bad parameter text or values out of range.
 #[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]

@@ -1,19 +1,10 @@
 //! The 2-DOF bounce/roll powertrain on four mounts, integrated by classic RK4.
 
 use crate::lanes::{F64x4, Lanes};
-use crate::params::Params;
+use crate::params::{check_dt, check_steps, mount_mask, MountKind, Params};
 use crate::rng::{next_unit, stream, Pcg32, Stream};
 use crate::SimError;
 use std::convert::Infallible;
-
-/// Mount type: which row of Table 4 a mount's damping comes from.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
-pub enum MountKind {
-    /// Rubber-metal mount (Table 4, "mechanical").
-    Classic,
-    /// Hydraulic mount (Table 4, "hydraulic").
-    Hydraulic,
-}
 
 /// Which of the four excitations act (all by default; tests switch them off).
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -107,52 +98,6 @@ impl Options {
             excitations: Excitations::ALL,
             initial_state: State::default(),
         }
-    }
-}
-
-/// Mount types from a list of hydraulic mounts (numbers 1-4); the others are classic.
-///
-/// `name` names the option or key in the error of an out-of-range or repeated number.
-pub fn mount_mask(hydraulic: &[u8], name: &str) -> Result<[MountKind; 4], SimError> {
-    let mut mounts = [MountKind::Classic; 4];
-    for &number in hydraulic {
-        if !(1..=4).contains(&number) {
-            return Err(SimError::invalid(
-                name,
-                format!("mount numbers are 1 to 4, got {number}"),
-            ));
-        }
-        let slot = &mut mounts[usize::from(number - 1)];
-        if *slot == MountKind::Hydraulic {
-            return Err(SimError::invalid(
-                name,
-                format!("mount {number} is listed twice"),
-            ));
-        }
-        *slot = MountKind::Hydraulic;
-    }
-    Ok(mounts)
-}
-
-pub(crate) fn check_dt(dt_s: f64, name: &str) -> Result<(), SimError> {
-    if dt_s.is_finite() && dt_s > 0.0 {
-        Ok(())
-    } else {
-        Err(SimError::invalid(
-            name,
-            format!("the time step must be positive, got {dt_s}"),
-        ))
-    }
-}
-
-pub(crate) fn check_steps(steps: u64, name: &str) -> Result<(), SimError> {
-    if steps == 0 {
-        Err(SimError::invalid(
-            name,
-            "the number of steps must be at least 1",
-        ))
-    } else {
-        Ok(())
     }
 }
 

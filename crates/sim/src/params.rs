@@ -252,12 +252,67 @@ impl Params {
             "excitation.frame_roll_amplitude_rad",
             self.excitation.frame_roll_amplitude_rad,
         )?;
-        crate::model::check_dt(self.simulation.dt_s, "simulation.dt_s")?;
-        crate::model::check_steps(self.simulation.steps, "simulation.steps")?;
-        crate::model::mount_mask(
+        check_dt(self.simulation.dt_s, "simulation.dt_s")?;
+        check_steps(self.simulation.steps, "simulation.steps")?;
+        mount_mask(
             &self.simulation.hydraulic_mounts,
             "simulation.hydraulic_mounts",
         )?;
+        Ok(())
+    }
+}
+
+/// Mount type: which row of Table 4 a mount's damping comes from.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum MountKind {
+    /// Rubber-metal mount (Table 4, "mechanical").
+    Classic,
+    /// Hydraulic mount (Table 4, "hydraulic").
+    Hydraulic,
+}
+
+/// Mount types from a list of hydraulic mounts (numbers 1-4); the others are classic.
+///
+/// `name` names the option or key in the error of an out-of-range or repeated number.
+pub fn mount_mask(hydraulic: &[u8], name: &str) -> Result<[MountKind; 4], SimError> {
+    let mut mounts = [MountKind::Classic; 4];
+    for &number in hydraulic {
+        if !(1..=4).contains(&number) {
+            return Err(SimError::invalid(
+                name,
+                format!("mount numbers are 1 to 4, got {number}"),
+            ));
+        }
+        let slot = &mut mounts[usize::from(number - 1)];
+        if *slot == MountKind::Hydraulic {
+            return Err(SimError::invalid(
+                name,
+                format!("mount {number} is listed twice"),
+            ));
+        }
+        *slot = MountKind::Hydraulic;
+    }
+    Ok(mounts)
+}
+
+pub(crate) fn check_dt(dt_s: f64, name: &str) -> Result<(), SimError> {
+    if dt_s.is_finite() && dt_s > 0.0 {
+        Ok(())
+    } else {
+        Err(SimError::invalid(
+            name,
+            format!("the time step must be positive, got {dt_s}"),
+        ))
+    }
+}
+
+pub(crate) fn check_steps(steps: u64, name: &str) -> Result<(), SimError> {
+    if steps == 0 {
+        Err(SimError::invalid(
+            name,
+            "the number of steps must be at least 1",
+        ))
+    } else {
         Ok(())
     }
 }

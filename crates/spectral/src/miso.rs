@@ -31,6 +31,7 @@
 //! (`L = 0`, coherent output 0), and the bin is counted in [`MisoWarnings`].
 
 use crate::products::Isa;
+pub use crate::soa::DEGENERATE_RELATIVE;
 use crate::soa::{Stripe, LANES};
 use crate::{SpectralError, SpectralMatrix};
 use num_complex::Complex64;
@@ -38,9 +39,6 @@ use rayon::prelude::*;
 
 /// Bins conditioned per parallel task.
 const BINS_PER_TASK: usize = 128;
-
-/// Relative size of a conditioned autospectrum below which it is taken as round-off.
-pub const DEGENERATE_RELATIVE: f64 = 1e-10;
 
 /// Counts of bins where a quantity is undefined or was set by a rule rather than computed.
 #[derive(Debug, Clone, PartialEq, Eq, Default)]

@@ -27,9 +27,11 @@
 //! lane (a degenerate pivot that is skipped, a zero factor, the pivot row of Gauss–Jordan)
 //! is decided per lane in plain code; lanes that skip a step keep their values by a select.
 
-use crate::miso::DEGENERATE_RELATIVE;
 use crate::products::Isa;
 use num_complex::Complex64;
+
+/// Relative size of a conditioned autospectrum below which it is taken as round-off.
+pub const DEGENERATE_RELATIVE: f64 = 1e-10;
 
 /// Bins per stripe.
 pub(crate) const LANES: usize = 8;

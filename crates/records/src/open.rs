@@ -1,0 +1,118 @@
+//! Opening a path as its format's [`RecordSource`], and describing what a file holds.
+
+use crate::batch::Source;
+use crate::csv::CsvStream;
+use crate::error::{ErrorKind, Result};
+use crate::source::{Format, OpenOptions, RecordSource};
+use std::path::Path;
+
+/// Open `path` (or stdin for `-`) as `options` say and read its header.
+///
+/// A raw file needs `options.read.fs`, so its absence is refused here, before any work.
+pub fn open(path: &Path, options: &OpenOptions) -> Result<Box<dyn RecordSource>> {
+    let format = options.format_of(path)?;
+    options.check_applicable(path, format)?;
+    let source = Source::new(path);
+    if format.is_rig() && source.is_stdin() {
+        return Err(source.error(ErrorKind::Option(format!(
+            "{} files are read from a file, not from standard input",
+            format.name()
+        ))));
+    }
+    Ok(match format {
+        Format::Csv => {
+            let mut stream = CsvStream::open_with(path, options.csv())?;
+            if let Some(names) = &options.names {
+                stream.rename(names)?;
+            }
+            Box::new(stream)
+        }
+        Format::Wav => Box::new(crate::wav::WavStream::open(path, options)?),
+        Format::F32 | Format::F64 => {
+            let Some(channels) = options.channels else {
+                return Err(source.error(ErrorKind::Option(format!(
+                    "raw {} samples need --channels N (how many channels are interleaved)",
+                    format.name()
+                ))));
+            };
+            if channels == 0 {
+                return Err(source.error(ErrorKind::Option(
+                    "--channels must be at least 1".to_string(),
+                )));
+            }
+            if options.read.fs.is_none() {
+                return Err(source.error(ErrorKind::NoRate(
+                    "raw samples carry no sampling rate: give --fs HZ".to_string(),
+                )));
+            }
+            let width = if format == Format::F32 { 4 } else { 8 };
+            Box::new(crate::raw::RawStream::open(path, width, channels, options)?)
+        }
+        Format::Tdms | Format::Mdf4 | Format::Uff | Format::Mat => {
+            let recording = crate::rig::open_recording(path, format, &options.read)?;
+            Box::new(crate::rig::RigSource::new(recording, options)?)
+        }
+    })
+}
+
+/// What `path` holds, without analysing it: every channel with group, name, unit, rate,
+/// sample count and type, and the file's own metadata.
+///
+/// The rig formats tell this from their metadata. CSV, WAV and raw files are read through
+/// once (in constant memory) to count the rows; a CSV's rate comes from its time column,
+/// checked as [`UniformTime`](crate::UniformTime) does.
+pub fn describe(path: &Path, options: &OpenOptions) -> Result<crate::FileInfo> {
+    let format = options.format_of(path)?;
+    options.check_applicable(path, format)?;
+    if format.is_rig() {
+        return Ok(crate::rig::open_recording(path, format, &options.read)?
+            .info()
+            .clone());
+    }
+    let mut record = open(path, options)?;
+    let time = record.time_column();
+    let header = record.info();
+    let mut clock =
+        time.map(|c| crate::UniformTime::new(header.source.clone(), header.names[c].clone(), c));
+    while let Some(pieces) = record.next_batch()? {
+        for piece in pieces {
+            if let (Some(clock), Some(c)) = (clock.as_mut(), time) {
+                clock.push_rows(&piece.columns[c], &piece.lines)?;
+            }
+        }
+    }
+    let rate = match &clock {
+        Some(clock) => Some(clock.finish()?),
+        None => record
+            .stated_rate()
+            .map(|(rate, _)| rate)
+            .or(options.read.fs),
+    };
+    let info = record.info();
+    let data_type = match format {
+        Format::Csv => "text",
+        Format::Wav => "wav",
+        Format::F32 => "f32",
+        _ => "f64",
+    };
+    let channels = info
+        .names
+        .iter()
+        .enumerate()
+        .filter(|&(c, _)| Some(c) != time)
+        .map(|(_, name)| crate::ChannelInfo {
+            group: String::new(),
+            name: name.clone(),
+            unit: String::new(),
+            sample_rate_hz: rate,
+            samples: Some(info.rows as u64),
+            data_type: data_type.to_string(),
+        })
+        .collect();
+    Ok(crate::FileInfo {
+        path: path.to_path_buf(),
+        format: format.name().to_ascii_uppercase(),
+        channels,
+        metadata: Vec::new(),
+    })
+}

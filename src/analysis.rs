@@ -1,0 +1,28 @@
+//! What `spectral coherence` computed for one output: the data type that the summary, the
+//! CSV and JSON writers, the plots and `spectral reproduce` read.
+
+use spectral::{Miso, SpectralMatrix};
+
+/// The analysis as a whole: what was read, what was computed.
+pub struct Analysis {
+    /// Input column names, in conditioning order.
+    pub input_names: Vec<String>,
+    /// The channel of each input (in conditioning order) in `matrix`.
+    pub input_channels: Vec<usize>,
+    /// Whether the conditioning order was chosen by `--order auto`.
+    pub auto_order: bool,
+    /// `--orders`: each input's partial coherence range over all orders (inputs as given).
+    pub order_ranges: Option<Vec<spectral::order::OrderRange>>,
+    /// `--principal`: the principal-input decomposition.
+    pub principal: Option<spectral::Principal>,
+    /// Derived channels (`NAME=EXPR`), as evaluated.
+    pub derived: Vec<String>,
+    /// Output column name.
+    pub output_name: String,
+    /// The spectral matrix of inputs then output.
+    pub matrix: SpectralMatrix,
+    /// The conditioning result.
+    pub miso: Miso,
+    /// What the reader flagged (a truncated final block that was dropped).
+    pub record_warnings: Vec<String>,
+}
