@@ -84,9 +84,9 @@ def test_in_memory_errors():
         miso.coherence(frame, nperseg=16)
     with pytest.raises(miso.MisoError, match="disagrees with the time column 'time_s'"):
         miso.coherence(pd.read_csv(SMALL), fs=400, nperseg=256)
-    with pytest.raises(miso.MisoError, match="fewer than one segment of --nperseg 8192"):
+    with pytest.raises(miso.MisoError, match="not enough samples: one segment needs 8192, got 4096"):
         miso.coherence(x, fs=1, nperseg=8192)
-    with pytest.raises(miso.MisoError, match="need at least 3 averages"):
+    with pytest.raises(miso.MisoError, match="2 inputs need at least 3 segments"):
         miso.coherence(x[:300], fs=1, nperseg=256)
     with pytest.raises(miso.MisoError, match="names gives 2 names but the array has 3 columns"):
         miso.coherence(x, fs=1, names=["a", "b"])
