@@ -21,7 +21,7 @@ use crate::plot::{self, colour, CoherenceOptions, Envelope, Panel, Series};
 use anyhow::{anyhow, bail, Context, Result};
 use clap::Args;
 use indicatif::{ProgressBar, ProgressStyle};
-use sim::{mount_mask, MountKind, Options, Params, Sample, Simulation, Summary};
+use sim::{channels, mount_mask, MountKind, Options, Params, Sample, Simulation, Summary};
 use spectral::stats::{coherence_significance, Reliability};
 use spectral::{Miso, SpectralMatrix, WelchConfig};
 use std::fmt::Write as _;
@@ -52,13 +52,13 @@ const LETTERS: [&str; 4] = ["B", "C", "D", "E"];
 
 /// Channels streamed into the spectral estimate: the four inputs, then the responses.
 const CHANNELS: [&str; 7] = [
-    "frame_z_m",
-    "frame_roll_rad",
-    "inertial_force_n",
-    "engine_torque_nm",
-    "heat_flux_w",
-    "mount1_deformation_m",
-    "mount1_force_n",
+    channels::FRAME_Z,
+    channels::FRAME_ROLL,
+    channels::INERTIAL_FORCE,
+    channels::ENGINE_TORQUE,
+    channels::HEAT_FLUX,
+    channels::MOUNT_DEFORMATION[0],
+    channels::MOUNT_FORCE[0],
 ];
 
 /// The responses analysed, as channel index and a description.
@@ -80,9 +80,9 @@ const NONLINEAR_CHANNELS: [&str; 9] = [
     "frame_z_rate_sq",
     "frame_roll_rate_sq",
     "frame_rate_cube_sum",
-    "inertial_force_n",
-    "engine_torque_nm",
-    "heat_flux_w",
+    channels::INERTIAL_FORCE,
+    channels::ENGINE_TORQUE,
+    channels::HEAT_FLUX,
     "frame_z_rate_sq_central",
     "frame_roll_rate_sq_central",
     "frame_rate_cube_sum_central",
@@ -97,23 +97,24 @@ const NONLINEAR_CENTRAL_INPUTS: [usize; 5] = [6, 7, 8, 3, 4];
 /// Definitions of the nonlinear inputs, as `spectral coherence --derive` writes them (the
 /// cube with the lever arms of the run's parameters).
 fn nonlinear_definitions(b: &[f64; 4]) -> [String; 5] {
+    let (z, roll) = (channels::FRAME_Z, channels::FRAME_ROLL);
     let cube = b
         .iter()
         .map(|b| {
             if *b < 0.0 {
-                format!("abs(diff(frame_z_m) + {}*diff(frame_roll_rad))^3", -b)
+                format!("abs(diff({z}) + {}*diff({roll}))^3", -b)
             } else {
-                format!("abs(diff(frame_z_m) - {b}*diff(frame_roll_rad))^3")
+                format!("abs(diff({z}) - {b}*diff({roll}))^3")
             }
         })
         .collect::<Vec<_>>()
         .join(" + ");
     [
-        "diff(frame_z_m)^2".to_string(),
-        "diff(frame_roll_rad)^2".to_string(),
+        format!("diff({z})^2"),
+        format!("diff({roll})^2"),
         cube,
-        "inertial_force_n".to_string(),
-        "engine_torque_nm".to_string(),
+        channels::INERTIAL_FORCE.to_string(),
+        channels::ENGINE_TORQUE.to_string(),
     ]
 }
 

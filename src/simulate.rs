@@ -13,16 +13,6 @@ use std::sync::{mpsc, Mutex};
 /// The built-in parameter file (`data/fap1314.toml`), used without `--params`.
 const DEFAULT_PARAMS: &str = include_str!("../data/fap1314.toml");
 
-/// Columns of every CSV: the paper's four inputs in order, then the output.
-const COLUMNS: [&str; 6] = [
-    "time_s",
-    "frame_z_m",
-    "frame_roll_rad",
-    "inertial_force_n",
-    "engine_torque_nm",
-    "heat_flux_w",
-];
-
 /// Mount type for all mounts (`--mounts`).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
 pub enum Mounts {
@@ -182,18 +172,7 @@ fn check_finite(summary: &Summary) -> Result<()> {
 
 /// The CSV header, with the extra channels when asked for.
 fn header(extra: bool) -> String {
-    let mut names: Vec<String> = COLUMNS.iter().map(|c| c.to_string()).collect();
-    if extra {
-        names.push("body_z_m".into());
-        names.push("body_roll_rad".into());
-        for quantity in ["deformation_m", "force_n", "heat_flux_w"] {
-            for mount in 1..=4 {
-                names.push(format!("mount{mount}_{quantity}"));
-            }
-        }
-        names.push("heat_energy_j".into());
-    }
-    let mut line = names.join(",");
+    let mut line = sim::channels::columns(extra).join(",");
     line.push('\n');
     line
 }

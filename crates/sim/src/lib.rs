@@ -20,6 +20,7 @@
 //! ([`Simulation::summary`]).
 #![deny(missing_docs)]
 
+pub mod channels;
 mod lanes;
 pub mod model;
 pub mod params;
