@@ -2,6 +2,7 @@
 //! CSV and JSON writers, the plots and `spectral reproduce` read.
 
 use spectral::{Miso, SpectralMatrix};
+use std::sync::Arc;
 
 /// The analysis as a whole: what was read, what was computed.
 pub struct Analysis {
@@ -19,8 +20,8 @@ pub struct Analysis {
     pub derived: Vec<String>,
     /// Output column name.
     pub output_name: String,
-    /// The spectral matrix of inputs then output.
-    pub matrix: SpectralMatrix,
+    /// The spectral matrix of inputs then output(s), shared by the analyses of one pass.
+    pub matrix: Arc<SpectralMatrix>,
     /// The conditioning result.
     pub miso: Miso,
     /// What the reader flagged (a truncated final block that was dropped).

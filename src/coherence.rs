@@ -12,6 +12,7 @@ use records::RecordSource;
 use spectral::stats::Reliability;
 use spectral::{Miso, SpectralMatrix};
 use std::path::PathBuf;
+use std::sync::Arc;
 
 /// Options of `spectral coherence`.
 #[derive(Args, Debug)]
@@ -244,17 +245,19 @@ pub fn analyse(
         .settings()
         .check_length(streamed.record.rows(), inputs.len())
         .with_context(|| format!("{source}"))?;
-    let matrix = streamed
-        .accumulator
-        .finish()
-        .with_context(|| format!("{source}"))?;
+    let matrix = Arc::new(
+        streamed
+            .accumulator
+            .finish()
+            .with_context(|| format!("{source}"))?,
+    );
     let given: Vec<usize> = (0..inputs.len()).collect();
     let names: Vec<String> = order.iter().map(|&c| header.names[c].clone()).collect();
     let analyses = (0..outputs.len())
         .map(|m| {
             conclude(
                 source,
-                matrix.clone(),
+                Arc::clone(&matrix),
                 &names,
                 &given,
                 inputs.len() + m,
@@ -275,12 +278,13 @@ fn analyse_state(
     let header = state.header;
     let column = |key: &str| records::resolve_column(&header.source, &header.names, key);
     let (inputs, outputs) = choose_channels(&header, None, &column, args)?;
+    let matrix = Arc::new(state.matrix);
     let analyses = outputs
         .iter()
         .map(|&output| {
             conclude(
                 &header.source,
-                state.matrix.clone(),
+                Arc::clone(&matrix),
                 &header.names,
                 &inputs,
                 output,
@@ -297,7 +301,7 @@ fn analyse_state(
 /// order ranges, principal inputs).
 pub fn conclude(
     source: &records::Source,
-    matrix: SpectralMatrix,
+    matrix: Arc<SpectralMatrix>,
     names: &[String],
     given: &[usize],
     output_channel: usize,

@@ -319,7 +319,7 @@ pub fn run(args: ReproduceArgs) -> Result<()> {
             let analysis = Analysis {
                 input_names: CHANNELS[..4].iter().map(|s| s.to_string()).collect(),
                 output_name: CHANNELS[output].to_string(),
-                matrix: run.matrix.clone(),
+                matrix: std::sync::Arc::new(run.matrix.clone()),
                 miso,
                 record_warnings: Vec::new(),
                 input_channels: (0..4).collect(),
@@ -774,7 +774,7 @@ fn analyse_sources(r: usize, run: &Run) -> Result<Sources> {
                 .map(|&i| NONLINEAR_CHANNELS[i].to_string())
                 .collect(),
             output_name: NONLINEAR_CHANNELS[NONLINEAR_OUTPUT].to_string(),
-            matrix: run.nonlinear.clone(),
+            matrix: std::sync::Arc::new(run.nonlinear.clone()),
             miso,
             record_warnings: Vec::new(),
             input_channels: inputs.to_vec(),

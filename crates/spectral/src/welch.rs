@@ -1226,10 +1226,32 @@ impl WelchAccumulator {
         let p = self.channels;
         let pairs = p * (p + 1) / 2;
         let bins = settings.bins();
+        // What the matrices are made from is only the sums: the blocks and the pending
+        // samples go first, and the lanes are added into the first one (the additions, in
+        // lane order, that each sum would take anyway), whose storage alone is kept, so that
+        // the matrices do not add to everything else at its peak.
+        self.spectra = Vec::new();
+        self.pending = Vec::new();
+        self.transforms = Vec::new();
+        let lane_len = self.sums.len() / LANES;
+        {
+            let (first_lane, other_lanes) = self.sums.split_at_mut(lane_len);
+            for lane in other_lanes.chunks_exact(lane_len) {
+                first_lane
+                    .par_chunks_mut(1 << 16)
+                    .zip(lane.par_chunks(1 << 16))
+                    .for_each(|(total, part)| {
+                        for (t, v) in total.iter_mut().zip(part) {
+                            *t += v;
+                        }
+                    });
+            }
+        }
+        self.sums.truncate(lane_len);
+        self.sums.shrink_to_fit();
         let mut matrices = fresh_zeros("spectral matrices", bins * p * p)?;
         let inverse_segments = 1.0 / self.segments as f64;
-        let lane_len = self.sums.len() / LANES;
-        let (first_lane, other_lanes) = self.sums.split_at(lane_len);
+        let first_lane = &self.sums[..];
         matrices
             .par_chunks_exact_mut(p * p)
             .enumerate()
@@ -1239,11 +1261,7 @@ impl WelchAccumulator {
                 for i in 0..p {
                     for j in i..p {
                         let at = products::total_index(pairs, pair, k);
-                        let mut sum = Complex64::new(first_lane[at], first_lane[at + 1]);
-                        for lane in other_lanes.chunks_exact(lane_len) {
-                            sum += Complex64::new(lane[at], lane[at + 1]);
-                        }
-                        let value = sum * factor;
+                        let value = Complex64::new(first_lane[at], first_lane[at + 1]) * factor;
                         pair += 1;
                         if i == j {
                             matrix[i * p + i] = Complex64::new(value.re, 0.0);
