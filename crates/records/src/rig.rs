@@ -114,16 +114,45 @@ impl RigSource {
         })
     }
 
-    /// Move whole rows (as many as every selected channel has) into the piece.
-    fn emit(&mut self, rows: usize) {
-        let columns = self.names.len();
-        let piece = &mut self.piece[0];
-        piece.clear(columns);
+    /// Move whole rows (as many as every selected channel has) into `piece`.
+    fn emit_into(&mut self, rows: usize, piece: &mut Piece) {
+        piece.clear(self.names.len());
         for (&c, pending) in self.selected.iter().zip(&mut self.pending) {
             piece.columns[c].extend(pending.drain(..rows));
         }
         piece.lines.extend(self.rows..self.rows + rows as u64);
         self.rows += rows as u64;
+    }
+
+    /// Read until every selected channel has a batch (or the file ends); the rows of the
+    /// next batch, 0 at the end (with the warning of channels of different lengths).
+    fn fill(&mut self) -> Result<usize> {
+        if self.selected.is_empty() {
+            let all: Vec<usize> = (0..self.names.len()).collect();
+            self.select(&all)?;
+        }
+        while !self.ended && self.pending.iter().any(|p| p.len() < BATCH_FRAMES) {
+            if !self.read_block()? {
+                self.ended = true;
+            }
+        }
+        let shortest = self.pending.iter().map(Vec::len).min().unwrap_or(0);
+        let rows = shortest.min(BATCH_FRAMES);
+        if rows == 0 {
+            if self.rows == 0 {
+                return Err(self.source.error(ErrorKind::Empty));
+            }
+            let longest = self.pending.iter().map(Vec::len).max().unwrap_or(0);
+            // Resampled channels of one duration may differ by a sample of rounding.
+            let slack = usize::from(self.resample.is_some());
+            if longest > slack && self.warnings.is_empty() {
+                self.warnings.push(format!(
+                    "{}: the channels used differ in length; the first {} samples of each were analysed",
+                    self.source, self.rows
+                ));
+            }
+        }
+        Ok(rows)
     }
 
     /// Read one more block of the selected channels into `pending`, through the resamplers;
@@ -144,6 +173,8 @@ impl RigSource {
                     }
                     raw.clear();
                 }
+                // An empty buffer takes the block's storage as it is, without a copy.
+                None if pending.is_empty() => std::mem::swap(raw, pending),
                 None => pending.append(raw),
             }
         }
@@ -231,34 +262,27 @@ impl RecordSource for RigSource {
     }
 
     fn next_batch(&mut self) -> Result<Option<&[Piece]>> {
-        if self.selected.is_empty() {
-            let all: Vec<usize> = (0..self.names.len()).collect();
-            self.select(&all)?;
-        }
-        while !self.ended && self.pending.iter().any(|p| p.len() < BATCH_FRAMES) {
-            if !self.read_block()? {
-                self.ended = true;
-            }
-        }
-        let shortest = self.pending.iter().map(Vec::len).min().unwrap_or(0);
-        let rows = shortest.min(BATCH_FRAMES);
+        let rows = self.fill()?;
         if rows == 0 {
-            if self.rows == 0 {
-                return Err(self.source.error(ErrorKind::Empty));
-            }
-            let longest = self.pending.iter().map(Vec::len).max().unwrap_or(0);
-            // Resampled channels of one duration may differ by a sample of rounding.
-            let slack = usize::from(self.resample.is_some());
-            if longest > slack && self.warnings.is_empty() {
-                self.warnings.push(format!(
-                    "{}: the channels used differ in length; the first {} samples of each were analysed",
-                    self.source, self.rows
-                ));
-            }
             return Ok(None);
         }
-        self.emit(rows);
+        let mut piece = std::mem::take(&mut self.piece[0]);
+        self.emit_into(rows, &mut piece);
+        self.piece[0] = piece;
         Ok(Some(&self.piece[..]))
+    }
+
+    /// The rows go straight into `spare`'s storage, with no copy through the batch of
+    /// [`next_batch`](RecordSource::next_batch).
+    fn next_owned_batch(&mut self, mut spare: Vec<Piece>) -> Result<Option<Vec<Piece>>> {
+        let rows = self.fill()?;
+        if rows == 0 {
+            return Ok(None);
+        }
+        spare.truncate(1);
+        spare.resize_with(1, Piece::default);
+        self.emit_into(rows, &mut spare[0]);
+        Ok(Some(spare))
     }
 
     /// The rate the channels used share (before [`select`](RecordSource::select): the
