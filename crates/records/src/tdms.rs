@@ -1179,11 +1179,16 @@ impl Reader {
         byte: u64,
         step: u64,
     ) -> Result<()> {
-        let scale = &self.scales[channel];
-        for (i, v) in values.iter_mut().enumerate() {
-            for &(slope, intercept) in scale {
+        for &(slope, intercept) in &self.scales[channel] {
+            for v in values.iter_mut() {
                 *v = *v * slope + intercept;
             }
+        }
+        // One pass without a branch per value (it vectorises); the position only when needed.
+        if values.iter().fold(true, |finite, v| finite & v.is_finite()) {
+            return Ok(());
+        }
+        for (i, v) in values.iter().enumerate() {
             if !v.is_finite() {
                 let info = &self.info.channels[channel];
                 return Err(ReadError::new(
