@@ -25,6 +25,18 @@ impl Source {
         &self.0
     }
 
+    /// Its bytes: standard input for `-`, else the file opened, with the file's size when
+    /// it is a regular file (`None` for standard input, a pipe or a device). A file that
+    /// cannot be opened is an error naming it.
+    pub fn open_reader(&self) -> Result<(Box<dyn std::io::Read + Send>, Option<u64>)> {
+        if self.is_stdin() {
+            return Ok((Box::new(std::io::stdin()), None));
+        }
+        let file = std::fs::File::open(&self.0).map_err(|err| self.io("cannot open", err))?;
+        let metadata = file.metadata().map_err(|err| self.io("cannot open", err))?;
+        Ok((Box::new(file), metadata.is_file().then_some(metadata.len())))
+    }
+
     /// Whether this is standard input.
     pub fn is_stdin(&self) -> bool {
         self.0 == Path::new("-")

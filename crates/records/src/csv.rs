@@ -240,12 +240,7 @@ impl CsvStream {
     /// Open a file (or stdin for `-`) laid out as `options` says and read its header.
     pub fn open_with(path: &Path, options: CsvOptions) -> Result<Self> {
         let source = Source::new(path);
-        let reader: Box<dyn Read + Send> = if source.is_stdin() {
-            Box::new(std::io::stdin())
-        } else {
-            let file = std::fs::File::open(path).map_err(|err| source.io("cannot open", err))?;
-            Box::new(file)
-        };
+        let (reader, _) = source.open_reader()?;
         Self::from_reader_with(source, reader, options)
     }
 

@@ -42,28 +42,19 @@ impl RawStream {
             ))));
         }
         let frame = width * channels;
-        let reader: Box<dyn Read + Send> = if source.is_stdin() {
-            Box::new(std::io::stdin())
-        } else {
-            let file = std::fs::File::open(path).map_err(|err| source.io("cannot open", err))?;
-            let metadata = file
-                .metadata()
-                .map_err(|err| source.io("cannot open", err))?;
-            if metadata.is_file() {
-                let size = metadata.len();
-                if size == 0 {
-                    return Err(source.invalid("the file is empty (0 bytes)"));
-                }
-                let remainder = size % frame as u64;
-                if remainder != 0 {
-                    return Err(source.error(ErrorKind::Option(format!(
-                        "{size} bytes is not a whole number of frames of {channels} channels × {width} bytes ({} frames and {remainder} bytes over): wrong --channels or --format?",
-                        size / frame as u64
-                    ))));
-                }
+        let (reader, size) = source.open_reader()?;
+        if let Some(size) = size {
+            if size == 0 {
+                return Err(source.invalid("the file is empty (0 bytes)"));
             }
-            Box::new(file)
-        };
+            let remainder = size % frame as u64;
+            if remainder != 0 {
+                return Err(source.error(ErrorKind::Option(format!(
+                    "{size} bytes is not a whole number of frames of {channels} channels × {width} bytes ({} frames and {remainder} bytes over): wrong --channels or --format?",
+                    size / frame as u64
+                ))));
+            }
+        }
         let names = options.channel_names(&source, channels)?;
         // About 16 MB of bytes per batch at most, and at least one frame.
         let batch_frames = BATCH_FRAMES.min((1 << 24) / frame).max(1);

@@ -67,19 +67,8 @@ impl WavStream {
     /// it, and `--names` must name every channel.
     pub fn open(path: &Path, options: &OpenOptions) -> Result<Self> {
         let source = Source::new(path);
-        let (inner, size): (Box<dyn Read + Send>, Option<u64>) = if path == Path::new("-") {
-            (Box::new(std::io::stdin()), None)
-        } else {
-            let file = std::fs::File::open(path).map_err(|err| source.io("cannot open", err))?;
-            let metadata = file
-                .metadata()
-                .map_err(|err| source.io("cannot open", err))?;
-            let size = metadata.is_file().then_some(metadata.len());
-            (
-                Box::new(std::io::BufReader::with_capacity(1 << 16, file)),
-                size,
-            )
-        };
+        let (reader, size) = source.open_reader()?;
+        let inner: Box<dyn Read + Send> = Box::new(std::io::BufReader::with_capacity(1 << 16, reader));
         if size == Some(0) {
             return Err(source.invalid("the file is empty (0 bytes); expected a WAV header"));
         }
