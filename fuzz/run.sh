@@ -64,9 +64,6 @@ if ! cargo fuzz --version >/dev/null 2>&1; then
         cargo install cargo-fuzz --version "$CARGO_FUZZ_VERSION" --locked >&2
 fi
 
-# The leak reports that are not leaks (see the file); the fuzzing processes inherit it.
-export LSAN_OPTIONS="suppressions=$fuzz_dir/lsan.supp:print_suppressions=0${LSAN_OPTIONS:+:$LSAN_OPTIONS}"
-
 target_dir="${CARGO_TARGET_DIR:-$fuzz_dir/target}"
 triple="$(rustc +nightly -vV | sed -n 's/^host: //p')"
 for target in "${selected[@]}"; do

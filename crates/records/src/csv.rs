@@ -29,22 +29,44 @@ const READ_AHEAD_BYTES: usize = 1 << 20;
 /// end starts the next chunk instead (a line longer than a chunk is sent as it is). A reader
 /// that has used up its text can then take a whole chunk as its text, without a copy
 /// ([`take_chunk`](Self::take_chunk)).
+///
+/// Dropped, it disconnects from the thread, which then stops at its next read or send; with
+/// `wait` it also waits for the thread to end (for a reader whose reads return: a file, bytes
+/// in memory), so that no thread outlives the stream. Without, the thread is left to end on
+/// its own, as it must be on a pipe that may never deliver another byte.
 struct ReadAhead {
     chunks: std::sync::mpsc::Receiver<std::io::Result<Vec<u8>>>,
     spare: std::sync::mpsc::Sender<Vec<u8>>,
     current: Vec<u8>,
     position: usize,
     ended: bool,
+    thread: Option<std::thread::JoinHandle<()>>,
+    wait: bool,
+}
+
+impl Drop for ReadAhead {
+    fn drop(&mut self) {
+        if !self.wait {
+            return;
+        }
+        // Disconnect first: a send the thread is blocked in fails, and it stops.
+        let (_, disconnected) = std::sync::mpsc::sync_channel(0);
+        drop(std::mem::replace(&mut self.chunks, disconnected));
+        if let Some(thread) = self.thread.take() {
+            // A panic of the reader's own code has nothing left to report to.
+            let _ = thread.join();
+        }
+    }
 }
 
 impl ReadAhead {
-    fn new(mut reader: Box<dyn Read + Send>) -> Self {
+    fn new(mut reader: Box<dyn Read + Send>, wait: bool) -> Self {
         let (sender, chunks) = std::sync::mpsc::sync_channel(1);
         let (spare, returned) = std::sync::mpsc::channel::<Vec<u8>>();
         // The thread ends at the end of the input, at an error, or when the stream is
         // dropped (its next send fails); on an endless pipe it waits in `read` until the
         // process exits.
-        std::thread::spawn(move || {
+        let thread = std::thread::spawn(move || {
             // The partial line at the end of the last chunk read.
             let mut carry: Vec<u8> = Vec::new();
             loop {
@@ -80,6 +102,8 @@ impl ReadAhead {
             current: Vec::new(),
             position: 0,
             ended: false,
+            thread: Some(thread),
+            wait,
         }
     }
 
@@ -238,21 +262,38 @@ impl CsvStream {
     }
 
     /// Open a file (or stdin for `-`) laid out as `options` says and read its header.
+    ///
+    /// Dropping the stream of a regular file waits for its read-ahead thread to end; on
+    /// standard input, a pipe or a device it does not (a read there may never return).
     pub fn open_with(path: &Path, options: CsvOptions) -> Result<Self> {
         let source = Source::new(path);
-        let (reader, _) = source.open_reader()?;
-        Self::from_reader_with(source, reader, options)
+        let (reader, size) = source.open_reader()?;
+        Self::with_read_ahead(source, reader, options, size.is_some())
     }
 
     /// Read the header from `reader` laid out as `options` says, naming it `source`.
+    ///
+    /// Dropping the stream waits for its read-ahead thread, which stops at its next read:
+    /// `reader`'s reads must return (bytes in memory, a file). A reader that may block for
+    /// good, such as a pipe, is for [`open_with`](Self::open_with) with `-`.
     pub fn from_reader_with(
         source: Source,
         reader: Box<dyn Read + Send>,
         options: CsvOptions,
     ) -> Result<Self> {
+        Self::with_read_ahead(source, reader, options, true)
+    }
+
+    /// The stream over `reader`; `wait`: whether dropping it waits for its thread.
+    fn with_read_ahead(
+        source: Source,
+        reader: Box<dyn Read + Send>,
+        options: CsvOptions,
+        wait: bool,
+    ) -> Result<Self> {
         let mut stream = CsvStream {
             source,
-            reader: ReadAhead::new(reader),
+            reader: ReadAhead::new(reader, wait),
             names: Vec::new(),
             text: Vec::new(),
             next_line: 1,
