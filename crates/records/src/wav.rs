@@ -68,7 +68,8 @@ impl WavStream {
     pub fn open(path: &Path, options: &OpenOptions) -> Result<Self> {
         let source = Source::new(path);
         let (reader, size) = source.open_reader()?;
-        let inner: Box<dyn Read + Send> = Box::new(std::io::BufReader::with_capacity(1 << 16, reader));
+        let inner: Box<dyn Read + Send> =
+            Box::new(std::io::BufReader::with_capacity(1 << 16, reader));
         if size == Some(0) {
             return Err(source.invalid("the file is empty (0 bytes); expected a WAV header"));
         }
