@@ -220,47 +220,53 @@ pub fn choose_channels(
     column: &dyn Fn(&str) -> records::Result<usize>,
     args: &CoherenceArgs,
 ) -> Result<(Vec<usize>, Vec<usize>)> {
-    let single = args.output.as_ref().map(|key| vec![key.clone()]);
-    let outputs = args.outputs.as_deref().or(single.as_deref());
-    pipeline::coherence_channels(header, time, column, args.inputs.as_deref(), outputs)
-        .map_err(crate::pipeline_error)
+    let outputs = output_keys(args);
+    pipeline::coherence_channels(
+        header,
+        time,
+        column,
+        args.inputs.as_deref(),
+        outputs.as_deref(),
+    )
+    .map_err(crate::pipeline_error)
+}
+
+/// The outputs `--outputs` or `--output` name, if any.
+fn output_keys(args: &CoherenceArgs) -> Option<Vec<String>> {
+    args.outputs
+        .clone()
+        .or_else(|| args.output.as_ref().map(|key| vec![key.clone()]))
 }
 
 /// Resolve the columns, then stream the record through the estimator
-/// ([`WelchOptions::stream`]: any input format, constant memory, the rate from `--fs`, a WAV
-/// header or a time column) and condition.
+/// ([`WelchOptions::stream_coherence`]: any input format, constant memory, the rate from
+/// `--fs`, a WAV header or a time column) and condition.
 pub fn analyse(
     record: &mut dyn RecordSource,
     args: &CoherenceArgs,
 ) -> Result<(RecordInfo, Vec<Analysis>)> {
-    let header = record.info();
-    let source = &header.source;
-    args.welch.check_rate(record)?;
-    let time = record.time_column();
-    let (inputs, outputs) = choose_channels(&header, time, &|key| record.column(key), args)?;
-    let order: Vec<usize> = inputs.iter().chain(&outputs).copied().collect();
-    let streamed = args.welch.stream(record, &order)?;
-    streamed
-        .welch
-        .settings()
-        .check_length(streamed.record.rows(), inputs.len())
-        .with_context(|| format!("{source}"))?;
+    let source = record.info().source;
+    let outputs = output_keys(args);
+    let selected =
+        args.welch
+            .stream_coherence(record, args.inputs.as_deref(), outputs.as_deref())?;
+    let streamed = selected.streamed;
     let matrix = Arc::new(
         streamed
             .accumulator
             .finish()
             .with_context(|| format!("{source}"))?,
     );
-    let given: Vec<usize> = (0..inputs.len()).collect();
-    let names: Vec<String> = order.iter().map(|&c| header.names[c].clone()).collect();
-    let analyses = (0..outputs.len())
-        .map(|m| {
+    let q = selected.inputs;
+    let given: Vec<usize> = (0..q).collect();
+    let analyses = (q..selected.columns.len())
+        .map(|output| {
             conclude(
-                source,
+                &source,
                 Arc::clone(&matrix),
-                &names,
+                &selected.names,
                 &given,
-                inputs.len() + m,
+                output,
                 args,
                 streamed.warnings.clone(),
             )

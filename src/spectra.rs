@@ -65,22 +65,19 @@ pub fn run(args: SpectraArgs) -> Result<()> {
         None => {
             let mut record = formats::open(&args.file, &args.input, args.welch.fs)?;
             let header = record.info();
-            args.welch.check_rate(&*record)?;
-            let time = record.time_column();
-            let columns = choose_columns(
-                &header,
-                time,
-                &|key| record.column(key),
-                args.columns.as_deref(),
-            )?;
-            let streamed = args.welch.stream(&mut *record, &columns)?;
-            let matrix = streamed
+            let selected = args
+                .welch
+                .stream_spectra(&mut *record, args.columns.as_deref())?;
+            let matrix = selected
+                .streamed
                 .accumulator
                 .finish()
                 .with_context(|| format!("{}", header.source))?;
-            let names = columns.iter().map(|&c| header.names[c].clone()).collect();
-            let header = RecordInfo { names, ..header };
-            let channels = (0..columns.len()).collect();
+            let channels = (0..selected.columns.len()).collect();
+            let header = RecordInfo {
+                names: selected.names,
+                ..header
+            };
             (header, matrix, channels)
         }
     };

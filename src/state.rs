@@ -9,7 +9,7 @@
 
 use crate::formats::{self, InputOptions};
 use crate::output::write_atomically;
-use crate::welch_options::{choose_columns, WelchOptions};
+use crate::welch_options::WelchOptions;
 use anyhow::{bail, Context, Result};
 use clap::Args;
 use records::{RecordInfo, Source};
@@ -68,16 +68,11 @@ pub fn accumulate(args: AccumulateArgs) -> Result<()> {
     for file in &args.files {
         let mut record = formats::open(file, &args.input, args.welch.fs)?;
         let header = record.info();
-        args.welch.check_rate(&*record)?;
-        let time = record.time_column();
-        let columns = choose_columns(
-            &header,
-            time,
-            &|key| record.column(key),
-            args.columns.as_deref(),
-        )?;
-        let names: Vec<String> = columns.iter().map(|&c| header.names[c].clone()).collect();
-        let streamed = args.welch.stream(&mut *record, &columns)?;
+        let pipeline::Selected {
+            names, streamed, ..
+        } = args
+            .welch
+            .stream_spectra(&mut *record, args.columns.as_deref())?;
         merged = Some(match merged {
             None => (streamed.accumulator, names),
             Some((mut accumulator, first)) => {

@@ -4,7 +4,7 @@
 
 use anyhow::{Context, Result};
 use clap::{Args, ValueEnum};
-use pipeline::Streamed;
+use pipeline::Selected;
 use records::{RecordInfo, RecordSource};
 use spectral::{Detrend, Scaling, Symmetry, WelchConfig, Window};
 
@@ -116,19 +116,30 @@ impl WelchOptions {
         Ok(config)
     }
 
-    /// Refuse a bad `--fs`, and a record with no way to tell its sampling rate, before any
-    /// data is read ([`pipeline::check_rate`]).
-    pub fn check_rate(&self, record: &dyn RecordSource) -> Result<()> {
-        pipeline::check_rate(self.fs, record).map_err(crate::pipeline_error)
+    /// The columns `keys` names (all but the time column when `None`) streamed through the
+    /// plan ([`pipeline::stream_spectra`]: the rate from `--fs`, a header or a time column,
+    /// constant memory).
+    pub fn stream_spectra(
+        &self,
+        record: &mut dyn RecordSource,
+        keys: Option<&[String]>,
+    ) -> Result<Selected> {
+        let config = self.config()?;
+        pipeline::stream_spectra(record, keys, &config, self.fs).map_err(crate::pipeline_error)
     }
 
-    /// Stream channels `order` (column indices) of `record` through the plan, in that order
-    /// ([`pipeline::stream`]: constant memory, the rate from `--fs`, a header or a time
-    /// column, two of them agreeing to 0.1 %). Fails when the record is shorter than a
-    /// segment.
-    pub fn stream(&self, record: &mut dyn RecordSource, order: &[usize]) -> Result<Streamed> {
+    /// The inputs, then the outputs, streamed through the plan
+    /// ([`pipeline::stream_coherence`]); fails when the record gives fewer averages than the
+    /// inputs need.
+    pub fn stream_coherence(
+        &self,
+        record: &mut dyn RecordSource,
+        inputs: Option<&[String]>,
+        outputs: Option<&[String]>,
+    ) -> Result<Selected> {
         let config = self.config()?;
-        pipeline::stream(record, order, &config, self.fs).map_err(crate::pipeline_error)
+        pipeline::stream_coherence(record, inputs, outputs, &config, self.fs)
+            .map_err(crate::pipeline_error)
     }
 }
 

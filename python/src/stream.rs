@@ -9,18 +9,8 @@ use numpy::PyArray1;
 use pipeline::Streamed;
 use pyo3::prelude::*;
 use pyo3::types::{PyBytes, PyDict, PyList};
-use records::{RecordSource, UniformTime};
+use records::UniformTime;
 use spectral::WelchAccumulator;
-
-/// Stream channels `order` of `record` through the plan ([`pipeline::stream`]).
-fn stream(
-    record: &mut dyn RecordSource,
-    order: &[usize],
-    fs: Option<f64>,
-    welch: &WelchArgs,
-) -> Res<Streamed> {
-    Ok(pipeline::stream(record, order, &welch.config()?, fs)?)
-}
 
 /// What the caller learns of a streamed record besides its sums.
 struct Info {
@@ -96,35 +86,24 @@ pub fn stream_coherence<'py>(
     }
     let (info, names, outcome) = detached(py, || {
         in_pool(threads, || {
-            let mut record = records::open(&path, &read.open_options()?)?;
-            pipeline::check_rate(read.fs, &*record)?;
-            let header = record.info();
-            let outputs = output.map(|key| vec![key]);
-            let (input_columns, output_columns) = pipeline::coherence_channels(
-                &header,
-                record.time_column(),
-                &|key| record.column(key),
-                inputs.as_deref(),
-                outputs.as_deref(),
-            )?;
-            let output_column = output_columns[0];
             if let Some(level) = level {
                 analysis::check_level(level)?;
             }
-            let source = header.source.to_string();
-            let q = input_columns.len();
-            let order: Vec<usize> = input_columns
-                .iter()
-                .copied()
-                .chain([output_column])
-                .collect();
-            let streamed = stream(&mut *record, &order, read.fs, &welch)?;
-            streamed
-                .welch
-                .settings()
-                .check_length(streamed.record.rows(), q)
-                .context(&source)?;
-            let names: Vec<String> = order.iter().map(|&c| header.names[c].clone()).collect();
+            let mut record = records::open(&path, &read.open_options()?)?;
+            let source = record.info().source.to_string();
+            let outputs = output.map(|key| vec![key]);
+            let pipeline::Selected {
+                names,
+                inputs: q,
+                streamed,
+                ..
+            } = pipeline::stream_coherence(
+                &mut *record,
+                inputs.as_deref(),
+                outputs.as_deref(),
+                &welch.config()?,
+                read.fs,
+            )?;
             let info = Info::of(&streamed);
             let outcome = match level {
                 Some(level) => {
@@ -161,16 +140,14 @@ pub fn stream_columns<'py>(
     let (info, names, bytes) = detached(py, || {
         in_pool(threads, || {
             let mut record = records::open(&path, &read.open_options()?)?;
-            pipeline::check_rate(read.fs, &*record)?;
-            let header = record.info();
-            let order = pipeline::spectra_columns(
-                &header,
-                record.time_column(),
-                &|key| record.column(key),
+            let pipeline::Selected {
+                names, streamed, ..
+            } = pipeline::stream_spectra(
+                &mut *record,
                 columns.as_deref(),
+                &welch.config()?,
+                read.fs,
             )?;
-            let streamed = stream(&mut *record, &order, read.fs, &welch)?;
-            let names: Vec<String> = order.iter().map(|&c| header.names[c].clone()).collect();
             Ok((
                 Info::of(&streamed),
                 names,

@@ -14,6 +14,9 @@
 //!    [`WelchAccumulator`], never holding the record in memory, reading the next batch on its
 //!    own thread while this one is transformed.
 //!
+//! [`stream_spectra`] and [`stream_coherence`] are the three steps in order, as `spectral
+//! spectra` (and `accumulate`) and `spectral coherence` take them.
+//!
 //! The record-length rule (one segment at least; `q + 1` averages for `q` inputs) is the
 //! spectral library's, [`WelchSettings::check_length`](spectral::WelchSettings::check_length).
 //!
@@ -386,5 +389,82 @@ pub fn stream(
         accumulator,
         welch,
         warnings,
+    })
+}
+
+/// A record streamed with the channels chosen by name.
+pub struct Selected {
+    /// The channels streamed (column indices of the record), in stream order: for
+    /// coherence, the inputs, then the outputs.
+    pub columns: Vec<usize>,
+    /// Their names, in the same order.
+    pub names: Vec<String>,
+    /// How many of them are inputs (0 for spectra).
+    pub inputs: usize,
+    /// The sums and what the reader said.
+    pub streamed: Streamed,
+}
+
+/// [`check_rate`], [`spectra_columns`] of `keys`, then [`stream`] of those columns.
+pub fn stream_spectra(
+    record: &mut dyn RecordSource,
+    keys: Option<&[String]>,
+    config: &WelchConfig,
+    fs: Option<f64>,
+) -> Result<Selected> {
+    check_rate(fs, record)?;
+    let header = record.info();
+    let columns = spectra_columns(
+        &header,
+        record.time_column(),
+        &|key| record.column(key),
+        keys,
+    )?;
+    select_and_stream(record, &header, columns, 0, config, fs)
+}
+
+/// [`check_rate`], [`coherence_channels`] of `inputs` and `outputs`, then [`stream`] of the
+/// inputs and the outputs, refusing a record with fewer averages than the inputs need
+/// ([`WelchSettings::check_length`](spectral::WelchSettings::check_length)).
+pub fn stream_coherence(
+    record: &mut dyn RecordSource,
+    inputs: Option<&[String]>,
+    outputs: Option<&[String]>,
+    config: &WelchConfig,
+    fs: Option<f64>,
+) -> Result<Selected> {
+    check_rate(fs, record)?;
+    let header = record.info();
+    let time = record.time_column();
+    let (inputs, outputs) =
+        coherence_channels(&header, time, &|key| record.column(key), inputs, outputs)?;
+    let q = inputs.len();
+    let columns = inputs.into_iter().chain(outputs).collect();
+    let selected = select_and_stream(record, &header, columns, q, config, fs)?;
+    let streamed = &selected.streamed;
+    streamed
+        .welch
+        .settings()
+        .check_length(streamed.record.rows(), q)
+        .map_err(|error| PipelineError::spectral(&header.source, error))?;
+    Ok(selected)
+}
+
+/// [`stream`] of `columns` of `record` (whose header is `header`), with their names.
+fn select_and_stream(
+    record: &mut dyn RecordSource,
+    header: &RecordInfo,
+    columns: Vec<usize>,
+    inputs: usize,
+    config: &WelchConfig,
+    fs: Option<f64>,
+) -> Result<Selected> {
+    let streamed = stream(record, &columns, config, fs)?;
+    let names = columns.iter().map(|&c| header.names[c].clone()).collect();
+    Ok(Selected {
+        columns,
+        names,
+        inputs,
+        streamed,
     })
 }
