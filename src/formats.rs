@@ -68,7 +68,7 @@ pub struct InputOptions {
 
     /// CSV field delimiter: ',', ';', '|', ':' or tab (also '\t') [default: a comma, or ';'
     /// or tab if the header line has one of them and no comma].
-    #[arg(long, help_heading = "Input format", value_name = "D", value_parser = parse_delimiter)]
+    #[arg(long, help_heading = "Input format", value_name = "D", value_parser = records::csv::parse_delimiter)]
     pub delimiter: Option<u8>,
 
     /// CSV lines skipped before the header (a title, metadata, a units line).
@@ -81,7 +81,7 @@ pub struct InputOptions {
     pub header_rows: Option<usize>,
 
     /// Skip CSV lines that start with this character (e.g. '#').
-    #[arg(long, help_heading = "Input format", value_name = "CHAR", value_parser = parse_comment)]
+    #[arg(long, help_heading = "Input format", value_name = "CHAR", value_parser = records::csv::parse_comment)]
     pub comment: Option<u8>,
 
     /// Bring every channel used to this rate (Hz) with a band-limited resampler, for files
@@ -109,32 +109,6 @@ pub struct InputOptions {
     /// complete sample, with a warning, instead of refusing it.
     #[arg(long, help_heading = "Input format")]
     pub allow_truncated: bool,
-}
-
-/// `--delimiter`: one of a few unambiguous separators.
-fn parse_delimiter(text: &str) -> std::result::Result<u8, String> {
-    match text {
-        "," | "comma" => Ok(b','),
-        ";" | "semicolon" => Ok(b';'),
-        "|" => Ok(b'|'),
-        ":" => Ok(b':'),
-        "\t" | "\\t" | "tab" => Ok(b'\t'),
-        _ => Err(format!(
-            "'{text}' is not a delimiter: use ',', ';', '|', ':' or tab"
-        )),
-    }
-}
-
-/// `--comment`: one printable ASCII character that cannot start a number.
-fn parse_comment(text: &str) -> std::result::Result<u8, String> {
-    match text.as_bytes() {
-        [c] if c.is_ascii_graphic() && !c.is_ascii_alphanumeric() && !b"+-.\"".contains(c) => {
-            Ok(*c)
-        }
-        _ => Err(format!(
-            "'{text}' is not a comment character: use one symbol such as '#' or '%'"
-        )),
-    }
 }
 
 impl InputOptions {
@@ -215,21 +189,4 @@ fn wrap(
     let derived = records::derive::Derived::new(record, definitions, fs)
         .map_err(|err| anyhow::anyhow!("{source}: --derive {err}"))?;
     Ok(Box::new(derived))
-}
-
-#[cfg(test)]
-mod tests {
-    use super::*;
-
-    #[test]
-    fn delimiters_and_comments_parse() {
-        assert_eq!(parse_delimiter("tab"), Ok(b'\t'));
-        assert_eq!(parse_delimiter("\\t"), Ok(b'\t'));
-        assert_eq!(parse_delimiter("\t"), Ok(b'\t'));
-        assert_eq!(parse_delimiter(";"), Ok(b';'));
-        assert!(parse_delimiter(".").is_err());
-        assert_eq!(parse_comment("#"), Ok(b'#'));
-        assert!(parse_comment("-").is_err());
-        assert!(parse_comment("ab").is_err());
-    }
 }

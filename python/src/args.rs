@@ -102,30 +102,9 @@ pub struct ReadArgs {
     pub allow_truncated: bool,
 }
 
-/// `--delimiter`, as the command line parses it.
-fn parse_delimiter(text: &str) -> Res<u8> {
-    match text {
-        "," | "comma" => Ok(b','),
-        ";" | "semicolon" => Ok(b';'),
-        "|" => Ok(b'|'),
-        ":" => Ok(b':'),
-        "\t" | "\\t" | "tab" => Ok(b'\t'),
-        _ => Err(fail(format!(
-            "invalid value '{text}' for '--delimiter <D>': '{text}' is not a delimiter: use ',', ';', '|', ':' or tab"
-        ))),
-    }
-}
-
-/// `--comment`, as the command line parses it.
-fn parse_comment(text: &str) -> Res<u8> {
-    match text.as_bytes() {
-        [c] if c.is_ascii_graphic() && !c.is_ascii_alphanumeric() && !b"+-.\"".contains(c) => {
-            Ok(*c)
-        }
-        _ => Err(fail(format!(
-            "invalid value '{text}' for '--comment <CHAR>': '{text}' is not a comment character: use one symbol such as '#' or '%'"
-        ))),
-    }
+/// `--delimiter` or `--comment` parsed as the command line parses it, with its message.
+fn parsed(flag: &str, text: &str, parse: fn(&str) -> Result<u8, String>) -> Res<u8> {
+    parse(text).map_err(|why| fail(format!("invalid value '{text}' for '--{flag}': {why}")))
 }
 
 impl ReadArgs {
@@ -157,10 +136,18 @@ impl ReadArgs {
             format,
             channels: self.channels,
             names: self.names.clone(),
-            delimiter: self.delimiter.as_deref().map(parse_delimiter).transpose()?,
+            delimiter: self
+                .delimiter
+                .as_deref()
+                .map(|d| parsed("delimiter <D>", d, records::csv::parse_delimiter))
+                .transpose()?,
             skip_rows: self.skip_rows,
             header_rows: self.header_rows,
-            comment: self.comment.as_deref().map(parse_comment).transpose()?,
+            comment: self
+                .comment
+                .as_deref()
+                .map(|c| parsed("comment <CHAR>", c, records::csv::parse_comment))
+                .transpose()?,
             read: ReadOptions {
                 fs: self.fs,
                 allow_truncated: self.allow_truncated,

@@ -180,6 +180,45 @@ enum RowError {
     Cell { column: usize, problem: String },
 }
 
+/// A delimiter by its character or name: `,` (`comma`), `;` (`semicolon`), `|`, `:`, or a
+/// tab (`\t`, `tab`, or the character). Anything else is refused with a message that says
+/// what to use, as `--delimiter` words it.
+///
+/// ```
+/// assert_eq!(records::csv::parse_delimiter("tab"), Ok(b'\t'));
+/// assert!(records::csv::parse_delimiter(".").is_err());
+/// ```
+pub fn parse_delimiter(text: &str) -> std::result::Result<u8, String> {
+    match text {
+        "," | "comma" => Ok(b','),
+        ";" | "semicolon" => Ok(b';'),
+        "|" => Ok(b'|'),
+        ":" => Ok(b':'),
+        "\t" | "\\t" | "tab" => Ok(b'\t'),
+        _ => Err(format!(
+            "'{text}' is not a delimiter: use ',', ';', '|', ':' or tab"
+        )),
+    }
+}
+
+/// A comment character: one printable ASCII symbol that cannot start a number (not a
+/// letter, digit, `+`, `-`, `.` or `"`).
+///
+/// ```
+/// assert_eq!(records::csv::parse_comment("#"), Ok(b'#'));
+/// assert!(records::csv::parse_comment("-").is_err());
+/// ```
+pub fn parse_comment(text: &str) -> std::result::Result<u8, String> {
+    match text.as_bytes() {
+        [c] if c.is_ascii_graphic() && !c.is_ascii_alphanumeric() && !b"+-.\"".contains(c) => {
+            Ok(*c)
+        }
+        _ => Err(format!(
+            "'{text}' is not a comment character: use one symbol such as '#' or '%'"
+        )),
+    }
+}
+
 /// How a CSV file is laid out: delimiter, lines around the header, comment lines.
 ///
 /// The default is what `spectral` has always read: comma-separated (or the one delimiter the
@@ -1233,9 +1272,19 @@ fn parse_number(field: &[u8]) -> std::result::Result<f64, String> {
 
 #[cfg(test)]
 mod tests {
-    // Also compiled (without its #[test]s) where benches include this file by path.
-    #[allow(unused_imports)]
     use super::*;
+
+    #[test]
+    fn delimiters_and_comments_parse() {
+        assert_eq!(parse_delimiter("tab"), Ok(b'\t'));
+        assert_eq!(parse_delimiter("\\t"), Ok(b'\t'));
+        assert_eq!(parse_delimiter("\t"), Ok(b'\t'));
+        assert_eq!(parse_delimiter(";"), Ok(b';'));
+        assert!(parse_delimiter(".").is_err());
+        assert_eq!(parse_comment("#"), Ok(b'#'));
+        assert!(parse_comment("-").is_err());
+        assert!(parse_comment("ab").is_err());
+    }
 
     #[test]
     fn fast_parser_agrees_with_the_standard_one_bit_for_bit() {
