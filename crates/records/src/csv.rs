@@ -1288,13 +1288,8 @@ mod tests {
 
     #[test]
     fn fast_parser_agrees_with_the_standard_one_bit_for_bit() {
-        let mut state = 1u64;
-        let mut next = move || {
-            state = state
-                .wrapping_mul(6_364_136_223_846_793_005)
-                .wrapping_add(1_442_695_040_888_963_407);
-            state >> 11
-        };
+        let mut lcg = testkit::Lcg::new(1);
+        let mut next = move || lcg.next_u64() >> 11;
         let mut cases: Vec<String> = [
             "0",
             "-0",
@@ -1437,15 +1432,13 @@ mod tests {
     /// block sizes, with blocks full of marks, and with and without a final line end.
     #[test]
     fn marks_are_every_delimiter_and_line_end() {
-        let mut state = 5u64;
+        let mut lcg = testkit::Lcg::new(5);
         let mut marks = Vec::new();
         for len in (0..100).chain([255, 256, 257, 1000]) {
             for density in [3u64, 16] {
                 let text: Vec<u8> = (0..len)
                     .map(|_| {
-                        state = state
-                            .wrapping_mul(6_364_136_223_846_793_005)
-                            .wrapping_add(1_442_695_040_888_963_407);
+                        let state = lcg.next_u64();
                         match (state >> 33) % density {
                             0 => b',',
                             1 => b'\n',
