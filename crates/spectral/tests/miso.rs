@@ -3,8 +3,8 @@
 
 #![allow(clippy::needless_range_loop)] // index loops read as the matrix formulas
 
-use crate::common::{add, fir, fir_response, naive_inverse, scaled, Rng};
-use spectral::{Complex64, Miso, SpectralError, SpectralMatrix, WelchConfig};
+use crate::common::{add, fir, fir_response, matrix_of, naive_inverse, scaled, Rng};
+use spectral::{Complex64, Miso, SpectralError, SpectralMatrix};
 
 /// Three correlated inputs and an output: x2 and x3 share parts of x1 and each other.
 fn system(len: usize, seed: u64) -> Vec<Vec<f64>> {
@@ -20,15 +20,6 @@ fn system(len: usize, seed: u64) -> Vec<Vec<f64>> {
     vec![x1, x2, x3, y]
 }
 
-fn matrix_of(data: &[Vec<f64>], nperseg: usize) -> SpectralMatrix {
-    let channels: Vec<&[f64]> = data.iter().map(|c| c.as_slice()).collect();
-    WelchConfig::new(1.0, nperseg)
-        .build()
-        .unwrap()
-        .spectral_matrix(&channels)
-        .unwrap()
-}
-
 fn bin_matrix(g: &SpectralMatrix, k: usize, order: &[usize]) -> Vec<Vec<Complex64>> {
     order
         .iter()
@@ -39,7 +30,7 @@ fn bin_matrix(g: &SpectralMatrix, k: usize, order: &[usize]) -> Vec<Vec<Complex6
 #[test]
 fn conditioning_agrees_with_the_matrix_inverse_and_its_identities() {
     let data = system(20_000, 11);
-    let g = matrix_of(&data, 128);
+    let g = matrix_of(1.0, &data, 128);
     let miso = Miso::analyse(&g, &[0, 1, 2], 3).unwrap();
     assert!(miso.warnings.is_empty(), "{:?}", miso.warnings);
     for k in 1..g.bins() {
@@ -117,7 +108,7 @@ fn exact_matrix(f: f64) -> Vec<Vec<Complex64>> {
 #[test]
 fn estimates_converge_to_the_exact_coherences_of_a_synthetic_system() {
     let data = system(1 << 17, 12);
-    let g = matrix_of(&data, 256);
+    let g = matrix_of(1.0, &data, 256);
     let miso = Miso::analyse(&g, &[0, 1, 2], 3).unwrap();
     let segments = g.segments() as f64;
     let tolerance = 0.8 / segments.sqrt();
@@ -160,7 +151,7 @@ fn estimates_converge_to_the_exact_coherences_of_a_synthetic_system() {
 #[test]
 fn multiple_coherence_does_not_depend_on_input_order_and_partials_do() {
     let data = system(20_000, 13);
-    let g = matrix_of(&data, 128);
+    let g = matrix_of(1.0, &data, 128);
     let forward = Miso::analyse(&g, &[0, 1, 2], 3).unwrap();
     let backward = Miso::analyse(&g, &[2, 1, 0], 3).unwrap();
     let mut differs = false;
@@ -180,12 +171,12 @@ fn multiple_coherence_does_not_depend_on_input_order_and_partials_do() {
 #[test]
 fn coherences_do_not_change_when_a_channel_is_scaled() {
     let data = system(20_000, 14);
-    let base = Miso::analyse(&matrix_of(&data, 128), &[0, 1, 2], 3).unwrap();
+    let base = Miso::analyse(&matrix_of(1.0, &data, 128), &[0, 1, 2], 3).unwrap();
     // Physical units spread channels over many decades (metres, newton-metres, watts).
     for (channel, factor) in [(1, 1e3), (3, 1e-4), (0, -2.5), (0, 1e-6), (3, 1e7)] {
         let mut changed = data.clone();
         changed[channel] = scaled(&changed[channel], factor);
-        let other = Miso::analyse(&matrix_of(&changed, 128), &[0, 1, 2], 3).unwrap();
+        let other = Miso::analyse(&matrix_of(1.0, &changed, 128), &[0, 1, 2], 3).unwrap();
         for k in 0..base.frequencies.len() {
             for i in 0..3 {
                 assert!((base.ordinary[i][k] - other.ordinary[i][k]).abs() < 1e-9);
@@ -206,7 +197,7 @@ fn an_input_that_is_a_combination_of_earlier_ones_is_flagged_not_divided_by() {
     let mut data = system(8192, 15);
     let combination = add(&data[0], &scaled(&data[1], 2.0));
     data.insert(2, combination); // x1, x2, x1 + 2·x2, x3, y
-    let g = matrix_of(&data, 128);
+    let g = matrix_of(1.0, &data, 128);
     let miso = Miso::analyse(&g, &[0, 1, 2, 3], 4).unwrap();
     let reference = Miso::analyse(&g, &[0, 1, 3], 4).unwrap();
     assert_eq!(miso.warnings.degenerate_input_bins[2], g.bins());
@@ -229,7 +220,7 @@ fn an_input_that_is_a_combination_of_earlier_ones_is_flagged_not_divided_by() {
 fn a_noise_free_output_is_reported_and_capped_at_one() {
     let data = system(4096, 16);
     let y = add(&data[0], &scaled(&data[1], -3.0));
-    let g = matrix_of(&[data[0].clone(), data[1].clone(), y], 128);
+    let g = matrix_of(1.0, &[data[0].clone(), data[1].clone(), y], 128);
     let miso = Miso::analyse(&g, &[0, 1], 2).unwrap();
     assert_eq!(miso.warnings.noise_free_output_bins, g.bins());
     assert!(miso.multiple.iter().all(|&m| m == 1.0));
@@ -244,7 +235,7 @@ fn a_noise_free_output_is_reported_and_capped_at_one() {
 #[test]
 fn bad_analyses_are_refused() {
     let data = system(2000, 17);
-    let g = matrix_of(&data, 128);
+    let g = matrix_of(1.0, &data, 128);
     assert_eq!(
         Miso::analyse(&g, &[], 3).unwrap_err(),
         SpectralError::NoInputs
@@ -261,6 +252,7 @@ fn bad_analyses_are_refused() {
         }
     );
     let short = matrix_of(
+        1.0,
         &data.iter().map(|c| c[..256].to_vec()).collect::<Vec<_>>(),
         128,
     );

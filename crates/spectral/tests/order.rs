@@ -3,18 +3,9 @@
 
 #![allow(clippy::needless_range_loop)] // the shared helpers index their matrices
 
-use crate::common::{add, fir, scaled, Rng};
+use crate::common::{add, fir, matrix_of, scaled, Rng};
 use spectral::order::{auto_order, order_ranges, OrderError, MAX_ORDER_INPUTS};
-use spectral::{Complex64, SpectralError, SpectralMatrix, WelchConfig};
-
-fn matrix_of(data: &[Vec<f64>], nperseg: usize) -> SpectralMatrix {
-    let channels: Vec<&[f64]> = data.iter().map(Vec::as_slice).collect();
-    WelchConfig::new(1.0, nperseg)
-        .build()
-        .unwrap()
-        .spectral_matrix(&channels)
-        .unwrap()
-}
+use spectral::{Complex64, SpectralError};
 
 fn band_mean(values: impl Iterator<Item = f64>) -> f64 {
     let values: Vec<f64> = values.collect();
@@ -31,7 +22,7 @@ fn independent_inputs_keep_their_share_whatever_the_order() {
         &add(&scaled(&x[0], 1.0), &fir(&[0.0, 2.0], &x[1])),
         &add(&scaled(&x[2], -3.0), &scaled(&rng.white(len), 2f64.sqrt())),
     );
-    let g = matrix_of(&[x[0].clone(), x[1].clone(), x[2].clone(), y], 64);
+    let g = matrix_of(1.0, &[x[0].clone(), x[1].clone(), x[2].clone(), y], 64);
     let band = Some((0.05, 0.45));
     let ranges = order_ranges(&g, &[0, 1, 2], 3, band).unwrap();
     let (powers, total, noise) = ([1.0, 4.0, 9.0], 14.0, 2.0);
@@ -59,7 +50,7 @@ fn independent_inputs_keep_their_share_whatever_the_order() {
     }
     // When the noise dominates, even the partial coherences hardly move.
     let quiet = add(&add(&x[0], &x[1]), &scaled(&rng.white(len), 10.0));
-    let g = matrix_of(&[x[0].clone(), x[1].clone(), quiet], 64);
+    let g = matrix_of(1.0, &[x[0].clone(), x[1].clone(), quiet], 64);
     for range in order_ranges(&g, &[0, 1], 2, band).unwrap() {
         assert!(range.partial.width() < 0.01, "{range:?}");
         assert!((range.partial.max - 0.01).abs() < 0.005, "{range:?}");
@@ -80,7 +71,7 @@ fn correlated(len: usize, seed: u64) -> Vec<Vec<f64>> {
 
 #[test]
 fn correlated_inputs_credit_the_first_placed_and_match_the_two_input_formulas() {
-    let g = matrix_of(&correlated(64 * 200, 8), 64);
+    let g = matrix_of(1.0, &correlated(64 * 200, 8), 64);
     let band = (0.1, 0.4);
     let bins: Vec<usize> = (0..g.bins())
         .filter(|&k| g.frequencies()[k] >= band.0 && g.frequencies()[k] <= band.1)
@@ -135,6 +126,7 @@ fn auto_order_sorts_by_ordinary_coherence_and_keeps_ties_in_order() {
         &add(&scaled(&x[2], 2.0), &scaled(&rng.white(len), 0.5)),
     );
     let g = matrix_of(
+        1.0,
         &[x[0].clone(), x[1].clone(), x[2].clone(), x[1].clone(), y],
         64,
     );
@@ -163,7 +155,7 @@ fn auto_order_sorts_by_ordinary_coherence_and_keeps_ties_in_order() {
 fn more_than_five_inputs_are_refused() {
     let mut rng = Rng::new(9);
     let data: Vec<Vec<f64>> = (0..7).map(|_| rng.white(64 * 20)).collect();
-    let g = matrix_of(&data, 64);
+    let g = matrix_of(1.0, &data, 64);
     assert_eq!(
         order_ranges(&g, &[0, 1, 2, 3, 4, 5], 6, None).unwrap_err(),
         OrderError::TooManyInputs {

@@ -4,12 +4,9 @@
 
 #![allow(clippy::needless_range_loop)] // index loops read as the matrix formulas
 
-use crate::common::{add, fir, scaled, Rng};
+use crate::common::{add, fir, matrix_of, scaled, Rng};
 use spectral::eigen::hermitian_eigen;
-use spectral::{
-    principal_bin, Complex64, InputScaling, Miso, Principal, SpectralError, SpectralMatrix,
-    WelchConfig,
-};
+use spectral::{principal_bin, Complex64, InputScaling, Miso, Principal, SpectralError};
 
 fn zero() -> Complex64 {
     Complex64::new(0.0, 0.0)
@@ -226,15 +223,6 @@ fn correlated_system(q: usize, len: usize, rng: &mut Rng) -> Vec<Vec<f64>> {
     channels
 }
 
-fn matrix_of(data: &[Vec<f64>], nperseg: usize) -> SpectralMatrix {
-    let channels: Vec<&[f64]> = data.iter().map(Vec::as_slice).collect();
-    WelchConfig::new(100.0, nperseg)
-        .build()
-        .unwrap()
-        .spectral_matrix(&channels)
-        .unwrap()
-}
-
 #[test]
 fn monte_carlo_virtual_coherences_sum_to_the_ordered_multiple_coherence() {
     let mut rng = Rng::new(2024);
@@ -242,7 +230,7 @@ fn monte_carlo_virtual_coherences_sum_to_the_ordered_multiple_coherence() {
     for trial in 0..12 {
         let q = 2 + trial % 4;
         let data = correlated_system(q, 6000, &mut rng);
-        let g = matrix_of(&data, 128);
+        let g = matrix_of(100.0, &data, 128);
         let inputs: Vec<usize> = (0..q).collect();
         let miso = Miso::analyse(&g, &inputs, q).unwrap();
         assert!(miso.warnings.is_empty(), "{:?}", miso.warnings);
@@ -288,7 +276,7 @@ fn few_segment_matrices_agree_with_ordered_conditioning() {
             let segments = q + extra;
             let len = 32 * (segments + 1);
             let data = correlated_system(q, len, &mut rng);
-            let g = matrix_of(&data, 64);
+            let g = matrix_of(100.0, &data, 64);
             assert_eq!(g.segments(), segments);
             let inputs: Vec<usize> = (0..q).collect();
             let miso = Miso::analyse(&g, &inputs, q).unwrap();
@@ -335,7 +323,7 @@ fn linearly_dependent_inputs_are_flagged_not_divided_by() {
     let x2 = rng.white(4000);
     let x3 = add(&scaled(&x1, 2.0), &scaled(&x2, -0.5));
     let y = add(&add(&x1, &x3), &scaled(&rng.white(4000), 0.1));
-    let g = matrix_of(&[x1, x2, x3, y], 64);
+    let g = matrix_of(100.0, &[x1, x2, x3, y], 64);
     let principal = Principal::analyse(&g, &[0, 1, 2], 3).unwrap();
     let flagged = principal.warnings.degenerate_eigenvalue_bins.clone();
     assert_eq!(flagged, vec![0, 0, g.bins()], "{:?}", principal.warnings);
@@ -350,7 +338,7 @@ fn linearly_dependent_inputs_are_flagged_not_divided_by() {
 #[test]
 fn invalid_requests_are_refused() {
     let mut rng = Rng::new(1);
-    let g = matrix_of(&[rng.white(512), rng.white(512)], 64);
+    let g = matrix_of(100.0, &[rng.white(512), rng.white(512)], 64);
     assert_eq!(
         Principal::analyse(&g, &[], 1).unwrap_err(),
         SpectralError::NoInputs
@@ -366,7 +354,7 @@ fn invalid_requests_are_refused() {
             channels: 2
         }
     );
-    let short = matrix_of(&[rng.white(64), rng.white(64), rng.white(64)], 64);
+    let short = matrix_of(100.0, &[rng.white(64), rng.white(64), rng.white(64)], 64);
     assert!(matches!(
         Principal::analyse(&short, &[0, 1], 2),
         Err(SpectralError::TooFewAverages { .. })
@@ -377,7 +365,7 @@ fn invalid_requests_are_refused() {
 fn results_are_bit_identical_for_1_and_3_threads() {
     let mut rng = Rng::new(77);
     let data = correlated_system(4, 20_000, &mut rng);
-    let g = matrix_of(&data, 256);
+    let g = matrix_of(100.0, &data, 256);
     let run = |threads: usize, scaling: InputScaling| {
         rayon::ThreadPoolBuilder::new()
             .num_threads(threads)

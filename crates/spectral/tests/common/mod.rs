@@ -3,10 +3,21 @@
 #![allow(dead_code)]
 #![allow(clippy::needless_range_loop)] // the matrix helpers index as the formulas do
 
-use spectral::Complex64;
+use spectral::{Complex64, SpectralMatrix, WelchConfig};
 
 /// The seeded generator of the tests (SplitMix64 with Box–Muller normals).
 pub use testkit::SplitMix as Rng;
+
+/// The spectral matrix of `data` (one record per channel) at `fs` Hz: Welch with `nperseg`
+/// and the default options.
+pub fn matrix_of(fs: f64, data: &[Vec<f64>], nperseg: usize) -> SpectralMatrix {
+    let channels: Vec<&[f64]> = data.iter().map(Vec::as_slice).collect();
+    WelchConfig::new(fs, nperseg)
+        .build()
+        .unwrap()
+        .spectral_matrix(&channels)
+        .unwrap()
+}
 
 /// Causal FIR filter `y[n] = Σ_m h[m]·x[n − m]` (zero initial state).
 pub fn fir(h: &[f64], x: &[f64]) -> Vec<f64> {
