@@ -18,10 +18,8 @@ Prints the medians, the ratio and the overhead.
 """
 
 import argparse
-import statistics
 import sys
 import tempfile
-import time
 from pathlib import Path
 
 import numpy as np
@@ -40,16 +38,10 @@ def workload(rows, seed=1314):
 
 
 def medians(functions, runs):
-    """Run the functions in turn, `runs` rounds (after one warm-up round); medians."""
+    """compare.median_times after one warm-up round of each function."""
     for function in functions:
         function()
-    times = [[] for _ in functions]
-    for _ in range(runs):
-        for function, spent in zip(functions, times):
-            start = time.perf_counter()
-            function()
-            spent.append(time.perf_counter() - start)
-    return [statistics.median(t) for t in times]
+    return compare.median_times(functions, runs)
 
 
 def kernel(rows, runs):
