@@ -27,6 +27,7 @@ use spectral::{Miso, SpectralMatrix, WelchConfig};
 use std::fmt::Write as _;
 use std::io::{IsTerminal, Write};
 use std::path::{Path, PathBuf};
+use std::sync::Arc;
 use std::time::Instant;
 
 /// The paper's Table 5 and the energies quoted with Fig. 5.
@@ -177,9 +178,9 @@ struct Run {
     summary: Summary,
     /// A(52 s), when the run is at least 52 s long.
     energy_at_52_s: Option<f64>,
-    matrix: SpectralMatrix,
+    matrix: Arc<SpectralMatrix>,
     /// Spectral matrix of [`NONLINEAR_CHANNELS`].
-    nonlinear: SpectralMatrix,
+    nonlinear: Arc<SpectralMatrix>,
     heat_flux: Envelope,
     heat_energy: Envelope,
 }
@@ -319,7 +320,7 @@ pub fn run(args: ReproduceArgs) -> Result<()> {
             let analysis = Analysis {
                 input_names: CHANNELS[..4].iter().map(|s| s.to_string()).collect(),
                 output_name: CHANNELS[output].to_string(),
-                matrix: std::sync::Arc::new(run.matrix.clone()),
+                matrix: Arc::clone(&run.matrix),
                 miso,
                 record_warnings: Vec::new(),
                 input_channels: (0..4).collect(),
@@ -538,8 +539,8 @@ fn simulate(
         mounts,
         summary,
         energy_at_52_s,
-        matrix: accumulator.finish()?,
-        nonlinear: nonlinear.finish()?,
+        matrix: Arc::new(accumulator.finish()?),
+        nonlinear: Arc::new(nonlinear.finish()?),
         heat_flux,
         heat_energy,
     })
@@ -774,7 +775,7 @@ fn analyse_sources(r: usize, run: &Run) -> Result<Sources> {
                 .map(|&i| NONLINEAR_CHANNELS[i].to_string())
                 .collect(),
             output_name: NONLINEAR_CHANNELS[NONLINEAR_OUTPUT].to_string(),
-            matrix: std::sync::Arc::new(run.nonlinear.clone()),
+            matrix: Arc::clone(&run.nonlinear),
             miso,
             record_warnings: Vec::new(),
             input_channels: inputs.to_vec(),
