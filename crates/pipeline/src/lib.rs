@@ -104,15 +104,6 @@ pub enum PipelineError {
 }
 
 impl PipelineError {
-    /// The reader's error, when that is what this is (the command line adds a hint to a
-    /// truncation).
-    pub fn as_read(&self) -> Option<&ReadError> {
-        match self {
-            PipelineError::Read(error) => Some(error),
-            _ => None,
-        }
-    }
-
     /// The estimator's error `error` about `file`.
     pub fn spectral(file: impl ToString, error: SpectralError) -> Self {
         PipelineError::Spectral {
