@@ -2,7 +2,7 @@
 //! and the output: 64 channels).
 
 use criterion::{criterion_group, criterion_main, BenchmarkId, Criterion, Throughput};
-use spectral::{Miso, WelchConfig};
+use miso_spectral::{Miso, WelchConfig};
 use std::hint::black_box;
 
 mod common;

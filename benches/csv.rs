@@ -12,7 +12,7 @@ const ROWS: usize = 262_144;
 fn write_workload(path: &std::path::Path) -> u64 {
     let mut out = std::io::BufWriter::new(std::fs::File::create(path).unwrap());
     writeln!(out, "time_s,frame_z,roll,force,torque,heat_flux").unwrap();
-    let mut lcg = testkit::Lcg::new(7);
+    let mut lcg = miso_testkit::Lcg::new(7);
     let mut next = move || lcg.uniform() * 4.0 - 2.0;
     for n in 0..ROWS {
         write!(out, "{}", n as f64 / 10_000.0).unwrap();
@@ -29,7 +29,7 @@ fn write_workload(path: &std::path::Path) -> u64 {
 }
 
 fn stream_rows(path: &std::path::Path) -> usize {
-    let mut stream = records::csv::CsvStream::open(path).unwrap();
+    let mut stream = miso_records::csv::CsvStream::open(path).unwrap();
     let mut rows = 0;
     while let Some(pieces) = stream.next_batch().unwrap() {
         rows += pieces.iter().map(|p| p.rows()).sum::<usize>();

@@ -5,8 +5,8 @@
 //! reads as GFLOP/s.
 
 use criterion::{criterion_group, criterion_main, BenchmarkId, Criterion, Throughput};
+use miso_spectral::{Complex64, WelchConfig};
 use realfft::RealFftPlanner;
-use spectral::{Complex64, WelchConfig};
 use std::hint::black_box;
 
 const SIZES: [usize; 9] = [256, 512, 1024, 2048, 4096, 8192, 16384, 32768, 65536];

@@ -3,7 +3,7 @@
 //! one thread (`spectral simulate -o` spreads this formatting over the cores; no disk here).
 
 use criterion::{criterion_group, criterion_main, BenchmarkId, Criterion, Throughput};
-use sim::{MountKind, Options, Params, Simulation};
+use miso_sim::{MountKind, Options, Params, Simulation};
 use std::hint::black_box;
 
 const STEPS: u64 = 524_288;

@@ -6,7 +6,7 @@
 //! 524288 × 5 samples.
 
 use criterion::{criterion_group, criterion_main, BenchmarkId, Criterion, Throughput};
-use spectral::WelchConfig;
+use miso_spectral::WelchConfig;
 use std::hint::black_box;
 
 mod common;

@@ -4,14 +4,15 @@
 //! samples read and the median of 5 reads in MB/s (file size over wall time, page cache
 //! warm). benches/compare/readers.py writes the files with each format's own writer.
 
-use records::{OpenOptions, RecordSource};
+use miso_records::{OpenOptions, RecordSource};
 use std::path::Path;
 use std::time::Instant;
 
 /// Every sample of every channel, read once; the samples read.
 fn drain(path: &Path) -> usize {
     let options = OpenOptions::default();
-    let mut record: Box<dyn RecordSource> = records::open(path, &options).expect("readable file");
+    let mut record: Box<dyn RecordSource> =
+        miso_records::open(path, &options).expect("readable file");
     let all: Vec<usize> = (0..record.info().names.len()).collect();
     record.select(&all).expect("channels share a rate");
     let mut samples = 0;

@@ -1,7 +1,7 @@
 //! What `spectral coherence` computed for one output: the data type that the summary, the
 //! CSV and JSON writers, the plots and `spectral reproduce` read.
 
-use spectral::{Miso, SpectralMatrix};
+use miso_spectral::{Miso, SpectralMatrix};
 use std::sync::Arc;
 
 /// The analysis as a whole: what was read, what was computed.
@@ -13,9 +13,9 @@ pub struct Analysis {
     /// Whether the conditioning order was chosen by `--order auto`.
     pub auto_order: bool,
     /// `--orders`: each input's partial coherence range over all orders (inputs as given).
-    pub order_ranges: Option<Vec<spectral::order::OrderRange>>,
+    pub order_ranges: Option<Vec<miso_spectral::order::OrderRange>>,
     /// `--principal`: the principal-input decomposition.
-    pub principal: Option<spectral::Principal>,
+    pub principal: Option<miso_spectral::Principal>,
     /// Derived channels (`NAME=EXPR`), as evaluated.
     pub derived: Vec<String>,
     /// Output column name.

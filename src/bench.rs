@@ -34,8 +34,8 @@ use crate::output::{check_output_path, push_float, write_atomically};
 use crate::sink::{self, Stream};
 use anyhow::{anyhow, bail, Context, Result};
 use clap::Args;
+use miso_spectral::{Complex64, Miso, SegmentTransform, SpectralMatrix, Welch, WelchConfig};
 use realfft::RealFftPlanner;
-use spectral::{Complex64, Miso, SegmentTransform, SpectralMatrix, Welch, WelchConfig};
 use std::hint::black_box;
 use std::io::{IsTerminal, Write};
 use std::path::PathBuf;
@@ -305,7 +305,7 @@ fn measure_all(args: &BenchArgs, timing: Timing) -> Result<Report> {
     Ok(Report {
         version: env!("CARGO_PKG_VERSION"),
         cpu: cpu_model(),
-        simd: spectral::simd_level(),
+        simd: miso_spectral::simd_level(),
         threads,
         load: load_average(),
         cpus: std::thread::available_parallelism().map_or(1, |n| n.get()),
@@ -323,11 +323,11 @@ fn fft_flops(n: usize) -> f64 {
 
 /// `channels` channels of `len` samples of uniform noise in `[−0.5, 0.5)`, each its own.
 fn noise(channels: usize, len: usize) -> Vec<Vec<f64>> {
-    let mut rng = sim::rng::Pcg32::new(0x2545_f491_4f6c_dd1d, 1);
+    let mut rng = miso_sim::rng::Pcg32::new(0x2545_f491_4f6c_dd1d, 1);
     (0..channels)
         .map(|_| {
             (0..len)
-                .map(|_| sim::rng::next_unit(&mut rng) - 0.5)
+                .map(|_| miso_sim::rng::next_unit(&mut rng) - 0.5)
                 .collect()
         })
         .collect()
@@ -467,7 +467,7 @@ fn measure_welch(
     let primer: Vec<&[f64]> = data.iter().map(|c| &c[..n - step]).collect();
     accumulator.push_channels(&primer)?;
     let mut next = 0;
-    let mut push = |accumulator: &mut spectral::WelchAccumulator| -> Result<()> {
+    let mut push = |accumulator: &mut miso_spectral::WelchAccumulator| -> Result<()> {
         let start = n - step + next * chunk;
         let slices: Vec<&[f64]> = data.iter().map(|c| &c[start..start + chunk]).collect();
         accumulator.push_channels(&slices)?;

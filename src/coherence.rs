@@ -7,10 +7,10 @@ use crate::report::{parse_band, summary, write_csv, write_json};
 use crate::welch_options::WelchOptions;
 use anyhow::{bail, Context, Result};
 use clap::Args;
-use records::RecordInfo;
-use records::RecordSource;
-use spectral::stats::Reliability;
-use spectral::{Miso, SpectralMatrix};
+use miso_records::RecordInfo;
+use miso_records::RecordSource;
+use miso_spectral::stats::Reliability;
+use miso_spectral::{Miso, SpectralMatrix};
 use std::path::PathBuf;
 use std::sync::Arc;
 
@@ -213,15 +213,15 @@ fn write_directory(
 
 /// The inputs (in the order given) and the outputs of `args` among the channels `header`
 /// names (`time`: the time column, never analysed), each resolved by `column`
-/// ([`pipeline::coherence_channels`]).
+/// ([`miso_pipeline::coherence_channels`]).
 pub fn choose_channels(
     header: &RecordInfo,
     time: Option<usize>,
-    column: &dyn Fn(&str) -> records::Result<usize>,
+    column: &dyn Fn(&str) -> miso_records::Result<usize>,
     args: &CoherenceArgs,
 ) -> Result<(Vec<usize>, Vec<usize>)> {
     let outputs = output_keys(args);
-    pipeline::coherence_channels(
+    miso_pipeline::coherence_channels(
         header,
         time,
         column,
@@ -277,12 +277,12 @@ pub fn analyse(
 
 /// The analysis of a state file of `spectral accumulate`, as of a recording.
 fn analyse_state(
-    file: spectral::state_file::StateFile,
+    file: miso_spectral::state_file::StateFile,
     args: &CoherenceArgs,
 ) -> Result<(RecordInfo, Vec<Analysis>)> {
     let state = crate::state::finish_state(&args.file, file, &args.welch, &args.input)?;
     let header = state.header;
-    let column = |key: &str| records::resolve_column(&header.source, &header.names, key);
+    let column = |key: &str| miso_records::resolve_column(&header.source, &header.names, key);
     let (inputs, outputs) = choose_channels(&header, None, &column, args)?;
     let matrix = Arc::new(state.matrix);
     let analyses = outputs
@@ -306,7 +306,7 @@ fn analyse_state(
 /// in the order given) against the output channel `output_channel`, as `args` ask (order,
 /// order ranges, principal inputs).
 pub fn conclude(
-    source: &records::Source,
+    source: &miso_records::Source,
     matrix: Arc<SpectralMatrix>,
     names: &[String],
     given: &[usize],
@@ -318,22 +318,24 @@ pub fn conclude(
     let band = parse_band(args.band.as_deref(), matrix.settings().fs)?;
     let order = match args.order {
         OrderArg::Given => given.clone(),
-        OrderArg::Auto => spectral::order::auto_order(&matrix, &given, output_channel, Some(band))
-            .with_context(|| format!("{source}: --order auto"))?,
+        OrderArg::Auto => {
+            miso_spectral::order::auto_order(&matrix, &given, output_channel, Some(band))
+                .with_context(|| format!("{source}: --order auto"))?
+        }
     };
     let miso =
         Miso::analyse(&matrix, &order, output_channel).with_context(|| format!("{source}"))?;
     let order_ranges = match args.orders {
         false => None,
         true => Some(
-            spectral::order::order_ranges(&matrix, &given, output_channel, Some(band))
+            miso_spectral::order::order_ranges(&matrix, &given, output_channel, Some(band))
                 .with_context(|| format!("{source}: --orders"))?,
         ),
     };
     let principal = match args.principal {
         false => None,
         true => Some(
-            spectral::Principal::analyse(&matrix, &given, output_channel)
+            miso_spectral::Principal::analyse(&matrix, &given, output_channel)
                 .with_context(|| format!("{source}: --principal"))?,
         ),
     };

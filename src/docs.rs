@@ -274,7 +274,7 @@ const COLUMNS: &[(&str, &str)] = &[
 ];
 
 /// The table of the columns of `spectral coherence -o`, in the order they are written, from
-/// the column list the program itself uses (`spectral::table::columns`).
+/// the column list the program itself uses (`miso_spectral::table::columns`).
 fn columns_section() -> Result<String> {
     let names = column_patterns()?;
     let mut out = String::from("## Columns of spectral coherence -o\n\n");
@@ -314,12 +314,12 @@ fn column_patterns() -> Result<Vec<String>> {
         .zip(&other)
         .map(|(a, b)| 2.0 * a + 0.1 * b)
         .collect();
-    let welch = spectral::WelchConfig::new(1.0, 64).build()?;
+    let welch = miso_spectral::WelchConfig::new(1.0, 64).build()?;
     let matrix = welch.spectral_matrix(&[&x, &y])?;
-    let miso = spectral::Miso::analyse(&matrix, &[0], 1)?;
-    let reliability = spectral::stats::Reliability::compute(&miso, matrix.settings(), 0.95)?;
+    let miso = miso_spectral::Miso::analyse(&matrix, &[0], 1)?;
+    let reliability = miso_spectral::stats::Reliability::compute(&miso, matrix.settings(), 0.95)?;
     let names = ["<X>".to_string()];
-    Ok(spectral::table::columns(&miso, &reliability, &names)
+    Ok(miso_spectral::table::columns(&miso, &reliability, &names)
         .into_iter()
         .map(|(name, _)| name)
         .collect())

@@ -1,9 +1,9 @@
 //! The input-format flags shared by `spectral coherence`, `spectral spectra` and
-//! `spectral info`, turned into the reader library's [`records::OpenOptions`].
+//! `spectral info`, turned into the reader library's [`miso_records::OpenOptions`].
 
 use anyhow::Result;
 use clap::{Args, ValueEnum};
-use records::{Format, OpenOptions, ReadOptions, RecordSource};
+use miso_records::{Format, OpenOptions, ReadOptions, RecordSource};
 use std::path::Path;
 
 /// `--format` values.
@@ -68,7 +68,7 @@ pub struct InputOptions {
 
     /// CSV field delimiter: ',', ';', '|', ':' or tab (also '\t') [default: a comma, or ';'
     /// or tab if the header line has one of them and no comma].
-    #[arg(long, help_heading = "Input format", value_name = "D", value_parser = records::csv::parse_delimiter)]
+    #[arg(long, help_heading = "Input format", value_name = "D", value_parser = miso_records::csv::parse_delimiter)]
     pub delimiter: Option<u8>,
 
     /// CSV lines skipped before the header (a title, metadata, a units line).
@@ -81,7 +81,7 @@ pub struct InputOptions {
     pub header_rows: Option<usize>,
 
     /// Skip CSV lines that start with this character (e.g. '#').
-    #[arg(long, help_heading = "Input format", value_name = "CHAR", value_parser = records::csv::parse_comment)]
+    #[arg(long, help_heading = "Input format", value_name = "CHAR", value_parser = miso_records::csv::parse_comment)]
     pub comment: Option<u8>,
 
     /// Bring every channel used to this rate (Hz) with a band-limited resampler, for files
@@ -137,12 +137,12 @@ impl InputOptions {
     pub fn definitions(&self) -> Result<Vec<String>> {
         let mut definitions = Vec::new();
         if let Some(spec) = &self.nonlinear {
-            let terms = records::derive::nonlinear_terms(spec)
+            let terms = miso_records::derive::nonlinear_terms(spec)
                 .map_err(|err| anyhow::anyhow!("--nonlinear {err}"))?;
             definitions.extend(
                 terms
                     .iter()
-                    .map(|(name, expression)| records::derive::definition(name, expression)),
+                    .map(|(name, expression)| miso_records::derive::definition(name, expression)),
             );
         }
         definitions.extend(self.derive.iter().cloned());
@@ -159,20 +159,20 @@ impl InputOptions {
 /// column's rate, read (and checked) in a first pass over the file.
 pub fn open(path: &Path, options: &InputOptions, fs: Option<f64>) -> Result<Box<dyn RecordSource>> {
     let open_options = options.open_options(fs);
-    let record = records::open(path, &open_options)?;
+    let record = miso_records::open(path, &open_options)?;
     let definitions = options.definitions()?;
     if definitions.is_empty() {
         return Ok(record);
     }
     let rate = match fs.or_else(|| record.stated_rate().map(|(rate, _)| rate)) {
         Some(rate) => Some(rate),
-        None if record.time_column().is_some() && !records::Source::new(path).is_stdin() => {
+        None if record.time_column().is_some() && !miso_records::Source::new(path).is_stdin() => {
             drop(record);
-            let rate = records::describe(path, &open_options)?
+            let rate = miso_records::describe(path, &open_options)?
                 .channels
                 .first()
                 .and_then(|c| c.sample_rate_hz);
-            return wrap(records::open(path, &open_options)?, &definitions, rate);
+            return wrap(miso_records::open(path, &open_options)?, &definitions, rate);
         }
         None => None,
     };
@@ -186,7 +186,7 @@ fn wrap(
     fs: Option<f64>,
 ) -> Result<Box<dyn RecordSource>> {
     let source = record.info().source;
-    let derived = records::derive::Derived::new(record, definitions, fs)
+    let derived = miso_records::derive::Derived::new(record, definitions, fs)
         .map_err(|err| anyhow::anyhow!("{source}: --derive {err}"))?;
     Ok(Box::new(derived))
 }

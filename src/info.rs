@@ -4,7 +4,7 @@ use crate::formats::InputOptions;
 use crate::output::write_atomically;
 use anyhow::Result;
 use clap::Args;
-use records::FileInfo;
+use miso_records::FileInfo;
 use std::io::Write;
 use std::path::PathBuf;
 
@@ -34,7 +34,7 @@ pub fn run(args: InfoArgs) -> Result<()> {
             anyhow::bail!("--fs must be a positive number of Hz, got {fs}");
         }
     }
-    let info = records::describe(&args.file, &args.input.open_options(args.fs))?;
+    let info = miso_records::describe(&args.file, &args.input.open_options(args.fs))?;
     let stdout = std::path::Path::new("-");
     if args.json {
         write_atomically(stdout, |out| Ok(write_json(&info, out)?))
@@ -53,7 +53,7 @@ fn write_table(info: &FileInfo, out: &mut dyn Write) -> std::io::Result<()> {
     writeln!(
         out,
         "{}: {}, {} channels",
-        records::error::file_label(&info.path),
+        miso_records::error::file_label(&info.path),
         info.format,
         info.channels.len()
     )?;
@@ -130,7 +130,7 @@ fn write_json(info: &FileInfo, out: &mut dyn Write) -> std::io::Result<()> {
         .map(|(k, v)| serde_json::json!([k, v]))
         .collect();
     let value = serde_json::json!({
-        "file": records::error::file_label(&info.path),
+        "file": miso_records::error::file_label(&info.path),
         "format": info.format,
         "channels": channels,
         "metadata": metadata,

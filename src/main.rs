@@ -100,8 +100,8 @@ fn main() {
         }
         // One line: the context chain joined, newlines folded.
         let mut message = format!("{err:#}").replace('\n', " ");
-        if let Some(records::ReadError {
-            kind: records::ErrorKind::Truncated { .. },
+        if let Some(miso_records::ReadError {
+            kind: miso_records::ErrorKind::Truncated { .. },
             ..
         }) = err.downcast_ref()
         {
@@ -113,9 +113,9 @@ fn main() {
 
 /// The pipeline's error as the binary's: a reader's error stays one (so that a truncation
 /// gets its hint), the others keep their message.
-fn pipeline_error(error: pipeline::PipelineError) -> anyhow::Error {
+fn pipeline_error(error: miso_pipeline::PipelineError) -> anyhow::Error {
     match error {
-        pipeline::PipelineError::Read(read) => read.into(),
+        miso_pipeline::PipelineError::Read(read) => read.into(),
         other => other.into(),
     }
 }

@@ -14,10 +14,10 @@
 
 use crate::analysis::Analysis;
 use anyhow::{anyhow, bail, Context, Result};
+use miso_spectral::Miso;
 use plotters::coord::ranged1d::{AsRangedCoord, ValueFormatter};
 use plotters::coord::Shift;
 use plotters::prelude::*;
-use spectral::Miso;
 use std::path::Path;
 
 /// Width and height of a single-panel plot, pixels.

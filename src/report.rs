@@ -3,8 +3,8 @@
 use crate::analysis::Analysis;
 use crate::output::float_text;
 use anyhow::{bail, Context, Result};
-use records::RecordInfo;
-use spectral::stats::Reliability;
+use miso_records::RecordInfo;
+use miso_spectral::stats::Reliability;
 use std::borrow::Cow;
 use std::io::Write;
 
@@ -37,12 +37,13 @@ pub fn parse_band(text: Option<&str>, fs: f64) -> Result<(f64, f64)> {
     Ok((lo, hi))
 }
 
-/// Columns of the per-bin CSV (see [`spectral::table::columns`]).
+/// Columns of the per-bin CSV (see [`miso_spectral::table::columns`]).
 fn csv_columns<'a>(
     analysis: &'a Analysis,
     reliability: &'a Reliability,
-) -> Vec<spectral::table::Column<'a>> {
-    let mut columns = spectral::table::columns(&analysis.miso, reliability, &analysis.input_names);
+) -> Vec<miso_spectral::table::Column<'a>> {
+    let mut columns =
+        miso_spectral::table::columns(&analysis.miso, reliability, &analysis.input_names);
     if let Some(principal) = &analysis.principal {
         for (k, values) in principal.eigenvalues.iter().enumerate() {
             columns.push((format!("eigenvalue_{}", k + 1), Cow::Borrowed(values)));
@@ -114,14 +115,18 @@ impl BlockText {
     /// (significance levels, averages and the autospectrum errors are constant over the
     /// interior bins) is copied rather than formatted again. Each value's slot is copied whole, a fixed-size
     /// move, and the write position then advances by the value's length.
-    fn format(&mut self, columns: &[spectral::table::Column<'_>], rows: std::ops::Range<usize>) {
+    fn format(
+        &mut self,
+        columns: &[miso_spectral::table::Column<'_>],
+        rows: std::ops::Range<usize>,
+    ) {
         SLOTS.with_borrow_mut(|slots| self.format_with(slots, columns, rows));
     }
 
     fn format_with(
         &mut self,
         slots: &mut Slots,
-        columns: &[spectral::table::Column<'_>],
+        columns: &[miso_spectral::table::Column<'_>],
         rows: std::ops::Range<usize>,
     ) {
         let (count, width) = (rows.len(), columns.len());
@@ -532,7 +537,7 @@ pub fn write_json(
             "noverlap": settings.noverlap,
             "nfft": settings.nfft,
             "window": settings.window_kind.to_string(),
-            "symmetric_window": settings.symmetry == spectral::Symmetry::Symmetric,
+            "symmetric_window": settings.symmetry == miso_spectral::Symmetry::Symmetric,
             "detrend": format!("{:?}", settings.detrend).to_lowercase(),
             "scaling": format!("{:?}", settings.scaling).to_lowercase(),
             "frequency_resolution_hz": settings.fs / settings.nfft as f64,
@@ -589,7 +594,7 @@ mod tests {
     use crate::output::push_float;
 
     /// Row by row, value by value: what [`BlockText::format`] must reproduce.
-    fn naive(columns: &[spectral::table::Column<'_>], rows: std::ops::Range<usize>) -> String {
+    fn naive(columns: &[miso_spectral::table::Column<'_>], rows: std::ops::Range<usize>) -> String {
         let mut text = String::new();
         for k in rows {
             for (index, (_, values)) in columns.iter().enumerate() {
@@ -605,7 +610,7 @@ mod tests {
 
     #[test]
     fn block_text_matches_row_by_row_formatting() {
-        let mut lcg = testkit::Lcg::new(7);
+        let mut lcg = miso_testkit::Lcg::new(7);
         let mut next = move || lcg.next_u64();
         let rows = 150;
         let special = [
@@ -634,7 +639,7 @@ mod tests {
                 .collect(),
             vec![0.024_8; rows],
         ];
-        let columns: Vec<spectral::table::Column<'_>> = data
+        let columns: Vec<miso_spectral::table::Column<'_>> = data
             .iter()
             .map(|values| (String::new(), std::borrow::Cow::Borrowed(values.as_slice())))
             .collect();

@@ -21,9 +21,9 @@ use crate::plot::{self, colour, CoherenceOptions, Envelope, Panel, Series};
 use anyhow::{anyhow, bail, Context, Result};
 use clap::Args;
 use indicatif::{ProgressBar, ProgressStyle};
-use sim::{channels, mount_mask, MountKind, Options, Params, Sample, Simulation, Summary};
-use spectral::stats::{coherence_significance, Reliability};
-use spectral::{Miso, SpectralMatrix, WelchConfig};
+use miso_sim::{channels, mount_mask, MountKind, Options, Params, Sample, Simulation, Summary};
+use miso_spectral::stats::{coherence_significance, Reliability};
+use miso_spectral::{Miso, SpectralMatrix, WelchConfig};
 use std::fmt::Write as _;
 use std::io::{IsTerminal, Write};
 use std::path::{Path, PathBuf};
@@ -353,7 +353,7 @@ pub fn run(args: ReproduceArgs) -> Result<()> {
         })?;
         for (case, analysis) in cases.iter().zip(&analyses) {
             let path = out.join(format!("coherence_{}.csv", case.file_stem));
-            let reliability = spectral::stats::Reliability::compute(
+            let reliability = miso_spectral::stats::Reliability::compute(
                 &analysis.miso,
                 analysis.matrix.settings(),
                 args.level,
@@ -462,7 +462,7 @@ fn simulate(
     mounts: [MountKind; 4],
     seed: u64,
     steps: u64,
-    welch: &spectral::Welch,
+    welch: &miso_spectral::Welch,
     progress: &ProgressBar,
 ) -> Result<Run> {
     let mut options = Options::new(params, MountKind::Classic);
@@ -477,7 +477,7 @@ fn simulate(
     let mut frames: Vec<f64> = Vec::with_capacity(chunk * CHANNELS.len());
     let mut nonlinear_frames: Vec<f64> = Vec::with_capacity(chunk * NONLINEAR_CHANNELS.len());
     let mut rows = NonlinearRows::new(1.0 / dt, params.mounts.b_m);
-    let diverged = |err: spectral::SpectralError| {
+    let diverged = |err: miso_spectral::SpectralError| {
         anyhow!("{name} mounts: the simulation diverged ({err}); check the parameters")
     };
     let mut heat_flux = Envelope::new(steps, ENVELOPE_COLUMNS);

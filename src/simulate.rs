@@ -4,7 +4,7 @@
 use crate::output::{push_float, write_atomically};
 use anyhow::{bail, Context, Result};
 use clap::{Args, ValueEnum};
-use sim::{mount_mask, MountKind, Options, Params, Sample, Simulation, Summary};
+use miso_sim::{mount_mask, MountKind, Options, Params, Sample, Simulation, Summary};
 use std::collections::BTreeMap;
 use std::io::Write;
 use std::path::PathBuf;
@@ -119,7 +119,7 @@ pub fn run(args: SimulateArgs) -> Result<()> {
     }
     let simulation = Simulation::new(&params, options.clone()).map_err(|err| match err {
         // Name the command-line option, not the library's field.
-        sim::SimError::Invalid { name, reason } if name == "dt" || name == "steps" => {
+        miso_sim::SimError::Invalid { name, reason } if name == "dt" || name == "steps" => {
             anyhow::anyhow!("--{name}: {reason}")
         }
         other => anyhow::Error::new(other),
@@ -172,7 +172,7 @@ fn check_finite(summary: &Summary) -> Result<()> {
 
 /// The CSV header, with the extra channels when asked for.
 fn header(extra: bool) -> String {
-    let mut line = sim::channels::columns(extra).join(",");
+    let mut line = miso_sim::channels::columns(extra).join(",");
     line.push('\n');
     line
 }

@@ -11,7 +11,7 @@ use crate::output::{push_float, write_atomically};
 use crate::welch_options::{choose_columns, WelchOptions};
 use anyhow::{Context, Result};
 use clap::Args;
-use records::RecordInfo;
+use miso_records::RecordInfo;
 use std::io::Write;
 use std::path::PathBuf;
 
@@ -58,7 +58,8 @@ pub fn run(args: SpectraArgs) -> Result<()> {
         Some(file) => {
             let state = crate::state::finish_state(&args.file, file, &args.welch, &args.input)?;
             let header = state.header;
-            let column = |key: &str| records::resolve_column(&header.source, &header.names, key);
+            let column =
+                |key: &str| miso_records::resolve_column(&header.source, &header.names, key);
             let channels = choose_columns(&header, None, &column, args.columns.as_deref())?;
             (header, state.matrix, channels)
         }
@@ -108,7 +109,7 @@ pub fn run(args: SpectraArgs) -> Result<()> {
 /// The CSV: `frequency_hz`, then `psd_<X>` per channel, then `csd_<X>_<Y>_re/_im` for X
 /// before Y.
 pub fn write_spectra(
-    matrix: &spectral::SpectralMatrix,
+    matrix: &miso_spectral::SpectralMatrix,
     channels: &[usize],
     names: &[&str],
     out: &mut dyn Write,

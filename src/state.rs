@@ -12,9 +12,9 @@ use crate::output::write_atomically;
 use crate::welch_options::WelchOptions;
 use anyhow::{bail, Context, Result};
 use clap::Args;
-use records::{RecordInfo, Source};
-use spectral::state_file::StateFile;
-use spectral::{SpectralMatrix, WelchAccumulator};
+use miso_records::{RecordInfo, Source};
+use miso_spectral::state_file::StateFile;
+use miso_spectral::{SpectralMatrix, WelchAccumulator};
 use std::io::Read;
 use std::path::{Path, PathBuf};
 
@@ -68,7 +68,7 @@ pub fn accumulate(args: AccumulateArgs) -> Result<()> {
     for file in &args.files {
         let mut record = formats::open(file, &args.input, args.welch.fs)?;
         let header = record.info();
-        let pipeline::Selected {
+        let miso_pipeline::Selected {
             names, streamed, ..
         } = args
             .welch

@@ -1,12 +1,12 @@
 //! The Welch estimator's options, the same flags and defaults in `spectral coherence`,
 //! `spectral spectra` and `spectral accumulate`, turned into the library's configuration for
-//! the streaming path ([`pipeline::stream`]); and the column choice of `spectral spectra`.
+//! the streaming path ([`miso_pipeline::stream`]); and the column choice of `spectral spectra`.
 
 use anyhow::{Context, Result};
 use clap::{Args, ValueEnum};
-use pipeline::Selected;
-use records::{RecordInfo, RecordSource};
-use spectral::{Detrend, Scaling, Symmetry, WelchConfig, Window};
+use miso_pipeline::Selected;
+use miso_records::{RecordInfo, RecordSource};
+use miso_spectral::{Detrend, Scaling, Symmetry, WelchConfig, Window};
 
 /// `--detrend` values.
 #[derive(Debug, Clone, Copy, ValueEnum)]
@@ -117,7 +117,7 @@ impl WelchOptions {
     }
 
     /// The columns `keys` names (all but the time column when `None`) streamed through the
-    /// plan ([`pipeline::stream_spectra`]: the rate from `--fs`, a header or a time column,
+    /// plan ([`miso_pipeline::stream_spectra`]: the rate from `--fs`, a header or a time column,
     /// constant memory).
     pub fn stream_spectra(
         &self,
@@ -125,11 +125,11 @@ impl WelchOptions {
         keys: Option<&[String]>,
     ) -> Result<Selected> {
         let config = self.config()?;
-        pipeline::stream_spectra(record, keys, &config, self.fs).map_err(crate::pipeline_error)
+        miso_pipeline::stream_spectra(record, keys, &config, self.fs).map_err(crate::pipeline_error)
     }
 
     /// The inputs, then the outputs, streamed through the plan
-    /// ([`pipeline::stream_coherence`]); fails when the record gives fewer averages than the
+    /// ([`miso_pipeline::stream_coherence`]); fails when the record gives fewer averages than the
     /// inputs need.
     pub fn stream_coherence(
         &self,
@@ -138,19 +138,19 @@ impl WelchOptions {
         outputs: Option<&[String]>,
     ) -> Result<Selected> {
         let config = self.config()?;
-        pipeline::stream_coherence(record, inputs, outputs, &config, self.fs)
+        miso_pipeline::stream_coherence(record, inputs, outputs, &config, self.fs)
             .map_err(crate::pipeline_error)
     }
 }
 
 /// The channels `keys` names (all but the time column when `None`) among those `header`
 /// names, each resolved by `column`: none twice, not the time column
-/// ([`pipeline::spectra_columns`]).
+/// ([`miso_pipeline::spectra_columns`]).
 pub fn choose_columns(
     header: &RecordInfo,
     time: Option<usize>,
-    column: &dyn Fn(&str) -> records::Result<usize>,
+    column: &dyn Fn(&str) -> miso_records::Result<usize>,
     keys: Option<&[String]>,
 ) -> Result<Vec<usize>> {
-    pipeline::spectra_columns(header, time, column, keys).map_err(crate::pipeline_error)
+    miso_pipeline::spectra_columns(header, time, column, keys).map_err(crate::pipeline_error)
 }

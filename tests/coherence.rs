@@ -486,7 +486,7 @@ fn a_bad_plot_path_is_refused_before_any_file_is_written_and_outputs_are_readabl
 fn a_pure_tone_input_is_noted_where_its_spectrum_is_at_round_off() {
     let dir = tempfile::tempdir().unwrap();
     let mut text = String::from("time_s,tone,noise,y\n");
-    let mut lcg = testkit::Lcg::new(7);
+    let mut lcg = miso_testkit::Lcg::new(7);
     for n in 0..40960 {
         let noise = lcg.centred();
         let tone = (2.0 * std::f64::consts::PI * 43.3 * n as f64 / 10_000.0).cos();

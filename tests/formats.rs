@@ -25,7 +25,7 @@ const NAMES: [&str; 3] = ["a", "b", "y"];
 
 /// Three correlated channels in (−1, 1): inputs `a`, `b` (partly `a`), output `y`.
 fn samples() -> [Vec<f64>; 3] {
-    let mut lcg = testkit::Lcg::new(11);
+    let mut lcg = miso_testkit::Lcg::new(11);
     let mut next = move || lcg.centred();
     let mut channels = [Vec::new(), Vec::new(), Vec::new()];
     for _ in 0..FRAMES {

@@ -103,7 +103,7 @@ fn degenerate_input_breaks_the_line_instead_of_writing_nan() {
     let dir = tempfile::tempdir().unwrap();
     // b is exactly 2·a: its conditioned spectrum is round-off, its partial coherence NaN.
     let mut csv = String::from("time_s,a,b,y\n");
-    let mut lcg = testkit::Lcg::new(12345);
+    let mut lcg = miso_testkit::Lcg::new(12345);
     for n in 0..4096 {
         let a = lcg.centred();
         let y = a + 0.1 * ((n % 7) as f64 - 3.0);

@@ -30,7 +30,7 @@ fn spectral(args: &[&str], dir: &Path, threads: &str, stdin: Option<&[u8]>) -> O
 fn long_record(rows: usize) -> String {
     let mut text = String::with_capacity(rows * 60);
     text.push_str("time_s,a,b,y\n");
-    let mut lcg = testkit::Lcg::new(3);
+    let mut lcg = miso_testkit::Lcg::new(3);
     let mut next = move || lcg.centred();
     for n in 0..rows {
         let a = next();

@@ -12,9 +12,9 @@
 #![no_main]
 
 use libfuzzer_sys::fuzz_target;
-use records::batch::Source;
-use records::csv::{CsvOptions, CsvStream};
-use records::{RecordSource, UniformTime};
+use miso_records::batch::Source;
+use miso_records::csv::{CsvOptions, CsvStream};
+use miso_records::{RecordSource, UniformTime};
 use std::io::Read;
 use std::path::Path;
 

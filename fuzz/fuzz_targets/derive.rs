@@ -6,9 +6,9 @@
 #![no_main]
 
 use libfuzzer_sys::fuzz_target;
-use records::csv::{CsvOptions, CsvStream};
-use records::derive::Derived;
-use records::{RecordSource, Source};
+use miso_records::csv::{CsvOptions, CsvStream};
+use miso_records::derive::Derived;
+use miso_records::{RecordSource, Source};
 use std::path::Path;
 
 /// 64 rows of three channels, as CSV text.

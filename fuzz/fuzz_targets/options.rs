@@ -29,7 +29,7 @@
 extern crate miso_fuzz;
 
 use libfuzzer_sys::fuzz_target;
-use spectral::{Detrend, Scaling, Symmetry, WelchConfig, Window};
+use miso_spectral::{Detrend, Scaling, Symmetry, WelchConfig, Window};
 
 /// Samples transformed at most by one input (segments × channels × nfft).
 const MAX_WORK: usize = 1 << 22;

@@ -1,12 +1,12 @@
 //! Raw interleaved samples: the first byte chooses the layout, the rest is the file.
 //!
 //! First byte: bit 0 picks `f32` (0) or `f64` (1); bits 1–7 are the channel count (0–127;
-//! 0 must be refused). The file is opened through `records::open` with `--fs` given and
+//! 0 must be refused). The file is opened through `miso_records::open` with `--fs` given and
 //! read to the end.
 #![no_main]
 
 use libfuzzer_sys::fuzz_target;
-use records::{Format, OpenOptions, ReadOptions};
+use miso_records::{Format, OpenOptions, ReadOptions};
 
 fuzz_target!(|bytes: &[u8]| {
     let Some((&layout, file)) = bytes.split_first() else {

@@ -6,7 +6,7 @@
 //! and check only what every batch promises (one column per name, each as long as the
 //! batch's rows or empty).
 
-use records::{Format, OpenOptions, ReadOptions, RecordSource, Recording};
+use miso_records::{Format, OpenOptions, ReadOptions, RecordSource, Recording};
 use std::alloc::{GlobalAlloc, Layout, System};
 use std::path::{Path, PathBuf};
 use std::sync::OnceLock;
@@ -109,14 +109,14 @@ pub fn drain_source(source: &mut dyn RecordSource) -> usize {
     rows
 }
 
-/// Open `path` as `format` through [`records::open`] (the way the `spectral` binary reads
+/// Open `path` as `format` through [`miso_records::open`] (the way the `spectral` binary reads
 /// files) and read it to its end.
 pub fn open_and_drain(path: &Path, format: Format, options: OpenOptions) {
     let options = OpenOptions {
         format: Some(format),
         ..options
     };
-    if let Ok(mut source) = records::open(path, &options) {
+    if let Ok(mut source) = miso_records::open(path, &options) {
         drain_source(source.as_mut());
     }
 }
@@ -135,13 +135,13 @@ pub fn drain_recording(recording: &mut dyn Recording) {
 }
 
 /// A rig-format target: `bytes` as a file of `format`, read twice to the end:
-/// through [`records::open`] (as the binary reads it: every channel selected, which must
+/// through [`miso_records::open`] (as the binary reads it: every channel selected, which must
 /// share one rate, whole files only), and through the format's own reader with
 /// `allow_truncated` (every channel, whatever its rate, a cut final block dropped).
 pub fn rig_target(
     bytes: &[u8],
     format: Format,
-    open: impl Fn(&Path, &ReadOptions) -> records::Result<Box<dyn Recording>>,
+    open: impl Fn(&Path, &ReadOptions) -> miso_records::Result<Box<dyn Recording>>,
 ) {
     let path = scratch_file(bytes, format.name());
     let read = ReadOptions {

@@ -6,7 +6,7 @@ use crate::error::{detached, fail, Res};
 use numpy::{PyArray1, PyReadonlyArray2, PyUntypedArrayMethods};
 use pyo3::prelude::*;
 use pyo3::types::{PyBytes, PyDict};
-use spectral::{WelchAccumulator, WelchState};
+use miso_spectral::{WelchAccumulator, WelchState};
 
 /// Streaming Welch sums of a fixed number of channels (the Python class `miso.Accumulator`
 /// wraps it with names and conveniences).
@@ -100,8 +100,8 @@ impl Accumulator {
         // A state file of `spectral accumulate` (channel names around the Welch state), or the
         // bare Welch state of `to_bytes`.
         let inner = detached(py, || {
-            let state = match spectral::state_file::StateFile::is_state_file(data) {
-                true => spectral::state_file::StateFile::from_bytes(data)?.state,
+            let state = match miso_spectral::state_file::StateFile::is_state_file(data) {
+                true => miso_spectral::state_file::StateFile::from_bytes(data)?.state,
                 false => WelchState::from_bytes(data)?,
             };
             Ok(state.into_accumulator()?)

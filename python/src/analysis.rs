@@ -4,8 +4,8 @@ use crate::error::{Context, Res};
 use numpy::{PyArray1, PyArray3};
 use pyo3::prelude::*;
 use pyo3::types::{PyDict, PyList};
-use spectral::stats::Reliability;
-use spectral::{Complex64, Miso, SpectralError, SpectralMatrix};
+use miso_spectral::stats::Reliability;
+use miso_spectral::{Complex64, Miso, SpectralError, SpectralMatrix};
 
 /// Everything computed for one analysis.
 pub struct Analysed {
@@ -64,7 +64,7 @@ fn complex_arrays<'py>(py: Python<'py>, values: &[Vec<Complex64>]) -> PyResult<B
 /// Welch settings of an estimate, as a dict.
 pub fn settings_dict<'py>(
     py: Python<'py>,
-    settings: &spectral::WelchSettings,
+    settings: &miso_spectral::WelchSettings,
 ) -> PyResult<Bound<'py, PyDict>> {
     let d = PyDict::new(py);
     d.set_item("fs", settings.fs)?;
@@ -74,7 +74,7 @@ pub fn settings_dict<'py>(
     d.set_item("window", settings.window_kind.to_string())?;
     d.set_item(
         "symmetric_window",
-        settings.symmetry == spectral::Symmetry::Symmetric,
+        settings.symmetry == miso_spectral::Symmetry::Symmetric,
     )?;
     d.set_item("detrend", format!("{:?}", settings.detrend).to_lowercase())?;
     d.set_item("scaling", format!("{:?}", settings.scaling).to_lowercase())?;
@@ -91,7 +91,7 @@ pub fn matrix_arrays<'py>(
     Ok((frequencies, g.into_any()))
 }
 
-/// The analysis as a dict: the per-bin table's columns (`spectral::table::columns`, in
+/// The analysis as a dict: the per-bin table's columns (`miso_spectral::table::columns`, in
 /// order), the conditioned quantities and the reliability, per input in conditioning order.
 pub fn to_dict<'py>(
     py: Python<'py>,
@@ -100,7 +100,7 @@ pub fn to_dict<'py>(
 ) -> PyResult<Bound<'py, PyDict>> {
     let (m, r) = (&analysed.miso, &analysed.reliability);
     let d = PyDict::new(py);
-    let table = spectral::table::columns(m, r, names);
+    let table = miso_spectral::table::columns(m, r, names);
     let columns = PyList::empty(py);
     for (name, values) in &table {
         columns.append((name, array(py, values)))?;

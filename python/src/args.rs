@@ -3,8 +3,8 @@
 
 use crate::error::{fail, Context, Res};
 use pyo3::prelude::*;
-use records::{Format, OpenOptions, ReadOptions};
-use spectral::{Detrend, Scaling, Symmetry, Welch, WelchConfig, Window};
+use miso_records::{Format, OpenOptions, ReadOptions};
+use miso_spectral::{Detrend, Scaling, Symmetry, Welch, WelchConfig, Window};
 
 /// Welch options: `--nperseg`, `--overlap`/`--noverlap`, `--nfft`, `--window`,
 /// `--symmetric-window`, `--detrend`, `--scaling`.
@@ -110,7 +110,7 @@ fn parsed(flag: &str, text: &str, parse: fn(&str) -> Result<u8, String>) -> Res<
 impl ReadArgs {
     /// `--fs`, refused unless positive (the command line's check, before any reading).
     pub fn checked_fs(&self) -> Res<Option<f64>> {
-        pipeline::check_given_rate(self.fs)?;
+        miso_pipeline::check_given_rate(self.fs)?;
         Ok(self.fs)
     }
 
@@ -139,14 +139,14 @@ impl ReadArgs {
             delimiter: self
                 .delimiter
                 .as_deref()
-                .map(|d| parsed("delimiter <D>", d, records::csv::parse_delimiter))
+                .map(|d| parsed("delimiter <D>", d, miso_records::csv::parse_delimiter))
                 .transpose()?,
             skip_rows: self.skip_rows,
             header_rows: self.header_rows,
             comment: self
                 .comment
                 .as_deref()
-                .map(|c| parsed("comment <CHAR>", c, records::csv::parse_comment))
+                .map(|c| parsed("comment <CHAR>", c, miso_records::csv::parse_comment))
                 .transpose()?,
             read: ReadOptions {
                 fs: self.fs,

@@ -10,27 +10,27 @@ pub struct Fail(pub String);
 
 pub type Res<T> = Result<T, Fail>;
 
-impl From<spectral::SpectralError> for Fail {
-    fn from(err: spectral::SpectralError) -> Self {
+impl From<miso_spectral::SpectralError> for Fail {
+    fn from(err: miso_spectral::SpectralError) -> Self {
         Fail(err.to_string())
     }
 }
 
-impl From<records::ReadError> for Fail {
-    fn from(err: records::ReadError) -> Self {
+impl From<miso_records::ReadError> for Fail {
+    fn from(err: miso_records::ReadError) -> Self {
         let mut message = err.to_string();
         // As the command line says it (its flag is `allow_truncated=True` here).
-        if matches!(err.kind, records::ErrorKind::Truncated { .. }) {
+        if matches!(err.kind, miso_records::ErrorKind::Truncated { .. }) {
             message.push_str(" (--allow-truncated analyses them)");
         }
         Fail(message)
     }
 }
 
-impl From<pipeline::PipelineError> for Fail {
-    fn from(err: pipeline::PipelineError) -> Self {
+impl From<miso_pipeline::PipelineError> for Fail {
+    fn from(err: miso_pipeline::PipelineError) -> Self {
         match err {
-            pipeline::PipelineError::Read(read) => read.into(),
+            miso_pipeline::PipelineError::Read(read) => read.into(),
             other => Fail(other.to_string()),
         }
     }

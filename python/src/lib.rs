@@ -39,8 +39,8 @@ fn _miso(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(stream::read_file, m)?)?;
     m.add(
         "STATE_MAGIC",
-        pyo3::types::PyBytes::new(m.py(), &spectral::STATE_MAGIC),
+        pyo3::types::PyBytes::new(m.py(), &miso_spectral::STATE_MAGIC),
     )?;
-    m.add("STATE_FORMAT_VERSION", spectral::STATE_FORMAT_VERSION)?;
+    m.add("STATE_FORMAT_VERSION", miso_spectral::STATE_FORMAT_VERSION)?;
     Ok(())
 }

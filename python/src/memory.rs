@@ -8,8 +8,8 @@ use numpy::{PyArray1, PyReadonlyArray1, PyReadonlyArray2, PyUntypedArrayMethods}
 use pyo3::prelude::*;
 use pyo3::types::PyDict;
 use rayon::prelude::*;
-use records::{Source, UniformTime};
-use spectral::SpectralError;
+use miso_records::{Source, UniformTime};
+use miso_spectral::SpectralError;
 use std::path::Path;
 
 /// `(frequencies, G)` of the columns of `x`, shape `(samples, channels)`: `G[k, i, j]` is
@@ -112,7 +112,7 @@ fn rate(
     time: Option<(&[f64], &str, usize)>,
     rows: usize,
 ) -> Res<f64> {
-    pipeline::check_given_rate(fs)?;
+    miso_pipeline::check_given_rate(fs)?;
     let Some((times, name, column)) = time else {
         return fs.ok_or_else(|| {
             fail(format!(
@@ -130,7 +130,7 @@ fn rate(
     let lines: Vec<u64> = (0..times.len() as u64).collect();
     clock.push_rows(times, &lines)?;
     let measured = (clock.finish()?, format!("the time column '{name}'"));
-    let rate = pipeline::agree_rates(source, fs, Some(measured))?;
+    let rate = miso_pipeline::agree_rates(source, fs, Some(measured))?;
     Ok(rate.expect("a measured rate"))
 }
 

@@ -6,11 +6,11 @@ use crate::analysis;
 use crate::args::{ReadArgs, WelchArgs};
 use crate::error::{detached, fail, Context, Res};
 use numpy::PyArray1;
-use pipeline::Streamed;
+use miso_pipeline::Streamed;
 use pyo3::prelude::*;
 use pyo3::types::{PyBytes, PyDict, PyList};
-use records::UniformTime;
-use spectral::WelchAccumulator;
+use miso_records::UniformTime;
+use miso_spectral::WelchAccumulator;
 
 /// What the caller learns of a streamed record besides its sums.
 struct Info {
@@ -89,15 +89,15 @@ pub fn stream_coherence<'py>(
             if let Some(level) = level {
                 analysis::check_level(level)?;
             }
-            let mut record = records::open(&path, &read.open_options()?)?;
+            let mut record = miso_records::open(&path, &read.open_options()?)?;
             let source = record.info().source.to_string();
             let outputs = output.map(|key| vec![key]);
-            let pipeline::Selected {
+            let miso_pipeline::Selected {
                 names,
                 inputs: q,
                 streamed,
                 ..
-            } = pipeline::stream_coherence(
+            } = miso_pipeline::stream_coherence(
                 &mut *record,
                 inputs.as_deref(),
                 outputs.as_deref(),
@@ -139,10 +139,10 @@ pub fn stream_columns<'py>(
 ) -> PyResult<(Bound<'py, PyDict>, Bound<'py, PyBytes>)> {
     let (info, names, bytes) = detached(py, || {
         in_pool(threads, || {
-            let mut record = records::open(&path, &read.open_options()?)?;
-            let pipeline::Selected {
+            let mut record = miso_records::open(&path, &read.open_options()?)?;
+            let miso_pipeline::Selected {
                 names, streamed, ..
-            } = pipeline::stream_spectra(
+            } = miso_pipeline::stream_spectra(
                 &mut *record,
                 columns.as_deref(),
                 &welch.config()?,
@@ -179,7 +179,7 @@ pub fn read_file<'py>(
     let read = detached(py, || {
         let options = read.open_options()?;
         let format = options.format_of(&path)?;
-        let mut record = records::open(&path, &options)?;
+        let mut record = miso_records::open(&path, &options)?;
         let fs = read.checked_fs()?;
         let header = record.info();
         let source = header.source.to_string();
@@ -215,10 +215,10 @@ pub fn read_file<'py>(
         };
         let fs = match (fs, measured) {
             (None, None) => None,
-            (fs, measured) => Some(pipeline::final_rate(&*record, fs, measured)?),
+            (fs, measured) => Some(miso_pipeline::final_rate(&*record, fs, measured)?),
         };
         let units = if format.is_rig() {
-            let info = records::describe(&path, &options)?;
+            let info = miso_records::describe(&path, &options)?;
             data.iter()
                 .map(|&c| {
                     info.channels

@@ -18,14 +18,14 @@
 //! spectra` (and `accumulate`) and `spectral coherence` take them.
 //!
 //! The record-length rule (one segment at least; `q + 1` averages for `q` inputs) is the
-//! spectral library's, [`WelchSettings::check_length`](spectral::WelchSettings::check_length).
+//! spectral library's, [`WelchSettings::check_length`](miso_spectral::WelchSettings::check_length).
 //!
 //! The messages name the command line's flags (`--fs`, `--columns`), which the Python
 //! package's keyword arguments mirror.
 #![deny(missing_docs)]
 
-use records::{Piece, ReadError, RecordInfo, RecordSource, UniformTime};
-use spectral::{SpectralError, Welch, WelchAccumulator, WelchConfig};
+use miso_records::{Piece, ReadError, RecordInfo, RecordSource, UniformTime};
+use miso_spectral::{SpectralError, Welch, WelchAccumulator, WelchConfig};
 
 /// Why a recording could not be brought to Welch sums.
 #[derive(Debug, thiserror::Error)]
@@ -124,14 +124,14 @@ fn data_columns(header: &RecordInfo, time: Option<usize>) -> Vec<usize> {
 }
 
 /// The inputs (in the order given) and the outputs among the channels `header` names, each
-/// key resolved by `column` (a name or a 1-based index, as [`records::resolve_column`]).
+/// key resolved by `column` (a name or a 1-based index, as [`miso_records::resolve_column`]).
 ///
 /// `outputs: None` is the last data column; `inputs: None` is every other data column, in
 /// file order. The time column `time` is never analysed, and no channel may appear twice.
 pub fn coherence_channels(
     header: &RecordInfo,
     time: Option<usize>,
-    column: &dyn Fn(&str) -> records::Result<usize>,
+    column: &dyn Fn(&str) -> miso_records::Result<usize>,
     inputs: Option<&[String]>,
     outputs: Option<&[String]>,
 ) -> Result<(Vec<usize>, Vec<usize>)> {
@@ -141,7 +141,7 @@ pub fn coherence_channels(
         Some(keys) => keys
             .iter()
             .map(|key| column(key.trim()))
-            .collect::<records::Result<_>>()?,
+            .collect::<miso_records::Result<_>>()?,
         None => vec![*data
             .last()
             .ok_or_else(|| PipelineError::NoDataColumn { file: file.clone() })?],
@@ -150,7 +150,7 @@ pub fn coherence_channels(
         Some(keys) => keys
             .iter()
             .map(|key| column(key.trim()))
-            .collect::<records::Result<_>>()?,
+            .collect::<miso_records::Result<_>>()?,
         None => data
             .iter()
             .copied()
@@ -179,7 +179,7 @@ pub fn coherence_channels(
 pub fn spectra_columns(
     header: &RecordInfo,
     time: Option<usize>,
-    column: &dyn Fn(&str) -> records::Result<usize>,
+    column: &dyn Fn(&str) -> miso_records::Result<usize>,
     keys: Option<&[String]>,
 ) -> Result<Vec<usize>> {
     let file = || header.source.to_string();
@@ -230,7 +230,7 @@ pub fn check_rate(fs: Option<f64>, record: &dyn RecordSource) -> Result<()> {
 /// one; neither, `None`.
 ///
 /// ```
-/// use pipeline::{agree_rates, PipelineError};
+/// use miso_pipeline::{agree_rates, PipelineError};
 /// let header = Some((1000.0, "the WAV header".to_string()));
 /// assert_eq!(agree_rates("a.wav", Some(1000.5), header.clone()).unwrap(), Some(1000.5));
 /// assert_eq!(agree_rates("a.wav", None, header.clone()).unwrap(), Some(1000.0));
@@ -325,7 +325,8 @@ pub fn stream(
     // go back to the reader, which parses the next one into their storage: fresh
     // multi-megabyte buffers per batch cost page faults and, freed, TLB flushes on both cores.
     std::thread::scope(|scope| -> Result<()> {
-        let (sender, batches) = std::sync::mpsc::sync_channel::<records::Result<Vec<Piece>>>(1);
+        let (sender, batches) =
+            std::sync::mpsc::sync_channel::<miso_records::Result<Vec<Piece>>>(1);
         let (recycle, returned) = std::sync::mpsc::channel::<Vec<Piece>>();
         let reader = &mut *record;
         scope.spawn(move || loop {
@@ -416,7 +417,7 @@ pub fn stream_spectra(
 
 /// [`check_rate`], [`coherence_channels`] of `inputs` and `outputs`, then [`stream`] of the
 /// inputs and the outputs, refusing a record with fewer averages than the inputs need
-/// ([`WelchSettings::check_length`](spectral::WelchSettings::check_length)).
+/// ([`WelchSettings::check_length`](miso_spectral::WelchSettings::check_length)).
 pub fn stream_coherence(
     record: &mut dyn RecordSource,
     inputs: Option<&[String]>,

@@ -185,8 +185,8 @@ enum RowError {
 /// what to use, as `--delimiter` words it.
 ///
 /// ```
-/// assert_eq!(records::csv::parse_delimiter("tab"), Ok(b'\t'));
-/// assert!(records::csv::parse_delimiter(".").is_err());
+/// assert_eq!(miso_records::csv::parse_delimiter("tab"), Ok(b'\t'));
+/// assert!(miso_records::csv::parse_delimiter(".").is_err());
 /// ```
 pub fn parse_delimiter(text: &str) -> std::result::Result<u8, String> {
     match text {
@@ -205,8 +205,8 @@ pub fn parse_delimiter(text: &str) -> std::result::Result<u8, String> {
 /// letter, digit, `+`, `-`, `.` or `"`).
 ///
 /// ```
-/// assert_eq!(records::csv::parse_comment("#"), Ok(b'#'));
-/// assert!(records::csv::parse_comment("-").is_err());
+/// assert_eq!(miso_records::csv::parse_comment("#"), Ok(b'#'));
+/// assert!(miso_records::csv::parse_comment("-").is_err());
 /// ```
 pub fn parse_comment(text: &str) -> std::result::Result<u8, String> {
     match text.as_bytes() {
@@ -1288,7 +1288,7 @@ mod tests {
 
     #[test]
     fn fast_parser_agrees_with_the_standard_one_bit_for_bit() {
-        let mut lcg = testkit::Lcg::new(1);
+        let mut lcg = miso_testkit::Lcg::new(1);
         let mut next = move || lcg.next_u64() >> 11;
         let mut cases: Vec<String> = [
             "0",
@@ -1432,7 +1432,7 @@ mod tests {
     /// block sizes, with blocks full of marks, and with and without a final line end.
     #[test]
     fn marks_are_every_delimiter_and_line_end() {
-        let mut lcg = testkit::Lcg::new(5);
+        let mut lcg = miso_testkit::Lcg::new(5);
         let mut marks = Vec::new();
         for len in (0..100).chain([255, 256, 257, 1000]) {
             for density in [3u64, 16] {

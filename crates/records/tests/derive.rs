@@ -2,9 +2,9 @@
 //! there), independence of batch boundaries, selection, the end rules and the parser's
 //! errors.
 
-use records::csv::CsvStream;
-use records::derive::{definition, nonlinear_terms, DeriveError, Derived};
-use records::{ErrorKind, Piece, ReadError, RecordInfo, RecordSource, Source};
+use miso_records::csv::CsvStream;
+use miso_records::derive::{definition, nonlinear_terms, DeriveError, Derived};
+use miso_records::{ErrorKind, Piece, ReadError, RecordInfo, RecordSource, Source};
 use std::path::{Path, PathBuf};
 use std::sync::{Arc, Mutex};
 
@@ -174,13 +174,13 @@ impl RecordSource for Fake {
         }
     }
 
-    fn select(&mut self, columns: &[usize]) -> records::Result<()> {
+    fn select(&mut self, columns: &[usize]) -> miso_records::Result<()> {
         self.selected = Some(columns.to_vec());
         *self.seen.lock().unwrap() = Some(columns.to_vec());
         Ok(())
     }
 
-    fn next_batch(&mut self) -> records::Result<Option<&[Piece]>> {
+    fn next_batch(&mut self) -> miso_records::Result<Option<&[Piece]>> {
         let total = self.columns[0].len();
         if self.next >= total {
             return Ok(None);

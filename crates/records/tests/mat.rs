@@ -1,8 +1,8 @@
 //! The MATLAB reader against files written by scipy.io.savemat and h5py
 //! (tests/data/rig/generate_mat.py), and their CSV twins.
 
-use records::mat;
-use records::{ErrorKind, Position, ReadError, ReadOptions, Recording};
+use miso_records::mat;
+use miso_records::{ErrorKind, Position, ReadError, ReadOptions, Recording};
 use std::path::{Path, PathBuf};
 
 fn fixture(name: &str) -> PathBuf {

@@ -1,7 +1,7 @@
 //! The MDF 4 reader against the asammdf fixtures in tests/data/rig/mdf4 and their CSV twins.
 
-use records::mdf4;
-use records::{ErrorKind, Position, ReadError, ReadOptions, Recording};
+use miso_records::mdf4;
+use miso_records::{ErrorKind, Position, ReadError, ReadOptions, Recording};
 use std::path::{Path, PathBuf};
 
 const NAMES: [&str; 5] = ["engine_n", "road_m", "roll_rad", "torque_nm", "response_m"];

@@ -2,8 +2,8 @@
 //! different rates, passband and stopband, chunk invariance, refused rates and the output
 //! length.
 
-use records::resample::{output_len, RateError, Resampler, MAX_RATIO};
-use records::ErrorKind;
+use miso_records::resample::{output_len, RateError, Resampler, MAX_RATIO};
+use miso_records::ErrorKind;
 use std::f64::consts::PI;
 use std::path::Path;
 
@@ -16,7 +16,7 @@ fn tone(f: f64, amplitude: f64, phase: f64, fs: f64, n: usize) -> Vec<f64> {
 
 /// Deterministic white-ish noise in [-1, 1).
 fn noise(n: usize) -> Vec<f64> {
-    let mut lcg = testkit::Lcg::new(0x2545_f491_4f6c_dd1d);
+    let mut lcg = miso_testkit::Lcg::new(0x2545_f491_4f6c_dd1d);
     (0..n).map(|_| 2.0 * lcg.uniform() - 1.0).collect()
 }
 

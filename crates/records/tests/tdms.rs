@@ -1,8 +1,8 @@
 //! The TDMS reader against the fixtures in tests/data/rig/tdms (written by nptdms, or built
 //! byte by byte and checked with nptdms, see generate_tdms.py) and against files built here.
 
-use records::tdms;
-use records::{ErrorKind, ReadError, ReadOptions, Recording};
+use miso_records::tdms;
+use miso_records::{ErrorKind, ReadError, ReadOptions, Recording};
 use std::path::{Path, PathBuf};
 use std::sync::atomic::{AtomicUsize, Ordering};
 

@@ -2,8 +2,8 @@
 //! CSV twins, the corrupt fixtures, and small files written here for the cases pyuff does
 //! not write (big-endian f32 58b, touching numbers, uneven abscissa, FRF only).
 
-use records::uff::{self, BLOCK_VALUES};
-use records::{ErrorKind, Position, ReadError, ReadOptions, Recording};
+use miso_records::uff::{self, BLOCK_VALUES};
+use miso_records::{ErrorKind, Position, ReadError, ReadOptions, Recording};
 use std::path::{Path, PathBuf};
 
 fn fixture(name: &str) -> PathBuf {

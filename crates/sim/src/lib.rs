@@ -7,7 +7,7 @@
 //! flux is the power of the mount forces, `P = Σ F_i·Δ'_i` (eq. 12).
 //!
 //! ```
-//! use sim::{MountKind, Options, Params, Simulation};
+//! use miso_sim::{MountKind, Options, Params, Simulation};
 //! let params = Params::fap1314();
 //! let mut options = Options::new(&params, MountKind::Classic);
 //! options.steps = 1000;

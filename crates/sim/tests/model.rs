@@ -1,6 +1,6 @@
 //! Physics and reproducibility checks of the FAP 1314 model.
 
-use sim::{mount_mask, Excitations, MountKind, Options, Params, Sample, Simulation, State};
+use miso_sim::{mount_mask, Excitations, MountKind, Options, Params, Sample, Simulation, State};
 use std::convert::Infallible;
 
 /// Collect every sample of a run.
@@ -401,7 +401,7 @@ fn the_parameter_file_holds_the_paper_tables() {
 
 #[test]
 fn unknown_missing_and_bad_keys_are_named() {
-    let text = sim::params::DEFAULT_TOML;
+    let text = miso_sim::params::DEFAULT_TOML;
     let unknown = text.replace("gamma_rad = 0.0", "gamma_rad = 0.0\ngama_rad = 0.0");
     let err = Params::from_toml_str(&unknown).unwrap_err().to_string();
     assert!(err.contains("gama_rad") && err.contains("line"), "{err}");

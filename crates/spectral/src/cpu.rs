@@ -6,7 +6,7 @@ use crate::products::Isa;
 /// time: `"avx512f"`, `"avx2"` or `"portable"` (plain Rust, whatever the target).
 ///
 /// ```
-/// assert!(["avx512f", "avx2", "portable"].contains(&spectral::simd_level()));
+/// assert!(["avx512f", "avx2", "portable"].contains(&miso_spectral::simd_level()));
 /// ```
 pub fn simd_level() -> &'static str {
     match Isa::detect() {

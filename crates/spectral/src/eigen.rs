@@ -22,8 +22,8 @@
 //! pairs are visited in a fixed order, so the result is the same on every run.
 //!
 //! ```
-//! use spectral::eigen::hermitian_eigen;
-//! use spectral::Complex64;
+//! use miso_spectral::eigen::hermitian_eigen;
+//! use miso_spectral::Complex64;
 //! let c = |re, im| Complex64::new(re, im);
 //! // [[2, i], [−i, 2]] has eigenvalues 3 and 1.
 //! let a = [c(2.0, 0.0), c(0.0, 1.0), c(0.0, -1.0), c(2.0, 0.0)];

@@ -19,10 +19,10 @@
 //!    coherence, [`order::order_ranges`] over every order.
 //!
 //! ```
-//! use spectral::{Miso, WelchConfig};
+//! use miso_spectral::{Miso, WelchConfig};
 //! // y = x1 + x2 + noise, with x2 partly made of x1.
 //! // Seeded white noise in [-0.5, 0.5) (the workspace's test signals).
-//! let mut lcg = testkit::Lcg::new(1);
+//! let mut lcg = miso_testkit::Lcg::new(1);
 //! let mut noise = move || lcg.centred();
 //! let x1: Vec<f64> = (0..8192).map(|_| noise()).collect();
 //! let x2: Vec<f64> = x1.iter().map(|v| 0.5 * v + noise()).collect();
@@ -49,7 +49,7 @@
 //! alone, not on threads or chunking.
 //!
 //! ```
-//! use spectral::{WelchConfig, WelchState};
+//! use miso_spectral::{WelchConfig, WelchState};
 //! let welch = WelchConfig::new(100.0, 64).build().unwrap();
 //! let a: Vec<f64> = (0..1000).map(|n| (0.3 * n as f64).sin()).collect();
 //! let b: Vec<f64> = (0..700).map(|n| (0.3 * n as f64).cos()).collect();

@@ -662,7 +662,7 @@ mod tests {
     /// `channels` records of `len` samples, each white noise plus `mix` times the previous
     /// record (correlated inputs, the matrix increasingly ill-conditioned with `mix`).
     fn records(channels: usize, len: usize, mix: f64, seed: u64) -> Vec<Vec<f64>> {
-        let mut lcg = testkit::Lcg::new(seed);
+        let mut lcg = miso_testkit::Lcg::new(seed);
         let mut out: Vec<Vec<f64>> = Vec::with_capacity(channels);
         for c in 0..channels {
             let mut x = lcg.centred_vec(len);
@@ -804,7 +804,7 @@ mod tests {
     #[test]
     fn kernels_equal_one_bin_at_a_time_on_structured_matrices() {
         let n = 6;
-        let mut lcg = testkit::Lcg::new(5);
+        let mut lcg = miso_testkit::Lcg::new(5);
         let mut lanes: Vec<Vec<Complex64>> = Vec::new();
         for lane in 0..LANES {
             // B·Bᴴ with B random, then per lane a structure.

@@ -15,10 +15,10 @@
 //! given) of the values that are not NaN; NaN when all are.
 //!
 //! ```
-//! use spectral::order::{auto_order, order_ranges};
-//! use spectral::WelchConfig;
+//! use miso_spectral::order::{auto_order, order_ranges};
+//! use miso_spectral::WelchConfig;
 //! // Seeded white noise in [-0.5, 0.5) (the workspace's test signals).
-//! let mut lcg = testkit::Lcg::new(3);
+//! let mut lcg = miso_testkit::Lcg::new(3);
 //! let mut noise = move || lcg.centred();
 //! let x1: Vec<f64> = (0..8192).map(|_| noise()).collect();
 //! let x2: Vec<f64> = x1.iter().map(|v| 0.9 * v + 0.2 * noise()).collect();

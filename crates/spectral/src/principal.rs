@@ -32,9 +32,9 @@
 //! principal input.
 //!
 //! ```
-//! use spectral::{Principal, WelchConfig};
+//! use miso_spectral::{Principal, WelchConfig};
 //! // Seeded white noise in [-0.5, 0.5) (the workspace's test signals).
-//! let mut lcg = testkit::Lcg::new(7);
+//! let mut lcg = miso_testkit::Lcg::new(7);
 //! let mut noise = move || lcg.centred();
 //! let x1: Vec<f64> = (0..8192).map(|_| noise()).collect();
 //! let x2: Vec<f64> = x1.iter().map(|v| 0.8 * v + 0.3 * noise()).collect();

@@ -263,7 +263,7 @@ mod tests {
         let (count, channels, stripes) = (7, 3, 2);
         let stride = stripes * WIDTH;
         let spectra =
-            testkit::Lcg::new(0x9e37_79b9_7f4a_7c15).centred_vec(count * channels * stride);
+            miso_testkit::Lcg::new(0x9e37_79b9_7f4a_7c15).centred_vec(count * channels * stride);
         let block = Block {
             spectra: &spectra,
             count,

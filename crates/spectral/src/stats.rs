@@ -154,7 +154,7 @@ pub fn normal_cdf(x: f64) -> f64 {
 /// anything outside `[0, 1]` or NaN gives NaN.
 ///
 /// ```
-/// use spectral::stats::inverse_normal_cdf;
+/// use miso_spectral::stats::inverse_normal_cdf;
 /// assert!((inverse_normal_cdf(0.975) - 1.959_963_984_540_054).abs() < 1e-14);
 /// ```
 pub fn inverse_normal_cdf(p: f64) -> f64 {
@@ -237,7 +237,7 @@ pub fn inverse_normal_cdf(p: f64) -> f64 {
 /// of zero energy or a `window` shorter than `nperseg`.
 ///
 /// ```
-/// use spectral::{stats::equivalent_averages, Symmetry, Window};
+/// use miso_spectral::{stats::equivalent_averages, Symmetry, Window};
 /// let w = Window::Hann.samples(256, Symmetry::Periodic).unwrap();
 /// let n_d = equivalent_averages(&w, 256, 128, 100);
 /// assert!((n_d - 18.0 * 100.0 * 100.0 / (19.0 * 100.0 - 1.0)).abs() < 1e-9);
@@ -325,7 +325,7 @@ fn magnitude(gamma2: f64) -> f64 {
 /// NaN when `n_d − k − 1 ≤ 0` or `alpha ∉ (0, 1)`.
 ///
 /// ```
-/// use spectral::stats::coherence_significance;
+/// use miso_spectral::stats::coherence_significance;
 /// // 255 averages: a coherence below ≈ 0.0118 is not significant at 5 %.
 /// assert!((coherence_significance(255.0, 0, 0.05) - 0.011_725).abs() < 1e-5);
 /// ```
@@ -531,7 +531,7 @@ fn fisher_interval_inputs(gamma2: f64, m: f64, q: usize, quantile: f64) -> (f64,
 /// `gamma2`, `level ∉ (0, 1)` or `n_d − k − 1 ≤ 0`.
 ///
 /// ```
-/// use spectral::stats::coherence_interval;
+/// use miso_spectral::stats::coherence_interval;
 /// let (lo, hi) = coherence_interval(0.5, 64.0, 0, 0.95);
 /// assert!(lo < 0.5 && 0.5 < hi && hi - lo < 0.4);
 /// ```
@@ -800,9 +800,9 @@ impl Reliability {
     /// than the analysis.
     ///
     /// ```
-    /// use spectral::{stats::Reliability, Miso, WelchConfig};
+    /// use miso_spectral::{stats::Reliability, Miso, WelchConfig};
     /// // Seeded white noise in [-0.5, 0.5) (the workspace's test signals).
-    /// let mut lcg = testkit::Lcg::new(7);
+    /// let mut lcg = miso_testkit::Lcg::new(7);
     /// let mut noise = move || lcg.centred();
     /// let x: Vec<f64> = (0..8192).map(|_| noise()).collect();
     /// let y: Vec<f64> = x.iter().map(|v| v + noise()).collect();

@@ -60,7 +60,7 @@ pub enum Scaling {
 /// Unvalidated parameters of a Welch estimate; [`WelchConfig::build`] checks them once.
 ///
 /// ```
-/// use spectral::{Detrend, Window, WelchConfig};
+/// use miso_spectral::{Detrend, Window, WelchConfig};
 /// let welch = WelchConfig::new(1000.0, 256)
 ///     .window(Window::Hann)
 ///     .overlap_fraction(0.5)
@@ -306,7 +306,7 @@ impl WelchSettings {
     /// than `inputs + 1` are [`SpectralError::TooFewAverages`] (see [`require_averages`]).
     ///
     /// ```
-    /// use spectral::{SpectralError, WelchConfig};
+    /// use miso_spectral::{SpectralError, WelchConfig};
     /// let welch = WelchConfig::new(100.0, 64).build().unwrap();
     /// // 256 samples, half overlap: (256 - 32) / 32 = 7 segments.
     /// assert_eq!(welch.settings().check_length(256, 4).unwrap(), 7);
@@ -405,7 +405,7 @@ impl Welch {
     /// The cross-spectral matrix of equal-length channels, in one call.
     ///
     /// ```
-    /// use spectral::WelchConfig;
+    /// use miso_spectral::WelchConfig;
     /// let x: Vec<f64> = (0..1024).map(|n| (0.3 * n as f64).sin()).collect();
     /// let y: Vec<f64> = x.iter().map(|v| 2.0 * v).collect();
     /// let welch = WelchConfig::new(1.0, 128).build().unwrap();
@@ -792,7 +792,7 @@ impl Detrender {
 /// spectra of single segments themselves (and for measuring the stage against the raw FFT).
 ///
 /// ```
-/// use spectral::{Complex64, WelchConfig};
+/// use miso_spectral::{Complex64, WelchConfig};
 /// let welch = WelchConfig::new(1.0, 64).build().unwrap();
 /// let mut transform = welch.segment_transform();
 /// let segment: Vec<f64> = (0..64).map(|n| (0.5 * n as f64).cos()).collect();
@@ -1336,7 +1336,7 @@ impl SpectralMatrix {
     /// copy): `view[[k, i, j]]` is [`get(k, i, j)`](Self::get).
     ///
     /// ```
-    /// use spectral::WelchConfig;
+    /// use miso_spectral::WelchConfig;
     /// let x: Vec<f64> = (0..512).map(|n| (0.3 * n as f64).sin()).collect();
     /// let y: Vec<f64> = x.iter().map(|v| 2.0 * v).collect();
     /// let matrix = WelchConfig::new(1.0, 64).build().unwrap().spectral_matrix(&[&x, &y]).unwrap();

@@ -80,7 +80,7 @@ impl Window {
     /// The window's `len` samples.
     ///
     /// ```
-    /// use spectral::{Window, Symmetry};
+    /// use miso_spectral::{Window, Symmetry};
     /// let w = Window::Hann.samples(4, Symmetry::Periodic).unwrap();
     /// let expected = [0.0, 0.5, 1.0, 0.5];
     /// for (a, b) in w.iter().zip(expected) {

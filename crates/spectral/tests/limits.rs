@@ -1,7 +1,7 @@
 //! Hostile sizes are refused with typed errors before anything of their size is allocated:
 //! never a panic, a "capacity overflow" or an abort.
 
-use spectral::{SpectralError, Symmetry, WelchConfig, Window, MAX_FFT_LEN};
+use miso_spectral::{SpectralError, Symmetry, WelchConfig, Window, MAX_FFT_LEN};
 
 #[test]
 fn fft_lengths_above_2_pow_30_are_refused() {

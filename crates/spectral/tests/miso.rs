@@ -4,7 +4,7 @@
 #![allow(clippy::needless_range_loop)] // index loops read as the matrix formulas
 
 use crate::common::{add, fir, fir_response, matrix_of, naive_inverse, scaled, Rng};
-use spectral::{Complex64, Miso, SpectralError, SpectralMatrix};
+use miso_spectral::{Complex64, Miso, SpectralError, SpectralMatrix};
 
 /// Three correlated inputs and an output: x2 and x3 share parts of x1 and each other.
 fn system(len: usize, seed: u64) -> Vec<Vec<f64>> {

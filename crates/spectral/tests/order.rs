@@ -4,8 +4,8 @@
 #![allow(clippy::needless_range_loop)] // the shared helpers index their matrices
 
 use crate::common::{add, fir, matrix_of, scaled, Rng};
-use spectral::order::{auto_order, order_ranges, OrderError, MAX_ORDER_INPUTS};
-use spectral::{Complex64, SpectralError};
+use miso_spectral::order::{auto_order, order_ranges, OrderError, MAX_ORDER_INPUTS};
+use miso_spectral::{Complex64, SpectralError};
 
 fn band_mean(values: impl Iterator<Item = f64>) -> f64 {
     let values: Vec<f64> = values.collect();

@@ -5,8 +5,8 @@
 #![allow(clippy::needless_range_loop)] // index loops read as the matrix formulas
 
 use crate::common::{add, fir, matrix_of, scaled, Rng};
-use spectral::eigen::hermitian_eigen;
-use spectral::{principal_bin, Complex64, InputScaling, Miso, Principal, SpectralError};
+use miso_spectral::eigen::hermitian_eigen;
+use miso_spectral::{principal_bin, Complex64, InputScaling, Miso, Principal, SpectralError};
 
 fn zero() -> Complex64 {
     Complex64::new(0.0, 0.0)
@@ -283,7 +283,7 @@ fn few_segment_matrices_agree_with_ordered_conditioning() {
             let principal = Principal::analyse(&g, &inputs, q).unwrap();
             for k in 0..g.bins() {
                 let degenerate = principal.eigenvalues[q - 1][k]
-                    <= spectral::EIGEN_DEGENERATE_RELATIVE * principal.eigenvalues[0][k];
+                    <= miso_spectral::EIGEN_DEGENERATE_RELATIVE * principal.eigenvalues[0][k];
                 if miso.multiple[k].is_nan() || degenerate || miso.noise_psd[k] == 0.0 {
                     continue;
                 }

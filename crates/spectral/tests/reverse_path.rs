@@ -7,7 +7,7 @@
 #![allow(clippy::needless_range_loop)] // the shared helpers index their matrices
 
 use crate::common::Rng;
-use spectral::{Complex64, Miso, WelchConfig};
+use miso_spectral::{Complex64, Miso, WelchConfig};
 use std::f64::consts::PI;
 
 const M: f64 = 1.0;

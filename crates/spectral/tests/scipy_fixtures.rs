@@ -9,8 +9,8 @@
 
 #![allow(clippy::needless_range_loop)] // bin loops index several parallel arrays
 
+use miso_spectral::{Detrend, Scaling, Symmetry, Welch, WelchConfig, Window};
 use serde::Deserialize;
-use spectral::{Detrend, Scaling, Symmetry, Welch, WelchConfig, Window};
 
 #[derive(Deserialize)]
 struct Fixtures {

@@ -4,7 +4,7 @@
 #![allow(clippy::needless_range_loop)] // the shared helpers' index loops read as the formulas
 
 use crate::common::Rng;
-use spectral::{
+use miso_spectral::{
     Detrend, Scaling, SpectralError, SpectralMatrix, Symmetry, Welch, WelchAccumulator,
     WelchConfig, WelchState, Window, STATE_FORMAT_VERSION,
 };
@@ -192,7 +192,7 @@ fn assert_weighted_mean(merged: &SpectralMatrix, parts: &[&SpectralMatrix]) {
     let mut worst = 0.0f64;
     for k in 0..merged.bins() {
         for (at, value) in merged.matrix(k).iter().enumerate() {
-            let mut mean = spectral::Complex64::new(0.0, 0.0);
+            let mut mean = miso_spectral::Complex64::new(0.0, 0.0);
             let mut magnitude = 0.0;
             for g in parts {
                 let n = g.segments() as f64;

@@ -1,4 +1,4 @@
-//! Monte Carlo proof of the reliability statistics of `spectral::stats`.
+//! Monte Carlo proof of the reliability statistics of `miso_spectral::stats`.
 //!
 //! Every record is drawn from a seeded SplitMix64 generator with Box–Muller normals; the
 //! seeds and numbers of records are stated in each test and printed with the measured
@@ -17,15 +17,15 @@
 
 #![allow(clippy::needless_range_loop)] // bin loops index several parallel arrays
 
-use spectral::stats::*;
-use spectral::{Complex64, Detrend, Miso, Symmetry, WelchConfig, WelchSettings, Window};
+use miso_spectral::stats::*;
+use miso_spectral::{Complex64, Detrend, Miso, Symmetry, WelchConfig, WelchSettings, Window};
 
 const NPERSEG: usize = 128;
 /// Complex-valued bins used: 1 ..= 63 (DC 0 and Nyquist 64 are real-valued).
 const BINS: std::ops::Range<usize> = 1..NPERSEG / 2;
 
 /// SplitMix64 with Box–Muller normals.
-use testkit::SplitMix as Rng;
+use miso_testkit::SplitMix as Rng;
 
 /// Channels `c = Σ_s filters[c][s] ∗ source_s` of white unit-variance sources.
 struct System {
@@ -232,7 +232,7 @@ fn miso_system() -> System {
 }
 
 /// Welch plan of the tests: periodic Hann, 50 %, nperseg 128, no detrending.
-fn hann_welch() -> spectral::Welch {
+fn hann_welch() -> miso_spectral::Welch {
     WelchConfig::new(1.0, NPERSEG)
         .detrend(Detrend::None)
         .build()
@@ -245,7 +245,7 @@ fn record_length(settings: &WelchSettings, segments: usize) -> usize {
 }
 
 /// One record's analysis: spectral matrix of all channels, inputs 0..q, output q.
-fn analyse(welch: &spectral::Welch, channels: &[Vec<f64>]) -> Miso {
+fn analyse(welch: &miso_spectral::Welch, channels: &[Vec<f64>]) -> Miso {
     let refs: Vec<&[f64]> = channels.iter().map(|c| c.as_slice()).collect();
     let g = welch.spectral_matrix(&refs).unwrap();
     let q = channels.len() - 1;

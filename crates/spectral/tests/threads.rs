@@ -1,9 +1,9 @@
 //! The cross-spectral matrix is bit for bit the same whatever the number of threads, one-shot
 //! or streamed, and for block boundaries that do and do not fall on the end of the record.
 
-use spectral::{Detrend, Miso, SpectralMatrix, WelchConfig};
+use miso_spectral::{Detrend, Miso, SpectralMatrix, WelchConfig};
 
-use testkit::noise;
+use miso_testkit::noise;
 
 fn assert_bit_identical(a: &SpectralMatrix, b: &SpectralMatrix, what: &str) {
     assert_eq!(a.segments(), b.segments(), "{what}");

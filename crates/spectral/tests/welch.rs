@@ -4,8 +4,10 @@
 #![allow(clippy::needless_range_loop)] // index loops read as the matrix formulas
 
 use crate::common::Rng;
+use miso_spectral::{
+    Complex64, Detrend, Scaling, SpectralError, SpectralMatrix, WelchConfig, Window,
+};
 use proptest::prelude::*;
-use spectral::{Complex64, Detrend, Scaling, SpectralError, SpectralMatrix, WelchConfig, Window};
 use std::f64::consts::PI;
 
 /// Direct O(N²) DFT Welch estimate, written from the textbook definition.
@@ -141,7 +143,7 @@ fn matrix_matches_direct_dft_for_every_detrend_and_padding() {
 }
 
 fn streamed(
-    welch: &spectral::Welch,
+    welch: &miso_spectral::Welch,
     data: &[Vec<f64>],
     chunk_sizes: &mut dyn FnMut() -> usize,
 ) -> SpectralMatrix {

@@ -8,7 +8,7 @@
 //!   for the statistical tests that compare estimates with theory.
 //!
 //! ```
-//! use testkit::{noise, Lcg};
+//! use miso_testkit::{noise, Lcg};
 //! let mut lcg = Lcg::new(1);
 //! let u = lcg.centred();
 //! assert!((-0.5..0.5).contains(&u));

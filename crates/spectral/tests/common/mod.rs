@@ -3,10 +3,10 @@
 #![allow(dead_code)]
 #![allow(clippy::needless_range_loop)] // the matrix helpers index as the formulas do
 
-use spectral::{Complex64, SpectralMatrix, WelchConfig};
+use miso_spectral::{Complex64, SpectralMatrix, WelchConfig};
 
 /// The seeded generator of the tests (SplitMix64 with Box–Muller normals).
-pub use testkit::SplitMix as Rng;
+pub use miso_testkit::SplitMix as Rng;
 
 /// The spectral matrix of `data` (one record per channel) at `fs` Hz: Welch with `nperseg`
 /// and the default options.
