@@ -8,22 +8,15 @@
 use clap::{CommandFactory, Parser, Subcommand};
 use std::io::Write;
 
-mod analysis;
-mod bench;
-mod cleanup;
-mod coherence;
-mod docs;
-mod formats;
-mod info;
-mod output;
-mod plot;
-mod report;
-mod reproduce;
-mod simulate;
-mod sink;
-mod spectra;
-mod state;
-mod welch_options;
+// The floor plan: `flags` turns the command line into typed options (shared by several
+// subcommands), `commands` holds one module per subcommand, `render` writes what an analysis
+// gives (CSV, JSON, summaries, SVG plots) and owns the atomic output files.
+mod commands;
+mod flags;
+mod render;
+
+use commands::{bench, coherence, docs, info, reproduce, simulate, spectra, state};
+use render::sink;
 
 /// Which of several correlated excitations drives a response, and at which frequency.
 #[derive(Parser, Debug)]

@@ -5,7 +5,7 @@
 //! Everything here is deterministic: help text is wrapped at [`WIDTH`] columns whatever the
 //! terminal, the man page carries no date, and no colour codes are written.
 
-use crate::sink::{self, Stream};
+use crate::render::sink::{self, Stream};
 use anyhow::{bail, Context, Result};
 use clap::{Args, Command};
 use clap_complete::Shell;

@@ -30,8 +30,8 @@
 //! Runs longer than the scheduler's time slice see any other work on the machine: the header
 //! gives the load average.
 
-use crate::output::{check_output_path, push_float, write_atomically};
-use crate::sink::{self, Stream};
+use crate::render::output::{check_output_path, push_float, write_atomically};
+use crate::render::sink::{self, Stream};
 use anyhow::{anyhow, bail, Context, Result};
 use clap::Args;
 use miso_spectral::{Complex64, Miso, SegmentTransform, SpectralMatrix, Welch, WelchConfig};

@@ -15,9 +15,9 @@
 //! late, as they need the next sample) and into plot envelopes (a few thousand points);
 //! nothing holds the time series.
 
-use crate::analysis::Analysis;
-use crate::output::{push_float, write_atomically};
-use crate::plot::{self, colour, CoherenceOptions, Envelope, Panel, Series};
+use crate::render::analysis::Analysis;
+use crate::render::output::{push_float, write_atomically};
+use crate::render::plot::{self, colour, CoherenceOptions, Envelope, Panel, Series};
 use anyhow::{anyhow, bail, Context, Result};
 use clap::Args;
 use indicatif::{ProgressBar, ProgressStyle};
@@ -249,7 +249,7 @@ pub fn run(args: ReproduceArgs) -> Result<()> {
         .check_length(samples, LETTERS.len())
         .with_context(|| format!("--steps {steps} with --nperseg {}", args.nperseg))?;
     let names = output_names();
-    crate::output::check_directory_target(&args.out, &names)?;
+    crate::render::output::check_directory_target(&args.out, &names)?;
     let outputs: Vec<PathBuf> = names.iter().map(|name| args.out.join(name)).collect();
     let outputs: Vec<_> = outputs.iter().map(|p| ("--out", p.as_path())).collect();
     let inputs: Vec<_> = args
@@ -257,7 +257,7 @@ pub fn run(args: ReproduceArgs) -> Result<()> {
         .iter()
         .map(|p| ("--params", p.as_path()))
         .collect();
-    crate::output::check_distinct(&inputs, &outputs)?;
+    crate::render::output::check_distinct(&inputs, &outputs)?;
 
     let hydraulic = mount_mask(
         &params.simulation.hydraulic_mounts,
@@ -346,7 +346,7 @@ pub fn run(args: ReproduceArgs) -> Result<()> {
     // Everything is computed: write the files, into a directory that takes --out's place
     // once they are all written.
     let table5 = table5_rows(&runs, &two_mounts, &params);
-    crate::output::write_directory(&args.out, |out| {
+    crate::render::output::write_directory(&args.out, |out| {
         write_atomically(&out.join("table5.csv"), |w| write_table5_csv(&table5, w))?;
         write_atomically(&out.join("partial_coherence_tables.csv"), |w| {
             write_tables_csv(&runs, &cases, w)
@@ -359,7 +359,7 @@ pub fn run(args: ReproduceArgs) -> Result<()> {
                 args.level,
             )?;
             write_atomically(&path, |w| {
-                crate::report::write_csv(analysis, &reliability, w)
+                crate::render::report::write_csv(analysis, &reliability, w)
             })?;
             let run = &runs[case.run];
             let level = case.rows.first().map(|r| r.level).unwrap_or(f64::NAN);
@@ -429,7 +429,7 @@ pub fn run(args: ReproduceArgs) -> Result<()> {
         args.out.join("report.md").display(),
         started.elapsed().as_secs_f64()
     );
-    crate::sink::summary(false, &summary)
+    crate::render::sink::summary(false, &summary)
 }
 
 /// The names of the files written into `--out`: a directory holding only these can be
@@ -714,7 +714,7 @@ fn summarise(run: usize, output: usize, r: &Run, analysis: &Analysis, level: f64
         rows,
         multiple: (m_lo, m_hi),
         multiple_median,
-        warnings: crate::report::warning_lines(analysis),
+        warnings: crate::render::report::warning_lines(analysis),
         file_stem: format!("{}_{}", r.name, CHANNELS[output]),
     })
 }
@@ -784,7 +784,7 @@ fn analyse_sources(r: usize, run: &Run) -> Result<Sources> {
             principal: None,
             derived: Vec::new(),
         };
-        let lines = crate::report::warning_lines(&analysis);
+        let lines = crate::render::report::warning_lines(&analysis);
         (analysis.miso, lines)
     };
     let (forward, mut warnings) = flagged(forward, &NONLINEAR_INPUTS);

@@ -4,11 +4,11 @@
 //! `csd_<X>_<Y>_re`/`_im` equal `scipy.signal.csd(x, y)` (one-sided, `conj(X)·Y`), with the
 //! same window, segment, overlap, detrend and scaling options.
 //!
-//! The Welch options it shares with `spectral coherence` are in [`crate::welch_options`].
+//! The Welch options it shares with `spectral coherence` are in [`crate::flags::welch`].
 
-use crate::formats::{self, InputOptions};
-use crate::output::{push_float, write_atomically};
-use crate::welch_options::{choose_columns, WelchOptions};
+use crate::flags::input::{self, InputOptions};
+use crate::flags::welch::{choose_columns, WelchOptions};
+use crate::render::output::{push_float, write_atomically};
 use anyhow::{Context, Result};
 use clap::Args;
 use miso_records::RecordInfo;
@@ -52,11 +52,12 @@ pub struct SpectraArgs {
 
 /// Run `spectral spectra`.
 pub fn run(args: SpectraArgs) -> Result<()> {
-    crate::output::check_output_path(&args.output_file)?;
-    crate::output::check_distinct(&[("input", &args.file)], &[("-o", &args.output_file)])?;
-    let (header, matrix, channels) = match crate::state::read_state(&args.file)? {
+    crate::render::output::check_output_path(&args.output_file)?;
+    crate::render::output::check_distinct(&[("input", &args.file)], &[("-o", &args.output_file)])?;
+    let (header, matrix, channels) = match crate::commands::state::read_state(&args.file)? {
         Some(file) => {
-            let state = crate::state::finish_state(&args.file, file, &args.welch, &args.input)?;
+            let state =
+                crate::commands::state::finish_state(&args.file, file, &args.welch, &args.input)?;
             let header = state.header;
             let column =
                 |key: &str| miso_records::resolve_column(&header.source, &header.names, key);
@@ -64,7 +65,7 @@ pub fn run(args: SpectraArgs) -> Result<()> {
             (header, state.matrix, channels)
         }
         None => {
-            let mut record = formats::open(&args.file, &args.input, args.welch.fs)?;
+            let mut record = input::open(&args.file, &args.input, args.welch.fs)?;
             let header = record.info();
             let selected = args
                 .welch
@@ -85,7 +86,7 @@ pub fn run(args: SpectraArgs) -> Result<()> {
     let source = &header.source;
     let fs = matrix.settings().fs;
     let names: Vec<&str> = channels.iter().map(|&c| header.names[c].as_str()).collect();
-    let to_stdout = crate::output::is_stdout(&args.output_file);
+    let to_stdout = crate::render::output::is_stdout(&args.output_file);
     let path = &args.output_file;
     write_atomically(path, |out| {
         write_spectra(&matrix, &channels, &names, out)
@@ -103,7 +104,7 @@ pub fn run(args: SpectraArgs) -> Result<()> {
         matrix.bins(),
         fs / settings.nfft as f64,
     );
-    crate::sink::summary(to_stdout, &summary)
+    crate::render::sink::summary(to_stdout, &summary)
 }
 
 /// The CSV: `frequency_hz`, then `psd_<X>` per channel, then `csd_<X>_<Y>_re/_im` for X

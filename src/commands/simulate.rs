@@ -1,7 +1,7 @@
 //! `spectral simulate`: run the FAP 1314 powertrain-mount model and write its excitations and
 //! heat flux as CSV.
 
-use crate::output::{push_float, write_atomically};
+use crate::render::output::{push_float, write_atomically};
 use anyhow::{bail, Context, Result};
 use clap::{Args, ValueEnum};
 use miso_sim::{mount_mask, MountKind, Options, Params, Sample, Simulation, Summary};
@@ -11,7 +11,7 @@ use std::path::PathBuf;
 use std::sync::{mpsc, Mutex};
 
 /// The built-in parameter file (`data/fap1314.toml`), used without `--params`.
-const DEFAULT_PARAMS: &str = include_str!("../data/fap1314.toml");
+const DEFAULT_PARAMS: &str = include_str!("../../data/fap1314.toml");
 
 /// Mount type for all mounts (`--mounts`).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
@@ -84,13 +84,13 @@ pub struct SimulateArgs {
 /// Run `spectral simulate`.
 pub fn run(args: SimulateArgs) -> Result<()> {
     if let Some(path) = &args.output {
-        crate::output::check_output_path(path)?;
+        crate::render::output::check_output_path(path)?;
         let inputs: Vec<_> = args
             .params
             .iter()
             .map(|p| ("--params", p.as_path()))
             .collect();
-        crate::output::check_distinct(&inputs, &[("-o", path)])?;
+        crate::render::output::check_distinct(&inputs, &[("-o", path)])?;
     }
     let params = load_params(&args)?;
     let kind = match (args.mounts, &args.hydraulic_mounts) {
@@ -144,8 +144,11 @@ pub fn run(args: SimulateArgs) -> Result<()> {
         }
     };
     let report = format_summary(&args, &options, &summary);
-    let to_stdout = args.output.as_deref().is_some_and(crate::output::is_stdout);
-    crate::sink::summary(to_stdout, &report)
+    let to_stdout = args
+        .output
+        .as_deref()
+        .is_some_and(crate::render::output::is_stdout);
+    crate::render::sink::summary(to_stdout, &report)
 }
 
 fn load_params(args: &SimulateArgs) -> Result<Params> {

@@ -1,7 +1,7 @@
 //! `spectral info`: what a recording holds, channel by channel, and the file's metadata.
 
-use crate::formats::InputOptions;
-use crate::output::write_atomically;
+use crate::flags::input::InputOptions;
+use crate::render::output::write_atomically;
 use anyhow::Result;
 use clap::Args;
 use miso_records::FileInfo;

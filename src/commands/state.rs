@@ -7,9 +7,9 @@
 //! options that would change the sums (segment length, window, detrend…) come from the
 //! state.
 
-use crate::formats::{self, InputOptions};
-use crate::output::write_atomically;
-use crate::welch_options::WelchOptions;
+use crate::flags::input::{self, InputOptions};
+use crate::flags::welch::WelchOptions;
+use crate::render::output::write_atomically;
 use anyhow::{bail, Context, Result};
 use clap::Args;
 use miso_records::{RecordInfo, Source};
@@ -66,7 +66,7 @@ pub fn accumulate(args: AccumulateArgs) -> Result<()> {
     check_outputs(&args.files, &args.output_file)?;
     let mut merged: Option<(WelchAccumulator, Vec<String>)> = None;
     for file in &args.files {
-        let mut record = formats::open(file, &args.input, args.welch.fs)?;
+        let mut record = input::open(file, &args.input, args.welch.fs)?;
         let header = record.info();
         let miso_pipeline::Selected {
             names, streamed, ..
@@ -107,7 +107,10 @@ pub fn accumulate(args: AccumulateArgs) -> Result<()> {
         accumulator.settings().nperseg,
         file.state.fs()
     );
-    crate::sink::summary(crate::output::is_stdout(&args.output_file), &summary)
+    crate::render::sink::summary(
+        crate::render::output::is_stdout(&args.output_file),
+        &summary,
+    )
 }
 
 /// Run `spectral merge`.
@@ -155,14 +158,17 @@ pub fn merge(args: MergeArgs) -> Result<()> {
         file.names.len(),
         file.state.segments()
     );
-    crate::sink::summary(crate::output::is_stdout(&args.output_file), &summary)
+    crate::render::sink::summary(
+        crate::render::output::is_stdout(&args.output_file),
+        &summary,
+    )
 }
 
 /// Refuse an output that is one of the inputs, before any work.
 fn check_outputs(inputs: &[PathBuf], output: &Path) -> Result<()> {
-    crate::output::check_output_path(output)?;
+    crate::render::output::check_output_path(output)?;
     let inputs: Vec<(&str, &Path)> = inputs.iter().map(|p| ("input", p.as_path())).collect();
-    crate::output::check_distinct(&inputs, &[("-o", output)])
+    crate::render::output::check_distinct(&inputs, &[("-o", output)])
 }
 
 fn write_state(path: &Path, file: &StateFile) -> Result<()> {

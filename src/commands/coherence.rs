@@ -1,10 +1,10 @@
 //! `spectral coherence`: MISO analysis of a recorded or simulated record (CSV, WAV or raw).
 
-pub use crate::analysis::Analysis;
-use crate::formats::{self, InputOptions};
-use crate::output::write_atomically;
-use crate::report::{parse_band, summary, write_csv, write_json};
-use crate::welch_options::WelchOptions;
+use crate::flags::input::{self, InputOptions};
+use crate::flags::welch::WelchOptions;
+pub use crate::render::analysis::Analysis;
+use crate::render::output::write_atomically;
+use crate::render::report::{parse_band, summary, write_csv, write_json};
 use anyhow::{bail, Context, Result};
 use clap::Args;
 use miso_records::RecordInfo;
@@ -120,10 +120,10 @@ pub fn run(args: CoherenceArgs) -> Result<()> {
     // Refuse unwritable outputs before reading or computing anything.
     let outputs = [&args.output_file, &args.json, &args.plot];
     for path in outputs.iter().copied().flatten() {
-        crate::output::check_output_path(path)?;
+        crate::render::output::check_output_path(path)?;
     }
     if let Some(path) = &args.plot {
-        crate::plot::check_plot_path(path)?;
+        crate::render::plot::check_plot_path(path)?;
     }
     let named = [
         ("-o", &args.output_file),
@@ -134,21 +134,21 @@ pub fn run(args: CoherenceArgs) -> Result<()> {
         .iter()
         .filter_map(|(option, path)| Some((*option, path.as_deref()?)))
         .collect();
-    crate::output::check_distinct(&[("input", &args.file)], &named)?;
+    crate::render::output::check_distinct(&[("input", &args.file)], &named)?;
     if args.outputs.is_some() && args.plot.is_some() {
         bail!("--plot draws one output: use --output, or leave --plot out with --outputs");
     }
-    let (table, analyses) = match crate::state::read_state(&args.file)? {
+    let (table, analyses) = match crate::commands::state::read_state(&args.file)? {
         Some(file) => analyse_state(file, &args)?,
         None => {
-            let mut record = formats::open(&args.file, &args.input, args.welch.fs)?;
+            let mut record = input::open(&args.file, &args.input, args.welch.fs)?;
             analyse(&mut *record, &args)?
         }
     };
     let to_stdout = args
         .output_file
         .as_deref()
-        .is_some_and(crate::output::is_stdout);
+        .is_some_and(crate::render::output::is_stdout);
     let mut reports = Vec::with_capacity(analyses.len());
     for analysis in &analyses {
         let band = parse_band(args.band.as_deref(), analysis.matrix.settings().fs)?;
@@ -182,14 +182,14 @@ pub fn run(args: CoherenceArgs) -> Result<()> {
         })?;
     }
     if let Some(path) = &args.plot {
-        crate::plot::coherence_plot(path, &analyses[0], args.log_frequency)?;
+        crate::render::plot::coherence_plot(path, &analyses[0], args.log_frequency)?;
     }
     let summaries: Vec<String> = analyses
         .iter()
         .zip(&reports)
         .map(|(analysis, (band, reliability))| summary(&table, analysis, reliability, *band))
         .collect();
-    crate::sink::summary(to_stdout, &summaries.join("\n"))
+    crate::render::sink::summary(to_stdout, &summaries.join("\n"))
 }
 
 /// `-o DIR` with `--outputs`: `DIR/<output>.csv` for each output, the directory made if
@@ -199,7 +199,7 @@ fn write_directory(
     analyses: &[Analysis],
     reports: &[((f64, f64), Reliability)],
 ) -> Result<()> {
-    if crate::output::is_stdout(directory) {
+    if crate::render::output::is_stdout(directory) {
         bail!("-o - cannot hold one CSV per output: give a directory with --outputs");
     }
     std::fs::create_dir_all(directory)
@@ -280,7 +280,7 @@ fn analyse_state(
     file: miso_spectral::state_file::StateFile,
     args: &CoherenceArgs,
 ) -> Result<(RecordInfo, Vec<Analysis>)> {
-    let state = crate::state::finish_state(&args.file, file, &args.welch, &args.input)?;
+    let state = crate::commands::state::finish_state(&args.file, file, &args.welch, &args.input)?;
     let header = state.header;
     let column = |key: &str| miso_records::resolve_column(&header.source, &header.names, key);
     let (inputs, outputs) = choose_channels(&header, None, &column, args)?;

@@ -12,7 +12,7 @@
 //! shows every excursion. Non-finite values (for example the NaN of a degenerate bin) break a
 //! line instead of being drawn.
 
-use crate::analysis::Analysis;
+use crate::render::analysis::Analysis;
 use anyhow::{anyhow, bail, Context, Result};
 use miso_spectral::Miso;
 use plotters::coord::ranged1d::{AsRangedCoord, ValueFormatter};
@@ -111,7 +111,7 @@ pub fn line_plot(path: &Path, size: (u32, u32), panels: &[Panel]) -> Result<()> 
                 root.present()
                     .map_err(|e| anyhow!("{}: cannot draw the plot: {e}", path.display()))?;
             }
-            crate::output::write_atomically(path, |out| {
+            crate::render::output::write_atomically(path, |out| {
                 out.write_all(text.as_bytes())
                     .with_context(|| format!("{}: cannot write the plot", path.display()))
             })
@@ -122,7 +122,7 @@ pub fn line_plot(path: &Path, size: (u32, u32), panels: &[Panel]) -> Result<()> 
 
 /// Refuse, before anything is computed or written, a plot path this module cannot write.
 pub fn check_plot_path(path: &Path) -> Result<()> {
-    crate::output::check_output_path(path)?;
+    crate::render::output::check_output_path(path)?;
     match Format::of(path)? {
         Format::Svg => Ok(()),
         Format::Png => Err(png_unavailable(path)),

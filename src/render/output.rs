@@ -6,13 +6,13 @@
 //! just before the new one is linked in (see [`write_atomically`]): the output is complete
 //! or absent at every moment. Where the filesystem has no `O_TMPFILE`, a named temporary
 //! file is used instead and removed on failure and on SIGINT, SIGTERM and SIGHUP
-//! ([`crate::cleanup`]); only SIGKILL can leave it.
+//! ([`crate::render::cleanup`]); only SIGKILL can leave it.
 //!
 //! A path that exists and is not a regular file (`/dev/null`, `/dev/full`, a FIFO, a
 //! terminal, `/dev/stdout`) is written through: opened and written, never replaced.
 
-use crate::cleanup;
-use crate::sink::{self, Tracked, WriteError};
+use crate::render::cleanup;
+use crate::render::sink::{self, Tracked, WriteError};
 use anyhow::{anyhow, bail, Context, Result};
 use std::ffi::CString;
 use std::fs::{File, OpenOptions};

@@ -1,7 +1,7 @@
 //! What `spectral coherence` reports: the per-bin CSV, the JSON document and the summary.
 
-use crate::analysis::Analysis;
-use crate::output::float_text;
+use crate::render::analysis::Analysis;
+use crate::render::output::float_text;
 use anyhow::{bail, Context, Result};
 use miso_records::RecordInfo;
 use miso_spectral::stats::Reliability;
@@ -591,7 +591,7 @@ pub fn write_json(
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::output::push_float;
+    use crate::render::output::push_float;
 
     /// Row by row, value by value: what [`BlockText::format`] must reproduce.
     fn naive(columns: &[miso_spectral::table::Column<'_>], rows: std::ops::Range<usize>) -> String {

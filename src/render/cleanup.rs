@@ -1,7 +1,7 @@
 //! Named temporary paths removed when SIGINT, SIGTERM or SIGHUP ends the process.
 //!
 //! Output files are normally unnamed until they are complete (`O_TMPFILE`, see
-//! [`crate::output`]), so no signal can leave one behind. Two things still have a name while
+//! [`crate::render::output`]), so no signal can leave one behind. Two things still have a name while
 //! they are being written: a temporary file on a filesystem without `O_TMPFILE`, and the
 //! staging directory of `spectral reproduce`. They are registered here; the signal handler
 //! unlinks every registered path, removes the registered directories (once emptied), and

@@ -1,0 +1,10 @@
+//! One module per subcommand: each defines its arguments (`clap::Args`) and a `run`.
+
+pub mod bench;
+pub mod coherence;
+pub mod docs;
+pub mod info;
+pub mod reproduce;
+pub mod simulate;
+pub mod spectra;
+pub mod state;
