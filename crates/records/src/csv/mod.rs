@@ -12,8 +12,12 @@
 //! (`"1.5"`); empty lines (and comment lines, if asked) are skipped but counted. The header
 //! row is read with the `csv` crate's rules.
 
+mod eisel_lemire;
+mod powers;
+
 use crate::batch::{Piece, RecordInfo, Source};
 use crate::error::{ChannelRef, ErrorKind, Position, ReadError, Result};
+use eisel_lemire::eisel_lemire;
 use rayon::prelude::*;
 use std::io::Read;
 use std::path::Path;
@@ -850,9 +854,12 @@ fn parse_fast(field: &[u8]) -> Option<f64> {
 /// A decimal number starting at `bytes[start]` and the index just after it, exactly as
 /// `str::parse::<f64>` would read it, or `None` to let the general parser decide.
 ///
-/// Clinger's fast path: with at most 19 digits the significand `m` is an exact integer; when
-/// `m ≤ 2^53` and the power of ten `10^e` (|e| ≤ 22) is exact too, the one multiplication or
-/// division `m·10^e` is correctly rounded, which is what the standard parser returns.
+/// With at most 19 significant digits the significand `m` is an exact integer. Clinger's
+/// fast path: when `m ≤ 2^53` and the power of ten `10^e` (|e| ≤ 22) is exact too, the one
+/// multiplication or division `m·10^e` is correctly rounded, which is what the standard
+/// parser returns. Otherwise (16 to 19 digits, as `%.17g` writes arbitrary doubles, or a
+/// larger exponent) [`eisel_lemire`] rounds `m·10^e` from a 128-bit power of ten, or
+/// declines the rare cases it cannot decide.
 #[inline(always)]
 fn scan_number_at(bytes: &[u8], start: usize) -> Option<(f64, usize)> {
     let (negative, mut i) = split_sign(bytes, start)?;
@@ -869,9 +876,9 @@ fn scan_number_at(bytes: &[u8], start: usize) -> Option<(f64, usize)> {
         fraction_digits = i - fraction_start;
     }
     let digits = integer_digits + fraction_digits;
-    // No digits at all, or more than 19 (leading zeros count too: such numbers are rare
-    // enough to leave to the standard parser).
-    if digits == 0 || digits > 19 {
+    // No digits at all, or more than 19 significant ones: the wrapped significand is then
+    // not the number's (leading zeros do not count: `0.00012345678901234567`).
+    if digits == 0 || (digits > 19 && significant_digits(&bytes[integer_start..i]) > 19) {
         return None;
     }
     let mut exponent = 0i32;
@@ -900,20 +907,28 @@ fn scan_number_at(bytes: &[u8], start: usize) -> Option<(f64, usize)> {
             value as i32
         };
     }
-    if significand > 1 << 53 {
-        return None;
+    // Far outside the table of powers (a field of a million leading zeros) is left to the
+    // standard parser too.
+    let power = i32::try_from(i64::from(exponent) - fraction_digits as i64).ok()?;
+    if significand > 1 << 53 || !(-22..=22).contains(&power) {
+        return eisel_lemire(significand, power, negative).map(|value| (value, i));
     }
-    let power = exponent - fraction_digits as i32;
     let m = significand as f64;
-    let value = if (0..=22).contains(&power) {
+    let value = if power >= 0 {
         m * EXACT_POWERS[power as usize]
-    } else if (-22..0).contains(&power) {
-        m / EXACT_POWERS[(-power) as usize]
     } else {
-        return None;
+        m / EXACT_POWERS[(-power) as usize]
     };
     let sign = u64::from(negative) << 63;
     Some((f64::from_bits(value.to_bits() | sign), i))
+}
+
+/// The digits of `number` (digits and at most one point) after its leading zeros.
+#[cold]
+fn significant_digits(number: &[u8]) -> usize {
+    let digits = number.iter().filter(|b| b.is_ascii_digit());
+    let leading = digits.clone().take_while(|&&b| b == b'0').count();
+    digits.count() - leading
 }
 
 /// Whether the number at `bytes[start]` is negative, and where it goes on after its optional
@@ -1372,6 +1387,146 @@ mod tests {
         ] {
             assert!(parse_fast(short.as_bytes()).is_some(), "{short}");
         }
+    }
+
+    /// `value` as C's `%.17g` writes it (numpy's `savetxt(fmt="%.17g")`): 17 significant
+    /// digits, positional for decimal exponents −5 to 16, trailing zeros dropped.
+    fn percent_17g(value: f64) -> String {
+        let scientific = format!("{value:.16e}");
+        let (digits, exponent) = scientific.split_once('e').unwrap();
+        let exponent: i32 = exponent.parse().unwrap();
+        let trim = |text: &str| {
+            if text.contains('.') {
+                text.trim_end_matches('0').trim_end_matches('.').to_string()
+            } else {
+                text.to_string()
+            }
+        };
+        if (-5..17).contains(&exponent) {
+            trim(&format!("{value:.*}", (16 - exponent) as usize))
+        } else {
+            format!(
+                "{}e{}{:02}",
+                trim(digits),
+                if exponent < 0 { '-' } else { '+' },
+                exponent.abs()
+            )
+        }
+    }
+
+    /// Arbitrary doubles (random bit patterns: every exponent, subnormals included) as
+    /// Rust's `{}` and `{:e}` (shortest round trip, as pandas' `to_csv` and Python's `repr`
+    /// write them) and as `%.17g` write them: read exactly as `str::parse` reads them, and
+    /// nearly all of them on the fast path, which a 17-digit significand no longer leaves.
+    #[test]
+    fn full_precision_doubles_are_read_exactly_on_the_fast_path() {
+        let mut random = miso_testkit::SplitMix::new(17);
+        let mut cases = Vec::new();
+        let mut others = Vec::new();
+        for _ in 0..100_000 {
+            let value = f64::from_bits(random.next_u64());
+            if !value.is_finite() {
+                continue;
+            }
+            // Data-like magnitudes too: most measured values lie within 1e-6..1e6.
+            let scaled = (random.uniform() - 0.5) * 10f64.powi((random.next_u64() % 13) as i32 - 6);
+            for v in [value, scaled] {
+                cases.push(format!("{v:e}"));
+                cases.push(percent_17g(v));
+            }
+            cases.push(format!("{scaled}"));
+            // Positional, every digit written out (`1e300` as 301 digits): exact, though
+            // more than 19 significant digits leave the fast path.
+            others.push(format!("{value}"));
+        }
+        let edges = [
+            "9007199254740991",
+            "9007199254740992",
+            "9007199254740993",
+            "9007199254740994",
+            "9007199254740995",
+            "18446744073709551615",
+            "18446744073709551616",
+            "9999999999999999999",
+            "99999999999999999999",
+            "12345678901234567890",
+            "0.00012345678901234567",
+            "-0.000000000000000000012345678901234567",
+            "2.2250738585072011e-308",
+            "2.2250738585072014e-308",
+            "4.9406564584124654e-324",
+            "2.4703282292062327e-324",
+            "1.7976931348623157e308",
+            "1.7976931348623159e308",
+            "1e308",
+            "1e-308",
+            "1e-400",
+            "1e400",
+            "-0",
+            "-0.0",
+            "-0e9999",
+            "0e-9999",
+            "1e9999",
+            "9.109383701528e-31",
+            "0.30000000000000004",
+            "123456789012345678e-10",
+            "7.2057594037927933e16",
+            "1.00000000000000011102230246251565404236316680908203125",
+            "1.0000000000000001110223024625156540423631668090820312",
+            "1.00000000000000011102230246251565404236316680908203124",
+            "2.0000000000000004440892098500626161694526672363281250",
+        ];
+        cases.extend(edges.iter().map(|s| s.to_string()));
+        let mut taken = 0;
+        for (index, case) in cases.iter().chain(&others).enumerate() {
+            let standard = case.parse::<f64>().ok().filter(|v| v.is_finite());
+            if let Some(fast) = parse_fast(case.as_bytes()) {
+                assert_eq!(Some(fast.to_bits()), standard.map(f64::to_bits), "{case}");
+                taken += usize::from(index < cases.len());
+            }
+            // What the reader as a whole returns, whichever path reads it.
+            let read = parse_number(case.as_bytes()).ok();
+            assert_eq!(read.map(f64::to_bits), standard.map(f64::to_bits), "{case}");
+        }
+        assert!(
+            taken as f64 > 0.99 * cases.len() as f64,
+            "fast path took {taken} of {}",
+            cases.len()
+        );
+        for edge in ["9007199254740993", "0.30000000000000004", "-0", "1e308"] {
+            assert!(parse_fast(edge.as_bytes()).is_some(), "{edge}");
+        }
+    }
+
+    /// Every field of the fuzz corpus's CSV files, read by the fast path, is what
+    /// `str::parse` reads.
+    #[test]
+    fn fuzz_corpus_fields_read_as_the_standard_parser_reads_them() {
+        let corpus = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../fuzz/corpus/csv");
+        let Ok(entries) = std::fs::read_dir(&corpus) else {
+            return;
+        };
+        let mut fields = 0;
+        for entry in entries {
+            let bytes = std::fs::read(entry.unwrap().path()).unwrap();
+            for field in bytes[1.min(bytes.len())..]
+                .split(|&b| matches!(b, b',' | b';' | b'\t' | b'\n' | b'\r' | b' '))
+            {
+                let standard = std::str::from_utf8(field)
+                    .ok()
+                    .and_then(|text| text.parse::<f64>().ok())
+                    .filter(|v| v.is_finite());
+                if let Some(fast) = parse_fast(field) {
+                    assert_eq!(
+                        Some(fast.to_bits()),
+                        standard.map(f64::to_bits),
+                        "{field:?}"
+                    );
+                    fields += 1;
+                }
+            }
+        }
+        assert!(fields > 0, "no numbers in {}", corpus.display());
     }
 
     /// Every shape the SSE4.1 reader takes (sign, 1 to 16 bytes, the point anywhere or
