@@ -90,6 +90,18 @@ def csv_seeds():
         "one_column": b"\x00" + b"x\n1\n2\n3\n4\n",
         "ragged": b"\x00" + b"t,a,b\n0,1,2\n1,2\n2,3,4,5\n",
         "no_rows": b"\x00" + b"time_s,a\n",
+        # The shapes read without options: pandas' index column, a trailing delimiter,
+        # units under and in the header, a metadata block, decimal commas.
+        "pandas_index": b"\x00"
+        + b",time_s,a,b\n0,0,0.12345678901234568,-1.2345678901234567e-05\n"
+        + b"1,0.001,2.5,3\n2,0.002,1,9007199254740993\n",
+        "trailing_delimiter": b"\x00" + b"time_s,a,b,\r\n0,1,2,\r\n0.001,3,4,\r\n",
+        "header_units": b"\x00" + b"Time [ms], x1 [m/s^2], x2 (N)\n0, 1.5, 2\n1, 2.5, 3\n2, 3.5, 4\n",
+        "units_row": b"\x00" + b"time_s,a,b\ns,m/s2,N\n0,1,2\n0.5,3,4\n1,5,6\n",
+        "metadata_decimal_comma": b"\x00"
+        + b"# Sample rate: 1000 Hz\n# operator: x\na;b\n-0,0012;1,5\n2,25;3\n",
+        "savetxt_header": b"\x00" + b"# time_s,a\n0,1.2345678901234567\n0.1,2\n",
+        "ambiguous_decimal": b"\x00" + b"a;b\n1.234,5;2\n",
     }
     return seeds
 

@@ -84,6 +84,11 @@ pub struct InputOptions {
     #[arg(long, help_heading = "Input format", value_name = "CHAR", value_parser = miso_records::csv::parse_comment)]
     pub comment: Option<u8>,
 
+    /// CSV decimal mark: '.' or ',' [default: ',' when the delimiter is ';' or tab and the
+    /// first data line has commas and no points; else '.'].
+    #[arg(long, help_heading = "Input format", value_name = "MARK", value_parser = miso_records::csv::parse_decimal)]
+    pub decimal: Option<u8>,
+
     /// Bring every channel used to this rate (Hz) with a band-limited resampler, for files
     /// whose channels are sampled at different rates (MDF 4 channel groups, TDMS).
     #[arg(long, help_heading = "Input format", value_name = "HZ")]
@@ -122,6 +127,7 @@ impl InputOptions {
             skip_rows: self.skip_rows,
             header_rows: self.header_rows,
             comment: self.comment,
+            decimal: self.decimal,
             read: ReadOptions {
                 fs,
                 allow_truncated: self.allow_truncated,

@@ -107,6 +107,13 @@ fn main() {
         {
             message.push_str(" (--allow-truncated analyses them)");
         }
+        if let Some(miso_records::ReadError {
+            kind: miso_records::ErrorKind::AmbiguousDecimal,
+            ..
+        }) = err.downcast_ref()
+        {
+            message.push_str(" (--decimal , or --decimal . decides)");
+        }
         fail(&message);
     }
 }

@@ -4,6 +4,7 @@ mod common;
 
 mod bench;
 mod coherence;
+mod csv_shapes;
 mod derive;
 mod docs;
 mod faults;

@@ -5,6 +5,7 @@ Usage (from the workspace root):
 
     python3 benches/compare/compare.py [--runs 7] [--rows 524288] [--keep DIR]
     python3 benches/compare/compare.py --sweep [2,4,8,16,32,64] [--runs 3] [--binary PATH]
+    python3 benches/compare/compare.py --digits [--runs 7] [--binary PATH]
 
 It generates the reference workload (time + 4 inputs + 1 output, fs 10 kHz, 524288 rows by
 default) in a temporary directory, builds the release binary and the `welch` bench, then
@@ -38,6 +39,11 @@ and an output driven by them), and, taking turns in each round,
 
 and prints a markdown table of the medians (at least 3 rounds). Before timing, spectral's
 multiple coherence (`-o`) is checked against numpy's for each p.
+
+With --digits, it writes the reference samples twice, at 12 significant digits and as
+pandas' `to_csv()` writes arbitrary doubles (shortest round trip: mostly 16 and 17 digits),
+and times `spectral coherence` on each as a process against pandas.read_csv + numpy in
+process, the four taking turns in each round.
 """
 
 import argparse
@@ -293,6 +299,45 @@ def sweep(channel_counts, runs, binary, work):
           "numpy.linalg.cholesky, in this process; ratio: numpy s / spectral s")
 
 
+# --- the same samples at 12 and at 17 significant digits -----------------------------------
+
+DIGIT_FORMATS = (
+    ("%.12g", "12 digits (float_format='%.12g')"),
+    (None, "17 digits (pandas' default: shortest round trip, as repr)"),
+)
+
+
+def digits(runs, binary, work, rows):
+    """`spectral coherence` on the same samples written at 12 and at full precision (as
+    `DataFrame.to_csv()` writes arbitrary doubles), each against pandas.read_csv + numpy in
+    this process; the four runs take turns within each round."""
+    x = signals(rows)
+    cases = []
+    for float_format, label in DIGIT_FORMATS:
+        path = work / ("digits_12.csv" if float_format else "digits_17.csv")
+        if not path.exists():
+            frame = pd.DataFrame({"time_s": np.arange(rows) / FS})
+            for name, column in zip(INPUTS + [OUTPUT], x.T):
+                frame[name] = column
+            frame.to_csv(path, index=False, float_format=float_format)
+        command = [str(binary), "coherence", str(path), "--nperseg", str(NPERSEG),
+                   "--overlap", "0.5", "-o", str(work / "digits_out.csv")]
+        cases.append((label, path, command))
+    functions = []
+    for _, path, command in cases:
+        functions.append(lambda c=command: subprocess.run(c, check=True, stdout=subprocess.DEVNULL))
+        functions.append(lambda p=path: numpy_end_to_end(p))
+    times = median_times(functions, runs)
+    print(f"workload: {rows} rows x (time + {len(INPUTS)} inputs + 1 output), fs {FS:g} Hz, "
+          f"nperseg {NPERSEG}, 50 % overlap; median of {runs} rounds, the four taking turns")
+    print()
+    print("| file | MB | spectral coherence (process) | pandas.read_csv + numpy (in process) | ratio |")
+    print("|---|---:|---:|---:|---:|")
+    for (label, path, _), ours, theirs in zip(cases, times[0::2], times[1::2]):
+        print(f"| {label} | {path.stat().st_size / 1e6:.1f} | {ours * 1e3:.1f} ms | "
+              f"{theirs * 1e3:.1f} ms | {theirs / ours:.2f}x |")
+
+
 def channel_list(text):
     counts = [int(v) for v in text.split(",") if v.strip()]
     if not counts or any(c < 2 for c in counts):
@@ -309,13 +354,22 @@ def main():
                         const=list(SWEEP_CHANNELS), metavar="P,P,...",
                         help="time spectral and numpy by channel count instead "
                              "(default counts: 2,4,8,16,32,64)")
+    parser.add_argument("--digits", action="store_true",
+                        help="time instead the end-to-end run on the same samples at 12 "
+                             "and at 17 significant digits")
     parser.add_argument("--binary", type=Path,
-                        help="the spectral binary for --sweep (default: build the release one)")
+                        help="the spectral binary for --sweep and --digits (default: build "
+                             "the release one)")
     args = parser.parse_args()
     runs = max(args.runs, 5)
     root = Path(__file__).resolve().parents[2]
     work = Path(args.keep or tempfile.mkdtemp(prefix="miso-compare-"))
     work.mkdir(parents=True, exist_ok=True)
+    if args.digits:
+        binary = args.binary or release_binary(root)
+        digits(runs, binary, work, args.rows)
+        print("command: python3 benches/compare/compare.py " + " ".join(sys.argv[1:]))
+        return
     if args.sweep:
         binary = args.binary or release_binary(root)
         sweep(args.sweep, max(args.runs, 3), binary, work)

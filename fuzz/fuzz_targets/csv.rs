@@ -37,6 +37,8 @@ fuzz_target!(|bytes: &[u8]| {
         skip_rows: usize::from((layout >> 2) & 3),
         header_rows: 1 + usize::from((layout >> 4) & 1),
         comment: [None, Some(b'#'), Some(b'%'), Some(b';')][usize::from(layout >> 6)],
+        // Told from the first data line, as by default.
+        decimal: None,
     };
     let text = std::io::Cursor::new(text.to_vec());
     let reader: Box<dyn Read + Send> = if layout & 0x20 != 0 {
@@ -49,7 +51,7 @@ fuzz_target!(|bytes: &[u8]| {
         return;
     };
     let info = CsvStream::info(&stream);
-    let Some(time) = info.time_column() else {
+    let Some(time) = RecordSource::time_column(&stream) else {
         miso_fuzz::drain_source(&mut stream);
         return;
     };

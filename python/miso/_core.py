@@ -199,7 +199,7 @@ def coherence(
     For a path, the file is streamed in Rust exactly as the command line streams it
     (constant memory); ``read_options`` are the command line's input-format flags:
     ``format`` (csv, wav, f32, f64, tdms, mdf4, uff, mat), ``channels``, ``names`` (also the
-    ``names`` argument), ``delimiter``, ``skip_rows``, ``header_rows``, ``comment``,
+    ``names`` argument), ``delimiter``, ``skip_rows``, ``header_rows``, ``comment``, ``decimal``,
     ``resample`` and ``allow_truncated``.
 
     Raises :class:`MisoError` with the command line's one-line message on bad input.

@@ -16,6 +16,7 @@ READ_OPTIONS = (
     "skip_rows",
     "header_rows",
     "comment",
+    "decimal",
     "resample",
     "allow_truncated",
 )

@@ -98,11 +98,12 @@ pub struct ReadArgs {
     pub skip_rows: Option<usize>,
     pub header_rows: Option<usize>,
     pub comment: Option<String>,
+    pub decimal: Option<String>,
     pub resample: Option<f64>,
     pub allow_truncated: bool,
 }
 
-/// `--delimiter` or `--comment` parsed as the command line parses it, with its message.
+/// `--delimiter`, `--comment` or `--decimal` parsed as the command line parses it, with its message.
 fn parsed(flag: &str, text: &str, parse: fn(&str) -> Result<u8, String>) -> Res<u8> {
     parse(text).map_err(|why| fail(format!("invalid value '{text}' for '--{flag}': {why}")))
 }
@@ -147,6 +148,11 @@ impl ReadArgs {
                 .comment
                 .as_deref()
                 .map(|c| parsed("comment <CHAR>", c, miso_records::csv::parse_comment))
+                .transpose()?,
+            decimal: self
+                .decimal
+                .as_deref()
+                .map(|d| parsed("decimal <MARK>", d, miso_records::csv::parse_decimal))
                 .transpose()?,
             read: ReadOptions {
                 fs: self.fs,

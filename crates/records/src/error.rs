@@ -144,6 +144,9 @@ pub enum ErrorKind {
     /// The content is not what the format allows (a header without names, a row with no
     /// data), described.
     Invalid(String),
+    /// A text file delimited by `;` or tab whose numbers have both commas and points: which
+    /// one is the decimal mark is not told.
+    AmbiguousDecimal,
 }
 
 impl fmt::Display for ErrorKind {
@@ -172,6 +175,9 @@ impl fmt::Display for ErrorKind {
             | ErrorKind::Channel(what)
             | ErrorKind::Option(what)
             | ErrorKind::Invalid(what) => f.write_str(what),
+            ErrorKind::AmbiguousDecimal => f.write_str(
+                "numbers with both commas and points: the decimal mark is ambiguous",
+            ),
         }
     }
 }

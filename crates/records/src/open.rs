@@ -89,6 +89,7 @@ pub fn describe(path: &Path, options: &OpenOptions) -> Result<crate::FileInfo> {
             .or(options.read.fs),
     };
     let info = record.info();
+    let units = record.units();
     let data_type = match format {
         Format::Csv => "text",
         Format::Wav => "wav",
@@ -100,10 +101,10 @@ pub fn describe(path: &Path, options: &OpenOptions) -> Result<crate::FileInfo> {
         .iter()
         .enumerate()
         .filter(|&(c, _)| Some(c) != time)
-        .map(|(_, name)| crate::ChannelInfo {
+        .map(|(c, name)| crate::ChannelInfo {
             group: String::new(),
             name: name.clone(),
-            unit: String::new(),
+            unit: units.get(c).cloned().unwrap_or_default(),
             sample_rate_hz: rate,
             samples: Some(info.rows as u64),
             data_type: data_type.to_string(),
@@ -113,6 +114,6 @@ pub fn describe(path: &Path, options: &OpenOptions) -> Result<crate::FileInfo> {
         path: path.to_path_buf(),
         format: format.name().to_ascii_uppercase(),
         channels,
-        metadata: Vec::new(),
+        metadata: record.notes(),
     })
 }

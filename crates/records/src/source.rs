@@ -121,6 +121,8 @@ pub struct OpenOptions {
     pub header_rows: Option<usize>,
     /// CSV comment character.
     pub comment: Option<u8>,
+    /// CSV decimal mark (`None`: told from the first data line).
+    pub decimal: Option<u8>,
     /// Sampling rate where the file has none, and what the rig readers need to know.
     pub read: ReadOptions,
     /// Bring every channel used to this rate (Hz), for files whose channels differ in rate.
@@ -143,6 +145,7 @@ impl OpenOptions {
             skip_rows: self.skip_rows.unwrap_or(0),
             header_rows: self.header_rows.unwrap_or(1),
             comment: self.comment,
+            decimal: self.decimal,
         }
     }
 
@@ -155,6 +158,7 @@ impl OpenOptions {
                 (self.skip_rows.is_some(), "--skip-rows"),
                 (self.header_rows.is_some(), "--header-rows"),
                 (self.comment.is_some(), "--comment"),
+                (self.decimal.is_some(), "--decimal"),
             ] {
                 if given {
                     return refuse(format!(
@@ -275,6 +279,18 @@ pub trait RecordSource: Send {
     fn warnings(&self) -> Vec<String> {
         Vec::new()
     }
+
+    /// Each column's unit as the file states it (empty where it states none), in the order
+    /// of `info().names`; empty where the format has no units.
+    fn units(&self) -> Vec<String> {
+        Vec::new()
+    }
+
+    /// What the reader made of the file's layout (a CSV's index column skipped, a units
+    /// row, the rate from a `#` line), as (what, how) pairs for `spectral info`.
+    fn notes(&self) -> Vec<(String, String)> {
+        Vec::new()
+    }
 }
 
 impl RecordSource for CsvStream {
@@ -291,7 +307,19 @@ impl RecordSource for CsvStream {
     }
 
     fn time_column(&self) -> Option<usize> {
-        CsvStream::info(self).time_column()
+        CsvStream::time_column(self)
+    }
+
+    fn stated_rate(&self) -> Option<(f64, String)> {
+        CsvStream::stated_rate(self)
+    }
+
+    fn units(&self) -> Vec<String> {
+        CsvStream::units(self).to_vec()
+    }
+
+    fn notes(&self) -> Vec<(String, String)> {
+        CsvStream::notes(self).to_vec()
     }
 
     fn missing_rate(&self) -> ReadError {

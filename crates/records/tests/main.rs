@@ -2,6 +2,8 @@
 
 mod common;
 
+mod csv;
+
 mod derive;
 mod mat;
 mod mdf4;

@@ -223,6 +223,20 @@ pub fn parse_comment(text: &str) -> std::result::Result<u8, String> {
     }
 }
 
+/// A decimal mark: `.` (`point`) or `,` (`comma`).
+///
+/// ```
+/// assert_eq!(miso_records::csv::parse_decimal(","), Ok(b','));
+/// assert!(miso_records::csv::parse_decimal(";").is_err());
+/// ```
+pub fn parse_decimal(text: &str) -> std::result::Result<u8, String> {
+    match text {
+        "." | "point" => Ok(b'.'),
+        "," | "comma" => Ok(b','),
+        _ => Err(format!("'{text}' is not a decimal mark: use '.' or ','")),
+    }
+}
+
 /// How a CSV file is laid out: delimiter, lines around the header, comment lines.
 ///
 /// The default is what `spectral` has always read: comma-separated (or the one delimiter the
@@ -241,6 +255,9 @@ pub struct CsvOptions {
     pub header_rows: usize,
     /// Lines whose first byte is this are skipped wherever they are (counted as lines).
     pub comment: Option<u8>,
+    /// The decimal mark, `.` or `,`; `None` tells it from the first data line: a comma in a
+    /// file delimited by `;` or tab whose numbers have commas and no points.
+    pub decimal: Option<u8>,
 }
 
 impl Default for CsvOptions {
@@ -250,6 +267,7 @@ impl Default for CsvOptions {
             skip_rows: 0,
             header_rows: 1,
             comment: None,
+            decimal: None,
         }
     }
 }
@@ -295,6 +313,24 @@ pub struct CsvStream {
     options: CsvOptions,
     /// The delimiter in use (given or detected).
     delimiter: u8,
+    /// Each column's unit (from the header's `name [unit]` or a units row), or empty.
+    units: Vec<String>,
+    /// Fields of a data line, the index column and an empty last one included.
+    fields: usize,
+    /// Whether the first field is an unnamed index column (pandas' `to_csv()` default),
+    /// read but not handed out.
+    index_column: bool,
+    /// Whether every line ends with a delimiter: an empty last field without a name.
+    trailing_delimiter: bool,
+    /// The time column and the factor that brings it to seconds (`1e-3` for `time_ms`).
+    time: Option<(usize, f64)>,
+    /// The rate a `#` line before the header gives, and where.
+    stated_rate: Option<(f64, String)>,
+    /// What the reader made of the file's shape, for `info`: (what, how).
+    notes: Vec<(String, String)>,
+    /// Whether the comma is the decimal mark (`;`-delimited, `-0,0012`): commas are read
+    /// as points.
+    decimal_comma: bool,
 }
 
 impl CsvStream {
@@ -345,6 +381,14 @@ impl CsvStream {
             pieces: Vec::new(),
             options,
             delimiter: options.delimiter.unwrap_or(b','),
+            units: Vec::new(),
+            fields: 0,
+            index_column: false,
+            trailing_delimiter: false,
+            time: None,
+            stated_rate: None,
+            notes: Vec::new(),
+            decimal_comma: false,
         };
         stream.read_header()?;
         Ok(stream)
@@ -449,15 +493,34 @@ impl CsvStream {
                     self.options.skip_rows)));
             }
         }
-        // Skip empty lines (and comment lines) before the header, as the csv crate does.
-        let (start, end) = loop {
+        // Skip empty lines (and comment lines) before the header, as the csv crate does; `#`
+        // lines there are a metadata block (which may give the rate), whatever the comment
+        // character.
+        //
+        // The last `#` line is the header where the first other line is already numbers
+        // (`numpy.savetxt(header=…)` writes `# time_s,a,b`).
+        let mut last_metadata: Option<(Vec<u8>, u64)> = None;
+        let (header, header_line, end) = loop {
             let end = self.line_end(0)?;
             let stop = end.unwrap_or(self.text.len());
-            let line = trim_cr(&self.text[..stop]);
+            let line = trim_cr(&self.text[..stop]).to_vec();
             let comment =
                 self.options.comment.is_some() && line.first() == self.options.comment.as_ref();
-            if !line.is_empty() && !comment {
-                break (0, stop);
+            let metadata = line.first() == Some(&b'#');
+            if metadata {
+                self.metadata_line(&line);
+                last_metadata = Some((line[1..].trim_ascii().to_vec(), self.next_line));
+            }
+            if !line.is_empty() && !comment && !metadata {
+                if let Some((names, at)) = last_metadata.take() {
+                    let numbers = line
+                        .split(|&b| matches!(b, b',' | b';' | b'\t'))
+                        .all(|field| parse_number(unquote(field)).is_ok());
+                    if numbers && !names.is_empty() {
+                        break (names, at, None);
+                    }
+                }
+                break (line, self.next_line, Some(stop));
             }
             if end.is_none() {
                 if empty {
@@ -472,7 +535,6 @@ impl CsvStream {
             self.text.drain(..stop + 1);
             self.next_line += 1;
         };
-        let header_line = self.next_line;
         let at_header = |column: Option<usize>, message: String| {
             source.error_at(
                 Position::Text {
@@ -483,15 +545,15 @@ impl CsvStream {
             )
         };
         if self.options.delimiter.is_none() {
-            self.delimiter = detect_delimiter(trim_cr(&self.text[start..end]))
-                .map_err(|problem| at_header(None, problem))?;
+            self.delimiter =
+                detect_delimiter(&header).map_err(|problem| at_header(None, problem))?;
         }
         let mut csv = csv::ReaderBuilder::new()
             .has_headers(false)
             .delimiter(self.delimiter)
             .trim(csv::Trim::All)
             .flexible(true)
-            .from_reader(&self.text[start..end]);
+            .from_reader(&header[..]);
         let mut record = csv::ByteRecord::new();
         if !csv
             .read_byte_record(&mut record)
@@ -499,13 +561,23 @@ impl CsvStream {
         {
             return Err(source.invalid("the file is empty; expected a header row of column names"));
         }
-        for (index, field) in record.iter().enumerate() {
-            let name = std::str::from_utf8(field).map_err(|_| {
+        let count = record.len();
+        self.fields = count;
+        // An unnamed first column is an index (`DataFrame.to_csv()` writes one by default),
+        // an unnamed last one the empty field after a delimiter that ends every line.
+        self.index_column = count > 1 && record[0].is_empty();
+        self.trailing_delimiter =
+            count > 1 + usize::from(self.index_column) && record[count - 1].is_empty();
+        let named = usize::from(self.index_column)..count - usize::from(self.trailing_delimiter);
+        for index in named {
+            let field = &record[index];
+            let text = std::str::from_utf8(field).map_err(|_| {
                 at_header(Some(index), "column name is not valid UTF-8".to_string())
             })?;
-            if name.is_empty() {
+            if text.is_empty() {
                 return Err(at_header(Some(index), "empty column name".to_string()));
             }
+            let (name, unit) = split_unit(text);
             if let Some(first) = self.names.iter().position(|n| n == name) {
                 return Err(at_header(
                     Some(index),
@@ -513,16 +585,209 @@ impl CsvStream {
                 ));
             }
             self.names.push(name.to_string());
+            self.units.push(unit.to_string());
         }
-        let consumed = (end + 1).min(self.text.len());
-        self.text.drain(..consumed);
-        self.next_line += 1;
+        if self.index_column {
+            self.notes.push((
+                "index column".to_string(),
+                "the unnamed first column (row labels, as pandas writes them) is skipped"
+                    .to_string(),
+            ));
+        }
+        if self.trailing_delimiter {
+            self.notes.push((
+                "trailing delimiter".to_string(),
+                "every line ends with a delimiter: the empty last field is ignored".to_string(),
+            ));
+        }
+        if let Some(end) = end {
+            let consumed = (end + 1).min(self.text.len());
+            self.text.drain(..consumed);
+            self.next_line += 1;
+        } else {
+            self.notes.push((
+                "header".to_string(),
+                format!("the column names are the '#' line {header_line}"),
+            ));
+        }
         for _ in 1..self.options.header_rows {
             if !self.skip_line()? {
                 return Err(source.invalid("no data rows after the header"));
             }
         }
+        if self.options.header_rows == 1 {
+            self.units_row()?;
+        }
+        self.decimal_mark(header_line)?;
+        self.time = self.find_time();
+        if let Some((rate, from)) = &self.stated_rate {
+            self.notes
+                .push(("sample rate".to_string(), format!("{rate} Hz, from {from}")));
+        }
         Ok(())
+    }
+
+    /// Take a units row right under the header (`s,m/s2,m/s2,N`, as DIAdem, Dewesoft and
+    /// LabVIEW export it): a line of as many fields as the header, none of them a number
+    /// and at least one not empty. Its units replace those of the header.
+    fn units_row(&mut self) -> Result<()> {
+        let Some(end) = self.line_end(0)? else {
+            return Ok(());
+        };
+        let line = trim_cr(&self.text[..end]);
+        let fields: Vec<&[u8]> = line.split(|&b| b == self.delimiter).collect();
+        if fields.len() != self.fields
+            || fields.iter().all(|f| unquote(f).is_empty())
+            || fields.iter().any(|f| parse_number(unquote(f)).is_ok())
+        {
+            return Ok(());
+        }
+        let first = usize::from(self.index_column);
+        let units: Vec<String> = fields[first..first + self.names.len()]
+            .iter()
+            .map(|f| String::from_utf8_lossy(unquote(f)).into_owned())
+            .collect();
+        for (unit, given) in self.units.iter_mut().zip(units) {
+            if !given.is_empty() {
+                *unit = given;
+            }
+        }
+        self.notes.push((
+            "units row".to_string(),
+            format!("line {} gives the channels' units", self.next_line),
+        ));
+        self.text.drain(..end + 1);
+        self.next_line += 1;
+        Ok(())
+    }
+
+    /// Whether the comma is the decimal mark: in a file delimited by `;` (or tab), whose
+    /// first data line has commas in its numbers (`-0,0012`) and no points. A first line
+    /// with both is refused as ambiguous.
+    fn decimal_mark(&mut self, header_line: u64) -> Result<()> {
+        match self.options.decimal {
+            Some(b',') if self.delimiter == b',' => {
+                return Err(self.source.error(ErrorKind::Option(
+                    "a comma cannot be both the delimiter and the decimal mark".to_string(),
+                )))
+            }
+            Some(mark) => {
+                self.decimal_comma = mark == b',';
+                return Ok(());
+            }
+            None if self.delimiter == b',' => return Ok(()),
+            None => {}
+        }
+        let stop = self.line_end(0)?.unwrap_or(self.text.len());
+        let line = trim_cr(&self.text[..stop]);
+        let commas = line.contains(&b',');
+        if !commas {
+            return Ok(());
+        }
+        if line.contains(&b'.') {
+            return Err(self.source.error_at(
+                Position::Text {
+                    line: self.next_line,
+                    column: None,
+                },
+                ErrorKind::AmbiguousDecimal,
+            ));
+        }
+        self.decimal_comma = true;
+        self.notes.push((
+            "decimal mark".to_string(),
+            format!(
+                "a comma (the delimiter is {}; line {} has commas in its numbers)",
+                delimiter_name(self.delimiter),
+                self.next_line.max(header_line + 1)
+            ),
+        ));
+        Ok(())
+    }
+
+    /// The time column and the factor to seconds: a column named `time_s`, `time` or `t`
+    /// (in any case, in seconds if a unit is given), or `time_ms` / `t_ms` / `time` in ms.
+    fn find_time(&self) -> Option<(usize, f64)> {
+        let scale = |c: usize| -> Option<f64> {
+            let name = self.names[c].to_ascii_lowercase();
+            let unit = self.units[c].as_str();
+            match (name.as_str(), unit) {
+                ("time_s" | "time" | "t", "" | "s") => Some(1.0),
+                ("time" | "t", "ms") | ("time_ms" | "t_ms", "" | "ms") => Some(1e-3),
+                _ => None,
+            }
+        };
+        // The exact names first, in their order of preference; then any spelling.
+        let info = RecordInfo {
+            source: self.source.clone(),
+            names: self.names.clone(),
+            rows: 0,
+        };
+        if let Some(c) = info.time_column() {
+            return scale(c).map(|factor| (c, factor));
+        }
+        (0..self.names.len()).find_map(|c| scale(c).map(|factor| (c, factor)))
+    }
+
+    /// Note what a `#` line before the header says; take the rate from `# Sample rate:
+    /// 1000 Hz`, `# fs = 1000` (keys `sample rate`, `sampling rate`, `sample_rate`,
+    /// `samplerate`, `sampling frequency`, `fs`; the value in Hz, or with `Hz` or `kHz`).
+    fn metadata_line(&mut self, line: &[u8]) {
+        let text = String::from_utf8_lossy(&line[1..]);
+        let Some((key, value)) = text.split_once([':', '=']) else {
+            return;
+        };
+        let key = key.trim().to_ascii_lowercase();
+        let value = value.trim();
+        let known = [
+            "sample rate",
+            "sampling rate",
+            "sample_rate",
+            "samplerate",
+            "sampling frequency",
+            "sample rate (hz)",
+            "fs",
+        ];
+        if !known.contains(&key.as_str()) || self.stated_rate.is_some() {
+            return;
+        }
+        let lower = value.to_ascii_lowercase();
+        let (number, factor) = if let Some(n) = lower.strip_suffix("khz") {
+            (n, 1e3)
+        } else if let Some(n) = lower.strip_suffix("hz") {
+            (n, 1.0)
+        } else {
+            (lower.as_str(), 1.0)
+        };
+        if let Ok(rate) = number.trim().parse::<f64>() {
+            let rate = rate * factor;
+            if rate.is_finite() && rate > 0.0 {
+                self.stated_rate = Some((rate, format!("line {}", self.next_line)));
+            }
+        }
+    }
+
+    /// The column that gives the sampling times, if any (see [`find_time`](Self::find_time)).
+    pub fn time_column(&self) -> Option<usize> {
+        self.time.map(|(c, _)| c)
+    }
+
+    /// The rate a `#` line before the header gives (`# Sample rate: 1000 Hz`), and where;
+    /// only for a file without a time column (whose times then give the rate).
+    pub fn stated_rate(&self) -> Option<(f64, String)> {
+        self.stated_rate.clone().filter(|_| self.time.is_none())
+    }
+
+    /// Each column's unit as the file gives it (header `name [unit]` or a units row), or
+    /// empty.
+    pub fn units(&self) -> &[String] {
+        &self.units
+    }
+
+    /// What the reader made of the file's shape (an index column skipped, a units row, the
+    /// rate from a `#` line), as (what, how) pairs for `info`.
+    pub fn notes(&self) -> &[(String, String)] {
+        &self.notes
     }
 
     /// Parse the next batch of rows; `None` at the end of the input.
@@ -546,6 +811,13 @@ impl CsvStream {
             }
             return Ok(None);
         }
+        if self.decimal_comma {
+            for byte in &mut self.text[..complete] {
+                if *byte == b',' {
+                    *byte = b'.';
+                }
+            }
+        }
         let text = &self.text[..complete];
         // Cut the batch at line starts into a few stretches per thread.
         let wanted = 4 * rayon::current_num_threads().max(1);
@@ -564,9 +836,11 @@ impl CsvStream {
         }
         let stretches = bounds.len() - 1;
         let layout = Layout {
-            columns: self.names.len(),
+            columns: self.fields,
             delimiter: self.delimiter,
             comment: self.options.comment,
+            index_column: self.index_column,
+            trailing_delimiter: self.trailing_delimiter,
         };
         while self.pieces.len() < stretches {
             self.pieces.push(Piece::default());
@@ -583,6 +857,11 @@ impl CsvStream {
             }
             for l in &mut piece.lines {
                 *l += line;
+            }
+            if let Some((c, factor)) = self.time {
+                if factor != 1.0 {
+                    piece.columns[c].iter_mut().for_each(|t| *t *= factor);
+                }
             }
             line += piece.newlines;
             self.rows += piece.rows();
@@ -617,7 +896,7 @@ impl CsvStream {
                 Position::Text { line, column: None },
                 ErrorKind::Invalid(format!(
                     "{fields} fields, but the header has {} (ragged row{})",
-                    self.names.len(),
+                    self.fields,
                     if self.delimiter == b',' {
                         String::new()
                     } else {
@@ -625,13 +904,20 @@ impl CsvStream {
                     }
                 )),
             ),
-            RowError::Cell { column, problem } => self.source.error_at(
-                Position::Text {
-                    line,
-                    column: Some(ChannelRef::new(column, self.names[column].clone())),
-                },
-                ErrorKind::Invalid(problem),
-            ),
+            RowError::Cell { column, problem } => {
+                let name = match column.checked_sub(usize::from(self.index_column)) {
+                    Some(c) if c < self.names.len() => self.names[c].clone(),
+                    Some(_) => "(unnamed last)".to_string(),
+                    None => "(index)".to_string(),
+                };
+                self.source.error_at(
+                    Position::Text {
+                        line,
+                        column: Some(ChannelRef::new(column, name)),
+                    },
+                    ErrorKind::Invalid(problem),
+                )
+            }
         }
     }
 }
@@ -639,9 +925,47 @@ impl CsvStream {
 /// What the row parser needs to know of the file's layout.
 #[derive(Debug, Clone, Copy)]
 struct Layout {
+    /// Fields of a line, an index column and an empty last field included.
     columns: usize,
     delimiter: u8,
     comment: Option<u8>,
+    /// The first field is read but not handed out.
+    index_column: bool,
+    /// The last field is empty on every line (a line ends with the delimiter).
+    trailing_delimiter: bool,
+}
+
+impl Layout {
+    /// Numbers read per row (into the row-major buffer).
+    fn read(&self) -> usize {
+        self.columns - usize::from(self.trailing_delimiter)
+    }
+
+    /// Columns handed out.
+    fn kept(&self) -> usize {
+        self.read() - usize::from(self.index_column)
+    }
+}
+
+/// A header name and the unit it ends with: `x1 [m/s^2]` and `x2 (m/s^2)` are `x1` and
+/// `x2` in `m/s^2`; a name without a bracketed end has no unit.
+///
+/// ```text
+/// "Time [s]" → ("Time", "s"),  "force" → ("force", "")
+/// ```
+fn split_unit(text: &str) -> (&str, &str) {
+    for (open, close) in [('[', ']'), ('(', ')')] {
+        if let Some(inner) = text.strip_suffix(close) {
+            if let Some(at) = inner.rfind(open) {
+                let name = inner[..at].trim();
+                let unit = inner[at + 1..].trim();
+                if !name.is_empty() {
+                    return (name, unit);
+                }
+            }
+        }
+    }
+    (text, "")
 }
 
 fn trim_cr(line: &[u8]) -> &[u8] {
@@ -684,10 +1008,10 @@ fn parse_piece_with<const SIMD: bool>(
     layout: Layout,
     piece: &mut Piece,
 ) -> std::result::Result<(), (u64, RowError)> {
-    let Layout {
-        columns, delimiter, ..
-    } = layout;
-    piece.clear(columns);
+    let delimiter = layout.delimiter;
+    let columns = layout.read();
+    let first = usize::from(layout.index_column);
+    piece.clear(layout.kept());
     // Where every field ends, found first and all at once, so that the numbers can then be
     // read independently of one another (see [`fast_row`]). A stretch too long for `u32`
     // positions (a single line of gigabytes) takes the general path throughout.
@@ -714,7 +1038,11 @@ fn parse_piece_with<const SIMD: bool>(
     values.append(&mut piece.columns);
     if outcome.is_ok() {
         for (c, column) in values.iter_mut().enumerate() {
-            column.extend(row_major[..kept].chunks_exact(columns).map(|row| row[c]));
+            column.extend(
+                row_major[..kept]
+                    .chunks_exact(columns)
+                    .map(|row| row[first + c]),
+            );
         }
     }
     piece.columns = values;
@@ -770,6 +1098,8 @@ fn parse_rows<const SIMD: bool>(
         columns,
         delimiter,
         comment,
+        trailing_delimiter,
+        ..
     } = layout;
     let mut line = 0u64;
     let mut row_start = 0;
@@ -779,7 +1109,8 @@ fn parse_rows<const SIMD: bool>(
         let first = text[row_start];
         if first != b'\n' && first != b'\r' && Some(first) != comment {
             if let Some(ends) = marks.get(mark..mark + columns) {
-                if fast_row::<SIMD>(text, row_start, ends, delimiter, values.next()) {
+                let row = values.next();
+                if fast_row::<SIMD>(text, row_start, ends, delimiter, trailing_delimiter, row) {
                     values.keep();
                     lines.push(line);
                     line += 1;
@@ -809,6 +1140,17 @@ fn parse_rows<const SIMD: bool>(
                 match parse_number(unquote(field)) {
                     Ok(value) => *slot = value,
                     Err(problem) => return Err((line, RowError::Cell { column, problem })),
+                }
+            }
+            if trailing_delimiter {
+                let last = row.rsplit(|&b| b == delimiter).next().unwrap_or_default();
+                if !unquote(last).is_empty() {
+                    let problem = format!(
+                        "'{}' in the last column, which has no name and is empty on the other lines",
+                        String::from_utf8_lossy(unquote(last))
+                    );
+                    let column = columns - 1;
+                    return Err((line, RowError::Cell { column, problem }));
                 }
             }
             values.keep();
@@ -1028,11 +1370,13 @@ fn fast_row<const SIMD: bool>(
     start: usize,
     ends: &[u32],
     delimiter: u8,
+    trailing_delimiter: bool,
     row: &mut [f64],
 ) -> bool {
     let mut field_start = start;
     let last = ends.len() - 1;
-    for (c, &end) in ends.iter().enumerate() {
+    let numbers = ends.len() - usize::from(trailing_delimiter);
+    for (c, &end) in ends[..numbers].iter().enumerate() {
         let end = end as usize;
         let closes = match text.get(end) {
             Some(&b) if c < last => b == delimiter,
@@ -1064,6 +1408,13 @@ fn fast_row<const SIMD: bool>(
         };
         row[c] = value;
         field_start = end + 1;
+    }
+    if trailing_delimiter {
+        // The empty field after the line's last delimiter (`\r` of a `\r\n` line end).
+        let end = ends[last] as usize;
+        let closes = text.get(end).is_none_or(|&b| b == b'\n');
+        let empty = end == field_start || (end == field_start + 1 && text[field_start] == b'\r');
+        return closes && empty;
     }
     true
 }
@@ -1279,7 +1630,7 @@ fn parse_number(field: &[u8]) -> std::result::Result<f64, String> {
             "value '{text}' is not finite (NaN and Inf are not data)"
         )),
         Err(_) if text.contains(',') => Err(format!(
-            "cannot read '{text}' as a number (decimal commas are not read: use a point)"
+            "cannot read '{text}' as a number (a decimal comma, where the file's first data line has points)"
         )),
         Err(_) => Err(format!("cannot read '{text}' as a number")),
     }
@@ -1643,6 +1994,8 @@ mod tests {
             columns: 3,
             delimiter: b',',
             comment: Some(b'#'),
+            index_column: false,
+            trailing_delimiter: false,
         };
         let mut expected: Vec<Vec<u64>> = vec![Vec::new(); 3];
         let mut expected_lines = Vec::new();
