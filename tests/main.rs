@@ -9,6 +9,7 @@ mod docs;
 mod faults;
 mod formats;
 mod layout;
+mod output_directory;
 mod plot;
 mod reproduce;
 mod rig;

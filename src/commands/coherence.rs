@@ -118,8 +118,15 @@ pub enum OrderArg {
 /// Run `spectral coherence`.
 pub fn run(args: CoherenceArgs) -> Result<()> {
     // Refuse unwritable outputs before reading or computing anything.
-    let outputs = [&args.output_file, &args.json, &args.plot];
-    for path in outputs.iter().copied().flatten() {
+    match &args.output_file {
+        // With --outputs, -o is a directory receiving one file per output.
+        Some(path) if args.outputs.is_some() => {
+            crate::render::output::check_output_directory(path)?
+        }
+        Some(path) => crate::render::output::check_output_path(path)?,
+        None => {}
+    }
+    for path in [&args.json, &args.plot].into_iter().flatten() {
         crate::render::output::check_output_path(path)?;
     }
     if let Some(path) = &args.plot {

@@ -355,6 +355,20 @@ pub fn check_output_path(path: &Path) -> Result<()> {
     Ok(())
 }
 
+/// Refuse an output directory (one file per output goes into it) that exists but is not a
+/// directory, before any work is done. An existing directory is fine: the files written
+/// into it replace those of the same names, each atomically, and nothing else in it is
+/// touched; a missing one is made when the files are written.
+pub fn check_output_directory(path: &Path) -> Result<()> {
+    if path.exists() && !path.is_dir() {
+        bail!(
+            "{}: cannot write outputs: it is not a directory",
+            path.display()
+        );
+    }
+    Ok(())
+}
+
 /// Whether output to `path` ends up on this process's stdout: `-`, or a path such as
 /// `/dev/stdout` naming the same pipe, socket or regular file as stdout. The summary then
 /// goes to stderr. (A terminal or `/dev/null` on both is left as it is.)
