@@ -164,3 +164,318 @@ fn no_crate_has_an_import_cycle_between_its_files() {
     // The binary, the Python binding and every library crate: dozens of modules.
     assert!(checked > 40, "only {checked} modules found");
 }
+
+/// The module path of a file of `src`: `a/b.rs` and `a/b/mod.rs` are `a::b`, the crate root
+/// (`lib.rs`, `main.rs`) is empty.
+fn module_path(src: &Path, file: &Path) -> Vec<String> {
+    let relative = file.strip_prefix(src).unwrap().with_extension("");
+    let mut path: Vec<String> = relative
+        .components()
+        .map(|c| c.as_os_str().to_str().unwrap().to_string())
+        .collect();
+    if matches!(
+        path.last().map(String::as_str),
+        Some("mod" | "lib" | "main")
+    ) {
+        path.pop();
+    }
+    path
+}
+
+/// The paths that a `use` or an expression starting at `text` names, each cut where a
+/// `{…}` group begins (the group's items continue it): `a::{b, c::d}` is `a::b`, `a::c::d`.
+fn path_tree(text: &str) -> Vec<Vec<String>> {
+    let mut segments = Vec::new();
+    let mut rest = text;
+    loop {
+        let ident: String = rest
+            .chars()
+            .take_while(|c| c.is_alphanumeric() || *c == '_')
+            .collect();
+        if ident.is_empty() {
+            break;
+        }
+        segments.push(ident.clone());
+        rest = &rest[ident.len()..];
+        match rest.strip_prefix("::") {
+            Some(next) => rest = next.trim_start(),
+            None => return vec![segments],
+        }
+    }
+    let Some(group) = rest.strip_prefix('{') else {
+        return vec![segments];
+    };
+    let (mut depth, mut start, mut paths) = (0, 0, Vec::new());
+    for (at, c) in group.char_indices() {
+        match c {
+            '{' => depth += 1,
+            '}' | ',' if depth == 0 => {
+                for tail in path_tree(group[start..at].trim_start()) {
+                    paths.push([segments.clone(), tail].concat());
+                }
+                if c == '}' {
+                    break;
+                }
+                start = at + 1;
+            }
+            '}' => depth -= 1,
+            _ => {}
+        }
+    }
+    paths
+}
+
+/// The absolute module paths (from the crate root) that the code of module `at` names
+/// with `crate::…` or `super::…`.
+fn absolute_paths(code: &str, at: &[String]) -> Vec<Vec<String>> {
+    let mut found = Vec::new();
+    for (i, _) in code.match_indices("::") {
+        let before = &code[..i];
+        let word: String = before
+            .chars()
+            .rev()
+            .take_while(|c| c.is_alphanumeric() || *c == '_')
+            .collect::<Vec<_>>()
+            .into_iter()
+            .rev()
+            .collect();
+        let start = i - word.len();
+        let preceded = code[..start].chars().next_back();
+        if !matches!(word.as_str(), "crate" | "super")
+            || preceded.is_some_and(|c| c.is_alphanumeric() || c == '_' || c == ':')
+        {
+            continue;
+        }
+        for path in path_tree(&code[start..]) {
+            let supers = path.iter().take_while(|s| *s == "super").count();
+            let absolute = if path[0] == "crate" {
+                path[1..].to_vec()
+            } else if supers <= at.len() {
+                [&at[..at.len() - supers], &path[supers..]].concat()
+            } else {
+                continue;
+            };
+            found.push(absolute);
+        }
+    }
+    found
+}
+
+/// For the module directory `dir` of `src` (module path `within`): which of its files'
+/// modules (a child `x.rs` or `x/`, with everything under it) name which others. Its own
+/// `mod.rs` is left out: like a crate root, it may use all of them.
+fn directory_graph(src: &Path, within: &[String]) -> BTreeMap<String, BTreeSet<String>> {
+    let mut files = Vec::new();
+    sources(src, &mut files);
+    let mut uses: BTreeMap<String, BTreeSet<String>> = BTreeMap::new();
+    for file in &files {
+        let at = module_path(src, file);
+        if at.len() <= within.len() || at[..within.len()] != *within {
+            continue;
+        }
+        let child = at[within.len()].clone();
+        let text = std::fs::read_to_string(file).unwrap();
+        let targets = uses.entry(child.clone()).or_default();
+        for path in absolute_paths(&code(&text), &at) {
+            if path.len() > within.len() && path[..within.len()] == *within {
+                let other = &path[within.len()];
+                if *other != child {
+                    targets.insert(other.clone());
+                }
+            }
+        }
+    }
+    // Only names that are modules of the directory.
+    let modules: BTreeSet<String> = uses.keys().cloned().collect();
+    for targets in uses.values_mut() {
+        targets.retain(|t| modules.contains(t));
+    }
+    uses
+}
+
+#[test]
+fn the_directory_checker_resolves_super_and_grouped_paths() {
+    let at: Vec<String> = ["commands", "reproduce", "report", "intro"]
+        .map(String::from)
+        .into();
+    let code =
+        "use super::ReportInputs;\nuse crate::commands::reproduce::{paper, tables::{A, B}};\n\
+                let x = super::super::text::sci(1.0);";
+    let paths: Vec<String> = absolute_paths(code, &at)
+        .iter()
+        .map(|p| p.join("::"))
+        .collect();
+    assert_eq!(
+        paths,
+        [
+            "commands::reproduce::report::ReportInputs",
+            "commands::reproduce::paper",
+            "commands::reproduce::tables::A",
+            "commands::reproduce::tables::B",
+            "commands::reproduce::text::sci",
+        ]
+    );
+}
+
+/// Every directory of a module tree under `dir` (module path `within`), itself included.
+fn module_directories(dir: &Path, within: Vec<String>, found: &mut Vec<Vec<String>>) {
+    for entry in std::fs::read_dir(dir).unwrap() {
+        let path = entry.unwrap().path();
+        if path.is_dir() {
+            let name = path.file_name().unwrap().to_str().unwrap().to_string();
+            module_directories(&path, [within.clone(), vec![name]].concat(), found);
+        }
+    }
+    found.push(within);
+}
+
+#[test]
+fn no_module_directory_has_an_import_cycle_between_its_files() {
+    let src = root().join("src");
+    let mut directories = Vec::new();
+    module_directories(&src, Vec::new(), &mut directories);
+    let reproduce: Vec<String> = ["commands", "reproduce"].map(String::from).into();
+    assert!(directories.contains(&reproduce));
+    for within in directories {
+        let graph = directory_graph(&src, &within);
+        if within == reproduce {
+            // The study's files: the published values, the channels, the runs, the
+            // tables, … and the report, which reads most of them.
+            assert!(graph.len() >= 8, "{graph:?}");
+            assert!(graph["report"].contains("tables"), "{graph:?}");
+        }
+        if let Some(cycle) = find_cycle(&graph) {
+            panic!(
+                "src/{}: import cycle {}",
+                within.join("/"),
+                cycle.join(" → ")
+            );
+        }
+    }
+}
+
+/// The functions of `text` (its test module left out) as name and length in lines, from the
+/// `fn` line to the closing brace at the same indentation (the layout of `cargo fmt`).
+/// Declarations without a body are left out; a function on one line is 1 line long.
+fn function_lengths(text: &str) -> Vec<(String, usize)> {
+    let text = text.split("#[cfg(test)]").next().unwrap();
+    let lines: Vec<&str> = text.lines().collect();
+    let mut found = Vec::new();
+    for (i, line) in lines.iter().enumerate() {
+        let trimmed = line.trim_start();
+        let indent = &line[..line.len() - trimmed.len()];
+        let mut words = trimmed;
+        for prefix in [
+            "pub(crate) ",
+            "pub(super) ",
+            "pub ",
+            "const ",
+            "async ",
+            "unsafe ",
+        ] {
+            words = words.strip_prefix(prefix).unwrap_or(words);
+        }
+        let Some(signature) = words.strip_prefix("fn ") else {
+            continue;
+        };
+        let name: String = signature
+            .chars()
+            .take_while(|c| c.is_alphanumeric() || *c == '_')
+            .collect();
+        // The line that opens the body, or ends a declaration.
+        let Some(open) =
+            (i..lines.len()).find(|&k| lines[k].contains('{') || lines[k].ends_with(';'))
+        else {
+            continue;
+        };
+        if !lines[open].contains('{') {
+            continue;
+        }
+        if lines[open].trim_end().ends_with('}') {
+            found.push((name, open - i + 1));
+            continue;
+        }
+        let close = format!("{indent}}}");
+        if let Some(end) = (open..lines.len()).find(|&k| lines[k] == close) {
+            found.push((name, end - i + 1));
+        }
+    }
+    found
+}
+
+#[test]
+fn function_lengths_are_counted_from_fn_to_its_closing_brace() {
+    let text = "/// Doc.\npub fn a(\n    x: u8,\n) -> u8 {\n    x\n}\n\nimpl A {\n    fn b() {}\n    \
+                pub(super) fn c() {\n        if true {\n        }\n    }\n}\ntrait T {\n    fn d();\n}\n\
+                #[cfg(test)]\nmod tests {\n    fn e() {\n    }\n}\n";
+    let lengths = function_lengths(text);
+    let expected = [("a", 5), ("b", 1), ("c", 4)].map(|(n, l)| (n.to_string(), l));
+    assert_eq!(lengths, expected);
+}
+
+/// Lines of the longest function allowed in `src/commands/reproduce/` (the report's
+/// sections and the run's steps are functions of their own); and of the longest file.
+const REPRODUCE_FUNCTION_LINES: usize = 120;
+const REPRODUCE_FILE_LINES: usize = 800;
+
+/// The shape of the code outside the tests (the binary, the library crates, the Python
+/// binding): files over 800 lines and functions over 120 lines, printed (run with
+/// `--nocapture`); `src/commands/reproduce/` must have none of either.
+#[test]
+fn the_code_shape_is_reported_and_the_paper_study_has_no_long_function() {
+    let mut dirs = vec![root().join("src"), root().join("python/src")];
+    for entry in std::fs::read_dir(root().join("crates")).unwrap() {
+        dirs.push(entry.unwrap().path().join("src"));
+    }
+    let mut files = Vec::new();
+    for dir in dirs.iter().filter(|d| d.is_dir()) {
+        sources(dir, &mut files);
+    }
+    files.sort();
+    let reproduce = root().join("src/commands/reproduce");
+    let (mut long_files, mut long_functions) = (Vec::new(), Vec::new());
+    let (mut reproduce_files, mut reproduce_longest) = (0, (String::new(), 0));
+    for file in &files {
+        let text = std::fs::read_to_string(file).unwrap();
+        let shown = file.strip_prefix(root()).unwrap().display().to_string();
+        let lines = text.lines().count();
+        if lines > 800 {
+            long_files.push(format!("{shown}: {lines} lines"));
+        }
+        let in_reproduce = file.starts_with(&reproduce);
+        if in_reproduce {
+            reproduce_files += 1;
+            assert!(lines <= REPRODUCE_FILE_LINES, "{shown}: {lines} lines");
+        }
+        for (name, length) in function_lengths(&text) {
+            if length > 120 {
+                long_functions.push(format!("{shown}: {name}, {length} lines"));
+            }
+            if in_reproduce && length > reproduce_longest.1 {
+                reproduce_longest = (format!("{shown}: {name}"), length);
+            }
+        }
+    }
+    println!(
+        "{} source files; {} over 800 lines:\n  {}",
+        files.len(),
+        long_files.len(),
+        long_files.join("\n  ")
+    );
+    println!(
+        "{} functions over 120 lines:\n  {}",
+        long_functions.len(),
+        long_functions.join("\n  ")
+    );
+    println!(
+        "src/commands/reproduce: {reproduce_files} files, longest function {} ({} lines)",
+        reproduce_longest.0, reproduce_longest.1
+    );
+    assert!(reproduce_files >= 10, "{reproduce_files} files");
+    assert!(
+        reproduce_longest.1 <= REPRODUCE_FUNCTION_LINES,
+        "{}: {} lines",
+        reproduce_longest.0,
+        reproduce_longest.1
+    );
+}
