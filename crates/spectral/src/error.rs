@@ -191,4 +191,16 @@ pub enum SpectralError {
     /// A saved Welch state that is truncated, corrupt or inconsistent.
     #[error("invalid Welch state: {0}")]
     InvalidState(String),
+    /// An FRF estimate with no output.
+    #[error("at least one output is needed")]
+    NoOutputs,
+    /// A multiple-input H2 with fewer outputs than inputs (the output/input matrix has no
+    /// left inverse).
+    #[error("H2 with {inputs} inputs needs at least {inputs} outputs, got {outputs}")]
+    TooFewOutputs {
+        /// Number of inputs.
+        inputs: usize,
+        /// Number of outputs.
+        outputs: usize,
+    },
 }

@@ -69,6 +69,7 @@
 mod cpu;
 pub mod eigen;
 mod error;
+pub mod frf;
 mod miso;
 pub mod order;
 mod principal;
@@ -82,6 +83,7 @@ pub mod window;
 
 pub use cpu::simd_level;
 pub use error::SpectralError;
+pub use frf::{Estimator, Frf, FrfWarnings};
 pub use miso::{Miso, MisoWarnings, DEGENERATE_RELATIVE};
 pub use ndarray;
 pub use num_complex::Complex64;
