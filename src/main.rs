@@ -15,7 +15,7 @@ mod commands;
 mod flags;
 mod render;
 
-use commands::{bench, coherence, docs, info, reproduce, simulate, spectra, state};
+use commands::{bench, coherence, docs, frf, info, reproduce, simulate, spectra, state};
 use render::sink;
 
 /// Which of several correlated excitations drives a response, and at which frequency.
@@ -30,6 +30,9 @@ struct Cli {
 enum Command {
     /// Ordinary, partial and multiple coherence of an output with ordered inputs (MISO).
     Coherence(Box<coherence::CoherenceArgs>),
+    /// Frequency response functions H1, H2 or Hv of inputs to outputs, with random errors (CSV
+    /// or UFF 58).
+    Frf(Box<frf::FrfArgs>),
     /// Simulate the FAP 1314 powertrain on four mounts and write its excitations and heat flux.
     Simulate(simulate::SimulateArgs),
     /// Welch auto and cross spectra of chosen columns (scipy.signal.welch / csd), as CSV.
@@ -75,6 +78,7 @@ fn main() {
     };
     let result = match cli.command {
         Command::Coherence(args) => coherence::run(*args),
+        Command::Frf(args) => frf::run(*args),
         Command::Simulate(args) => simulate::run(args),
         Command::Spectra(args) => spectra::run(*args),
         Command::Reproduce(args) => reproduce::run(*args),

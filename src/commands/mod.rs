@@ -3,6 +3,7 @@
 pub mod bench;
 pub mod coherence;
 pub mod docs;
+pub mod frf;
 pub mod info;
 pub mod reproduce;
 pub mod simulate;

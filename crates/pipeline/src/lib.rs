@@ -460,3 +460,64 @@ fn select_and_stream(
         streamed,
     })
 }
+
+/// An FRF estimate of a record, with the names of its channels.
+pub struct FrfRecord {
+    /// Source, names and the number of rows read.
+    pub record: RecordInfo,
+    /// The names of the inputs, in the order given.
+    pub input_names: Vec<String>,
+    /// The names of the outputs, in the order given.
+    pub output_names: Vec<String>,
+    /// The estimate (its channel indices are positions in the streamed matrix: the inputs,
+    /// then the outputs).
+    pub frf: miso_spectral::Frf,
+    /// What the reader wants the user to know.
+    pub warnings: Vec<String>,
+}
+
+/// [`stream_coherence`] of `inputs` and `outputs`, then [`miso_spectral::Frf::estimate`]
+/// by `estimator` with `|H|` bounds at `level`, from the one spectral matrix of the pass.
+pub fn stream_frf(
+    record: &mut dyn RecordSource,
+    inputs: &[String],
+    outputs: &[String],
+    config: &WelchConfig,
+    fs: Option<f64>,
+    estimator: miso_spectral::Estimator,
+    level: f64,
+) -> Result<FrfRecord> {
+    if !(level > 0.0 && level < 1.0) {
+        return Err(PipelineError::Plan(SpectralError::Probability {
+            what: "confidence level",
+            value: level,
+        }));
+    }
+    let (q, r) = (inputs.len(), outputs.len());
+    if estimator == miso_spectral::Estimator::H2 && q > 1 && r < q {
+        return Err(PipelineError::Plan(SpectralError::TooFewOutputs {
+            inputs: q,
+            outputs: r,
+        }));
+    }
+    let selected = stream_coherence(record, Some(inputs), Some(outputs), config, fs)?;
+    let source = selected.streamed.record.source.to_string();
+    let matrix = selected
+        .streamed
+        .accumulator
+        .finish()
+        .map_err(|error| PipelineError::spectral(&source, error))?;
+    let positions: Vec<usize> = (0..q + r).collect();
+    let frf =
+        miso_spectral::Frf::estimate(&matrix, &positions[..q], &positions[q..], estimator, level)
+            .map_err(|error| PipelineError::spectral(&source, error))?;
+    let mut names = selected.names;
+    let output_names = names.split_off(q);
+    Ok(FrfRecord {
+        record: selected.streamed.record,
+        input_names: names,
+        output_names,
+        frf,
+        warnings: selected.streamed.warnings,
+    })
+}
