@@ -6,6 +6,7 @@ import numpy as np
 import pandas as pd
 import pytest
 import scipy.signal
+import scipy.stats
 
 from conftest import read_csv
 
@@ -133,3 +134,30 @@ def test_bad_requests_are_one_line_errors(cli, data_file):
     message = cli.error("frf", path, "--inputs", "x1", "--outputs", "y1", "--level", "1.5",
                         "-o", cli.tmp_path / "out.csv")
     assert "1.5" in message
+
+
+@pytest.mark.parametrize("binary", [False, True], ids=["58", "58b"])
+def test_pyuff_reads_the_uff_written(cli, data_file, binary):
+    import pyuff
+    path, _ = data_file
+    args = ["--inputs", "x1,x2", "--outputs", "y1,y2", "--nperseg", NPERSEG]
+    out = cli.tmp_path / "frf.uff"
+    extra = ["--uff-binary"] if binary else []
+    run = cli.run("frf", path, *args, "--with-coherence", "--nodes", "x1=11:+X,y2=22:-3", *extra, "-o", out)
+    assert run.returncode == 0, run.stderr
+    table = run_frf(cli, path, "--inputs", "x1,x2", "--outputs", "y1,y2")
+    sets = pyuff.UFF(str(out)).read_sets()
+    assert [s["type"] for s in sets] == [58] * 6
+    frfs, coherences = sets[:4], sets[4:]
+    pairs = [(y, x) for y in ["y1", "y2"] for x in ["x1", "x2"]]
+    node = {"x1": (11, 1), "x2": (2, 0), "y1": (3, 0), "y2": (22, -3)}
+    # 58 writes 13 significant digits; 58b the doubles.
+    rtol = 0 if binary else 5e-13
+    for s, (y, x) in zip(frfs, pairs):
+        assert s["func_type"] == 4 and s["id1"].strip() == f"{y}/{x}"
+        assert (s["rsp_node"], s["rsp_dir"]) == node[y] and (s["ref_node"], s["ref_dir"]) == node[x]
+        np.testing.assert_allclose(s["x"], table["frequency_hz"], rtol=1e-5)
+        np.testing.assert_allclose(s["data"], h_of(table, y, x), rtol=rtol, atol=1e-300)
+    for s, y in zip(coherences, ["y1", "y2"]):
+        assert s["func_type"] == 6
+        np.testing.assert_allclose(np.real(s["data"]), table[f"coherence_{y}"], rtol=rtol)

@@ -5,9 +5,10 @@
 use crate::flags::input::{self, InputOptions};
 use crate::flags::welch::WelchOptions;
 use crate::render::output::{push_float, write_atomically};
-use anyhow::Result;
+use anyhow::{bail, Result};
 use clap::{Args, ValueEnum};
 use miso_pipeline::FrfRecord;
+use miso_records::uff::write::{write_function, Dof, Function, Ordinates};
 use miso_spectral::Estimator;
 use std::io::Write;
 use std::path::{Path, PathBuf};
@@ -83,10 +84,63 @@ pub struct FrfArgs {
     /// (- for CSV on stdout).
     #[arg(short = 'o', long = "output-file", value_name = "OUT.csv|OUT.uff")]
     pub output_file: PathBuf,
+
+    /// UFF output: binary 58b datasets (exact doubles) instead of ASCII 58.
+    #[arg(long)]
+    pub uff_binary: bool,
+
+    /// UFF output: also one coherence dataset (function type 6) per output.
+    #[arg(long)]
+    pub with_coherence: bool,
+
+    /// UFF output: node and direction of channels, NAME=NODE:DIR (DIR an integer -6..6 or
+    /// X, Y, Z, RX, RY, RZ with an optional sign) [default: the inputs, then the outputs,
+    /// numbered 1, 2, ... in the order given, direction 0 (scalar)].
+    #[arg(long, value_delimiter = ',', value_name = "NAME=NODE:DIR,...")]
+    pub nodes: Vec<String>,
+}
+
+/// A `--nodes` entry: `NAME=NODE:DIR`.
+fn parse_node(text: &str) -> Result<(String, Dof)> {
+    let bad = || anyhow::anyhow!("--nodes: '{text}' is not NAME=NODE:DIR (e.g. acc_1=12:+Z)");
+    let (name, rest) = text.rsplit_once('=').ok_or_else(bad)?;
+    let (node, direction) = rest.split_once(':').ok_or_else(bad)?;
+    let node: i64 = node.trim().parse().map_err(|_| bad())?;
+    let direction = direction.trim();
+    let direction: i32 = match direction.parse::<i32>() {
+        Ok(value) if (-6..=6).contains(&value) => value,
+        Ok(_) => return Err(bad()),
+        Err(_) => {
+            let (sign, axis) = match direction.as_bytes().first() {
+                Some(b'-') => (-1, &direction[1..]),
+                Some(b'+') => (1, &direction[1..]),
+                _ => (1, direction),
+            };
+            let code = match axis.to_ascii_uppercase().as_str() {
+                "X" => 1,
+                "Y" => 2,
+                "Z" => 3,
+                "RX" => 4,
+                "RY" => 5,
+                "RZ" => 6,
+                _ => return Err(bad()),
+            };
+            sign * code
+        }
+    };
+    Ok((name.trim().to_string(), Dof { node, direction }))
 }
 
 /// Run `spectral frf`.
 pub fn run(args: FrfArgs) -> Result<()> {
+    let uff = is_uff(&args.output_file);
+    if !uff && (args.uff_binary || args.with_coherence || !args.nodes.is_empty()) {
+        bail!("--uff-binary, --with-coherence and --nodes apply to UFF output: give -o FILE.uff");
+    }
+    let mut nodes = Vec::with_capacity(args.nodes.len());
+    for text in &args.nodes {
+        nodes.push(parse_node(text)?);
+    }
     crate::render::output::check_output_path(&args.output_file)?;
     crate::render::output::check_distinct(&[("input", &args.file)], &[("-o", &args.output_file)])?;
     let config = args.welch.config()?;
@@ -102,8 +156,25 @@ pub fn run(args: FrfArgs) -> Result<()> {
     )
     .map_err(crate::pipeline_error)?;
     drop(record);
+    for (name, _) in &nodes {
+        let known = estimate.input_names.iter().chain(&estimate.output_names);
+        if !known.clone().any(|n| n == name) {
+            bail!("--nodes: '{name}' is not among the inputs and outputs");
+        }
+    }
+    let units = units_of(&args)?;
     let path = &args.output_file;
-    write_atomically(path, |out| write_csv(&estimate, out))?;
+    if uff {
+        let options = UffOptions {
+            binary: args.uff_binary,
+            with_coherence: args.with_coherence,
+            nodes,
+            units,
+        };
+        write_atomically(path, |out| write_uff(&estimate, &options, out))?;
+    } else {
+        write_atomically(path, |out| write_csv(&estimate, out))?;
+    }
     let to_stdout = crate::render::output::is_stdout(path);
     crate::render::sink::summary(to_stdout, &summary(&estimate))
 }
@@ -219,4 +290,137 @@ fn summary(estimate: &FrfRecord) -> String {
         text.push_str(&format!("warning: {warning}\n"));
     }
     text
+}
+
+/// The units the recording states for its channels, by name (rig formats only: CSV, WAV
+/// and raw files have none).
+fn units_of(args: &FrfArgs) -> Result<Vec<(String, String)>> {
+    let options = args.input.open_options(args.welch.fs);
+    if !options.format_of(&args.file)?.is_rig() {
+        return Ok(Vec::new());
+    }
+    let info = miso_records::describe(&args.file, &options)?;
+    Ok(info
+        .channels
+        .into_iter()
+        .map(|c| (c.name, c.unit))
+        .collect())
+}
+
+/// How the UFF is written.
+pub struct UffOptions {
+    /// 58b instead of 58.
+    pub binary: bool,
+    /// A coherence dataset per output.
+    pub with_coherence: bool,
+    /// Node and direction by channel name.
+    pub nodes: Vec<(String, Dof)>,
+    /// Unit by channel name.
+    pub units: Vec<(String, String)>,
+}
+
+/// One dataset 58 per (output, input), function type 4, then (with coherence) one of type
+/// 6 per output.
+pub fn write_uff(estimate: &FrfRecord, options: &UffOptions, out: &mut dyn Write) -> Result<()> {
+    let frf = &estimate.frf;
+    let names: Vec<&String> = estimate
+        .input_names
+        .iter()
+        .chain(&estimate.output_names)
+        .collect();
+    let dof = |name: &str| {
+        options
+            .nodes
+            .iter()
+            .find(|(n, _)| n == name)
+            .map(|(_, dof)| *dof)
+            .unwrap_or_else(|| Dof {
+                node: names.iter().position(|n| *n == name).unwrap_or(0) as i64 + 1,
+                direction: 0,
+            })
+    };
+    let unit = |name: &str| {
+        options
+            .units
+            .iter()
+            .find(|(n, _)| n == name)
+            .map(|(_, u)| u.clone())
+            .unwrap_or_default()
+    };
+    let df = frf.frequencies.get(1).copied().unwrap_or(0.0) - frf.frequencies[0];
+    let estimator = frf.estimator.name().to_uppercase();
+    let details = format!(
+        "{estimator}  n_s {}  n_d {:.2}",
+        frf.segments, frf.equivalent_averages
+    );
+    let source = estimate.record.source.to_string();
+    let mut id = 0;
+    for (j, y) in estimate.output_names.iter().enumerate() {
+        for (i, x) in estimate.input_names.iter().enumerate() {
+            let values: Vec<[f64; 2]> = frf.h[j][i].iter().map(|h| [h.re, h.im]).collect();
+            let (yu, xu) = (unit(y), unit(x));
+            let ratio = match (yu.is_empty(), xu.is_empty()) {
+                (false, false) => format!("{yu}/{xu}"),
+                _ => String::new(),
+            };
+            id += 1;
+            let function = Function {
+                function_type: 4,
+                id_lines: [
+                    format!("{y}/{x}"),
+                    format!("Response: {y}  Reference: {x}"),
+                    details.clone(),
+                    source.clone(),
+                    ratio,
+                ],
+                response: dof(y),
+                reference: dof(x),
+                abscissa_min: frf.frequencies[0],
+                abscissa_increment: df,
+                ordinates: Ordinates::Complex(&values),
+                numerator: (y.clone(), yu),
+                denominator: (x.clone(), xu),
+            };
+            write_function(out, &function, id, options.binary)?;
+        }
+    }
+    if options.with_coherence {
+        for (j, y) in estimate.output_names.iter().enumerate() {
+            id += 1;
+            let kind = if frf.inputs() == 1 {
+                "ordinary"
+            } else {
+                "multiple"
+            };
+            let reference = match estimate.input_names.as_slice() {
+                [x] => dof(x),
+                _ => Dof {
+                    node: 0,
+                    direction: 0,
+                },
+            };
+            let function = Function {
+                function_type: 6,
+                id_lines: [
+                    format!("coherence_{y}"),
+                    format!(
+                        "Response: {y}  Reference: {}  ({kind} coherence)",
+                        estimate.input_names.join(" ")
+                    ),
+                    details.clone(),
+                    source.clone(),
+                    String::new(),
+                ],
+                response: dof(y),
+                reference,
+                abscissa_min: frf.frequencies[0],
+                abscissa_increment: df,
+                ordinates: Ordinates::Real(&frf.coherence[j]),
+                numerator: ("Coherence".into(), String::new()),
+                denominator: (String::new(), String::new()),
+            };
+            write_function(out, &function, id, options.binary)?;
+        }
+    }
+    Ok(())
 }
