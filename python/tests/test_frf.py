@@ -161,3 +161,20 @@ def test_pyuff_reads_the_uff_written(cli, data_file, binary):
     for s, y in zip(coherences, ["y1", "y2"]):
         assert s["func_type"] == 6
         np.testing.assert_allclose(np.real(s["data"]), table[f"coherence_{y}"], rtol=rtol)
+
+
+def test_spectral_info_lists_the_frfs_and_coherences(cli, data_file):
+    import json
+
+    path, _ = data_file
+    out = cli.tmp_path / "frf.unv"
+    run = cli.run("frf", path, "--inputs", "x1", "--outputs", "y1,y2", "--nperseg", NPERSEG,
+                  "--with-coherence", "-o", out)
+    assert run.returncode == 0, run.stderr
+    run = cli.run("info", out, "--json")
+    assert run.returncode == 0, run.stderr
+    functions = json.loads(run.stdout)["functions"]
+    assert [f["name"] for f in functions] == ["y1/x1", "y2/x1", "coherence_y1", "coherence_y2"]
+    assert [f["function_type"] for f in functions] == [4, 4, 6, 6]
+    assert all(f["values"] == NPERSEG // 2 + 1 for f in functions)
+    assert functions[0]["abscissa_increment_hz"] == FS / NPERSEG

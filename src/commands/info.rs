@@ -4,6 +4,7 @@ use crate::flags::input::InputOptions;
 use crate::render::output::write_atomically;
 use anyhow::Result;
 use clap::Args;
+use miso_records::uff::functions::{read_functions, FunctionDataset, Values};
 use miso_records::FileInfo;
 use std::io::Write;
 use std::path::PathBuf;
@@ -34,13 +35,109 @@ pub fn run(args: InfoArgs) -> Result<()> {
             anyhow::bail!("--fs must be a positive number of Hz, got {fs}");
         }
     }
-    let info = miso_records::describe(&args.file, &args.input.open_options(args.fs))?;
+    let options = args.input.open_options(args.fs);
+    // A universal file's FRFs, coherences and spectra are listed besides its channels.
+    let functions = if options.format_of(&args.file)? == miso_records::Format::Uff {
+        read_functions(&args.file)?
+    } else {
+        Vec::new()
+    };
+    let info = match miso_records::describe(&args.file, &options) {
+        Ok(info) => info,
+        Err(error)
+            if !functions.is_empty()
+                && matches!(error.kind, miso_records::ErrorKind::Unsupported(_)) =>
+        {
+            FileInfo {
+                path: args.file.clone(),
+                format: "UFF 58".into(),
+                channels: Vec::new(),
+                metadata: Vec::new(),
+            }
+        }
+        Err(error) => return Err(error.into()),
+    };
     let stdout = std::path::Path::new("-");
     if args.json {
-        write_atomically(stdout, |out| Ok(write_json(&info, out)?))
+        write_atomically(stdout, |out| Ok(write_json(&info, &functions, out)?))
     } else {
-        write_atomically(stdout, |out| Ok(write_table(&info, out)?))
+        write_atomically(stdout, |out| {
+            write_table(&info, out)?;
+            Ok(write_functions(&functions, out)?)
+        })
     }
+}
+
+/// `node:direction`.
+fn dof(node: i64, direction: i64) -> String {
+    format!("{node}:{direction}")
+}
+
+/// The table of a universal file's datasets 58 that are no time responses.
+fn write_functions(functions: &[FunctionDataset], out: &mut dyn Write) -> std::io::Result<()> {
+    if functions.is_empty() {
+        return Ok(());
+    }
+    writeln!(
+        out,
+        "functions (dataset 58, not time responses): {}",
+        functions.len()
+    )?;
+    let header = [
+        "name",
+        "type",
+        "response",
+        "reference",
+        "values",
+        "ordinate",
+        "start_hz",
+        "step_hz",
+        "unit",
+    ];
+    let rows: Vec<[String; 9]> = functions
+        .iter()
+        .map(|f| {
+            let unit = match (f.numerator_unit.as_str(), f.denominator_unit.as_str()) {
+                ("", "") => "-".to_string(),
+                (n, "") => n.to_string(),
+                (n, d) => format!("{}/{d}", if n.is_empty() { "1" } else { n }),
+            };
+            [
+                f.id_lines[0].clone(),
+                format!("{} {}", f.function_type, f.function_name()),
+                dof(f.response_node, f.response_direction),
+                dof(f.reference_node, f.reference_direction),
+                f.values.len().to_string(),
+                match f.values {
+                    Values::Real(_) => "real".into(),
+                    Values::Complex(_) => "complex".into(),
+                },
+                f.abscissa_min.to_string(),
+                f.abscissa_increment.to_string(),
+                unit,
+            ]
+        })
+        .collect();
+    let mut widths = header.map(str::len);
+    for row in &rows {
+        for (width, cell) in widths.iter_mut().zip(row) {
+            *width = (*width).max(cell.chars().count());
+        }
+    }
+    let line = |out: &mut dyn Write, cells: &[&str]| -> std::io::Result<()> {
+        let padded: Vec<String> = cells
+            .iter()
+            .zip(widths)
+            .map(|(cell, width)| format!("{cell:<width$}"))
+            .collect();
+        writeln!(out, "  {}", padded.join("  ").trim_end())
+    };
+    line(out, &header)?;
+    for row in &rows {
+        let cells: Vec<&str> = row.iter().map(String::as_str).collect();
+        line(out, &cells)?;
+    }
+    Ok(())
 }
 
 /// A rate, a count, or "-" where unknown.
@@ -109,7 +206,11 @@ fn write_table(info: &FileInfo, out: &mut dyn Write) -> std::io::Result<()> {
 }
 
 /// The same as JSON: `file`, `format`, `channels` (objects), `metadata` (pairs in order).
-fn write_json(info: &FileInfo, out: &mut dyn Write) -> std::io::Result<()> {
+fn write_json(
+    info: &FileInfo,
+    functions: &[FunctionDataset],
+    out: &mut dyn Write,
+) -> std::io::Result<()> {
     let channels: Vec<serde_json::Value> = info
         .channels
         .iter()
@@ -129,12 +230,36 @@ fn write_json(info: &FileInfo, out: &mut dyn Write) -> std::io::Result<()> {
         .iter()
         .map(|(k, v)| serde_json::json!([k, v]))
         .collect();
-    let value = serde_json::json!({
+    let mut value = serde_json::json!({
         "file": miso_records::error::file_label(&info.path),
         "format": info.format,
         "channels": channels,
         "metadata": metadata,
     });
+    if !functions.is_empty() {
+        let functions: Vec<serde_json::Value> = functions
+            .iter()
+            .map(|f| {
+                serde_json::json!({
+                    "name": f.id_lines[0],
+                    "id_lines": f.id_lines,
+                    "function_type": f.function_type,
+                    "function": f.function_name(),
+                    "response_node": f.response_node,
+                    "response_direction": f.response_direction,
+                    "reference_node": f.reference_node,
+                    "reference_direction": f.reference_direction,
+                    "values": f.values.len(),
+                    "complex": matches!(f.values, Values::Complex(_)),
+                    "abscissa_min_hz": f.abscissa_min,
+                    "abscissa_increment_hz": f.abscissa_increment,
+                    "numerator_unit": f.numerator_unit,
+                    "denominator_unit": f.denominator_unit,
+                })
+            })
+            .collect();
+        value["functions"] = serde_json::Value::Array(functions);
+    }
     serde_json::to_writer_pretty(&mut *out, &value)?;
     writeln!(out)
 }

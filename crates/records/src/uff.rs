@@ -64,6 +64,7 @@
 //! channel in turn, up to [`BLOCK_VALUES`] values (text: whole lines, so a block may hold up
 //! to a line more) from that channel's own position in the file.
 
+pub mod functions;
 pub mod write;
 
 use crate::error::{ChannelRef, ErrorKind, Position, ReadError, Result};
