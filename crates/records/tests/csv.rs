@@ -250,7 +250,19 @@ fn semicolons_with_decimal_commas() {
     assert!(text.contains("-0,0"));
     let (_dir, path) = file("european.csv", &text);
     assert_eq!(read(&path), expected);
-    assert!(note(&path, "decimal mark").is_some());
+    // A first data line of decimal commas only is data, not a units row.
+    let no_time: String = text
+        .lines()
+        .enumerate()
+        .filter(|&(n, _)| n != 1)
+        .map(|(_, line)| line.split_once(';').unwrap().1.to_string() + "\n")
+        .collect();
+    let (_no_time_dir, no_time_path) = file("european_no_time.csv", &no_time);
+    let got = read(&no_time_path);
+    for (column, reference) in got.columns.iter().zip(&expected.columns[1..]) {
+        assert_eq!(column[..], reference[1..]);
+    }
+    assert!(note(&no_time_path, "units row").is_none());
     // Told, with `decimal` given; the same.
     let told = OpenOptions {
         decimal: Some(b','),

@@ -636,9 +636,18 @@ impl CsvStream {
         };
         let line = trim_cr(&self.text[..end]);
         let fields: Vec<&[u8]> = line.split(|&b| b == self.delimiter).collect();
+        // A number with either decimal mark (the mark is told after this line).
+        let number = |field: &[u8]| {
+            let field = unquote(field);
+            let pointed: Vec<u8> = field
+                .iter()
+                .map(|&b| if b == b',' { b'.' } else { b })
+                .collect();
+            parse_number(field).is_ok() || parse_number(&pointed).is_ok()
+        };
         if fields.len() != self.fields
             || fields.iter().all(|f| unquote(f).is_empty())
-            || fields.iter().any(|f| parse_number(unquote(f)).is_ok())
+            || fields.iter().any(|f| number(f))
         {
             return Ok(());
         }
@@ -706,14 +715,15 @@ impl CsvStream {
     }
 
     /// The time column and the factor to seconds: a column named `time_s`, `time` or `t`
-    /// (in any case, in seconds if a unit is given), or `time_ms` / `t_ms` / `time` in ms.
+    /// (in any case; `time` and `t` in `s` or without a unit), or `time_ms`, `t_ms`, or
+    /// `time` / `t` in `ms`.
     fn find_time(&self) -> Option<(usize, f64)> {
         let scale = |c: usize| -> Option<f64> {
             let name = self.names[c].to_ascii_lowercase();
             let unit = self.units[c].as_str();
             match (name.as_str(), unit) {
-                ("time_s" | "time" | "t", "" | "s") => Some(1.0),
-                ("time" | "t", "ms") | ("time_ms" | "t_ms", "" | "ms") => Some(1e-3),
+                ("time_s" | "t_s", _) | ("time" | "t", "" | "s" | "sec") => Some(1.0),
+                ("time_ms" | "t_ms", _) | ("time" | "t", "ms") => Some(1e-3),
                 _ => None,
             }
         };
