@@ -235,7 +235,7 @@ fn metadata_block_is_skipped_and_its_rate_used() {
     assert_eq!(read(&path), expected);
     // numpy.savetxt(header=…) writes the names as the last `#` line.
     let mut text = format!("# time_s,{}\n", NAMES.join(","));
-    text.push_str(&clean().split_once('\n').unwrap().1.to_string());
+    text.push_str(clean().split_once('\n').unwrap().1);
     let (_dir, path) = file("savetxt.csv", &text);
     assert_eq!(read(&path), expected);
 }
