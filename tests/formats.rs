@@ -893,3 +893,31 @@ fn a_read_only_output_is_refused_and_the_existing_file_kept() {
     }
     std::fs::set_permissions(&locked, std::fs::Permissions::from_mode(0o755)).unwrap();
 }
+
+#[test]
+fn wav_info_reads_the_header_only_and_names_the_sample_type() {
+    let dir = tempfile::tempdir().unwrap();
+    let mut channels = samples();
+    // A NaN the analysis refuses: `info` does not decode the samples, so it never sees it.
+    channels[1][1203] = f64::NAN;
+    write_float_wav(&dir.path().join("nan.wav"), &channels);
+    let out = spectral(&["info", "nan.wav", "--json"], dir.path());
+    assert!(out.status.success(), "{}", stderr(&out));
+    let info: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    let listed = info["channels"].as_array().unwrap();
+    assert_eq!(listed.len(), 3);
+    for channel in listed {
+        assert_eq!(channel["data_type"], "f32");
+        assert_eq!(channel["samples"], FRAMES as u64);
+        assert_eq!(channel["sample_rate_hz"], f64::from(RATE));
+    }
+    let out = spectral(&["spectra", "nan.wav", "-o", "s.csv"], dir.path());
+    assert_refusal("NaN WAV", &out, &["nan.wav", "sample 1203", "not finite"]);
+    // 64-bit float WAV as scipy.io.wavfile.write writes float64 arrays.
+    let scipy = crate::common::data("rig/wav/scipy_f64.wav");
+    let out = spectral(&["info", scipy.to_str().unwrap()], dir.path());
+    assert!(out.status.success(), "{}", stderr(&out));
+    let text = String::from_utf8(out.stdout).unwrap();
+    assert!(text.contains("WAV, 3 channels"), "{text}");
+    assert_eq!(text.matches(" f64\n").count(), 3, "{text}");
+}

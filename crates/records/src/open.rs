@@ -58,9 +58,9 @@ pub fn open(path: &Path, options: &OpenOptions) -> Result<Box<dyn RecordSource>>
 /// What `path` holds, without analysing it: every channel with group, name, unit, rate,
 /// sample count and type, and the file's own metadata.
 ///
-/// The rig formats tell this from their metadata. CSV, WAV and raw files are read through
-/// once (in constant memory) to count the rows; a CSV's rate comes from its time column,
-/// checked as [`UniformTime`](crate::UniformTime) does.
+/// The rig formats tell this from their metadata, a WAV file from its header. CSV and raw
+/// files are read through once (in constant memory) to count the rows; a CSV's rate comes
+/// from its time column, checked as [`UniformTime`](crate::UniformTime) does.
 pub fn describe(path: &Path, options: &OpenOptions) -> Result<crate::FileInfo> {
     let format = options.format_of(path)?;
     options.check_applicable(path, format)?;
@@ -68,6 +68,31 @@ pub fn describe(path: &Path, options: &OpenOptions) -> Result<crate::FileInfo> {
         return Ok(crate::rig::open_recording(path, format, &options.read)?
             .info()
             .clone());
+    }
+    if format == Format::Wav {
+        // The header says everything: the samples are not read.
+        let wav = crate::wav::WavStream::open(path, options)?;
+        let info = RecordSource::info(&wav);
+        let rate = Some(f64::from(wav.rate_hz()));
+        let data_type = wav.sample_type().name();
+        let channels = info
+            .names
+            .iter()
+            .map(|name| crate::ChannelInfo {
+                group: String::new(),
+                name: name.clone(),
+                unit: String::new(),
+                sample_rate_hz: rate,
+                samples: Some(wav.declared_frames()),
+                data_type: data_type.clone(),
+            })
+            .collect();
+        return Ok(crate::FileInfo {
+            path: path.to_path_buf(),
+            format: format.name().to_ascii_uppercase(),
+            channels,
+            metadata: Vec::new(),
+        });
     }
     let mut record = open(path, options)?;
     let time = record.time_column();
@@ -91,7 +116,6 @@ pub fn describe(path: &Path, options: &OpenOptions) -> Result<crate::FileInfo> {
     let info = record.info();
     let data_type = match format {
         Format::Csv => "text",
-        Format::Wav => "wav",
         Format::F32 => "f32",
         _ => "f64",
     };

@@ -24,7 +24,7 @@ pub(crate) const BATCH_FRAMES: usize = 1 << 16;
 pub enum Format {
     /// Text with a header row of column names.
     Csv,
-    /// RIFF WAVE: 8/16/24/32-bit integer or 32-bit float samples, rate from the header.
+    /// RIFF WAVE: 8/16/24/32-bit integer or 32/64-bit float samples, rate from the header.
     Wav,
     /// Raw little-endian 32-bit floats, channels interleaved.
     F32,

@@ -8,3 +8,4 @@ mod mdf4;
 mod resample;
 mod tdms;
 mod uff;
+mod wav;
