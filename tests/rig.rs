@@ -463,3 +463,54 @@ fn several_outputs_from_one_pass_equal_single_output_runs() {
     );
     assert_eq!(run.status.code(), Some(2));
 }
+
+#[test]
+fn mdf4_table_conversions_are_analysed_and_text_channels_refused_with_the_reason() {
+    let dir = tempfile::tempdir().unwrap();
+    let file = data("rig/mdf4/conversions.mf4");
+    let file = file.to_str().unwrap();
+    let run = spectral(&["info", file], dir.path());
+    assert!(run.status.success(), "{}", stderr(&run));
+    let table = String::from_utf8_lossy(&run.stdout);
+    assert!(table.contains("5 channels"), "{table}");
+    assert!(
+        table.contains("skipped channel: conv/state: value-to-text conversion"),
+        "{table}"
+    );
+    for key in ["state", "conv/band"] {
+        let run = spectral(
+            &[
+                "spectra",
+                file,
+                "--columns",
+                &format!("x,{key}"),
+                "-o",
+                "s.csv",
+            ],
+            dir.path(),
+        );
+        assert_refusal(
+            key,
+            &run,
+            &[
+                &format!("channel '{key}' is skipped: value-"),
+                "to-text conversion",
+            ],
+        );
+        assert!(!dir.path().join("s.csv").exists());
+    }
+    let run = spectral(
+        &[
+            "spectra",
+            file,
+            "--columns",
+            "x,tabi_c,rtab_f",
+            "--nperseg",
+            "64",
+            "-o",
+            "s.csv",
+        ],
+        dir.path(),
+    );
+    assert!(run.status.success(), "{}", stderr(&run));
+}

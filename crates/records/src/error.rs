@@ -139,6 +139,13 @@ pub enum ErrorKind {
     NoRate(String),
     /// A channel name that no channel has, or that several have.
     Channel(String),
+    /// A channel the file holds but the reader skips (a text-valued channel, a structure).
+    Skipped {
+        /// The channel as asked for.
+        channel: Box<str>,
+        /// Why it is skipped ("value-to-text conversion (CC type 7): …").
+        reason: Box<str>,
+    },
     /// An option that does not fit the file (a channel count, names, a format option).
     Option(String),
     /// The content is not what the format allows (a header without names, a row with no
@@ -164,6 +171,9 @@ impl fmt::Display for ErrorKind {
                 write!(f, "value {value} is not finite (NaN and Inf are not data)")
             }
             ErrorKind::NotANumber { text } => write!(f, "'{text}' is not a number"),
+            ErrorKind::Skipped { channel, reason } => {
+                write!(f, "channel '{channel}' is skipped: {reason}")
+            }
             ErrorKind::Ragged { fields, expected } => {
                 write!(f, "{fields} fields, but the header has {expected}")
             }

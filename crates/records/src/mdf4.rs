@@ -31,9 +31,14 @@
 //! - Data channels (`cn_type` 0): unsigned and signed integers (`cn_data_type` 0–3) of any
 //!   width up to 64 bits, little- or big-endian when byte-aligned, little-endian also at a bit
 //!   offset inside the first byte; IEEE floats of 32 or 64 bits (4, 5), little- or
-//!   big-endian. Conversions (CC): identity (0, or none), linear (1: `a + b·x`) and rational
-//!   (2: `(p1 x² + p2 x + p3) / (p4 x² + p5 x + p6)`). Invalidation bytes are skipped (no
-//!   sample is dropped for its invalidation bit).
+//!   big-endian. Conversions (CC), as ASAM MDF 4.1 defines them: identity (0, or none),
+//!   linear (1: `a + b·x`), rational (2: `(p1 x² + p2 x + p3) / (p4 x² + p5 x + p6)`),
+//!   value-to-value tables with interpolation (4: straight lines between the keys, the end
+//!   values beyond the ends, rounded as `numpy.interp`) and without (5: the nearest key's
+//!   value, the lower key's at a tie), and value-range-to-value tables (6: the first range
+//!   `lower ≤ x ≤ upper` holding `x` for integer raw values, `lower ≤ x < upper` for float
+//!   ones, else the default). Invalidation bytes are skipped (no sample is dropped for its
+//!   invalidation bit).
 //! - Data: the DG's data link to a DT block, a DZ block, a DL list (a chain of DL blocks of
 //!   DT/DZ blocks) or an HL header list over such a DL chain. DZ blocks of zip type 0
 //!   (deflate) and 1 (transposed deflate: the zip parameter is the row length in bytes; the
@@ -46,7 +51,9 @@
 //! channels of other types (strings, byte arrays, MIME, CANopen dates, complex), VLSD, MLSD,
 //! synchronisation and virtual data channels, arrays and structures (a composition link),
 //! big-endian integers at a bit offset, floats of other widths, and channels with any other
-//! conversion (tables, text, algebraic, bit fields).
+//! conversion (value or range to text: a channel of states; algebraic; text to value; bit
+//! fields), the reason naming the conversion. A skipped channel asked for by name is
+//! refused as [`ErrorKind::Skipped`] with that reason.
 //!
 //! Refused: unsorted data groups, data stored in other blocks than DT/DZ/DL/HL (RD, LD, DV,
 //! SR), zip types other than 0 and 1 (the LZ4/Zstandard of MDF 4.3).
@@ -453,8 +460,8 @@ fn block_name(id: &[u8; 4]) -> String {
         .collect()
 }
 
-/// A sample value conversion (CC block).
-#[derive(Debug, Clone, Copy, PartialEq)]
+/// A sample value conversion (CC block), as ASAM MDF 4.1 defines it.
+#[derive(Debug, Clone, PartialEq)]
 enum Conversion {
     /// Physical = raw.
     Identity,
@@ -462,17 +469,76 @@ enum Conversion {
     Linear { offset: f64, factor: f64 },
     /// Physical = (p1 x² + p2 x + p3) / (p4 x² + p5 x + p6).
     Rational([f64; 6]),
+    /// Value to value with interpolation (CC type 4): keys ascending; between two keys the
+    /// straight line through their values, below the first key the first value, above the
+    /// last key the last value.
+    Interpolated { keys: Vec<f64>, values: Vec<f64> },
+    /// Value to value without interpolation (CC type 5): the value of the nearest key (of the
+    /// lower one when `x` lies half-way), the end values beyond the ends.
+    Nearest { keys: Vec<f64>, values: Vec<f64> },
+    /// Value range to value (CC type 6): the value of the first range `[lower, upper]` that
+    /// holds `x` (upper bound included for integer raw values, excluded for float ones),
+    /// else `default`.
+    Ranges {
+        lower: Vec<f64>,
+        upper: Vec<f64>,
+        values: Vec<f64>,
+        default: f64,
+        float_raw: bool,
+    },
 }
 
 impl Conversion {
     fn apply(&self, x: f64) -> f64 {
-        match *self {
+        match self {
             Conversion::Identity => x,
             Conversion::Linear { offset, factor } => factor * x + offset,
             Conversion::Rational([p1, p2, p3, p4, p5, p6]) => {
                 let x2 = x * x;
                 (p1 * x2 + p2 * x + p3) / (p4 * x2 + p5 * x + p6)
             }
+            Conversion::Interpolated { keys, values } => {
+                let last = keys.len() - 1;
+                if x <= keys[0] {
+                    return values[0];
+                }
+                if x >= keys[last] {
+                    return values[last];
+                }
+                // The first key above x: keys[i - 1] <= x < keys[i].
+                let i = keys.partition_point(|&k| k <= x);
+                let (k0, k1) = (keys[i - 1], keys[i]);
+                let (v0, v1) = (values[i - 1], values[i]);
+                // The slope first, as numpy.interp (and so asammdf) rounds it.
+                (v1 - v0) / (k1 - k0) * (x - k0) + v0
+            }
+            Conversion::Nearest { keys, values } => {
+                let last = keys.len() - 1;
+                if x <= keys[0] {
+                    return values[0];
+                }
+                if x >= keys[last] {
+                    return values[last];
+                }
+                // keys[i - 1] < x <= keys[i].
+                let i = keys.partition_point(|&k| k < x);
+                if x - keys[i - 1] <= keys[i] - x {
+                    values[i - 1]
+                } else {
+                    values[i]
+                }
+            }
+            Conversion::Ranges {
+                lower,
+                upper,
+                values,
+                default,
+                float_raw,
+            } => lower
+                .iter()
+                .zip(upper)
+                .position(|(&lo, &hi)| lo <= x && if *float_raw { x < hi } else { x <= hi })
+                .map_or(*default, |i| values[i]),
         }
     }
 }
@@ -1074,7 +1140,7 @@ impl Parser<'_> {
                 }
             }
             match (&cn.layout, &cn.conversion) {
-                (Ok(layout), Ok(conversion)) => listed.push((cn, *layout, *conversion)),
+                (Ok(layout), Ok(conversion)) => listed.push((cn, *layout, conversion.clone())),
                 (Err(why), _) | (_, Err(why)) => {
                     self.metadata.push(skip(why.clone()));
                     self.skipped += 1;
@@ -1177,7 +1243,7 @@ impl Parser<'_> {
             let bit_offset = cn.u8(3);
             let byte_offset = cn.u32(4);
             let bit_count = cn.u32(8);
-            let (conversion, cc_unit) = conversion(src, &cn)?;
+            let (conversion, cc_unit) = conversion(src, &cn, data_type)?;
             if unit.is_empty() {
                 unit = cc_unit;
             }
@@ -1243,9 +1309,10 @@ impl Parser<'_> {
             return Ok(None);
         }
         let conversion = match &m.conversion {
-            Ok(c) => *c,
+            Ok(c) => c.clone(),
             Err(why) => {
-                self.metadata.push(note(&format!("has {why}")));
+                self.metadata
+                    .push(note(&format!("has a conversion not applied: {why}")));
                 return Ok(None);
             }
         };
@@ -1254,9 +1321,9 @@ impl Parser<'_> {
             let step = match conversion {
                 Conversion::Identity => 1.0,
                 Conversion::Linear { factor, .. } => factor,
-                Conversion::Rational(_) => {
+                _ => {
                     self.metadata
-                        .push(note("is virtual with a rational conversion"));
+                        .push(note("is virtual with a non-linear conversion"));
                     return Ok(None);
                 }
             };
@@ -1402,10 +1469,34 @@ fn significant(x: f64, digits: i32) -> f64 {
     }
 }
 
-/// The CN's conversion (or why it is not applied) and the conversion's unit.
+/// A value-to-value table's keys must ascend and every entry be finite.
+fn check_table(src: &Source, cc: &Block, keys: &[f64], values: &[f64]) -> Result<()> {
+    if let Some(bad) = keys.iter().chain(values).find(|v| !v.is_finite()) {
+        return Err(src.corrupt(
+            cc.data_at(24),
+            format!("a value-to-value table holds {bad}"),
+        ));
+    }
+    if let Some(i) = keys.windows(2).position(|w| w[1] <= w[0]) {
+        return Err(src.corrupt(
+            cc.data_at(24 + 16 * (i + 1)),
+            format!(
+                "a value-to-value table's keys must ascend, but key {} ({}) follows {}",
+                i + 1,
+                keys[i + 1],
+                keys[i]
+            ),
+        ));
+    }
+    Ok(())
+}
+
+/// The CN's conversion (or why it is not applied) and the conversion's unit; `data_type`
+/// is the channel's `cn_data_type` (range tables treat float and integer raw values apart).
 fn conversion(
     src: &mut Source,
     cn: &Block,
+    data_type: u8,
 ) -> Result<(std::result::Result<Conversion, String>, String)> {
     let Some(at) = src.link(cn.link_at(4), cn.link(4), "conversion (CC)")? else {
         return Ok((Ok(Conversion::Identity), String::new()));
@@ -1457,22 +1548,74 @@ fn conversion(
                 value(5),
             ]))
         }
+        4 | 5 => {
+            need(2)?;
+            if values % 2 != 0 {
+                return Err(src.corrupt(
+                    cc.data_at(6),
+                    format!("a value-to-value table (CC type {cc_type}) of {values} values (key, value pairs)"),
+                ));
+            }
+            let keys: Vec<f64> = (0..values / 2).map(|i| value(2 * i)).collect();
+            let results: Vec<f64> = (0..values / 2).map(|i| value(2 * i + 1)).collect();
+            check_table(src, &cc, &keys, &results)?;
+            Ok(if cc_type == 4 {
+                Conversion::Interpolated {
+                    keys,
+                    values: results,
+                }
+            } else {
+                Conversion::Nearest {
+                    keys,
+                    values: results,
+                }
+            })
+        }
+        6 => {
+            need(1)?;
+            if values % 3 != 1 {
+                return Err(src.corrupt(
+                    cc.data_at(6),
+                    format!("a value-range-to-value table (CC type 6) of {values} values (3 per range and a default)"),
+                ));
+            }
+            let ranges = values / 3;
+            let lower: Vec<f64> = (0..ranges).map(|i| value(3 * i)).collect();
+            let upper: Vec<f64> = (0..ranges).map(|i| value(3 * i + 1)).collect();
+            let results: Vec<f64> = (0..ranges).map(|i| value(3 * i + 2)).collect();
+            let all = lower.iter().chain(&upper).chain(&results);
+            if let Some(bad) = all
+                .chain([value(values - 1)].iter())
+                .find(|v| !v.is_finite())
+            {
+                return Err(src.corrupt(
+                    cc.data_at(24),
+                    format!("a value-range-to-value table (CC type 6) holds {bad}"),
+                ));
+            }
+            Ok(Conversion::Ranges {
+                lower,
+                upper,
+                values: results,
+                default: value(values - 1),
+                float_raw: matches!(data_type, 4 | 5),
+            })
+        }
         t => {
             let what = match t {
-                3 => "an algebraic",
-                4 => "an interpolated value-to-value table",
-                5 => "a value-to-value table",
-                6 => "a value-range-to-value table",
-                7 => "a value-to-text",
-                8 => "a value-range-to-text",
-                9 => "a text-to-value",
-                10 => "a text-to-text",
-                11 => "a bit-field-to-text",
-                _ => "an unknown",
+                3 => "algebraic conversion (CC type 3): formulas are not evaluated",
+                7 => "value-to-text conversion (CC type 7): a channel of states, not numbers",
+                8 => "value-range-to-text conversion (CC type 8): a channel of states, not numbers",
+                9 => "text-to-value conversion (CC type 9)",
+                10 => "text-to-text conversion (CC type 10)",
+                11 => "bit-field-to-text conversion (CC type 11): a channel of states, not numbers",
+                _ => "unknown conversion type",
             };
-            Err(format!(
-                "{what} conversion (CC type {t}); only identity, linear and rational are applied"
-            ))
+            if t > 11 {
+                Err(format!("{what} {t}"))
+            } else {
+                Err(what.to_string())
+            }
         }
     };
     Ok((conv, unit))
@@ -1942,5 +2085,32 @@ mod tests {
         assert_eq!(lin.apply(8.0), -2.5);
         let rat = Conversion::Rational([1.0, 0.0, 0.0, 0.0, 0.0, 2.0]);
         assert_eq!(rat.apply(3.0), 4.5);
+        let ranges = |float_raw| Conversion::Ranges {
+            lower: vec![0.0, 10.0],
+            upper: vec![10.0, 20.0],
+            values: vec![1.0, 2.0],
+            default: -1.0,
+            float_raw,
+        };
+        // Integer raw values include the upper bound (the first range wins), floats do not.
+        assert_eq!(ranges(false).apply(10.0), 1.0);
+        assert_eq!(ranges(true).apply(10.0), 2.0);
+        assert_eq!(ranges(true).apply(20.0), -1.0);
+        assert_eq!(ranges(false).apply(20.0), 2.0);
+        assert_eq!(ranges(false).apply(-0.5), -1.0);
+        let keys = vec![0.0, 10.0, 20.0];
+        let values = vec![0.0, 100.0, 50.0];
+        let table = Conversion::Interpolated {
+            keys: keys.clone(),
+            values: values.clone(),
+        };
+        assert_eq!(table.apply(2.5), 25.0);
+        assert_eq!(table.apply(15.0), 75.0);
+        assert_eq!(table.apply(-3.0), 0.0);
+        assert_eq!(table.apply(30.0), 50.0);
+        let nearest = Conversion::Nearest { keys, values };
+        assert_eq!(nearest.apply(5.0), 0.0);
+        assert_eq!(nearest.apply(5.5), 100.0);
+        assert_eq!(nearest.apply(99.0), 50.0);
     }
 }

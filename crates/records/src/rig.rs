@@ -33,6 +33,26 @@ pub fn open_recording(
     })
 }
 
+/// Why the channel `key` (a bare or `group/name` name) is skipped, where the file's metadata
+/// lists it: as a `skipped channel` (`group/name: reason`, MDF 4) or `skipped`
+/// (`name (reason)`, MATLAB).
+fn skipped_reason(info: &crate::FileInfo, key: &str) -> Option<String> {
+    info.metadata.iter().find_map(|(what, line)| {
+        let (qualified, reason) = match what.as_str() {
+            "skipped channel" => line.split_once(": ")?,
+            "skipped" => {
+                let (name, reason) = line.split_once(" (")?;
+                (name, reason.strip_suffix(')').unwrap_or(reason))
+            }
+            _ => return None,
+        };
+        let bare = qualified
+            .rsplit_once('/')
+            .map_or(qualified, |(_, name)| name);
+        (qualified == key || bare == key).then(|| reason.to_string())
+    })
+}
+
 /// Rates that agree to this relative tolerance are one rate.
 const SAME_RATE: f64 = 1e-9;
 
@@ -202,7 +222,15 @@ impl RecordSource for RigSource {
             .position(|c| c.qualified_name() == key);
         match qualified {
             Some(index) if !self.names.contains(&key.to_string()) => Ok(index),
-            _ => self.info().column(key),
+            _ => self.info().column(key).map_err(|err| {
+                match skipped_reason(self.recording.info(), key) {
+                    Some(reason) => self.source.error(ErrorKind::Skipped {
+                        channel: key.into(),
+                        reason: reason.into(),
+                    }),
+                    None => err,
+                }
+            }),
         }
     }
 

@@ -650,3 +650,59 @@ fn an_unsorted_data_group_is_refused() {
     assert_eq!(byte_of(&err), dg1 as u64);
     assert!(err.to_string().contains("unsorted"), "{err}");
 }
+
+#[test]
+fn table_conversions_equal_asammdf_and_text_ones_say_why_they_are_skipped() {
+    let mut reader = open(&fixture("conversions.mf4"));
+    let info = reader.info().clone();
+    let names: Vec<&str> = info.channels.iter().map(|c| c.name.as_str()).collect();
+    let (twin_names, columns) = twin("conversions.csv");
+    assert_eq!(names, twin_names);
+    assert_eq!(names, ["x", "tabi_c", "tab_gear", "rtab_f", "rtab_i"]);
+    let (got, _) = read_all(&mut reader, &[0, 1, 2, 3, 4]);
+    for (k, name) in names.iter().enumerate() {
+        assert_eq!(got[k].len(), 240, "{name}");
+        for (n, (g, w)) in got[k].iter().zip(&columns[k + 1]).enumerate() {
+            assert_eq!(g.to_bits(), w.to_bits(), "{name}[{n}]: {g} vs {w}");
+        }
+    }
+    // The tables' ends and ties: clamped ends, a tie to the lower key, gaps to the default.
+    assert_eq!(got[1][0], -40.0);
+    assert_eq!(got[1][239], 150.0);
+    assert_eq!(got[2][5], 1.0, "raw 5 lies half-way between keys 0 and 10");
+    assert_eq!(got[2][31], 5.0, "raw 31 is nearer key 40");
+    assert!(got[3].contains(&99.0) && got[4].contains(&-7.0));
+    let skipped: Vec<&str> = info
+        .metadata
+        .iter()
+        .filter(|(k, _)| k == "skipped channel")
+        .map(|(_, v)| v.as_str())
+        .collect();
+    assert_eq!(skipped.len(), 3, "{skipped:?}");
+    assert!(skipped[0].starts_with("conv/state: value-to-text conversion"));
+    assert!(skipped[1].starts_with("conv/band: value-range-to-text conversion"));
+    assert!(skipped[2].starts_with("conv/alg: algebraic conversion"));
+}
+
+#[test]
+fn a_skipped_channel_asked_for_is_refused_with_its_reason() {
+    use miso_records::{OpenOptions, RecordSource};
+    let options = OpenOptions::default();
+    let record = miso_records::open(&fixture("conversions.mf4"), &options).unwrap();
+    for key in ["state", "conv/state"] {
+        let err = record.column(key).unwrap_err();
+        assert!(
+            matches!(&err.kind, ErrorKind::Skipped { channel, reason }
+                if &**channel == key && reason.starts_with("value-to-text conversion")),
+            "{err}"
+        );
+        assert!(
+            err.to_string().contains("is skipped: value-to-text"),
+            "{err}"
+        );
+    }
+    let err = record.column("nope").unwrap_err();
+    assert!(matches!(err.kind, ErrorKind::Channel(_)), "{err}");
+    assert_eq!(record.column("rtab_i").unwrap(), 4);
+    let _ = RecordSource::info(&*record);
+}
