@@ -39,9 +39,13 @@
 //! `skipped` = `name (class)`.
 //!
 //! MAT files state no units (the unit is empty) and no group (empty). The sample rate is
-//! `ReadOptions::fs` if given, else a real scalar variable named `fs`, `Fs` or `FS`;
-//! otherwise `sample_rate_hz` is `None` and the caller has to ask for one. An `fs` option
-//! that differs from the file's `fs` by more than 0.1 % is refused (`ErrorKind::Option`).
+//! `ReadOptions::fs` if given, else a real scalar variable named like a rate (`fs`, `Fs`,
+//! `FS`, `sample_rate`, `sampling_rate`, `SampleRate`, `sampling_frequency`: compared in
+//! lower case without `_`), else a uniform time vector (`t`, `time`, `time_s`, any case:
+//! `fs = (n − 1)/(t[n−1] − t[0])` for the channels of its length; the time vector is then no
+//! channel); the metadata's `sample rate` says which. Otherwise `sample_rate_hz` is `None`
+//! and the caller has to ask for one. An `fs` option that differs from the file's scalar by
+//! more than 0.1 % is refused (`ErrorKind::Option`).
 //!
 //! # Memory
 //!
@@ -386,12 +390,8 @@ impl Reader {
         options: &ReadOptions,
     ) -> Result<Self> {
         let path = input.path().to_path_buf();
-        let file_fs = ["fs", "Fs", "FS"].iter().find_map(|key| {
-            metadata
-                .iter()
-                .find(|(k, _)| k == key)
-                .and_then(|(_, v)| v.parse::<f64>().ok())
-        });
+        let stated = stated_rate(&metadata);
+        let file_fs = stated.as_ref().map(|(rate, _)| *rate);
         let fs = match (options.fs, file_fs) {
             (Some(given), _) if !(given.is_finite() && given > 0.0) => {
                 return Err(ReadError::file(
@@ -407,7 +407,8 @@ impl Reader {
                 return Err(ReadError::file(
                     &path,
                     ErrorKind::Option(format!(
-                        "the given sampling rate {given} Hz differs from the file's fs = {stated} Hz"
+                        "the given sampling rate {given} Hz differs from the file's {} = {stated} Hz",
+                        stated_name(&metadata)
                     )),
                 ))
             }
@@ -475,6 +476,11 @@ impl Reader {
         }
         if let Some(f) = fs.filter(|_| options.fs.is_some()) {
             metadata.push(("fs (given)".into(), f.to_string()));
+        } else if let (Some(f), Some((_, name))) = (fs, &stated) {
+            metadata.push((
+                "sample rate".into(),
+                format!("{f} Hz from the scalar variable '{name}'"),
+            ));
         }
         let cursors = chans
             .iter()
@@ -483,7 +489,7 @@ impl Reader {
                 stream: None,
             })
             .collect();
-        Ok(Reader {
+        let mut reader = Reader {
             info: FileInfo {
                 path,
                 format: format.to_string(),
@@ -497,7 +503,82 @@ impl Reader {
             chunk_cache: Vec::new(),
             scratch: Vec::new(),
             warnings,
-        })
+        };
+        if fs.is_none() {
+            reader.rate_from_time_vector()?;
+        }
+        Ok(reader)
+    }
+
+    /// Where the file states no rate: a vector named like a time vector (`t`, `time`,
+    /// `time_s`, any case) whose steps are uniform gives `fs = (n − 1)/(t[n−1] − t[0])`
+    /// (12 significant digits) to the channels of its length, and is no channel itself.
+    /// A time vector that is not uniform is left a channel, with a note in the metadata.
+    fn rate_from_time_vector(&mut self) -> Result<()> {
+        let Some(ch) = (0..self.info.channels.len()).find(|&c| {
+            let var = &self.vars[self.chans[c].0];
+            matches!(
+                self.info.channels[c].name.to_ascii_lowercase().as_str(),
+                "t" | "time" | "time_s"
+            ) && (var.rows == 1 || var.cols == 1)
+        }) else {
+            return Ok(());
+        };
+        let name = self.info.channels[ch].name.clone();
+        let samples = self.chans[ch].2;
+        if samples < 2 {
+            return Ok(());
+        }
+        let (mut first, mut previous, mut count) = (f64::NAN, f64::NAN, 0u64);
+        let (mut least, mut most) = (f64::INFINITY, f64::NEG_INFINITY);
+        let mut block = Vec::new();
+        while self.cursors[ch].next < samples {
+            block.clear();
+            self.read_block(ch, &mut block)?;
+            for &t in &block {
+                if count == 0 {
+                    first = t;
+                } else {
+                    let step = t - previous;
+                    least = least.min(step);
+                    most = most.max(step);
+                }
+                previous = t;
+                count += 1;
+            }
+        }
+        let mean = (previous - first) / (count - 1) as f64;
+        let uniform = mean > 0.0
+            && mean.is_finite()
+            && least >= mean * (1.0 - TIME_TOLERANCE)
+            && most <= mean * (1.0 + TIME_TOLERANCE);
+        if !uniform {
+            self.cursors[ch] = Cursor {
+                next: 0,
+                stream: None,
+            };
+            self.info.metadata.push((
+                "no sample rate".into(),
+                format!(
+                    "the time vector '{name}' is not uniform (steps from {least} to {most}); it is kept as a channel"
+                ),
+            ));
+            return Ok(());
+        }
+        let rate = crate::mdf4::significant((count - 1) as f64 / (previous - first), 12);
+        self.info.channels.remove(ch);
+        self.chans.remove(ch);
+        self.cursors.remove(ch);
+        for channel in &mut self.info.channels {
+            if channel.samples == Some(samples) {
+                channel.sample_rate_hz = Some(rate);
+            }
+        }
+        self.info.metadata.push((
+            "sample rate".into(),
+            format!("{rate} Hz from the time vector '{name}' ({count} samples)"),
+        ));
+        Ok(())
     }
 
     fn channel_ref(&self, ch: usize) -> ChannelRef {
@@ -745,6 +826,41 @@ fn unshuffle(data: &[u8], size: usize) -> Vec<u8> {
 }
 
 /// The name of channel `c` of `var`.
+/// Steps of a time vector may differ from their mean by this fraction.
+const TIME_TOLERANCE: f64 = 1e-3;
+
+/// Names a scalar sampling rate goes by, compared in lower case without `_`: `fs`, `Fs`,
+/// `sample_rate`, `sampling_rate`, `SampleRate`, `sampling_frequency`, …
+const RATE_NAMES: [&str; 5] = [
+    "fs",
+    "samplerate",
+    "samplingrate",
+    "samplingfrequency",
+    "samplefrequency",
+];
+
+/// The first scalar variable named like a sampling rate (in the order of [`RATE_NAMES`]),
+/// with its name.
+fn stated_rate(metadata: &[(String, String)]) -> Option<(f64, String)> {
+    RATE_NAMES.iter().find_map(|wanted| {
+        metadata.iter().find_map(|(key, value)| {
+            let normal: String = key
+                .chars()
+                .filter(|&c| c != '_')
+                .collect::<String>()
+                .to_ascii_lowercase();
+            (normal == *wanted)
+                .then(|| value.parse::<f64>().ok().map(|rate| (rate, key.clone())))
+                .flatten()
+        })
+    })
+}
+
+/// The name of the scalar that states the rate (`fs` where none does).
+fn stated_name(metadata: &[(String, String)]) -> String {
+    stated_rate(metadata).map_or_else(|| "fs".to_string(), |(_, name)| name)
+}
+
 fn channel_name(var: &Var, c: u64) -> String {
     if var.rows == 1 || var.cols == 1 {
         var.name.clone()

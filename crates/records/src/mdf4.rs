@@ -1456,7 +1456,7 @@ fn short(x: f64) -> f64 {
 }
 
 /// `x` rounded to `digits` significant decimal digits.
-fn significant(x: f64, digits: i32) -> f64 {
+pub(crate) fn significant(x: f64, digits: i32) -> f64 {
     if x == 0.0 || !x.is_finite() {
         return x;
     }

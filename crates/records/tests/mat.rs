@@ -447,3 +447,59 @@ fn cut_and_damaged_files_never_panic() {
     }
     std::fs::remove_dir_all(&dir).unwrap();
 }
+
+#[test]
+fn the_rate_comes_from_a_rate_scalar_or_a_time_vector_and_info_says_which() {
+    let (names, columns) = twin("rate.csv");
+    for (file, from) in [
+        (
+            "rate_sample_rate.mat",
+            "1000 Hz from the scalar variable 'sample_rate'",
+        ),
+        (
+            "rate_time_vector.mat",
+            "1000 Hz from the time vector 't' (1024 samples)",
+        ),
+        (
+            "rate_v73_locale.mat",
+            "1000 Hz from the scalar variable 'SampleRate'",
+        ),
+    ] {
+        let mut r = open(file);
+        let info = r.info().clone();
+        let listed: Vec<&str> = info.channels.iter().map(|c| c.name.as_str()).collect();
+        assert_eq!(listed, names, "{file}: the time vector is no channel");
+        assert!(
+            info.channels
+                .iter()
+                .all(|c| c.sample_rate_hz == Some(1000.0)),
+            "{file}"
+        );
+        let said = info
+            .metadata
+            .iter()
+            .find(|(k, _)| k == "sample rate")
+            .map(|(_, v)| v.as_str());
+        assert_eq!(said, Some(from), "{file}");
+        let got = read_all(&mut r, &[0, 1]).unwrap();
+        assert_eq!(got, columns, "{file}");
+    }
+    // A given rate that disagrees with the scalar names the scalar.
+    let options = ReadOptions {
+        fs: Some(900.0),
+        ..ReadOptions::default()
+    };
+    let err = open_err("rate_sample_rate.mat", &options);
+    assert!(
+        err.to_string().contains("file's sample_rate = 1000 Hz"),
+        "{err}"
+    );
+    // A header in another locale (Windows-1252) is shown lossily, not as mojibake.
+    let info = open("rate_v73_locale.mat").info().clone();
+    let header = &info.metadata.iter().find(|(k, _)| k == "header").unwrap().1;
+    assert!(
+        header.contains("Erstellt am: M\u{FFFD}r 5") && header.contains("Pr\u{FFFD}fstand"),
+        "{header}"
+    );
+    assert!(!header.contains('Ã'), "{header}");
+}
