@@ -92,6 +92,20 @@ impl fmt::Display for Position {
     }
 }
 
+/// Two channels chosen together that start at different times (by more than a tenth of a
+/// sample), so that combining them sample by sample would shift one against the other.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Misalignment {
+    /// The first channel chosen (the time reference).
+    pub reference: String,
+    /// The channel that starts at another time.
+    pub channel: String,
+    /// `start(channel) − start(reference)`, seconds.
+    pub offset_s: f64,
+    /// The offset in samples of the common rate.
+    pub offset_samples: f64,
+}
+
 /// What went wrong.
 #[derive(Debug)]
 #[non_exhaustive]
@@ -139,6 +153,8 @@ pub enum ErrorKind {
     NoRate(String),
     /// A channel name that no channel has, or that several have.
     Channel(String),
+    /// Channels chosen together whose first samples were taken at different times.
+    Misaligned(Box<Misalignment>),
     /// A channel the file holds but the reader skips (a text-valued channel, a structure).
     Skipped {
         /// The channel as asked for.
@@ -171,6 +187,11 @@ impl fmt::Display for ErrorKind {
                 write!(f, "value {value} is not finite (NaN and Inf are not data)")
             }
             ErrorKind::NotANumber { text } => write!(f, "'{text}' is not a number"),
+            ErrorKind::Misaligned(m) => write!(
+                f,
+                "channel '{}' starts {} s ({:.3} samples) after '{}': channels whose start times differ by more than a tenth of a sample are not combined sample by sample",
+                m.channel, m.offset_s, m.offset_samples, m.reference
+            ),
             ErrorKind::Skipped { channel, reason } => {
                 write!(f, "channel '{channel}' is skipped: {reason}")
             }

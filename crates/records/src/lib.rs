@@ -32,7 +32,7 @@ pub mod uff;
 pub mod wav;
 
 pub use batch::{resolve_column, Piece, RecordInfo, Source, UniformTime, TIME_COLUMNS};
-pub use error::{ChannelRef, ErrorKind, Position, ReadError, Result};
+pub use error::{ChannelRef, ErrorKind, Misalignment, Position, ReadError, Result};
 pub use open::{describe, open};
 pub use recording::{ChannelInfo, FileInfo, ReadOptions, Recording};
 pub use source::{Format, OpenOptions, RecordSource};

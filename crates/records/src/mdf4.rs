@@ -121,6 +121,7 @@ pub fn open(path: &Path, options: &ReadOptions) -> Result<Reader> {
         warnings: Vec::new(),
         skipped: 0,
         cg_count: 0,
+        start: None,
     };
     let format = parser.id_block(&mut src)?;
     let dg_first = parser.header_block(&mut src)?;
@@ -219,6 +220,11 @@ impl Recording for Reader {
 
     fn warnings(&self) -> Vec<String> {
         self.warnings.clone()
+    }
+
+    fn start_time_s(&self, channel: usize) -> Option<f64> {
+        let group = self.channels.get(channel)?.group;
+        self.groups[group].start
     }
 }
 
@@ -858,6 +864,8 @@ fn untranspose(z: &[u8], columns: usize, out: &mut Vec<u8>) {
 /// A channel group that holds listed channels.
 struct Group {
     stream: Stream,
+    /// The group's first time stamp (s), from its time master.
+    start: Option<f64>,
 }
 
 /// A listed channel.
@@ -893,6 +901,8 @@ struct Parser<'a> {
     skipped: usize,
     /// Channel groups seen (for `group<k>` names).
     cg_count: usize,
+    /// The first time stamp of the group being parsed, where its master tells one.
+    start: Option<f64>,
 }
 
 impl Parser<'_> {
@@ -1191,6 +1201,7 @@ impl Parser<'_> {
         }
         let stream = Stream::new(fragments, record_size, records);
 
+        self.start = None;
         let rate = match master {
             None => None,
             Some(m) => self.master_rate(src, m, &stream, &group_name)?,
@@ -1214,7 +1225,10 @@ impl Parser<'_> {
                 conversion,
             });
         }
-        self.groups.push(Group { stream });
+        self.groups.push(Group {
+            stream,
+            start: self.start.take(),
+        });
         Ok(())
     }
 
@@ -1336,6 +1350,7 @@ impl Parser<'_> {
                     )),
                 ));
             }
+            self.start = Some(conversion.apply(0.0));
             return Ok(Some(1.0 / step));
         }
         let layout = match &m.layout {
@@ -1345,7 +1360,11 @@ impl Parser<'_> {
                 return Ok(None);
             }
         };
-        scan_time(src, stream.clone(), &layout, &conversion, group, &m.name)
+        let scanned = scan_time(src, stream.clone(), &layout, &conversion, group, &m.name)?;
+        Ok(scanned.map(|(rate, first)| {
+            self.start = Some(first);
+            rate
+        }))
     }
 }
 
@@ -1357,7 +1376,7 @@ fn scan_time(
     conversion: &Conversion,
     group: &str,
     name: &str,
-) -> Result<Option<f64>> {
+) -> Result<Option<(f64, f64)>> {
     /// A step: its first sample, time, length and the byte of its record.
     #[derive(Clone, Copy)]
     struct Step {
@@ -1447,7 +1466,10 @@ fn scan_time(
             )),
         ));
     }
-    Ok(Some(significant((n - 1) as f64 / span, RATE_DIGITS)))
+    Ok(Some((
+        significant((n - 1) as f64 / span, RATE_DIGITS),
+        first,
+    )))
 }
 
 /// `x` to 10 significant digits, for messages (a step of 0.0015 s, not 0.0014999999999999458).

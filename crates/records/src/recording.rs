@@ -80,6 +80,13 @@ pub trait Recording: Send {
     fn warnings(&self) -> Vec<String> {
         Vec::new()
     }
+
+    /// When the channel's first sample was taken, in seconds on a time axis shared by the
+    /// file's channels (an MDF 4 group's first time stamp), where the file tells it. Channels
+    /// whose start times differ are not sampled together.
+    fn start_time_s(&self, _channel: usize) -> Option<f64> {
+        None
+    }
 }
 
 /// The check every [`Recording::next_block`] starts with: as many output vectors as

@@ -53,6 +53,9 @@ fn skipped_reason(info: &crate::FileInfo, key: &str) -> Option<String> {
     })
 }
 
+/// Channels whose start times differ by more than this many samples are not combined.
+const MAX_START_OFFSET_SAMPLES: f64 = 0.1;
+
 /// Rates that agree to this relative tolerance are one rate.
 const SAME_RATE: f64 = 1e-9;
 
@@ -132,6 +135,33 @@ impl RigSource {
             piece: [Piece::default()],
             warnings: Vec::new(),
         })
+    }
+
+    /// Refuse channels of `selected` whose start times (where the file tells them) differ
+    /// from the first one's by more than a tenth of a sample at `rate`.
+    fn check_start_times(&self, selected: &[usize], rate: f64) -> Result<()> {
+        let starts: Vec<(usize, f64)> = selected
+            .iter()
+            .filter_map(|&c| Some((c, self.recording.start_time_s(c)?)))
+            .collect();
+        let Some(&(reference, first)) = starts.first() else {
+            return Ok(());
+        };
+        for &(c, start) in &starts[1..] {
+            let offset_s = start - first;
+            let offset_samples = offset_s * rate;
+            if offset_samples.abs() > MAX_START_OFFSET_SAMPLES {
+                return Err(self.source.error(ErrorKind::Misaligned(Box::new(
+                    crate::error::Misalignment {
+                        reference: self.names[reference].clone(),
+                        channel: self.names[c].clone(),
+                        offset_s,
+                        offset_samples,
+                    },
+                ))));
+            }
+        }
+        Ok(())
     }
 
     /// Move whole rows (as many as every selected channel has) into `piece`.
@@ -282,6 +312,9 @@ impl RecordSource for RigSource {
         } else {
             self.resamplers = selected.iter().map(|_| None).collect();
             self.rate = first;
+        }
+        if let Some(rate) = self.rate {
+            self.check_start_times(&selected, rate)?;
         }
         self.pending = vec![Vec::new(); selected.len()];
         self.raw = vec![Vec::new(); selected.len()];
