@@ -686,8 +686,7 @@ fn table_conversions_equal_asammdf_and_text_ones_say_why_they_are_skipped() {
 
 #[test]
 fn a_skipped_channel_asked_for_is_refused_with_its_reason() {
-    use miso_records::{OpenOptions, RecordSource};
-    let options = OpenOptions::default();
+    let options = miso_records::OpenOptions::default();
     let record = miso_records::open(&fixture("conversions.mf4"), &options).unwrap();
     for key in ["state", "conv/state"] {
         let err = record.column(key).unwrap_err();
@@ -704,12 +703,11 @@ fn a_skipped_channel_asked_for_is_refused_with_its_reason() {
     let err = record.column("nope").unwrap_err();
     assert!(matches!(err.kind, ErrorKind::Channel(_)), "{err}");
     assert_eq!(record.column("rtab_i").unwrap(), 4);
-    let _ = RecordSource::info(&*record);
 }
 
 #[test]
 fn groups_that_start_apart_are_refused_with_the_offset() {
-    use miso_records::{Misalignment, OpenOptions, RecordSource};
+    use miso_records::{Misalignment, OpenOptions};
     let path = fixture("offsets.mf4");
     let reader = open(&path);
     let starts: Vec<Option<f64>> = (0..3).map(|c| reader.start_time_s(c)).collect();
