@@ -10,3 +10,4 @@ mod mdf4;
 mod resample;
 mod tdms;
 mod uff;
+mod wav;

@@ -650,3 +650,103 @@ fn an_unsorted_data_group_is_refused() {
     assert_eq!(byte_of(&err), dg1 as u64);
     assert!(err.to_string().contains("unsorted"), "{err}");
 }
+
+#[test]
+fn table_conversions_equal_asammdf_and_text_ones_say_why_they_are_skipped() {
+    let mut reader = open(&fixture("conversions.mf4"));
+    let info = reader.info().clone();
+    let names: Vec<&str> = info.channels.iter().map(|c| c.name.as_str()).collect();
+    let (twin_names, columns) = twin("conversions.csv");
+    assert_eq!(names, twin_names);
+    assert_eq!(names, ["x", "tabi_c", "tab_gear", "rtab_f", "rtab_i"]);
+    let (got, _) = read_all(&mut reader, &[0, 1, 2, 3, 4]);
+    for (k, name) in names.iter().enumerate() {
+        assert_eq!(got[k].len(), 240, "{name}");
+        for (n, (g, w)) in got[k].iter().zip(&columns[k + 1]).enumerate() {
+            assert_eq!(g.to_bits(), w.to_bits(), "{name}[{n}]: {g} vs {w}");
+        }
+    }
+    // The tables' ends and ties: clamped ends, a tie to the lower key, gaps to the default.
+    assert_eq!(got[1][0], -40.0);
+    assert_eq!(got[1][239], 150.0);
+    assert_eq!(got[2][5], 1.0, "raw 5 lies half-way between keys 0 and 10");
+    assert_eq!(got[2][31], 5.0, "raw 31 is nearer key 40");
+    assert!(got[3].contains(&99.0) && got[4].contains(&-7.0));
+    let skipped: Vec<&str> = info
+        .metadata
+        .iter()
+        .filter(|(k, _)| k == "skipped channel")
+        .map(|(_, v)| v.as_str())
+        .collect();
+    assert_eq!(skipped.len(), 3, "{skipped:?}");
+    assert!(skipped[0].starts_with("conv/state: value-to-text conversion"));
+    assert!(skipped[1].starts_with("conv/band: value-range-to-text conversion"));
+    assert!(skipped[2].starts_with("conv/alg: algebraic conversion"));
+}
+
+#[test]
+fn a_skipped_channel_asked_for_is_refused_with_its_reason() {
+    let options = miso_records::OpenOptions::default();
+    let record = miso_records::open(&fixture("conversions.mf4"), &options).unwrap();
+    for key in ["state", "conv/state"] {
+        let err = record.column(key).unwrap_err();
+        assert!(
+            matches!(&err.kind, ErrorKind::Skipped { channel, reason }
+                if &**channel == key && reason.starts_with("value-to-text conversion")),
+            "{err}"
+        );
+        assert!(
+            err.to_string().contains("is skipped: value-to-text"),
+            "{err}"
+        );
+    }
+    let err = record.column("nope").unwrap_err();
+    assert!(matches!(err.kind, ErrorKind::Channel(_)), "{err}");
+    assert_eq!(record.column("rtab_i").unwrap(), 4);
+}
+
+#[test]
+fn groups_that_start_apart_are_refused_with_the_offset() {
+    use miso_records::{Misalignment, OpenOptions};
+    let path = fixture("offsets.mf4");
+    let reader = open(&path);
+    let starts: Vec<Option<f64>> = (0..3).map(|c| reader.start_time_s(c)).collect();
+    // asammdf's own time stamps, as the fixture script wrote and checked them.
+    assert_eq!(starts, [Some(0.0), Some(0.05e-3), Some(0.28e-3)]);
+    let mut record = miso_records::open(&path, &OpenOptions::default()).unwrap();
+    // A twentieth of a sample apart: combined.
+    record.select(&[0, 1]).unwrap();
+    assert!(record.next_batch().unwrap().is_some());
+    let mut record = miso_records::open(&path, &OpenOptions::default()).unwrap();
+    let err = record.select(&[0, 2]).unwrap_err();
+    match &err.kind {
+        ErrorKind::Misaligned(m) => {
+            let Misalignment {
+                reference,
+                channel,
+                offset_s,
+                offset_samples,
+            } = &**m;
+            assert_eq!((reference.as_str(), channel.as_str()), ("a", "c"));
+            assert!((offset_s - 0.28e-3).abs() < 1e-12, "{offset_s}");
+            assert!((offset_samples - 0.28).abs() < 1e-9, "{offset_samples}");
+        }
+        other => panic!("{other:?}"),
+    }
+    assert!(
+        err.to_string()
+            .contains("starts 0.00028 s (0.280 samples) after 'a'"),
+        "{err}"
+    );
+    // At a common rate the offset is counted in its samples.
+    let options = OpenOptions {
+        resample: Some(500.0),
+        ..OpenOptions::default()
+    };
+    let mut record = miso_records::open(&path, &options).unwrap();
+    let err = record.select(&[1, 2]).unwrap_err();
+    assert!(
+        err.to_string().contains("(0.115 samples) after 'b'"),
+        "{err}"
+    );
+}
