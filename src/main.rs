@@ -91,16 +91,7 @@ fn main() {
             // The reader of stdout (or stderr) is gone, as with `| head`: nothing to report.
             std::process::exit(0);
         }
-        // One line: the context chain joined, newlines folded.
-        let mut message = format!("{err:#}").replace('\n', " ");
-        if let Some(miso_records::ReadError {
-            kind: miso_records::ErrorKind::Truncated { .. },
-            ..
-        }) = err.downcast_ref()
-        {
-            message.push_str(" (--allow-truncated analyses them)");
-        }
-        fail(&message);
+        fail(&render::errors::message(&err));
     }
 }
 

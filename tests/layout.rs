@@ -164,3 +164,134 @@ fn no_crate_has_an_import_cycle_between_its_files() {
     // The binary, the Python binding and every library crate: dozens of modules.
     assert!(checked > 40, "only {checked} modules found");
 }
+
+/// The string literals of Rust source `text` (comments, char literals and lifetimes skipped;
+/// raw strings included), each with its 1-based line.
+fn string_literals(text: &str) -> Vec<(usize, String)> {
+    let bytes = text.as_bytes();
+    let line_at = |at: usize| text[..at].matches('\n').count() + 1;
+    let mut found = Vec::new();
+    let mut i = 0;
+    while i < bytes.len() {
+        match bytes[i] {
+            b'/' if bytes.get(i + 1) == Some(&b'/') => {
+                i = text[i..].find('\n').map_or(bytes.len(), |n| i + n);
+            }
+            b'/' if bytes.get(i + 1) == Some(&b'*') => {
+                i = text[i + 2..]
+                    .find("*/")
+                    .map_or(bytes.len(), |n| i + 2 + n + 2);
+            }
+            b'\'' => {
+                // A char literal ('x', '\n', '\'', '"') is skipped whole; a lifetime is not one.
+                if bytes.get(i + 1) == Some(&b'\\') {
+                    i = text[i + 3..]
+                        .find('\'')
+                        .map_or(bytes.len(), |n| i + 3 + n + 1);
+                } else {
+                    let width = text[i + 1..].chars().next().map_or(1, char::len_utf8);
+                    i += if bytes.get(i + 1 + width) == Some(&b'\'') {
+                        width + 2
+                    } else {
+                        1
+                    };
+                }
+            }
+            b'r' if (i == 0 || !(bytes[i - 1].is_ascii_alphanumeric() || bytes[i - 1] == b'_'))
+                && matches!(bytes.get(i + 1), Some(b'"' | b'#')) =>
+            {
+                let hashes = bytes[i + 1..].iter().take_while(|&&b| b == b'#').count();
+                if bytes.get(i + 1 + hashes) != Some(&b'"') {
+                    i += 1;
+                    continue;
+                }
+                let start = i + 2 + hashes;
+                let close = format!("\"{}", "#".repeat(hashes));
+                let end = text[start..]
+                    .find(&close)
+                    .map_or(bytes.len(), |n| start + n);
+                found.push((line_at(start), text[start..end].to_string()));
+                i = end + close.len();
+            }
+            b'"' => {
+                let start = i + 1;
+                let mut end = start;
+                while end < bytes.len() && bytes[end] != b'"' {
+                    end += if bytes[end] == b'\\' { 2 } else { 1 };
+                }
+                found.push((
+                    line_at(start),
+                    text[start..end.min(bytes.len())].to_string(),
+                ));
+                i = end + 1;
+            }
+            _ => i += 1,
+        }
+    }
+    found
+}
+
+/// The places in `text` (test module left out) where a string literal names a command-line
+/// flag (`--` then a lowercase letter), as `line: literal`.
+fn flags_named(text: &str) -> Vec<String> {
+    let code = text.split("#[cfg(test)]").next().unwrap();
+    string_literals(code)
+        .into_iter()
+        .filter(|(_, literal)| {
+            literal
+                .as_bytes()
+                .windows(3)
+                .any(|w| w[0] == b'-' && w[1] == b'-' && w[2].is_ascii_lowercase())
+        })
+        .map(|(line, literal)| format!("{line}: \"{literal}\""))
+        .collect()
+}
+
+#[test]
+fn the_flag_checker_finds_a_flag_in_a_literal_and_nothing_else() {
+    let planted = "//! Give `--fs` on the command line.\n\
+        fn f(x: &'static str) -> String {\n\
+            let quote = '\"';\n\
+            /* \"--not-this\" */\n\
+            let ok = \"x -- y, --5, ---\";\n\
+            format!(\"no rate: give --fs HZ {quote}\")\n\
+        }\n\
+        const RAW: &str = r#\"a \"quoted\" --raw-flag\"#;\n\
+        #[cfg(test)]\n\
+        mod tests { const T: &str = \"--in-a-test\"; }\n";
+    assert_eq!(
+        flags_named(planted),
+        [
+            "6: \"no rate: give --fs HZ {quote}\"",
+            "8: \"a \"quoted\" --raw-flag\""
+        ]
+    );
+}
+
+/// The libraries know nothing of the command line: their errors are typed variants that each
+/// front end words in its own terms (`--fs HZ` for the command line, `fs=…` for Python).
+#[test]
+fn no_library_message_names_a_command_line_flag() {
+    let mut offenders = Vec::new();
+    let mut files = 0;
+    for entry in std::fs::read_dir(root().join("crates")).unwrap() {
+        let mut found = Vec::new();
+        let src = entry.unwrap().path().join("src");
+        if src.is_dir() {
+            sources(&src, &mut found);
+        }
+        for file in found {
+            files += 1;
+            let text = std::fs::read_to_string(&file).unwrap();
+            for place in flags_named(&text) {
+                offenders.push(format!("{}:{place}", file.display()));
+            }
+        }
+    }
+    assert!(files > 20, "only {files} library sources found");
+    assert!(
+        offenders.is_empty(),
+        "library messages naming flags:\n{}",
+        offenders.join("\n")
+    );
+}

@@ -3,10 +3,10 @@
 use crate::analysis;
 use crate::args::WelchArgs;
 use crate::error::{detached, fail, Res};
+use miso_spectral::{WelchAccumulator, WelchState};
 use numpy::{PyArray1, PyReadonlyArray2, PyUntypedArrayMethods};
 use pyo3::prelude::*;
 use pyo3::types::{PyBytes, PyDict};
-use miso_spectral::{WelchAccumulator, WelchState};
 
 /// Streaming Welch sums of a fixed number of channels (the Python class `miso.Accumulator`
 /// wraps it with names and conveniences).

@@ -1,11 +1,11 @@
 //! Conditioning and statistics of a finished estimate, handed to Python as a dict of arrays.
 
 use crate::error::{Context, Res};
+use miso_spectral::stats::Reliability;
+use miso_spectral::{Complex64, Miso, SpectralError, SpectralMatrix};
 use numpy::{PyArray1, PyArray3};
 use pyo3::prelude::*;
 use pyo3::types::{PyDict, PyList};
-use miso_spectral::stats::Reliability;
-use miso_spectral::{Complex64, Miso, SpectralError, SpectralMatrix};
 
 /// Everything computed for one analysis.
 pub struct Analysed {

@@ -2,9 +2,9 @@
 //! key), turned into the crates' plans and option structs as the command line does.
 
 use crate::error::{fail, Context, Res};
-use pyo3::prelude::*;
 use miso_records::{Format, OpenOptions, ReadOptions};
 use miso_spectral::{Detrend, Scaling, Symmetry, Welch, WelchConfig, Window};
+use pyo3::prelude::*;
 
 /// Welch options: `--nperseg`, `--overlap`/`--noverlap`, `--nfft`, `--window`,
 /// `--symmetric-window`, `--detrend`, `--scaling`.

@@ -1,50 +1,303 @@
-//! Failures as the command line words them, and the guard that keeps panics out of Python.
+//! Failures in the Python package's words, raised as the `miso` exception classes.
+//!
+//! The libraries' errors carry the facts (what, where, which option); here each becomes an
+//! instance of the subclass of `miso.MisoError` for its kind, with the one-line message (the
+//! command line's, with options named as keyword arguments: `pass fs=…`, not `give --fs HZ`)
+//! and the position as attributes: `.path`, `.line`, `.column`, `.offset`, `.channel`,
+//! `.sample` (`None` where unknown) and `.option` (the keyword to look at, if one).
 
-use crate::MisoError;
+use miso_pipeline::PipelineError;
+use miso_records::{ErrorKind, OptionWords, Position, ReadError, ReadOption};
+use miso_spectral::SpectralError;
+use pyo3::prelude::*;
 use pyo3::{PyErr, Python};
-use std::fmt::Display;
+use std::fmt::{self, Display};
 
-/// A failure: the one-line message of `spectral: error: …`.
-#[derive(Debug)]
-pub struct Fail(pub String);
+/// The exception class a failure is raised as.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Class {
+    /// `miso.FormatError`: malformed, unsupported or not this format.
+    Format,
+    /// `miso.TruncatedError`: the file ends inside a block.
+    Truncated,
+    /// `miso.ChannelError`: an unknown, repeated or unusable channel.
+    Channel,
+    /// `miso.OptionError`: an option's value, or one missing.
+    Option,
+    /// `miso.DataError`: the samples themselves (not finite, too few).
+    Data,
+    /// `miso.FileError` (an `OSError`), or `miso.MissingFileError` (a
+    /// `FileNotFoundError`) for a file that does not exist.
+    File {
+        /// The file does not exist.
+        missing: bool,
+    },
+    /// `miso.InternalError`: a fault of miso itself (a caught panic).
+    Internal,
+}
+
+/// A failure: the one-line message, its class and where it is.
+#[derive(Debug, Clone)]
+pub struct Fail {
+    /// The message `file: position: what`.
+    pub message: String,
+    /// Which exception.
+    pub class: Class,
+    /// The file, if one.
+    pub path: Option<String>,
+    /// 1-based line of a text file.
+    pub line: Option<u64>,
+    /// 1-based column of a text file, or of the channel in a binary one.
+    pub column: Option<u64>,
+    /// Byte offset from the start of a binary file.
+    pub offset: Option<u64>,
+    /// The channel's (or column's) name.
+    pub channel: Option<String>,
+    /// 0-based sample index in the channel.
+    pub sample: Option<u64>,
+    /// The keyword argument to look at.
+    pub option: Option<&'static str>,
+}
 
 pub type Res<T> = Result<T, Fail>;
 
-impl From<miso_spectral::SpectralError> for Fail {
-    fn from(err: miso_spectral::SpectralError) -> Self {
-        Fail(err.to_string())
-    }
-}
-
-impl From<miso_records::ReadError> for Fail {
-    fn from(err: miso_records::ReadError) -> Self {
-        let mut message = err.to_string();
-        // As the command line says it (its flag is `allow_truncated=True` here).
-        if matches!(err.kind, miso_records::ErrorKind::Truncated { .. }) {
-            message.push_str(" (--allow-truncated analyses them)");
+impl Fail {
+    /// A failure of `class` with `message` and nothing else known.
+    pub fn new(class: Class, message: impl Into<String>) -> Self {
+        Fail {
+            message: message.into(),
+            class,
+            path: None,
+            line: None,
+            column: None,
+            offset: None,
+            channel: None,
+            sample: None,
+            option: None,
         }
-        Fail(message)
+    }
+
+    /// This failure about `path`.
+    pub fn at(mut self, path: impl Display) -> Self {
+        self.path = Some(path.to_string());
+        self
+    }
+
+    /// This failure with its message replaced by `message`.
+    pub fn reworded(mut self, message: String) -> Self {
+        self.message = message;
+        self
     }
 }
 
-impl From<miso_pipeline::PipelineError> for Fail {
-    fn from(err: miso_pipeline::PipelineError) -> Self {
+/// The reading options as keyword arguments: `fs=…`, `skip_rows=2`.
+pub struct Keywords;
+
+impl OptionWords for Keywords {
+    fn option(&self, option: ReadOption) -> String {
+        option.name().to_string()
+    }
+    fn with_value(&self, option: ReadOption, value: &dyn fmt::Display) -> String {
+        format!("{}={value}", option.name())
+    }
+    fn placeholder(&self, option: ReadOption) -> Option<&'static str> {
+        match option {
+            ReadOption::Fs | ReadOption::Resample => Some("…"),
+            ReadOption::Channels => Some("N"),
+            ReadOption::Format => Some("'f32'|'f64'"),
+            _ => None,
+        }
+    }
+    fn verb(&self) -> &'static str {
+        "pass"
+    }
+}
+
+/// The class of a spectral error.
+fn spectral_class(err: &SpectralError) -> Class {
+    use SpectralError as S;
+    match err {
+        S::NotEnoughSamples { .. }
+        | S::NonFinite { .. }
+        | S::TooFewAverages { .. }
+        | S::ChannelLength { .. }
+        | S::PartialFrame { .. } => Class::Data,
+        S::ChannelIndex { .. } | S::RepeatedChannel(_) | S::NoInputs | S::NoChannels => {
+            Class::Channel
+        }
+        S::StateVersion { .. } | S::InvalidState(_) => Class::Format,
+        _ => Class::Option,
+    }
+}
+
+impl From<SpectralError> for Fail {
+    fn from(err: SpectralError) -> Self {
+        Fail::new(spectral_class(&err), err.to_string())
+    }
+}
+
+/// The class of a reader's error.
+fn read_class(kind: &ErrorKind) -> Class {
+    use ErrorKind as K;
+    match kind {
+        K::Io(err) => Class::File {
+            missing: err.kind() == std::io::ErrorKind::NotFound,
+        },
+        K::Truncated { .. } => Class::Truncated,
+        K::NotFinite { .. } => Class::Data,
+        K::Channel(_) => Class::Channel,
+        K::Option(_)
+        | K::NoRate(_)
+        | K::TimeStep { .. }
+        | K::NeedsChannels { .. }
+        | K::RawExtension { .. }
+        | K::TooSmall { .. }
+        | K::TooManyChannels { .. }
+        | K::NotPositive { .. }
+        | K::NotApplicable { .. }
+        | K::ChannelCount { .. }
+        | K::NameCount { .. }
+        | K::EmptyName { .. }
+        | K::NameTwice { .. }
+        | K::MixedRates { .. }
+        | K::PartialFrame { .. }
+        | K::AmbiguousDelimiter
+        | K::EndsInSkippedRows { .. } => Class::Option,
+        _ => Class::Format,
+    }
+}
+
+impl From<ReadError> for Fail {
+    fn from(err: ReadError) -> Self {
+        let mut message = err.message(&Keywords);
+        let class = read_class(&err.kind);
+        if class == Class::Truncated {
+            message.push_str(" (allow_truncated=True analyses them)");
+        }
+        let mut fail = Fail::new(class, message).at(err.file_label());
+        fail.option = err.kind.option().map(ReadOption::name);
+        match &err.position {
+            Position::File => {}
+            Position::Text { line, column } => {
+                fail.line = Some(*line);
+                if let Some(c) = column {
+                    fail.column = Some(c.index as u64 + 1);
+                    fail.channel = (!c.name.is_empty()).then(|| c.name.clone());
+                }
+            }
+            Position::Binary {
+                byte,
+                channel,
+                sample,
+            } => {
+                fail.offset = Some(*byte);
+                fail.sample = *sample;
+                if let Some(c) = channel {
+                    fail.column = Some(c.index as u64 + 1);
+                    fail.channel = Some(c.name.clone());
+                }
+            }
+        }
+        fail
+    }
+}
+
+impl From<PipelineError> for Fail {
+    fn from(err: PipelineError) -> Self {
+        use PipelineError as P;
         match err {
-            miso_pipeline::PipelineError::Read(read) => read.into(),
-            other => Fail(other.to_string()),
+            P::Read(read) => read.into(),
+            P::Spectral { file, error } => {
+                Fail::new(spectral_class(&error), format!("{file}: {error}")).at(file)
+            }
+            P::Plan(error) => Fail::new(
+                Class::Option,
+                format!("invalid spectral parameters: {error}"),
+            ),
+            P::InvalidRate(rate) => Fail {
+                option: Some("fs"),
+                ..Fail::new(
+                    Class::Option,
+                    format!("fs must be a positive number of Hz, got {rate}"),
+                )
+            },
+            P::RateDisagrees {
+                file,
+                given,
+                measured,
+                what,
+            } => Fail {
+                option: Some("fs"),
+                ..Fail::new(
+                    Class::Option,
+                    format!("{file}: fs={given} Hz disagrees with {what} ({measured} Hz)"),
+                )
+                .at(file)
+            },
+            P::ListedTwice { file, name } => Fail {
+                channel: Some(name.clone()),
+                ..Fail::new(
+                    Class::Channel,
+                    format!("{file}: column '{name}' is listed twice in columns="),
+                )
+                .at(file)
+            },
+            P::TimeColumn { ref file, ref name } | P::UsedTwice { ref file, ref name } => Fail {
+                channel: Some(name.clone()),
+                ..Fail::new(Class::Channel, err.to_string()).at(file)
+            },
+            P::NoDataColumn { ref file } | P::NoInputs { ref file } | P::NoColumns { ref file } => {
+                Fail::new(Class::Channel, err.to_string()).at(file)
+            }
         }
     }
+}
+
+/// The class object of `class`, from `miso._miso`.
+fn class_object<'py>(py: Python<'py>, class: Class) -> PyResult<Bound<'py, PyAny>> {
+    let name = match class {
+        Class::Format => "FormatError",
+        Class::Truncated => "TruncatedError",
+        Class::Channel => "ChannelError",
+        Class::Option => "OptionError",
+        Class::Data => "DataError",
+        Class::File { missing: false } => "FileError",
+        Class::File { missing: true } => "MissingFileError",
+        Class::Internal => "InternalError",
+    };
+    py.import("miso._miso")?.getattr(name)
 }
 
 impl From<Fail> for PyErr {
     fn from(fail: Fail) -> PyErr {
-        MisoError::new_err(fail.0.replace('\n', " "))
+        Python::attach(|py| {
+            let make = || -> PyResult<PyErr> {
+                let message = fail.message.replace('\n', " ");
+                let value = class_object(py, fail.class)?.call1((message,))?;
+                value.setattr("path", &fail.path)?;
+                value.setattr("line", fail.line)?;
+                value.setattr("column", fail.column)?;
+                value.setattr("offset", fail.offset)?;
+                value.setattr("channel", &fail.channel)?;
+                value.setattr("sample", fail.sample)?;
+                value.setattr("option", fail.option)?;
+                if let Class::File { missing } = fail.class {
+                    // As `open()` sets them on an OSError.
+                    value.setattr("filename", &fail.path)?;
+                    if missing {
+                        value.setattr("errno", 2)?;
+                    }
+                }
+                Ok(PyErr::from_value(value))
+            };
+            make().unwrap_or_else(|err| err)
+        })
     }
 }
 
-/// A failure with this message.
+/// A failure about an option's value, with this message.
 pub fn fail(message: impl Into<String>) -> Fail {
-    Fail(message.into())
+    Fail::new(Class::Option, message)
 }
 
 /// `context: cause`, as anyhow's alternate form joins a context chain.
@@ -54,7 +307,11 @@ pub trait Context<T> {
 
 impl<T, E: Into<Fail>> Context<T> for Result<T, E> {
     fn context(self, context: impl Display) -> Res<T> {
-        self.map_err(|err| Fail(format!("{context}: {}", err.into().0)))
+        self.map_err(|err| {
+            let fail = err.into();
+            let message = format!("{context}: {}", fail.message);
+            fail.reworded(message)
+        })
     }
 }
 
@@ -73,7 +330,10 @@ pub fn guarded<T>(work: impl FnOnce() -> Res<T>) -> Res<T> {
                 .map(|s| s.to_string())
                 .or_else(|| payload.downcast_ref::<String>().cloned())
                 .unwrap_or_else(|| "unknown panic".to_string());
-            Err(Fail(format!("internal error: {what}")))
+            Err(Fail::new(
+                Class::Internal,
+                format!("internal error: {what}"),
+            ))
         }
     }
 }

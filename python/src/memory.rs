@@ -4,12 +4,12 @@
 use crate::analysis;
 use crate::args::WelchArgs;
 use crate::error::{detached, fail, Res};
+use miso_records::{Source, UniformTime};
+use miso_spectral::SpectralError;
 use numpy::{PyArray1, PyReadonlyArray1, PyReadonlyArray2, PyUntypedArrayMethods};
 use pyo3::prelude::*;
 use pyo3::types::PyDict;
 use rayon::prelude::*;
-use miso_records::{Source, UniformTime};
-use miso_spectral::SpectralError;
 use std::path::Path;
 
 /// `(frequencies, G)` of the columns of `x`, shape `(samples, channels)`: `G[k, i, j]` is

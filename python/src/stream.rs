@@ -5,12 +5,12 @@
 use crate::analysis;
 use crate::args::{ReadArgs, WelchArgs};
 use crate::error::{detached, fail, Context, Res};
-use numpy::PyArray1;
 use miso_pipeline::Streamed;
-use pyo3::prelude::*;
-use pyo3::types::{PyBytes, PyDict, PyList};
 use miso_records::UniformTime;
 use miso_spectral::WelchAccumulator;
+use numpy::PyArray1;
+use pyo3::prelude::*;
+use pyo3::types::{PyBytes, PyDict, PyList};
 
 /// What the caller learns of a streamed record besides its sums.
 struct Info {

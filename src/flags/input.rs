@@ -186,7 +186,11 @@ fn wrap(
     fs: Option<f64>,
 ) -> Result<Box<dyn RecordSource>> {
     let source = record.info().source;
-    let derived = miso_records::derive::Derived::new(record, definitions, fs)
-        .map_err(|err| anyhow::anyhow!("{source}: --derive {err}"))?;
+    let derived = miso_records::derive::Derived::new(record, definitions, fs).map_err(|err| {
+        anyhow::anyhow!(
+            "{source}: --derive {}",
+            crate::render::errors::derive_error(&err)
+        )
+    })?;
     Ok(Box::new(derived))
 }

@@ -20,8 +20,9 @@
 //! The record-length rule (one segment at least; `q + 1` averages for `q` inputs) is the
 //! spectral library's, [`WelchSettings::check_length`](miso_spectral::WelchSettings::check_length).
 //!
-//! The messages name the command line's flags (`--fs`, `--columns`), which the Python
-//! package's keyword arguments mirror.
+//! The errors carry the facts (the rates, the column), and their messages name no front
+//! end's syntax: the command line and the Python package word the options they are about
+//! (`--fs` / `fs=`, `--columns` / `columns=`) in their own terms.
 #![deny(missing_docs)]
 
 use miso_records::{Piece, ReadError, RecordInfo, RecordSource, UniformTime};
@@ -45,10 +46,10 @@ pub enum PipelineError {
     #[error("invalid spectral parameters: {0}")]
     Plan(SpectralError),
     /// A given sampling rate that is not a positive number.
-    #[error("--fs must be a positive number of Hz, got {0}")]
+    #[error("the sampling rate must be a positive number of Hz, got {0}")]
     InvalidRate(f64),
     /// A given sampling rate that disagrees with the record's own by more than 0.1 %.
-    #[error("{file}: --fs {given} Hz disagrees with {what} ({measured} Hz)")]
+    #[error("{file}: the sampling rate given, {given} Hz, disagrees with {what} ({measured} Hz)")]
     RateDisagrees {
         /// The record.
         file: String,
@@ -93,8 +94,8 @@ pub enum PipelineError {
         /// The column's name.
         name: String,
     },
-    /// A column named twice in `--columns`.
-    #[error("{file}: column '{name}' is listed twice in --columns")]
+    /// A column named twice in the columns to analyse.
+    #[error("{file}: column '{name}' is listed twice among the columns to analyse")]
     ListedTwice {
         /// The record.
         file: String,

@@ -176,12 +176,17 @@ impl UniformTime {
 
     /// An error at `line` of the time column.
     fn error(&self, line: u64, message: String) -> ReadError {
+        self.error_kind(line, ErrorKind::NonUniform(message))
+    }
+
+    /// An error of `kind` at `line` of the time column.
+    fn error_kind(&self, line: u64, kind: ErrorKind) -> ReadError {
         self.source.error_at(
             Position::Text {
                 line,
                 column: Some(ChannelRef::new(self.column, self.name.clone())),
             },
-            ErrorKind::NonUniform(message),
+            kind,
         )
     }
 
@@ -217,12 +222,13 @@ impl UniformTime {
                 let steps = (self.rows - 1) as f64;
                 if (here * steps - span).abs() > GROSS_STEP * span {
                     let mean = span / steps;
-                    return Err(self.error(
+                    return Err(self.error_kind(
                         line,
-                        format!(
-                            "time step {here} s differs from the mean step so far {mean} s by {:.1} % (sampling must be uniform; resample, or give --fs to ignore the time column)",
-                            100.0 * (here - mean).abs() / mean
-                        ),
+                        ErrorKind::TimeStep {
+                            step: here,
+                            mean,
+                            so_far: true,
+                        },
                     ));
                 }
             }
@@ -255,12 +261,13 @@ impl UniformTime {
             (low, self.smallest)
         };
         if deviation > UNIFORM_STEP * step {
-            return Err(self.error(
+            return Err(self.error_kind(
                 line,
-                format!(
-                    "time step {here} s differs from the mean step {step} s by {:.1} % (sampling must be uniform; resample, or give --fs to ignore the time column)",
-                    100.0 * deviation / step
-                ),
+                ErrorKind::TimeStep {
+                    step: here,
+                    mean: step,
+                    so_far: false,
+                },
             ));
         }
         Ok(1.0 / step)

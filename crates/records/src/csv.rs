@@ -259,16 +259,13 @@ pub fn delimiter_name(delimiter: u8) -> String {
 }
 
 /// The delimiter of a header line (see [`CsvOptions::delimiter`]), or why it is ambiguous.
-fn detect_delimiter(header: &[u8]) -> std::result::Result<u8, String> {
+fn detect_delimiter(header: &[u8]) -> std::result::Result<u8, ErrorKind> {
     let count = |d: u8| header.iter().filter(|&&b| b == d).count();
     match (count(b','), count(b';'), count(b'\t')) {
         (0, 0, 0) => Ok(b','),
         (0, _, 0) => Ok(b';'),
         (0, 0, _) => Ok(b'\t'),
-        (0, _, _) => Err(
-            "the header line has both ';' and tabs and no comma, so the delimiter is ambiguous: give --delimiter"
-                .to_string(),
-        ),
+        (0, _, _) => Err(ErrorKind::AmbiguousDelimiter),
         _ => Ok(b','),
     }
 }
@@ -358,12 +355,11 @@ impl CsvStream {
     /// caller's to check).
     pub fn rename(&mut self, names: &[String]) -> Result<()> {
         if names.len() != self.names.len() {
-            return Err(self.source.invalid(format!(
-                "--names gives {} names but the file has {} columns ({})",
-                names.len(),
-                self.names.len(),
-                self.names.join(", ")
-            )));
+            return Err(self.source.error(ErrorKind::NameCount {
+                given: names.len(),
+                found: self.names.len(),
+                columns: self.names.clone(),
+            }));
         }
         self.names = names.to_vec();
         Ok(())
@@ -441,8 +437,10 @@ impl CsvStream {
                         source.invalid("the file is empty; expected a header row of column names")
                     );
                 }
-                return Err(source.invalid(format!("the file ends after {skipped} of the lines skipped by --skip-rows {}, before any header row",
-                    self.options.skip_rows)));
+                return Err(source.error(ErrorKind::EndsInSkippedRows {
+                    skipped,
+                    skip_rows: self.options.skip_rows,
+                }));
             }
         }
         // Skip empty lines (and comment lines) before the header, as the csv crate does.
@@ -479,8 +477,15 @@ impl CsvStream {
             )
         };
         if self.options.delimiter.is_none() {
-            self.delimiter = detect_delimiter(trim_cr(&self.text[start..end]))
-                .map_err(|problem| at_header(None, problem))?;
+            self.delimiter = detect_delimiter(trim_cr(&self.text[start..end])).map_err(|kind| {
+                source.error_at(
+                    Position::Text {
+                        line: header_line,
+                        column: None,
+                    },
+                    kind,
+                )
+            })?;
         }
         let mut csv = csv::ReaderBuilder::new()
             .has_headers(false)

@@ -86,7 +86,7 @@
 //! definitions `X_square=X^2`, `X_cube=X^3` and `X_abs_square=X*abs(X)` (x·|x|).
 
 use crate::batch::{Piece, RecordInfo};
-use crate::error::{ErrorKind, ReadError, Result};
+use crate::error::{ErrorKind, Neutral, OptionWords, ReadError, ReadOption, Result};
 use crate::source::RecordSource;
 use std::collections::VecDeque;
 use std::fmt;
@@ -102,6 +102,9 @@ pub struct DeriveError {
     pub position: usize,
     /// What is wrong there.
     pub message: String,
+    /// The reading option that would resolve it, if one does (the rate, for a function that
+    /// needs it before the record is read); the front end words the remedy.
+    pub option: Option<ReadOption>,
 }
 
 impl DeriveError {
@@ -110,7 +113,21 @@ impl DeriveError {
             expression: expression.to_string(),
             position,
             message: message.into(),
+            option: None,
         }
+    }
+
+    /// `expression: position N: what`, with the remedy's option named by `words`.
+    pub fn message(&self, words: &dyn OptionWords) -> String {
+        let mut message = format!(
+            "{}: position {}: {}",
+            self.expression, self.position, self.message
+        );
+        if let Some(option) = self.option {
+            message.push_str(": ");
+            message.push_str(&words.give(option));
+        }
+        message
     }
 
     /// This error as a [`ReadError`] of kind [`ErrorKind::Option`] about `source`'s file,
@@ -122,11 +139,7 @@ impl DeriveError {
 
 impl fmt::Display for DeriveError {
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
-        write!(
-            f,
-            "{}: position {}: {}",
-            self.expression, self.position, self.message
-        )
+        f.write_str(&self.message(&Neutral))
     }
 }
 
@@ -1134,13 +1147,16 @@ impl Derived {
                 let name = func.name();
                 match fs {
                     None => {
-                        return Err(DeriveError::new(
-                            text,
-                            position,
-                            format!(
-                                "{name}() needs the sampling rate, which is not known before the record is read: give --fs HZ"
-                            ),
-                        ))
+                        return Err(DeriveError {
+                            option: Some(ReadOption::Fs),
+                            ..DeriveError::new(
+                                text,
+                                position,
+                                format!(
+                                    "{name}() needs the sampling rate, which is not known before the record is read"
+                                ),
+                            )
+                        })
                     }
                     Some(fs) if !(fs.is_finite() && fs > 0.0) => {
                         return Err(DeriveError::new(

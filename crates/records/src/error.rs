@@ -2,8 +2,10 @@
 //!
 //! Every failure of a reader is a [`ReadError`]: the file, a [`Position`] inside it (line and
 //! column for text; byte offset, channel and sample index for binary formats) and an
-//! [`ErrorKind`] that carries the numbers. Its `Display` is the one-line message a user sees:
-//! `file: position: what`.
+//! [`ErrorKind`] that carries the numbers. Its `Display` is the one-line message
+//! `file: position: what`; options a user should give or change are typed ([`ReadOption`]),
+//! never spelled as a front end's syntax: [`ReadError::message`] words them through an
+//! [`OptionWords`] (the command line's `give --fs HZ`, Python's `pass fs=…`).
 
 use std::fmt;
 use std::path::{Path, PathBuf};
@@ -135,44 +137,388 @@ pub enum ErrorKind {
     },
     /// A channel's samples are not uniformly spaced in time, so no sample rate can be told.
     NonUniform(String),
-    /// The file gives no sampling rate and none was given in the options.
+    /// A time column whose step at this row differs from the mean step by more than the
+    /// tolerance: sampling must be uniform, or the rate given (which ignores the column).
+    TimeStep {
+        /// The step ending at this row, s.
+        step: f64,
+        /// The mean step, s: of the rows before this one (`so_far`), or of the whole column.
+        mean: f64,
+        /// Whether `mean` is of the rows read so far rather than of the whole column.
+        so_far: bool,
+    },
+    /// The file gives no sampling rate and none was given in the options: why the file has
+    /// none (the remedy, giving [`ReadOption::Fs`], is the front end's to word).
     NoRate(String),
     /// A channel name that no channel has, or that several have.
     Channel(String),
-    /// An option that does not fit the file (a channel count, names, a format option).
+    /// An option that does not fit the file, described (no option is named in it).
     Option(String),
+    /// Raw samples (format `format`) without [`ReadOption::Channels`]: how many channels are
+    /// interleaved cannot be told from the file.
+    NeedsChannels {
+        /// The sample format, e.g. "f32".
+        format: &'static str,
+    },
+    /// A file whose extension (`ext`, without the dot) is raw samples: the sample format,
+    /// the channel count and the rate must all be given.
+    RawExtension {
+        /// The extension, e.g. "bin".
+        ext: String,
+    },
+    /// A count option below its least value.
+    TooSmall {
+        /// The option.
+        option: ReadOption,
+        /// Its least value.
+        min: u64,
+    },
+    /// More interleaved channels than a raw file may hold.
+    TooManyChannels {
+        /// The channel count given.
+        channels: usize,
+        /// The most allowed.
+        max: usize,
+    },
+    /// A rate option that is not a positive number of Hz.
+    NotPositive {
+        /// The option.
+        option: ReadOption,
+        /// The value given.
+        value: f64,
+    },
+    /// An option given for a format it does not apply to.
+    NotApplicable {
+        /// The option.
+        option: ReadOption,
+        /// The file's format, e.g. "TDMS".
+        format: &'static str,
+    },
+    /// A channel count given that differs from the one the file states.
+    ChannelCount {
+        /// The count given.
+        given: usize,
+        /// The count the file states.
+        stated: usize,
+        /// What states it, e.g. "the WAV header".
+        what: &'static str,
+    },
+    /// As many names must be given as the file has channels (or columns).
+    NameCount {
+        /// Names given.
+        given: usize,
+        /// The file's channels (or columns).
+        found: usize,
+        /// The file's own column names, for a text file (empty for a binary one).
+        columns: Vec<String>,
+    },
+    /// A channel name given that is empty.
+    EmptyName {
+        /// Its 0-based index among the names given.
+        index: usize,
+    },
+    /// A channel name given twice.
+    NameTwice {
+        /// The name.
+        name: String,
+    },
+    /// The channels used have different sampling rates, and no common rate to resample to
+    /// was given.
+    MixedRates {
+        /// Each channel used, with its rate in Hz.
+        rates: Vec<(String, f64)>,
+    },
+    /// Raw data that is not a whole number of frames (`channels` × `width` bytes each): the
+    /// channel count or the sample format is likely wrong.
+    PartialFrame {
+        /// Interleaved channels.
+        channels: usize,
+        /// Bytes per sample.
+        width: usize,
+        /// Whole frames before the partial one.
+        frames: u64,
+        /// Bytes of the partial frame.
+        over: u64,
+        /// The file's size in bytes, when it was known before reading (else the data ended
+        /// inside a frame while reading).
+        size: Option<u64>,
+    },
+    /// A text file whose delimiter cannot be told from its header line (';' and tabs, no
+    /// comma).
+    AmbiguousDelimiter,
+    /// A text file that ends within the lines to skip before the header.
+    EndsInSkippedRows {
+        /// Lines skipped before the end.
+        skipped: usize,
+        /// Lines to skip.
+        skip_rows: usize,
+    },
     /// The content is not what the format allows (a header without names, a row with no
     /// data), described.
     Invalid(String),
 }
 
-impl fmt::Display for ErrorKind {
-    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+/// A reading option, as the library calls it (the field of [`OpenOptions`](crate::OpenOptions)
+/// or [`ReadOptions`](crate::ReadOptions)); each front end spells it its own way.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
+#[non_exhaustive]
+pub enum ReadOption {
+    /// The sampling rate, Hz.
+    Fs,
+    /// The format (for raw samples, the sample type).
+    Format,
+    /// The number of interleaved channels.
+    Channels,
+    /// The channels' names.
+    Names,
+    /// A text file's delimiter.
+    Delimiter,
+    /// Lines skipped before a text file's header.
+    SkipRows,
+    /// Header lines of a text file.
+    HeaderRows,
+    /// A text file's comment character.
+    Comment,
+    /// The common rate to resample every channel to, Hz.
+    Resample,
+}
+
+impl ReadOption {
+    /// The option's field name: `fs`, `skip_rows`, ….
+    pub fn name(self) -> &'static str {
         match self {
-            ErrorKind::Io(err) => write!(f, "{err}"),
-            ErrorKind::Empty => f.write_str("the file holds no data"),
+            ReadOption::Fs => "fs",
+            ReadOption::Format => "format",
+            ReadOption::Channels => "channels",
+            ReadOption::Names => "names",
+            ReadOption::Delimiter => "delimiter",
+            ReadOption::SkipRows => "skip_rows",
+            ReadOption::HeaderRows => "header_rows",
+            ReadOption::Comment => "comment",
+            ReadOption::Resample => "resample",
+        }
+    }
+}
+
+impl fmt::Display for ReadOption {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        f.write_str(self.name())
+    }
+}
+
+/// How a front end names the reading options in [`ErrorKind`]'s messages: the library's own
+/// [`Display`](fmt::Display) uses [`Neutral`] (the option's field name); the command line
+/// and the Python package word them in their own syntax (`give --fs HZ`, `pass fs=…`).
+pub trait OptionWords {
+    /// The option named as the subject of a sentence (`--channels`, `channels`).
+    fn option(&self, option: ReadOption) -> String;
+    /// The option with its value (`--channels 3`, `channels=3`).
+    fn with_value(&self, option: ReadOption, value: &dyn fmt::Display) -> String;
+    /// What stands for the option's value in an imperative (`HZ`), if anything.
+    fn placeholder(&self, option: ReadOption) -> Option<&'static str>;
+    /// The verb of an imperative to give an option (`give`, `pass`).
+    fn verb(&self) -> &'static str;
+    /// An imperative to give the option (`give --fs HZ`, `pass fs=…`).
+    fn give(&self, option: ReadOption) -> String {
+        match self.placeholder(option) {
+            Some(value) => format!("{} {}", self.verb(), self.with_value(option, &value)),
+            None => format!("{} {}", self.verb(), self.option(option)),
+        }
+    }
+}
+
+/// The library's own words: options by their field names (`give the fs option`).
+#[derive(Debug, Clone, Copy, Default)]
+pub struct Neutral;
+
+impl OptionWords for Neutral {
+    fn option(&self, option: ReadOption) -> String {
+        format!("the {} option", option.name())
+    }
+    fn with_value(&self, option: ReadOption, value: &dyn fmt::Display) -> String {
+        format!("{} = {value}", option.name())
+    }
+    fn placeholder(&self, _: ReadOption) -> Option<&'static str> {
+        None
+    }
+    fn verb(&self) -> &'static str {
+        "give"
+    }
+}
+
+impl ErrorKind {
+    /// The message, with options named by `words`.
+    pub fn message(&self, words: &dyn OptionWords) -> String {
+        use ReadOption as O;
+        match self {
+            ErrorKind::Io(err) => err.to_string(),
+            ErrorKind::Empty => "the file holds no data".to_string(),
             ErrorKind::BadMagic { format, expected } => {
-                write!(f, "no {format} signature ({expected}) at the start of the file")
+                format!("no {format} signature ({expected}) at the start of the file")
             }
-            ErrorKind::Truncated { complete_samples } => write!(
-                f,
+            ErrorKind::Truncated { complete_samples } => format!(
                 "the file ends inside a block (an interrupted recording?): {complete_samples} complete samples per channel precede it"
             ),
-            ErrorKind::Corrupt(what) => write!(f, "corrupt: {what}"),
-            ErrorKind::Unsupported(what) => write!(f, "not supported: {what}"),
+            ErrorKind::Corrupt(what) => format!("corrupt: {what}"),
+            ErrorKind::Unsupported(what) => format!("not supported: {what}"),
             ErrorKind::NotFinite { value } => {
-                write!(f, "value {value} is not finite (NaN and Inf are not data)")
+                format!("value {value} is not finite (NaN and Inf are not data)")
             }
-            ErrorKind::NotANumber { text } => write!(f, "'{text}' is not a number"),
+            ErrorKind::NotANumber { text } => format!("'{text}' is not a number"),
             ErrorKind::Ragged { fields, expected } => {
-                write!(f, "{fields} fields, but the header has {expected}")
+                format!("{fields} fields, but the header has {expected}")
             }
+            ErrorKind::TimeStep { step, mean, so_far } => format!(
+                "time step {step} s differs from the mean step{} {mean} s by {:.1} % (sampling must be uniform; resample, or {} {} to ignore the time column)",
+                if *so_far { " so far" } else { "" },
+                100.0 * (step - mean).abs() / mean,
+                words.verb(),
+                words.option(O::Fs)
+            ),
+            ErrorKind::NoRate(why) => format!("{why}: {}", words.give(O::Fs)),
+            ErrorKind::NeedsChannels { format } => format!(
+                "raw {format} samples need {} (how many channels are interleaved)",
+                words.with_value(O::Channels, &words.placeholder(O::Channels).unwrap_or("N"))
+            ),
+            ErrorKind::RawExtension { ext } => format!(
+                "a .{ext} file is raw samples: {}, {} and {}",
+                words.give(O::Format),
+                words.with_value(O::Channels, &words.placeholder(O::Channels).unwrap_or("N")),
+                words.with_value(O::Fs, &words.placeholder(O::Fs).unwrap_or("HZ"))
+            ),
+            ErrorKind::TooSmall { option, min } => format!(
+                "{} must be at least {min}{}",
+                words.option(*option),
+                if *option == O::HeaderRows {
+                    " (the line of column names)"
+                } else {
+                    ""
+                }
+            ),
+            ErrorKind::TooManyChannels { channels, max } => format!(
+                "{} is more than the {max} channels a raw file may interleave",
+                words.with_value(O::Channels, channels)
+            ),
+            ErrorKind::NotPositive { option, value } => format!(
+                "{} must be a positive number of Hz, got {value}",
+                words.option(*option)
+            ),
+            ErrorKind::NotApplicable { option, format } => match option {
+                O::Channels => format!(
+                    "{} applies to WAV and raw input only (the file itself gives its channels)",
+                    words.option(*option)
+                ),
+                _ => format!(
+                    "{} applies to CSV input only, not to {format} input",
+                    words.option(*option)
+                ),
+            },
+            ErrorKind::ChannelCount {
+                given,
+                stated,
+                what,
+            } => format!(
+                "{}, but {what} says {stated} channels",
+                words.with_value(O::Channels, given)
+            ),
+            ErrorKind::NameCount {
+                given,
+                found,
+                columns,
+            } if columns.is_empty() => format!(
+                "{} gives {given} names but the file has {found} channels",
+                words.option(O::Names)
+            ),
+            ErrorKind::NameCount {
+                given,
+                found,
+                columns,
+            } => format!(
+                "{} gives {given} names but the file has {found} columns ({})",
+                words.option(O::Names),
+                columns.join(", ")
+            ),
+            ErrorKind::EmptyName { index } => {
+                format!("{}: name {} is empty", words.option(O::Names), index + 1)
+            }
+            ErrorKind::NameTwice { name } => {
+                format!("{}: '{name}' is given twice", words.option(O::Names))
+            }
+            ErrorKind::MixedRates { rates } => {
+                let listed: Vec<String> = rates
+                    .iter()
+                    .map(|(name, rate)| format!("{name} {rate} Hz"))
+                    .collect();
+                format!(
+                    "the channels used have different sampling rates ({}): {} to bring them to one",
+                    listed.join(", "),
+                    words.give(O::Resample)
+                )
+            }
+            ErrorKind::PartialFrame {
+                channels,
+                width,
+                frames,
+                over,
+                size,
+            } => {
+                let wrong = format!(
+                    "wrong {} or {}?",
+                    words.option(O::Channels),
+                    words.option(O::Format)
+                );
+                match size {
+                    Some(size) => format!(
+                        "{size} bytes is not a whole number of frames of {channels} channels × {width} bytes ({frames} frames and {over} bytes over): {wrong}"
+                    ),
+                    None => format!(
+                        "the data ends inside frame {frames} ({over} of its {} bytes): not a whole number of frames of {channels} channels × {width} bytes: {wrong}",
+                        channels * width
+                    ),
+                }
+            }
+            ErrorKind::AmbiguousDelimiter => format!(
+                "the header line has both ';' and tabs and no comma, so the delimiter is ambiguous: {}",
+                words.give(O::Delimiter)
+            ),
+            ErrorKind::EndsInSkippedRows { skipped, skip_rows } => format!(
+                "the file ends after {skipped} of the lines skipped by {}, before any header row",
+                words.with_value(O::SkipRows, skip_rows)
+            ),
             ErrorKind::NonUniform(what)
-            | ErrorKind::NoRate(what)
             | ErrorKind::Channel(what)
             | ErrorKind::Option(what)
-            | ErrorKind::Invalid(what) => f.write_str(what),
+            | ErrorKind::Invalid(what) => what.clone(),
         }
+    }
+
+    /// The option a user should look at for this error, if one.
+    pub fn option(&self) -> Option<ReadOption> {
+        use ReadOption as O;
+        match self {
+            ErrorKind::TimeStep { .. } | ErrorKind::NoRate(_) => Some(O::Fs),
+            ErrorKind::NeedsChannels { .. }
+            | ErrorKind::TooManyChannels { .. }
+            | ErrorKind::ChannelCount { .. }
+            | ErrorKind::PartialFrame { .. } => Some(O::Channels),
+            ErrorKind::RawExtension { .. } => Some(O::Format),
+            ErrorKind::TooSmall { option, .. }
+            | ErrorKind::NotPositive { option, .. }
+            | ErrorKind::NotApplicable { option, .. } => Some(*option),
+            ErrorKind::NameCount { .. }
+            | ErrorKind::EmptyName { .. }
+            | ErrorKind::NameTwice { .. } => Some(O::Names),
+            ErrorKind::MixedRates { .. } => Some(O::Resample),
+            ErrorKind::AmbiguousDelimiter => Some(O::Delimiter),
+            ErrorKind::EndsInSkippedRows { .. } => Some(O::SkipRows),
+            _ => None,
+        }
+    }
+}
+
+impl fmt::Display for ErrorKind {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        f.write_str(&self.message(&Neutral))
     }
 }
 
@@ -228,15 +574,23 @@ pub fn file_label(path: &Path) -> String {
     }
 }
 
+impl ReadError {
+    /// The one-line message `file: position: what`, with options named by `words`.
+    pub fn message(&self, words: &dyn OptionWords) -> String {
+        let file = self.file_label();
+        let what = self.kind.message(words);
+        match &self.position {
+            Position::File => format!("{file}: {what}"),
+            // Text positions join the file with a colon, as compilers and editors do.
+            Position::Text { .. } => format!("{file}:{}: {what}", self.position),
+            Position::Binary { .. } => format!("{file}: {}: {what}", self.position),
+        }
+    }
+}
+
 impl fmt::Display for ReadError {
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
-        let file = self.file_label();
-        match &self.position {
-            Position::File => write!(f, "{file}: {}", self.kind),
-            // Text positions join the file with a colon, as compilers and editors do.
-            Position::Text { .. } => write!(f, "{file}:{}: {}", self.position, self.kind),
-            Position::Binary { .. } => write!(f, "{file}: {}: {}", self.position, self.kind),
-        }
+        f.write_str(&self.message(&Neutral))
     }
 }
 

@@ -32,7 +32,9 @@ pub mod uff;
 pub mod wav;
 
 pub use batch::{resolve_column, Piece, RecordInfo, Source, UniformTime, TIME_COLUMNS};
-pub use error::{ChannelRef, ErrorKind, Position, ReadError, Result};
+pub use error::{
+    ChannelRef, ErrorKind, Neutral, OptionWords, Position, ReadError, ReadOption, Result,
+};
 pub use open::{describe, open};
 pub use recording::{ChannelInfo, FileInfo, ReadOptions, Recording};
 pub use source::{Format, OpenOptions, RecordSource};

@@ -2,7 +2,7 @@
 
 use crate::batch::Source;
 use crate::csv::CsvStream;
-use crate::error::{ErrorKind, Result};
+use crate::error::{ErrorKind, ReadOption, Result};
 use crate::source::{Format, OpenOptions, RecordSource};
 use std::path::Path;
 
@@ -30,19 +30,19 @@ pub fn open(path: &Path, options: &OpenOptions) -> Result<Box<dyn RecordSource>>
         Format::Wav => Box::new(crate::wav::WavStream::open(path, options)?),
         Format::F32 | Format::F64 => {
             let Some(channels) = options.channels else {
-                return Err(source.error(ErrorKind::Option(format!(
-                    "raw {} samples need --channels N (how many channels are interleaved)",
-                    format.name()
-                ))));
+                return Err(source.error(ErrorKind::NeedsChannels {
+                    format: format.name(),
+                }));
             };
             if channels == 0 {
-                return Err(source.error(ErrorKind::Option(
-                    "--channels must be at least 1".to_string(),
-                )));
+                return Err(source.error(ErrorKind::TooSmall {
+                    option: ReadOption::Channels,
+                    min: 1,
+                }));
             }
             if options.read.fs.is_none() {
                 return Err(source.error(ErrorKind::NoRate(
-                    "raw samples carry no sampling rate: give --fs HZ".to_string(),
+                    "raw samples carry no sampling rate".to_string(),
                 )));
             }
             let width = if format == Format::F32 { 4 } else { 8 };

@@ -37,9 +37,10 @@ impl RawStream {
     pub fn open(path: &Path, width: usize, channels: usize, options: &OpenOptions) -> Result<Self> {
         let source = Source::new(path);
         if channels > MAX_CHANNELS {
-            return Err(source.error(ErrorKind::Option(format!(
-                "--channels {channels} is more than the {MAX_CHANNELS} channels a raw file may interleave"
-            ))));
+            return Err(source.error(ErrorKind::TooManyChannels {
+                channels,
+                max: MAX_CHANNELS,
+            }));
         }
         let frame = width * channels;
         let (reader, size) = source.open_reader()?;
@@ -49,10 +50,13 @@ impl RawStream {
             }
             let remainder = size % frame as u64;
             if remainder != 0 {
-                return Err(source.error(ErrorKind::Option(format!(
-                    "{size} bytes is not a whole number of frames of {channels} channels × {width} bytes ({} frames and {remainder} bytes over): wrong --channels or --format?",
-                    size / frame as u64
-                ))));
+                return Err(source.error(ErrorKind::PartialFrame {
+                    channels,
+                    width,
+                    frames: size / frame as u64,
+                    over: remainder,
+                    size: Some(size),
+                }));
             }
         }
         let names = options.channel_names(&source, channels)?;
@@ -103,11 +107,13 @@ impl RecordSource for RawStream {
         }
         if got % frame != 0 {
             let whole = self.frames + (got / frame) as u64;
-            return Err(self.source.invalid(format!(
-                "the data ends inside frame {whole} ({} of its {frame} bytes): not a whole number of frames of {channels} channels × {} bytes: wrong --channels or --format?",
-                got % frame,
-                self.width
-            )));
+            return Err(self.source.error(ErrorKind::PartialFrame {
+                channels,
+                width: self.width,
+                frames: whole,
+                over: (got % frame) as u64,
+                size: None,
+            }));
         }
         if got == 0 {
             if self.frames == 0 {
@@ -152,7 +158,7 @@ impl RecordSource for RawStream {
 
     fn missing_rate(&self) -> crate::ReadError {
         self.source.error(ErrorKind::NoRate(
-            "raw samples carry no sampling rate: give --fs HZ".to_string(),
+            "raw samples carry no sampling rate".to_string(),
         ))
     }
 }

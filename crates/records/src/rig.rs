@@ -89,11 +89,11 @@ impl RigSource {
             .collect();
         if let Some(given) = &options.names {
             if given.len() != names.len() {
-                return Err(source.error(ErrorKind::Option(format!(
-                    "--names gives {} names but the file has {} channels",
-                    given.len(),
-                    names.len()
-                ))));
+                return Err(source.error(ErrorKind::NameCount {
+                    given: given.len(),
+                    found: names.len(),
+                    columns: Vec::new(),
+                }));
             }
             names = given.clone();
         }
@@ -228,7 +228,7 @@ impl RecordSource for RigSource {
                 .map(|(&c, _)| self.names[c].as_str())
                 .collect();
             return Err(self.source.error(ErrorKind::NoRate(format!(
-                "the file states no sampling rate for {}: give --fs HZ",
+                "the file states no sampling rate for {}",
                 nameless.join(", ")
             ))));
         }
@@ -242,15 +242,12 @@ impl RecordSource for RigSource {
             }
             self.rate = Some(target);
         } else if differ {
-            let listed: Vec<String> = selected
+            let rates = selected
                 .iter()
                 .zip(&rates)
-                .map(|(&c, rate)| format!("{} {} Hz", self.names[c], rate.unwrap_or(f64::NAN)))
+                .map(|(&c, rate)| (self.names[c].clone(), rate.unwrap_or(f64::NAN)))
                 .collect();
-            return Err(self.source.error(ErrorKind::Option(format!(
-                "the channels used have different sampling rates ({}): give --resample HZ to bring them to one",
-                listed.join(", ")
-            ))));
+            return Err(self.source.error(ErrorKind::MixedRates { rates }));
         } else {
             self.resamplers = selected.iter().map(|_| None).collect();
             self.rate = first;
@@ -298,7 +295,7 @@ impl RecordSource for RigSource {
 
     fn missing_rate(&self) -> crate::ReadError {
         self.source.error(ErrorKind::NoRate(
-            "the file states no sampling rate: give --fs HZ".to_string(),
+            "the file states no sampling rate".to_string(),
         ))
     }
 

@@ -12,7 +12,7 @@
 
 use crate::batch::{Piece, RecordInfo, Source};
 use crate::csv::{CsvOptions, CsvStream};
-use crate::error::{ErrorKind, ReadError, Result};
+use crate::error::{ErrorKind, ReadError, ReadOption, Result};
 use crate::recording::ReadOptions;
 use std::path::Path;
 
@@ -93,9 +93,9 @@ impl Format {
             Some(ext @ ("f32" | "f64" | "raw" | "bin")) => {
                 return Err(ReadError::file(
                     path,
-                    ErrorKind::Option(format!(
-                    "a .{ext} file is raw samples: give --format f32|f64, --channels N and --fs HZ"
-                )),
+                    ErrorKind::RawExtension {
+                        ext: ext.to_string(),
+                    },
                 ))
             }
             _ => None,
@@ -148,38 +148,40 @@ impl OpenOptions {
 
     /// Refuse options that do not apply to `format`, so that a mistake is not ignored.
     pub(crate) fn check_applicable(&self, path: &Path, format: Format) -> Result<()> {
-        let refuse = |message: String| Err(ReadError::file(path, ErrorKind::Option(message)));
+        let refuse = |kind: ErrorKind| Err(ReadError::file(path, kind));
+        let not_applicable = |option| {
+            refuse(ErrorKind::NotApplicable {
+                option,
+                format: format.name(),
+            })
+        };
         if format != Format::Csv {
-            for (given, flag) in [
-                (self.delimiter.is_some(), "--delimiter"),
-                (self.skip_rows.is_some(), "--skip-rows"),
-                (self.header_rows.is_some(), "--header-rows"),
-                (self.comment.is_some(), "--comment"),
+            for (given, option) in [
+                (self.delimiter.is_some(), ReadOption::Delimiter),
+                (self.skip_rows.is_some(), ReadOption::SkipRows),
+                (self.header_rows.is_some(), ReadOption::HeaderRows),
+                (self.comment.is_some(), ReadOption::Comment),
             ] {
                 if given {
-                    return refuse(format!(
-                        "{flag} applies to CSV input only, not to {} input",
-                        format.name()
-                    ));
+                    return not_applicable(option);
                 }
             }
         }
         if !matches!(format, Format::Wav | Format::F32 | Format::F64) && self.channels.is_some() {
-            return refuse(
-                "--channels applies to WAV and raw input only (the file itself gives its channels)"
-                    .to_string(),
-            );
+            return not_applicable(ReadOption::Channels);
         }
         if self.header_rows == Some(0) {
-            return refuse(
-                "--header-rows must be at least 1 (the line of column names)".to_string(),
-            );
+            return refuse(ErrorKind::TooSmall {
+                option: ReadOption::HeaderRows,
+                min: 1,
+            });
         }
         if let Some(rate) = self.resample {
             if !(rate.is_finite() && rate > 0.0) {
-                return refuse(format!(
-                    "--resample must be a positive number of Hz, got {rate}"
-                ));
+                return refuse(ErrorKind::NotPositive {
+                    option: ReadOption::Resample,
+                    value: rate,
+                });
             }
         }
         if let Some(names) = &self.names {
@@ -192,27 +194,26 @@ impl OpenOptions {
     /// or `ch1…chN`.
     pub(crate) fn channel_names(&self, source: &Source, channels: usize) -> Result<Vec<String>> {
         match &self.names {
-            Some(names) if names.len() != channels => {
-                Err(source.error(ErrorKind::Option(format!(
-                    "--names gives {} names but the file has {channels} channels",
-                    names.len()
-                ))))
-            }
+            Some(names) if names.len() != channels => Err(source.error(ErrorKind::NameCount {
+                given: names.len(),
+                found: channels,
+                columns: Vec::new(),
+            })),
             Some(names) => Ok(names.clone()),
             None => Ok((1..=channels).map(|c| format!("ch{c}")).collect()),
         }
     }
 }
 
-/// `--names`: non-empty and all different.
+/// The names given: non-empty and all different.
 fn check_names(path: &Path, names: &[String]) -> Result<()> {
-    let refuse = |message: String| Err(ReadError::file(path, ErrorKind::Option(message)));
+    let refuse = |kind: ErrorKind| Err(ReadError::file(path, kind));
     for (index, name) in names.iter().enumerate() {
         if name.trim().is_empty() {
-            return refuse(format!("--names: name {} is empty", index + 1));
+            return refuse(ErrorKind::EmptyName { index });
         }
         if names[..index].contains(name) {
-            return refuse(format!("--names: '{name}' is given twice"));
+            return refuse(ErrorKind::NameTwice { name: name.clone() });
         }
     }
     Ok(())
@@ -296,8 +297,7 @@ impl RecordSource for CsvStream {
 
     fn missing_rate(&self) -> ReadError {
         CsvStream::info(self).source.error(ErrorKind::NoRate(
-            "no time column (time_s, time or t) to tell the sampling rate: give --fs HZ"
-                .to_string(),
+            "no time column (time_s, time or t) to tell the sampling rate".to_string(),
         ))
     }
 }

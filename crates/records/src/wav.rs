@@ -94,9 +94,11 @@ impl WavStream {
         let channels = usize::from(spec.channels);
         if let Some(given) = options.channels {
             if given != channels {
-                return Err(source.invalid(format!(
-                    "--channels {given}, but the WAV header says {channels} channels"
-                )));
+                return Err(source.error(ErrorKind::ChannelCount {
+                    given,
+                    stated: channels,
+                    what: "the WAV header",
+                }));
             }
         }
         let names = options.channel_names(&source, channels)?;
@@ -256,7 +258,7 @@ impl RecordSource for WavStream {
 
     fn missing_rate(&self) -> ReadError {
         self.source.error(ErrorKind::NoRate(
-            "the WAV header states no sampling rate: give --fs HZ".to_string(),
+            "the WAV header states no sampling rate".to_string(),
         ))
     }
 }
