@@ -12,22 +12,56 @@ reads the recordings (CSV, WAV, raw, TDMS, MDF 4, UFF 58, MAT).
 * :class:`Accumulator` -- streaming Welch sums: push blocks, merge, pickle.
 * :mod:`miso.fleet` -- many files, merged, optionally on a Dask cluster.
 
-Every bad input raises :class:`MisoError` (a ``ValueError``) with the message the command
-line prints for the same mistake (options named as its flags: ``--fs``, ``--nperseg``...).
+Every bad input raises a subclass of :class:`MisoError` (a ``ValueError``) for its kind:
+
+* :class:`FormatError` -- a malformed or unsupported file; :class:`TruncatedError` (a
+  ``FormatError``) for one that ends inside a block.
+* :class:`ChannelError` -- a channel (column) that does not exist, is named twice, or is the
+  time column.
+* :class:`OptionError` -- an option's value is wrong, does not fit the file, or is needed
+  (``.option`` names the keyword: ``pass fs=…``).
+* :class:`DataError` -- samples that are not finite, or too few for the Welch settings.
+* :class:`FileError` (an ``OSError``) -- the file cannot be opened or read;
+  :class:`MissingFileError` (a ``FileNotFoundError``) when it does not exist.
+* :class:`InternalError` -- a fault of miso itself.
+
+The message is the command line's one line ``file:line: what``, and the position is in the
+attributes ``path``, ``line``, ``column`` (1-based), ``offset`` (byte), ``channel`` (name),
+``sample`` (0-based) and ``option`` -- ``None`` where unknown or not applicable.
 """
 
-from ._miso import STATE_FORMAT_VERSION, STATE_MAGIC, MisoError
+from ._miso import (
+    STATE_FORMAT_VERSION,
+    STATE_MAGIC,
+    ChannelError,
+    DataError,
+    FileError,
+    FormatError,
+    InternalError,
+    MisoError,
+    MissingFileError,
+    OptionError,
+    TruncatedError,
+)
 from ._core import Accumulator, Recording, coherence, read, spectral_matrix
 from ._result import CoherenceResult
 from . import fleet
 
 __all__ = [
     "Accumulator",
+    "ChannelError",
     "CoherenceResult",
+    "DataError",
+    "FileError",
+    "FormatError",
+    "InternalError",
     "MisoError",
+    "MissingFileError",
+    "OptionError",
     "Recording",
     "STATE_FORMAT_VERSION",
     "STATE_MAGIC",
+    "TruncatedError",
     "coherence",
     "fleet",
     "read",

@@ -1,25 +1,29 @@
 """The public functions and classes of `miso` (re-exported by the package)."""
 
+from __future__ import annotations
+
 import os
+from typing import Any, Dict, List, Optional, Tuple
 
 import numpy as np
+from numpy.typing import NDArray
 
 from . import _miso, _options
-from ._miso import MisoError
+from ._miso import ChannelError, DataError, OptionError
 from ._result import CoherenceResult
 
 
 def spectral_matrix(
-    x,
-    fs,
-    nperseg=4096,
-    noverlap=None,
-    nfft=None,
-    window="hann",
-    detrend="constant",
-    scaling="density",
-    symmetric_window=False,
-):
+    x: Any,
+    fs: float,
+    nperseg: int = 4096,
+    noverlap: Optional[int] = None,
+    nfft: Optional[int] = None,
+    window: Any = "hann",
+    detrend: str = "constant",
+    scaling: str = "density",
+    symmetric_window: bool = False,
+) -> Tuple[NDArray[Any], NDArray[Any]]:
     """The Welch cross-spectral matrix of the columns of ``x``.
 
     ``x`` has shape ``(n_samples, n_channels)`` (any memory order; converted to float64).
@@ -34,7 +38,7 @@ def spectral_matrix(
     """
     x = np.asarray(x, dtype=np.float64)
     if x.ndim != 2:
-        raise MisoError(f"x must have shape (n_samples, n_channels), got shape {x.shape}")
+        raise OptionError(f"x must have shape (n_samples, n_channels), got shape {x.shape}")
     welch = _options.welch_args(
         nperseg, None, noverlap, nfft, window, detrend, scaling, symmetric_window
     )
@@ -47,7 +51,7 @@ def _key_index(source, names, key):
     if isinstance(key, (int, np.integer)) and not isinstance(key, bool):
         if 0 <= key < len(names):
             return int(key)
-        raise MisoError(
+        raise ChannelError(
             f"{source}: column index {key} does not exist: the data has {len(names)} "
             f"columns ({', '.join(names)})"
         )
@@ -58,11 +62,11 @@ def _key_index(source, names, key):
         number = int(key)
         if 1 <= number <= len(names):
             return number - 1
-        raise MisoError(
+        raise ChannelError(
             f"{source}: column {number} does not exist: the file has {len(names)} "
             f"columns ({', '.join(names)})"
         )
-    raise MisoError(f"{source}: unknown column '{key}' (columns: {', '.join(names)})")
+    raise ChannelError(f"{source}: unknown column '{key}' (columns: {', '.join(names)})")
 
 
 def _time_column(names):
@@ -80,7 +84,7 @@ def _coherence_columns(source, names, time, inputs, output):
     elif data:
         out = data[-1]
     else:
-        raise MisoError(f"{source}: no data column besides the time column")
+        raise ChannelError(f"{source}: no data column besides the time column")
     if inputs is not None:
         if isinstance(inputs, (str, int, np.integer)):
             inputs = [inputs]
@@ -88,17 +92,17 @@ def _coherence_columns(source, names, time, inputs, output):
     else:
         ins = [c for c in data if c != out]
     if not ins:
-        raise MisoError(
+        raise ChannelError(
             f"{source}: no input columns: the file needs at least one column besides the output"
         )
     for column in ins + [out]:
         if column == time and (inputs is not None or output is not None):
-            raise MisoError(
+            raise ChannelError(
                 f"{source}: column '{names[column]}' is the time column and cannot be analysed"
             )
     for position, column in enumerate(ins):
         if column == out or column in ins[:position]:
-            raise MisoError(
+            raise ChannelError(
                 f"{source}: column '{names[column]}' is used twice among the inputs and the output"
             )
     return ins, out
@@ -108,9 +112,9 @@ def _float_column(source, name, values):
     try:
         array = np.asarray(values, dtype=np.float64)
     except (TypeError, ValueError):
-        raise MisoError(f"{source}: column '{name}' is not numeric") from None
+        raise DataError(f"{source}: column '{name}' is not numeric") from None
     if array.ndim != 1:
-        raise MisoError(f"{source}: column '{name}' is not one-dimensional (shape {array.shape})")
+        raise DataError(f"{source}: column '{name}' is not one-dimensional (shape {array.shape})")
     return np.ascontiguousarray(array)
 
 
@@ -128,7 +132,7 @@ def _table(data, names):
         source = "<DataFrame>"
         labels = [str(c) for c in data.columns]
         if len(set(labels)) != len(labels):
-            raise MisoError(f"{source}: column names are not unique: {', '.join(labels)}")
+            raise ChannelError(f"{source}: column names are not unique: {', '.join(labels)}")
         columns = [_float_column(source, label, data.iloc[:, i]) for i, label in enumerate(labels)]
         return source, labels, columns, None
     if isinstance(data, dict):
@@ -139,7 +143,7 @@ def _table(data, names):
     array = np.asarray(data, dtype=np.float64)
     source = "<array>"
     if array.ndim != 2:
-        raise MisoError(
+        raise OptionError(
             f"{source}: data must be a path, a DataFrame, a dict of 1-D arrays or a 2-D array "
             f"of shape (n_samples, n_channels); got shape {array.shape}"
         )
@@ -148,7 +152,7 @@ def _table(data, names):
     else:
         labels = [str(n) for n in names]
         if len(labels) != array.shape[1]:
-            raise MisoError(
+            raise OptionError(
                 f"{source}: names gives {len(labels)} names but the array has "
                 f"{array.shape[1]} columns"
             )
@@ -160,23 +164,23 @@ def _table(data, names):
 
 
 def coherence(
-    data,
-    fs=None,
-    inputs=None,
-    output=None,
-    nperseg=4096,
-    overlap=0.5,
-    noverlap=None,
-    nfft=None,
-    window="hann",
-    detrend="constant",
-    level=0.95,
-    band=None,
-    names=None,
-    scaling="density",
-    symmetric_window=False,
-    **read_options,
-):
+    data: Any,
+    fs: Optional[float] = None,
+    inputs: Any = None,
+    output: Any = None,
+    nperseg: int = 4096,
+    overlap: float = 0.5,
+    noverlap: Optional[int] = None,
+    nfft: Optional[int] = None,
+    window: Any = "hann",
+    detrend: str = "constant",
+    level: float = 0.95,
+    band: Any = None,
+    names: Optional[List[str]] = None,
+    scaling: str = "density",
+    symmetric_window: bool = False,
+    **read_options: Any,
+) -> CoherenceResult:
     """Ordinary, partial and multiple coherence of an output with ordered inputs.
 
     What ``spectral coherence`` computes, with its defaults and checks.
@@ -202,7 +206,8 @@ def coherence(
     ``names`` argument), ``delimiter``, ``skip_rows``, ``header_rows``, ``comment``,
     ``resample`` and ``allow_truncated``.
 
-    Raises :class:`MisoError` with the command line's one-line message on bad input.
+    Raises a subclass of :class:`MisoError` for the kind of bad input, with the file and the
+    position as attributes.
     """
     welch = _options.welch_args(
         nperseg, overlap, noverlap, nfft, window, detrend, scaling, symmetric_window
@@ -260,7 +265,7 @@ def _path_key(key):
     command line takes."""
     if isinstance(key, (int, np.integer)) and not isinstance(key, bool):
         if key < 0:
-            raise MisoError(f"column index {key} does not exist")
+            raise ChannelError(f"column index {key} does not exist")
         return str(int(key) + 1)
     return str(key)
 
@@ -289,20 +294,20 @@ class Recording:
         return len(self._columns[0]) if self._columns else 0
 
     @property
-    def n_samples(self):
+    def n_samples(self) -> int:
         return len(self)
 
-    def column(self, name):
+    def column(self, name: str) -> NDArray[Any]:
         """One channel's samples (no copy)."""
         return self._columns[self.names.index(name)]
 
-    def to_numpy(self):
+    def to_numpy(self) -> NDArray[Any]:
         """The data channels as a float64 array of shape ``(n_samples, n_channels)``."""
         if not self._columns:
             return np.empty((0, 0))
         return np.stack(self._columns, axis=1)
 
-    def to_pandas(self):
+    def to_pandas(self) -> Any:
         """A DataFrame: the time column first (if the file has one), then the channels."""
         import pandas as pd
 
@@ -320,7 +325,7 @@ class Recording:
         )
 
 
-def read(path, fs=None, **options):
+def read(path: Any, fs: Optional[float] = None, **options: Any) -> Recording:
     """Read a whole file into memory as a :class:`Recording` (every format
     :func:`coherence` reads; same reading options). The samples are held in memory, so
     this suits files that fit in it; :func:`coherence` on the path streams instead."""
@@ -341,18 +346,18 @@ class Accumulator:
 
     def __init__(
         self,
-        fs,
-        channels,
-        nperseg=4096,
-        noverlap=None,
-        nfft=None,
-        window="hann",
-        detrend="constant",
-        scaling="density",
-        symmetric_window=False,
-        names=None,
-        overlap=None,
-    ):
+        fs: float,
+        channels: int,
+        nperseg: int = 4096,
+        noverlap: Optional[int] = None,
+        nfft: Optional[int] = None,
+        window: Any = "hann",
+        detrend: str = "constant",
+        scaling: str = "density",
+        symmetric_window: bool = False,
+        names: Optional[List[str]] = None,
+        overlap: Optional[float] = None,
+    ) -> None:
         welch = _options.welch_args(
             nperseg, overlap, noverlap, nfft, window, detrend, scaling, symmetric_window
         )
@@ -365,12 +370,12 @@ class Accumulator:
             return None
         names = [str(n) for n in names]
         if len(names) != self._raw.channels:
-            raise MisoError(
+            raise OptionError(
                 f"names gives {len(names)} names but the accumulator has "
                 f"{self._raw.channels} channels"
             )
         if len(set(names)) != len(names):
-            raise MisoError(f"names are not unique: {', '.join(names)}")
+            raise OptionError(f"names are not unique: {', '.join(names)}")
         return names
 
     @classmethod
@@ -381,11 +386,11 @@ class Accumulator:
         return self
 
     @classmethod
-    def from_bytes(cls, data, names=None):
+    def from_bytes(cls, data: bytes, names: Optional[List[str]] = None) -> Accumulator:
         """An accumulator from ``WelchState::to_bytes`` bytes (as ``to_bytes`` writes)."""
         return cls._wrap(_miso.Accumulator.from_bytes(bytes(data)), names)
 
-    def to_bytes(self):
+    def to_bytes(self) -> bytes:
         """The state as ``WelchState::to_bytes`` writes it."""
         return self._raw.to_bytes()
 
@@ -396,31 +401,31 @@ class Accumulator:
         self._raw = _miso.Accumulator.from_bytes(state["state"])
         self.names = state["names"]
 
-    def copy(self):
+    def copy(self) -> Accumulator:
         """An independent copy."""
         return Accumulator._wrap(self._raw.copy(), self.names)
 
-    def push(self, block):
+    def push(self, block: Any) -> None:
         """Add the next rows: an array of shape ``(rows, channels)`` (1-D for one channel)."""
         block = np.asarray(block, dtype=np.float64)
         if block.ndim == 1 and self._raw.channels == 1:
             block = block.reshape(-1, 1)
         if block.ndim != 2:
-            raise MisoError(
+            raise OptionError(
                 f"a block must have shape (rows, {self._raw.channels}), got shape {block.shape}"
             )
         self._raw.push(block)
         return self
 
-    def merge(self, other):
+    def merge(self, other: Accumulator) -> None:
         """Add the estimate of another record (``other`` is left unchanged). Settings that
-        differ are a :class:`MisoError`."""
+        differ are a :class:`ChannelError`."""
         if not isinstance(other, Accumulator):
             raise TypeError(f"merge() takes an Accumulator, got {type(other).__name__}")
         if other is self:
             other = self.copy()
         if self.names is not None and other.names is not None and self.names != other.names:
-            raise MisoError(
+            raise ChannelError(
                 f"channel names differ: {', '.join(self.names)} here, "
                 f"{', '.join(other.names)} in the other estimate"
             )
@@ -429,7 +434,7 @@ class Accumulator:
             self.names = other.names
         return self
 
-    def spectral_matrix(self):
+    def spectral_matrix(self) -> Tuple[NDArray[Any], NDArray[Any]]:
         """``(f, G)`` of what was pushed so far, as :func:`spectral_matrix` returns it."""
         return self._raw.spectral_matrix()
 
@@ -437,7 +442,14 @@ class Accumulator:
         names = self._check_names(names) if names is not None else self.names
         return names or [f"ch{c + 1}" for c in range(self._raw.channels)]
 
-    def coherence(self, inputs=None, output=None, names=None, level=0.95, band=None):
+    def coherence(
+        self,
+        inputs: Any = None,
+        output: Any = None,
+        names: Optional[List[str]] = None,
+        level: float = 0.95,
+        band: Any = None,
+    ) -> CoherenceResult:
         """Condition ``output`` on ``inputs`` (channel indices, or names once known; the
         defaults: the last channel, and all the others in order) → :class:`CoherenceResult`.
         """
@@ -449,25 +461,25 @@ class Accumulator:
         return CoherenceResult(analysis, [labels[c] for c in ins], labels[out], source, band)
 
     @property
-    def channels(self):
+    def channels(self) -> int:
         return self._raw.channels
 
     @property
-    def segments(self):
+    def segments(self) -> int:
         """Segments the estimate averages if finished now."""
         return self._raw.segments
 
     @property
-    def samples(self):
+    def samples(self) -> int:
         """Samples per channel pushed (over every record merged in)."""
         return self._raw.samples
 
     @property
-    def settings(self):
+    def settings(self) -> Dict[str, Any]:
         return self._raw.settings
 
     @property
-    def fs(self):
+    def fs(self) -> float:
         return self._raw.settings["fs"]
 
     def __repr__(self):

@@ -5,7 +5,7 @@ import operator
 import os
 import sys
 
-from ._miso import MisoError
+from ._miso import OptionError
 
 #: The reading options of ``records::OpenOptions`` (the command line's input-format flags).
 READ_OPTIONS = (
@@ -33,7 +33,7 @@ def count(name, value, optional=True):
     except TypeError:
         raise TypeError(f"{name} must be an integer, got {value!r}") from None
     if value < 0:
-        raise MisoError(f"{name} must be a non-negative integer, got {value}")
+        raise OptionError(f"{name} must be a non-negative integer, got {value}")
     return value
 
 
@@ -48,11 +48,11 @@ def window_name(window):
             try:
                 parameter = float(window[1])
             except (TypeError, ValueError):
-                raise MisoError(
+                raise OptionError(
                     f"--window: window {window[0]}: parameter '{window[1]}' is not a number"
                 ) from None
             return f"{window[0]}:{parameter!r}"
-    raise MisoError(
+    raise OptionError(
         f"window must be a name such as 'hann' or a tuple such as ('tukey', 0.25), got {window!r}"
     )
 
@@ -63,7 +63,7 @@ def detrend_name(detrend):
         return "none"
     if isinstance(detrend, str):
         return detrend
-    raise MisoError(
+    raise OptionError(
         f"invalid value '{detrend!r}' for '--detrend' [possible values: none, constant, linear]"
     )
 
@@ -74,7 +74,7 @@ def welch_args(nperseg, overlap, noverlap, nfft, window, detrend, scaling, symme
     if overlap is not None:
         overlap = float(overlap)
     if not isinstance(scaling, str):
-        raise MisoError(
+        raise OptionError(
             f"invalid value '{scaling!r}' for '--scaling' [possible values: density, spectrum]"
         )
     return {
@@ -127,15 +127,15 @@ def parse_band(band, fs):
     if isinstance(band, str):
         text = band
         if ":" not in text:
-            raise MisoError(f"--band '{text}': expected LO:HI in Hz, e.g. 10:500")
+            raise OptionError(f"--band '{text}': expected LO:HI in Hz, e.g. 10:500")
         parts = text.split(":", 1)
     else:
         try:
             parts = list(band)
         except TypeError:
-            raise MisoError(f"band must be 'LO:HI' or a pair (lo, hi), got {band!r}") from None
+            raise OptionError(f"band must be 'LO:HI' or a pair (lo, hi), got {band!r}") from None
         if len(parts) != 2:
-            raise MisoError(f"band must be 'LO:HI' or a pair (lo, hi), got {band!r}")
+            raise OptionError(f"band must be 'LO:HI' or a pair (lo, hi), got {band!r}")
         text = ":".join("" if p is None else str(p) for p in parts)
 
     def side(value, default):
@@ -144,12 +144,12 @@ def parse_band(band, fs):
         try:
             number = float(value)
         except (TypeError, ValueError):
-            raise MisoError(f"--band '{text}': '{value}' is not a number") from None
+            raise OptionError(f"--band '{text}': '{value}' is not a number") from None
         if not math.isfinite(number) or number < 0.0:
-            raise MisoError(f"--band '{text}': {value} is not a frequency in Hz")
+            raise OptionError(f"--band '{text}': {value} is not a frequency in Hz")
         return number
 
     lo, hi = side(parts[0], 0.0), side(parts[1], nyquist)
     if lo > hi:
-        raise MisoError(f"--band '{text}': LO is above HI")
+        raise OptionError(f"--band '{text}': LO is above HI")
     return (lo, hi)

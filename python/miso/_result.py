@@ -1,6 +1,11 @@
 """`CoherenceResult`: what a MISO analysis gives, as numpy arrays and dicts keyed by input."""
 
+from __future__ import annotations
+
+from typing import Any, List, Tuple
+
 import numpy as np
+from numpy.typing import NDArray
 
 from . import _options
 
@@ -128,18 +133,18 @@ class CoherenceResult:
             setattr(self, key, stats[key])
         self.band = _options.parse_band(band, self.fs)
 
-    def columns(self):
+    def columns(self) -> List[Tuple[str, NDArray[Any]]]:
         """``[(name, array)]``: the per-bin table's columns, in the CLI CSV's order."""
         return list(self._columns)
 
-    def to_pandas(self):
+    def to_pandas(self) -> Any:
         """The per-bin table as a DataFrame: exactly the columns (names, order and values)
         of the CSV that ``spectral coherence -o`` writes."""
         import pandas as pd
 
         return pd.DataFrame({name: values for name, values in self._columns}, copy=False)
 
-    def summary(self, band=None):
+    def summary(self, band: Any = None) -> Any:
         """Per input, over the band: min/mean/max of ordinary and partial coherence (NaN
         bins left out), the significance level of the partial coherence at an interior bin,
         and in how many bins the partial coherence exceeds it; a last row for the multiple

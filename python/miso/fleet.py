@@ -10,7 +10,7 @@ import os
 
 from . import _miso, _options
 from ._core import Accumulator, _path_key
-from ._miso import MisoError
+from ._miso import ChannelError, OptionError
 from ._result import CoherenceResult
 
 
@@ -40,7 +40,7 @@ def _file_state(path, mode, selection, read, welch):
 def _states(paths, mode, selection, read, welch, client):
     paths = [os.fsdecode(p) for p in paths]
     if not paths:
-        raise MisoError("fleet: no files given")
+        raise OptionError("fleet: no files given")
     if client is None:
         return paths, [_file_state(p, mode, selection, read, welch) for p in paths]
     futures = client.map(
@@ -55,7 +55,7 @@ def _merged(paths, results):
     total = Accumulator.from_bytes(first_state, names)
     for path, (info, state) in zip(paths[1:], results[1:]):
         if list(info["names"]) != names:
-            raise MisoError(
+            raise ChannelError(
                 f"fleet: {path} gives the channels {', '.join(info['names'])}, "
                 f"{paths[0]} gives {', '.join(names)}"
             )

@@ -83,6 +83,12 @@ impl Fail {
         self
     }
 
+    /// This failure about `path`, its message prefixed with `path: `.
+    pub fn context_of(self, path: &str) -> Self {
+        let message = format!("{path}: {}", self.message);
+        self.at(path).reworded(message)
+    }
+
     /// This failure with its message replaced by `message`.
     pub fn reworded(mut self, message: String) -> Self {
         self.message = message;

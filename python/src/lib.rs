@@ -91,7 +91,14 @@ fn subclass<'py>(
 #[pymodule]
 fn _miso(m: &Bound<'_, PyModule>) -> PyResult<()> {
     let py = m.py();
-    m.add("MisoError", py.get_type::<MisoError>())?;
+    // Every error has the position attributes; `None` until a raise sets them.
+    let base = py.get_type::<MisoError>();
+    for name in [
+        "path", "line", "column", "offset", "channel", "sample", "option",
+    ] {
+        base.setattr(name, py.None())?;
+    }
+    m.add("MisoError", base)?;
     m.add("FormatError", py.get_type::<FormatError>())?;
     m.add("TruncatedError", py.get_type::<TruncatedError>())?;
     m.add("ChannelError", py.get_type::<ChannelError>())?;

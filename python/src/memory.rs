@@ -3,7 +3,7 @@
 
 use crate::analysis;
 use crate::args::WelchArgs;
-use crate::error::{detached, fail, Res};
+use crate::error::{detached, fail, Class, Fail, Res};
 use miso_records::{Source, UniformTime};
 use miso_spectral::SpectralError;
 use numpy::{PyArray1, PyReadonlyArray1, PyReadonlyArray2, PyUntypedArrayMethods};
@@ -115,9 +115,13 @@ fn rate(
     miso_pipeline::check_given_rate(fs)?;
     let Some((times, name, column)) = time else {
         return fs.ok_or_else(|| {
-            fail(format!(
-                "{source}: no time column (time_s, time or t) to tell the sampling rate: give --fs HZ"
-            ))
+            miso_records::ReadError::file(
+                Path::new(source),
+                miso_records::ErrorKind::NoRate(
+                    "no time column (time_s, time or t) to tell the sampling rate".to_string(),
+                ),
+            )
+            .into()
         });
     };
     if times.len() != rows {
@@ -178,17 +182,26 @@ pub fn analyse_channels<'py>(
         let plan = welch.plan(fs)?;
         plan.settings()
             .check_length(rows, q)
-            .map_err(|err| fail(format!("{source}: {err}")))?;
+            .map_err(|err| Fail::from(err).context_of(&source))?;
         let matrix = plan.spectral_matrix(&slices).map_err(|err| match err {
             SpectralError::NonFinite {
                 channel,
                 sample,
                 value,
-            } => fail(format!(
-                "{source}: column '{}', row {sample}: value {value} is not finite (NaN and Inf are not data)",
-                names[channel]
-            )),
-            other => fail(format!("{source}: {other}")),
+            } => Fail {
+                channel: Some(names[channel].clone()),
+                line: Some(sample as u64),
+                sample: Some(sample as u64),
+                ..Fail::new(
+                    Class::Data,
+                    format!(
+                        "{source}: column '{}', row {sample}: value {value} is not finite (NaN and Inf are not data)",
+                        names[channel]
+                    ),
+                )
+                .at(&source)
+            },
+            other => Fail::from(other).context_of(&source),
         })?;
         let inputs: Vec<usize> = (0..q).collect();
         analysis::analyse(matrix, &inputs, q, level, Some(&source))

@@ -117,8 +117,6 @@ def miso_message(*args, **kwargs):
         (["--output", "9"], dict(output="9")),
         (["--inputs", "road_m,road_m"], dict(inputs=["road_m", "road_m"])),
         (["--inputs", "time_s"], dict(inputs=["time_s"])),
-        (["--fs", "400"], dict(fs=400)),
-        (["--fs=-1"], dict(fs=-1)),
         (["--level", "1.5", "--nperseg", "256"], dict(level=1.5, nperseg=256)),
     ],
 )
@@ -126,15 +124,42 @@ def test_errors_have_the_cli_message(cli, cli_args, kwargs):
     assert miso_message(SMALL, **kwargs) == cli_message(cli, SMALL, *cli_args)
 
 
+@pytest.mark.parametrize(
+    "cli_args,kwargs,flag,keyword",
+    [
+        (["--fs", "400"], dict(fs=400), "--fs 400", "fs=400"),
+        (["--fs=-1"], dict(fs=-1), "--fs must", "fs must"),
+    ],
+)
+def test_option_errors_name_the_keyword_where_the_cli_names_the_flag(
+    cli, cli_args, kwargs, flag, keyword
+):
+    # The same facts, each front end naming the option in its own syntax.
+    want = cli_message(cli, SMALL, *cli_args)
+    assert flag in want
+    with pytest.raises(miso.OptionError) as caught:
+        miso.coherence(SMALL, **kwargs)
+    assert str(caught.value) == want.replace(flag, keyword)
+    assert caught.value.option == "fs"
+
+
 def test_file_errors_have_the_cli_message(cli, tmp_path):
     missing = tmp_path / "missing.csv"
     assert miso_message(missing) == cli_message(cli, missing)
     truncated = DATA / "rig" / "tdms" / "truncated.tdms"
-    assert miso_message(truncated, nperseg=64) == cli_message(cli, truncated, "--nperseg", "64")
+    assert miso_message(truncated, nperseg=64) == cli_message(
+        cli, truncated, "--nperseg", "64"
+    ).replace("(--allow-truncated analyses", "(allow_truncated=True analyses")
     raw = tmp_path / "x.f64"
     np.zeros(10).tofile(raw)
-    assert miso_message(raw) == cli_message(cli, raw)
-    assert miso_message(raw, format="f64") == cli_message(cli, raw, "--format", "f64")
+    assert cli_message(cli, raw).endswith(": give --format f32|f64, --channels N and --fs HZ")
+    assert miso_message(raw) == cli_message(cli, raw).replace(
+        "give --format f32|f64, --channels N and --fs HZ",
+        "pass format='f32'|'f64', channels=N and fs=…",
+    )
+    assert miso_message(raw, format="f64") == cli_message(cli, raw, "--format", "f64").replace(
+        "need --channels N", "need channels=N"
+    )
     bad = tmp_path / "bad.csv"
     bad.write_text("a,b\n1,2\n3,x\n")
     assert miso_message(bad, fs=1, nperseg=1) == cli_message(cli, bad, "--fs", "1", "--nperseg", "1")
@@ -142,12 +167,13 @@ def test_file_errors_have_the_cli_message(cli, tmp_path):
 
 def test_errors_are_value_errors():
     assert issubclass(miso.MisoError, ValueError)
+    assert issubclass(miso.OptionError, miso.MisoError)
     with pytest.raises(ValueError):
         miso.coherence(SMALL, nperseg=0)
     with pytest.raises(TypeError):
         miso.coherence(SMALL, delimeter=";")
     # Usage errors, which the command line leaves to its argument parser.
-    with pytest.raises(miso.MisoError, match=r"^invalid value 'cubic' for '--detrend'"):
+    with pytest.raises(miso.OptionError, match=r"^invalid value 'cubic' for '--detrend'"):
         miso.coherence(SMALL, detrend="cubic")
-    with pytest.raises(miso.MisoError, match=r"^invalid value 'xls' for '--format <FORMAT>'"):
+    with pytest.raises(miso.OptionError, match=r"^invalid value 'xls' for '--format <FORMAT>'"):
         miso.coherence(SMALL, format="xls")

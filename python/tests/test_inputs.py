@@ -70,7 +70,7 @@ def test_read_a_rig_file_with_units():
 
 def test_in_memory_errors():
     x = correlated(4096, channels=3)
-    with pytest.raises(miso.MisoError, match=r"^<array>: no time column .* give --fs HZ$"):
+    with pytest.raises(miso.OptionError, match=r"^<array>: no time column .*: pass fs=…$"):
         miso.coherence(x, nperseg=256)
     with pytest.raises(miso.MisoError, match=r"^<array>: unknown column 'z' \(columns: ch1, ch2, ch3\)$"):
         miso.coherence(x, fs=1, output="z", nperseg=256)

@@ -336,11 +336,15 @@ mod tests {
         assert_eq!(options.format_of(Path::new("r.MF4")).unwrap(), Format::Mdf4);
         assert_eq!(options.format_of(Path::new("r.unv")).unwrap(), Format::Uff);
         assert_eq!(options.format_of(Path::new("r.mat")).unwrap(), Format::Mat);
-        let message = options
-            .format_of(Path::new("rig.f32"))
-            .unwrap_err()
-            .to_string();
-        assert!(message.contains("--format f32|f64"), "{message}");
-        assert!(message.starts_with("rig.f32: "), "{message}");
+        let err = options.format_of(Path::new("rig.f32")).unwrap_err();
+        assert!(
+            matches!(&err.kind, ErrorKind::RawExtension { ext } if ext == "f32"),
+            "{err}"
+        );
+        assert_eq!(err.kind.option(), Some(ReadOption::Format));
+        assert_eq!(
+            err.to_string(),
+            "rig.f32: a .f32 file is raw samples: give the format option, channels = N and fs = HZ"
+        );
     }
 }

@@ -1,0 +1,92 @@
+"""Types of ``miso._miso``, the compiled part of the package (its private building blocks,
+and the exception classes that :mod:`miso` re-exports)."""
+
+from os import PathLike
+from typing import Any, Dict, List, Optional, Sequence, Tuple, Union
+
+import numpy as np
+import numpy.typing as npt
+
+_Path = Union[str, "PathLike[str]"]
+_Floats = npt.NDArray[np.float64]
+
+STATE_MAGIC: bytes
+STATE_FORMAT_VERSION: int
+
+class MisoError(ValueError):
+    """Bad input to miso: the base of its errors, never raised itself."""
+
+    path: Optional[str]
+    line: Optional[int]
+    column: Optional[int]
+    offset: Optional[int]
+    channel: Optional[str]
+    sample: Optional[int]
+    option: Optional[str]
+
+class FormatError(MisoError): ...
+class TruncatedError(FormatError): ...
+class ChannelError(MisoError): ...
+class OptionError(MisoError): ...
+class DataError(MisoError): ...
+class InternalError(MisoError): ...
+class FileError(MisoError, OSError): ...
+class MissingFileError(FileError, FileNotFoundError): ...
+
+class Accumulator:
+    def __init__(self, fs: float, channels: int, welch: Dict[str, Any]) -> None: ...
+    def push(self, block: npt.NDArray[np.float64]) -> None: ...
+    def merge(self, other: "Accumulator") -> None: ...
+    def copy(self) -> "Accumulator": ...
+    def to_bytes(self) -> bytes: ...
+    @staticmethod
+    def from_bytes(data: bytes) -> "Accumulator": ...
+    def analyse(
+        self,
+        inputs: Sequence[int],
+        output: int,
+        names: Sequence[str],
+        level: float,
+        source: Optional[str] = None,
+    ) -> Dict[str, Any]: ...
+    @property
+    def channels(self) -> int: ...
+    @property
+    def segments(self) -> int: ...
+    @property
+    def samples(self) -> int: ...
+    @property
+    def settings(self) -> Dict[str, Any]: ...
+
+def spectral_matrix(
+    x: npt.NDArray[np.float64], fs: float, welch: Dict[str, Any]
+) -> Tuple[_Floats, npt.NDArray[np.complex128]]: ...
+def columns(x: npt.NDArray[np.float64]) -> List[_Floats]: ...
+def analyse_channels(
+    channels: Sequence[_Floats],
+    names: Sequence[str],
+    source: str,
+    fs: Optional[float],
+    welch: Dict[str, Any],
+    level: float,
+    time: Optional[_Floats] = None,
+    time_name: Optional[str] = None,
+    time_column: int = 0,
+) -> Dict[str, Any]: ...
+def stream_coherence(
+    path: _Path,
+    read: Dict[str, Any],
+    welch: Dict[str, Any],
+    inputs: Optional[Sequence[str]] = None,
+    output: Optional[str] = None,
+    level: Optional[float] = None,
+    threads: Optional[int] = None,
+) -> Tuple[Dict[str, Any], Any]: ...
+def stream_columns(
+    path: _Path,
+    read: Dict[str, Any],
+    welch: Dict[str, Any],
+    columns: Optional[Sequence[str]] = None,
+    threads: Optional[int] = None,
+) -> Tuple[Dict[str, Any], bytes]: ...
+def read_file(path: _Path, read: Dict[str, Any]) -> Dict[str, Any]: ...
