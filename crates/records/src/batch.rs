@@ -59,7 +59,9 @@ impl Source {
 
     /// An I/O error while doing `what` ("cannot open", "cannot read").
     pub fn io(&self, what: &str, err: std::io::Error) -> ReadError {
-        self.invalid(format!("{what}: {err}"))
+        // An `Io` error (its kind kept, so that a front end can tell a missing file).
+        let err = std::io::Error::new(err.kind(), format!("{what}: {err}"));
+        self.error(ErrorKind::Io(err))
     }
 }
 

@@ -356,8 +356,8 @@ impl CsvStream {
     pub fn rename(&mut self, names: &[String]) -> Result<()> {
         if names.len() != self.names.len() {
             return Err(self.source.error(ErrorKind::NameCount {
-                given: names.len(),
-                found: self.names.len(),
+                given: names.len() as u32,
+                found: self.names.len() as u32,
                 columns: self.names.clone(),
             }));
         }

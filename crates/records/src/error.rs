@@ -206,9 +206,9 @@ pub enum ErrorKind {
     /// As many names must be given as the file has channels (or columns).
     NameCount {
         /// Names given.
-        given: usize,
+        given: u32,
         /// The file's channels (or columns).
-        found: usize,
+        found: u32,
         /// The file's own column names, for a text file (empty for a binary one).
         columns: Vec<String>,
     },
@@ -232,16 +232,16 @@ pub enum ErrorKind {
     /// channel count or the sample format is likely wrong.
     PartialFrame {
         /// Interleaved channels.
-        channels: usize,
+        channels: u32,
         /// Bytes per sample.
-        width: usize,
+        width: u32,
         /// Whole frames before the partial one.
         frames: u64,
         /// Bytes of the partial frame.
         over: u64,
-        /// The file's size in bytes, when it was known before reading (else the data ended
-        /// inside a frame while reading).
-        size: Option<u64>,
+        /// Whether the file's size (`frames` whole frames and `over` bytes) was known before
+        /// reading; else the data ended inside a frame while reading.
+        known_size: bool,
     },
     /// A text file whose delimiter cannot be told from its header line (';' and tabs, no
     /// comma).
@@ -460,20 +460,21 @@ impl ErrorKind {
                 width,
                 frames,
                 over,
-                size,
+                known_size,
             } => {
                 let wrong = format!(
                     "wrong {} or {}?",
                     words.option(O::Channels),
                     words.option(O::Format)
                 );
-                match size {
-                    Some(size) => format!(
-                        "{size} bytes is not a whole number of frames of {channels} channels × {width} bytes ({frames} frames and {over} bytes over): {wrong}"
+                let frame = u64::from(*channels) * u64::from(*width);
+                match known_size {
+                    true => format!(
+                        "{} bytes is not a whole number of frames of {channels} channels × {width} bytes ({frames} frames and {over} bytes over): {wrong}",
+                        frames * frame + over
                     ),
-                    None => format!(
-                        "the data ends inside frame {frames} ({over} of its {} bytes): not a whole number of frames of {channels} channels × {width} bytes: {wrong}",
-                        channels * width
+                    false => format!(
+                        "the data ends inside frame {frames} ({over} of its {frame} bytes): not a whole number of frames of {channels} channels × {width} bytes: {wrong}"
                     ),
                 }
             }

@@ -51,11 +51,12 @@ impl RawStream {
             let remainder = size % frame as u64;
             if remainder != 0 {
                 return Err(source.error(ErrorKind::PartialFrame {
-                    channels,
-                    width,
+                    // Both checked small above (`MAX_CHANNELS`, 8 bytes).
+                    channels: channels as u32,
+                    width: width as u32,
                     frames: size / frame as u64,
                     over: remainder,
-                    size: Some(size),
+                    known_size: true,
                 }));
             }
         }
@@ -108,11 +109,11 @@ impl RecordSource for RawStream {
         if got % frame != 0 {
             let whole = self.frames + (got / frame) as u64;
             return Err(self.source.error(ErrorKind::PartialFrame {
-                channels,
-                width: self.width,
+                channels: channels as u32,
+                width: self.width as u32,
                 frames: whole,
                 over: (got % frame) as u64,
-                size: None,
+                known_size: false,
             }));
         }
         if got == 0 {

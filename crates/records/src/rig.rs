@@ -90,8 +90,8 @@ impl RigSource {
         if let Some(given) = &options.names {
             if given.len() != names.len() {
                 return Err(source.error(ErrorKind::NameCount {
-                    given: given.len(),
-                    found: names.len(),
+                    given: given.len() as u32,
+                    found: names.len() as u32,
                     columns: Vec::new(),
                 }));
             }

@@ -195,8 +195,8 @@ impl OpenOptions {
     pub(crate) fn channel_names(&self, source: &Source, channels: usize) -> Result<Vec<String>> {
         match &self.names {
             Some(names) if names.len() != channels => Err(source.error(ErrorKind::NameCount {
-                given: names.len(),
-                found: channels,
+                given: names.len() as u32,
+                found: channels as u32,
                 columns: Vec::new(),
             })),
             Some(names) => Ok(names.clone()),
