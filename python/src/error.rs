@@ -287,13 +287,6 @@ impl From<Fail> for PyErr {
                 value.setattr("channel", &fail.channel)?;
                 value.setattr("sample", fail.sample)?;
                 value.setattr("option", fail.option)?;
-                if let Class::File { missing } = fail.class {
-                    // As `open()` sets them on an OSError.
-                    value.setattr("filename", &fail.path)?;
-                    if missing {
-                        value.setattr("errno", 2)?;
-                    }
-                }
                 Ok(PyErr::from_value(value))
             };
             make().unwrap_or_else(|err| err)

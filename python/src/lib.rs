@@ -112,7 +112,7 @@ fn _miso(m: &Bound<'_, PyModule>) -> PyResult<()> {
             py.get_type::<MisoError>().into_any(),
             py.get_type::<pyo3::exceptions::PyOSError>().into_any(),
         ],
-        "A file the operating system would not open or read (an OSError; `filename` is `path`).",
+        "A file the operating system would not open or read (an OSError).",
     )?;
     subclass(
         m,

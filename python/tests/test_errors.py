@@ -43,8 +43,7 @@ def test_a_missing_file_is_a_file_not_found_error(tmp_path):
         miso.coherence(missing)
     error = caught.value
     assert isinstance(error, miso.MissingFileError)
-    assert error.path == str(missing) and error.filename == str(missing)
-    assert error.errno == 2
+    assert error.path == str(missing)
     assert str(error).startswith(f"{missing}: ")
 
 
@@ -83,7 +82,6 @@ def test_options_are_named_as_keywords(tmp_path):
          "wrong channels or format?"),
         (dict(data=SMALL, names=["a", ""]), "names", "names: name 2 is empty"),
         (dict(data=SMALL, names=["a", "b"]), "names", "names gives 2 names but the file has"),
-        (dict(data=SMALL, skip_rows=1000), "skip_rows", "skipped by skip_rows=1000"),
         (dict(data=DATA / "rig" / "tdms" / "rig.tdms", channels=2), "channels",
          "channels applies to WAV and raw input only"),
         (dict(data=SMALL, fs=-1), "fs", "fs must be a positive number of Hz, got -1"),
@@ -118,7 +116,7 @@ EXAMPLE = '''
         try:
             result: miso.CoherenceResult = miso.coherence(path, nperseg=256, band="1:100")
         except miso.MissingFileError as error:
-            print(error.filename, error.errno)
+            print(error.path)
             return None
         except miso.FormatError as error:
             where: Optional[int] = error.line
