@@ -78,17 +78,22 @@ fn cause(error: &(dyn std::error::Error + 'static)) -> String {
 pub fn message(error: &anyhow::Error) -> String {
     let mut message = error.chain().map(cause).collect::<Vec<_>>().join(": ");
     message = message.replace('\n', " ");
-    let truncated = error.chain().any(|e| {
-        matches!(
-            e.downcast_ref::<ReadError>(),
-            Some(ReadError {
-                kind: ErrorKind::Truncated { .. },
-                ..
-            })
-        )
-    });
-    if truncated {
+    let kinds: Vec<&ErrorKind> = error
+        .chain()
+        .filter_map(|e| e.downcast_ref::<ReadError>())
+        .map(|read| &read.kind)
+        .collect();
+    if kinds
+        .iter()
+        .any(|k| matches!(k, ErrorKind::Truncated { .. }))
+    {
         message.push_str(" (--allow-truncated analyses them)");
+    }
+    if kinds
+        .iter()
+        .any(|k| matches!(k, ErrorKind::AmbiguousDecimal))
+    {
+        message.push_str(" (--decimal , or --decimal . decides)");
     }
     message
 }
