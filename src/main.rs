@@ -15,7 +15,9 @@ mod commands;
 mod flags;
 mod render;
 
-use commands::{bench, coherence, docs, info, reproduce, simulate, spectra, state};
+use commands::{
+    bench, coherence, docs, info, orders, reproduce, rpm_map, simulate, spectra, state,
+};
 use render::sink;
 
 /// Which of several correlated excitations drives a response, and at which frequency.
@@ -30,6 +32,10 @@ struct Cli {
 enum Command {
     /// Ordinary, partial and multiple coherence of an output with ordered inputs (MISO).
     Coherence(Box<coherence::CoherenceArgs>),
+    /// The MISO analysis per rpm bin of a run-up: coherences against rpm and frequency.
+    RpmMap(Box<rpm_map::RpmMapArgs>),
+    /// Computed order tracking of a run-up: order cuts and order spectra per rpm bin.
+    Orders(Box<orders::OrdersArgs>),
     /// Simulate the FAP 1314 powertrain on four mounts and write its excitations and heat flux.
     Simulate(simulate::SimulateArgs),
     /// Welch auto and cross spectra of chosen columns (scipy.signal.welch / csd), as CSV.
@@ -75,6 +81,8 @@ fn main() {
     };
     let result = match cli.command {
         Command::Coherence(args) => coherence::run(*args),
+        Command::RpmMap(args) => rpm_map::run(*args),
+        Command::Orders(args) => orders::run(*args),
         Command::Simulate(args) => simulate::run(args),
         Command::Spectra(args) => spectra::run(*args),
         Command::Reproduce(args) => reproduce::run(*args),

@@ -12,6 +12,7 @@ mod layout;
 mod plot;
 mod reproduce;
 mod rig;
+mod runup;
 mod simulate;
 mod spectra;
 mod state;

@@ -76,6 +76,12 @@ pub struct SimulateArgs {
     #[arg(long, requires = "output")]
     pub extra_channels: bool,
 
+    /// Sweep the engine speed linearly from RPM0 to RPM1 over the record (the inertial force
+    /// follows the crank angle) and write engine_speed_rpm and tacho_v as the last columns;
+    /// --steps defaults to 2 s per 50 rpm of sweep.
+    #[arg(long, value_name = "RPM0:RPM1")]
+    pub run_up: Option<String>,
+
     /// Output CSV file, or - for stdout [default: none, summary only].
     #[arg(short = 'o', long = "output", value_name = "FILE")]
     pub output: Option<PathBuf>,
@@ -117,6 +123,17 @@ pub fn run(args: SimulateArgs) -> Result<()> {
     if let Some(dt) = args.dt {
         options.dt_s = dt;
     }
+    if let Some(text) = &args.run_up {
+        let sweep = parse_run_up(text)?;
+        if args.steps.is_none() && options.dt_s.is_finite() && options.dt_s > 0.0 {
+            let steps = sweep.default_steps(options.dt_s);
+            if steps > MAX_STEPS {
+                bail!("--run-up {text}: the default record of {steps} steps is too long: give --steps");
+            }
+            options.steps = steps;
+        }
+        options.run_up = Some(sweep);
+    }
     let simulation = Simulation::new(&params, options.clone()).map_err(|err| match err {
         // Name the command-line option, not the library's field.
         miso_sim::SimError::Invalid { name, reason } if name == "dt" || name == "steps" => {
@@ -151,6 +168,20 @@ pub fn run(args: SimulateArgs) -> Result<()> {
     crate::render::sink::summary(to_stdout, &report)
 }
 
+/// `RPM0:RPM1`, both positive.
+fn parse_run_up(text: &str) -> Result<miso_sim::model::RunUp> {
+    let parsed = text.split_once(':').and_then(|(a, b)| {
+        Some(miso_sim::model::RunUp {
+            start_rpm: a.trim().parse().ok()?,
+            end_rpm: b.trim().parse().ok()?,
+        })
+    });
+    match parsed {
+        Some(sweep) if sweep.validate().is_ok() => Ok(sweep),
+        _ => bail!("--run-up expects RPM0:RPM1 with two positive speeds in rpm, got '{text}'"),
+    }
+}
+
 fn load_params(args: &SimulateArgs) -> Result<Params> {
     match &args.params {
         None => Params::from_toml_str(DEFAULT_PARAMS).context("built-in parameters"),
@@ -174,8 +205,8 @@ fn check_finite(summary: &Summary) -> Result<()> {
 }
 
 /// The CSV header, with the extra channels when asked for.
-fn header(extra: bool) -> String {
-    let mut line = miso_sim::channels::columns(extra).join(",");
+fn header(extra: bool, run_up: bool) -> String {
+    let mut line = miso_sim::channels::columns_with(extra, run_up).join(",");
     line.push('\n');
     line
 }
@@ -185,7 +216,7 @@ fn header(extra: bool) -> String {
 const BLOCK_VALUES: usize = 49_152;
 
 /// The values of one CSV row of `sample`, in header order, appended to `values`.
-fn push_row(values: &mut Vec<f64>, sample: &Sample, extra: bool) {
+fn push_row(values: &mut Vec<f64>, sample: &Sample, extra: bool, run_up: bool) {
     values.extend_from_slice(&[
         sample.time_s,
         sample.frame_z_m,
@@ -200,6 +231,9 @@ fn push_row(values: &mut Vec<f64>, sample: &Sample, extra: bool) {
         values.extend_from_slice(&sample.mount_force_n);
         values.extend_from_slice(&sample.mount_heat_flux_w);
         values.push(sample.heat_energy_j);
+    }
+    if run_up {
+        values.extend_from_slice(&[sample.engine_speed_rpm, sample.tacho_v]);
     }
 }
 
@@ -238,7 +272,8 @@ fn write_in_order(
 /// of threads. Channels are bounded, so memory stays a few blocks whatever `--steps` is, and
 /// a slow writer slows the simulation down rather than queueing text.
 fn write_csv(simulation: &Simulation, extra: bool, writer: &mut dyn Write) -> Result<Summary> {
-    let header = header(extra);
+    let run_up = simulation.options().run_up.is_some();
+    let header = header(extra, run_up);
     writer.write_all(header.as_bytes())?;
     // push_row writes the header's columns; a test checks every row has them all.
     let columns = header.split(',').count();
@@ -278,7 +313,7 @@ fn write_csv(simulation: &Simulation, extra: bool, writer: &mut dyn Write) -> Re
         let mut block = Vec::with_capacity(block_len);
         let mut blocks_sent = 0u64;
         let summary = simulation.run(|sample: &Sample| -> std::io::Result<()> {
-            push_row(&mut block, sample, extra);
+            push_row(&mut block, sample, extra, run_up);
             if block.len() == block_len {
                 let full = std::mem::replace(&mut block, Vec::with_capacity(block_len));
                 raw_sender.send((blocks_sent, full)).map_err(|_| lost())?;

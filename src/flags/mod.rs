@@ -1,5 +1,7 @@
 //! Options shared by several subcommands, turned from flags into the libraries' typed options:
-//! how a recording is opened (`input`) and how Welch spectra are estimated (`welch`).
+//! how a recording is opened (`input`), how Welch spectra are estimated (`welch`) and where
+//! an engine speed comes from (`speed`).
 
 pub mod input;
+pub mod speed;
 pub mod welch;

@@ -460,3 +460,68 @@ fn select_and_stream(
         streamed,
     })
 }
+
+/// A record read whole into memory: the chosen channels and the sampling rate.
+#[derive(Debug, Clone)]
+pub struct Loaded {
+    /// Source, names and the number of rows read.
+    pub record: RecordInfo,
+    /// The channels read (column indices of the record), in the order asked.
+    pub columns: Vec<usize>,
+    /// Their names, in the same order.
+    pub names: Vec<String>,
+    /// Their samples, `data[channel][row]`.
+    pub data: Vec<Vec<f64>>,
+    /// The sampling rate, Hz (given, stated or the time column's; see [`final_rate`]).
+    pub fs: f64,
+    /// What the reader wants the user to know.
+    pub warnings: Vec<String>,
+}
+
+/// Read the channels `keys` of `record` whole ([`spectra_columns`] resolves them: none
+/// twice, not the time column), with the rate rules of [`stream`]: for analyses that need
+/// the whole record at once (a speed from a tacho, order tracking).
+pub fn load(record: &mut dyn RecordSource, keys: &[String], fs: Option<f64>) -> Result<Loaded> {
+    check_rate(fs, record)?;
+    let header = record.info();
+    let time = record.time_column();
+    let columns = spectra_columns(&header, time, &|key| record.column(key), Some(keys))?;
+    record.select(&columns)?;
+    let file = header.source.to_string();
+    let stated = record.stated_rate();
+    if stated.is_some() {
+        agree_rates(&file, fs, stated.clone())?;
+    }
+    let mut clock =
+        time.map(|c| UniformTime::new(header.source.clone(), header.names[c].clone(), c));
+    let mut data: Vec<Vec<f64>> = vec![Vec::new(); columns.len()];
+    while let Some(batch) = record.next_owned_batch(Vec::new())? {
+        for piece in &batch {
+            if let (Some(clock), Some(c)) = (clock.as_mut(), time) {
+                clock.push_rows(&piece.columns[c], &piece.lines)?;
+            }
+            for (out, &c) in data.iter_mut().zip(&columns) {
+                out.extend_from_slice(&piece.columns[c]);
+            }
+        }
+    }
+    let warnings = record.warnings();
+    let info = record.info();
+    let measured = match (&clock, stated) {
+        (Some(clock), _) => {
+            let name = &header.names[time.expect("a clock has a time column")];
+            Some((clock.finish()?, format!("the time column '{name}'")))
+        }
+        (None, stated) => stated,
+    };
+    let fs = final_rate(record, fs, measured)?;
+    let names = columns.iter().map(|&c| header.names[c].clone()).collect();
+    Ok(Loaded {
+        record: info,
+        columns,
+        names,
+        data,
+        fs,
+        warnings,
+    })
+}

@@ -21,6 +21,11 @@ pub const BODY_ROLL: &str = "body_roll_rad";
 /// Heat amount: the mount work up to the end of the step, J.
 pub const HEAT_ENERGY: &str = "heat_energy_j";
 
+/// Engine speed, rpm (true speed; written for a run-up).
+pub const ENGINE_SPEED: &str = "engine_speed_rpm";
+/// Once-per-revolution tacho pulse, V (written for a run-up).
+pub const TACHO: &str = "tacho_v";
+
 /// The four excitations, in the paper's order (its inputs B, C, D, E).
 pub const INPUTS: [&str; 4] = [FRAME_Z, FRAME_ROLL, INERTIAL_FORCE, ENGINE_TORQUE];
 
@@ -50,6 +55,11 @@ pub const MOUNT_HEAT_FLUX: [&str; 4] = [
 /// then the body's bounce and roll, every mount's deformation, force and heat flux, and the
 /// heat amount.
 pub fn columns(extra: bool) -> Vec<&'static str> {
+    columns_with(extra, false)
+}
+
+/// [`columns`], then, with `run_up`, the engine speed and the tacho.
+pub fn columns_with(extra: bool, run_up: bool) -> Vec<&'static str> {
     let mut names = vec![TIME];
     names.extend(INPUTS);
     names.push(HEAT_FLUX);
@@ -59,6 +69,9 @@ pub fn columns(extra: bool) -> Vec<&'static str> {
         names.extend(MOUNT_FORCE);
         names.extend(MOUNT_HEAT_FLUX);
         names.push(HEAT_ENERGY);
+    }
+    if run_up {
+        names.extend([ENGINE_SPEED, TACHO]);
     }
     names
 }

@@ -26,7 +26,7 @@ pub mod model;
 pub mod params;
 pub mod rng;
 
-pub use model::{Excitations, Options, Sample, Simulation, State, Summary};
+pub use model::{Excitations, Options, RunUp, Sample, Simulation, State, Summary};
 pub use params::{mount_mask, MountKind, Params};
 
 /// Errors of the model: bad parameter text or values out of range.

@@ -75,6 +75,93 @@ pub struct Options {
     pub excitations: Excitations,
     /// State at t = 0 (the paper starts at rest).
     pub initial_state: State,
+    /// A linear sweep of the engine speed over the record instead of `engine.speed_rpm`.
+    pub run_up: Option<RunUp>,
+}
+
+/// A linear sweep of the engine speed over the whole record, `steps·dt`.
+///
+/// The speed is `n(t) = n0 + (n1 − n0)·t/T` (rpm, `T = steps·dt`) and the crank angle its
+/// integral, `θ(t) = 2π/60·(n0·t + (n1 − n0)·t²/(2T))`; the inertial force follows it,
+/// `F_in = 4·m_r·r·ω(t)²·λ·cos 2θ(t)` with `ω = 2π·n/60`.
+///
+/// ```
+/// use miso_sim::model::RunUp;
+/// let sweep = RunUp { start_rpm: 800.0, end_rpm: 2400.0 };
+/// // 2 s per 50 rpm by default: 64 s at dt = 1e-4 s.
+/// assert_eq!(sweep.default_steps(1e-4), 640_000);
+/// assert_eq!(sweep.speed_rpm(32.0, 64.0), 1600.0);
+/// ```
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct RunUp {
+    /// Speed at t = 0, rpm.
+    pub start_rpm: f64,
+    /// Speed at the end of the record, rpm.
+    pub end_rpm: f64,
+}
+
+impl RunUp {
+    /// Seconds of record per rpm of sweep in the default length (2 s per 50 rpm).
+    pub const SECONDS_PER_RPM: f64 = 2.0 / 50.0;
+
+    /// Check that both speeds are finite and positive.
+    pub fn validate(&self) -> Result<(), SimError> {
+        for (name, value) in [
+            ("run_up.start_rpm", self.start_rpm),
+            ("run_up.end_rpm", self.end_rpm),
+        ] {
+            if !(value.is_finite() && value > 0.0) {
+                return Err(SimError::invalid(
+                    name,
+                    format!("the engine speed must be positive, got {value}"),
+                ));
+            }
+        }
+        Ok(())
+    }
+
+    /// The default number of steps: 2 s per 50 rpm of sweep (at least one step), so that
+    /// each 50-rpm bin holds about nine Welch segments of 4096 samples at 10 kHz.
+    pub fn default_steps(&self, dt_s: f64) -> u64 {
+        let seconds = (self.end_rpm - self.start_rpm).abs() * Self::SECONDS_PER_RPM;
+        ((seconds / dt_s).round() as u64).max(1)
+    }
+
+    /// Speed at time `t_s` of a record of `duration_s`, rpm.
+    pub fn speed_rpm(&self, t_s: f64, duration_s: f64) -> f64 {
+        self.start_rpm + (self.end_rpm - self.start_rpm) * (t_s / duration_s)
+    }
+
+    /// Crank angle at time `t_s` of a record of `duration_s`, in revolutions.
+    pub fn revolutions(&self, t_s: f64, duration_s: f64) -> f64 {
+        (self.start_rpm * t_s + (self.end_rpm - self.start_rpm) * t_s * t_s / (2.0 * duration_s))
+            / 60.0
+    }
+}
+
+/// The tacho voltage of a once-per-revolution pulse, 0 / 5 V, high for the first 1/20 of
+/// each revolution: at crank angle `revolutions` (in revolutions) sampled every
+/// `revolutions_per_sample`.
+///
+/// Each edge is a linear ramp two samples long centred on the edge angle (an analogue
+/// sensor's finite rise time, sampled), so the 2.5 V crossing interpolated between the two
+/// samples around it falls on the edge itself: the rising edge at θ = 0 mod 2π.
+///
+/// ```
+/// use miso_sim::model::tacho_v;
+/// assert_eq!(tacho_v(3.02, 0.004), 5.0);
+/// assert_eq!(tacho_v(3.5, 0.004), 0.0);
+/// assert_eq!(tacho_v(3.0, 0.004), 2.5);
+/// ```
+pub fn tacho_v(revolutions: f64, revolutions_per_sample: f64) -> f64 {
+    const HIGH_V: f64 = 5.0;
+    const WIDTH_REV: f64 = 1.0 / 20.0;
+    let wrap = |x: f64| x - x.round();
+    let phase = revolutions - revolutions.floor();
+    let ramp = 2.0 * revolutions_per_sample;
+    let rising = (0.5 + wrap(phase) / ramp).clamp(0.0, 1.0);
+    let falling = (0.5 - wrap(phase - WIDTH_REV) / ramp).clamp(0.0, 1.0);
+    HIGH_V * rising.min(falling)
 }
 
 impl Options {
@@ -97,6 +184,7 @@ impl Options {
             steps: params.simulation.steps,
             excitations: Excitations::ALL,
             initial_state: State::default(),
+            run_up: None,
         }
     }
 }
@@ -134,6 +222,10 @@ pub struct Sample {
     pub mount_heat_flux_w: [f64; 4],
     /// Cumulative mount work A(t + dt) (eq. 12), J.
     pub heat_energy_j: f64,
+    /// Engine speed at `time_s`, rpm.
+    pub engine_speed_rpm: f64,
+    /// Once-per-revolution tacho at `time_s`, V (see [`tacho_v`]).
+    pub tacho_v: f64,
 }
 
 /// Totals and statistics of a run.
@@ -264,6 +356,10 @@ pub struct Simulation {
     k1: F64x4,
     k2: F64x4,
     inertial_amplitude_n: f64,
+    /// `4·m_r·r·λ` (zero with the force off): the amplitude per ω², kg·m.
+    inertial_factor_kg_m: f64,
+    /// The constant engine speed, rpm (without a run-up).
+    speed_rpm: f64,
     inertial_vertical_factor: f64,
     inertial_roll_arm_m: f64,
     /// cos and sin of the phase advance of cos 2ωt over half a step (2ω·dt/2).
@@ -280,6 +376,9 @@ impl Simulation {
         params.validate()?;
         check_dt(options.dt_s, "dt")?;
         check_steps(options.steps, "steps")?;
+        if let Some(run_up) = &options.run_up {
+            run_up.validate()?;
+        }
         let state = options.initial_state.to_array();
         if !state.iter().all(|v| v.is_finite()) {
             return Err(SimError::invalid("initial_state", "must be finite"));
@@ -328,6 +427,12 @@ impl Simulation {
                 * omega_rad_per_s
                 * omega_rad_per_s
                 * engine.crank_ratio,
+            inertial_factor_kg_m: on(ex.inertial_force)
+                * 4.0
+                * engine.reduced_mass_kg
+                * engine.crank_radius_m
+                * engine.crank_ratio,
+            speed_rpm: engine.speed_rpm,
             inertial_vertical_factor: cos_gamma,
             inertial_roll_arm_m: engine.attack_point_m[1],
             half_step_rotation: (half_cos, half_sin),
@@ -499,6 +604,8 @@ impl Simulation {
         let body_roll_rate_load_scale = sp(sixth * self.inverse_roll_inertia);
         let first_lane = |value: f64| V::from_array([value, 0.0, 0.0, 0.0]);
 
+        let run_up = o.run_up;
+        let duration_s = o.steps as f64 * dt;
         let s0 = o.initial_state;
         // Body displacement and rate at the mounts: the state the stages are evaluated on.
         let mut x = sp(s0.z_m) - b * sp(s0.roll_rad);
@@ -536,11 +643,36 @@ impl Simulation {
             let frame_rate_next = (frame_after - frame_end) * sp(inverse_dt);
             let middle_phase = rotate(phase);
             let end_phase = rotate(middle_phase);
-            let amplitude = self.inertial_amplitude_n;
-            let force_start = amplitude * phase.0;
+            let time_s = n as f64 * dt;
+            let (force_start, force_middle, force_end, speed_rpm, revolutions) = match run_up {
+                None => {
+                    let amplitude = self.inertial_amplitude_n;
+                    (
+                        amplitude * phase.0,
+                        amplitude * middle_phase.0,
+                        amplitude * end_phase.0,
+                        self.speed_rpm,
+                        self.speed_rpm * time_s / 60.0,
+                    )
+                }
+                Some(sweep) => {
+                    let force = |t: f64| {
+                        let omega = sweep.speed_rpm(t, duration_s) * (std::f64::consts::PI / 30.0);
+                        let angle = sweep.revolutions(t, duration_s) * (2.0 * std::f64::consts::PI);
+                        self.inertial_factor_kg_m * omega * omega * sin_cos(2.0 * angle).1
+                    };
+                    (
+                        force(time_s),
+                        force(time_s + half),
+                        force(time_s + dt),
+                        sweep.speed_rpm(time_s, duration_s),
+                        sweep.revolutions(time_s, duration_s),
+                    )
+                }
+            };
             let load_start = loads(force_start, torque);
-            let load_middle = loads(amplitude * middle_phase.0, torque);
-            let load_end = loads(amplitude * end_phase.0, torque);
+            let load_middle = loads(force_middle, torque);
+            let load_end = loads(force_end, torque);
             let acceleration_start = load_acceleration(load_start);
             let acceleration_middle = load_acceleration(load_middle);
             let free_1 = sp(half) * acceleration_start;
@@ -614,7 +746,7 @@ impl Simulation {
 
             sink(&Sample {
                 step: n,
-                time_s: n as f64 * dt,
+                time_s,
                 frame_z_m: frame_sample.0,
                 frame_roll_rad: frame_sample.1,
                 inertial_force_n: force_start,
@@ -626,6 +758,8 @@ impl Simulation {
                 mount_force_n: f1.to_array(),
                 mount_heat_flux_w: mount_heat_flux.to_array(),
                 heat_energy_j: heat_energy,
+                engine_speed_rpm: speed_rpm,
+                tacho_v: tacho_v(revolutions, speed_rpm * dt / 60.0),
             })?;
 
             if n == 0 {

@@ -1,0 +1,82 @@
+//! The MISO analysis of each bin of an rpm map.
+
+use crate::{Result, RpmMap};
+use miso_spectral::stats::{equivalent_averages, Reliability};
+use miso_spectral::{Miso, WelchSettings};
+
+/// The analysis of one rpm bin.
+#[derive(Debug, Clone)]
+pub struct BinAnalysis {
+    /// Centre of the bin, rpm.
+    pub rpm: f64,
+    /// Welch segments in the bin.
+    pub segments: usize,
+    /// `n_d` of each frequency bin (`n_d/2` at DC and Nyquist), as
+    /// [`Reliability::averages_per_bin`].
+    pub averages: Vec<f64>,
+    /// The analysis and its reliability; `None` when the bin holds fewer segments than
+    /// conditioning on the inputs needs (`q + 1`).
+    pub result: Option<(Miso, Reliability)>,
+}
+
+/// The ordinary, partial and multiple coherence of channel `output` with the channels
+/// `inputs` (in conditioning order) in every bin of `map`, with the reliability at `level`
+/// ([`Miso::analyse`], [`Reliability::compute`]: exactly what a stationary record's analysis
+/// computes from its one matrix).
+///
+/// ```
+/// use miso_orders::{analysis::analyse_map, rpm_map, RpmMapRequest};
+/// use miso_spectral::WelchConfig;
+/// let welch = WelchConfig::new(1000.0, 128).build().unwrap();
+/// let x: Vec<f64> = (0..4096).map(|n| ((n * 7919) % 101) as f64).collect();
+/// let y: Vec<f64> = x.iter().enumerate().map(|(n, v)| 2.0 * v + (n % 3) as f64).collect();
+/// let rpm = vec![1500.0; 4096];
+/// let map = rpm_map(&welch, &[&x, &y], &rpm, &RpmMapRequest { rpm_step: 100.0, range: None }).unwrap();
+/// let bins = analyse_map(&map, welch.settings(), &[0], 1, 0.95).unwrap();
+/// let (miso, _) = bins[0].result.as_ref().unwrap();
+/// assert!(miso.multiple[10] > 0.9);
+/// ```
+pub fn analyse_map(
+    map: &RpmMap,
+    settings: &WelchSettings,
+    inputs: &[usize],
+    output: usize,
+    level: f64,
+) -> Result<Vec<BinAnalysis>> {
+    let bins = settings.bins();
+    let nyquist = settings.nfft.is_multiple_of(2).then_some(settings.nfft / 2);
+    map.bins
+        .iter()
+        .map(|bin| {
+            let n_d = equivalent_averages(
+                &settings.window,
+                settings.nperseg,
+                settings.noverlap,
+                bin.segments,
+            );
+            let averages = (0..bins)
+                .map(|k| {
+                    if k == 0 || Some(k) == nyquist {
+                        0.5 * n_d
+                    } else {
+                        n_d
+                    }
+                })
+                .collect();
+            let result = match &bin.matrix {
+                Some(matrix) if bin.segments > inputs.len() => {
+                    let miso = Miso::analyse(matrix, inputs, output)?;
+                    let reliability = Reliability::compute(&miso, matrix.settings(), level)?;
+                    Some((miso, reliability))
+                }
+                _ => None,
+            };
+            Ok(BinAnalysis {
+                rpm: bin.rpm,
+                segments: bin.segments,
+                averages,
+                result,
+            })
+        })
+        .collect()
+}

@@ -1,0 +1,253 @@
+//! `spectral rpm-map`: the MISO analysis of `spectral coherence` per rpm bin of a run-up.
+
+use crate::flags::input::{self, InputOptions};
+use crate::flags::speed::{check_rpm_step, parse_rpm_range, SpeedOptions};
+use crate::flags::welch::WelchOptions;
+use crate::render::output::{push_float, write_atomically};
+use anyhow::{bail, Context, Result};
+use clap::{Args, ValueEnum};
+use miso_orders::analysis::{analyse_map, BinAnalysis};
+use miso_orders::{angle_resample, rpm_map, RpmMapRequest};
+use std::io::Write;
+use std::path::PathBuf;
+
+/// The frequency axis of the map.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
+pub enum Domain {
+    /// Time samples, frequency in Hz.
+    Time,
+    /// Channels resampled to constant angle increments (see `spectral orders`), frequency
+    /// in orders (cycles per revolution).
+    Order,
+}
+
+/// Options of `spectral rpm-map`.
+#[derive(Args, Debug)]
+#[command(after_help = "\
+Each Welch segment goes to the rpm bin of its mean speed: bins of width --rpm-step centred \
+on its multiples. Per bin the segments give a spectral matrix and the analysis of `spectral \
+coherence` (ordinary, partial and multiple coherence, n_d of the bin, significance at \
+--level). A record at one constant speed gives, in its bin, exactly the numbers of `spectral \
+coherence` on the same samples.
+
+Output (-o): CSV in long form, one row per (rpm bin, frequency):
+  rpm,frequency_hz,averages,output_psd,ordinary_<X>...,partial_<X>...,multiple,
+  significance_ordinary,significance_<X>...,significance_multiple,segments
+(order instead of frequency_hz with --domain order). averages is n_d of the bin (n_d/2 at \
+DC and Nyquist); segments the Welch segments in it. Every bin of the range is written: a \
+bin with fewer segments than the inputs need (q + 1) has its averages and NaN elsewhere. \
+The summary (stdout, stderr with -o -) lists the bins with their segments.")]
+pub struct RpmMapArgs {
+    /// The recording (any format `spectral coherence` reads).
+    pub file: PathBuf,
+
+    /// Speed options.
+    #[command(flatten)]
+    pub speed: SpeedOptions,
+
+    /// Input columns (names or 1-based indices), comma-separated, in conditioning order.
+    #[arg(long, value_delimiter = ',', value_name = "A,B,...", required = true)]
+    pub inputs: Vec<String>,
+
+    /// Output column (name or 1-based index).
+    #[arg(long, value_name = "Y", required = true)]
+    pub output: String,
+
+    /// Width of the rpm bins, rpm; bins are centred on its multiples.
+    #[arg(long, value_name = "S", required = true)]
+    pub rpm_step: f64,
+
+    /// Bins whose centres lie in LO:HI, rpm [default: every bin a segment falls in].
+    #[arg(long, value_name = "LO:HI")]
+    pub rpm_range: Option<String>,
+
+    /// Frequency axis: time (Hz) or order (cycles per revolution, after resampling to
+    /// --samples-per-rev; the Welch options then count angle samples).
+    #[arg(long, value_enum, default_value_t = Domain::Time)]
+    pub domain: Domain,
+
+    /// Angle samples per revolution with --domain order.
+    #[arg(long, default_value_t = 128, value_name = "N")]
+    pub samples_per_rev: usize,
+
+    /// Welch options.
+    #[command(flatten)]
+    pub welch: WelchOptions,
+
+    /// Input format options.
+    #[command(flatten)]
+    pub input: InputOptions,
+
+    /// Confidence level; 1 − level is the significance α.
+    #[arg(long, default_value_t = 0.95, value_name = "P")]
+    pub level: f64,
+
+    /// Write the map as CSV to this file (- for stdout).
+    #[arg(short = 'o', long = "output-file", value_name = "MAP.csv")]
+    pub output_file: Option<PathBuf>,
+}
+
+/// What the front ends need of an rpm map: the channel names and the analysed bins.
+pub struct MapResult {
+    /// Input names in conditioning order.
+    pub inputs: Vec<String>,
+    /// Frequencies (Hz) or orders of the rows.
+    pub frequencies: Vec<f64>,
+    /// The bins.
+    pub bins: Vec<BinAnalysis>,
+}
+
+/// Run `spectral rpm-map`.
+pub fn run(args: RpmMapArgs) -> Result<()> {
+    if let Some(path) = &args.output_file {
+        crate::render::output::check_output_path(path)?;
+        crate::render::output::check_distinct(&[("input", &args.file)], &[("-o", path)])?;
+    }
+    let step = check_rpm_step(args.rpm_step)?;
+    let range = args.rpm_range.as_deref().map(parse_rpm_range).transpose()?;
+    if !(args.level > 0.0 && args.level < 1.0) {
+        bail!("--level must be between 0 and 1, got {}", args.level);
+    }
+    if args.domain == Domain::Order && args.samples_per_rev < 4 {
+        bail!(
+            "--samples-per-rev must be at least 4, got {}",
+            args.samples_per_rev
+        );
+    }
+    let (speed_key, speed) = args.speed.source()?;
+    let mut record = input::open(&args.file, &args.input, args.welch.fs)?;
+    let mut keys = args.inputs.clone();
+    keys.push(args.output.clone());
+    keys.push(speed_key);
+    let loaded =
+        miso_pipeline::load(&mut *record, &keys, args.welch.fs).map_err(crate::pipeline_error)?;
+    let source = loaded.record.source.to_string();
+    let q = args.inputs.len();
+    let rpm = speed
+        .rpm(&loaded.data[q + 1], loaded.fs)
+        .with_context(|| format!("{source}: {}", args.speed.describe()))?;
+    let channels: Vec<&[f64]> = loaded.data[..=q].iter().map(Vec::as_slice).collect();
+    let mut config = args.welch.config()?;
+    let resampled;
+    let (channels, rpm) = match args.domain {
+        Domain::Time => {
+            config = config.sample_rate(loaded.fs);
+            (channels, rpm)
+        }
+        Domain::Order => {
+            resampled = angle_resample(&channels, &rpm, loaded.fs, args.samples_per_rev)
+                .with_context(|| source.clone())?;
+            config = config.sample_rate(args.samples_per_rev as f64);
+            let channels = resampled.channels.iter().map(Vec::as_slice).collect();
+            (channels, resampled.rpm.clone())
+        }
+    };
+    let welch = config
+        .build()
+        .map_err(|error| anyhow::Error::new(miso_pipeline::PipelineError::Plan(error)))?;
+    let request = RpmMapRequest {
+        rpm_step: step,
+        range,
+    };
+    let map = rpm_map(&welch, &channels, &rpm, &request).with_context(|| source.clone())?;
+    let inputs: Vec<usize> = (0..q).collect();
+    let bins = analyse_map(&map, welch.settings(), &inputs, q, args.level)
+        .with_context(|| source.clone())?;
+    let result = MapResult {
+        inputs: loaded.names[..q].to_vec(),
+        frequencies: welch.settings().frequencies(),
+        bins,
+    };
+    let axis = match args.domain {
+        Domain::Time => "frequency_hz",
+        Domain::Order => "order",
+    };
+    if let Some(path) = &args.output_file {
+        write_atomically(path, |out| write_map_csv(&result, axis, out))?;
+    }
+    let to_stdout = args
+        .output_file
+        .as_deref()
+        .is_some_and(crate::render::output::is_stdout);
+    crate::render::sink::summary(
+        to_stdout,
+        &summary(&source, &args, &result, &loaded.names[q]),
+    )
+}
+
+/// The CSV header of a map.
+pub fn map_columns(inputs: &[String], axis: &str) -> Vec<String> {
+    let mut names = vec![
+        "rpm".to_string(),
+        axis.to_string(),
+        "averages".to_string(),
+        "output_psd".to_string(),
+    ];
+    names.extend(inputs.iter().map(|x| format!("ordinary_{x}")));
+    names.extend(inputs.iter().map(|x| format!("partial_{x}")));
+    names.push("multiple".to_string());
+    names.push("significance_ordinary".to_string());
+    names.extend(inputs.iter().map(|x| format!("significance_{x}")));
+    names.push("significance_multiple".to_string());
+    names.push("segments".to_string());
+    names
+}
+
+/// The map as CSV, one row per (bin, frequency).
+pub fn write_map_csv(result: &MapResult, axis: &str, out: &mut dyn Write) -> Result<()> {
+    let header = map_columns(&result.inputs, axis);
+    writeln!(out, "{}", header.join(","))?;
+    let q = result.inputs.len();
+    let mut line = String::new();
+    let mut values = Vec::with_capacity(header.len());
+    for bin in &result.bins {
+        for (k, &frequency) in result.frequencies.iter().enumerate() {
+            values.clear();
+            values.extend([bin.rpm, frequency, bin.averages[k]]);
+            match &bin.result {
+                Some((miso, reliability)) => {
+                    values.push(miso.output_psd[k]);
+                    values.extend(miso.ordinary.iter().map(|v| v[k]));
+                    values.extend(miso.partial.iter().map(|v| v[k]));
+                    values.push(miso.multiple[k]);
+                    values.push(reliability.ordinary_significance[k]);
+                    values.extend(reliability.partial_significance.iter().map(|v| v[k]));
+                    values.push(reliability.multiple_significance[k]);
+                }
+                None => values.extend(std::iter::repeat_n(f64::NAN, 2 * q + 2 + q + 2)),
+            }
+            values.push(bin.segments as f64);
+            line.clear();
+            for &value in &values {
+                push_float(&mut line, value);
+                line.push(',');
+            }
+            line.pop();
+            line.push('\n');
+            out.write_all(line.as_bytes())?;
+        }
+    }
+    Ok(())
+}
+
+fn summary(source: &str, args: &RpmMapArgs, result: &MapResult, output: &str) -> String {
+    let analysed = result.bins.iter().filter(|b| b.result.is_some()).count();
+    let mut text = format!(
+        "spectral rpm-map: {source}: output {output}, inputs {}; {} bins of {} rpm ({analysed} analysed)\n",
+        result.inputs.join(","),
+        result.bins.len(),
+        args.rpm_step
+    );
+    for bin in &result.bins {
+        let note = if bin.result.is_some() {
+            ""
+        } else {
+            "  (too few segments: NaN)"
+        };
+        text.push_str(&format!(
+            "  {:>8} rpm  {:>4} segments{note}\n",
+            bin.rpm, bin.segments
+        ));
+    }
+    text
+}
