@@ -14,6 +14,7 @@ mod output_directory;
 mod plot;
 mod reproduce;
 mod rig;
+mod runup;
 mod simulate;
 mod spectra;
 mod state;
