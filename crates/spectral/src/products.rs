@@ -1,48 +1,57 @@
-//! The product stage of the Welch sums: for a block of segments, the partial sums of
-//! `conj(X_i)·X_j` over its segments, for every channel pair and bin, added to the totals.
+//! The product stage of the Welch sums: for a panel of `k` consecutive segments, per bin `f`
+//! the Hermitian rank-`k` update
 //!
 //! ```text
-//! conj(a)·b = (a.re·b.re + a.im·b.im) + i·(a.re·b.im − a.im·b.re)
+//! G_f += X_fᴴ·X_f        (X_f)_sc = X_c,s(f),  s < k segments,  c < p channels
+//!                        (G_f)_ij = Σ_s conj(X_i,s(f))·X_j,s(f)
 //! ```
 //!
-//! Within a block, the four real sums `Σ a.re·b.re, Σ a.im·b.im` ("same") and
-//! `Σ a.re·b.im, Σ a.im·b.re` ("crossed") are kept apart, in registers: with the spectra seen
-//! as flat `[re, im, re, im, …]` rows, "same" is the element-wise product `a·b` and "crossed"
-//! the element-wise product of `a` with `b` swapped pairwise, so the loop over the block's
-//! segments is purely element-wise. At the end of the block they are combined into the
-//! block's complex partial sum,
+//! of the bin's totals, through faer's triangular matrix product (BLAS-3; multiplications
+//! may be fused with additions). Only the lower triangle `i ≥ j` of each `p × p` total is
+//! kept and read; the upper one follows from `G_ji = conj(G_ij)` (faer may use the strict
+//! upper triangle as scratch for small blocks; nothing reads it).
 //!
-//! ```text
-//! re = Σ a.re·b.re + Σ a.im·b.im        im = Σ a.re·b.im − Σ a.im·b.re
-//! ```
+//! Layout, both column-major, bin-major: the panel holds per bin the `k × p` matrix `X_f`
+//! (`panel[(f·p + c)·k + s]`), the totals per bin the `p × p` matrix `G_f`
+//! (`totals[f·p² + i + j·p]`, lower triangle).
 //!
-//! which is added to the complex totals (flat `[re, im, …]`, as the spectra): half the
-//! memory, and half the traffic per block, of keeping four totals.
-//!
-//! The loop exists for plain targets (any CPU), for AVX2 and for AVX-512F, and the widest
-//! the CPU has is picked once at run time. None of them fuses a multiplication with an
-//! addition, and each sum takes its terms in segment order starting from zero, so all three
-//! give the same bits.
+//! Exactness: each bin's update is one sequential faer call (no threads inside a bin) whose
+//! order of operations depends only on the shape and on this CPU's instruction set, and the
+//! panels are added in segment order. On one machine the totals are therefore the same bits
+//! whatever the number of threads; across instruction sets or faer versions they agree to
+//! round-off.
 
-/// Bins per stripe, the unit of work of a thread: a stripe of every channel's spectra (a few
-/// KB) stays in L1 while all the pairs use it.
-pub(crate) const STRIPE: usize = 32;
+use faer::linalg::matmul::triangular::{matmul_with_conj, BlockStructure};
+use faer::{Accum, Conj, MatMut, MatRef, Par};
+use num_complex::Complex64;
 
-/// `f64` values per stripe row (re and im of [`STRIPE`] bins).
-const WIDTH: usize = 2 * STRIPE;
-
-/// `f64` totals per pair in a stripe: re and im of [`STRIPE`] bins.
-pub(crate) const PAIR_SUMS: usize = WIDTH;
-
-/// Where bin `bin` of pair `pair` (of `pairs`) sits in the totals: its re, then its im.
-///
-/// The totals are per stripe of bins, per pair, the flat `[re, im, …]` of the stripe's bins
-/// (what [`add_stripe`] adds to).
-pub(crate) fn total_index(pairs: usize, pair: usize, bin: usize) -> usize {
-    ((bin / STRIPE) * pairs + pair) * PAIR_SUMS + 2 * (bin % STRIPE)
+/// Add one bin's panel product to its totals: `G += X_fᴴ·X_f` (lower triangle), `X_f` the
+/// first `count` of the `k` segment rows of the `k × p` column-major `panel`, `G` the
+/// `p × p` column-major `totals`.
+pub(crate) fn add_bin(totals: &mut [Complex64], panel: &[Complex64], count: usize, k: usize) {
+    let p = panel.len() / k;
+    debug_assert!(count <= k && totals.len() == p * p && panel.len() == p * k);
+    if count == 0 {
+        return;
+    }
+    let x = MatRef::from_column_major_slice_with_stride(&panel[..(p - 1) * k + count], count, p, k);
+    let g = MatMut::from_column_major_slice_mut(totals, p, p);
+    matmul_with_conj(
+        g,
+        BlockStructure::TriangularLower,
+        Accum::Add,
+        x.transpose(),
+        BlockStructure::Rectangular,
+        Conj::Yes,
+        x,
+        BlockStructure::Rectangular,
+        Conj::No,
+        Complex64::new(1.0, 0.0),
+        Par::Seq,
+    );
 }
 
-/// The instruction set the product loop runs with.
+/// The instruction set the hand-vectorised per-bin kernels (conditioning) run with.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub(crate) enum Isa {
     /// Plain Rust, whatever the target.
@@ -87,225 +96,61 @@ impl Isa {
     }
 }
 
-/// The spectra of one block: `count` segments × `channels` rows of `stride` flat values
-/// (`[re, im, …]`, `stride/2` bins, a multiple of [`STRIPE`]), `[segment][channel]`.
-#[derive(Debug, Clone, Copy)]
-pub(crate) struct Block<'a> {
-    /// The rows.
-    pub spectra: &'a [f64],
-    /// Segments in the block.
-    pub count: usize,
-    /// Channels per segment.
-    pub channels: usize,
-    /// Flat values per row.
-    pub stride: usize,
-}
-
-impl Block<'_> {
-    /// The values of stripe `stripe` in row `(segment, channel)`.
-    #[inline(always)]
-    fn stripe_row(&self, segment: usize, channel: usize, stripe: usize) -> &[f64; WIDTH] {
-        let row = (segment * self.channels + channel) * self.stride;
-        self.spectra[row + stripe * WIDTH..][..WIDTH]
-            .try_into()
-            .expect("WIDTH values")
-    }
-}
-
-/// Add the block's partial sums for stripe `stripe` (bins `stripe·STRIPE ..`) to `totals`:
-/// for each pair `(i, j ≥ i)` in row order, [`PAIR_SUMS`] values, the flat `[re, im, …]`
-/// of `Σ conj(X_i)·X_j` over the block's segments for each bin of the stripe.
-pub(crate) fn add_stripe(isa: Isa, block: &Block, stripe: usize, totals: &mut [f64]) {
-    match isa {
-        Isa::Portable => stripe_portable(block, stripe, totals),
-        #[cfg(target_arch = "x86_64")]
-        // SAFETY: `Isa::Avx2` is only made where the CPU has AVX2 (see `Isa::detect`).
-        Isa::Avx2 => unsafe { x86::stripe_avx2(block, stripe, totals) },
-        #[cfg(target_arch = "x86_64")]
-        // SAFETY: `Isa::Avx512` is only made where the CPU has AVX-512F (see `Isa::detect`).
-        Isa::Avx512 => unsafe { x86::stripe_avx512(block, stripe, totals) },
-    }
-}
-
-/// Each channel pair `(i, j ≥ i)` in row order, with its index, and its slice of `totals`.
-fn pairs_of(
-    channels: usize,
-    totals: &mut [f64],
-) -> impl Iterator<Item = (usize, usize, &mut [f64; PAIR_SUMS])> {
-    let pairs = (0..channels).flat_map(move |i| (i..channels).map(move |j| (i, j)));
-    pairs
-        .zip(totals.chunks_exact_mut(PAIR_SUMS))
-        .map(|((i, j), sums)| (i, j, sums.try_into().expect("PAIR_SUMS values")))
-}
-
-fn stripe_portable(block: &Block, stripe: usize, totals: &mut [f64]) {
-    for (i, j, sums) in pairs_of(block.channels, totals) {
-        let mut same = [0.0f64; WIDTH];
-        let mut crossed = [0.0f64; WIDTH];
-        for s in 0..block.count {
-            let a = block.stripe_row(s, i, stripe);
-            let b = block.stripe_row(s, j, stripe);
-            for u in 0..WIDTH {
-                same[u] += a[u] * b[u];
-                crossed[u] += a[u] * b[u ^ 1];
-            }
-        }
-        for (bin, total) in sums.chunks_exact_mut(2).enumerate() {
-            let (u, v) = (2 * bin, 2 * bin + 1);
-            total[0] += same[u] + same[v];
-            total[1] += crossed[u] - crossed[v];
-        }
-    }
-}
-
-#[cfg(target_arch = "x86_64")]
-mod x86 {
-    //! The same loop with explicit vectors: a stripe's 64 values are 8 AVX-512 or 16 AVX2
-    //! registers per row; "same" and "crossed" take 16 AVX-512 accumulators, or 8 AVX2 ones
-    //! for each quarter of the stripe, which stay in registers across the block's segments.
-    //! At the end, `same + swap(same)` holds `re` in its even lanes and
-    //! `swap(crossed) − crossed` holds `im` in its odd lanes; a blend takes both.
-
-    use super::{pairs_of, Block, WIDTH};
-    use std::arch::x86_64::*;
-
-    /// One stripe loop per instruction set: `$lanes` values per register, the stripe in
-    /// `$parts` parts so that the 2·(WIDTH/$parts/$lanes) accumulators fit the registers,
-    /// and the set's load, store, add, subtract, multiply, in-pair swap and the blend that
-    /// takes even lanes from its first and odd lanes from its second argument.
-    macro_rules! stripe_loop {
-        ($name:ident, $feature:literal, $what:literal, $lanes:expr, $parts:expr,
-         $zero:ident, $load:ident, $store:ident, $add:ident, $sub:ident, $mul:ident,
-         $swap:expr, $blend:expr) => {
-            #[doc = concat!("[`super::stripe_portable`] with ", $what, ".")]
-            #[target_feature(enable = $feature)]
-            pub(super) fn $name(block: &Block, stripe: usize, totals: &mut [f64]) {
-                const LANES: usize = $lanes;
-                const PART: usize = WIDTH / $parts;
-                const REGS: usize = PART / LANES;
-                for (i, j, sums) in pairs_of(block.channels, totals) {
-                    for part in 0..$parts {
-                        let mut same = [$zero(); REGS];
-                        let mut crossed = [$zero(); REGS];
-                        for s in 0..block.count {
-                            let a = &block.stripe_row(s, i, stripe)[part * PART..][..PART];
-                            let b = &block.stripe_row(s, j, stripe)[part * PART..][..PART];
-                            for r in 0..REGS {
-                                // SAFETY: `a` and `b` hold PART = REGS·LANES values.
-                                let (va, vb) = unsafe {
-                                    (
-                                        $load(a.as_ptr().add(r * LANES)),
-                                        $load(b.as_ptr().add(r * LANES)),
-                                    )
-                                };
-                                same[r] = $add(same[r], $mul(va, vb));
-                                crossed[r] = $add(crossed[r], $mul(va, $swap(vb)));
-                            }
-                        }
-                        for r in 0..REGS {
-                            let at = part * PART + r * LANES;
-                            let re = $add(same[r], $swap(same[r]));
-                            let im = $sub($swap(crossed[r]), crossed[r]);
-                            let total = &mut sums[at..at + LANES];
-                            // SAFETY: `total` holds LANES values.
-                            unsafe {
-                                let sum = $add($load(total.as_ptr()), $blend(re, im));
-                                $store(total.as_mut_ptr(), sum);
-                            }
-                        }
-                    }
-                }
-            }
-        };
-    }
-
-    // A quarter of a stripe at a time keeps the AVX2 accumulators within 16 registers.
-    stripe_loop!(
-        stripe_avx2,
-        "avx2",
-        "AVX2",
-        4,
-        4,
-        _mm256_setzero_pd,
-        _mm256_loadu_pd,
-        _mm256_storeu_pd,
-        _mm256_add_pd,
-        _mm256_sub_pd,
-        _mm256_mul_pd,
-        _mm256_permute_pd::<0b0101>,
-        _mm256_blend_pd::<0b1010>
-    );
-    stripe_loop!(
-        stripe_avx512,
-        "avx512f",
-        "AVX-512F",
-        8,
-        1,
-        _mm512_setzero_pd,
-        _mm512_loadu_pd,
-        _mm512_storeu_pd,
-        _mm512_add_pd,
-        _mm512_sub_pd,
-        _mm512_mul_pd,
-        _mm512_permute_pd::<0b0101_0101>,
-        |even, odd| _mm512_mask_blend_pd(0b1010_1010, even, odd)
-    );
-}
-
 #[cfg(test)]
 mod tests {
     use super::*;
 
-    /// Every instruction set gives the same bits as a plain loop over the bins: four sums
-    /// per bin over the block, then combined into re and im.
+    /// The faer update agrees with the direct sum `Σ_s conj(X_is)·X_js`, formed here in
+    /// plain scalar arithmetic, to round-off relative to the diagonal, for full and partial
+    /// panels, added twice to the same totals (as consecutive panels are).
     #[test]
-    fn every_instruction_set_matches_the_plain_loop_bit_for_bit() {
-        let (count, channels, stripes) = (7, 3, 2);
-        let stride = stripes * WIDTH;
-        let spectra =
-            miso_testkit::Lcg::new(0x9e37_79b9_7f4a_7c15).centred_vec(count * channels * stride);
-        let block = Block {
-            spectra: &spectra,
-            count,
-            channels,
-            stride,
-        };
-        let pairs = channels * (channels + 1) / 2;
-        let row = |s: usize, c: usize| &spectra[(s * channels + c) * stride..][..stride];
-        // Two blocks' worth added to the same totals, as the accumulator does.
-        let mut expected = vec![0.0f64; stripes * pairs * PAIR_SUMS];
-        for _ in 0..2 {
-            let mut pair = 0;
-            for i in 0..channels {
-                for j in i..channels {
-                    for k in 0..stripes * STRIPE {
-                        let mut parts = [0.0f64; 4];
-                        for s in 0..count {
-                            let (a, b) = (&row(s, i)[2 * k..], &row(s, j)[2 * k..]);
-                            parts[0] += a[0] * b[0];
-                            parts[1] += a[1] * b[1];
-                            parts[2] += a[0] * b[1];
-                            parts[3] += a[1] * b[0];
-                        }
-                        let base = total_index(pairs, pair, k);
-                        expected[base] += parts[0] + parts[1];
-                        expected[base + 1] += parts[2] - parts[3];
+    fn the_panel_update_is_the_direct_sum_to_round_off() {
+        let mut random = miso_testkit::Lcg::new(0x9e37_79b9_7f4a_7c15);
+        for (p, k, count) in [
+            (1, 32, 32),
+            (3, 32, 7),
+            (5, 32, 32),
+            (17, 40, 33),
+            (64, 32, 32),
+        ] {
+            let panel: Vec<Complex64> = random
+                .centred_vec(2 * p * k)
+                .chunks_exact(2)
+                .map(|v| Complex64::new(v[0], v[1]))
+                .collect();
+            let sentinel = Complex64::new(7.0, -3.0);
+            let mut totals = vec![sentinel; p * p];
+            for j in 0..p {
+                for i in j..p {
+                    totals[i + j * p] = Complex64::new(0.0, 0.0);
+                }
+            }
+            add_bin(&mut totals, &panel, count, k);
+            add_bin(&mut totals, &panel, count, k);
+            let x = |s: usize, c: usize| panel[c * k + s];
+            let mut diagonal = vec![0.0; p];
+            for (c, d) in diagonal.iter_mut().enumerate() {
+                *d = 2.0 * (0..count).map(|s| x(s, c).norm_sqr()).sum::<f64>();
+            }
+            for j in 0..p {
+                for i in 0..p {
+                    if i < j {
+                        // The strict upper triangle is scratch (faer may use it for small
+                        // blocks); nothing reads it.
+                        continue;
                     }
-                    pair += 1;
+                    let got = totals[i + j * p];
+                    let mut want = Complex64::new(0.0, 0.0);
+                    for s in 0..count {
+                        want += x(s, i).conj() * x(s, j);
+                    }
+                    want *= 2.0;
+                    let scale = (diagonal[i] * diagonal[j]).sqrt();
+                    assert!(
+                        (got - want).norm() <= 1e-12 * scale,
+                        "p = {p}, count = {count}, ({i}, {j}): {got} vs {want}"
+                    );
                 }
-            }
-        }
-        let isas = Isa::available();
-        assert!(isas.contains(&Isa::detect()));
-        for isa in isas {
-            let mut totals = vec![0.0f64; stripes * pairs * PAIR_SUMS];
-            for _ in 0..2 {
-                for (stripe, part) in totals.chunks_mut(pairs * PAIR_SUMS).enumerate() {
-                    add_stripe(isa, &block, stripe, part);
-                }
-            }
-            for (got, want) in totals.iter().zip(&expected) {
-                assert_eq!(got.to_bits(), want.to_bits(), "{isa:?}");
             }
         }
     }

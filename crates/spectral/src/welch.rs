@@ -15,7 +15,7 @@
 //! (Random Data, 4th ed., eq. 11.101 with 11.102). Segments that do not fill `nperseg` are
 //! dropped, as scipy does. One real FFT per channel per segment serves all `p²` entries.
 
-use crate::products::{self, Isa, PAIR_SUMS, STRIPE};
+use crate::products;
 use crate::{SpectralError, Symmetry, Window};
 use num_complex::Complex64;
 use rayon::prelude::*;
@@ -385,7 +385,7 @@ impl Welch {
 
     /// A streaming accumulator for `channels` channels.
     ///
-    /// The bytes it will need (sums, block spectra, one segment transform per thread of the
+    /// The bytes it will need (totals, the panel, one segment transform per thread of the
     /// current pool, the samples a stream holds back, the matrices of `finish`) are counted
     /// from the parameters first, in checked arithmetic, and asked of the allocator as one
     /// block before anything is made: a count that overflows is
@@ -456,11 +456,11 @@ impl Welch {
 /// (on all threads, and hidden from the optimiser, which would otherwise drop the writes as
 /// redundant) maps each page once. Buffers whose first use is a write (the spectra, the
 /// matrices) need none of this.
-fn written_zeros(what: &'static str, n: usize) -> Result<Vec<f64>, SpectralError> {
-    let mut values = try_zeroed(what, n)?;
+fn written_zeros(what: &'static str, n: usize) -> Result<Vec<Complex64>, SpectralError> {
+    let mut values: Vec<Complex64> = try_zeroed(what, n)?;
     values
-        .par_chunks_mut(1 << 16)
-        .for_each(|chunk| chunk.fill(std::hint::black_box(0.0)));
+        .par_chunks_mut(1 << 15)
+        .for_each(|chunk| chunk.fill(std::hint::black_box(Complex64::new(0.0, 0.0))));
     Ok(values)
 }
 
@@ -527,10 +527,11 @@ fn reserve_probe(what: &'static str, bytes: usize) -> Result<(), SpectralError> 
 ///
 /// Plan: the window (`8·nperseg`) and the FFT plan (twiddles, counted as `16·nfft`). Per
 /// thread: a segment transform (frame `8·nfft`, FFT scratch counted as `16·nfft`, and for
-/// linear detrending `8·nperseg`). Per accumulator of `p` channels: the lane totals
-/// `LANES · p(p+1)/2 · stripes · PAIR_SUMS · 8`, the block spectra
-/// `LANES · BLOCK · p · stride · 16`, the samples a stream holds back,
-/// `p · ((threads + 1)·BLOCK·step + nperseg) · 8`, and what `finish` makes, `bins · p² · 16`.
+/// linear detrending `8·nperseg`) and the spectra of a group of segments
+/// (`GROUP · bins · 16`). Per accumulator of `p` channels: the totals `bins · p² · 16`
+/// (which `finish` turns into the matrices in place), the panel `k · p · bins · 16` (`k`
+/// from [`panel_segments`]), the samples a stream holds back, `p · (2·k·step + nperseg) · 8`,
+/// and the frequencies, `bins · 8`.
 #[derive(Debug, Clone, Copy)]
 struct Footprint {
     nperseg: usize,
@@ -576,28 +577,24 @@ impl Footprint {
     fn accumulator(&self, channels: usize, threads: usize) -> Result<usize, SpectralError> {
         let what = "Welch accumulator";
         let bins = self.nfft / 2 + 1;
-        let stripes = bins.div_ceil(STRIPE);
-        let stride = stripes * STRIPE;
-        let pairs = channels
-            .checked_add(1)
-            .and_then(|c| c.checked_mul(channels))
-            .map(|c| c / 2)
-            .ok_or_else(|| overflow(what, &format!("{channels} channels")))?;
-        let held = threads
-            .checked_add(1)
-            .and_then(|t| t.checked_mul(BLOCK * self.step))
+        let k = panel_segments(channels);
+        let held = k
+            .checked_mul(2 * self.step)
             .and_then(|t| t.checked_add(self.nperseg))
-            .ok_or_else(|| overflow(what, &format!("{threads} threads")))?;
+            .ok_or_else(|| overflow(what, &format!("{k} segments per panel")))?;
+        let per_thread = self
+            .transform()?
+            .checked_add(product_sum(what, &[&[GROUP, bins, 16]])?)
+            .ok_or_else(|| overflow(what, "group spectra"))?;
         let transforms = threads
-            .checked_mul(self.transform()?)
+            .checked_mul(per_thread)
             .ok_or_else(|| overflow(what, &format!("{threads} threads")))?;
         let terms = product_sum(
             what,
             &[
-                &[LANES, pairs, stripes, PAIR_SUMS, 8],
-                &[LANES, BLOCK, channels, stride, 16],
-                &[channels, held, 8],
                 &[bins, channels, channels, 16],
+                &[k, channels, bins, 16],
+                &[channels, held, 8],
                 &[bins, 8],
             ],
         )?;
@@ -696,32 +693,48 @@ fn scale_for(scaling: Scaling, fs: f64, window: &[f64]) -> f64 {
 /// stream that holds back more grows its buffers with the data.
 const PENDING_ROOM: usize = 1 << 20;
 
-/// Segments per reduction block.
-///
-/// The sums are formed block by block: the products of the (at most) `BLOCK` segments of a
-/// block are added in segment order starting from zero, and the block sums are added to the
-/// totals of the block's lane (see [`LANES`]) in block order. The blocks are fixed by the
-/// segment index alone, so the result is bit for bit the same whatever the number of threads,
-/// the chunking of a stream, or the order in which the blocks happen to finish. Blocking also
-/// keeps the `pairs × bins` sums out of the inner loop over segments, which is where the time
-/// went.
-const BLOCK: usize = 8;
+/// The fewest segments per panel (see [`panel_segments`]).
+const PANEL_MIN: usize = 32;
 
-/// Independent sets of totals: block `b` (segments `8b … 8b + 7`) goes to lane `b % LANES`,
-/// and `finish` adds the lanes in lane order.
+/// Segments per panel of an accumulator of `channels` channels: `k = max(32, ⌊p/4⌋)`.
 ///
-/// ```text
-/// G_ij(f_k) ∝ Σ_lanes Σ_{blocks b of the lane, in order} Σ_{segments s of b, in order} conj(X_i,s(k))·X_j,s(k)
-/// ```
-///
-/// A lane transforms a block and forms its products before the next one, with a block buffer
-/// and totals of its own, so with one thread per lane each core works on data it wrote itself
-/// and keeps its own totals in its own cache. Sharing every block between the threads (by
-/// stripes of bins) instead cost a quarter of the kernel's two-thread time on a 2-core VM,
-/// in traffic between the cores. More threads than lanes still help: they take work from
-/// within a lane's block. The number is fixed (not the thread count), so the result does not
-/// depend on the thread count.
-const LANES: usize = 2;
+/// The sums are formed panel by panel: the spectra of `k` consecutive segments of a record
+/// (the panel; the last one of a record may hold fewer) are multiplied into the totals as one
+/// rank-`k` update per bin (see [`products`]). With `k = p/4` the panel (`k·p` spectra) is a
+/// quarter of the totals (`p²` per bin); at least 32 segments per pass keep the pass over the
+/// totals, which is memory-bound, rare against the arithmetic. The panels are fixed by the
+/// segment index within the record and the channel count alone, so the result is bit for bit
+/// the same whatever the number of threads or the chunking of a stream.
+pub(crate) fn panel_segments(channels: usize) -> usize {
+    (channels / 4).max(PANEL_MIN)
+}
+
+/// Segments per transform job: one job transforms `GROUP` consecutive segments of one
+/// channel and writes them into the panel, whose bin-major rows then take whole cache lines.
+const GROUP: usize = 8;
+
+/// A raw view of the panel for the transform jobs, which write disjoint entries of it.
+#[derive(Clone, Copy)]
+struct PanelPtr(*mut Complex64);
+
+impl PanelPtr {
+    /// The pointer (a method, so that closures capture the whole `PanelPtr`).
+    fn get(self) -> *mut Complex64 {
+        self.0
+    }
+}
+
+// SAFETY: the pointer is only used by the transform jobs of one panel, each writing entries
+// no other job writes (see `run_segments`), while the panel is borrowed mutably.
+unsafe impl Send for PanelPtr {}
+// SAFETY: as for `Send`.
+unsafe impl Sync for PanelPtr {}
+
+/// A thread's segment transform and the spectra of one group of segments.
+struct Slot {
+    transform: SegmentTransform,
+    group: Vec<Complex64>,
+}
 
 /// Precomputed tables for linear detrending (empty for the other detrends, which need none).
 struct Detrender {
@@ -883,10 +896,11 @@ impl SegmentTransform {
 /// number of threads. Memory is `O(channels × nperseg)` plus the `bins × channels²` sums,
 /// whatever the record's length.
 ///
-/// Segments are transformed in fixed blocks of consecutive segments, in two lanes that run at
-/// the same time on the [rayon] thread pool (its size, e.g. `RAYON_NUM_THREADS`, sets the
-/// parallelism, not the result); a stream therefore holds back up to a few blocks' worth of
-/// samples (`threads × 8` segments) before it transforms them.
+/// Segments are transformed and multiplied in fixed panels of `k = max(32, ⌊p/4⌋)`
+/// consecutive segments of a record, on the [rayon] thread pool (its size, e.g.
+/// `RAYON_NUM_THREADS`, sets the parallelism, not the result): the transforms of a panel are
+/// shared out by channel and group of segments, its products by bins. A stream therefore
+/// holds back up to a panel's worth of samples before it transforms them.
 ///
 /// [`state`](Self::state) saves the accumulator at any point ([`WelchState`]) and
 /// [`from_state`](Self::from_state) restores it, bit for bit; [`merge`](Self::merge) adds
@@ -903,21 +917,20 @@ pub struct WelchAccumulator {
     /// Samples not yet consumed, per channel.
     pending: Vec<Vec<f64>>,
     /// One segment transform per thread, made on first use.
-    transforms: Vec<Mutex<SegmentTransform>>,
-    /// One block of spectra per lane, `[segment][channel][bin]` with rows padded to whole
-    /// stripes. Made by [`fresh_zeros`] when the first segment is complete.
-    spectra: Vec<Complex64>,
-    /// Per lane, the upper-triangle sums of `conj(X_i)·X_j`, laid out as
-    /// [`products::total_index`] says: of every record merged in, then of the open one.
-    sums: Vec<f64>,
-    /// The instruction set of the product loop.
-    isa: Isa,
+    transforms: Vec<Mutex<Slot>>,
+    /// The spectra of one panel, bin-major: per bin the `k × p` column-major matrix of the
+    /// panel's segments (see [`products`]). Made by [`fresh_zeros`] when the first segment is
+    /// complete.
+    panel: Vec<Complex64>,
+    /// Per bin, the lower triangle of the `p × p` column-major sums `Σ conj(X_i)·X_j` (see
+    /// [`products`]): of every record merged in, then of the open one.
+    sums: Vec<Complex64>,
     /// Segments summed, over all records.
     segments: usize,
     /// Samples per channel received, over all records.
     samples: usize,
-    /// Segments summed of the open record (the one `push_*` adds to); the blocks, and so the
-    /// lanes, are numbered from its start.
+    /// Segments summed of the open record (the one `push_*` adds to); the panels are
+    /// numbered from its start.
     record_segments: usize,
     /// Samples per channel received of the open record.
     record_samples: usize,
@@ -927,12 +940,10 @@ impl WelchAccumulator {
     /// An empty accumulator; `Footprint::accumulator` has checked that the sizes fit.
     fn new(plan: Welch, channels: usize) -> Result<Self, SpectralError> {
         let settings = plan.settings.clone();
-        let pairs = channels * (channels + 1) / 2;
         // Room for what a stream holds back at most (see `drain_segments`) with a chunk of
         // the same again: the buffers then do not grow by copying themselves as it starts.
         // Up to `PENDING_ROOM` samples per channel; beyond that they grow with the data.
-        let held_back =
-            (rayon::current_num_threads().max(1) + 1).saturating_mul(BLOCK * settings.step());
+        let held_back = panel_segments(channels).saturating_mul(settings.step());
         let room = held_back
             .saturating_add(settings.nperseg)
             .saturating_mul(2)
@@ -947,12 +958,8 @@ impl WelchAccumulator {
         Ok(WelchAccumulator {
             pending,
             transforms: Vec::new(),
-            spectra: Vec::new(),
-            sums: written_zeros(
-                "Welch sums",
-                LANES * settings.bins().div_ceil(STRIPE) * pairs * PAIR_SUMS,
-            )?,
-            isa: Isa::detect(),
+            panel: Vec::new(),
+            sums: written_zeros("Welch sums", settings.bins() * channels * channels)?,
             segments: 0,
             samples: 0,
             record_segments: 0,
@@ -962,26 +969,29 @@ impl WelchAccumulator {
         })
     }
 
-    /// Make what transforming segments needs (one segment transform per thread and the block
-    /// spectra), if not made yet: only once a segment is complete, so a record shorter than
+    /// Segments per panel (see [`panel_segments`]).
+    fn panel_len(&self) -> usize {
+        panel_segments(self.channels)
+    }
+
+    /// Make what transforming segments needs (one segment transform per thread and the
+    /// panel), if not made yet: only once a segment is complete, so a record shorter than
     /// `nperseg` never allocates them.
     fn prepare_transforms(&mut self) -> Result<(), SpectralError> {
         let threads = rayon::current_num_threads().max(1);
+        let bins = self.plan.settings.bins();
         if self.transforms.len() < threads {
             let missing = threads - self.transforms.len();
             try_grow("segment transforms", &mut self.transforms, missing)?;
             while self.transforms.len() < threads {
-                self.transforms
-                    .push(Mutex::new(self.plan.try_segment_transform()?));
+                self.transforms.push(Mutex::new(Slot {
+                    transform: self.plan.try_segment_transform()?,
+                    group: fresh_zeros("group spectra", GROUP * bins)?,
+                }));
             }
         }
-        if self.spectra.is_empty() {
-            let bins = self.plan.settings.bins();
-            let stride = bins.div_ceil(STRIPE) * STRIPE;
-            self.spectra = fresh_zeros(
-                "Welch block spectra",
-                LANES * BLOCK * self.channels * stride,
-            )?;
+        if self.panel.is_empty() {
+            self.panel = fresh_zeros("Welch panel", self.panel_len() * self.channels * bins)?;
         }
         Ok(())
     }
@@ -1093,19 +1103,15 @@ impl WelchAccumulator {
 
     /// Transform the segments held in `pending` and keep the samples later segments need.
     ///
-    /// Unless `all`, only whole blocks are transformed, and only once there are enough of them
-    /// to keep every thread busy.
+    /// Unless `all`, only whole panels are transformed.
     fn drain_segments(&mut self, all: bool) -> Result<(), SpectralError> {
         let settings = self.plan.settings.clone();
         let available = settings.segments_in(self.pending[0].len());
         let segments = if all {
             available
         } else {
-            let blocks = available / BLOCK;
-            if blocks < rayon::current_num_threads().max(1) {
-                return Ok(());
-            }
-            blocks * BLOCK
+            let k = self.panel_len();
+            (available / k) * k
         };
         if segments == 0 {
             return Ok(());
@@ -1126,7 +1132,7 @@ impl WelchAccumulator {
     }
 
     /// Transform segments `0 .. segments` of `data` (segment `s` starts at `s·step`) and add
-    /// them to the sums. Every block but the last must be whole.
+    /// them to the sums, panel by panel. Every panel but the last must be whole.
     ///
     /// With `check`, also tells whether every sample of the segments is finite (`false` when
     /// any is not; the sums are then of no use).
@@ -1143,77 +1149,74 @@ impl WelchAccumulator {
         self.prepare_transforms()?;
         let settings = &*self.plan.settings;
         let (bins, n, step) = (settings.bins(), settings.nperseg, settings.step());
-        let channels = self.channels;
-        let pairs = channels * (channels + 1) / 2;
-        // Rows padded to whole stripes; the padding stays zero. One block per lane.
-        let stride = bins.div_ceil(STRIPE) * STRIPE;
-        let block_len = BLOCK * channels * stride;
+        let p = self.channels;
+        let k = self.panel_len();
+        // Every call but the last of a record starts on a whole panel.
+        debug_assert!(self.record_segments.is_multiple_of(k));
         let transforms = &self.transforms;
-        // The transforms of the block starting at segment `first` into `spectra`, one job
-        // per (segment, channel), taken by whichever thread is free (a thread slowed down
-        // does not hold the others up); each thread uses the transform and buffers of its
-        // own slot, so the lock is never contended.
-        let transform_block = |first: usize, spectra: &mut [Complex64]| {
-            let count = BLOCK.min(segments - first);
-            spectra[..count * channels * stride]
-                .par_chunks_mut(stride)
-                .enumerate()
-                .for_each(|(job, output)| {
-                    let slot = rayon::current_thread_index().unwrap_or(0) % transforms.len();
-                    let mut transform = transforms[slot]
-                        .lock()
-                        .unwrap_or_else(std::sync::PoisonError::into_inner);
-                    let (s, c) = (job / channels, job % channels);
-                    let start = (first + s) * step;
-                    let segment = &data[c][start..start + n];
+        for first in (0..segments).step_by(k) {
+            let count = k.min(segments - first);
+            let groups = count.div_ceil(GROUP);
+            let panel = PanelPtr(self.panel.as_mut_ptr());
+            // The transforms of the panel, one job per (channel, group of segments), taken by
+            // whichever thread is free; each thread uses the transform and buffers of its own
+            // slot, so the lock is never contended.
+            (0..p * groups).into_par_iter().for_each(|job| {
+                let slot = rayon::current_thread_index().unwrap_or(0) % transforms.len();
+                let mut slot = transforms[slot]
+                    .lock()
+                    .unwrap_or_else(std::sync::PoisonError::into_inner);
+                let Slot { transform, group } = &mut *slot;
+                let (c, g) = (job / groups, job % groups);
+                let s0 = g * GROUP;
+                let members = GROUP.min(count - s0);
+                for (s, spectrum) in group.chunks_exact_mut(bins).take(members).enumerate() {
+                    let index = first + s0 + s;
+                    let segment = &data[c][index * step..index * step + n];
                     // Each segment checks only the samples up to where the next one starts
                     // (the last one checks all of its own): every sample once, whatever the
                     // overlap.
-                    let own = if first + s + 1 == segments { n } else { step };
+                    let own = if index + 1 == segments { n } else { step };
                     if check && !all_finite(&segment[..own]) {
                         finite.store(false, Ordering::Relaxed);
                     }
-                    transform.run(segment, &mut output[..bins]);
-                });
-        };
-        // The products of the block starting at `first`, by stripes of bins (see
-        // [`products`]), which idle threads may take. Each entry gets the block's partial sum
-        // over its segments in order, added to the lane's total in block order.
-        let isa = self.isa;
-        let add_block = |first: usize, spectra: &[Complex64], sums: &mut [f64]| {
-            let count = BLOCK.min(segments - first);
-            let block = products::Block {
-                spectra: bytemuck::cast_slice(&spectra[..count * channels * stride]),
-                count,
-                channels,
-                stride: 2 * stride,
-            };
-            sums.par_chunks_mut(pairs * PAIR_SUMS)
-                .enumerate()
-                .for_each(|(stripe, totals)| products::add_stripe(isa, &block, stripe, totals));
-        };
-        // Every call but the last of a record starts on a whole block, so `first_block`
-        // numbers the blocks of the whole record.
-        debug_assert!(self.record_segments.is_multiple_of(BLOCK));
-        let first_block = self.record_segments / BLOCK;
-        let lane_len = self.sums.len() / LANES;
-        self.spectra
-            .par_chunks_mut(block_len)
-            .zip(self.sums.par_chunks_mut(lane_len))
-            .enumerate()
-            .for_each(|(lane, (spectra, sums))| {
-                let skip = (lane + LANES - first_block % LANES) % LANES;
-                for first in (skip * BLOCK..segments).step_by(LANES * BLOCK) {
-                    transform_block(first, spectra);
-                    add_block(first, spectra, sums);
+                    transform.run(segment, spectrum);
+                }
+                for f in 0..bins {
+                    let at = (f * p + c) * k + s0;
+                    for s in 0..members {
+                        // SAFETY: `at + s < (f·p + c + 1)·k ≤ bins·p·k`, the panel's length;
+                        // entry `(f, c, s0 + s)` belongs to this job alone, and nothing else
+                        // reads or writes the panel until the jobs are done.
+                        unsafe { *panel.get().add(at + s) = group[s * bins + f] };
+                    }
                 }
             });
+            // The products, by bins, which idle threads may take: each bin's totals get the
+            // panel's rank-`count` update (see [`products`]).
+            let bins_per_task = (1 << 14) / (p * p * k).max(1) + 1;
+            self.sums
+                .par_chunks_mut(p * p * bins_per_task)
+                .zip(self.panel.par_chunks(p * k * bins_per_task))
+                .for_each(|(totals, panel)| {
+                    for (g, x) in totals
+                        .chunks_exact_mut(p * p)
+                        .zip(panel.chunks_exact(p * k))
+                    {
+                        products::add_bin(g, x, count, k);
+                    }
+                });
+        }
         self.segments += segments;
         self.record_segments += segments;
         Ok(finite.load(Ordering::Relaxed))
     }
 
     /// Average and scale the sums into the full Hermitian matrix per bin.
+    ///
+    /// The matrices take the storage of the sums, in place: per bin, the lower triangle of
+    /// the column-major sums becomes the row-major `G` (`G_ij` of `i > j` from the sum at
+    /// `(i, j)`, its conjugate for `G_ji`), so that nothing is allocated at the peak.
     pub fn finish(mut self) -> Result<SpectralMatrix, SpectralError> {
         self.drain_segments(true)?;
         let settings = self.plan.settings.clone();
@@ -1224,51 +1227,25 @@ impl WelchAccumulator {
             });
         }
         let p = self.channels;
-        let pairs = p * (p + 1) / 2;
-        let bins = settings.bins();
-        // What the matrices are made from is only the sums: the blocks and the pending
-        // samples go first, and the lanes are added into the first one (the additions, in
-        // lane order, that each sum would take anyway), whose storage alone is kept, so that
-        // the matrices do not add to everything else at its peak.
-        self.spectra = Vec::new();
+        self.panel = Vec::new();
         self.pending = Vec::new();
         self.transforms = Vec::new();
-        let lane_len = self.sums.len() / LANES;
-        {
-            let (first_lane, other_lanes) = self.sums.split_at_mut(lane_len);
-            for lane in other_lanes.chunks_exact(lane_len) {
-                first_lane
-                    .par_chunks_mut(1 << 16)
-                    .zip(lane.par_chunks(1 << 16))
-                    .for_each(|(total, part)| {
-                        for (t, v) in total.iter_mut().zip(part) {
-                            *t += v;
-                        }
-                    });
-            }
-        }
-        self.sums.truncate(lane_len);
-        self.sums.shrink_to_fit();
-        let mut matrices = fresh_zeros("spectral matrices", bins * p * p)?;
+        let mut matrices = std::mem::take(&mut self.sums);
         let inverse_segments = 1.0 / self.segments as f64;
-        let first_lane = &self.sums[..];
         matrices
             .par_chunks_exact_mut(p * p)
             .enumerate()
             .for_each(|(k, matrix)| {
                 let factor = settings.bin_scale(k) * inverse_segments;
-                let mut pair = 0;
-                for i in 0..p {
-                    for j in i..p {
-                        let at = products::total_index(pairs, pair, k);
-                        let value = Complex64::new(first_lane[at], first_lane[at + 1]) * factor;
-                        pair += 1;
-                        if i == j {
-                            matrix[i * p + i] = Complex64::new(value.re, 0.0);
-                        } else {
-                            matrix[i * p + j] = value;
-                            matrix[j * p + i] = value.conj();
-                        }
+                for j in 0..p {
+                    // Column-major `(j, j)` and row-major `(j, j)` are the same entry.
+                    let diagonal = matrix[j * p + j].re * factor;
+                    matrix[j * p + j] = Complex64::new(diagonal, 0.0);
+                    for i in j + 1..p {
+                        // Column-major `(i, j)` is row-major `(j, i)`.
+                        let value = matrix[i + j * p] * factor;
+                        matrix[i * p + j] = value;
+                        matrix[j * p + i] = value.conj();
                     }
                 }
             });
@@ -1400,13 +1377,13 @@ mod tests {
         let mut accumulator = welch.accumulator(2).unwrap();
         let data = vec![0.25; 5000];
         accumulator.push_channels(&[&data, &data]).unwrap();
-        assert!(accumulator.spectra.is_empty());
+        assert!(accumulator.panel.is_empty());
         assert!(accumulator.transforms.is_empty());
         assert!(accumulator.pending[0].capacity() <= PENDING_ROOM.max(5000));
         // A segment's worth makes them.
         let more = vec![0.25; 1 << 18];
         accumulator.push_channels(&[&more, &more]).unwrap();
-        assert!(!accumulator.spectra.is_empty());
+        assert!(!accumulator.panel.is_empty());
         assert!(!accumulator.transforms.is_empty());
         assert_eq!(accumulator.finish().unwrap().segments(), 1);
     }
@@ -1419,12 +1396,24 @@ mod tests {
         let bytes = footprint.accumulator(channels, threads).unwrap();
         let mut accumulator = welch.accumulator(channels).unwrap();
         accumulator.prepare_transforms().unwrap();
-        let held = (threads + 1) * BLOCK * 32 + 64;
-        let made = accumulator.sums.len() * 8
-            + accumulator.spectra.len() * 16
+        let k = panel_segments(channels);
+        let held = 2 * k * 32 + 64;
+        let made = accumulator.sums.len() * 16
+            + accumulator.panel.len() * 16
+            + threads * GROUP * welch.bins() * 16
             + channels * held * 8
-            + welch.bins() * channels * channels * 16
             + welch.bins() * 8;
         assert!(bytes >= made, "{bytes} < {made}");
+    }
+
+    #[test]
+    fn the_panel_is_a_quarter_of_the_totals_from_128_channels() {
+        assert_eq!(panel_segments(1), 32);
+        assert_eq!(panel_segments(64), 32);
+        for p in [128, 256, 1000] {
+            // k·p spectra per bin against p² totals.
+            assert!(4 * panel_segments(p) * p <= p * p);
+            assert!(panel_segments(p) >= PANEL_MIN);
+        }
     }
 }

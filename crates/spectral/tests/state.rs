@@ -407,18 +407,18 @@ fn small_state() -> WelchState {
 fn another_format_version_is_a_typed_error() {
     let state = small_state();
     let mut bytes = state.to_bytes();
-    bytes[8..12].copy_from_slice(&2u32.to_le_bytes());
+    bytes[8..12].copy_from_slice(&1u32.to_le_bytes());
     assert_eq!(
         WelchState::from_bytes(&bytes),
         Err(SpectralError::StateVersion {
-            found: 2,
+            found: 1,
             supported: STATE_FORMAT_VERSION
         })
     );
     let json = state
         .to_json()
         .unwrap()
-        .replacen("\"format_version\":1", "\"format_version\":7", 1);
+        .replacen("\"format_version\":2", "\"format_version\":7", 1);
     assert_eq!(
         WelchState::from_json(&json),
         Err(SpectralError::StateVersion {

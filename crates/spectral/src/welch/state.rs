@@ -1,14 +1,18 @@
 //! Saved and merged Welch estimates: [`WelchState`] and [`WelchAccumulator::merge`].
 
 use super::{
-    products, Detrend, Scaling, Welch, WelchAccumulator, WelchConfig, WelchSettings, BLOCK, LANES,
+    panel_segments, Detrend, Scaling, Welch, WelchAccumulator, WelchConfig, WelchSettings,
     MAX_FFT_LEN,
 };
 use crate::{SpectralError, Symmetry, Window};
+use num_complex::Complex64;
 use serde::{Deserialize, Serialize};
 
 /// The layout version [`WelchState`] writes, and the only one it reads.
-pub const STATE_FORMAT_VERSION: u32 = 1;
+pub const STATE_FORMAT_VERSION: u32 = 2;
+
+/// Sets of totals a state holds (`lanes`): one.
+const LANES: usize = 1;
 
 /// The first eight bytes of [`WelchState::to_bytes`].
 pub const STATE_MAGIC: [u8; 8] = *b"MISOWLCH";
@@ -27,7 +31,7 @@ pub const SAMPLE_RATE_TOLERANCE: f64 = 1e-9;
 /// both give back every `f64` bit for bit. An accumulator restored from a state taken in the
 /// middle of a stream and fed the rest of it finishes to the bits of the uninterrupted run.
 ///
-/// Fields (format version 1; JSON keys are the field names):
+/// Fields (format version 2; JSON keys are the field names):
 ///
 /// - `format_version` (u32): [`STATE_FORMAT_VERSION`]; any other is
 ///   [`SpectralError::StateVersion`].
@@ -39,10 +43,11 @@ pub const SAMPLE_RATE_TOLERANCE: f64 = 1e-9;
 /// - `segments`, `samples` (u64): segments summed and samples per channel received, over all
 ///   the records merged in and the open one.
 /// - `record_segments`, `record_samples` (u64): the same for the open record, the one
-///   further pushes continue (`record_segments` is a multiple of the block length 8).
-/// - `lanes` (u64): number of lane totals, 2.
-/// - `sums` (f64 × `lanes · p(p+1)/2 · bins · 2`): the unscaled sums `Σ conj(X_i)·X_j` of
-///   each lane, value `((lane · pairs + pair) · bins + k) · 2 + c` being the real (`c = 0`) or
+///   further pushes continue (`record_segments` is a multiple of the panel length
+///   `k = max(32, ⌊p/4⌋)`).
+/// - `lanes` (u64): number of sets of totals, 1 (version 1 kept 2).
+/// - `sums` (f64 × `lanes · p(p+1)/2 · bins · 2`): the unscaled sums `Σ conj(X_i)·X_j`,
+///   value `((lane · pairs + pair) · bins + k) · 2 + c` being the real (`c = 0`) or
 ///   imaginary (`c = 1`) part of pair `pair` (the pairs `i ≤ j` in row order: (0,0), (0,1),
 ///   …, (0,p−1), (1,1), …) at bin `k`, `bins = nfft/2 + 1`.
 /// - `pending` (`p` lists of f64, all of length
@@ -325,7 +330,9 @@ impl WelchState {
                 self.pending[channel].len()
             )));
         }
-        if !self.record_segments.is_multiple_of(BLOCK as u64)
+        if !self
+            .record_segments
+            .is_multiple_of(panel_segments(channels) as u64)
             || (self.record_segments > 0 && pending < noverlap as u64)
         {
             return Err(invalid(format!(
@@ -637,7 +644,7 @@ impl Reader<'_> {
 }
 
 impl WelchAccumulator {
-    /// A snapshot of the accumulator: settings, counts, lane totals and the samples not yet
+    /// A snapshot of the accumulator: settings, counts, totals and the samples not yet
     /// summed. [`from_state`](Self::from_state) makes the same accumulator again, so
     /// saving in the middle of a stream and going on from the saved state finishes to the
     /// bits of the uninterrupted run.
@@ -645,13 +652,14 @@ impl WelchAccumulator {
         let settings = &*self.plan.settings;
         let bins = settings.bins();
         let pairs = self.channels * (self.channels + 1) / 2;
-        let lane_len = self.sums.len() / LANES;
+        let p = self.channels;
         let mut sums = Vec::with_capacity(LANES * pairs * bins * 2);
-        for lane in self.sums.chunks_exact(lane_len) {
-            for pair in 0..pairs {
+        // Pair (i ≤ j) is G_ij = conj of the column-major lower-triangle entry (j, i).
+        for i in 0..p {
+            for j in i..p {
                 for k in 0..bins {
-                    let at = products::total_index(pairs, pair, k);
-                    sums.extend_from_slice(&lane[at..at + 2]);
+                    let value = self.sums[k * p * p + j + i * p].conj();
+                    sums.extend_from_slice(&[value.re, value.im]);
                 }
             }
         }
@@ -702,14 +710,13 @@ impl WelchAccumulator {
             accumulator.set_sample_rate(state.fs)?;
         }
         let bins = plan.settings().bins();
-        let pairs = channels * (channels + 1) / 2;
-        let lane_len = accumulator.sums.len() / LANES;
         let mut values = state.sums.chunks_exact(2);
-        for lane in accumulator.sums.chunks_exact_mut(lane_len) {
-            for pair in 0..pairs {
+        for i in 0..channels {
+            for j in i..channels {
                 for k in 0..bins {
-                    let at = products::total_index(pairs, pair, k);
-                    lane[at..at + 2].copy_from_slice(values.next().expect("checked count"));
+                    let value = values.next().expect("checked count");
+                    accumulator.sums[k * channels * channels + j + i * channels] =
+                        Complex64::new(value[0], value[1]).conj();
                 }
             }
         }
@@ -741,16 +748,16 @@ impl WelchAccumulator {
     /// [`check_mergeable`](Self::check_mergeable)); the result keeps `self`'s sample rate.
     ///
     /// With `n_A`, `n_B` the segments of the two and `S_A`, `S_B` their sums
-    /// `Σ conj(X_i)·X_j` per lane, the merged estimate is
+    /// `Σ conj(X_i)·X_j`, the merged estimate is
     ///
     /// ```text
-    /// G = c(f) · Σ_lanes (S_A,lane + S_B,lane) / (n_A + n_B)
+    /// G = c(f) · (S_A + S_B) / (n_A + n_B)
     ///   = (n_A · G_A + n_B · G_B) / (n_A + n_B)      (to rounding)
     /// ```
     ///
     /// the segment-weighted mean of the two estimates. Exactness:
     ///
-    /// - the lane totals are added value by value, one rounding each, `self`'s first. The
+    /// - the totals are added value by value, one rounding each, `self`'s first. The
     ///   bits of the result therefore depend only on the records and on the order (and
     ///   grouping) in which they are merged: not on the thread count, the chunking of any
     ///   stream, or whether a state went through [`WelchState`] on the way;
