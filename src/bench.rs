@@ -58,7 +58,7 @@ const MAX_BUDGET: f64 = 3600.0;
 const MEMORY_LIMIT: f64 = 2.0 * (1u64 << 30) as f64;
 /// Samples per channel of the record the Welch measures stream through, at least.
 const RECORD_SAMPLES: usize = 1 << 18;
-/// Segments per block of the segment stage, as the accumulator transforms them.
+/// Segments per block of the segment stage.
 const BLOCK: usize = 8;
 /// Time one batched run aims at.
 const RUN_TARGET: Duration = Duration::from_millis(1);
@@ -72,12 +72,17 @@ const MAX_BATCH: usize = 1 << 20;
 #[command(after_help = "\
 Per size N (FFT length = Welch nperseg, 50 % overlap), with P = --channels channels and T \
 threads: fft = one realfft forward transform on one thread, in GFLOP/s with 2.5·N·log2(N) \
-flops per transform (the benchFFT convention); segment = detrend, window and transform of T·8 \
-segments of every channel on the pool (GFLOP/s, same count); welch = one accumulator push of \
-T·8 segments' worth of samples (their transforms and cross-spectral products), in million \
-samples per second over all channels; products = per run, welch minus segment, per segment \
-of all channels (ns): what the products and the accumulator's bookkeeping add; conditioning = \
-Miso::analyse of the resulting matrix (P−1 inputs, 1 output), ns per bin.
+flops per transform (the benchFFT convention); segment = detrend, window and transform of K \
+segments of every channel on the pool (K = the accumulator's panel, max(32, P/4) segments; \
+GFLOP/s, same count); welch = one accumulator push of K segments' worth of samples (their \
+transforms and cross-spectral products), in million samples per second over all channels; \
+products = per run, welch minus segment, per segment of all channels (ns), and as \
+products_rate in GFLOP/s of useful work (8 flops per bin, channel pair i ≤ j and segment); \
+peak = faer's complex matrix product at the products' own shape (per bin, P×P += (K×P)ᴴ·(K×P), \
+8·P²·K flops, bins shared out over the same threads), in the same runs; products/peak = the \
+two rates of each run divided; conditioning = Miso::analyse of the resulting matrix (P−1 \
+inputs, 1 output), ns per bin, and as conditioning_rate in GFLOP/s (4·P³/3 nominal flops per \
+bin, an LDLᴴ's), conditioning/peak against the median peak.
 
 Each measure runs in batches of about 1 ms, warmed up, then at least --repeats times and until \
 --budget seconds are spent (twice that for segment and welch, which take turns); median, \
@@ -243,36 +248,37 @@ fn validate(args: &BenchArgs) -> Result<()> {
     Ok(())
 }
 
-/// Segments one push of the Welch measures completes: one block per thread.
-fn push_segments(threads: usize) -> usize {
-    threads * BLOCK
+/// Segments one push of the Welch measures completes: one panel of the accumulator.
+fn push_segments(channels: usize) -> usize {
+    miso_spectral::panel_segments(channels)
 }
 
 /// Pushes in the record the Welch measures stream through: [`RECORD_SAMPLES`] samples per
 /// channel at least.
-fn record_chunks(n: usize, threads: usize) -> usize {
+fn record_chunks(n: usize, channels: usize) -> usize {
     RECORD_SAMPLES
-        .div_ceil(push_segments(threads) * (n / 2))
+        .div_ceil(push_segments(channels) * (n / 2))
         .max(1)
 }
 
 /// The bytes the buffers of size `n` with `channels` channels and `threads` threads take at
 /// most, roughly: the record and the accumulator's pending samples, its sums and block
-/// spectra, the segment stage's block, the matrix and the conditioning's result.
+/// spectra, the segment stage's block, the matrix and the conditioning's result, and the
+/// peak measure's operands.
 fn footprint(n: usize, channels: usize, threads: usize) -> f64 {
     let (p, t) = (channels as f64, threads as f64);
     let bins = n as f64 / 2.0 + 1.0;
-    let padded = (bins / 32.0).ceil() * 32.0;
-    let pairs = p * (p + 1.0) / 2.0;
-    let chunk = (push_segments(threads) * (n / 2)) as f64;
-    let record = p * (record_chunks(n, threads) as f64 * chunk + n as f64) * 8.0;
+    let k = push_segments(channels) as f64;
+    let chunk = k * (n / 2) as f64;
+    let record = p * (record_chunks(n, channels) as f64 * chunk + n as f64) * 8.0;
     let pending = p * 2.0 * (chunk + n as f64) * 8.0;
-    let sums = 2.0 * padded * pairs * 16.0;
-    let blocks = 3.0 * BLOCK as f64 * p * padded * 16.0;
+    let sums = bins * p * p * 16.0;
+    let panels = 2.0 * k * p * bins * 16.0;
+    let blocks = BLOCK as f64 * p * bins * 16.0;
     let transforms = 2.0 * t * 3.0 * n as f64 * 16.0;
     let matrix = bins * p * p * 16.0;
     let miso = (10.0 * p + 4.0) * bins * 8.0;
-    record + pending + sums + blocks + transforms + matrix + miso
+    record + pending + sums + panels + blocks + transforms + matrix + miso
 }
 
 /// Every measure at every size, on the current pool.
@@ -293,10 +299,10 @@ fn measure_all(args: &BenchArgs, timing: Timing) -> Result<Report> {
             )?;
         }
         measures.push(measure_fft(n, timing)?);
-        let (stages, matrix) = measure_welch(n, p, threads, timing)?;
+        let (stages, matrix, peak) = measure_welch(n, p, threads, timing)?;
         measures.extend(stages);
         if p >= 2 {
-            measures.push(measure_conditioning(&matrix, n, threads, timing)?);
+            measures.extend(measure_conditioning(&matrix, n, threads, timing, peak)?);
         }
     }
     if progress {
@@ -438,23 +444,24 @@ fn measure_fft(n: usize, timing: Timing) -> Result<Measure> {
 /// The segment stage, the accumulator's pass and their difference (the products) at size
 /// `n` with `p` channels, in alternating runs; and the matrix the accumulator ends with.
 ///
-/// One operation is one push of `threads × 8` segments' worth of new samples into an
+/// One operation is one push of a panel's worth (`K` segments) of new samples into an
 /// accumulator that streams through a record (from its start again at its end), which makes
-/// the accumulator transform and sum exactly those segments, one block per thread; the segment
-/// stage transforms the same number of segments of the same record.
+/// the accumulator transform and sum exactly those segments; the segment stage transforms the
+/// same number of segments of the same record, and the peak measure multiplies a panel of the
+/// same shape. Also returns the median peak rate, GFLOP/s.
 fn measure_welch(
     n: usize,
     p: usize,
     threads: usize,
     timing: Timing,
-) -> Result<(Vec<Measure>, SpectralMatrix)> {
+) -> Result<(Vec<Measure>, SpectralMatrix, f64)> {
     let welch = WelchConfig::new(1.0, n)
         .build()
         .with_context(|| format!("size {n}"))?;
     let step = welch.settings().step();
-    let per_push = push_segments(threads);
+    let per_push = push_segments(p);
     let chunk = per_push * step;
-    let chunks = record_chunks(n, threads);
+    let chunks = record_chunks(n, p);
     let data = noise(p, chunks * chunk + n);
     let bins = welch.bins();
     let mut transforms = Vec::with_capacity(threads);
@@ -488,7 +495,8 @@ fn measure_welch(
         first_segment = (first_segment + per_push) % (chunks * per_push);
         Ok(())
     };
-    // Pushes calibrate the batch for both.
+    let mut peak = Peak::new(p, per_push, bins);
+    // Pushes calibrate the batch for all three.
     let batch = calibrate(|| push(&mut accumulator))?;
     let rounds = repeat(
         Timing {
@@ -506,7 +514,12 @@ fn measure_welch(
                 push(&mut accumulator)?;
             }
             let pass = start.elapsed().as_secs_f64() / batch as f64;
-            Ok((segment, pass))
+            let start = Instant::now();
+            for _ in 0..batch {
+                peak.run();
+            }
+            let peak_time = start.elapsed().as_secs_f64() / batch as f64;
+            Ok((segment, pass, peak_time))
         },
     )?;
     // Enough segments for the conditioning of `p − 1` inputs.
@@ -517,24 +530,98 @@ fn measure_welch(
     let transforms_per_op = (per_push * p) as f64;
     let segment: Vec<f64> = rounds
         .iter()
-        .map(|&(s, _)| transforms_per_op * fft_flops(n) / s * 1e-9)
+        .map(|&(s, _, _)| transforms_per_op * fft_flops(n) / s * 1e-9)
         .collect();
     let pass: Vec<f64> = rounds
         .iter()
-        .map(|&(_, w)| (chunk * p) as f64 / w * 1e-6)
+        .map(|&(_, w, _)| (chunk * p) as f64 / w * 1e-6)
         .collect();
     let products: Vec<f64> = rounds
         .iter()
-        .map(|&(s, w)| (w - s) / per_push as f64 * 1e9)
+        .map(|&(s, w, _)| (w - s) / per_push as f64 * 1e9)
         .collect();
+    // Useful flops of a panel: 8 per bin, pair i ≤ j and segment.
+    let useful = 8.0 * bins as f64 * (p * (p + 1) / 2) as f64 * per_push as f64;
+    let rate: Vec<f64> = rounds
+        .iter()
+        .map(|&(s, w, _)| useful / (w - s).max(1e-12) * 1e-9)
+        .collect();
+    let peak_rate: Vec<f64> = rounds
+        .iter()
+        .map(|&(_, _, t)| peak.flops() / t * 1e-9)
+        .collect();
+    let ratio: Vec<f64> = rate.iter().zip(&peak_rate).map(|(r, q)| r / q).collect();
+    let peak_measure = measure("peak", n, p, threads, "GFLOP/s", &peak_rate, batch);
+    let peak_median = peak_measure.median;
     Ok((
         vec![
             measure("segment", n, p, threads, "GFLOP/s", &segment, batch),
             measure("welch", n, p, threads, "Msample/s", &pass, batch),
             measure("products", n, p, threads, "ns/segment", &products, batch),
+            measure("products_rate", n, p, threads, "GFLOP/s", &rate, batch),
+            peak_measure,
+            measure("products/peak", n, p, threads, "ratio", &ratio, batch),
         ],
         matrix,
+        peak_median,
     ))
+}
+
+/// The peak measure: faer's general complex matrix product at the products' shape, per bin
+/// `C_f += A_fᴴ·B_f` with `A_f`, `B_f` of `K × P` and `C_f` of `P × P`, all bins of a panel,
+/// shared out by bins over the pool (sequential within a bin), as the products are.
+struct Peak {
+    p: usize,
+    k: usize,
+    panel: Vec<Complex64>,
+    totals: Vec<Complex64>,
+}
+
+impl Peak {
+    fn new(p: usize, k: usize, bins: usize) -> Self {
+        let values = noise(1, 2 * k * p * bins).remove(0);
+        let panel = values
+            .chunks_exact(2)
+            .map(|v| Complex64::new(v[0], v[1]))
+            .collect();
+        Peak {
+            p,
+            k,
+            panel,
+            totals: vec![Complex64::new(0.0, 0.0); bins * p * p],
+        }
+    }
+
+    /// Flops of one run: `8·P²·K` per bin.
+    fn flops(&self) -> f64 {
+        let bins = self.totals.len() / (self.p * self.p);
+        8.0 * (self.p * self.p * self.k * bins) as f64
+    }
+
+    fn run(&mut self) {
+        use faer::linalg::matmul::matmul_with_conj;
+        use faer::{Accum, Conj, MatMut, MatRef, Par};
+        use rayon::prelude::*;
+        let (p, k) = (self.p, self.k);
+        self.totals
+            .par_chunks_mut(p * p)
+            .zip(self.panel.par_chunks(p * k))
+            .with_min_len(8)
+            .for_each(|(c, x)| {
+                let x = MatRef::from_column_major_slice(x, k, p);
+                matmul_with_conj(
+                    MatMut::from_column_major_slice_mut(c, p, p),
+                    Accum::Add,
+                    x.transpose(),
+                    Conj::Yes,
+                    x,
+                    Conj::No,
+                    Complex64::new(1.0, 0.0),
+                    Par::Seq,
+                );
+            });
+        black_box(&self.totals);
+    }
 }
 
 /// Transform `segments` segments from segment `from` of every channel, a block of [`BLOCK`]
@@ -571,13 +658,16 @@ fn segment_stage(
     Ok(())
 }
 
-/// The ordered conditioning of the matrix: inputs `0 .. p−1`, the last channel the output.
+/// The ordered conditioning of the matrix: inputs `0 .. p−1`, the last channel the output;
+/// in ns per bin, in GFLOP/s of the nominal `4·P³/3` flops per bin (an LDLᴴ of the `P × P`
+/// matrix), and that rate against `peak` (the median peak rate of the same size).
 fn measure_conditioning(
     matrix: &SpectralMatrix,
     n: usize,
     threads: usize,
     timing: Timing,
-) -> Result<Measure> {
+    peak: f64,
+) -> Result<Vec<Measure>> {
     let p = matrix.channels();
     let inputs: Vec<usize> = (0..p - 1).collect();
     let (times, batch) = time_batched(timing, || {
@@ -586,7 +676,14 @@ fn measure_conditioning(
     })?;
     let bins = matrix.bins() as f64;
     let ns: Vec<f64> = times.iter().map(|t| t / bins * 1e9).collect();
-    Ok(measure("conditioning", n, p, threads, "ns/bin", &ns, batch))
+    let flops = 4.0 * (p as f64).powi(3) / 3.0 * bins;
+    let rate: Vec<f64> = times.iter().map(|t| flops / t * 1e-9).collect();
+    let ratio: Vec<f64> = rate.iter().map(|r| r / peak).collect();
+    Ok(vec![
+        measure("conditioning", n, p, threads, "ns/bin", &ns, batch),
+        measure("conditioning_rate", n, p, threads, "GFLOP/s", &rate, batch),
+        measure("conditioning/peak", n, p, threads, "ratio", &ratio, batch),
+    ])
 }
 
 /// The CPU's model name from `/proc/cpuinfo`, or `unknown`.

@@ -20,7 +20,18 @@ fn quick(extra: &[&str]) -> std::process::Output {
     out
 }
 
-const MEASURES: [&str; 5] = ["fft", "segment", "welch", "products", "conditioning"];
+const MEASURES: [&str; 10] = [
+    "fft",
+    "segment",
+    "welch",
+    "products",
+    "products_rate",
+    "peak",
+    "products/peak",
+    "conditioning",
+    "conditioning_rate",
+    "conditioning/peak",
+];
 
 #[test]
 fn a_short_run_prints_the_header_and_a_row_per_measure_and_size() {
@@ -91,7 +102,13 @@ fn json_has_the_machine_the_sizes_and_positive_fft_rates() {
         assert_eq!(fft["threads"], 1);
         assert!(fft["median"].as_f64().unwrap() > 0.0, "{fft}");
         assert!(fft["min"].as_f64().unwrap() <= fft["max"].as_f64().unwrap());
-        for name in ["segment", "welch", "conditioning"] {
+        for name in [
+            "segment",
+            "welch",
+            "conditioning",
+            "peak",
+            "conditioning_rate",
+        ] {
             let m = measures
                 .iter()
                 .find(|m| m["measure"] == name && m["size"] == size)
@@ -99,6 +116,44 @@ fn json_has_the_machine_the_sizes_and_positive_fft_rates() {
             assert_eq!(m["channels"], 3);
             assert!(m["median"].as_f64().unwrap() > 0.0, "{m}");
         }
+    }
+}
+
+#[test]
+fn the_peak_ratios_are_the_rates_divided() {
+    let out = quick(&["--json", "--threads", "2", "--channels", "4"]);
+    let doc: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    let measures = doc["measures"].as_array().unwrap();
+    let get = |name: &str, size: u64, field: &str| {
+        measures
+            .iter()
+            .find(|m| m["measure"] == name && m["size"] == size)
+            .unwrap_or_else(|| panic!("no {name} {size}"))[field]
+            .as_f64()
+            .unwrap()
+    };
+    for size in [256, 1024] {
+        assert_eq!(
+            measures
+                .iter()
+                .find(|m| m["measure"] == "peak" && m["size"] == size)
+                .unwrap()["unit"],
+            "GFLOP/s"
+        );
+        let peak = get("peak", size, "median");
+        assert!(peak > 0.0);
+        // conditioning/peak is each run's rate over the median peak.
+        let ratio = get("conditioning/peak", size, "median");
+        let rate = get("conditioning_rate", size, "median");
+        assert!(
+            (ratio - rate / peak).abs() <= 1e-9 * ratio.abs(),
+            "{ratio} {rate} {peak}"
+        );
+        // products/peak is per run: its range lies within the ranges of the quotients.
+        let low = get("products_rate", size, "min") / get("peak", size, "max");
+        let high = get("products_rate", size, "max") / get("peak", size, "min");
+        let median = get("products/peak", size, "median");
+        assert!(low <= median * (1.0 + 1e-12) && median <= high * (1.0 + 1e-12));
     }
 }
 
@@ -136,8 +191,10 @@ fn one_channel_has_no_conditioning() {
     let out = quick(&["--channels", "1", "--json"]);
     let doc: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
     let measures = doc["measures"].as_array().unwrap();
-    assert!(measures.iter().all(|m| m["measure"] != "conditioning"));
-    assert_eq!(measures.len(), 4 * 2);
+    assert!(measures
+        .iter()
+        .all(|m| !m["measure"].as_str().unwrap().starts_with("conditioning")));
+    assert_eq!(measures.len(), 7 * 2);
 }
 
 #[test]

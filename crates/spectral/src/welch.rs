@@ -705,7 +705,12 @@ const PANEL_MIN: usize = 32;
 /// totals, which is memory-bound, rare against the arithmetic. The panels are fixed by the
 /// segment index within the record and the channel count alone, so the result is bit for bit
 /// the same whatever the number of threads or the chunking of a stream.
-pub(crate) fn panel_segments(channels: usize) -> usize {
+///
+/// ```
+/// assert_eq!(miso_spectral::panel_segments(5), 32);
+/// assert_eq!(miso_spectral::panel_segments(256), 64);
+/// ```
+pub fn panel_segments(channels: usize) -> usize {
     (channels / 4).max(PANEL_MIN)
 }
 
