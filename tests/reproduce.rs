@@ -23,6 +23,15 @@ fn fields(line: &str) -> Vec<String> {
 }
 
 /// Rows of a CSV as maps from column name to text.
+/// Two printed values equal to round-off (1e-12 relative), as two routes through the Welch
+/// products (the study in memory, the command on a file) are, since the products may fuse
+/// multiplies with adds; NaN equals NaN.
+fn assert_round_off(ours: &str, theirs: &str, what: &str) {
+    let (a, b): (f64, f64) = (ours.parse().unwrap(), theirs.parse().unwrap());
+    let close = (a.is_nan() && b.is_nan()) || (a - b).abs() <= 1e-12 * a.abs().max(b.abs());
+    assert!(close, "{what}: {ours} against {theirs}");
+}
+
 fn rows(path: &Path) -> Vec<HashMap<String, String>> {
     let text = std::fs::read_to_string(path).unwrap();
     let mut lines = text.lines();
@@ -400,14 +409,18 @@ fn sources_equal_the_coherence_command_on_the_simulated_record() {
         let theirs = rows(&d.join(format!("{derivative}.csv")));
         assert_eq!(theirs.len(), ours.len());
         for (a, b) in ours.iter().zip(&theirs) {
-            assert_eq!(
-                a[column], b["multiple"],
-                "{derivative} at {} Hz",
-                a["frequency_hz"]
+            assert_round_off(
+                &a[column],
+                &b["multiple"],
+                &format!("{derivative} at {} Hz", a["frequency_hz"]),
             );
             if derivative == "diff" {
                 for key in ["frequency_hz", "output_psd", "noise_psd"] {
-                    assert_eq!(a[key], b[key], "{key} at {} Hz", a["frequency_hz"]);
+                    assert_round_off(
+                        &a[key],
+                        &b[key],
+                        &format!("{key} at {} Hz", a["frequency_hz"]),
+                    );
                 }
                 for name in [
                     "frame_z_rate_sq",
@@ -417,7 +430,11 @@ fn sources_equal_the_coherence_command_on_the_simulated_record() {
                     "engine_torque_nm",
                 ] {
                     let key = format!("coherent_output_psd_{name}");
-                    assert_eq!(a[&key], b[&key], "{key} at {} Hz", a["frequency_hz"]);
+                    assert_round_off(
+                        &a[&key],
+                        &b[&key],
+                        &format!("{key} at {} Hz", a["frequency_hz"]),
+                    );
                 }
             }
         }
