@@ -106,6 +106,17 @@ def assert_same_frame(got, want):
         assert_same_bits(got[name].to_numpy(), want[name].to_numpy(), name)
 
 
+def assert_round_off_frame(got, want, rtol=1e-12):
+    """Equal to round-off: what two channel orders of one estimate give, since the products
+    (which may fuse multiplies with adds) sum each pair in the order its channels stand."""
+    assert list(got.columns) == list(want.columns)
+    for name in want.columns:
+        a, b = got[name].to_numpy(dtype=float), want[name].to_numpy(dtype=float)
+        scale = np.maximum(np.abs(a), np.abs(b))
+        close = (np.abs(a - b) <= rtol * scale) | (np.isnan(a) & np.isnan(b))
+        assert np.all(close), (name, a[~close][:3], b[~close][:3])
+
+
 def correlated(rows, channels=4, seed=7):
     """Inputs partly made of each other and an output driven by all of them, plus noise."""
     rng = np.random.default_rng(seed)

@@ -106,7 +106,7 @@ def test_accumulator_errors():
         acc.push(np.array([[0, 0], [0, 0], [0, 0], [0, np.inf]], dtype=float))
     with pytest.raises(miso.MisoError, match="^not enough samples: one segment needs 16, got 0$"):
         acc.spectral_matrix()
-    with pytest.raises(miso.MisoError, match="^Welch state has format version 0; this library reads version 1$"):
+    with pytest.raises(miso.MisoError, match="^Welch state has format version 0; this library reads version 2$"):
         miso.Accumulator.from_bytes(b"MISOWLCH" + bytes(20))
     with pytest.raises(miso.MisoError, match="too few averages"):
         acc.push(np.zeros((16, 2)))

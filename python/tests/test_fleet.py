@@ -5,7 +5,7 @@ import pandas as pd
 import pytest
 
 import miso
-from conftest import assert_same_bits, assert_same_frame, correlated
+from conftest import assert_round_off_frame, assert_same_bits, assert_same_frame, correlated
 
 FS = 1000.0
 OPTIONS = dict(format="f64", channels=4, fs=FS, nperseg=256, names=["a", "b", "c", "y"])
@@ -38,7 +38,8 @@ def test_a_fleet_is_the_merge_of_its_files(fleet_files):
     result = miso.fleet.coherence(fleet_files, inputs=["b", "a", "c"], output="y", **OPTIONS)
     assert result.inputs == ["b", "a", "c"]
     want = merged.coherence(["b", "a", "c"], "y")
-    assert_same_frame(result.to_pandas(), want.to_pandas())
+    # The fleet streams the channels in the order b, a, c, y; the merged parts hold a, b, c, y.
+    assert_round_off_frame(result.to_pandas(), want.to_pandas())
     assert result.segments == sum(p.segments for p in parts)
 
 
