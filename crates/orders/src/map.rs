@@ -47,6 +47,45 @@ pub fn rpm_bin(rpm: f64, step: f64) -> i64 {
     (rpm / step).round() as i64
 }
 
+/// The rpm bins a map covers: those of `range` (`LO:HI`, rpm, both inclusive) or, without one,
+/// from the lowest to the highest of `bins` (which is not empty); the first bin's index and the
+/// number of bins, at most [`MAX_BINS`].
+pub(crate) fn bin_range(
+    bins: &[i64],
+    range: Option<(f64, f64)>,
+    step: f64,
+) -> Result<(i64, usize)> {
+    let (first, last) = match range {
+        Some((lo, hi)) => {
+            if !(lo.is_finite() && hi.is_finite()) || lo > hi {
+                return Err(OrderError::EmptyRange { lo, hi });
+            }
+            (
+                (lo / step - 1e-9).ceil() as i64,
+                (hi / step + 1e-9).floor() as i64,
+            )
+        }
+        None => (
+            *bins.iter().min().expect("one bin at least"),
+            *bins.iter().max().expect("one bin at least"),
+        ),
+    };
+    if last < first {
+        return Err(OrderError::EmptyRange {
+            lo: first as f64 * step,
+            hi: last as f64 * step,
+        });
+    }
+    let count = (last - first + 1) as usize;
+    if count > MAX_BINS {
+        return Err(OrderError::TooManyBins {
+            bins: count,
+            max: MAX_BINS,
+        });
+    }
+    Ok((first, count))
+}
+
 /// Each Welch segment of `channels` (segment `s` covers samples `s·D .. s·D + nperseg`,
 /// `D` the hop) goes to the bin of its mean speed `mean(rpm[s·D .. s·D + nperseg])`; each
 /// bin's segments give its spectral matrix, exactly as [`Welch::spectral_matrix`] would of
@@ -104,34 +143,8 @@ pub fn rpm_map(
         .collect();
     let step = request.rpm_step;
     let segment_bin: Vec<i64> = segment_rpm.iter().map(|&r| rpm_bin(r, step)).collect();
-    let (first, last) = match request.range {
-        Some((lo, hi)) => {
-            if !(lo.is_finite() && hi.is_finite()) || lo > hi {
-                return Err(OrderError::EmptyRange { lo, hi });
-            }
-            (
-                (lo / step - 1e-9).ceil() as i64,
-                (hi / step + 1e-9).floor() as i64,
-            )
-        }
-        None => (
-            *segment_bin.iter().min().expect("one segment at least"),
-            *segment_bin.iter().max().expect("one segment at least"),
-        ),
-    };
-    if last < first {
-        return Err(OrderError::EmptyRange {
-            lo: first as f64 * step,
-            hi: last as f64 * step,
-        });
-    }
-    let count = (last - first + 1) as usize;
-    if count > MAX_BINS {
-        return Err(OrderError::TooManyBins {
-            bins: count,
-            max: MAX_BINS,
-        });
-    }
+    let (first, count) = bin_range(&segment_bin, request.range, step)?;
+    let last = first + count as i64 - 1;
     let mut accumulators: Vec<Option<WelchAccumulator>> = (0..count).map(|_| None).collect();
     let mut counts = vec![0usize; count];
     // Runs of consecutive segments in one bin, each streamed as one stretch.

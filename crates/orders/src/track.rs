@@ -1,7 +1,7 @@
 //! Computed order tracking: resampling to constant angle increments, order cuts and order
 //! spectra per rpm bin.
 
-use crate::map::MAX_BINS;
+use crate::map::bin_range;
 use crate::{positive, rpm_bin, OrderError, Result};
 use realfft::RealFftPlanner;
 
@@ -281,34 +281,8 @@ pub fn order_cuts(domain: &AngleDomain, request: &OrderRequest) -> Result<OrderC
         .collect();
     let step = request.rpm_step;
     let block_bin: Vec<i64> = block_rpm.iter().map(|&r| rpm_bin(r, step)).collect();
-    let (first, last) = match request.range {
-        Some((lo, hi)) => {
-            if !(lo.is_finite() && hi.is_finite()) || lo > hi {
-                return Err(OrderError::EmptyRange { lo, hi });
-            }
-            (
-                (lo / step - 1e-9).ceil() as i64,
-                (hi / step + 1e-9).floor() as i64,
-            )
-        }
-        None => (
-            *block_bin.iter().min().expect("a block"),
-            *block_bin.iter().max().expect("a block"),
-        ),
-    };
-    if last < first {
-        return Err(OrderError::EmptyRange {
-            lo: first as f64 * step,
-            hi: last as f64 * step,
-        });
-    }
-    let bins = (last - first + 1) as usize;
-    if bins > MAX_BINS {
-        return Err(OrderError::TooManyBins {
-            bins,
-            max: MAX_BINS,
-        });
-    }
+    let (first, bins) = bin_range(&block_bin, request.range, step)?;
+    let last = first + bins as i64 - 1;
     let channels = domain.channels.len();
     // Power sums per bin, channel and line.
     let mut power = vec![vec![vec![0.0; spectrum_lines]; channels]; bins];
