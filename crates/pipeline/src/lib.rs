@@ -24,6 +24,8 @@
 //! package's keyword arguments mirror.
 #![deny(missing_docs)]
 
+pub mod request;
+
 use miso_records::{Piece, ReadError, RecordInfo, RecordSource, UniformTime};
 use miso_spectral::{SpectralError, Welch, WelchAccumulator, WelchConfig};
 

@@ -1,0 +1,865 @@
+//! One analysis request and its result: what `spectral coherence`, `spectral spectra`,
+//! `spectral accumulate` and the Python package (`miso.coherence`, …) ask, handled once.
+//!
+//! A front end maps its own syntax (flags, keyword arguments) onto an [`AnalysisRequest`]:
+//!
+//! - the **data** ([`Data`]): a path to a recording in any format the reader library opens,
+//!   or to a state file of `spectral accumulate` (recognised by its signature), or columns
+//!   already in memory ([`Table`]: names, samples, an optional time column);
+//! - the **channels** ([`Choice`]): the inputs and outputs of a coherence analysis, or the
+//!   columns of a spectra table; by default every data channel (the last one as the output),
+//!   see [`crate::coherence_channels`] and [`crate::spectra_columns`];
+//! - the **derived channels** (`NAME=EXPR`, see [`miso_records::derive`]), computed while the
+//!   record streams and usable as any channel;
+//! - the **Welch settings** ([`WelchRequest`]) and the sampling rate, if given.
+//!
+//! [`AnalysisRequest::estimate`] opens the data, chooses the channels, streams them through
+//! the Welch plan and returns an [`Estimate`] (the sums, still open for merging);
+//! [`Estimate::finish`] averages them into a [`Finished`] spectral matrix, and
+//! [`Finished::coherence`] conditions each output on the inputs at a confidence
+//! level ([`OutputCoherence`]). The CSV table, the JSON document, the summary text and the
+//! Python objects are all rendered from these types; the summary band is a [`Band`].
+//!
+//! ```
+//! use miso_pipeline::request::{AnalysisRequest, Choice, Data, Table, WelchRequest};
+//! // Two channels at 100 Hz: y is x delayed by one sample, so y is coherent with x.
+//! let x: Vec<f64> = (0..2048).map(|n| ((n * 7919) % 1000) as f64 / 1000.0 - 0.5).collect();
+//! let y: Vec<f64> = std::iter::once(0.0).chain(x[..2047].iter().copied()).collect();
+//! let table = std::sync::Arc::new(Table::new("<memory>", vec!["x".into(), "y".into()], vec![x, y]));
+//! let request = AnalysisRequest {
+//!     choice: Choice::Coherence { inputs: None, outputs: None },
+//!     welch: WelchRequest { fs: Some(100.0), nperseg: Some(256), ..WelchRequest::default() },
+//!     ..AnalysisRequest::new(Data::Columns(table))
+//! };
+//! let finished = request.estimate().unwrap().finish().unwrap();
+//! assert_eq!(finished.names(), ["x", "y"]);
+//! let outputs = finished.coherence(0.95).unwrap();
+//! assert_eq!(outputs[0].output_name, "y");
+//! assert!(outputs[0].miso.ordinary[0][10] > 0.99);
+//! ```
+
+use crate::{PipelineError, Selected};
+use miso_records::{OpenOptions, Piece, ReadError, RecordInfo, RecordSource, Source};
+use miso_spectral::state_file::StateFile;
+use miso_spectral::stats::Reliability;
+use miso_spectral::{
+    Detrend, Miso, Scaling, SpectralError, SpectralMatrix, Symmetry, WelchAccumulator, WelchConfig,
+    Window,
+};
+use std::io::Read;
+use std::path::{Path, PathBuf};
+use std::sync::Arc;
+
+/// Where the samples come from.
+#[derive(Debug, Clone)]
+pub enum Data {
+    /// A recording in any format the reader library opens (`-` is CSV on standard input),
+    /// or a state file of `spectral accumulate`, told apart by its first bytes.
+    Path(PathBuf),
+    /// Columns already in memory.
+    Columns(Arc<Table>),
+}
+
+/// Columns in memory, as a data frame holds them: every column the same length.
+#[derive(Debug, Clone)]
+pub struct Table {
+    /// How errors name the data (`<DataFrame>`, `<dict>`).
+    pub source: String,
+    /// One name per column.
+    pub names: Vec<String>,
+    /// The samples, column by column.
+    pub columns: Vec<Vec<f64>>,
+    /// The column of sampling times (uniform to 0.1 %), if any: by default the first of
+    /// `time_s`, `time`, `t` among the names, as for a CSV file.
+    pub time: Option<usize>,
+    /// The rate the data states (a recording read earlier), Hz.
+    pub stated_rate: Option<f64>,
+}
+
+impl Table {
+    /// Columns `columns` named `names`, the time column found by name.
+    pub fn new(source: impl Into<String>, names: Vec<String>, columns: Vec<Vec<f64>>) -> Self {
+        let source = source.into();
+        let time = RecordInfo {
+            source: Source::new(Path::new(&source)),
+            names: names.clone(),
+            rows: 0,
+        }
+        .time_column();
+        Table {
+            source,
+            names,
+            columns,
+            time,
+            stated_rate: None,
+        }
+    }
+}
+
+/// Which channels are analysed. Keys are names or 1-based indices (see
+/// [`miso_records::resolve_column`]).
+#[derive(Debug, Clone)]
+pub enum Choice {
+    /// Columns of a spectra table (every data column when `None`).
+    Spectra {
+        /// The columns, in table order.
+        columns: Option<Vec<String>>,
+    },
+    /// Inputs in conditioning order (every data column but the outputs when `None`), then
+    /// one or more outputs (the last data column when `None`).
+    Coherence {
+        /// The inputs.
+        inputs: Option<Vec<String>>,
+        /// The outputs.
+        outputs: Option<Vec<String>>,
+    },
+}
+
+/// The Welch settings as a user gives them: `None` is the default (and, for a state file,
+/// the state's own setting).
+#[derive(Debug, Clone, Default, PartialEq)]
+pub struct WelchRequest {
+    /// The sampling rate, Hz; without it the record must tell its own.
+    pub fs: Option<f64>,
+    /// Segment length in samples [default: 4096].
+    pub nperseg: Option<usize>,
+    /// Overlap as a fraction of `nperseg` (`noverlap = floor(F·nperseg)`) [default: half].
+    pub overlap: Option<f64>,
+    /// Overlap in samples (instead of `overlap`).
+    pub noverlap: Option<usize>,
+    /// FFT length [default: `nperseg`].
+    pub nfft: Option<usize>,
+    /// The window [default: Hann].
+    pub window: Option<Window>,
+    /// The symmetric window instead of the periodic one.
+    pub symmetric_window: bool,
+    /// Trend removed from each segment [default: constant].
+    pub detrend: Option<Detrend>,
+    /// Density or spectrum [default: density].
+    pub scaling: Option<Scaling>,
+}
+
+/// The segment length when none is given.
+pub const DEFAULT_NPERSEG: usize = 4096;
+
+impl WelchRequest {
+    /// The library's configuration (at `fs`, or 1 Hz until the record's rate is known).
+    pub fn config(&self) -> WelchConfig {
+        let mut config = WelchConfig::new(
+            self.fs.unwrap_or(1.0),
+            self.nperseg.unwrap_or(DEFAULT_NPERSEG),
+        )
+        .window(self.window.clone().unwrap_or(Window::Hann))
+        .symmetry(if self.symmetric_window {
+            Symmetry::Symmetric
+        } else {
+            Symmetry::Periodic
+        })
+        .detrend(self.detrend.unwrap_or(Detrend::Constant))
+        .scaling(self.scaling.unwrap_or(Scaling::Density));
+        config = match (self.noverlap, self.overlap) {
+            (Some(noverlap), _) => config.noverlap(noverlap),
+            (None, Some(fraction)) => config.overlap_fraction(fraction),
+            (None, None) => config,
+        };
+        if let Some(nfft) = self.nfft {
+            config = config.nfft(nfft);
+        }
+        config
+    }
+}
+
+/// A Welch setting given with a state file that differs from the state's.
+#[derive(Debug, Clone, PartialEq)]
+pub struct SettingDiffers {
+    /// Which setting (`nperseg`, `window`, `nfft`, `noverlap`, `fs`).
+    pub setting: &'static str,
+    /// The value given.
+    pub given: String,
+    /// The state's value.
+    pub state: String,
+}
+
+/// Why a request could not be answered, beyond the pipeline's own errors. Each variant
+/// carries the facts; the front ends word them.
+#[derive(Debug, thiserror::Error)]
+pub enum RequestError {
+    /// Opening, choosing, streaming.
+    #[error(transparent)]
+    Pipeline(#[from] PipelineError),
+    /// A derived channel's definition does not parse or names no channel.
+    #[error("{source_name}: {error}")]
+    Derive {
+        /// The record.
+        source_name: String,
+        /// The definition's error.
+        error: miso_records::derive::DeriveError,
+    },
+    /// Derived channels asked of a state file, whose sums are finished.
+    #[error("{file}: a state holds finished Welch sums: derived channels must be given when it is accumulated")]
+    DerivedFromState {
+        /// The state file.
+        file: String,
+    },
+    /// A state file that cannot be read or decoded.
+    #[error("{file}: corrupt state: {error}")]
+    CorruptState {
+        /// The state file.
+        file: String,
+        /// What the decoder said.
+        error: SpectralError,
+    },
+    /// A state file that cannot be read at all.
+    #[error("{file}: cannot read: {error}")]
+    StateIo {
+        /// The state file.
+        file: String,
+        /// The system's error.
+        error: std::io::Error,
+    },
+    /// Welch settings that would have changed a state's sums.
+    #[error("{file}: the state's Welch sums were made with other settings: {}", differs.iter().map(|d| format!("{} {} (the state's is {})", d.setting, d.given, d.state)).collect::<Vec<_>>().join(", "))]
+    StateSettings {
+        /// The state file.
+        file: String,
+        /// Each setting that differs.
+        differs: Vec<SettingDiffers>,
+    },
+    /// In-memory columns of different lengths.
+    #[error("{source_name}: column '{name}' has {rows} rows, the others {expected}")]
+    ColumnLength {
+        /// The data.
+        source_name: String,
+        /// The column.
+        name: String,
+        /// Its rows.
+        rows: usize,
+        /// The first column's rows.
+        expected: usize,
+    },
+    /// A non-finite sample in memory.
+    #[error("{source_name}: column '{name}', row {row}: value {value} is not finite (NaN and Inf are not data)")]
+    NotFinite {
+        /// The data.
+        source_name: String,
+        /// The column.
+        name: String,
+        /// 0-based row.
+        row: usize,
+        /// The value.
+        value: f64,
+    },
+    /// The estimator refused the finished sums (too few segments, a bad level).
+    #[error("{file}: {error}")]
+    Spectral {
+        /// The record.
+        file: String,
+        /// What the estimator said.
+        error: SpectralError,
+    },
+    /// A confidence level outside (0, 1).
+    #[error("{0}")]
+    Level(SpectralError),
+}
+
+impl From<ReadError> for RequestError {
+    fn from(error: ReadError) -> Self {
+        RequestError::Pipeline(PipelineError::Read(error))
+    }
+}
+
+/// What a request returns.
+pub type Result<T, E = RequestError> = std::result::Result<T, E>;
+
+/// One analysis, as a front end asks it.
+#[derive(Debug, Clone)]
+pub struct AnalysisRequest {
+    /// The samples.
+    pub data: Data,
+    /// How a path is read (format, names, CSV layout, resampling, truncation); its
+    /// `read.fs` is set from [`WelchRequest::fs`].
+    pub open: OpenOptions,
+    /// Derived channels, `NAME=EXPR`, in order.
+    pub derive: Vec<String>,
+    /// The channels analysed.
+    pub choice: Choice,
+    /// The Welch settings.
+    pub welch: WelchRequest,
+}
+
+impl AnalysisRequest {
+    /// A spectra request of every data column of `data` with the default settings.
+    pub fn new(data: Data) -> Self {
+        AnalysisRequest {
+            data,
+            open: OpenOptions::default(),
+            derive: Vec::new(),
+            choice: Choice::Spectra { columns: None },
+            welch: WelchRequest::default(),
+        }
+    }
+
+    /// Open the data, choose the channels and stream them through the Welch plan.
+    ///
+    /// A path that holds a state of `spectral accumulate` gives that state's sums (its
+    /// settings: any setting given must be the state's); a recording or a table is streamed
+    /// in constant memory beyond the table itself, with the rate rules of [`crate::stream`].
+    pub fn estimate(&self) -> Result<Estimate> {
+        crate::check_given_rate(self.welch.fs)?;
+        if let Data::Path(path) = &self.data {
+            if let Some(state) = read_state(path)? {
+                return self.from_state(path, state);
+            }
+        }
+        let mut record = self.open_record()?;
+        let selected = self.stream(&mut *record)?;
+        let Selected {
+            columns: _,
+            names,
+            inputs,
+            streamed,
+        } = selected;
+        let record = RecordInfo {
+            names,
+            ..streamed.record
+        };
+        Ok(Estimate {
+            channels: (0..record.names.len()).collect(),
+            record,
+            inputs,
+            accumulator: streamed.accumulator,
+            warnings: streamed.warnings,
+            derived: self.derive.clone(),
+        })
+    }
+
+    /// The record of a path or a table, with the derived channels.
+    pub fn open_record(&self) -> Result<Box<dyn RecordSource>> {
+        let fs = self.welch.fs;
+        let (record, describe): (Box<dyn RecordSource>, Option<(&Path, OpenOptions)>) =
+            match &self.data {
+                Data::Path(path) => {
+                    let mut options = self.open.clone();
+                    options.read.fs = fs;
+                    let record = miso_records::open(path, &options)?;
+                    (record, Some((path.as_path(), options)))
+                }
+                Data::Columns(table) => (Box::new(TableSource::new(Arc::clone(table))?), None),
+            };
+        if self.derive.is_empty() {
+            return Ok(record);
+        }
+        // Derived channels that differentiate or integrate need the rate before the first
+        // row: the given one, the stated one, or a time column's, read in a first pass.
+        let rate = match fs.or_else(|| record.stated_rate().map(|(rate, _)| rate)) {
+            Some(rate) => Some(rate),
+            None if record.time_column().is_some() => match (&self.data, describe) {
+                (Data::Path(path), Some((_, options))) if !Source::new(path).is_stdin() => {
+                    drop(record);
+                    let rate = miso_records::describe(path, &options)?
+                        .channels
+                        .first()
+                        .and_then(|c| c.sample_rate_hz);
+                    return self.derived(miso_records::open(path, &options)?, rate);
+                }
+                (Data::Columns(table), _) => Some(table_rate(table)?),
+                _ => None,
+            },
+            None => None,
+        };
+        self.derived(record, rate)
+    }
+
+    /// `record` with the derived channels at rate `fs`.
+    fn derived(
+        &self,
+        record: Box<dyn RecordSource>,
+        fs: Option<f64>,
+    ) -> Result<Box<dyn RecordSource>> {
+        let source_name = record.info().source.to_string();
+        let derived = miso_records::derive::Derived::new(record, &self.derive, fs)
+            .map_err(|error| RequestError::Derive { source_name, error })?;
+        Ok(Box::new(derived))
+    }
+
+    /// The chosen channels of `record` streamed through the plan.
+    fn stream(&self, record: &mut dyn RecordSource) -> Result<Selected> {
+        let config = self.welch.config();
+        let fs = self.welch.fs;
+        let selected = match &self.choice {
+            Choice::Spectra { columns } => {
+                crate::stream_spectra(record, columns.as_deref(), &config, fs)?
+            }
+            Choice::Coherence { inputs, outputs } => {
+                crate::stream_coherence(record, inputs.as_deref(), outputs.as_deref(), &config, fs)?
+            }
+        };
+        Ok(selected)
+    }
+
+    /// The sums of a state file, with the channels chosen among its names.
+    fn from_state(&self, path: &Path, file: StateFile) -> Result<Estimate> {
+        let source = Source::new(path);
+        let name = source.to_string();
+        if !self.derive.is_empty() {
+            return Err(RequestError::DerivedFromState { file: name });
+        }
+        let plan = file.state.plan().map_err(|error| RequestError::Spectral {
+            file: name.clone(),
+            error,
+        })?;
+        let differs = state_differs(&self.welch, plan.settings());
+        if !differs.is_empty() {
+            return Err(RequestError::StateSettings {
+                file: name,
+                differs,
+            });
+        }
+        let rows = file.state.samples() as usize;
+        let accumulator =
+            file.state
+                .into_accumulator()
+                .map_err(|error| RequestError::Spectral {
+                    file: name.clone(),
+                    error,
+                })?;
+        let record = RecordInfo {
+            source,
+            names: file.names,
+            rows,
+        };
+        let column = |key: &str| miso_records::resolve_column(&record.source, &record.names, key);
+        let (channels, inputs) = match &self.choice {
+            Choice::Spectra { columns } => (
+                crate::spectra_columns(&record, None, &column, columns.as_deref())?,
+                0,
+            ),
+            Choice::Coherence { inputs, outputs } => {
+                let (inputs, outputs) = crate::coherence_channels(
+                    &record,
+                    None,
+                    &column,
+                    inputs.as_deref(),
+                    outputs.as_deref(),
+                )?;
+                let q = inputs.len();
+                (inputs.into_iter().chain(outputs).collect(), q)
+            }
+        };
+        Ok(Estimate {
+            record,
+            channels,
+            inputs,
+            accumulator,
+            warnings: Vec::new(),
+            derived: Vec::new(),
+        })
+    }
+}
+
+/// The settings of `welch` given (not left to their defaults) that differ from a state's
+/// `settings`; the rate to 0.1 %.
+fn state_differs(
+    welch: &WelchRequest,
+    settings: &miso_spectral::WelchSettings,
+) -> Vec<SettingDiffers> {
+    let mut differs = Vec::new();
+    let mut differ = |setting, given: String, state: String| {
+        differs.push(SettingDiffers {
+            setting,
+            given,
+            state,
+        })
+    };
+    if let Some(n) = welch
+        .nperseg
+        .filter(|&n| n != DEFAULT_NPERSEG && n != settings.nperseg)
+    {
+        differ("nperseg", n.to_string(), settings.nperseg.to_string());
+    }
+    if let Some(window) = welch
+        .window
+        .as_ref()
+        .filter(|&w| *w != Window::Hann && *w != settings.window_kind)
+    {
+        differ(
+            "window",
+            window.to_string(),
+            settings.window_kind.to_string(),
+        );
+    }
+    if let Some(nfft) = welch.nfft.filter(|&n| n != settings.nfft) {
+        differ("nfft", nfft.to_string(), settings.nfft.to_string());
+    }
+    if let Some(noverlap) = welch.noverlap.filter(|&n| n != settings.noverlap) {
+        differ(
+            "noverlap",
+            noverlap.to_string(),
+            settings.noverlap.to_string(),
+        );
+    }
+    if let Some(fs) = welch
+        .fs
+        .filter(|&fs| (fs - settings.fs).abs() > 1e-3 * settings.fs)
+    {
+        differ("fs", fs.to_string(), settings.fs.to_string());
+    }
+    differs
+}
+
+/// The state in `path`, if the file is one (it starts with the state signature); `None` for
+/// anything else (a recording), and for standard input.
+pub fn read_state(path: &Path) -> Result<Option<StateFile>> {
+    if path == Path::new("-") {
+        return Ok(None);
+    }
+    let mut start = [0u8; 8];
+    let Ok(mut file) = std::fs::File::open(path) else {
+        return Ok(None);
+    };
+    if file.read_exact(&mut start).is_err() || !StateFile::is_state_file(&start) {
+        return Ok(None);
+    }
+    let name = Source::new(path).to_string();
+    let bytes = std::fs::read(path).map_err(|error| RequestError::StateIo {
+        file: name.clone(),
+        error,
+    })?;
+    let state = StateFile::from_bytes(&bytes)
+        .map_err(|error| RequestError::CorruptState { file: name, error })?;
+    Ok(Some(state))
+}
+
+/// Welch sums of the chosen channels, still open (to merge with another record's).
+pub struct Estimate {
+    /// Source, the names of the accumulator's channels, and the rows read.
+    pub record: RecordInfo,
+    /// The chosen channels (accumulator channels), in order: for coherence the inputs,
+    /// then the outputs. Every channel of a recording; a state's chosen ones.
+    pub channels: Vec<usize>,
+    /// How many of `channels` are inputs (0 for spectra).
+    pub inputs: usize,
+    /// The sums, labelled with the record's rate.
+    pub accumulator: WelchAccumulator,
+    /// What the reader wants the user to know (a truncated block dropped).
+    pub warnings: Vec<String>,
+    /// The derived channels, `NAME=EXPR`, as evaluated.
+    pub derived: Vec<String>,
+}
+
+impl Estimate {
+    /// The names of the chosen channels, in order.
+    pub fn names(&self) -> Vec<&str> {
+        self.channels
+            .iter()
+            .map(|&c| self.record.names[c].as_str())
+            .collect()
+    }
+
+    /// Average the sums into the spectral matrix.
+    pub fn finish(self) -> Result<Finished> {
+        let file = self.record.source.to_string();
+        let matrix = self
+            .accumulator
+            .finish()
+            .map_err(|error| RequestError::Spectral { file, error })?;
+        Ok(Finished {
+            record: self.record,
+            channels: self.channels,
+            inputs: self.inputs,
+            matrix: Arc::new(matrix),
+            warnings: self.warnings,
+            derived: self.derived,
+        })
+    }
+}
+
+/// The averaged spectral matrix of an [`Estimate`].
+pub struct Finished {
+    /// Source, the names of the matrix's channels, and the rows read.
+    pub record: RecordInfo,
+    /// The chosen channels (matrix channels): inputs, then outputs.
+    pub channels: Vec<usize>,
+    /// How many of `channels` are inputs (0 for spectra).
+    pub inputs: usize,
+    /// The matrix, shared by the analyses of each output.
+    pub matrix: Arc<SpectralMatrix>,
+    /// What the reader wants the user to know.
+    pub warnings: Vec<String>,
+    /// The derived channels, `NAME=EXPR`.
+    pub derived: Vec<String>,
+}
+
+/// The conditioning of one output on the inputs, with its statistics.
+pub struct OutputCoherence {
+    /// The output's name.
+    pub output_name: String,
+    /// Its matrix channel.
+    pub output: usize,
+    /// The inputs' names, in conditioning order.
+    pub input_names: Vec<String>,
+    /// Their matrix channels, in conditioning order.
+    pub inputs: Vec<usize>,
+    /// Ordinary, partial and multiple coherence, spectra, responses.
+    pub miso: Miso,
+    /// Confidence limits, significance levels and random errors.
+    pub reliability: Reliability,
+}
+
+/// Refuse a confidence level outside (0, 1) before any work.
+pub fn check_level(level: f64) -> Result<()> {
+    if level > 0.0 && level < 1.0 {
+        return Ok(());
+    }
+    Err(RequestError::Level(SpectralError::Probability {
+        what: "confidence level",
+        value: level,
+    }))
+}
+
+impl Finished {
+    /// The names of the chosen channels, in order.
+    pub fn names(&self) -> Vec<&str> {
+        self.channels
+            .iter()
+            .map(|&c| self.record.names[c].as_str())
+            .collect()
+    }
+
+    /// The inputs' matrix channels, in the order given.
+    pub fn input_channels(&self) -> &[usize] {
+        &self.channels[..self.inputs]
+    }
+
+    /// The outputs' matrix channels.
+    pub fn output_channels(&self) -> &[usize] {
+        &self.channels[self.inputs..]
+    }
+
+    /// Each output conditioned on the inputs in the order given, at confidence `level`.
+    pub fn coherence(&self, level: f64) -> Result<Vec<OutputCoherence>> {
+        check_level(level)?;
+        self.output_channels()
+            .iter()
+            .map(|&output| self.analyse(self.input_channels(), output, level))
+            .collect()
+    }
+
+    /// `output` (a matrix channel) conditioned on `order` (matrix channels, conditioning
+    /// order), at confidence `level`.
+    pub fn analyse(&self, order: &[usize], output: usize, level: f64) -> Result<OutputCoherence> {
+        let file = self.record.source.to_string();
+        let miso = Miso::analyse(&self.matrix, order, output)
+            .map_err(|error| RequestError::Spectral { file, error })?;
+        let reliability = Reliability::compute(&miso, self.matrix.settings(), level)
+            .map_err(RequestError::Level)?;
+        Ok(OutputCoherence {
+            output_name: self.record.names[output].clone(),
+            output,
+            input_names: order
+                .iter()
+                .map(|&c| self.record.names[c].clone())
+                .collect(),
+            inputs: order.to_vec(),
+            miso,
+            reliability,
+        })
+    }
+}
+
+/// Why a summary band does not parse.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum BandReason {
+    /// No `:` between the two sides.
+    #[error("expected LO:HI in Hz, e.g. 10:500")]
+    NoColon,
+    /// A side that is not a number.
+    #[error("'{0}' is not a number")]
+    NotANumber(String),
+    /// A side that is negative or not finite.
+    #[error("{0} is not a frequency in Hz")]
+    NotAFrequency(String),
+    /// The low side above the high one.
+    #[error("LO is above HI")]
+    Reversed,
+}
+
+/// A summary band that does not parse, with the text given.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+#[error("'{text}': {reason}")]
+pub struct BandError {
+    /// The band as given.
+    pub text: String,
+    /// What is wrong with it.
+    pub reason: BandReason,
+}
+
+/// The band of a summary, `LO:HI` in Hz with either side open; by default every bin above
+/// 0 Hz.
+///
+/// ```
+/// use miso_pipeline::request::Band;
+/// let band = Band::parse(Some("10:")).unwrap();
+/// assert_eq!(band.range(1000.0).unwrap(), (10.0, 500.0));
+/// assert_eq!(Band::parse(None).unwrap().range(1000.0).unwrap(), (f64::MIN_POSITIVE, 500.0));
+/// assert!(Band::parse(Some("500:10")).is_err());
+/// ```
+#[derive(Debug, Clone, Default, PartialEq)]
+pub struct Band {
+    /// The text given (for messages), `None` for the default band.
+    pub text: Option<String>,
+    /// Low edge, Hz (`None`: 0 Hz, or above 0 Hz by default).
+    pub lo: Option<f64>,
+    /// High edge, Hz (`None`: Nyquist).
+    pub hi: Option<f64>,
+}
+
+impl Band {
+    /// `LO:HI` (either side may be empty), or the default band for `None`.
+    pub fn parse(text: Option<&str>) -> Result<Band, BandError> {
+        let Some(text) = text else {
+            return Ok(Band::default());
+        };
+        let fail = |reason| BandError {
+            text: text.to_string(),
+            reason,
+        };
+        let (lo, hi) = text
+            .split_once(':')
+            .ok_or_else(|| fail(BandReason::NoColon))?;
+        let side = |value: &str| -> Result<Option<f64>, BandError> {
+            if value.trim().is_empty() {
+                return Ok(None);
+            }
+            let number: f64 = value
+                .trim()
+                .parse()
+                .map_err(|_| fail(BandReason::NotANumber(value.to_string())))?;
+            if !number.is_finite() || number < 0.0 {
+                return Err(fail(BandReason::NotAFrequency(value.to_string())));
+            }
+            Ok(Some(number))
+        };
+        let band = Band {
+            text: Some(text.to_string()),
+            lo: side(lo)?,
+            hi: side(hi)?,
+        };
+        band.range(f64::INFINITY)?;
+        Ok(band)
+    }
+
+    /// The band `[lo, hi]` in Hz at sampling rate `fs`.
+    pub fn range(&self, fs: f64) -> Result<(f64, f64), BandError> {
+        let nyquist = fs / 2.0;
+        let Some(text) = &self.text else {
+            return Ok((f64::MIN_POSITIVE, nyquist));
+        };
+        let (lo, hi) = (self.lo.unwrap_or(0.0), self.hi.unwrap_or(nyquist));
+        if lo > hi {
+            return Err(BandError {
+                text: text.clone(),
+                reason: BandReason::Reversed,
+            });
+        }
+        Ok((lo, hi))
+    }
+}
+
+/// The rate of a table's time column, checked uniform.
+fn table_rate(table: &Table) -> Result<f64> {
+    let time = table.time.expect("a table with a time column");
+    let source = Source::new(Path::new(&table.source));
+    let mut clock = miso_records::UniformTime::new(source, table.names[time].clone(), time);
+    let lines: Vec<u64> = (0..table.columns[time].len() as u64).collect();
+    clock.push_rows(&table.columns[time], &lines)?;
+    Ok(clock.finish()?)
+}
+
+/// Rows per batch of a table.
+const TABLE_BATCH: usize = 65536;
+
+/// A [`Table`] handed out as batches of rows, as a file's reader does.
+struct TableSource {
+    table: Arc<Table>,
+    source: Source,
+    rows: usize,
+    at: usize,
+    piece: [Piece; 1],
+}
+
+impl TableSource {
+    fn new(table: Arc<Table>) -> Result<Self> {
+        let rows = table.columns.first().map_or(0, Vec::len);
+        for (name, column) in table.names.iter().zip(&table.columns) {
+            if column.len() != rows {
+                return Err(RequestError::ColumnLength {
+                    source_name: table.source.clone(),
+                    name: name.clone(),
+                    rows: column.len(),
+                    expected: rows,
+                });
+            }
+            if let Some((row, &value)) = column.iter().enumerate().find(|(_, v)| !v.is_finite()) {
+                return Err(RequestError::NotFinite {
+                    source_name: table.source.clone(),
+                    name: name.clone(),
+                    row,
+                    value,
+                });
+            }
+        }
+        Ok(TableSource {
+            source: Source::new(Path::new(&table.source)),
+            table,
+            rows,
+            at: 0,
+            piece: [Piece::default()],
+        })
+    }
+}
+
+impl RecordSource for TableSource {
+    fn info(&self) -> RecordInfo {
+        RecordInfo {
+            source: self.source.clone(),
+            names: self.table.names.clone(),
+            rows: self.at,
+        }
+    }
+
+    fn next_batch(&mut self) -> miso_records::Result<Option<&[Piece]>> {
+        if self.at >= self.rows {
+            if self.rows == 0 {
+                return Err(self.source.error(miso_records::ErrorKind::Empty));
+            }
+            return Ok(None);
+        }
+        let end = (self.at + TABLE_BATCH).min(self.rows);
+        let piece = &mut self.piece[0];
+        piece.clear(self.table.columns.len());
+        for (column, values) in piece.columns.iter_mut().zip(&self.table.columns) {
+            column.extend_from_slice(&values[self.at..end]);
+        }
+        piece.lines.extend(self.at as u64..end as u64);
+        self.at = end;
+        Ok(Some(&self.piece))
+    }
+
+    fn time_column(&self) -> Option<usize> {
+        self.table.time
+    }
+
+    fn stated_rate(&self) -> Option<(f64, String)> {
+        self.table
+            .stated_rate
+            .map(|rate| (rate, "the recording's rate".to_string()))
+    }
+
+    fn missing_rate(&self) -> ReadError {
+        self.source.error(miso_records::ErrorKind::NoRate(
+            "no time column (time_s, time or t) to tell the sampling rate: give --fs HZ"
+                .to_string(),
+        ))
+    }
+}
