@@ -1,14 +1,13 @@
 //! `spectral coherence`: MISO analysis of a recorded or simulated record (CSV, WAV or raw).
 
-use crate::flags::input::{self, InputOptions};
+use crate::flags::input::InputOptions;
 use crate::flags::welch::WelchOptions;
 pub use crate::render::analysis::Analysis;
 use crate::render::output::write_atomically;
-use crate::render::report::{parse_band, summary, write_csv, write_json};
+use crate::render::report::{summary, write_csv, write_json};
 use anyhow::{bail, Context, Result};
 use clap::Args;
 use miso_records::RecordInfo;
-use miso_records::RecordSource;
 use miso_spectral::stats::Reliability;
 use miso_spectral::{Miso, SpectralMatrix};
 use std::path::PathBuf;
@@ -138,20 +137,15 @@ pub fn run(args: CoherenceArgs) -> Result<()> {
     if args.outputs.is_some() && args.plot.is_some() {
         bail!("--plot draws one output: use --output, or leave --plot out with --outputs");
     }
-    let (table, analyses) = match crate::commands::state::read_state(&args.file)? {
-        Some(file) => analyse_state(file, &args)?,
-        None => {
-            let mut record = input::open(&args.file, &args.input, args.welch.fs)?;
-            analyse(&mut *record, &args)?
-        }
-    };
+    let band = crate::flags::request::band(args.band.as_deref())?;
+    let (table, analyses) = analyse(&args)?;
     let to_stdout = args
         .output_file
         .as_deref()
         .is_some_and(crate::render::output::is_stdout);
     let mut reports = Vec::with_capacity(analyses.len());
     for analysis in &analyses {
-        let band = parse_band(args.band.as_deref(), analysis.matrix.settings().fs)?;
+        let band = crate::flags::request::band_range(&band, analysis.matrix.settings().fs)?;
         let reliability =
             Reliability::compute(&analysis.miso, analysis.matrix.settings(), args.level)
                 .context("--level")?;
@@ -211,26 +205,6 @@ fn write_directory(
     Ok(())
 }
 
-/// The inputs (in the order given) and the outputs of `args` among the channels `header`
-/// names (`time`: the time column, never analysed), each resolved by `column`
-/// ([`miso_pipeline::coherence_channels`]).
-pub fn choose_channels(
-    header: &RecordInfo,
-    time: Option<usize>,
-    column: &dyn Fn(&str) -> miso_records::Result<usize>,
-    args: &CoherenceArgs,
-) -> Result<(Vec<usize>, Vec<usize>)> {
-    let outputs = output_keys(args);
-    miso_pipeline::coherence_channels(
-        header,
-        time,
-        column,
-        args.inputs.as_deref(),
-        outputs.as_deref(),
-    )
-    .map_err(crate::pipeline_error)
-}
-
 /// The outputs `--outputs` or `--output` name, if any.
 fn output_keys(args: &CoherenceArgs) -> Option<Vec<String>> {
     args.outputs
@@ -238,68 +212,38 @@ fn output_keys(args: &CoherenceArgs) -> Option<Vec<String>> {
         .or_else(|| args.output.as_ref().map(|key| vec![key.clone()]))
 }
 
-/// Resolve the columns, then stream the record through the estimator
-/// ([`WelchOptions::stream_coherence`]: any input format, constant memory, the rate from
-/// `--fs`, a WAV header or a time column) and condition.
-pub fn analyse(
-    record: &mut dyn RecordSource,
-    args: &CoherenceArgs,
-) -> Result<(RecordInfo, Vec<Analysis>)> {
-    let source = record.info().source;
-    let outputs = output_keys(args);
-    let selected =
-        args.welch
-            .stream_coherence(record, args.inputs.as_deref(), outputs.as_deref())?;
-    let streamed = selected.streamed;
-    let matrix = Arc::new(
-        streamed
-            .accumulator
-            .finish()
-            .with_context(|| format!("{source}"))?,
-    );
-    let q = selected.inputs;
-    let given: Vec<usize> = (0..q).collect();
-    let analyses = (q..selected.columns.len())
-        .map(|output| {
-            conclude(
-                &source,
-                Arc::clone(&matrix),
-                &selected.names,
-                &given,
-                output,
-                args,
-                streamed.warnings.clone(),
-            )
-        })
-        .collect::<Result<_>>()?;
-    Ok((streamed.record, analyses))
-}
-
-/// The analysis of a state file of `spectral accumulate`, as of a recording.
-fn analyse_state(
-    file: miso_spectral::state_file::StateFile,
-    args: &CoherenceArgs,
-) -> Result<(RecordInfo, Vec<Analysis>)> {
-    let state = crate::commands::state::finish_state(&args.file, file, &args.welch, &args.input)?;
-    let header = state.header;
-    let column = |key: &str| miso_records::resolve_column(&header.source, &header.names, key);
-    let (inputs, outputs) = choose_channels(&header, None, &column, args)?;
-    let matrix = Arc::new(state.matrix);
-    let analyses = outputs
+/// The analysis `args` ask of their file (a recording, streamed in constant memory with the
+/// rate from `--fs`, a header or a time column; or a state of `spectral accumulate`): the
+/// pipeline's [`AnalysisRequest`](miso_pipeline::request::AnalysisRequest), then each output
+/// conditioned on the inputs.
+pub fn analyse(args: &CoherenceArgs) -> Result<(RecordInfo, Vec<Analysis>)> {
+    use crate::flags::request::request_error;
+    let choice = miso_pipeline::request::Choice::Coherence {
+        inputs: args.inputs.clone(),
+        outputs: output_keys(args),
+    };
+    let request = crate::flags::request::request(&args.file, &args.input, &args.welch, choice)?;
+    let finished = request
+        .estimate()
+        .and_then(|estimate| estimate.finish())
+        .map_err(request_error)?;
+    let table = finished.record.clone();
+    let analyses = finished
+        .output_channels()
         .iter()
         .map(|&output| {
             conclude(
-                &header.source,
-                Arc::clone(&matrix),
-                &header.names,
-                &inputs,
+                &table.source,
+                Arc::clone(&finished.matrix),
+                &table.names,
+                finished.input_channels(),
                 output,
                 args,
-                Vec::new(),
+                finished.warnings.clone(),
             )
         })
         .collect::<Result<_>>()?;
-    Ok((header, analyses))
+    Ok((table, analyses))
 }
 
 /// The analysis of `matrix` (channels named `names`): the inputs `given` (matrix channels,
@@ -315,7 +259,8 @@ pub fn conclude(
     record_warnings: Vec<String>,
 ) -> Result<Analysis> {
     let given = given.to_vec();
-    let band = parse_band(args.band.as_deref(), matrix.settings().fs)?;
+    let band = crate::flags::request::band(args.band.as_deref())?;
+    let band = crate::flags::request::band_range(&band, matrix.settings().fs)?;
     let order = match args.order {
         OrderArg::Given => given.clone(),
         OrderArg::Auto => {

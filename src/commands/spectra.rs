@@ -6,12 +6,11 @@
 //!
 //! The Welch options it shares with `spectral coherence` are in [`crate::flags::welch`].
 
-use crate::flags::input::{self, InputOptions};
-use crate::flags::welch::{choose_columns, WelchOptions};
+use crate::flags::input::InputOptions;
+use crate::flags::welch::WelchOptions;
 use crate::render::output::{push_float, write_atomically};
 use anyhow::{Context, Result};
 use clap::Args;
-use miso_records::RecordInfo;
 use std::io::Write;
 use std::path::PathBuf;
 
@@ -54,42 +53,22 @@ pub struct SpectraArgs {
 pub fn run(args: SpectraArgs) -> Result<()> {
     crate::render::output::check_output_path(&args.output_file)?;
     crate::render::output::check_distinct(&[("input", &args.file)], &[("-o", &args.output_file)])?;
-    let (header, matrix, channels) = match crate::commands::state::read_state(&args.file)? {
-        Some(file) => {
-            let state =
-                crate::commands::state::finish_state(&args.file, file, &args.welch, &args.input)?;
-            let header = state.header;
-            let column =
-                |key: &str| miso_records::resolve_column(&header.source, &header.names, key);
-            let channels = choose_columns(&header, None, &column, args.columns.as_deref())?;
-            (header, state.matrix, channels)
-        }
-        None => {
-            let mut record = input::open(&args.file, &args.input, args.welch.fs)?;
-            let header = record.info();
-            let selected = args
-                .welch
-                .stream_spectra(&mut *record, args.columns.as_deref())?;
-            let matrix = selected
-                .streamed
-                .accumulator
-                .finish()
-                .with_context(|| format!("{}", header.source))?;
-            let channels = (0..selected.columns.len()).collect();
-            let header = RecordInfo {
-                names: selected.names,
-                ..header
-            };
-            (header, matrix, channels)
-        }
+    let choice = miso_pipeline::request::Choice::Spectra {
+        columns: args.columns.clone(),
     };
+    let request = crate::flags::request::request(&args.file, &args.input, &args.welch, choice)?;
+    let finished = request
+        .estimate()
+        .and_then(|estimate| estimate.finish())
+        .map_err(crate::flags::request::request_error)?;
+    let (header, matrix, channels) = (&finished.record, &finished.matrix, &finished.channels);
     let source = &header.source;
     let fs = matrix.settings().fs;
     let names: Vec<&str> = channels.iter().map(|&c| header.names[c].as_str()).collect();
     let to_stdout = crate::render::output::is_stdout(&args.output_file);
     let path = &args.output_file;
     write_atomically(path, |out| {
-        write_spectra(&matrix, &channels, &names, out)
+        write_spectra(matrix, channels, &names, out)
             .with_context(|| format!("{}: cannot write output file", path.display()))
     })?;
     let settings = matrix.settings();

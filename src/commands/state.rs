@@ -7,15 +7,13 @@
 //! options that would change the sums (segment length, window, detrend…) come from the
 //! state.
 
-use crate::flags::input::{self, InputOptions};
+use crate::flags::input::InputOptions;
 use crate::flags::welch::WelchOptions;
 use crate::render::output::write_atomically;
 use anyhow::{bail, Context, Result};
 use clap::Args;
-use miso_records::{RecordInfo, Source};
 use miso_spectral::state_file::StateFile;
-use miso_spectral::{SpectralMatrix, WelchAccumulator};
-use std::io::Read;
+use miso_spectral::WelchAccumulator;
 use std::path::{Path, PathBuf};
 
 /// Options of `spectral accumulate`.
@@ -66,15 +64,23 @@ pub fn accumulate(args: AccumulateArgs) -> Result<()> {
     check_outputs(&args.files, &args.output_file)?;
     let mut merged: Option<(WelchAccumulator, Vec<String>)> = None;
     for file in &args.files {
-        let mut record = input::open(file, &args.input, args.welch.fs)?;
-        let header = record.info();
-        let miso_pipeline::Selected {
-            names, streamed, ..
-        } = args
-            .welch
-            .stream_spectra(&mut *record, args.columns.as_deref())?;
+        let choice = miso_pipeline::request::Choice::Spectra {
+            columns: args.columns.clone(),
+        };
+        let request = crate::flags::request::request(file, &args.input, &args.welch, choice)?;
+        let estimate = request
+            .estimate()
+            .map_err(crate::flags::request::request_error)?;
+        let header = &estimate.record;
+        if estimate.channels.iter().copied().ne(0..header.names.len()) {
+            bail!(
+                "{}: a state's channels cannot be chosen when it is accumulated: join states with spectral merge",
+                header.source
+            );
+        }
+        let names = header.names.clone();
         merged = Some(match merged {
-            None => (streamed.accumulator, names),
+            None => (estimate.accumulator, names),
             Some((mut accumulator, first)) => {
                 if names != first {
                     bail!(
@@ -85,7 +91,7 @@ pub fn accumulate(args: AccumulateArgs) -> Result<()> {
                     );
                 }
                 accumulator
-                    .merge(streamed.accumulator)
+                    .merge(estimate.accumulator)
                     .with_context(|| format!("{}", header.source))?;
                 (accumulator, first)
             }
@@ -182,90 +188,5 @@ fn write_state(path: &Path, file: &StateFile) -> Result<()> {
 /// The state in `path`, if the file is one (it starts with the state signature); `None` for
 /// anything else (a recording), and for standard input.
 pub fn read_state(path: &Path) -> Result<Option<StateFile>> {
-    if path == Path::new("-") {
-        return Ok(None);
-    }
-    let mut start = [0u8; 8];
-    let Ok(mut file) = std::fs::File::open(path) else {
-        return Ok(None);
-    };
-    if file.read_exact(&mut start).is_err() || !StateFile::is_state_file(&start) {
-        return Ok(None);
-    }
-    let bytes = std::fs::read(path).with_context(|| format!("{}: cannot read", path.display()))?;
-    let state = StateFile::from_bytes(&bytes)
-        .with_context(|| format!("{}: corrupt state", path.display()))?;
-    Ok(Some(state))
-}
-
-/// A state analysed as a recording: its matrix, and the record as the reports name it.
-pub struct StateRecord {
-    /// Source (the state file), channel names, and the samples accumulated.
-    pub header: RecordInfo,
-    /// The averaged spectral matrix.
-    pub matrix: SpectralMatrix,
-}
-
-/// Finish `file` (read from `path`), refusing options that would have changed its sums.
-pub fn finish_state(
-    path: &Path,
-    file: StateFile,
-    welch: &WelchOptions,
-    input: &InputOptions,
-) -> Result<StateRecord> {
-    let source = Source::new(path);
-    if !input.definitions()?.is_empty() {
-        bail!("{source}: a state holds finished Welch sums: derived channels must be given to spectral accumulate");
-    }
-    let plan = file.state.plan().with_context(|| format!("{source}"))?;
-    let settings = plan.settings();
-    let defaults = WelchOptions::defaults();
-    let mut differ = Vec::new();
-    if welch.nperseg != defaults.nperseg && welch.nperseg != settings.nperseg {
-        differ.push(format!(
-            "--nperseg {} (the state's is {})",
-            welch.nperseg, settings.nperseg
-        ));
-    }
-    if welch.window != defaults.window && welch.window.parse().ok() != Some(settings.window_kind) {
-        differ.push(format!(
-            "--window {} (the state's is {})",
-            welch.window, settings.window_kind
-        ));
-    }
-    if let Some(nfft) = welch.nfft.filter(|&n| n != settings.nfft) {
-        differ.push(format!("--nfft {nfft} (the state's is {})", settings.nfft));
-    }
-    if let Some(noverlap) = welch.noverlap.filter(|&n| n != settings.noverlap) {
-        differ.push(format!(
-            "--noverlap {noverlap} (the state's is {})",
-            settings.noverlap
-        ));
-    }
-    if let Some(fs) = welch
-        .fs
-        .filter(|&fs| (fs - settings.fs).abs() > 1e-3 * settings.fs)
-    {
-        differ.push(format!("--fs {fs} (the state's is {})", settings.fs));
-    }
-    if !differ.is_empty() {
-        bail!(
-            "{source}: the state's Welch sums were made with other settings: {}; leave these options out",
-            differ.join(", ")
-        );
-    }
-    let rows = file.state.samples();
-    let accumulator = file
-        .state
-        .into_accumulator()
-        .with_context(|| format!("{source}"))?;
-    let matrix = accumulator.finish().with_context(|| format!("{source}"))?;
-    Ok(StateRecord {
-        header: RecordInfo {
-            source,
-            names: file.names,
-            rows: rows as usize,
-        },
-        matrix,
-    })
+    miso_pipeline::request::read_state(path).map_err(crate::flags::request::request_error)
 }

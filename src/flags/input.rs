@@ -3,8 +3,7 @@
 
 use anyhow::Result;
 use clap::{Args, ValueEnum};
-use miso_records::{Format, OpenOptions, ReadOptions, RecordSource};
-use std::path::Path;
+use miso_records::{Format, OpenOptions, ReadOptions};
 
 /// `--format` values.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
@@ -148,45 +147,4 @@ impl InputOptions {
         definitions.extend(self.derive.iter().cloned());
         Ok(definitions)
     }
-}
-
-/// Open `path` (or stdin for `-`) as the flags say and read its header; with derived
-/// channels, wrap the record so that they are computed while it streams.
-///
-/// `fs` is `--fs`: a raw file needs it, so its absence is refused here, before any work.
-/// Derived channels that differentiate or integrate need the rate before the first row: it
-/// is `--fs`, the rate the file states, or, for a CSV file with a time column, the time
-/// column's rate, read (and checked) in a first pass over the file.
-pub fn open(path: &Path, options: &InputOptions, fs: Option<f64>) -> Result<Box<dyn RecordSource>> {
-    let open_options = options.open_options(fs);
-    let record = miso_records::open(path, &open_options)?;
-    let definitions = options.definitions()?;
-    if definitions.is_empty() {
-        return Ok(record);
-    }
-    let rate = match fs.or_else(|| record.stated_rate().map(|(rate, _)| rate)) {
-        Some(rate) => Some(rate),
-        None if record.time_column().is_some() && !miso_records::Source::new(path).is_stdin() => {
-            drop(record);
-            let rate = miso_records::describe(path, &open_options)?
-                .channels
-                .first()
-                .and_then(|c| c.sample_rate_hz);
-            return wrap(miso_records::open(path, &open_options)?, &definitions, rate);
-        }
-        None => None,
-    };
-    wrap(record, &definitions, rate)
-}
-
-/// `record` with the derived channels `definitions` at rate `fs`.
-fn wrap(
-    record: Box<dyn RecordSource>,
-    definitions: &[String],
-    fs: Option<f64>,
-) -> Result<Box<dyn RecordSource>> {
-    let source = record.info().source;
-    let derived = miso_records::derive::Derived::new(record, definitions, fs)
-        .map_err(|err| anyhow::anyhow!("{source}: --derive {err}"))?;
-    Ok(Box::new(derived))
 }

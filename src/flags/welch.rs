@@ -1,12 +1,8 @@
 //! The Welch estimator's options, the same flags and defaults in `spectral coherence`,
-//! `spectral spectra` and `spectral accumulate`, turned into the library's configuration for
-//! the streaming path ([`miso_pipeline::stream`]); and the column choice of `spectral spectra`.
+//! `spectral spectra` and `spectral accumulate`, turned into the library's configuration
+//! (see [`crate::flags::request`] for the analysis request they become part of).
 
-use anyhow::{Context, Result};
 use clap::{Args, ValueEnum};
-use miso_pipeline::Selected;
-use miso_records::{RecordInfo, RecordSource};
-use miso_spectral::{Detrend, Scaling, Symmetry, WelchConfig, Window};
 
 /// `--detrend` values.
 #[derive(Debug, Clone, Copy, ValueEnum)]
@@ -85,72 +81,4 @@ impl WelchOptions {
         }
         <Only as clap::Parser>::parse_from(["spectral"]).welch
     }
-
-    /// The Welch options as the library's configuration (at `--fs`, or 1 Hz until the
-    /// record's own rate is known).
-    pub fn config(&self) -> Result<WelchConfig> {
-        let window: Window = self.window.parse().context("--window")?;
-        let mut config = WelchConfig::new(self.fs.unwrap_or(1.0), self.nperseg)
-            .window(window)
-            .symmetry(if self.symmetric_window {
-                Symmetry::Symmetric
-            } else {
-                Symmetry::Periodic
-            })
-            .detrend(match self.detrend {
-                DetrendArg::None => Detrend::None,
-                DetrendArg::Constant => Detrend::Constant,
-                DetrendArg::Linear => Detrend::Linear,
-            })
-            .scaling(match self.scaling {
-                ScalingArg::Density => Scaling::Density,
-                ScalingArg::Spectrum => Scaling::Spectrum,
-            });
-        config = match self.noverlap {
-            Some(noverlap) => config.noverlap(noverlap),
-            None => config.overlap_fraction(self.overlap),
-        };
-        if let Some(nfft) = self.nfft {
-            config = config.nfft(nfft);
-        }
-        Ok(config)
-    }
-
-    /// The columns `keys` names (all but the time column when `None`) streamed through the
-    /// plan ([`miso_pipeline::stream_spectra`]: the rate from `--fs`, a header or a time column,
-    /// constant memory).
-    pub fn stream_spectra(
-        &self,
-        record: &mut dyn RecordSource,
-        keys: Option<&[String]>,
-    ) -> Result<Selected> {
-        let config = self.config()?;
-        miso_pipeline::stream_spectra(record, keys, &config, self.fs).map_err(crate::pipeline_error)
-    }
-
-    /// The inputs, then the outputs, streamed through the plan
-    /// ([`miso_pipeline::stream_coherence`]); fails when the record gives fewer averages than the
-    /// inputs need.
-    pub fn stream_coherence(
-        &self,
-        record: &mut dyn RecordSource,
-        inputs: Option<&[String]>,
-        outputs: Option<&[String]>,
-    ) -> Result<Selected> {
-        let config = self.config()?;
-        miso_pipeline::stream_coherence(record, inputs, outputs, &config, self.fs)
-            .map_err(crate::pipeline_error)
-    }
-}
-
-/// The channels `keys` names (all but the time column when `None`) among those `header`
-/// names, each resolved by `column`: none twice, not the time column
-/// ([`miso_pipeline::spectra_columns`]).
-pub fn choose_columns(
-    header: &RecordInfo,
-    time: Option<usize>,
-    column: &dyn Fn(&str) -> miso_records::Result<usize>,
-    keys: Option<&[String]>,
-) -> Result<Vec<usize>> {
-    miso_pipeline::spectra_columns(header, time, column, keys).map_err(crate::pipeline_error)
 }

@@ -2,40 +2,11 @@
 
 use crate::render::analysis::Analysis;
 use crate::render::output::float_text;
-use anyhow::{bail, Context, Result};
+use anyhow::{Context, Result};
 use miso_records::RecordInfo;
 use miso_spectral::stats::Reliability;
 use std::borrow::Cow;
 use std::io::Write;
-
-/// The summary band `[lo, hi]` in Hz; default everything above DC.
-pub fn parse_band(text: Option<&str>, fs: f64) -> Result<(f64, f64)> {
-    let nyquist = fs / 2.0;
-    let Some(text) = text else {
-        return Ok((f64::MIN_POSITIVE, nyquist));
-    };
-    let (lo, hi) = text
-        .split_once(':')
-        .with_context(|| format!("--band '{text}': expected LO:HI in Hz, e.g. 10:500"))?;
-    let parse = |value: &str, default: f64| -> Result<f64> {
-        if value.trim().is_empty() {
-            return Ok(default);
-        }
-        let number: f64 = value
-            .trim()
-            .parse()
-            .with_context(|| format!("--band '{text}': '{value}' is not a number"))?;
-        if !number.is_finite() || number < 0.0 {
-            bail!("--band '{text}': {value} is not a frequency in Hz");
-        }
-        Ok(number)
-    };
-    let (lo, hi) = (parse(lo, 0.0)?, parse(hi, nyquist)?);
-    if lo > hi {
-        bail!("--band '{text}': LO is above HI");
-    }
-    Ok((lo, hi))
-}
 
 /// Columns of the per-bin CSV (see [`miso_spectral::table::columns`]).
 fn csv_columns<'a>(
