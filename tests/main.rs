@@ -9,6 +9,7 @@ mod docs;
 mod faults;
 mod formats;
 mod layout;
+mod names;
 mod plot;
 mod reproduce;
 mod rig;

@@ -223,9 +223,8 @@ pub fn analyse(args: &CoherenceArgs) -> Result<(RecordInfo, Vec<Analysis>)> {
         outputs: output_keys(args),
     };
     let request = crate::flags::request::request(&args.file, &args.input, &args.welch, choice)?;
-    let finished = request
-        .estimate()
-        .and_then(|estimate| estimate.finish())
+    let finished = crate::flags::request::estimate(&request)?
+        .finish()
         .map_err(request_error)?;
     let table = finished.record.clone();
     let analyses = finished

@@ -57,9 +57,8 @@ pub fn run(args: SpectraArgs) -> Result<()> {
         columns: args.columns.clone(),
     };
     let request = crate::flags::request::request(&args.file, &args.input, &args.welch, choice)?;
-    let finished = request
-        .estimate()
-        .and_then(|estimate| estimate.finish())
+    let finished = crate::flags::request::estimate(&request)?
+        .finish()
         .map_err(crate::flags::request::request_error)?;
     let (header, matrix, channels) = (&finished.record, &finished.matrix, &finished.channels);
     let source = &header.source;

@@ -63,6 +63,8 @@ pub struct MergeArgs {
 pub fn accumulate(args: AccumulateArgs) -> Result<()> {
     check_outputs(&args.files, &args.output_file)?;
     let mut merged: Option<(WelchAccumulator, Vec<String>)> = None;
+    let mut renamed = Vec::new();
+    let mut last = None;
     for file in &args.files {
         let choice = miso_pipeline::request::Choice::Spectra {
             columns: args.columns.clone(),
@@ -71,6 +73,8 @@ pub fn accumulate(args: AccumulateArgs) -> Result<()> {
         let estimate = request
             .estimate()
             .map_err(crate::flags::request::request_error)?;
+        renamed.extend(estimate.renamed.iter().cloned());
+        last = Some(request.clone());
         let header = &estimate.record;
         if estimate.channels.iter().copied().ne(0..header.names.len()) {
             bail!(
@@ -84,10 +88,11 @@ pub fn accumulate(args: AccumulateArgs) -> Result<()> {
             Some((mut accumulator, first)) => {
                 if names != first {
                     bail!(
-                        "{}: columns {} differ from the first file's {}: give --columns",
+                        "{}: columns {} differ from the first file's {}: {}",
                         header.source,
                         names.join(", "),
-                        first.join(", ")
+                        first.join(", "),
+                        mapping_advice(&names, &first, args.columns.is_some())
                     );
                 }
                 accumulator
@@ -98,6 +103,9 @@ pub fn accumulate(args: AccumulateArgs) -> Result<()> {
         });
     }
     let (accumulator, names) = merged.expect("clap requires one file at least");
+    if let Some(request) = &last {
+        crate::flags::request::check_renamed(request, &renamed, &"the files")?;
+    }
     let file = StateFile {
         names,
         records: args.files.iter().map(|f| f.display().to_string()).collect(),
@@ -117,6 +125,56 @@ pub fn accumulate(args: AccumulateArgs) -> Result<()> {
         crate::render::output::is_stdout(&args.output_file),
         &summary,
     )
+}
+
+/// What differs between a file's channel names `names` and the first file's `first`, and
+/// how to map them (`columns`: whether `--columns` chose them).
+fn mapping_advice(names: &[String], first: &[String], columns: bool) -> String {
+    if names.len() == first.len() {
+        let pairs: Vec<String> = names
+            .iter()
+            .zip(first)
+            .filter(|(here, there)| here != there)
+            .map(|(here, there)| format!("{here}={there}"))
+            .collect();
+        let what: Vec<String> = names
+            .iter()
+            .zip(first)
+            .filter(|(here, there)| here != there)
+            .map(|(here, there)| format!("'{here}' here is '{there}' there"))
+            .collect();
+        return format!(
+            "{}; map them with --rename {}",
+            what.join(", "),
+            pairs.join(",")
+        );
+    }
+    let missing: Vec<&str> = first
+        .iter()
+        .filter(|n| !names.contains(n))
+        .map(String::as_str)
+        .collect();
+    let extra: Vec<&str> = names
+        .iter()
+        .filter(|n| !first.contains(n))
+        .map(String::as_str)
+        .collect();
+    let mut what = Vec::new();
+    if !missing.is_empty() {
+        what.push(format!("no {} here", missing.join(", ")));
+    }
+    if !extra.is_empty() {
+        what.push(format!("{} not in the first file", extra.join(", ")));
+    }
+    if what.is_empty() {
+        what.push("the same channels in another order".to_string());
+    }
+    let fix = if columns {
+        "--columns names each file's channels as that file does: map other names with --rename OLD=NEW"
+    } else {
+        "choose the common channels with --columns, and map other names with --rename OLD=NEW"
+    };
+    format!("{}; {fix}", what.join(", "))
 }
 
 /// Run `spectral merge`.

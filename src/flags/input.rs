@@ -56,7 +56,8 @@ pub struct InputOptions {
     pub channels: Option<usize>,
 
     /// Channel names, comma-separated, for WAV and raw [default: ch1,ch2,...]; for other
-    /// formats they replace the file's names.
+    /// formats they replace the file's names. With channels chosen (--columns, --inputs,
+    /// --output), as many names as chosen name those, in order.
     #[arg(
         long,
         help_heading = "Input format",
@@ -64,6 +65,16 @@ pub struct InputOptions {
         value_name = "A,B,..."
     )]
     pub names: Option<Vec<String>>,
+
+    /// Rename chosen channels, OLD=NEW,... (after the choice: --columns, --inputs and
+    /// --output use the file's names).
+    #[arg(
+        long,
+        help_heading = "Input format",
+        value_delimiter = ',',
+        value_name = "OLD=NEW,..."
+    )]
+    pub rename: Vec<String>,
 
     /// CSV field delimiter: ',', ';', '|', ':' or tab (also '\t') [default: a comma, or ';'
     /// or tab if the header line has one of them and no comma].
@@ -131,6 +142,19 @@ impl InputOptions {
 }
 
 impl InputOptions {
+    /// `--rename` as `(old, new)` pairs.
+    pub fn renames(&self) -> Result<Vec<(String, String)>> {
+        self.rename
+            .iter()
+            .map(|pair| match pair.split_once('=') {
+                Some((old, new)) if !old.trim().is_empty() && !new.trim().is_empty() => {
+                    Ok((old.trim().to_string(), new.trim().to_string()))
+                }
+                _ => anyhow::bail!("--rename '{pair}': expected OLD=NEW"),
+            })
+            .collect()
+    }
+
     /// Every derived channel as `NAME=EXPR`: `--nonlinear` shorthands first, then `--derive`
     /// in the order given.
     pub fn definitions(&self) -> Result<Vec<String>> {

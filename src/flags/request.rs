@@ -4,7 +4,9 @@
 use crate::flags::input::InputOptions;
 use crate::flags::welch::{DetrendArg, ScalingArg, WelchOptions};
 use anyhow::{Context, Result};
-use miso_pipeline::request::{AnalysisRequest, Band, Choice, Data, RequestError, WelchRequest};
+use miso_pipeline::request::{
+    AnalysisRequest, Band, Choice, Data, Estimate, RequestError, WelchRequest,
+};
 use miso_spectral::{Detrend, Scaling, Window};
 use std::path::Path;
 
@@ -40,13 +42,40 @@ pub fn request(
     welch: &WelchOptions,
     choice: Choice,
 ) -> Result<AnalysisRequest> {
+    let mut open = input.open_options(welch.fs);
+    open.names = None;
     Ok(AnalysisRequest {
         data: Data::Path(path.to_path_buf()),
-        open: input.open_options(welch.fs),
+        open,
         derive: input.definitions()?,
         choice,
         welch: welch_request(welch)?,
+        names: input.names.clone(),
+        rename: input.renames()?,
     })
+}
+
+/// The request's estimate, every `--rename` OLD naming a chosen channel.
+pub fn estimate(request: &AnalysisRequest) -> Result<Estimate> {
+    let estimate = request.estimate().map_err(request_error)?;
+    check_renamed(request, &estimate.renamed, &estimate.record.source)?;
+    Ok(estimate)
+}
+
+/// Refuse a `--rename` whose OLD is not among `renamed` (the old names that matched).
+pub fn check_renamed(
+    request: &AnalysisRequest,
+    renamed: &[String],
+    source: &impl std::fmt::Display,
+) -> Result<()> {
+    if let Some((old, _)) = request
+        .rename
+        .iter()
+        .find(|(old, _)| !renamed.contains(old))
+    {
+        anyhow::bail!("{source}: --rename {old}=...: '{old}' is not a chosen channel");
+    }
+    Ok(())
 }
 
 /// `--band LO:HI`, checked.
@@ -81,6 +110,16 @@ pub fn request_error(error: RequestError) -> anyhow::Error {
             )
         }
         RequestError::Level(error) => anyhow::Error::new(error).context("--level"),
+        RequestError::NamesCount {
+            file,
+            given,
+            chosen,
+        } => anyhow::anyhow!(
+            "{file}: --names gives {given} names for {chosen} chosen channels: give one name per chosen channel, or per channel of the file"
+        ),
+        RequestError::NamedTwice { file, name } => anyhow::anyhow!(
+            "{file}: two chosen channels are named '{name}' (see --names, --rename)"
+        ),
         other => other.into(),
     }
 }

@@ -11,7 +11,8 @@
 //!   see [`crate::coherence_channels`] and [`crate::spectra_columns`];
 //! - the **derived channels** (`NAME=EXPR`, see [`miso_records::derive`]), computed while the
 //!   record streams and usable as any channel;
-//! - the **Welch settings** ([`WelchRequest`]) and the sampling rate, if given.
+//! - the **Welch settings** ([`WelchRequest`]) and the sampling rate, if given;
+//! - **names** for the chosen channels, and renamings `OLD=NEW` of them.
 //!
 //! [`AnalysisRequest::estimate`] opens the data, chooses the channels, streams them through
 //! the Welch plan and returns an [`Estimate`] (the sums, still open for merging);
@@ -32,9 +33,9 @@
 //!     ..AnalysisRequest::new(Data::Columns(table))
 //! };
 //! let finished = request.estimate().unwrap().finish().unwrap();
-//! assert_eq!(finished.names(), ["x", "y"]);
+//! assert_eq!(finished.names(), ["x", "response"]);
 //! let outputs = finished.coherence(0.95).unwrap();
-//! assert_eq!(outputs[0].output_name, "y");
+//! assert_eq!(outputs[0].output_name, "response");
 //! assert!(outputs[0].miso.ordinary[0][10] > 0.99);
 //! ```
 
@@ -149,7 +150,7 @@ impl WelchRequest {
             self.fs.unwrap_or(1.0),
             self.nperseg.unwrap_or(DEFAULT_NPERSEG),
         )
-        .window(self.window.clone().unwrap_or(Window::Hann))
+        .window(self.window.unwrap_or(Window::Hann))
         .symmetry(if self.symmetric_window {
             Symmetry::Symmetric
         } else {
@@ -260,6 +261,27 @@ pub enum RequestError {
     /// A confidence level outside (0, 1).
     #[error("{0}")]
     Level(SpectralError),
+    /// Names for the channels that are neither one per channel of the file nor one per
+    /// chosen channel.
+    #[error(
+        "{file}: {given} names given for {chosen} chosen channels (and not one per channel of the file)"
+    )]
+    NamesCount {
+        /// The record.
+        file: String,
+        /// The names given.
+        given: usize,
+        /// The channels chosen.
+        chosen: usize,
+    },
+    /// Two chosen channels under one name after renaming.
+    #[error("{file}: two chosen channels are named '{name}'")]
+    NamedTwice {
+        /// The record.
+        file: String,
+        /// The name.
+        name: String,
+    },
 }
 
 impl From<ReadError> for RequestError {
@@ -285,6 +307,13 @@ pub struct AnalysisRequest {
     pub choice: Choice,
     /// The Welch settings.
     pub welch: WelchRequest,
+    /// Names for the channels: as many as the file has (they replace its names, as
+    /// [`OpenOptions::names`]), or, with channels chosen by key, as many as are chosen
+    /// (they name those, in order).
+    pub names: Option<Vec<String>>,
+    /// `(old, new)`: chosen channels renamed after the choice. An old name that is not
+    /// chosen is left out of [`Estimate::renamed`].
+    pub rename: Vec<(String, String)>,
 }
 
 impl AnalysisRequest {
@@ -296,7 +325,55 @@ impl AnalysisRequest {
             derive: Vec::new(),
             choice: Choice::Spectra { columns: None },
             welch: WelchRequest::default(),
+            names: None,
+            rename: Vec::new(),
         }
+    }
+
+    /// Whether the request names its channels by key (rather than taking the defaults).
+    fn keyed(&self) -> bool {
+        match &self.choice {
+            Choice::Spectra { columns } => columns.is_some(),
+            Choice::Coherence { inputs, outputs } => inputs.is_some() || outputs.is_some(),
+        }
+    }
+
+    /// [`names`](Self::names) and [`rename`](Self::rename) applied to the chosen channels
+    /// of `estimate` (`given`: whether the names went to the reader already).
+    fn name_chosen(&self, mut estimate: Estimate, given: bool) -> Result<Estimate> {
+        if let (Some(names), false) = (&self.names, given) {
+            if names.len() != estimate.channels.len() {
+                return Err(RequestError::NamesCount {
+                    file: estimate.record.source.to_string(),
+                    given: names.len(),
+                    chosen: estimate.channels.len(),
+                });
+            }
+            for (&c, name) in estimate.channels.iter().zip(names) {
+                estimate.record.names[c] = name.clone();
+            }
+        }
+        for (old, new) in &self.rename {
+            let chosen = estimate
+                .channels
+                .iter()
+                .copied()
+                .find(|&c| estimate.record.names[c] == *old);
+            if let Some(c) = chosen {
+                estimate.record.names[c] = new.clone();
+                estimate.renamed.push(old.clone());
+            }
+        }
+        let names = estimate.names();
+        for (position, name) in names.iter().enumerate() {
+            if names[..position].contains(name) {
+                return Err(RequestError::NamedTwice {
+                    file: estimate.record.source.to_string(),
+                    name: name.to_string(),
+                });
+            }
+        }
+        Ok(estimate)
     }
 
     /// Open the data, choose the channels and stream them through the Welch plan.
@@ -305,13 +382,42 @@ impl AnalysisRequest {
     /// settings: any setting given must be the state's); a recording or a table is streamed
     /// in constant memory beyond the table itself, with the rate rules of [`crate::stream`].
     pub fn estimate(&self) -> Result<Estimate> {
-        crate::check_given_rate(self.welch.fs)?;
         if let Data::Path(path) = &self.data {
             if let Some(state) = read_state(path)? {
-                return self.from_state(path, state);
+                let estimate = self.state_estimate(path, state)?;
+                return self.name_chosen(estimate, false);
             }
         }
-        let mut record = self.open_record()?;
+        let (mut record, given) = self.open_named()?;
+        let estimate = self.stream_estimate(&mut *record)?;
+        self.name_chosen(estimate, given)
+    }
+
+    /// The record with [`names`](Self::names) given to the reader where they name every
+    /// channel of the file, or where no channel is chosen by key (the reader then says
+    /// what does not fit); whether they were.
+    fn open_named(&self) -> Result<(Box<dyn RecordSource>, bool)> {
+        let Some(names) = &self.names else {
+            return Ok((self.open_record(None)?, false));
+        };
+        let whole = match &self.data {
+            Data::Path(path) if !self.keyed() || Source::new(path).is_stdin() => true,
+            Data::Path(path) => {
+                let mut options = self.open.clone();
+                options.read.fs = self.welch.fs;
+                options.names = None;
+                miso_records::open(path, &options)?.info().names.len() == names.len()
+            }
+            Data::Columns(table) => table.names.len() == names.len(),
+        };
+        match whole {
+            true => Ok((self.open_record(Some(names))?, true)),
+            false => Ok((self.open_record(None)?, false)),
+        }
+    }
+
+    /// Stream the chosen channels of `record`.
+    fn stream_estimate(&self, record: &mut dyn RecordSource) -> Result<Estimate> {
         let selected = self.stream(&mut *record)?;
         let Selected {
             columns: _,
@@ -330,21 +436,30 @@ impl AnalysisRequest {
             accumulator: streamed.accumulator,
             warnings: streamed.warnings,
             derived: self.derive.clone(),
+            renamed: Vec::new(),
         })
     }
 
-    /// The record of a path or a table, with the derived channels.
-    pub fn open_record(&self) -> Result<Box<dyn RecordSource>> {
+    /// The record of a path or a table, with the derived channels; `names` replace the
+    /// file's.
+    pub fn open_record(&self, names: Option<&Vec<String>>) -> Result<Box<dyn RecordSource>> {
         let fs = self.welch.fs;
         let (record, describe): (Box<dyn RecordSource>, Option<(&Path, OpenOptions)>) =
             match &self.data {
                 Data::Path(path) => {
                     let mut options = self.open.clone();
                     options.read.fs = fs;
+                    options.names = names.cloned();
                     let record = miso_records::open(path, &options)?;
                     (record, Some((path.as_path(), options)))
                 }
-                Data::Columns(table) => (Box::new(TableSource::new(Arc::clone(table))?), None),
+                Data::Columns(table) => {
+                    let mut source = TableSource::new(Arc::clone(table))?;
+                    if let Some(names) = names {
+                        source.names = names.clone();
+                    }
+                    (Box::new(source), None)
+                }
             };
         if self.derive.is_empty() {
             return Ok(record);
@@ -398,7 +513,7 @@ impl AnalysisRequest {
     }
 
     /// The sums of a state file, with the channels chosen among its names.
-    fn from_state(&self, path: &Path, file: StateFile) -> Result<Estimate> {
+    fn state_estimate(&self, path: &Path, file: StateFile) -> Result<Estimate> {
         let source = Source::new(path);
         let name = source.to_string();
         if !self.derive.is_empty() {
@@ -453,6 +568,7 @@ impl AnalysisRequest {
             accumulator,
             warnings: Vec::new(),
             derived: Vec::new(),
+            renamed: Vec::new(),
         })
     }
 }
@@ -545,6 +661,8 @@ pub struct Estimate {
     pub warnings: Vec<String>,
     /// The derived channels, `NAME=EXPR`, as evaluated.
     pub derived: Vec<String>,
+    /// The old names of [`AnalysisRequest::rename`] that named a chosen channel.
+    pub renamed: Vec<String>,
 }
 
 impl Estimate {
@@ -782,6 +900,7 @@ const TABLE_BATCH: usize = 65536;
 /// A [`Table`] handed out as batches of rows, as a file's reader does.
 struct TableSource {
     table: Arc<Table>,
+    names: Vec<String>,
     source: Source,
     rows: usize,
     at: usize,
@@ -811,6 +930,7 @@ impl TableSource {
         }
         Ok(TableSource {
             source: Source::new(Path::new(&table.source)),
+            names: table.names.clone(),
             table,
             rows,
             at: 0,
@@ -823,7 +943,7 @@ impl RecordSource for TableSource {
     fn info(&self) -> RecordInfo {
         RecordInfo {
             source: self.source.clone(),
-            names: self.table.names.clone(),
+            names: self.names.clone(),
             rows: self.at,
         }
     }
