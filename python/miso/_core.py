@@ -65,13 +65,6 @@ def _key_index(source, names, key):
     raise MisoError(f"{source}: unknown column '{key}' (columns: {', '.join(names)})")
 
 
-def _time_column(names):
-    for name in _options.TIME_COLUMNS:
-        if name in names:
-            return names.index(name)
-    return None
-
-
 def _coherence_columns(source, names, time, inputs, output):
     """The command line's choice of inputs and output, for in-memory columns."""
     data = [c for c in range(len(names)) if c != time]
@@ -175,6 +168,7 @@ def coherence(
     names=None,
     scaling="density",
     symmetric_window=False,
+    derive=None,
     **read_options,
 ):
     """Ordinary, partial and multiple coherence of an output with ordered inputs.
@@ -200,7 +194,14 @@ def coherence(
     (constant memory); ``read_options`` are the command line's input-format flags:
     ``format`` (csv, wav, f32, f64, tdms, mdf4, uff, mat), ``channels``, ``names`` (also the
     ``names`` argument), ``delimiter``, ``skip_rows``, ``header_rows``, ``comment``,
-    ``resample`` and ``allow_truncated``.
+    ``resample`` and ``allow_truncated``. A path may also be a state file of ``spectral
+    accumulate`` (or :func:`miso.fleet.accumulate`): its sums are analysed as the recording's,
+    with the state's Welch settings.
+
+    ``derive`` adds derived channels, computed while the data streams and usable as inputs
+    or output: a dict ``{name: expression}`` or a list of ``"NAME=EXPR"`` strings, in the
+    expression language of ``spectral coherence --derive`` (``diff(x)``, ``integral(x)``,
+    ``x^2``, ``lag(x, 3)``...), e.g. ``derive={"v": "diff(x)"}``.
 
     Raises :class:`MisoError` with the command line's one-line message on bad input.
     """
@@ -209,22 +210,19 @@ def coherence(
     )
     level = float(level)
     _options.parse_band(band, float("inf"))
+    derived = _options.derive_pairs(derive)
+    keys = None
+    if inputs is not None:
+        if isinstance(inputs, (str, int, np.integer)):
+            inputs = [inputs]
+        keys = [_path_key(k) for k in inputs]
+    out = None if output is None else _path_key(output)
     if _options.is_path(data):
         if names is not None:
             read_options["names"] = names
         read = _options.read_args(fs, read_options, "coherence")
-        keys = None
-        if inputs is not None:
-            if isinstance(inputs, (str, int, np.integer)):
-                inputs = [inputs]
-            keys = [_path_key(k) for k in inputs]
         info, analysis = _miso.stream_coherence(
-            os.fsdecode(data),
-            read,
-            welch,
-            keys,
-            None if output is None else _path_key(output),
-            level,
+            os.fsdecode(data), read, welch, keys, out, level, derive=derived
         )
         names = info["names"]
         return CoherenceResult(
@@ -236,23 +234,19 @@ def coherence(
             "for data that is not a file"
         )
     source, labels, columns, stated = _table(data, names)
-    time = _time_column(labels)
-    ins, out = _coherence_columns(source, labels, time, inputs, output)
-    order = ins + [out]
-    if fs is None and time is None:
-        fs = stated
-    analysis = _miso.analyse_channels(
-        [columns[c] for c in order],
-        [labels[c] for c in order],
+    chosen, analysis = _miso.analyse_table(
+        columns,
+        labels,
         source,
         None if fs is None else float(fs),
         welch,
         level,
-        time=None if time is None else columns[time],
-        time_name=None if time is None else labels[time],
-        time_column=0 if time is None else time,
+        keys,
+        out,
+        derive=derived,
+        stated_fs=stated,
     )
-    return CoherenceResult(analysis, [labels[c] for c in ins], labels[out], source, band)
+    return CoherenceResult(analysis, chosen[:-1], chosen[-1], source, band)
 
 
 def _path_key(key):

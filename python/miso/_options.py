@@ -153,3 +153,16 @@ def parse_band(band, fs):
     if lo > hi:
         raise MisoError(f"--band '{text}': LO is above HI")
     return (lo, hi)
+
+
+def derive_pairs(derive):
+    """Derived channels as ``(name, expression)`` pairs: from a dict ``{name: expression}``,
+    or a list of ``"NAME=EXPR"`` definitions, each passed whole as ``("", definition)``
+    (``None``: none)."""
+    if derive is None:
+        return []
+    if isinstance(derive, dict):
+        return [(str(name), str(expression)) for name, expression in derive.items()]
+    if isinstance(derive, str):
+        derive = [derive]
+    return [("", str(definition)) for definition in derive]

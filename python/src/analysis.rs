@@ -1,6 +1,9 @@
 //! Conditioning and statistics of a finished estimate, handed to Python as a dict of arrays.
 
+use crate::args::request_error;
 use crate::error::{Context, Res};
+use miso_pipeline::request::Estimate;
+use std::sync::Arc;
 use numpy::{PyArray1, PyArray3};
 use pyo3::prelude::*;
 use pyo3::types::{PyDict, PyList};
@@ -9,7 +12,7 @@ use miso_spectral::{Complex64, Miso, SpectralError, SpectralMatrix};
 
 /// Everything computed for one analysis.
 pub struct Analysed {
-    pub matrix: SpectralMatrix,
+    pub matrix: Arc<SpectralMatrix>,
     pub miso: Miso,
     pub reliability: Reliability,
 }
@@ -43,9 +46,24 @@ pub fn analyse(
     };
     let reliability = Reliability::compute(&miso, matrix.settings(), level).context("--level")?;
     Ok(Analysed {
-        matrix,
+        matrix: Arc::new(matrix),
         miso,
         reliability,
+    })
+}
+
+/// An analysis request's estimate averaged, and its one output conditioned on its inputs in
+/// the order given, at `level`.
+pub fn conclude(estimate: Estimate, level: f64) -> Res<Analysed> {
+    let finished = estimate.finish().map_err(request_error)?;
+    let output = finished
+        .coherence(level)
+        .map_err(request_error)?
+        .swap_remove(0);
+    Ok(Analysed {
+        matrix: Arc::clone(&finished.matrix),
+        miso: output.miso,
+        reliability: output.reliability,
     })
 }
 

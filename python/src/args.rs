@@ -1,9 +1,10 @@
 //! The Welch and reading options, as the Python package hands them over (dicts with every
 //! key), turned into the crates' plans and option structs as the command line does.
 
-use crate::error::{fail, Context, Res};
+use crate::error::{fail, Context, Fail, Res};
 use pyo3::prelude::*;
 use miso_records::{Format, OpenOptions, ReadOptions};
+use miso_pipeline::request::{RequestError, WelchRequest};
 use miso_spectral::{Detrend, Scaling, Symmetry, Welch, WelchConfig, Window};
 
 /// Welch options: `--nperseg`, `--overlap`/`--noverlap`, `--nfft`, `--window`,
@@ -155,4 +156,76 @@ impl ReadArgs {
             resample: self.resample,
         })
     }
+}
+
+impl WelchArgs {
+    /// The settings of an analysis request at the given rate `fs`; the segment length and
+    /// window left at their defaults are `None`, so that a state file's own stand.
+    pub fn request(&self, fs: Option<f64>) -> Res<WelchRequest> {
+        let window: Window = self.window.parse().context("--window")?;
+        Ok(WelchRequest {
+            fs,
+            nperseg: Some(self.nperseg).filter(|&n| n != miso_pipeline::request::DEFAULT_NPERSEG),
+            overlap: self.overlap,
+            noverlap: self.noverlap,
+            nfft: self.nfft,
+            window: Some(window).filter(|w| *w != Window::Hann),
+            symmetric_window: self.symmetric_window,
+            detrend: Some(choice(
+                "detrend",
+                &self.detrend,
+                &[
+                    ("none", Detrend::None),
+                    ("constant", Detrend::Constant),
+                    ("linear", Detrend::Linear),
+                ],
+            )?),
+            scaling: Some(choice(
+                "scaling",
+                &self.scaling,
+                &[
+                    ("density", Scaling::Density),
+                    ("spectrum", Scaling::Spectrum),
+                ],
+            )?),
+        })
+    }
+}
+
+/// An analysis request's error, worded as the command line words it.
+pub fn request_error(error: RequestError) -> Fail {
+    match error {
+        RequestError::Pipeline(error) => error.into(),
+        RequestError::Derive { source_name, error } => {
+            fail(format!("{source_name}: --derive {error}"))
+        }
+        RequestError::DerivedFromState { file } => fail(format!(
+            "{file}: a state holds finished Welch sums: derived channels must be given when the files are accumulated"
+        )),
+        RequestError::StateSettings { file, differs } => {
+            let differs: Vec<String> = differs
+                .iter()
+                .map(|d| format!("{}={} (the state's is {})", d.setting, d.given, d.state))
+                .collect();
+            fail(format!(
+                "{file}: the state's Welch sums were made with other settings: {}; leave these options out",
+                differs.join(", ")
+            ))
+        }
+        RequestError::Level(error) => fail(format!("--level: {error}")),
+        other => fail(other.to_string()),
+    }
+}
+
+/// Derived channels given as `(name, expression)` pairs, as `NAME=EXPR` definitions (the
+/// name quoted where it cannot be written bare); an empty name passes the expression on as
+/// a whole definition.
+pub fn definitions(derive: &[(String, String)]) -> Vec<String> {
+    derive
+        .iter()
+        .map(|(name, expression)| match name.is_empty() {
+            true => expression.clone(),
+            false => miso_records::derive::definition(name, expression),
+        })
+        .collect()
 }

@@ -1,16 +1,15 @@
 //! Data already in memory: the spectral matrix of an array, and the analysis of channels
-//! (DataFrame columns, dict values) with the command line's rules for the sampling rate.
+//! (DataFrame columns, dict values) as the pipeline's analysis request of a table.
 
 use crate::analysis;
-use crate::args::WelchArgs;
+use crate::args::{definitions, request_error, WelchArgs};
 use crate::error::{detached, fail, Res};
+use miso_pipeline::request::{AnalysisRequest, Choice, Data, Table};
+use std::sync::Arc;
 use numpy::{PyArray1, PyReadonlyArray1, PyReadonlyArray2, PyUntypedArrayMethods};
 use pyo3::prelude::*;
 use pyo3::types::PyDict;
 use rayon::prelude::*;
-use miso_records::{Source, UniformTime};
-use miso_spectral::SpectralError;
-use std::path::Path;
 
 /// `(frequencies, G)` of the columns of `x`, shape `(samples, channels)`: `G[k, i, j]` is
 /// `scipy.signal.csd(x[:, i], x[:, j])[1][k]`.
@@ -104,94 +103,62 @@ pub fn columns<'py>(
         .collect())
 }
 
-/// The sampling rate of in-memory channels: `fs`, the time column's, or both if they agree
-/// to 0.1 % (then `fs`), as the command line decides it for a CSV.
-fn rate(
-    source: &str,
-    fs: Option<f64>,
-    time: Option<(&[f64], &str, usize)>,
-    rows: usize,
-) -> Res<f64> {
-    miso_pipeline::check_given_rate(fs)?;
-    let Some((times, name, column)) = time else {
-        return fs.ok_or_else(|| {
-            fail(format!(
-                "{source}: no time column (time_s, time or t) to tell the sampling rate: give --fs HZ"
-            ))
-        });
-    };
-    if times.len() != rows {
-        return Err(fail(format!(
-            "{source}: the time column '{name}' has {} rows, the channels {rows}",
-            times.len()
-        )));
-    }
-    let mut clock = UniformTime::new(Source::new(Path::new(source)), name.to_string(), column);
-    let lines: Vec<u64> = (0..times.len() as u64).collect();
-    clock.push_rows(times, &lines)?;
-    let measured = (clock.finish()?, format!("the time column '{name}'"));
-    let rate = miso_pipeline::agree_rates(source, fs, Some(measured))?;
-    Ok(rate.expect("a measured rate"))
-}
-
-/// Analyse in-memory channels (inputs in conditioning order, then the output): the
-/// command line's `coherence` on a table that is already read. `names` has every channel's
-/// name (inputs, then output); `time` is the time column (its name and 0-based index in the
-/// table), whose row `r` is reported as line `r`.
+/// Analyse in-memory columns as the command line's `coherence` analyses a file: the table
+/// `columns` named `names` (a column named `time_s`, `time` or `t` is the time column, whose
+/// row `r` is reported as line `r`), the inputs and output chosen by `inputs` and `output`
+/// (names or 1-based numbers; by default the last data column and all the others), with the
+/// derived channels `derive` (`(name, expression)` pairs). `stated_fs` is the rate of a recording read
+/// earlier, used where neither `fs` nor a time column tells one.
 #[pyfunction]
-#[pyo3(signature = (channels, names, source, fs, welch, level, time=None, time_name=None, time_column=0))]
+#[pyo3(signature = (columns, names, source, fs, welch, level, inputs=None, output=None, derive=Vec::new(), stated_fs=None))]
 #[allow(clippy::too_many_arguments)]
-pub fn analyse_channels<'py>(
+pub fn analyse_table<'py>(
     py: Python<'py>,
-    channels: Vec<PyReadonlyArray1<'py, f64>>,
+    columns: Vec<PyReadonlyArray1<'py, f64>>,
     names: Vec<String>,
     source: String,
     fs: Option<f64>,
     welch: WelchArgs,
     level: f64,
-    time: Option<PyReadonlyArray1<'py, f64>>,
-    time_name: Option<String>,
-    time_column: usize,
-) -> PyResult<Bound<'py, PyDict>> {
-    let slices: Vec<&[f64]> = channels
+    inputs: Option<Vec<String>>,
+    output: Option<String>,
+    derive: Vec<(String, String)>,
+    stated_fs: Option<f64>,
+) -> PyResult<(Vec<String>, Bound<'py, PyDict>)> {
+    let slices: Vec<&[f64]> = columns
         .iter()
         .map(|c| c.as_slice().map_err(|e| fail(e.to_string())))
         .collect::<Res<_>>()?;
-    let times = match &time {
-        Some(t) => Some(t.as_slice().map_err(|e| fail(e.to_string()))?),
-        None => None,
-    };
-    if names.len() != slices.len() || slices.len() < 2 {
-        return Err(fail("names must name every channel, inputs then output").into());
+    if names.len() != slices.len() {
+        return Err(fail("names must name every column").into());
     }
-    let q = slices.len() - 1;
-    let time_name = time_name.unwrap_or_else(|| "time_s".to_string());
-    let analysed = detached(py, || {
+    let (chosen, analysed) = detached(py, || {
         analysis::check_level(level)?;
-        let rows = slices[0].len();
-        let fs = rate(
-            &source,
-            fs,
-            times.map(|t| (t, time_name.as_str(), time_column)),
-            rows,
-        )?;
-        let plan = welch.plan(fs)?;
-        plan.settings()
-            .check_length(rows, q)
-            .map_err(|err| fail(format!("{source}: {err}")))?;
-        let matrix = plan.spectral_matrix(&slices).map_err(|err| match err {
-            SpectralError::NonFinite {
-                channel,
-                sample,
-                value,
-            } => fail(format!(
-                "{source}: column '{}', row {sample}: value {value} is not finite (NaN and Inf are not data)",
-                names[channel]
-            )),
-            other => fail(format!("{source}: {other}")),
-        })?;
-        let inputs: Vec<usize> = (0..q).collect();
-        analysis::analyse(matrix, &inputs, q, level, Some(&source))
+        let mut table = Table::new(
+            source,
+            names,
+            slices.iter().map(|c| c.to_vec()).collect(),
+        );
+        if table.time.is_none() {
+            table.stated_rate = stated_fs;
+        }
+        let request = AnalysisRequest {
+            data: Data::Columns(Arc::new(table)),
+            open: Default::default(),
+            derive: definitions(&derive),
+            choice: Choice::Coherence {
+                inputs,
+                outputs: output.map(|key| vec![key]),
+            },
+            welch: welch.request(fs)?,
+            names: None,
+            rename: Vec::new(),
+        };
+        let estimate = request.estimate().map_err(request_error)?;
+        let chosen: Vec<String> = estimate.names().iter().map(|n| n.to_string()).collect();
+        Ok((chosen, analysis::conclude(estimate, level)?))
     })?;
-    analysis::to_dict(py, &analysed, &names[..q])
+    let q = chosen.len() - 1;
+    let dict = analysis::to_dict(py, &analysed, &chosen[..q])?;
+    Ok((chosen, dict))
 }

@@ -3,35 +3,36 @@
 //! whole into memory.
 
 use crate::analysis;
-use crate::args::{ReadArgs, WelchArgs};
-use crate::error::{detached, fail, Context, Res};
+use crate::args::{definitions, request_error, ReadArgs, WelchArgs};
+use crate::error::{detached, fail, Res};
+use miso_pipeline::request::{AnalysisRequest, Choice, Data, Estimate};
+use miso_records::UniformTime;
 use numpy::PyArray1;
-use miso_pipeline::Streamed;
 use pyo3::prelude::*;
 use pyo3::types::{PyBytes, PyDict, PyList};
-use miso_records::UniformTime;
-use miso_spectral::WelchAccumulator;
 
 /// What the caller learns of a streamed record besides its sums.
 struct Info {
     source: String,
+    names: Vec<String>,
     rows: usize,
     warnings: Vec<String>,
 }
 
 impl Info {
-    fn of(streamed: &Streamed) -> Info {
+    fn of(estimate: &Estimate) -> Info {
         Info {
-            source: streamed.record.source.to_string(),
-            rows: streamed.record.rows(),
-            warnings: streamed.warnings.clone(),
+            source: estimate.record.source.to_string(),
+            names: estimate.names().iter().map(|n| n.to_string()).collect(),
+            rows: estimate.record.rows(),
+            warnings: estimate.warnings.clone(),
         }
     }
 
-    fn to_dict<'py>(&self, py: Python<'py>, names: Vec<String>) -> PyResult<Bound<'py, PyDict>> {
+    fn to_dict<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyDict>> {
         let d = PyDict::new(py);
         d.set_item("source", &self.source)?;
-        d.set_item("names", names)?;
+        d.set_item("names", &self.names)?;
         d.set_item("rows", self.rows)?;
         d.set_item("warnings", &self.warnings)?;
         Ok(d)
@@ -40,10 +41,19 @@ impl Info {
 
 /// The state bytes of a file's estimate with its record closed: the segments still held
 /// back summed, the samples short of a segment dropped (no segment spans two files). Much
-/// smaller than the open state, and what a merge makes of it anyway.
-fn closed_state(accumulator: WelchAccumulator, welch: &WelchArgs) -> Res<Vec<u8>> {
-    let mut closed = welch
-        .plan(accumulator.settings().fs)?
+/// smaller than the open state, and what a merge makes of it anyway. A state file's chosen
+/// channels are all of its channels.
+fn closed_state(estimate: Estimate) -> Res<Vec<u8>> {
+    if estimate.channels.iter().copied().ne(0..estimate.record.names.len()) {
+        return Err(fail(format!(
+            "{}: a state's channels cannot be chosen when it is accumulated: merge whole states",
+            estimate.record.source
+        )));
+    }
+    let accumulator = estimate.accumulator;
+    let mut closed = accumulator
+        .state()
+        .plan()?
         .accumulator(accumulator.channels())?;
     closed.merge(accumulator)?;
     Ok(closed.state().to_bytes())
@@ -63,12 +73,32 @@ fn in_pool<T: Send>(threads: Option<usize>, work: impl FnOnce() -> Res<T> + Send
     }
 }
 
-/// `spectral coherence FILE`: open, choose the columns, stream inputs then output. With
-/// `level`, condition at once and return the analysis; without, return the closed state bytes
-/// (for merging with other files); `threads` as [`in_pool`]. Returns `(info, analysis or state)`; `info` has the
-/// source, the names (inputs then output), the rows and the reader's warnings.
+/// The analysis request of a file (a recording or a state of `spectral accumulate`).
+fn file_request(
+    path: std::path::PathBuf,
+    read: &ReadArgs,
+    welch: &WelchArgs,
+    derive: Vec<String>,
+    choice: Choice,
+) -> Res<AnalysisRequest> {
+    Ok(AnalysisRequest {
+        data: Data::Path(path),
+        open: read.open_options()?,
+        derive,
+        choice,
+        welch: welch.request(read.fs)?,
+        names: None,
+        rename: Vec::new(),
+    })
+}
+
+/// `spectral coherence FILE`: open (a recording or a state file), choose the columns, stream
+/// inputs then output, with the derived channels `derive` (`(name, expression)` pairs). With `level`,
+/// condition at once and return the analysis; without, return the closed state bytes (for
+/// merging with other files); `threads` as [`in_pool`]. Returns `(info, analysis or state)`;
+/// `info` has the source, the names (inputs then output), the rows and the reader's warnings.
 #[pyfunction]
-#[pyo3(signature = (path, read, welch, inputs=None, output=None, level=None, threads=None))]
+#[pyo3(signature = (path, read, welch, inputs=None, output=None, level=None, threads=None, derive=Vec::new()))]
 #[allow(clippy::too_many_arguments)]
 pub fn stream_coherence<'py>(
     py: Python<'py>,
@@ -79,56 +109,45 @@ pub fn stream_coherence<'py>(
     output: Option<String>,
     level: Option<f64>,
     threads: Option<usize>,
+    derive: Vec<(String, String)>,
 ) -> PyResult<(Bound<'py, PyDict>, Bound<'py, PyAny>)> {
     enum Outcome {
         Analysed(Box<analysis::Analysed>),
         State(Vec<u8>),
     }
-    let (info, names, outcome) = detached(py, || {
+    let (info, outcome) = detached(py, || {
         in_pool(threads, || {
             if let Some(level) = level {
                 analysis::check_level(level)?;
             }
-            let mut record = miso_records::open(&path, &read.open_options()?)?;
-            let source = record.info().source.to_string();
-            let outputs = output.map(|key| vec![key]);
-            let miso_pipeline::Selected {
-                names,
-                inputs: q,
-                streamed,
-                ..
-            } = miso_pipeline::stream_coherence(
-                &mut *record,
-                inputs.as_deref(),
-                outputs.as_deref(),
-                &welch.config()?,
-                read.fs,
-            )?;
-            let info = Info::of(&streamed);
-            let outcome = match level {
-                Some(level) => {
-                    let matrix = streamed.accumulator.finish().context(&source)?;
-                    let inputs: Vec<usize> = (0..q).collect();
-                    let analysed = analysis::analyse(matrix, &inputs, q, level, Some(&source))?;
-                    Outcome::Analysed(Box::new(analysed))
-                }
-                None => Outcome::State(closed_state(streamed.accumulator, &welch)?),
+            let choice = Choice::Coherence {
+                inputs,
+                outputs: output.map(|key| vec![key]),
             };
-            Ok((info, names, outcome))
+            let request = file_request(path, &read, &welch, definitions(&derive), choice)?;
+            let estimate = request.estimate().map_err(request_error)?;
+            let info = Info::of(&estimate);
+            let outcome = match level {
+                Some(level) => Outcome::Analysed(Box::new(analysis::conclude(estimate, level)?)),
+                None => Outcome::State(closed_state(estimate)?),
+            };
+            Ok((info, outcome))
         })
     })?;
-    let q = names.len() - 1;
+    let q = info.names.len() - 1;
     let result = match &outcome {
-        Outcome::Analysed(analysed) => analysis::to_dict(py, analysed, &names[..q])?.into_any(),
+        Outcome::Analysed(analysed) => {
+            analysis::to_dict(py, analysed, &info.names[..q])?.into_any()
+        }
         Outcome::State(bytes) => PyBytes::new(py, bytes).into_any(),
     };
-    Ok((info.to_dict(py, names)?, result))
+    Ok((info.to_dict(py)?, result))
 }
 
 /// `spectral spectra FILE [--columns …]` up to the sums: `(info, closed state bytes)`; `threads`
-/// as [`in_pool`].
+/// as [`in_pool`], `derive` as [`stream_coherence`].
 #[pyfunction]
-#[pyo3(signature = (path, read, welch, columns=None, threads=None))]
+#[pyo3(signature = (path, read, welch, columns=None, threads=None, derive=Vec::new()))]
 pub fn stream_columns<'py>(
     py: Python<'py>,
     path: std::path::PathBuf,
@@ -136,26 +155,22 @@ pub fn stream_columns<'py>(
     welch: WelchArgs,
     columns: Option<Vec<String>>,
     threads: Option<usize>,
+    derive: Vec<(String, String)>,
 ) -> PyResult<(Bound<'py, PyDict>, Bound<'py, PyBytes>)> {
-    let (info, names, bytes) = detached(py, || {
+    let (info, bytes) = detached(py, || {
         in_pool(threads, || {
-            let mut record = miso_records::open(&path, &read.open_options()?)?;
-            let miso_pipeline::Selected {
-                names, streamed, ..
-            } = miso_pipeline::stream_spectra(
-                &mut *record,
-                columns.as_deref(),
-                &welch.config()?,
-                read.fs,
+            let request = file_request(
+                path,
+                &read,
+                &welch,
+                definitions(&derive),
+                Choice::Spectra { columns },
             )?;
-            Ok((
-                Info::of(&streamed),
-                names,
-                closed_state(streamed.accumulator, &welch)?,
-            ))
+            let estimate = request.estimate().map_err(request_error)?;
+            Ok((Info::of(&estimate), closed_state(estimate)?))
         })
     })?;
-    Ok((info.to_dict(py, names)?, PyBytes::new(py, &bytes)))
+    Ok((info.to_dict(py)?, PyBytes::new(py, &bytes)))
 }
 
 /// A whole file in memory: `{source, format, names, units, columns, time, time_name, fs,

@@ -449,7 +449,9 @@ impl AnalysisRequest {
                 Data::Path(path) => {
                     let mut options = self.open.clone();
                     options.read.fs = fs;
-                    options.names = names.cloned();
+                    if self.names.is_some() {
+                        options.names = names.cloned();
+                    }
                     let record = miso_records::open(path, &options)?;
                     (record, Some((path.as_path(), options)))
                 }
