@@ -8,7 +8,10 @@ reads the recordings (CSV, WAV, raw, TDMS, MDF 4, UFF 58, MAT).
 * :func:`spectral_matrix` -- ``(f, G)`` of an array's columns.
 * :func:`coherence` -- the analysis of ``spectral coherence`` on a file, a DataFrame, a dict
   of arrays or an array; a :class:`CoherenceResult` (``to_pandas()`` is the CLI's CSV).
+* :func:`frf` -- system frequency responses H1, H2, Hv (``spectral frf``); a
+  :class:`FrfResult` (``to_pandas()``, ``to_uff(path)``).
 * :func:`read` -- a whole file in memory as a :class:`Recording`.
+* :func:`tacho_rpm` -- engine speed from a once-per-revolution (or N-per-rev) tacho.
 * :class:`Accumulator` -- streaming Welch sums: push blocks, merge, pickle.
 * :mod:`miso.fleet` -- many files, merged, optionally on a Dask cluster.
 
@@ -45,6 +48,8 @@ from ._miso import (
 )
 from ._core import Accumulator, Recording, coherence, read, spectral_matrix
 from ._result import CoherenceResult
+from ._frf import FrfResult, frf
+from ._orders import tacho_rpm
 from . import fleet
 
 __all__ = [
@@ -54,6 +59,7 @@ __all__ = [
     "DataError",
     "FileError",
     "FormatError",
+    "FrfResult",
     "InternalError",
     "MisoError",
     "MissingFileError",
@@ -64,6 +70,8 @@ __all__ = [
     "TruncatedError",
     "coherence",
     "fleet",
+    "frf",
     "read",
     "spectral_matrix",
+    "tacho_rpm",
 ]

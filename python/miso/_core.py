@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 import os
-from typing import Any, Dict, List, Optional, Tuple
+from typing import Any, Dict, List, NamedTuple, Optional, Tuple, Union
 
 import numpy as np
 from numpy.typing import NDArray
@@ -67,13 +67,6 @@ def _key_index(source, names, key):
             f"columns ({', '.join(names)})"
         )
     raise ChannelError(f"{source}: unknown column '{key}' (columns: {', '.join(names)})")
-
-
-def _time_column(names):
-    for name in _options.TIME_COLUMNS:
-        if name in names:
-            return names.index(name)
-    return None
 
 
 def _coherence_columns(source, names, time, inputs, output):
@@ -163,6 +156,45 @@ def _table(data, names):
     return source, labels, columns, None
 
 
+class FileSource(NamedTuple):
+    """A path, with the reading options as the extension takes them."""
+
+    path: str
+    read: Dict[str, Any]
+
+
+class TableSource(NamedTuple):
+    """In-memory columns: their names, the given rate and the rate a Recording stated."""
+
+    source: str
+    names: List[str]
+    columns: List[Any]
+    fs: Optional[float]
+    stated_fs: Optional[float]
+
+
+def _source(
+    data: Any,
+    fs: Optional[float],
+    names: Optional[List[str]],
+    read_options: Dict[str, Any],
+    function: str,
+) -> Union[FileSource, TableSource]:
+    """What ``data`` is, as the analysis functions take it: a file (``names`` and
+    ``read_options`` are its reading options) or in-memory columns (which take none)."""
+    if _options.is_path(data):
+        if names is not None:
+            read_options["names"] = names
+        return FileSource(os.fsdecode(data), _options.read_args(fs, read_options, function))
+    if read_options:
+        raise TypeError(
+            f"{function}() got reading option(s) {', '.join(sorted(read_options))} "
+            "for data that is not a file"
+        )
+    source, labels, columns, stated = _table(data, names)
+    return TableSource(source, labels, columns, None if fs is None else float(fs), stated)
+
+
 def coherence(
     data: Any,
     fs: Optional[float] = None,
@@ -179,6 +211,7 @@ def coherence(
     names: Optional[List[str]] = None,
     scaling: str = "density",
     symmetric_window: bool = False,
+    derive: Any = None,
     **read_options: Any,
 ) -> CoherenceResult:
     """Ordinary, partial and multiple coherence of an output with ordered inputs.
@@ -203,8 +236,15 @@ def coherence(
     For a path, the file is streamed in Rust exactly as the command line streams it
     (constant memory); ``read_options`` are the command line's input-format flags:
     ``format`` (csv, wav, f32, f64, tdms, mdf4, uff, mat), ``channels``, ``names`` (also the
-    ``names`` argument), ``delimiter``, ``skip_rows``, ``header_rows``, ``comment``, ``decimal``,
-    ``resample`` and ``allow_truncated``.
+    ``names`` argument), ``delimiter``, ``skip_rows``, ``header_rows``, ``comment``,
+    ``decimal``, ``resample`` and ``allow_truncated``. A path may also be a state file of ``spectral
+    accumulate`` (or :func:`miso.fleet.accumulate`): its sums are analysed as the recording's,
+    with the state's Welch settings.
+
+    ``derive`` adds derived channels, computed while the data streams and usable as inputs
+    or output: a dict ``{name: expression}`` or a list of ``"NAME=EXPR"`` strings, in the
+    expression language of ``spectral coherence --derive`` (``diff(x)``, ``integral(x)``,
+    ``x^2``, ``lag(x, 3)``...), e.g. ``derive={"v": "diff(x)"}``.
 
     Raises a subclass of :class:`MisoError` for the kind of bad input, with the file and the
     position as attributes.
@@ -214,50 +254,36 @@ def coherence(
     )
     level = float(level)
     _options.parse_band(band, float("inf"))
-    if _options.is_path(data):
-        if names is not None:
-            read_options["names"] = names
-        read = _options.read_args(fs, read_options, "coherence")
-        keys = None
-        if inputs is not None:
-            if isinstance(inputs, (str, int, np.integer)):
-                inputs = [inputs]
-            keys = [_path_key(k) for k in inputs]
+    derived = _options.derive_pairs(derive)
+    keys = None
+    if inputs is not None:
+        if isinstance(inputs, (str, int, np.integer)):
+            inputs = [inputs]
+        keys = [_path_key(k) for k in inputs]
+    out = None if output is None else _path_key(output)
+    source = _source(data, fs, names, read_options, "coherence")
+    if isinstance(source, FileSource):
+        read = source.read
         info, analysis = _miso.stream_coherence(
-            os.fsdecode(data),
-            read,
-            welch,
-            keys,
-            None if output is None else _path_key(output),
-            level,
+            source.path, read, welch, keys, out, level, derive=derived
         )
         names = info["names"]
         return CoherenceResult(
             analysis, names[:-1], names[-1], info["source"], band, info["warnings"]
         )
-    if read_options:
-        raise TypeError(
-            f"coherence() got reading option(s) {', '.join(sorted(read_options))} "
-            "for data that is not a file"
-        )
-    source, labels, columns, stated = _table(data, names)
-    time = _time_column(labels)
-    ins, out = _coherence_columns(source, labels, time, inputs, output)
-    order = ins + [out]
-    if fs is None and time is None:
-        fs = stated
-    analysis = _miso.analyse_channels(
-        [columns[c] for c in order],
-        [labels[c] for c in order],
-        source,
-        None if fs is None else float(fs),
+    chosen, analysis = _miso.analyse_table(
+        source.columns,
+        source.names,
+        source.source,
+        source.fs,
         welch,
         level,
-        time=None if time is None else columns[time],
-        time_name=None if time is None else labels[time],
-        time_column=0 if time is None else time,
+        keys,
+        out,
+        derive=derived,
+        stated_fs=source.stated_fs,
     )
-    return CoherenceResult(analysis, [labels[c] for c in ins], labels[out], source, band)
+    return CoherenceResult(analysis, chosen[:-1], chosen[-1], source.source, band)
 
 
 def _path_key(key):

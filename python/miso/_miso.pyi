@@ -33,6 +33,11 @@ class InternalError(MisoError): ...
 class FileError(MisoError, OSError): ...
 class MissingFileError(FileError, FileNotFoundError): ...
 
+class Summary:
+    def rows(
+        self, lo: float, hi: float
+    ) -> List[Tuple[str, float, float, float, float, float, float, float, int, int]]: ...
+
 class Accumulator:
     def __init__(self, fs: float, channels: int, welch: Dict[str, Any]) -> None: ...
     def push(self, block: npt.NDArray[np.float64]) -> None: ...
@@ -62,17 +67,18 @@ def spectral_matrix(
     x: npt.NDArray[np.float64], fs: float, welch: Dict[str, Any]
 ) -> Tuple[_Floats, npt.NDArray[np.complex128]]: ...
 def columns(x: npt.NDArray[np.float64]) -> List[_Floats]: ...
-def analyse_channels(
-    channels: Sequence[_Floats],
+def analyse_table(
+    columns: Sequence[_Floats],
     names: Sequence[str],
     source: str,
     fs: Optional[float],
     welch: Dict[str, Any],
     level: float,
-    time: Optional[_Floats] = None,
-    time_name: Optional[str] = None,
-    time_column: int = 0,
-) -> Dict[str, Any]: ...
+    inputs: Optional[Sequence[str]] = None,
+    output: Optional[str] = None,
+    derive: Sequence[Tuple[str, str]] = (),
+    stated_fs: Optional[float] = None,
+) -> Tuple[List[str], Dict[str, Any]]: ...
 def stream_coherence(
     path: _Path,
     read: Dict[str, Any],
@@ -81,6 +87,7 @@ def stream_coherence(
     output: Optional[str] = None,
     level: Optional[float] = None,
     threads: Optional[int] = None,
+    derive: Sequence[Tuple[str, str]] = (),
 ) -> Tuple[Dict[str, Any], Any]: ...
 def stream_columns(
     path: _Path,
@@ -88,5 +95,49 @@ def stream_columns(
     welch: Dict[str, Any],
     columns: Optional[Sequence[str]] = None,
     threads: Optional[int] = None,
+    derive: Sequence[Tuple[str, str]] = (),
 ) -> Tuple[Dict[str, Any], bytes]: ...
 def read_file(path: _Path, read: Dict[str, Any]) -> Dict[str, Any]: ...
+
+class FrfEstimate:
+    @property
+    def inputs(self) -> List[str]: ...
+    @property
+    def outputs(self) -> List[str]: ...
+    def info(self) -> Dict[str, Any]: ...
+    def columns(self) -> List[Tuple[str, _Floats]]: ...
+    @staticmethod
+    def parts() -> List[str]: ...
+    def uff_bytes(
+        self,
+        binary: bool = False,
+        with_coherence: bool = False,
+        nodes: Sequence[Tuple[str, int, int]] = (),
+    ) -> bytes: ...
+
+def frf_file(
+    path: _Path,
+    read: Dict[str, Any],
+    welch: Dict[str, Any],
+    inputs: Sequence[str],
+    outputs: Sequence[str],
+    estimator_name: str,
+    level: float,
+    derive: Sequence[Tuple[str, str]] = (),
+) -> FrfEstimate: ...
+def frf_table(
+    columns: Sequence[_Floats],
+    names: Sequence[str],
+    source: str,
+    fs: Optional[float],
+    welch: Dict[str, Any],
+    inputs: Sequence[str],
+    outputs: Sequence[str],
+    estimator_name: str,
+    level: float,
+    derive: Sequence[Tuple[str, str]] = (),
+    stated_fs: Optional[float] = None,
+) -> FrfEstimate: ...
+def tacho_rpm(
+    x: _Floats, fs: float, pulses_per_rev: int, level: Optional[float] = None
+) -> _Floats: ...

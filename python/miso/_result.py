@@ -97,6 +97,7 @@ class CoherenceResult:
         ):
             setattr(self, key, _keyed(names, analysis[key]))
         self.miso_warnings = analysis["warnings"]
+        self._summary = analysis["summary"]
         stats = analysis["statistics"]
         self.level = stats["level"]
         self.alpha = stats["alpha"]
@@ -153,33 +154,7 @@ class CoherenceResult:
         import pandas as pd
 
         lo, hi = self.band if band is None else _options.parse_band(band, self.fs)
-        f = self.frequency_hz
-        bins = np.flatnonzero((f >= lo) & (f <= hi))
-        interior = next(
-            (k for k in bins if self.averages_per_bin[k] == self.averages), 0
-        )
-
-        def stats(values):
-            picked = values[bins]
-            picked = picked[~np.isnan(picked)]
-            if picked.size == 0:
-                return (np.nan, np.nan, np.nan)
-            return (picked.min(), picked.sum() / picked.size, picked.max())
-
-        rows = []
-        for name in self.inputs:
-            o, p = stats(self.ordinary[name]), stats(self.partial[name])
-            level = self.significance[name]
-            rows.append(
-                (name, *o, *p, level[interior],
-                 int(np.count_nonzero(self.partial[name][bins] > level[bins])), len(bins))
-            )
-        m = stats(self.multiple)
-        rows.append(
-            ("multiple", *m, np.nan, np.nan, np.nan, self.multiple_significance[interior],
-             int(np.count_nonzero(self.multiple[bins] > self.multiple_significance[bins])),
-             len(bins))
-        )
+        rows = self._summary.rows(float(lo), float(hi))
         columns = [
             "input", "ordinary_min", "ordinary_mean", "ordinary_max", "partial_min",
             "partial_mean", "partial_max", "significance_level", "significant_bins", "bins",

@@ -137,7 +137,7 @@ impl Accumulator {
             let matrix = duplicate(inner)?.finish()?;
             analysis::analyse(matrix, &inputs, output, level, source.as_deref())
         })?;
-        analysis::to_dict(py, &analysed, &names)
+        analysis::to_dict(py, analysed, &names)
     }
 
     /// Number of channels.

@@ -1,15 +1,17 @@
 //! Conditioning and statistics of a finished estimate, handed to Python as a dict of arrays.
 
-use crate::error::{Context, Res};
+use crate::error::{request_error, Context, Res};
+use miso_pipeline::request::Estimate;
 use miso_spectral::stats::Reliability;
 use miso_spectral::{Complex64, Miso, SpectralError, SpectralMatrix};
 use numpy::{PyArray1, PyArray3};
 use pyo3::prelude::*;
 use pyo3::types::{PyDict, PyList};
+use std::sync::Arc;
 
 /// Everything computed for one analysis.
 pub struct Analysed {
-    pub matrix: SpectralMatrix,
+    pub matrix: Arc<SpectralMatrix>,
     pub miso: Miso,
     pub reliability: Reliability,
 }
@@ -43,9 +45,24 @@ pub fn analyse(
     };
     let reliability = Reliability::compute(&miso, matrix.settings(), level).context("--level")?;
     Ok(Analysed {
-        matrix,
+        matrix: Arc::new(matrix),
         miso,
         reliability,
+    })
+}
+
+/// An analysis request's estimate averaged, and its one output conditioned on its inputs in
+/// the order given, at `level`.
+pub fn conclude(estimate: Estimate, level: f64) -> Res<Analysed> {
+    let finished = estimate.finish().map_err(request_error)?;
+    let output = finished
+        .coherence(level)
+        .map_err(request_error)?
+        .swap_remove(0);
+    Ok(Analysed {
+        matrix: Arc::clone(&finished.matrix),
+        miso: output.miso,
+        reliability: output.reliability,
     })
 }
 
@@ -94,6 +111,85 @@ pub fn matrix_arrays<'py>(
 /// The analysis as a dict: the per-bin table's columns (`miso_spectral::table::columns`, in
 /// order), the conditioned quantities and the reliability, per input in conditioning order.
 pub fn to_dict<'py>(
+    py: Python<'py>,
+    analysed: Analysed,
+    names: &[String],
+) -> PyResult<Bound<'py, PyDict>> {
+    let d = dict_of(py, &analysed, names)?;
+    let Analysed {
+        miso, reliability, ..
+    } = analysed;
+    let summary = Summary {
+        miso,
+        reliability,
+        names: names.to_vec(),
+    };
+    d.set_item("summary", Bound::new(py, summary)?)?;
+    Ok(d)
+}
+
+/// The analysis's per-input summary over a band, computed by the pipeline library from the
+/// conditioning it holds (what `spectral coherence` prints).
+#[pyclass(module = "miso._miso", frozen)]
+pub struct Summary {
+    miso: Miso,
+    reliability: Reliability,
+    names: Vec<String>,
+}
+
+/// One summary row: `(input, ordinary min, mean, max, partial min, mean, max,
+/// significance level, significant bins, bins)`.
+type SummaryRow = (String, f64, f64, f64, f64, f64, f64, f64, usize, usize);
+
+#[pymethods]
+impl Summary {
+    /// The rows over the band `lo ≤ f ≤ hi` Hz: one per input in conditioning order, then
+    /// `multiple` (its partial columns NaN).
+    fn rows(&self, lo: f64, hi: f64) -> Vec<SummaryRow> {
+        let summary = miso_pipeline::summary::BandSummary::new(
+            &self.miso,
+            &self.reliability,
+            &self.names,
+            (lo, hi),
+        );
+        let bins = summary.bins.len();
+        let mut rows: Vec<SummaryRow> = summary
+            .inputs
+            .iter()
+            .map(|i| {
+                (
+                    i.name.clone(),
+                    i.ordinary.min,
+                    i.ordinary.mean,
+                    i.ordinary.max,
+                    i.partial.min,
+                    i.partial.mean,
+                    i.partial.max,
+                    i.significance_level,
+                    i.significant_bins,
+                    bins,
+                )
+            })
+            .collect();
+        let m = summary.multiple;
+        rows.push((
+            "multiple".to_string(),
+            m.min,
+            m.mean,
+            m.max,
+            f64::NAN,
+            f64::NAN,
+            f64::NAN,
+            summary.multiple_significance_level,
+            summary.multiple_significant_bins,
+            bins,
+        ));
+        rows
+    }
+}
+
+/// The arrays of [`to_dict`].
+fn dict_of<'py>(
     py: Python<'py>,
     analysed: &Analysed,
     names: &[String],

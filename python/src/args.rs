@@ -2,6 +2,7 @@
 //! key), turned into the crates' plans and option structs as the command line does.
 
 use crate::error::{fail, Context, Res};
+use miso_pipeline::request::WelchRequest;
 use miso_records::{Format, OpenOptions, ReadOptions};
 use miso_spectral::{Detrend, Scaling, Symmetry, Welch, WelchConfig, Window};
 use pyo3::prelude::*;
@@ -161,4 +162,51 @@ impl ReadArgs {
             resample: self.resample,
         })
     }
+}
+
+impl WelchArgs {
+    /// The settings of an analysis request at the given rate `fs`; the segment length and
+    /// window left at their defaults are `None`, so that a state file's own stand.
+    pub fn request(&self, fs: Option<f64>) -> Res<WelchRequest> {
+        let window: Window = self.window.parse().context("--window")?;
+        Ok(WelchRequest {
+            fs,
+            nperseg: Some(self.nperseg).filter(|&n| n != miso_pipeline::request::DEFAULT_NPERSEG),
+            overlap: self.overlap,
+            noverlap: self.noverlap,
+            nfft: self.nfft,
+            window: Some(window).filter(|w| *w != Window::Hann),
+            symmetric_window: self.symmetric_window,
+            detrend: Some(choice(
+                "detrend",
+                &self.detrend,
+                &[
+                    ("none", Detrend::None),
+                    ("constant", Detrend::Constant),
+                    ("linear", Detrend::Linear),
+                ],
+            )?),
+            scaling: Some(choice(
+                "scaling",
+                &self.scaling,
+                &[
+                    ("density", Scaling::Density),
+                    ("spectrum", Scaling::Spectrum),
+                ],
+            )?),
+        })
+    }
+}
+
+/// Derived channels given as `(name, expression)` pairs, as `NAME=EXPR` definitions (the
+/// name quoted where it cannot be written bare); an empty name passes the expression on as
+/// a whole definition.
+pub fn definitions(derive: &[(String, String)]) -> Vec<String> {
+    derive
+        .iter()
+        .map(|(name, expression)| match name.is_empty() {
+            true => expression.clone(),
+            false => miso_records::derive::definition(name, expression),
+        })
+        .collect()
 }

@@ -6,6 +6,7 @@
 //! and the position as attributes: `.path`, `.line`, `.column`, `.offset`, `.channel`,
 //! `.sample` (`None` where unknown) and `.option` (the keyword to look at, if one).
 
+use miso_pipeline::request::RequestError;
 use miso_pipeline::PipelineError;
 use miso_records::{ErrorKind, OptionWords, Position, ReadError, ReadOption};
 use miso_spectral::SpectralError;
@@ -256,6 +257,99 @@ impl From<PipelineError> for Fail {
                 Fail::new(Class::Channel, err.to_string()).at(file)
             }
         }
+    }
+}
+
+/// An analysis request's error in the package's words, as its subclass of `MisoError`.
+pub fn request_error(err: RequestError) -> Fail {
+    use RequestError as R;
+    match err {
+        R::Pipeline(error) => error.into(),
+        R::Derive { source_name, error } => Fail {
+            option: Some("derive"),
+            ..Fail::new(
+                Class::Option,
+                format!("{source_name}: derive: {}", error.message(&Keywords)),
+            )
+            .at(&source_name)
+        },
+        R::DerivedFromState { file } => Fail {
+            option: Some("derive"),
+            ..Fail::new(
+                Class::Option,
+                format!("{file}: a state holds finished Welch sums: derived channels must be given when the files are accumulated"),
+            )
+            .at(&file)
+        },
+        R::CorruptState { ref file, .. } => Fail::new(Class::Format, err.to_string()).at(file),
+        R::StateIo { ref file, ref error } => Fail::new(
+            Class::File {
+                missing: error.kind() == std::io::ErrorKind::NotFound,
+            },
+            err.to_string(),
+        )
+        .at(file),
+        R::StateSettings { file, differs } => {
+            let option = differs.first().map(|d| d.setting);
+            let differs: Vec<String> = differs
+                .iter()
+                .map(|d| format!("{}={} (the state's is {})", d.setting, d.given, d.state))
+                .collect();
+            Fail {
+                option,
+                ..Fail::new(
+                    Class::Option,
+                    format!(
+                        "{file}: the state's Welch sums were made with other settings: {}; leave these options out",
+                        differs.join(", ")
+                    ),
+                )
+                .at(&file)
+            }
+        }
+        R::ColumnLength {
+            ref source_name,
+            ref name,
+            ..
+        } => Fail {
+            channel: Some(name.clone()),
+            ..Fail::new(Class::Data, err.to_string()).at(source_name)
+        },
+        R::NotFinite {
+            ref source_name,
+            ref name,
+            row,
+            ..
+        } => Fail {
+            channel: Some(name.clone()),
+            line: Some(row as u64),
+            sample: Some(row as u64),
+            ..Fail::new(Class::Data, err.to_string()).at(source_name)
+        },
+        R::Spectral { file, error } => {
+            Fail::new(spectral_class(&error), format!("{file}: {error}")).at(file)
+        }
+        R::Level(error) => Fail {
+            option: Some("level"),
+            ..Fail::new(Class::Option, format!("level: {error}"))
+        },
+        R::NamesCount {
+            file,
+            given,
+            chosen,
+        } => Fail {
+            option: Some("names"),
+            ..Fail::new(
+                Class::Option,
+                format!("{file}: names gives {given} names for {chosen} chosen channels: give one name per chosen channel, or per channel of the file"),
+            )
+            .at(&file)
+        },
+        R::NamedTwice { ref file, ref name } => Fail {
+            channel: Some(name.clone()),
+            ..Fail::new(Class::Channel, format!("{file}: two chosen channels are named '{name}' (see names=, rename=)"))
+            .at(file)
+        },
     }
 }
 

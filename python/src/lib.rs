@@ -17,7 +17,9 @@ mod accumulator;
 mod analysis;
 mod args;
 mod error;
+mod frf;
 mod memory;
+mod orders;
 mod stream;
 
 pyo3::create_exception!(
@@ -124,9 +126,14 @@ fn _miso(m: &Bound<'_, PyModule>) -> PyResult<()> {
         ],
         "A file that does not exist (a FileNotFoundError).",
     )?;
+    m.add_class::<analysis::Summary>()?;
+    m.add_class::<frf::FrfEstimate>()?;
+    m.add_function(wrap_pyfunction!(orders::tacho_rpm, m)?)?;
+    m.add_function(wrap_pyfunction!(frf::frf_file, m)?)?;
+    m.add_function(wrap_pyfunction!(frf::frf_table, m)?)?;
     m.add_class::<accumulator::Accumulator>()?;
     m.add_function(wrap_pyfunction!(memory::spectral_matrix, m)?)?;
-    m.add_function(wrap_pyfunction!(memory::analyse_channels, m)?)?;
+    m.add_function(wrap_pyfunction!(memory::analyse_table, m)?)?;
     m.add_function(wrap_pyfunction!(memory::columns, m)?)?;
     m.add_function(wrap_pyfunction!(stream::stream_coherence, m)?)?;
     m.add_function(wrap_pyfunction!(stream::stream_columns, m)?)?;

@@ -134,7 +134,10 @@ EXAMPLE = '''
         channels: int = copy.channels
         recording = miso.read(path)
         samples: int = recording.n_samples
-        return float(np.sqrt(np.mean(result.multiple**2))) + channels + samples + len(f)
+        frf: miso.FrfResult = miso.frf(path, "road_m", ["response_m"], estimator="hv")
+        frf.to_uff(path + ".uff", nodes={"response_m": (1, "+Z")})
+        rpm = miso.tacho_rpm(np.sin(np.linspace(0.0, 60.0, 6000)), 1000.0, 1)
+        return float(np.sqrt(np.mean(result.multiple**2))) + channels + samples + len(rpm)
 '''
 
 

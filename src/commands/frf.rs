@@ -7,8 +7,9 @@ use crate::flags::welch::WelchOptions;
 use crate::render::output::{push_float, write_atomically};
 use anyhow::{bail, Result};
 use clap::{Args, ValueEnum};
+use miso_pipeline::frf::{self as frf_table, column_names, write_uff, UffOptions};
 use miso_pipeline::FrfRecord;
-use miso_records::uff::write::{write_function, Dof, Function, Ordinates};
+use miso_records::uff::write::Dof;
 use miso_spectral::Estimator;
 use std::io::Write;
 use std::path::{Path, PathBuf};
@@ -162,7 +163,8 @@ pub fn run(args: FrfArgs) -> Result<()> {
             bail!("--nodes: '{name}' is not among the inputs and outputs");
         }
     }
-    let units = units_of(&args)?;
+    let units =
+        miso_pipeline::frf::recorded_units(&args.file, &args.input.open_options(args.welch.fs))?;
     let path = &args.output_file;
     if uff {
         let options = UffOptions {
@@ -171,7 +173,7 @@ pub fn run(args: FrfArgs) -> Result<()> {
             nodes,
             units,
         };
-        write_atomically(path, |out| write_uff(&estimate, &options, out))?;
+        write_atomically(path, |out| Ok(write_uff(&estimate, &options, out)?))?;
     } else {
         write_atomically(path, |out| write_csv(&estimate, out))?;
     }
@@ -186,31 +188,8 @@ pub fn is_uff(path: &Path) -> bool {
         .is_some_and(|e| e.eq_ignore_ascii_case("uff") || e.eq_ignore_ascii_case("unv"))
 }
 
-/// The column names of the CSV, after `frequency_hz`.
-pub fn column_names(input_names: &[String], output_names: &[String]) -> Vec<String> {
-    const PARTS: [&str; 8] = [
-        "re",
-        "im",
-        "magnitude",
-        "phase_rad",
-        "magnitude_random_error",
-        "phase_sd_rad",
-        "magnitude_lower",
-        "magnitude_upper",
-    ];
-    let mut names = Vec::new();
-    for y in output_names {
-        for x in input_names {
-            names.extend(PARTS.iter().map(|part| format!("{y}/{x}_{part}")));
-        }
-    }
-    names.extend(output_names.iter().map(|y| format!("coherence_{y}")));
-    names
-}
-
 /// The CSV of `estimate`.
 pub fn write_csv(estimate: &FrfRecord, out: &mut dyn Write) -> Result<()> {
-    let frf = &estimate.frf;
     let mut line = String::from("frequency_hz");
     for name in column_names(&estimate.input_names, &estimate.output_names) {
         line.push(',');
@@ -218,31 +197,14 @@ pub fn write_csv(estimate: &FrfRecord, out: &mut dyn Write) -> Result<()> {
     }
     line.push('\n');
     out.write_all(line.as_bytes())?;
-    for (k, &f) in frf.frequencies.iter().enumerate() {
+    let mut values = Vec::new();
+    for (k, &f) in estimate.frf.frequencies.iter().enumerate() {
         line.clear();
         push_float(&mut line, f);
-        for j in 0..frf.outputs() {
-            for i in 0..frf.inputs() {
-                let h = frf.h[j][i][k];
-                let values = [
-                    h.re,
-                    h.im,
-                    h.norm(),
-                    h.arg(),
-                    frf.magnitude_random_error[j][i][k],
-                    frf.phase_sd_rad[j][i][k],
-                    frf.magnitude_lower[j][i][k],
-                    frf.magnitude_upper[j][i][k],
-                ];
-                for value in values {
-                    line.push(',');
-                    push_float(&mut line, value);
-                }
-            }
-        }
-        for coherence in &frf.coherence {
+        frf_table::row(estimate, k, &mut values);
+        for &value in &values {
             line.push(',');
-            push_float(&mut line, coherence[k]);
+            push_float(&mut line, value);
         }
         line.push('\n');
         out.write_all(line.as_bytes())?;
@@ -290,137 +252,4 @@ fn summary(estimate: &FrfRecord) -> String {
         text.push_str(&format!("warning: {warning}\n"));
     }
     text
-}
-
-/// The units the recording states for its channels, by name (rig formats only: CSV, WAV
-/// and raw files have none).
-fn units_of(args: &FrfArgs) -> Result<Vec<(String, String)>> {
-    let options = args.input.open_options(args.welch.fs);
-    if !options.format_of(&args.file)?.is_rig() {
-        return Ok(Vec::new());
-    }
-    let info = miso_records::describe(&args.file, &options)?;
-    Ok(info
-        .channels
-        .into_iter()
-        .map(|c| (c.name, c.unit))
-        .collect())
-}
-
-/// How the UFF is written.
-pub struct UffOptions {
-    /// 58b instead of 58.
-    pub binary: bool,
-    /// A coherence dataset per output.
-    pub with_coherence: bool,
-    /// Node and direction by channel name.
-    pub nodes: Vec<(String, Dof)>,
-    /// Unit by channel name.
-    pub units: Vec<(String, String)>,
-}
-
-/// One dataset 58 per (output, input), function type 4, then (with coherence) one of type
-/// 6 per output.
-pub fn write_uff(estimate: &FrfRecord, options: &UffOptions, out: &mut dyn Write) -> Result<()> {
-    let frf = &estimate.frf;
-    let names: Vec<&String> = estimate
-        .input_names
-        .iter()
-        .chain(&estimate.output_names)
-        .collect();
-    let dof = |name: &str| {
-        options
-            .nodes
-            .iter()
-            .find(|(n, _)| n == name)
-            .map(|(_, dof)| *dof)
-            .unwrap_or_else(|| Dof {
-                node: names.iter().position(|n| *n == name).unwrap_or(0) as i64 + 1,
-                direction: 0,
-            })
-    };
-    let unit = |name: &str| {
-        options
-            .units
-            .iter()
-            .find(|(n, _)| n == name)
-            .map(|(_, u)| u.clone())
-            .unwrap_or_default()
-    };
-    let df = frf.frequencies.get(1).copied().unwrap_or(0.0) - frf.frequencies[0];
-    let estimator = frf.estimator.name().to_uppercase();
-    let details = format!(
-        "{estimator}  n_s {}  n_d {:.2}",
-        frf.segments, frf.equivalent_averages
-    );
-    let source = estimate.record.source.to_string();
-    let mut id = 0;
-    for (j, y) in estimate.output_names.iter().enumerate() {
-        for (i, x) in estimate.input_names.iter().enumerate() {
-            let values: Vec<[f64; 2]> = frf.h[j][i].iter().map(|h| [h.re, h.im]).collect();
-            let (yu, xu) = (unit(y), unit(x));
-            let ratio = match (yu.is_empty(), xu.is_empty()) {
-                (false, false) => format!("{yu}/{xu}"),
-                _ => String::new(),
-            };
-            id += 1;
-            let function = Function {
-                function_type: 4,
-                id_lines: [
-                    format!("{y}/{x}"),
-                    format!("Response: {y}  Reference: {x}"),
-                    details.clone(),
-                    source.clone(),
-                    ratio,
-                ],
-                response: dof(y),
-                reference: dof(x),
-                abscissa_min: frf.frequencies[0],
-                abscissa_increment: df,
-                ordinates: Ordinates::Complex(&values),
-                numerator: (y.clone(), yu),
-                denominator: (x.clone(), xu),
-            };
-            write_function(out, &function, id, options.binary)?;
-        }
-    }
-    if options.with_coherence {
-        for (j, y) in estimate.output_names.iter().enumerate() {
-            id += 1;
-            let kind = if frf.inputs() == 1 {
-                "ordinary"
-            } else {
-                "multiple"
-            };
-            let reference = match estimate.input_names.as_slice() {
-                [x] => dof(x),
-                _ => Dof {
-                    node: 0,
-                    direction: 0,
-                },
-            };
-            let function = Function {
-                function_type: 6,
-                id_lines: [
-                    format!("coherence_{y}"),
-                    format!(
-                        "Response: {y}  Reference: {}  ({kind} coherence)",
-                        estimate.input_names.join(" ")
-                    ),
-                    details.clone(),
-                    source.clone(),
-                    String::new(),
-                ],
-                response: dof(y),
-                reference,
-                abscissa_min: frf.frequencies[0],
-                abscissa_increment: df,
-                ordinates: Ordinates::Real(&frf.coherence[j]),
-                numerator: ("Coherence".into(), String::new()),
-                denominator: (String::new(), String::new()),
-            };
-            write_function(out, &function, id, options.binary)?;
-        }
-    }
-    Ok(())
 }

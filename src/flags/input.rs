@@ -3,6 +3,7 @@
 
 use anyhow::Result;
 use clap::{Args, ValueEnum};
+use miso_pipeline::request::{AnalysisRequest, Data, WelchRequest};
 use miso_records::{Format, OpenOptions, ReadOptions, RecordSource};
 use std::path::Path;
 
@@ -57,7 +58,8 @@ pub struct InputOptions {
     pub channels: Option<usize>,
 
     /// Channel names, comma-separated, for WAV and raw [default: ch1,ch2,...]; for other
-    /// formats they replace the file's names.
+    /// formats they replace the file's names. With channels chosen (--columns, --inputs,
+    /// --output), as many names as chosen name those, in order.
     #[arg(
         long,
         help_heading = "Input format",
@@ -65,6 +67,16 @@ pub struct InputOptions {
         value_name = "A,B,..."
     )]
     pub names: Option<Vec<String>>,
+
+    /// Rename chosen channels, OLD=NEW,... (after the choice: --columns, --inputs and
+    /// --output use the file's names).
+    #[arg(
+        long,
+        help_heading = "Input format",
+        value_delimiter = ',',
+        value_name = "OLD=NEW,..."
+    )]
+    pub rename: Vec<String>,
 
     /// CSV field delimiter: ',', ';', '|', ':' or tab (also '\t') [default: a comma, or ';'
     /// or tab if the header line has one of them and no comma].
@@ -138,6 +150,19 @@ impl InputOptions {
 }
 
 impl InputOptions {
+    /// `--rename` as `(old, new)` pairs.
+    pub fn renames(&self) -> Result<Vec<(String, String)>> {
+        self.rename
+            .iter()
+            .map(|pair| match pair.split_once('=') {
+                Some((old, new)) if !old.trim().is_empty() && !new.trim().is_empty() => {
+                    Ok((old.trim().to_string(), new.trim().to_string()))
+                }
+                _ => anyhow::bail!("--rename '{pair}': expected OLD=NEW"),
+            })
+            .collect()
+    }
+
     /// Every derived channel as `NAME=EXPR`: `--nonlinear` shorthands first, then `--derive`
     /// in the order given.
     pub fn definitions(&self) -> Result<Vec<String>> {
@@ -156,47 +181,23 @@ impl InputOptions {
     }
 }
 
-/// Open `path` (or stdin for `-`) as the flags say and read its header; with derived
-/// channels, wrap the record so that they are computed while it streams.
-///
-/// `fs` is `--fs`: a raw file needs it, so its absence is refused here, before any work.
-/// Derived channels that differentiate or integrate need the rate before the first row: it
-/// is `--fs`, the rate the file states, or, for a CSV file with a time column, the time
-/// column's rate, read (and checked) in a first pass over the file.
+/// Open `path` (or stdin for `-`) as the flags say, with the derived channels computed while
+/// it streams: the analysis request's own record, for the subcommands that read a recording
+/// themselves (`frf`, `rpm-map`, `orders`). `fs` is `--fs`.
 pub fn open(path: &Path, options: &InputOptions, fs: Option<f64>) -> Result<Box<dyn RecordSource>> {
-    let open_options = options.open_options(fs);
-    let record = miso_records::open(path, &open_options)?;
-    let definitions = options.definitions()?;
-    if definitions.is_empty() {
-        return Ok(record);
-    }
-    let rate = match fs.or_else(|| record.stated_rate().map(|(rate, _)| rate)) {
-        Some(rate) => Some(rate),
-        None if record.time_column().is_some() && !miso_records::Source::new(path).is_stdin() => {
-            drop(record);
-            let rate = miso_records::describe(path, &open_options)?
-                .channels
-                .first()
-                .and_then(|c| c.sample_rate_hz);
-            return wrap(miso_records::open(path, &open_options)?, &definitions, rate);
-        }
-        None => None,
+    let mut open = options.open_options(fs);
+    let names = open.names.take();
+    let request = AnalysisRequest {
+        open,
+        derive: options.definitions()?,
+        welch: WelchRequest {
+            fs,
+            ..WelchRequest::default()
+        },
+        names: names.clone(),
+        ..AnalysisRequest::new(Data::Path(path.to_path_buf()))
     };
-    wrap(record, &definitions, rate)
-}
-
-/// `record` with the derived channels `definitions` at rate `fs`.
-fn wrap(
-    record: Box<dyn RecordSource>,
-    definitions: &[String],
-    fs: Option<f64>,
-) -> Result<Box<dyn RecordSource>> {
-    let source = record.info().source;
-    let derived = miso_records::derive::Derived::new(record, definitions, fs).map_err(|err| {
-        anyhow::anyhow!(
-            "{source}: --derive {}",
-            crate::render::errors::derive_error(&err)
-        )
-    })?;
-    Ok(Box::new(derived))
+    request
+        .open_record(names.as_ref())
+        .map_err(crate::render::errors::request_error)
 }

@@ -98,6 +98,43 @@ pub fn message(error: &anyhow::Error) -> String {
     message
 }
 
+/// The request's error in the command line's words.
+pub fn request_error(error: miso_pipeline::request::RequestError) -> anyhow::Error {
+    use miso_pipeline::request::RequestError;
+    match error {
+        RequestError::Pipeline(error) => crate::pipeline_error(error),
+        RequestError::Derive { source_name, error } => anyhow::anyhow!(
+            "{source_name}: --derive {}",
+            crate::render::errors::derive_error(&error)
+        ),
+        RequestError::DerivedFromState { file } => anyhow::anyhow!(
+            "{file}: a state holds finished Welch sums: derived channels must be given to spectral accumulate"
+        ),
+        RequestError::StateSettings { file, differs } => {
+            let differs: Vec<String> = differs
+                .iter()
+                .map(|d| format!("--{} {} (the state's is {})", d.setting, d.given, d.state))
+                .collect();
+            anyhow::anyhow!(
+                "{file}: the state's Welch sums were made with other settings: {}; leave these options out",
+                differs.join(", ")
+            )
+        }
+        RequestError::Level(error) => anyhow::Error::new(error).context("--level"),
+        RequestError::NamesCount {
+            file,
+            given,
+            chosen,
+        } => anyhow::anyhow!(
+            "{file}: --names gives {given} names for {chosen} chosen channels: give one name per chosen channel, or per channel of the file"
+        ),
+        RequestError::NamedTwice { file, name } => anyhow::anyhow!(
+            "{file}: two chosen channels are named '{name}' (see --names, --rename)"
+        ),
+        other => other.into(),
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

@@ -2,40 +2,12 @@
 
 use crate::render::analysis::Analysis;
 use crate::render::output::float_text;
-use anyhow::{bail, Context, Result};
+use anyhow::{Context, Result};
+use miso_pipeline::summary::{BandSummary, Spread};
 use miso_records::RecordInfo;
 use miso_spectral::stats::Reliability;
 use std::borrow::Cow;
 use std::io::Write;
-
-/// The summary band `[lo, hi]` in Hz; default everything above DC.
-pub fn parse_band(text: Option<&str>, fs: f64) -> Result<(f64, f64)> {
-    let nyquist = fs / 2.0;
-    let Some(text) = text else {
-        return Ok((f64::MIN_POSITIVE, nyquist));
-    };
-    let (lo, hi) = text
-        .split_once(':')
-        .with_context(|| format!("--band '{text}': expected LO:HI in Hz, e.g. 10:500"))?;
-    let parse = |value: &str, default: f64| -> Result<f64> {
-        if value.trim().is_empty() {
-            return Ok(default);
-        }
-        let number: f64 = value
-            .trim()
-            .parse()
-            .with_context(|| format!("--band '{text}': '{value}' is not a number"))?;
-        if !number.is_finite() || number < 0.0 {
-            bail!("--band '{text}': {value} is not a frequency in Hz");
-        }
-        Ok(number)
-    };
-    let (lo, hi) = (parse(lo, 0.0)?, parse(hi, nyquist)?);
-    if lo > hi {
-        bail!("--band '{text}': LO is above HI");
-    }
-    Ok((lo, hi))
-}
 
 /// Columns of the per-bin CSV (see [`miso_spectral::table::columns`]).
 fn csv_columns<'a>(
@@ -234,39 +206,6 @@ pub fn write_csv(
     Ok(())
 }
 
-/// Min, mean and max over the finite values at `bins`, and how many were NaN.
-fn min_mean_max(values: &[f64], bins: &[usize]) -> (f64, f64, f64, usize) {
-    let (mut min, mut max, mut sum, mut count, mut nan) =
-        (f64::INFINITY, f64::NEG_INFINITY, 0.0, 0, 0);
-    for &k in bins {
-        let v = values[k];
-        if v.is_nan() {
-            nan += 1;
-            continue;
-        }
-        min = min.min(v);
-        max = max.max(v);
-        sum += v;
-        count += 1;
-    }
-    if count == 0 {
-        return (f64::NAN, f64::NAN, f64::NAN, nan);
-    }
-    (min, sum / count as f64, max, nan)
-}
-
-/// Bins whose frequency lies in `band`.
-fn band_bins(frequencies: &[f64], band: (f64, f64)) -> Vec<usize> {
-    (0..frequencies.len())
-        .filter(|&k| frequencies[k] >= band.0 && frequencies[k] <= band.1)
-        .collect()
-}
-
-/// How many of `bins` have `values` above `levels` (NaN is not above).
-fn count_above(values: &[f64], levels: &[f64], bins: &[usize]) -> usize {
-    bins.iter().filter(|&&k| values[k] > levels[k]).count()
-}
-
 /// The inputs' names in the order given (before `--order auto`), the order of the
 /// spectral matrix.
 fn given_names(analysis: &Analysis) -> Vec<&str> {
@@ -290,7 +229,8 @@ pub fn summary(
     let miso = &analysis.miso;
     let r = reliability;
     let settings = analysis.matrix.settings();
-    let bins = band_bins(&miso.frequencies, band);
+    let summary = BandSummary::new(miso, r, &analysis.input_names, band);
+    let bins = &summary.bins;
     let mut s = String::new();
     let rows = table.rows();
     let _ = writeln!(s, "spectral coherence: {}", table.source);
@@ -319,10 +259,7 @@ pub fn summary(
         settings.nfft,
         format!("{:?}", settings.detrend).to_lowercase()
     );
-    let (band_lo, band_hi) = match (bins.first(), bins.last()) {
-        (Some(&a), Some(&b)) => (miso.frequencies[a], miso.frequencies[b]),
-        _ => (f64::NAN, f64::NAN),
-    };
+    let (band_lo, band_hi) = (summary.first_hz, summary.last_hz);
     let _ = writeln!(
         s,
         "  averages: n_s = {} segments, n_d = {:.1} equivalent independent averages (Welch, window overlap)",
@@ -335,11 +272,6 @@ pub fn summary(
         settings.fs / settings.nfft as f64
     );
     let level_percent = 100.0 * r.level;
-    let interior = bins
-        .iter()
-        .copied()
-        .find(|&k| r.averages_per_bin[k] == r.equivalent_averages)
-        .unwrap_or(0);
     let _ = writeln!(
         s,
         "  a coherence below its significance level is indistinguishable from 0 at α = {:.3}; {level_percent:.0} % intervals in the CSV/JSON",
@@ -357,36 +289,33 @@ pub fn summary(
         "\n  {:width$}  {:>26}  {:>26}  {:>9}  partial significant in",
         "input", "ordinary min / mean / max", "partial min / mean / max", "sig.level"
     );
-    let format3 =
-        |(min, mean, max, _): (f64, f64, f64, usize)| format!("{min:>8.4} {mean:>8.4} {max:>8.4}");
-    for (i, name) in analysis.input_names.iter().enumerate() {
-        let ordinary = min_mean_max(&miso.ordinary[i], &bins);
-        let partial = min_mean_max(&miso.partial[i], &bins);
-        let significant = count_above(&miso.partial[i], &r.partial_significance[i], &bins);
+    let format3 = |s: Spread| format!("{:>8.4} {:>8.4} {:>8.4}", s.min, s.mean, s.max);
+    for input in &summary.inputs {
         let _ = writeln!(
             s,
-            "  {name:width$}  {:>26}  {:>26}  {:>9.4}  {significant} of {} bins",
-            format3(ordinary),
-            format3(partial),
-            r.partial_significance[i][interior],
+            "  {:width$}  {:>26}  {:>26}  {:>9.4}  {} of {} bins",
+            input.name,
+            format3(input.ordinary),
+            format3(input.partial),
+            input.significance_level,
+            input.significant_bins,
             bins.len()
         );
     }
-    let multiple = min_mean_max(&miso.multiple, &bins);
-    let significant = count_above(&miso.multiple, &r.multiple_significance, &bins);
     let _ = writeln!(
         s,
-        "  {:width$}  {:>26}  {:>26}  {:>9.4}  {significant} of {} bins",
+        "  {:width$}  {:>26}  {:>26}  {:>9.4}  {} of {} bins",
         "multiple",
-        format3(multiple),
+        format3(summary.multiple),
         "",
-        r.multiple_significance[interior],
+        summary.multiple_significance_level,
+        summary.multiple_significant_bins,
         bins.len()
     );
     let _ = writeln!(
         s,
         "  (sig.level of the i-th input's partial coherence uses n_d − (i − 1) averages; ordinary: {:.4})",
-        r.ordinary_significance[interior]
+        summary.ordinary_significance_level
     );
     if let Some(ranges) = &analysis.order_ranges {
         let names = given_names(analysis);
@@ -416,14 +345,14 @@ pub fn summary(
                 s,
                 "  {:width$}  {:>26}",
                 format!("principal {}", k + 1),
-                format3(min_mean_max(values, &bins))
+                format3(Spread::of(values, bins))
             );
         }
         let _ = writeln!(
             s,
             "  {:width$}  {:>26}  (= multiple coherence)",
             "sum",
-            format3(min_mean_max(&principal.virtual_multiple, &bins))
+            format3(Spread::of(&principal.virtual_multiple, bins))
         );
     }
     for line in warning_lines(analysis) {

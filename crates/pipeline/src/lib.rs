@@ -25,6 +25,11 @@
 //! (`--fs` / `fs=`, `--columns` / `columns=`) in their own terms.
 #![deny(missing_docs)]
 
+pub mod frf;
+pub mod request;
+pub mod summary;
+mod table;
+
 use miso_records::{Piece, ReadError, RecordInfo, RecordSource, UniformTime};
 use miso_spectral::{SpectralError, Welch, WelchAccumulator, WelchConfig};
 

@@ -1,0 +1,194 @@
+//! What `spectral frf` and `miso.frf` give of an [`FrfRecord`], written once: the table's
+//! columns (the CSV's, and the Python result's) and the Universal File datasets 58.
+
+use crate::FrfRecord;
+use miso_records::uff::write::{write_function, Dof, Function, Ordinates};
+use miso_records::{OpenOptions, ReadError};
+use std::io::{self, Write};
+use std::path::Path;
+
+/// The parts of each FRF's columns, `<Y>/<X>_<part>`, in order.
+pub const PARTS: [&str; 8] = [
+    "re",
+    "im",
+    "magnitude",
+    "phase_rad",
+    "magnitude_random_error",
+    "phase_sd_rad",
+    "magnitude_lower",
+    "magnitude_upper",
+];
+
+/// The column names of the table, after `frequency_hz`: for each output `Y` and input `X`
+/// the [`PARTS`] of `Y/X`, then `coherence_<Y>` for each output.
+pub fn column_names(input_names: &[String], output_names: &[String]) -> Vec<String> {
+    let mut names = Vec::new();
+    for y in output_names {
+        for x in input_names {
+            names.extend(PARTS.iter().map(|part| format!("{y}/{x}_{part}")));
+        }
+    }
+    names.extend(output_names.iter().map(|y| format!("coherence_{y}")));
+    names
+}
+
+/// One bin's row of the table, after `frequency_hz`, in [`column_names`]' order.
+pub fn row(estimate: &FrfRecord, k: usize, values: &mut Vec<f64>) {
+    let frf = &estimate.frf;
+    values.clear();
+    for j in 0..frf.outputs() {
+        for i in 0..frf.inputs() {
+            let h = frf.h[j][i][k];
+            values.extend([
+                h.re,
+                h.im,
+                h.norm(),
+                h.arg(),
+                frf.magnitude_random_error[j][i][k],
+                frf.phase_sd_rad[j][i][k],
+                frf.magnitude_lower[j][i][k],
+                frf.magnitude_upper[j][i][k],
+            ]);
+        }
+    }
+    values.extend(frf.coherence.iter().map(|c| c[k]));
+}
+
+/// The units the recording at `path` states for its channels, by name: the rig formats'
+/// (CSV, WAV and raw files state none, and give an empty list).
+pub fn recorded_units(
+    path: &Path,
+    options: &OpenOptions,
+) -> Result<Vec<(String, String)>, ReadError> {
+    if !options.format_of(path)?.is_rig() {
+        return Ok(Vec::new());
+    }
+    let info = miso_records::describe(path, options)?;
+    Ok(info
+        .channels
+        .into_iter()
+        .map(|c| (c.name, c.unit))
+        .collect())
+}
+
+/// How the UFF is written.
+pub struct UffOptions {
+    /// 58b instead of 58.
+    pub binary: bool,
+    /// A coherence dataset per output.
+    pub with_coherence: bool,
+    /// Node and direction by channel name.
+    pub nodes: Vec<(String, Dof)>,
+    /// Unit by channel name.
+    pub units: Vec<(String, String)>,
+}
+
+/// One dataset 58 per (output, input), function type 4, then (with coherence) one of type
+/// 6 per output.
+pub fn write_uff(
+    estimate: &FrfRecord,
+    options: &UffOptions,
+    out: &mut dyn Write,
+) -> io::Result<()> {
+    let frf = &estimate.frf;
+    let names: Vec<&String> = estimate
+        .input_names
+        .iter()
+        .chain(&estimate.output_names)
+        .collect();
+    let dof = |name: &str| {
+        options
+            .nodes
+            .iter()
+            .find(|(n, _)| n == name)
+            .map(|(_, dof)| *dof)
+            .unwrap_or_else(|| Dof {
+                node: names.iter().position(|n| *n == name).unwrap_or(0) as i64 + 1,
+                direction: 0,
+            })
+    };
+    let unit = |name: &str| {
+        options
+            .units
+            .iter()
+            .find(|(n, _)| n == name)
+            .map(|(_, u)| u.clone())
+            .unwrap_or_default()
+    };
+    let df = frf.frequencies.get(1).copied().unwrap_or(0.0) - frf.frequencies[0];
+    let estimator = frf.estimator.name().to_uppercase();
+    let details = format!(
+        "{estimator}  n_s {}  n_d {:.2}",
+        frf.segments, frf.equivalent_averages
+    );
+    let source = estimate.record.source.to_string();
+    let mut id = 0;
+    for (j, y) in estimate.output_names.iter().enumerate() {
+        for (i, x) in estimate.input_names.iter().enumerate() {
+            let values: Vec<[f64; 2]> = frf.h[j][i].iter().map(|h| [h.re, h.im]).collect();
+            let (yu, xu) = (unit(y), unit(x));
+            let ratio = match (yu.is_empty(), xu.is_empty()) {
+                (false, false) => format!("{yu}/{xu}"),
+                _ => String::new(),
+            };
+            id += 1;
+            let function = Function {
+                function_type: 4,
+                id_lines: [
+                    format!("{y}/{x}"),
+                    format!("Response: {y}  Reference: {x}"),
+                    details.clone(),
+                    source.clone(),
+                    ratio,
+                ],
+                response: dof(y),
+                reference: dof(x),
+                abscissa_min: frf.frequencies[0],
+                abscissa_increment: df,
+                ordinates: Ordinates::Complex(&values),
+                numerator: (y.clone(), yu),
+                denominator: (x.clone(), xu),
+            };
+            write_function(out, &function, id, options.binary)?;
+        }
+    }
+    if options.with_coherence {
+        for (j, y) in estimate.output_names.iter().enumerate() {
+            id += 1;
+            let kind = if frf.inputs() == 1 {
+                "ordinary"
+            } else {
+                "multiple"
+            };
+            let reference = match estimate.input_names.as_slice() {
+                [x] => dof(x),
+                _ => Dof {
+                    node: 0,
+                    direction: 0,
+                },
+            };
+            let function = Function {
+                function_type: 6,
+                id_lines: [
+                    format!("coherence_{y}"),
+                    format!(
+                        "Response: {y}  Reference: {}  ({kind} coherence)",
+                        estimate.input_names.join(" ")
+                    ),
+                    details.clone(),
+                    source.clone(),
+                    String::new(),
+                ],
+                response: dof(y),
+                reference,
+                abscissa_min: frf.frequencies[0],
+                abscissa_increment: df,
+                ordinates: Ordinates::Real(&frf.coherence[j]),
+                numerator: ("Coherence".into(), String::new()),
+                denominator: (String::new(), String::new()),
+            };
+            write_function(out, &function, id, options.binary)?;
+        }
+    }
+    Ok(())
+}
