@@ -4,16 +4,16 @@
 
 use crate::args::{definitions, ReadArgs, WelchArgs};
 use crate::error::{detached, fail, request_error, Res};
+use crate::memory::{column_slices, table_data};
 use crate::stream::file_request;
 use miso_pipeline::frf::{column_names, row, write_uff, UffOptions, PARTS};
-use miso_pipeline::request::{AnalysisRequest, Choice, Data, Table};
+use miso_pipeline::request::{AnalysisRequest, Choice, Data};
 use miso_pipeline::FrfRecord;
 use miso_records::uff::write::Dof;
 use miso_spectral::Estimator;
 use numpy::{PyArray1, PyReadonlyArray1};
 use pyo3::prelude::*;
 use pyo3::types::PyBytes;
-use std::sync::Arc;
 
 /// The FRFs of one pass, with the recording's units (rig formats) for the UFF.
 #[pyclass(module = "miso._miso", frozen)]
@@ -103,22 +103,12 @@ pub fn frf_table<'py>(
     stated_fs: Option<f64>,
 ) -> PyResult<FrfEstimate> {
     let estimator = estimator(&estimator_name)?;
-    let slices: Vec<&[f64]> = columns
-        .iter()
-        .map(|c| c.as_slice().map_err(|e| fail(e.to_string())))
-        .collect::<Res<_>>()?;
-    if names.len() != slices.len() {
-        return Err(fail("names must name every column").into());
-    }
+    let slices = column_slices(&columns, &names)?;
     let result = detached(py, || {
-        let mut table = Table::new(source, names, slices.iter().map(|c| c.to_vec()).collect());
-        if table.time.is_none() {
-            table.stated_rate = stated_fs;
-        }
         let request = AnalysisRequest {
             derive: definitions(&derive),
             welch: welch.request(fs)?,
-            ..AnalysisRequest::new(Data::Columns(Arc::new(table)))
+            ..AnalysisRequest::new(table_data(&slices, names, source, stated_fs))
         };
         let estimate = estimate(&request, &inputs, &outputs, estimator, level)?;
         Ok(FrfEstimate {

@@ -103,6 +103,36 @@ pub fn columns<'py>(
         .collect())
 }
 
+/// The arrays of in-memory columns as slices, one name each.
+pub fn column_slices<'a>(
+    columns: &'a [PyReadonlyArray1<'_, f64>],
+    names: &[String],
+) -> Res<Vec<&'a [f64]>> {
+    let slices: Vec<&[f64]> = columns
+        .iter()
+        .map(|c| c.as_slice().map_err(|e| fail(e.to_string())))
+        .collect::<Res<_>>()?;
+    if names.len() != slices.len() {
+        return Err(fail("names must name every column"));
+    }
+    Ok(slices)
+}
+
+/// In-memory columns as a request's data: `stated_fs` is the rate of a recording read
+/// earlier, used where the columns have no time column.
+pub fn table_data(
+    slices: &[&[f64]],
+    names: Vec<String>,
+    source: String,
+    stated_fs: Option<f64>,
+) -> Data {
+    let mut table = Table::new(source, names, slices.iter().map(|c| c.to_vec()).collect());
+    if table.time.is_none() {
+        table.stated_rate = stated_fs;
+    }
+    Data::Columns(Arc::new(table))
+}
+
 /// Analyse in-memory columns as the command line's `coherence` analyses a file: the table
 /// `columns` named `names` (a column named `time_s`, `time` or `t` is the time column, whose
 /// row `r` is reported as line `r`), the inputs and output chosen by `inputs` and `output`
@@ -125,21 +155,11 @@ pub fn analyse_table<'py>(
     derive: Vec<(String, String)>,
     stated_fs: Option<f64>,
 ) -> PyResult<(Vec<String>, Bound<'py, PyDict>)> {
-    let slices: Vec<&[f64]> = columns
-        .iter()
-        .map(|c| c.as_slice().map_err(|e| fail(e.to_string())))
-        .collect::<Res<_>>()?;
-    if names.len() != slices.len() {
-        return Err(fail("names must name every column").into());
-    }
+    let slices = column_slices(&columns, &names)?;
     let (chosen, analysed) = detached(py, || {
         analysis::check_level(level)?;
-        let mut table = Table::new(source, names, slices.iter().map(|c| c.to_vec()).collect());
-        if table.time.is_none() {
-            table.stated_rate = stated_fs;
-        }
         let request = AnalysisRequest {
-            data: Data::Columns(Arc::new(table)),
+            data: table_data(&slices, names, source, stated_fs),
             open: Default::default(),
             derive: definitions(&derive),
             choice: Choice::Coherence {
