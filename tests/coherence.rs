@@ -483,7 +483,7 @@ fn a_bad_plot_path_is_refused_before_any_file_is_written_and_outputs_are_readabl
 }
 
 #[test]
-fn a_pure_tone_input_is_noted_where_its_spectrum_is_at_round_off() {
+fn a_pure_tone_input_has_no_power_where_its_spectrum_is_at_round_off() {
     let dir = tempfile::tempdir().unwrap();
     let mut text = String::from("time_s,tone,noise,y\n");
     let mut lcg = miso_testkit::Lcg::new(7);
@@ -500,10 +500,90 @@ fn a_pure_tone_input_is_noted_where_its_spectrum_is_at_round_off() {
     assert!(out.status.success(), "{}", stderr(&out));
     let summary = String::from_utf8_lossy(&out.stdout);
     assert!(
-        summary.contains("note: tone's autospectrum is more than 200 dB below its peak"),
+        summary.contains("warning: no power in tone at "),
         "{summary}"
     );
-    assert!(!summary.contains("noise's autospectrum"), "{summary}");
+    assert!(!summary.contains("no power in noise"), "{summary}");
+    assert!(!summary.contains("inputs before it"), "{summary}");
+}
+
+/// A band-limited input (cosines at whole bins: under the periodic Hann window their power
+/// is in those bins and their neighbours only) and a channel of zeros: where they have no
+/// power their coherences are NaN, they count in no significance test, and the warning
+/// says so instead of calling them linear functions of the inputs before them.
+#[test]
+fn inputs_without_power_at_some_bins_are_named_and_left_out() {
+    let dir = tempfile::tempdir().unwrap();
+    let (nperseg, fs) = (256usize, 1000.0);
+    let mut lcg = miso_testkit::Lcg::new(21);
+    let phases: Vec<f64> = (0..31).map(|_| std::f64::consts::TAU * lcg.centred()).collect();
+    let mut text = String::from("time_s,zero,band,noise,y\n");
+    let rows = 64 * nperseg;
+    for n in 0..rows {
+        let band: f64 = (10..41)
+            .zip(&phases)
+            .map(|(k, phase)| {
+                (2.0 * std::f64::consts::PI * (k * n) as f64 / nperseg as f64 + phase).cos()
+            })
+            .sum();
+        let noise = lcg.centred();
+        let y = 0.5 * band + noise + 0.1 * lcg.centred();
+        text.push_str(&format!("{},0,{band},{noise},{y}\n", n as f64 / fs));
+    }
+    std::fs::write(dir.path().join("in.csv"), text).unwrap();
+    let out = spectral(
+        &["coherence", "in.csv", "--nperseg", "256", "-o", "out.csv"],
+        dir.path(),
+    );
+    assert!(out.status.success(), "{}", stderr(&out));
+    let summary = String::from_utf8_lossy(&out.stdout);
+    // 129 bins; the band's power is in bins 9 ..= 41.
+    assert!(
+        summary.contains("warning: no power in zero at 129 of 129 bins"),
+        "{summary}"
+    );
+    assert!(
+        summary.contains("warning: no power in band at 96 of 129 bins"),
+        "{summary}"
+    );
+    assert!(!summary.contains("linear function"), "{summary}");
+    assert!(!summary.contains("no power in noise"), "{summary}");
+    // The summary's band leaves out the DC bin.
+    let line = |name: &str| {
+        summary
+            .lines()
+            .find(|l| l.trim_start().starts_with(&format!("{name} ")) && !l.contains(" Hz"))
+            .unwrap_or_else(|| panic!("no row for {name}: {summary}"))
+            .to_string()
+    };
+    assert!(line("zero").ends_with(" 0 of 128 bins"), "{summary}");
+    let band = line("band");
+    let significant: usize = band
+        .rsplit(" of ")
+        .nth(1)
+        .and_then(|s| s.split_whitespace().last())
+        .and_then(|s| s.parse().ok())
+        .unwrap_or_else(|| panic!("{band}"));
+    assert!(significant <= 33, "{band}");
+    // The CSV: the band's coherences NaN outside its bins, numbers inside.
+    let csv = std::fs::read_to_string(dir.path().join("out.csv")).unwrap();
+    let mut lines = csv.lines();
+    let header: Vec<&str> = lines.next().unwrap().split(',').collect();
+    let column = |name: &str| {
+        header
+            .iter()
+            .position(|h| *h == name)
+            .unwrap_or_else(|| panic!("no {name} in {header:?}"))
+    };
+    let (partial, ordinary) = (column("partial_band"), column("ordinary_band"));
+    for (k, row) in lines.enumerate() {
+        let fields: Vec<&str> = row.split(',').collect();
+        let inside = (9..=41).contains(&k);
+        for c in [partial, ordinary] {
+            let value: f64 = fields[c].parse().unwrap_or(f64::NAN);
+            assert_eq!(value.is_nan(), !inside, "bin {k}: {row}");
+        }
+    }
 }
 
 /// An existing output is replaced by a run that succeeds and left exactly as it was by one

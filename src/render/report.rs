@@ -432,9 +432,6 @@ pub fn summary(
     s
 }
 
-/// Relative level (to the channel's peak) below which an autospectrum is at FFT round-off.
-const ROUND_OFF_FLOOR: f64 = 1e-20;
-
 /// Everything flagged by the analysis, one sentence each.
 pub fn warning_lines(analysis: &Analysis) -> Vec<String> {
     let miso = &analysis.miso;
@@ -452,30 +449,13 @@ pub fn warning_lines(analysis: &Analysis) -> Vec<String> {
                 w.degenerate_input_bins[i]
             ));
         }
-        if w.undefined_ordinary_bins[i] > 0 {
+        if w.no_power_bins[i] > 0 {
             lines.push(format!(
-                "warning: {name} has a zero autospectrum at {} of {bins} bins: its ordinary coherence is NaN there",
-                w.undefined_ordinary_bins[i]
+                "warning: no power in {name} at {} of {bins} bins (200 dB or more below its peak): its coherences are NaN there and it is left out of the conditioning there",
+                w.no_power_bins[i]
             ));
         }
     }
-    // A bin more than 200 dB below the channel's peak (a pure tone's far leakage, a filtered
-    // channel's stop band) carries FFT round-off of ~1e-16 of the peak amplitude, i.e. a
-    // relative error above ~1e-6 in its own spectrum and in every coherence that uses it.
-    let output_psd = &miso.output_psd;
-    let mut low = |name: &str, psd: &[f64]| {
-        let peak = psd.iter().copied().fold(0.0, f64::max);
-        let count = psd.iter().filter(|&&v| v < ROUND_OFF_FLOOR * peak).count();
-        if count > 0 {
-            lines.push(format!(
-                "note: {name}'s autospectrum is more than 200 dB below its peak at {count} of {bins} bins: values there, and coherences using them, carry FFT round-off (relative error up to ~1e-6)"
-            ));
-        }
-    };
-    for (name, &channel) in analysis.input_names.iter().zip(&analysis.input_channels) {
-        low(name, &analysis.matrix.auto(channel));
-    }
-    low(&analysis.output_name, output_psd);
     if w.noise_free_output_bins > 0 {
         lines.push(format!(
             "warning: at {} of {bins} bins the output is (to round-off) a linear function of the inputs: noise set to 0, multiple coherence 1",
@@ -484,8 +464,8 @@ pub fn warning_lines(analysis: &Analysis) -> Vec<String> {
     }
     if w.zero_output_bins > 0 {
         lines.push(format!(
-            "warning: the output autospectrum is zero at {} of {bins} bins: its coherences are NaN there",
-            w.zero_output_bins
+            "warning: no power in {} at {} of {bins} bins (200 dB or more below its peak): its coherences are NaN there",
+            analysis.output_name, w.zero_output_bins
         ));
     }
     if w.singular_bins > 0 {
@@ -576,6 +556,7 @@ pub fn write_json(
         "warnings": {
             "messages": warning_lines(analysis),
             "degenerate_input_bins": w.degenerate_input_bins,
+            "no_power_bins": w.no_power_bins,
             "undefined_ordinary_bins": w.undefined_ordinary_bins,
             "noise_free_output_bins": w.noise_free_output_bins,
             "zero_output_bins": w.zero_output_bins,

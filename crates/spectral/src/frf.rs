@@ -68,7 +68,7 @@
 //! assert!(frf.magnitude_lower[0][0][20] < h[20].norm() && h[20].norm() < frf.magnitude_upper[0][0][20]);
 //! ```
 
-pub use crate::soa::DEGENERATE_RELATIVE;
+pub use crate::miso::DEGENERATE_RELATIVE;
 use crate::stats::{equivalent_averages, frf_magnitude_random_error, inverse_normal_cdf};
 use crate::{SpectralError, SpectralMatrix};
 use num_complex::Complex64;

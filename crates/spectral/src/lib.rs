@@ -74,7 +74,6 @@ mod miso;
 pub mod order;
 mod principal;
 mod products;
-mod soa;
 pub mod state_file;
 pub mod stats;
 pub mod table;
@@ -84,7 +83,7 @@ pub mod window;
 pub use cpu::simd_level;
 pub use error::SpectralError;
 pub use frf::{Estimator, Frf, FrfWarnings};
-pub use miso::{Miso, MisoWarnings, DEGENERATE_RELATIVE};
+pub use miso::{Miso, MisoWarnings, DEGENERATE_RELATIVE, NO_POWER_RELATIVE};
 pub use ndarray;
 pub use num_complex::Complex64;
 pub use principal::{

@@ -10,7 +10,8 @@
 //! ```
 //!
 //! (`·r!` means "conditioned on inputs 1 … r"), which is Gaussian elimination, an `LDLᴴ`
-//! factorisation, of the bin's matrix. From it:
+//! factorisation `G = L·D·Lᴴ` of the bin's matrix (`D = diag(G_rr·(r−1)!)`, `L` unit lower
+//! triangular). From it:
 //!
 //! ```text
 //! ordinary coherence     γ²_iy          = |G_iy|² / (G_ii·G_yy)
@@ -23,22 +24,83 @@
 //!
 //! so that `Σ_i G_y:i + G_nn = G_yy`. The order-independent partial coherence of input `i`
 //! (conditioned on all other inputs) comes from the inverse `g = G⁻¹` of the bin's matrix:
-//! `|g_iy|² / (g_ii·g_yy)`; for the last input it equals the ordered partial coherence.
+//! `|g_iy|² / (g_ii·g_yy)`; for the last input it equals the ordered partial coherence. It is
+//! read off the same factorisation: with `M = L⁻¹` (unit lower triangular),
+//! `G⁻¹ = Mᴴ·D⁻¹·M`, so (the output `y` being last)
 //!
-//! An input whose conditioned autospectrum is at most [`DEGENERATE_RELATIVE`] of its own
-//! autospectrum at a bin is (numerically) a linear function of the earlier inputs there: its
-//! partial coherence and FRF are NaN at that bin, it takes no part in later conditioning
-//! (`L = 0`, coherent output 0), and the bin is counted in [`MisoWarnings`].
+//! ```text
+//! g_ii = Σ_{k ≥ i} |M_ki|² / d_k,   g_iy = conj(M_yi) / d_y,   g_yy = 1 / d_y
+//! |g_iy|² / (g_ii·g_yy) = |M_yi|² / (d_y·g_ii)
+//! ```
+//!
+//! The elimination is blocked: [`BLOCK`] columns at a time are eliminated among themselves,
+//! then the rest of the matrix gets their rank-[`BLOCK`] update `A₂₂ −= V·D⁻¹·Vᴴ` (lower
+//! triangle) by faer's triangular matrix product, and `M` is faer's inverse of a unit lower
+//! triangular matrix. Each bin is one sequential computation (no threads inside a bin), so
+//! the results are the same bits on one machine whatever the number of threads; across
+//! instruction sets and faer versions they agree to round-off. The plain one-bin-at-a-time
+//! elimination and a Gauss–Jordan inverse are kept in the tests as the independent reference.
+//!
+//! Two rules keep round-off from being reported as a result:
+//!
+//! * **No power.** An input (or the output) whose autospectrum at a bin is at most
+//!   [`NO_POWER_RELATIVE`] of its own largest autospectrum over the bins carries nothing but
+//!   the transform's round-off there (a tone's far leakage, a band-limited channel's stop
+//!   band, a constant line): its coherences are NaN at that bin, it takes no part in the
+//!   conditioning there, and the bin is counted in [`MisoWarnings::no_power_bins`] (for the
+//!   output, [`MisoWarnings::zero_output_bins`]).
+//! * **Linear dependence.** An input whose conditioned autospectrum is at most
+//!   [`DEGENERATE_RELATIVE`] of its own autospectrum at the bin, or at most
+//!   [`NO_POWER_RELATIVE`] of its peak, is (numerically) a linear function of the earlier
+//!   inputs there: its partial coherence and FRF are NaN at that bin, it takes no part in
+//!   later conditioning (`L = 0`, coherent output 0), and the bin is counted in
+//!   [`MisoWarnings::degenerate_input_bins`].
 
-use crate::products::Isa;
-pub use crate::soa::DEGENERATE_RELATIVE;
-use crate::soa::{Stripe, LANES};
+use faer::linalg::matmul::triangular::{matmul_with_conj, BlockStructure};
+use faer::linalg::triangular_inverse::invert_unit_lower_triangular;
+use faer::{Accum, Conj, MatMut, MatRef, Par};
+
 use crate::{SpectralError, SpectralMatrix};
 use num_complex::Complex64;
 use rayon::prelude::*;
 
+/// Relative size of a conditioned autospectrum, against the input's own autospectrum at the
+/// bin, at or below which it is taken as round-off: cancellation has left less than
+/// `10⁻¹⁰` of the value, whose relative error is then above `ε/10⁻¹⁰ ≈ 2·10⁻⁶`.
+pub const DEGENERATE_RELATIVE: f64 = 1e-10;
+
+/// Relative size of an autospectrum, against the channel's largest autospectrum over the
+/// bins, at or below which the channel is taken to have no power at the bin (200 dB below
+/// its peak).
+///
+/// A transform's round-off is about `ε ≈ 10⁻¹⁶` of the largest amplitude in every bin, so
+/// a bin whose power is `10⁻²⁰` of the peak (amplitude `10⁻¹⁰`) is known to about `10⁻⁶`
+/// only, the same relative accuracy [`DEGENERATE_RELATIVE`] asks of a conditioned spectrum;
+/// below that, coherences computed there are coherences of rounding noise.
+///
+/// ```
+/// use miso_spectral::{Miso, WelchConfig, NO_POWER_RELATIVE};
+/// assert_eq!(NO_POWER_RELATIVE, 1e-20);
+/// // A noise input, a channel that is zero throughout, and an output made of the first.
+/// let mut lcg = miso_testkit::Lcg::new(3);
+/// let x: Vec<f64> = (0..4096).map(|_| lcg.centred()).collect();
+/// let zero = vec![0.0; 4096];
+/// let y: Vec<f64> = x.iter().map(|v| 2.0 * v + 0.1 * lcg.centred()).collect();
+/// let g = WelchConfig::new(1.0, 256).build().unwrap().spectral_matrix(&[&x, &zero, &y]).unwrap();
+/// let miso = Miso::analyse(&g, &[0, 1], 2).unwrap();
+/// // No power in the second input at any bin: NaN there, not "a linear function".
+/// assert_eq!(miso.warnings.no_power_bins, vec![0, g.bins()]);
+/// assert_eq!(miso.warnings.degenerate_input_bins, vec![0, 0]);
+/// assert!(miso.partial[1].iter().all(|v| v.is_nan()));
+/// assert!(miso.multiple[10] > 0.99);
+/// ```
+pub const NO_POWER_RELATIVE: f64 = 1e-20;
+
 /// Bins conditioned per parallel task.
 const BINS_PER_TASK: usize = 128;
+
+/// Columns eliminated among themselves before the rest of the matrix gets their update.
+const BLOCK: usize = 16;
 
 /// Counts of bins where a quantity is undefined or was set by a rule rather than computed.
 #[derive(Debug, Clone, PartialEq, Eq, Default)]
@@ -46,18 +108,25 @@ pub struct MisoWarnings {
     /// Per input: bins where it is a linear function of the earlier inputs (partial
     /// coherence and FRF NaN there; left out of later conditioning).
     pub degenerate_input_bins: Vec<usize>,
+    /// Per input: bins where it has no power, its autospectrum at most
+    /// [`NO_POWER_RELATIVE`] of its own peak (all its coherences and its FRF NaN there; left
+    /// out of the conditioning there).
+    pub no_power_bins: Vec<usize>,
     /// Bins where the output is, to round-off, a linear function of the inputs: the noise
     /// spectrum is set to 0, the multiple coherence to 1, and the partial coherences of the
     /// inputs after the point where nothing of the output is left are NaN.
     pub noise_free_output_bins: usize,
-    /// Bins where the output autospectrum is zero: its coherences are NaN.
+    /// Bins where the output has no power, its autospectrum at most [`NO_POWER_RELATIVE`]
+    /// of its own peak (zero, or round-off): its coherences are NaN there.
     pub zero_output_bins: usize,
-    /// Per input: bins where the ordinary coherence is undefined (zero autospectrum).
+    /// Per input: bins where the ordinary coherence is undefined (no power in the input or
+    /// in the output there).
     pub undefined_ordinary_bins: Vec<usize>,
     /// Coherence values that exceeded 1 by round-off and were set to 1.
     pub rounded_to_one: usize,
     /// Bins where the order-independent partial coherences are NaN because the input matrix
-    /// is singular there (a degenerate input or a noise-free output).
+    /// is singular there (an input without power or degenerate, an output without power or
+    /// noise-free).
     pub singular_bins: usize,
 }
 
@@ -65,6 +134,7 @@ impl MisoWarnings {
     /// True when nothing was flagged.
     pub fn is_empty(&self) -> bool {
         self.degenerate_input_bins.iter().all(|&n| n == 0)
+            && self.no_power_bins.iter().all(|&n| n == 0)
             && self.undefined_ordinary_bins.iter().all(|&n| n == 0)
             && self.noise_free_output_bins == 0
             && self.zero_output_bins == 0
@@ -150,73 +220,68 @@ impl Miso {
         output: usize,
     ) -> Result<Miso, SpectralError> {
         check_selection(matrix, inputs, output)?;
-        Ok(Miso::analyse_with(matrix, inputs, output, Isa::detect()))
+        Ok(Miso::analyse_checked(matrix, inputs, output))
     }
 
-    /// [`Miso::analyse`] of checked arguments with the instruction set `isa`.
+    /// [`Miso::analyse`] of checked arguments, by the blocked faer factorisation.
     ///
     /// Bins are independent: fixed ranges of them are conditioned in parallel, each straight
-    /// into its part of the full-length vectors, in stripes of [`LANES`] bins (the last one
-    /// filled up with copies of the range's last bin, whose results are dropped). Each bin's
-    /// arithmetic is the same whatever the thread count and the instruction set, and the
-    /// counts of the warnings are sums.
-    pub(crate) fn analyse_with(
-        matrix: &SpectralMatrix,
-        inputs: &[usize],
-        output: usize,
-        isa: Isa,
-    ) -> Miso {
-        let q = inputs.len();
+    /// into its part of the full-length vectors. Each bin's arithmetic is the same whatever
+    /// the thread count, and the counts of the warnings are sums.
+    fn analyse_checked(matrix: &SpectralMatrix, inputs: &[usize], output: usize) -> Miso {
+        let n = inputs.len() + 1;
         let order: Vec<usize> = inputs.iter().copied().chain([output]).collect();
+        let floors = no_power_floors(matrix, &order);
         let mut result = Miso::empty(matrix, inputs, output);
         let warnings = result
             .tasks()
             .into_par_iter()
             .map(|mut task| {
-                let mut stripe = Stripe::new(q + 1);
-                let bins = task.output_psd.len();
-                for start in (0..bins).step_by(LANES) {
-                    let used = LANES.min(bins - start);
-                    for lane in 0..LANES {
-                        let bin = task.first_bin + start + lane.min(used - 1);
-                        stripe.load(lane, matrix.matrix(bin), matrix.channels(), &order);
-                    }
-                    task.condition_stripe(start, used, &mut stripe, isa);
+                let mut bin = BinResult::new(n);
+                let mut factor = Factor::new(n);
+                for local in 0..task.output_psd.len() {
+                    let m = matrix.matrix(task.first_bin + local);
+                    bin.load(m, matrix.channels(), &order);
+                    factor.load(m, matrix.channels(), &order);
+                    factor.condition(&mut bin, &floors);
+                    task.fill(local, &bin, &floors);
                 }
                 task.warnings
             })
-            .reduce(|| MisoWarnings::none(q), MisoWarnings::add);
+            .reduce(|| MisoWarnings::none(n - 1), MisoWarnings::add);
         result.warnings = warnings;
         result
     }
 
-    /// [`Miso::analyse_with`] one bin at a time in scalar complex arithmetic: the reference
-    /// the stripes are checked against.
+    /// [`Miso::analyse`] one bin at a time by the plain elimination and a Gauss–Jordan
+    /// inverse, in scalar complex arithmetic: the reference the factorisation is checked
+    /// against.
     #[cfg(test)]
     pub(crate) fn analyse_per_bin(
         matrix: &SpectralMatrix,
         inputs: &[usize],
         output: usize,
     ) -> Miso {
-        let q = inputs.len();
+        let n = inputs.len() + 1;
         let order: Vec<usize> = inputs.iter().copied().chain([output]).collect();
+        let floors = no_power_floors(matrix, &order);
         let mut result = Miso::empty(matrix, inputs, output);
         let warnings = result
             .tasks()
             .into_iter()
             .map(|mut task| {
-                let mut scratch = BinScratch::new(q + 1);
+                let mut bin = BinResult::new(n);
+                let mut scratch = BinScratch::new(n);
                 for local in 0..task.output_psd.len() {
-                    scratch.load(
-                        matrix.matrix(task.first_bin + local),
-                        matrix.channels(),
-                        &order,
-                    );
-                    task.condition_bin(local, &mut scratch);
+                    let m = matrix.matrix(task.first_bin + local);
+                    bin.load(m, matrix.channels(), &order);
+                    scratch.load(m, matrix.channels(), &order);
+                    scratch.condition(&mut bin, &floors);
+                    task.fill(local, &bin, &floors);
                 }
                 task.warnings
             })
-            .fold(MisoWarnings::none(q), MisoWarnings::add);
+            .fold(MisoWarnings::none(n - 1), MisoWarnings::add);
         result.warnings = warnings;
         result
     }
@@ -313,171 +378,309 @@ struct Task<'a> {
 }
 
 impl Task<'_> {
-    /// Condition the `used` bins from `start` within the task, loaded into the first `used`
-    /// lanes of `s`.
-    fn condition_stripe(&mut self, start: usize, used: usize, s: &mut Stripe, isa: Isa) {
+    /// Write the results of the bin at `k` within the task, conditioned into `bin`, and count
+    /// what the rules set.
+    fn fill(&mut self, k: usize, bin: &BinResult, floors: &[f64]) {
         let q = self.ordinary.len();
-        s.eliminate(isa);
-        let mut singular = [false; LANES];
-        for (lane, singular) in singular.iter_mut().enumerate().take(used) {
-            let k = start + lane;
-            let output_psd = s.original(q, q, lane).re;
-            self.output_psd[k] = output_psd;
-            for i in 0..q {
-                let input_psd = s.original(i, i, lane).re;
-                let denominator = input_psd * output_psd;
-                self.ordinary[i][k] = if denominator > 0.0 {
-                    let value = s.original(i, q, lane).norm_sqr() / denominator;
-                    self.warnings.round_coherence(value)
-                } else {
-                    self.warnings.undefined_ordinary_bins[i] += 1;
-                    f64::NAN
-                };
-            }
-            if output_psd <= 0.0 {
-                self.warnings.zero_output_bins += 1;
-            }
-            for r in 0..q {
-                let pivot = s.pivot[r][lane];
-                let remaining_output = s.remaining_output[r][lane];
-                self.conditioned_input_psd[r][k] = pivot;
-                self.conditioned_output_psd[r][k] = remaining_output;
-                if s.degenerate[r][lane] {
-                    self.warnings.degenerate_input_bins[r] += 1;
-                    self.partial[r][k] = f64::NAN;
-                    self.conditioned_frf[r][k] = Complex64::new(f64::NAN, f64::NAN);
-                    self.coherent_output_psd[r][k] = 0.0;
-                    *singular = true;
-                    continue;
-                }
-                let cross = s.cross[r][lane];
-                self.conditioned_frf[r][k] = cross / pivot;
-                self.coherent_output_psd[r][k] = cross.norm_sqr() / pivot;
-                if remaining_output <= DEGENERATE_RELATIVE * output_psd {
-                    self.partial[r][k] = f64::NAN;
-                } else {
-                    let value = cross.norm_sqr() / (pivot * remaining_output);
-                    self.partial[r][k] = self.warnings.round_coherence(value);
-                }
-            }
-            let noise = s.noise[lane];
-            if output_psd <= 0.0 {
-                self.noise_psd[k] = 0.0;
-                self.multiple[k] = f64::NAN;
-                *singular = true;
-            } else if noise <= DEGENERATE_RELATIVE * output_psd {
-                self.warnings.noise_free_output_bins += 1;
-                self.noise_psd[k] = 0.0;
-                self.multiple[k] = 1.0;
-                *singular = true;
-            } else {
-                self.noise_psd[k] = noise;
-                self.multiple[k] = 1.0 - noise / output_psd;
-            }
-        }
-        let inverted = if singular[..used].iter().all(|&s| s) {
-            [false; LANES]
-        } else {
-            s.invert(isa)
-        };
-        for lane in 0..used {
-            let k = start + lane;
-            if singular[lane] || !inverted[lane] {
-                self.warnings.singular_bins += 1;
-                for i in 0..q {
-                    self.partial_all_others[i][k] = f64::NAN;
-                }
-            } else {
-                let g_yy = s.inverse(q, q, lane).re;
-                for i in 0..q {
-                    let value =
-                        s.inverse(i, q, lane).norm_sqr() / (s.inverse(i, i, lane).re * g_yy);
-                    self.partial_all_others[i][k] = self.warnings.round_coherence(value);
-                }
-            }
-        }
-    }
-
-    /// Condition the bin at `k` within the task, loaded into `s`, one bin at a time.
-    #[cfg(test)]
-    fn condition_bin(&mut self, k: usize, s: &mut BinScratch) {
-        let q = self.ordinary.len();
-        let n = q + 1;
-        let output_psd = s.original[q * n + q].re;
+        let output_psd = bin.diagonal[q];
         self.output_psd[k] = output_psd;
+        let quiet_output = output_psd <= floors[q];
+        if quiet_output {
+            self.warnings.zero_output_bins += 1;
+        }
         for i in 0..q {
-            let input_psd = s.original[i * n + i].re;
-            let denominator = input_psd * output_psd;
-            self.ordinary[i][k] = if denominator > 0.0 {
-                let value = s.original[i * n + q].norm_sqr() / denominator;
+            let no_power = bin.role[i] == Role::NoPower;
+            if no_power {
+                self.warnings.no_power_bins[i] += 1;
+            }
+            let denominator = bin.diagonal[i] * output_psd;
+            self.ordinary[i][k] = if !no_power && !quiet_output && denominator > 0.0 {
+                let value = bin.output_cross[i].norm_sqr() / denominator;
                 self.warnings.round_coherence(value)
             } else {
                 self.warnings.undefined_ordinary_bins[i] += 1;
                 f64::NAN
             };
         }
-        if output_psd <= 0.0 {
-            self.warnings.zero_output_bins += 1;
-        }
-        let mut singular = false;
-        let a = &mut s.work;
         for r in 0..q {
-            let pivot = a[r * n + r].re;
-            let remaining_output = a[q * n + q].re;
+            let pivot = bin.pivot[r];
+            let remaining_output = bin.remaining_output[r];
             self.conditioned_input_psd[r][k] = pivot;
             self.conditioned_output_psd[r][k] = remaining_output;
-            if pivot <= DEGENERATE_RELATIVE * s.original[r * n + r].re {
-                self.warnings.degenerate_input_bins[r] += 1;
+            if bin.role[r] != Role::Used {
+                if bin.role[r] == Role::Dependent {
+                    self.warnings.degenerate_input_bins[r] += 1;
+                }
                 self.partial[r][k] = f64::NAN;
                 self.conditioned_frf[r][k] = Complex64::new(f64::NAN, f64::NAN);
                 self.coherent_output_psd[r][k] = 0.0;
-                singular = true;
                 continue;
             }
-            let cross = a[r * n + q];
+            let cross = bin.cross[r];
             self.conditioned_frf[r][k] = cross / pivot;
             self.coherent_output_psd[r][k] = cross.norm_sqr() / pivot;
-            if remaining_output <= DEGENERATE_RELATIVE * output_psd {
+            if quiet_output || output_at_round_off(remaining_output, output_psd, floors[q]) {
                 self.partial[r][k] = f64::NAN;
             } else {
                 let value = cross.norm_sqr() / (pivot * remaining_output);
                 self.partial[r][k] = self.warnings.round_coherence(value);
             }
-            let inverse_pivot = 1.0 / pivot;
-            for j in r + 1..n {
-                let l_rj = a[r * n + j] * inverse_pivot;
-                for i in r + 1..n {
-                    let g_ir = a[i * n + r];
-                    a[i * n + j] -= l_rj * g_ir;
-                }
-            }
         }
-        let noise = a[q * n + q].re;
-        if output_psd <= 0.0 {
+        let noise = bin.noise;
+        if quiet_output {
             self.noise_psd[k] = 0.0;
             self.multiple[k] = f64::NAN;
-            singular = true;
-        } else if noise <= DEGENERATE_RELATIVE * output_psd {
+        } else if output_at_round_off(noise, output_psd, floors[q]) {
             self.warnings.noise_free_output_bins += 1;
             self.noise_psd[k] = 0.0;
             self.multiple[k] = 1.0;
-            singular = true;
         } else {
             self.noise_psd[k] = noise;
             self.multiple[k] = 1.0 - noise / output_psd;
         }
-        if singular || !s.invert() {
+        if bin.inverted {
+            for i in 0..q {
+                self.partial_all_others[i][k] = self.warnings.round_coherence(bin.all_others[i]);
+            }
+        } else {
             self.warnings.singular_bins += 1;
             for i in 0..q {
                 self.partial_all_others[i][k] = f64::NAN;
             }
+        }
+    }
+}
+
+/// `NO_POWER_RELATIVE` times each channel of `order`'s largest autospectrum over the bins.
+fn no_power_floors(matrix: &SpectralMatrix, order: &[usize]) -> Vec<f64> {
+    let p = matrix.channels();
+    order
+        .iter()
+        .map(|&c| {
+            let peak = (0..matrix.bins())
+                .map(|k| matrix.matrix(k)[c * p + c].re)
+                .fold(0.0, f64::max);
+            NO_POWER_RELATIVE * peak
+        })
+        .collect()
+}
+
+/// What an input is at a bin, decided when it is reached in the elimination.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+enum Role {
+    /// Conditioned on and used as a pivot.
+    Used,
+    /// No power: its autospectrum `diagonal` at most its `floor`.
+    NoPower,
+    /// A linear function of the earlier inputs: its conditioned autospectrum `pivot` at most
+    /// [`DEGENERATE_RELATIVE`] of `diagonal` or at most `floor`.
+    Dependent,
+}
+
+impl Role {
+    fn of(pivot: f64, diagonal: f64, floor: f64) -> Role {
+        if diagonal <= floor {
+            Role::NoPower
+        } else if pivot <= DEGENERATE_RELATIVE * diagonal || pivot <= floor {
+            Role::Dependent
         } else {
-            let g = &s.inverse;
-            let g_yy = g[q * n + q].re;
-            for i in 0..q {
-                let value = g[i * n + q].norm_sqr() / (g[i * n + i].re * g_yy);
-                self.partial_all_others[i][k] = self.warnings.round_coherence(value);
+            Role::Used
+        }
+    }
+}
+
+/// Whether a conditioned output spectrum `value` is round-off: at most
+/// [`DEGENERATE_RELATIVE`] of the output's autospectrum at the bin or at most its `floor`.
+fn output_at_round_off(value: f64, output_psd: f64, floor: f64) -> bool {
+    value <= DEGENERATE_RELATIVE * output_psd || value <= floor
+}
+
+/// What the conditioning of one bin gives, whichever route computed it.
+struct BinResult {
+    /// Autospectra `G_ii` of the inputs, then the output's.
+    diagonal: Vec<f64>,
+    /// Cross-spectra `G_iy` of the inputs with the output.
+    output_cross: Vec<Complex64>,
+    /// Conditioned input autospectra `G_rr·(r−1)!`.
+    pivot: Vec<f64>,
+    /// Conditioned cross-spectra `G_ry·(r−1)!`.
+    cross: Vec<Complex64>,
+    /// Conditioned output autospectra `G_yy·(r−1)!`.
+    remaining_output: Vec<f64>,
+    /// Per input, how it took part.
+    role: Vec<Role>,
+    /// `G_yy·q!`.
+    noise: f64,
+    /// Whether the matrix is regular, all inputs and the output used as pivots.
+    inverted: bool,
+    /// When `inverted`: `|g_iy|² / (g_ii·g_yy)` per input.
+    all_others: Vec<f64>,
+}
+
+impl BinResult {
+    fn new(n: usize) -> Self {
+        let zero = Complex64::new(0.0, 0.0);
+        BinResult {
+            diagonal: vec![0.0; n],
+            output_cross: vec![zero; n - 1],
+            pivot: vec![0.0; n - 1],
+            cross: vec![zero; n - 1],
+            remaining_output: vec![0.0; n - 1],
+            role: vec![Role::Used; n - 1],
+            noise: 0.0,
+            inverted: false,
+            all_others: vec![0.0; n - 1],
+        }
+    }
+
+    /// The unconditioned values of the sub-matrix of `order` of a `p × p` bin matrix.
+    fn load(&mut self, matrix: &[Complex64], p: usize, order: &[usize]) {
+        let y = order[order.len() - 1];
+        for (a, &i) in order.iter().enumerate() {
+            self.diagonal[a] = matrix[i * p + i].re;
+        }
+        for (cross, &i) in self.output_cross.iter_mut().zip(order) {
+            *cross = matrix[i * p + y];
+        }
+    }
+
+    /// Whether the output ends as a pivot of a regular matrix: it has power and is not a
+    /// linear function of the inputs.
+    fn output_regular(&self, floors: &[f64]) -> bool {
+        let q = self.pivot.len();
+        let output_psd = self.diagonal[q];
+        output_psd > floors[q] && !output_at_round_off(self.noise, output_psd, floors[q])
+    }
+}
+
+/// The buffers of the blocked `LDLᴴ` factorisation of one bin, column-major `n × n`.
+struct Factor {
+    n: usize,
+    /// The bin's matrix (lower triangle), eliminated in place.
+    a: Vec<Complex64>,
+    /// The strict lower triangle of `L` (`L_ir = A_ir·(r−1)! / d_r`).
+    l: Vec<Complex64>,
+    /// The strict lower triangle of `M = L⁻¹`.
+    m: Vec<Complex64>,
+    /// `V·D⁻¹` of the block being eliminated, `n × BLOCK`.
+    w: Vec<Complex64>,
+    /// `1 / d_k`.
+    inverse_pivot: Vec<f64>,
+}
+
+impl Factor {
+    fn new(n: usize) -> Self {
+        let zero = Complex64::new(0.0, 0.0);
+        Factor {
+            n,
+            a: vec![zero; n * n],
+            l: vec![zero; n * n],
+            m: vec![zero; n * n],
+            w: vec![zero; n * BLOCK],
+            inverse_pivot: vec![0.0; n],
+        }
+    }
+
+    /// Copy the lower triangle of the sub-matrix of `order` (inputs, then output) out of a
+    /// `p × p` row-major bin matrix: `A(a, b) = G_{order[a], order[b]}`.
+    fn load(&mut self, matrix: &[Complex64], p: usize, order: &[usize]) {
+        let n = self.n;
+        for (b, &j) in order.iter().enumerate() {
+            for (a, &i) in order.iter().enumerate().skip(b) {
+                self.a[a + b * n] = matrix[i * p + j];
             }
+        }
+    }
+
+    /// Eliminate the inputs in order (blocked, the [`Role`] of each decided when it is
+    /// reached) into `bin`, then, when every pivot is used, the order-free partial
+    /// coherences from `M = L⁻¹`.
+    fn condition(&mut self, bin: &mut BinResult, floors: &[f64]) {
+        let n = self.n;
+        let q = n - 1;
+        let zero = Complex64::new(0.0, 0.0);
+        let mut remaining = bin.diagonal[q];
+        let mut singular = false;
+        for r0 in (0..n).step_by(BLOCK) {
+            let r1 = (r0 + BLOCK).min(n);
+            for r in r0..r1.min(q) {
+                let pivot = self.a[r + r * n].re;
+                let cross = self.a[q + r * n].conj();
+                bin.pivot[r] = pivot;
+                bin.cross[r] = cross;
+                bin.remaining_output[r] = remaining;
+                let role = Role::of(pivot, bin.diagonal[r], floors[r]);
+                bin.role[r] = role;
+                let w = &mut self.w[(r - r0) * n..(r - r0 + 1) * n];
+                if role != Role::Used {
+                    singular = true;
+                    w.fill(zero);
+                    continue;
+                }
+                let inverse_pivot = 1.0 / pivot;
+                self.inverse_pivot[r] = inverse_pivot;
+                remaining -= cross.norm_sqr() * inverse_pivot;
+                // Rows r + 1 .. n of column r.
+                let below = r * n + r + 1..(r + 1) * n;
+                for ((l, w), &a) in self.l[below.clone()]
+                    .iter_mut()
+                    .zip(&mut w[r + 1..])
+                    .zip(&self.a[below])
+                {
+                    *l = a * inverse_pivot;
+                    *w = *l;
+                }
+                // The block's own columns: A_ij −= A_ir·conj(L_jr), i ≥ j > r.
+                let (left, right) = self.a.split_at_mut((r + 1) * n);
+                let column = &left[r * n..];
+                for j in r + 1..r1 {
+                    let factor = self.l[j + r * n].conj();
+                    let target = &mut right[(j - r - 1) * n..(j - r) * n];
+                    for i in j..n {
+                        target[i] -= column[i] * factor;
+                    }
+                }
+            }
+            if r1 < n {
+                // The rest: A₂₂ −= V·Wᴴ (lower triangle), V = A[r1.., r0..r1], W = V·D⁻¹.
+                let (width, rows) = (r1 - r0, n - r1);
+                let (left, right) =
+                    MatMut::from_column_major_slice_mut(&mut self.a, n, n).split_at_col_mut(r1);
+                let v = left.as_ref().submatrix(r1, r0, rows, width);
+                let w = MatRef::from_column_major_slice(&self.w, n, BLOCK)
+                    .submatrix(r1, 0, rows, width);
+                matmul_with_conj(
+                    right.submatrix_mut(r1, 0, rows, rows),
+                    BlockStructure::TriangularLower,
+                    Accum::Add,
+                    v,
+                    BlockStructure::Rectangular,
+                    Conj::No,
+                    w.transpose(),
+                    BlockStructure::Rectangular,
+                    Conj::Yes,
+                    Complex64::new(-1.0, 0.0),
+                    Par::Seq,
+                );
+            }
+        }
+        bin.noise = remaining;
+        bin.inverted = !singular && bin.output_regular(floors);
+        if !bin.inverted {
+            return;
+        }
+        self.inverse_pivot[q] = 1.0 / remaining;
+        invert_unit_lower_triangular(
+            MatMut::from_column_major_slice_mut(&mut self.m, n, n),
+            MatRef::from_column_major_slice(&self.l, n, n),
+            Par::Seq,
+        );
+        for i in 0..q {
+            let mut g_ii = self.inverse_pivot[i];
+            for k in i + 1..n {
+                g_ii += self.m[k + i * n].norm_sqr() * self.inverse_pivot[k];
+            }
+            bin.all_others[i] = self.m[q + i * n].norm_sqr() * self.inverse_pivot[q] / g_ii;
         }
     }
 }
@@ -487,6 +690,7 @@ impl MisoWarnings {
     fn none(q: usize) -> Self {
         MisoWarnings {
             degenerate_input_bins: vec![0; q],
+            no_power_bins: vec![0; q],
             undefined_ordinary_bins: vec![0; q],
             ..MisoWarnings::default()
         }
@@ -499,6 +703,9 @@ impl MisoWarnings {
             .iter_mut()
             .zip(other.degenerate_input_bins)
         {
+            *a += b;
+        }
+        for (a, b) in self.no_power_bins.iter_mut().zip(other.no_power_bins) {
             *a += b;
         }
         for (a, b) in self
@@ -558,6 +765,45 @@ impl BinScratch {
             }
         }
         self.work.copy_from_slice(&self.original);
+    }
+
+    /// The plain elimination of the bin, one pivot at a time over the full matrix, the
+    /// [`Role`] of each input decided when it is reached; then, when every pivot is used,
+    /// the order-free partial coherences from the Gauss–Jordan inverse.
+    fn condition(&mut self, bin: &mut BinResult, floors: &[f64]) {
+        let n = self.n;
+        let q = n - 1;
+        let mut singular = false;
+        let a = &mut self.work;
+        for r in 0..q {
+            let pivot = a[r * n + r].re;
+            bin.pivot[r] = pivot;
+            bin.cross[r] = a[r * n + q];
+            bin.remaining_output[r] = a[q * n + q].re;
+            let role = Role::of(pivot, bin.diagonal[r], floors[r]);
+            bin.role[r] = role;
+            if role != Role::Used {
+                singular = true;
+                continue;
+            }
+            let inverse_pivot = 1.0 / pivot;
+            for j in r + 1..n {
+                let l_rj = a[r * n + j] * inverse_pivot;
+                for i in r + 1..n {
+                    let g_ir = a[i * n + r];
+                    a[i * n + j] -= l_rj * g_ir;
+                }
+            }
+        }
+        bin.noise = a[q * n + q].re;
+        bin.inverted = !singular && bin.output_regular(floors) && self.invert();
+        if bin.inverted {
+            let g = &self.inverse;
+            let g_yy = g[q * n + q].re;
+            for i in 0..q {
+                bin.all_others[i] = g[i * n + q].norm_sqr() / (g[i * n + i].re * g_yy);
+            }
+        }
     }
 
     /// Invert the diagonally normalised `original`, `C = D⁻¹·G·D⁻¹` with `D = diag(√G_ii)`,
@@ -685,76 +931,93 @@ mod tests {
             .unwrap()
     }
 
-    fn same_bits(a: &[f64], b: &[f64], what: &str) {
-        assert_eq!(a.len(), b.len(), "{what}");
-        for (k, (x, y)) in a.iter().zip(b).enumerate() {
-            assert_eq!(x.to_bits(), y.to_bits(), "{what}, bin {k}: {x} against {y}");
-        }
+    /// `|a − b| ≤ 1e-12·scale`, or both NaN.
+    fn close(a: f64, b: f64, scale: f64, what: &str) {
+        assert!(
+            (a.is_nan() && b.is_nan()) || (a - b).abs() <= 1e-12 * scale,
+            "{what}: {a} against {b} (scale {scale})"
+        );
     }
 
-    /// Every output of `a` has the bits of the same output of `b`.
-    fn assert_identical(a: &Miso, b: &Miso, what: &str) {
-        same_bits(&a.output_psd, &b.output_psd, what);
-        same_bits(&a.multiple, &b.multiple, what);
-        same_bits(&a.noise_psd, &b.noise_psd, what);
-        for i in 0..a.inputs() {
-            let w = format!("{what}, input {i}");
-            same_bits(&a.ordinary[i], &b.ordinary[i], &w);
-            same_bits(&a.partial[i], &b.partial[i], &w);
-            same_bits(&a.partial_all_others[i], &b.partial_all_others[i], &w);
-            same_bits(&a.conditioned_input_psd[i], &b.conditioned_input_psd[i], &w);
-            same_bits(
-                &a.conditioned_output_psd[i],
-                &b.conditioned_output_psd[i],
-                &w,
-            );
-            same_bits(&a.coherent_output_psd[i], &b.coherent_output_psd[i], &w);
-            let re = |m: &Miso| {
-                m.conditioned_frf[i]
-                    .iter()
-                    .map(|v| v.re)
-                    .collect::<Vec<_>>()
-            };
-            let im = |m: &Miso| {
-                m.conditioned_frf[i]
-                    .iter()
-                    .map(|v| v.im)
-                    .collect::<Vec<_>>()
-            };
-            same_bits(&re(a), &re(b), &w);
-            same_bits(&im(a), &im(b), &w);
+    /// Every output of `a` (the factorisation) equals that of `b` (the reference) to
+    /// round-off relative to the bin's diagonal: spectra against the autospectra they are
+    /// parts of, coherences (whose diagonal is 1) absolutely; the same NaNs and counts.
+    fn assert_close(g: &SpectralMatrix, a: &Miso, b: &Miso, what: &str) {
+        let p = g.channels();
+        let auto = |k: usize, c: usize| g.matrix(k)[c * p + c].re;
+        let y = a.output_channel;
+        for k in 0..g.bins() {
+            let w = format!("{what}, bin {k}");
+            let g_yy = auto(k, y);
+            assert_eq!(a.output_psd[k].to_bits(), b.output_psd[k].to_bits(), "{w}");
+            close(a.multiple[k], b.multiple[k], 1.0, &w);
+            close(a.noise_psd[k], b.noise_psd[k], g_yy, &w);
+            for (i, &c) in a.input_channels.iter().enumerate() {
+                let w = format!("{w}, input {i}");
+                let g_ii = auto(k, c);
+                close(a.ordinary[i][k], b.ordinary[i][k], 1.0, &w);
+                close(a.partial[i][k], b.partial[i][k], 1.0, &w);
+                close(
+                    a.partial_all_others[i][k],
+                    b.partial_all_others[i][k],
+                    1.0,
+                    &w,
+                );
+                close(
+                    a.conditioned_input_psd[i][k],
+                    b.conditioned_input_psd[i][k],
+                    g_ii,
+                    &w,
+                );
+                close(
+                    a.conditioned_output_psd[i][k],
+                    b.conditioned_output_psd[i][k],
+                    g_yy,
+                    &w,
+                );
+                close(
+                    a.coherent_output_psd[i][k],
+                    b.coherent_output_psd[i][k],
+                    g_yy,
+                    &w,
+                );
+                // The conditioned cross-spectrum L·G_ii·(i−1)! against √(G_ii·G_yy).
+                let pivot = b.conditioned_input_psd[i][k];
+                let (x, z) = (a.conditioned_frf[i][k], b.conditioned_frf[i][k]);
+                let scale = (g_ii * g_yy).sqrt();
+                close(x.re * pivot, z.re * pivot, scale, &w);
+                close(x.im * pivot, z.im * pivot, scale, &w);
+            }
         }
         assert_eq!(a.warnings, b.warnings, "{what}");
     }
 
-    /// Stripes of every instruction set against one bin at a time, on `g`.
+    /// The factorisation against one bin at a time, on `g`.
     fn check(g: &SpectralMatrix, inputs: &[usize], output: usize, what: &str) -> MisoWarnings {
         let reference = Miso::analyse_per_bin(g, inputs, output);
-        let isas = Isa::available();
-        assert!(isas.contains(&Isa::detect()));
-        for isa in isas {
-            let stripes = Miso::analyse_with(g, inputs, output, isa);
-            assert_identical(&stripes, &reference, &format!("{what}, {isa:?}"));
-        }
+        let factored = Miso::analyse_checked(g, inputs, output);
+        assert_close(g, &factored, &reference, what);
         reference.warnings
     }
 
     #[test]
-    fn stripes_equal_one_bin_at_a_time_bit_for_bit_at_64_channels() {
-        // 257 bins: three tasks, the last one a part stripe of one bin; 70 segments.
+    fn the_factorisation_equals_the_plain_elimination_to_round_off_at_64_channels() {
+        // 257 bins: three tasks, the last one of one bin; 70 segments; five blocks of
+        // columns, the last a part block.
         let data = records(64, 256 * 71, 0.9, 3);
         let g = spectral_matrix(&data, 512);
         let inputs: Vec<usize> = (0..63).collect();
         let warnings = check(&g, &inputs, 63, "64 channels");
-        assert_eq!(warnings.singular_bins, 0, "{warnings:?}");
+        assert!(warnings.is_empty(), "{warnings:?}");
         // Another order and output: the matrix is taken apart by `order`.
         let inputs: Vec<usize> = (1..64).rev().collect();
         check(&g, &inputs, 0, "64 channels reversed");
     }
 
     #[test]
-    fn stripes_equal_one_bin_at_a_time_bit_for_bit_for_few_inputs() {
-        for (channels, nperseg) in [(2, 16), (3, 64), (5, 128), (17, 64)] {
+    fn the_factorisation_equals_the_plain_elimination_to_round_off_for_few_inputs() {
+        // Below, at and just above one block of columns.
+        for (channels, nperseg) in [(2, 16), (3, 64), (5, 128), (16, 64), (17, 64), (18, 64)] {
             let data = records(channels, 40 * nperseg, 0.5, channels as u64);
             let g = spectral_matrix(&data, nperseg);
             let inputs: Vec<usize> = (0..channels - 1).collect();
@@ -763,9 +1026,9 @@ mod tests {
     }
 
     #[test]
-    fn stripes_equal_one_bin_at_a_time_bit_for_bit_where_bins_are_degenerate() {
+    fn the_factorisation_equals_the_plain_elimination_where_bins_are_degenerate() {
         let len = 64 * 40;
-        let mut data = records(4, len, 0.3, 17);
+        let mut data = records(20, len, 0.3, 17);
         // An input that is a combination of earlier ones, a zero input, a noise-free output
         // and a zero output.
         let combination: Vec<f64> = data[0]
@@ -778,139 +1041,112 @@ mod tests {
             .zip(&data[2])
             .map(|(a, b)| 0.5 * a + b)
             .collect();
-        data.push(combination);
-        data.push(vec![0.0; len]);
-        data.push(noise_free);
-        data.push(vec![0.0; len]);
+        data.push(combination); // 20
+        data.push(vec![0.0; len]); // 21
+        data.push(noise_free); // 22
+        data.push(vec![0.0; len]); // 23
         let g = spectral_matrix(&data, 64);
-        let w = check(&g, &[0, 1, 4, 2, 3], 3, "combination input");
+        let w = check(&g, &[0, 1, 20, 2, 3], 3, "combination input");
         assert!(w.degenerate_input_bins[2] > 0, "{w:?}");
-        let w = check(&g, &[0, 5, 1], 2, "zero input");
-        assert!(w.undefined_ordinary_bins[1] > 0, "{w:?}");
-        let w = check(&g, &[0, 1, 2], 6, "noise-free output");
+        // The combination after a block of columns: eliminated by the blocks' update.
+        let mut late: Vec<usize> = (4..19).chain([0, 1, 20]).collect();
+        late.insert(0, 2);
+        let w = check(&g, &late, 19, "combination input after a block");
+        assert_eq!(w.degenerate_input_bins[18], g.bins(), "{w:?}");
+        let w = check(&g, &[0, 21, 1], 2, "zero input");
+        assert_eq!(w.no_power_bins, vec![0, g.bins(), 0], "{w:?}");
+        assert_eq!(w.degenerate_input_bins, vec![0, 0, 0], "{w:?}");
+        let w = check(&g, &[0, 1, 2], 22, "noise-free output");
         assert!(w.noise_free_output_bins > 0, "{w:?}");
-        let w = check(&g, &[0, 1, 2], 7, "zero output");
-        assert!(w.zero_output_bins > 0, "{w:?}");
+        let w = check(&g, &[0, 1, 2], 23, "zero output");
+        assert_eq!(w.zero_output_bins, g.bins(), "{w:?}");
     }
 
-    /// Equal bits, or both zero (of either sign).
-    fn equal(a: Complex64, b: Complex64) -> bool {
-        let same = |x: f64, y: f64| x.to_bits() == y.to_bits() || (x == 0.0 && y == 0.0);
-        same(a.re, b.re) && same(a.im, b.im)
-    }
-
-    /// The kernels on hand-made Hermitian matrices that take the other branches: exact zero
-    /// factors (block-diagonal lanes), row exchanges, a singular lane among regular ones.
+    /// Both routes on hand-made Hermitian matrices that take the other branches: exact zero
+    /// factors (block-diagonal), a small diagonal (Gauss–Jordan exchanges rows), a singular
+    /// matrix (an input degenerate), sizes around a block of columns.
     #[test]
-    fn kernels_equal_one_bin_at_a_time_on_structured_matrices() {
-        let n = 6;
+    fn both_routes_agree_on_structured_matrices() {
         let mut lcg = miso_testkit::Lcg::new(5);
-        let mut lanes: Vec<Vec<Complex64>> = Vec::new();
-        for lane in 0..LANES {
-            // B·Bᴴ with B random, then per lane a structure.
-            let b: Vec<Complex64> = (0..n * n)
-                .map(|_| Complex64::new(lcg.centred(), lcg.centred()))
-                .collect();
-            let mut m = vec![Complex64::new(0.0, 0.0); n * n];
-            for i in 0..n {
-                for j in 0..n {
-                    let mut sum = Complex64::new(0.0, 0.0);
-                    for k in 0..n {
-                        sum += b[i * n + k] * b[j * n + k].conj();
-                    }
-                    m[i * n + j] = sum;
-                }
-            }
-            for i in 0..n {
-                m[i * n + i].im = 0.0;
-                for j in 0..i {
-                    m[i * n + j] = m[j * n + i].conj();
-                }
-            }
-            match lane % 4 {
-                // Block-diagonal: zero factors in both eliminations.
-                1 => {
-                    for i in 0..n {
-                        for j in 0..n {
-                            if (i < 3) != (j < 3) {
-                                m[i * n + j] = Complex64::new(0.0, 0.0);
-                            }
-                        }
-                    }
-                }
-                // Small diagonal: Gauss–Jordan exchanges rows.
-                2 => {
-                    for i in 0..n {
-                        m[i * n + i].re *= 0.2;
-                        m[i * n + i].re += 1e-3;
-                    }
-                    for i in 0..n {
-                        for j in 0..n {
-                            if i != j {
-                                m[i * n + j] *= 0.9 - 0.1 * (i + j) as f64;
-                            }
-                        }
-                    }
-                }
-                // Two equal rows and columns: singular, an input degenerate.
-                3 => {
+        for n in [2, 6, 16, 17, 33] {
+            for structure in 0..4 {
+                // B·Bᴴ with B random, then a structure.
+                let b: Vec<Complex64> = (0..n * n)
+                    .map(|_| Complex64::new(lcg.centred(), lcg.centred()))
+                    .collect();
+                let mut m = vec![Complex64::new(0.0, 0.0); n * n];
+                for i in 0..n {
                     for j in 0..n {
-                        m[2 * n + j] = m[n + j];
-                    }
-                    for i in 0..n {
-                        m[i * n + 2] = m[i * n + 1];
+                        let mut sum = Complex64::new(0.0, 0.0);
+                        for k in 0..n {
+                            sum += b[i * n + k] * b[j * n + k].conj();
+                        }
+                        m[i * n + j] = sum;
                     }
                 }
-                _ => {}
-            }
-            lanes.push(m);
-        }
-        let order: Vec<usize> = (0..n).collect();
-        for isa in Isa::available() {
-            let mut stripe = Stripe::new(n);
-            for (lane, m) in lanes.iter().enumerate() {
-                stripe.load(lane, m, n, &order);
-            }
-            stripe.eliminate(isa);
-            let inverted = stripe.invert(isa);
-            for (lane, m) in lanes.iter().enumerate() {
-                let mut scratch = BinScratch::new(n);
-                scratch.load(m, n, &order);
-                // The elimination, as `condition_bin` does it.
-                let a = &mut scratch.work;
-                for r in 0..n - 1 {
-                    let pivot = a[r * n + r].re;
-                    assert_eq!(pivot.to_bits(), stripe.pivot[r][lane].to_bits());
-                    assert!(equal(a[r * n + n - 1], stripe.cross[r][lane]));
-                    let degenerate = pivot <= DEGENERATE_RELATIVE * scratch.original[r * n + r].re;
-                    assert_eq!(
-                        degenerate, stripe.degenerate[r][lane],
-                        "{isa:?} lane {lane}"
-                    );
-                    if degenerate {
-                        continue;
+                for i in 0..n {
+                    m[i * n + i].im = 0.0;
+                    for j in 0..i {
+                        m[i * n + j] = m[j * n + i].conj();
                     }
-                    let inverse_pivot = 1.0 / pivot;
-                    for j in r + 1..n {
-                        let l_rj = a[r * n + j] * inverse_pivot;
-                        for i in r + 1..n {
-                            let g_ir = a[i * n + r];
-                            a[i * n + j] -= l_rj * g_ir;
+                }
+                let half = n / 2;
+                match structure {
+                    1 => {
+                        for i in 0..n {
+                            for j in 0..n {
+                                if (i < half) != (j < half) {
+                                    m[i * n + j] = Complex64::new(0.0, 0.0);
+                                }
+                            }
                         }
                     }
-                }
-                assert_eq!(a[n * n - 1].re.to_bits(), stripe.noise[lane].to_bits());
-                let ok = scratch.invert();
-                assert_eq!(ok, inverted[lane], "{isa:?} lane {lane}");
-                assert_eq!(ok, lane % 4 != 3, "{isa:?} lane {lane}");
-                if ok {
-                    for i in 0..n {
+                    2 => {
+                        for i in 0..n {
+                            m[i * n + i].re = 0.2 * m[i * n + i].re + 1e-3;
+                        }
+                    }
+                    3 if n > 2 => {
                         for j in 0..n {
-                            let (x, y) = (stripe.inverse(i, j, lane), scratch.inverse[i * n + j]);
-                            assert!(equal(x, y), "{isa:?} lane {lane} ({i}, {j}): {x} {y}");
+                            m[half * n + j] = m[(half - 1) * n + j];
+                        }
+                        for i in 0..n {
+                            m[i * n + half] = m[i * n + half - 1];
                         }
                     }
+                    _ => {}
                 }
+                let order: Vec<usize> = (0..n).collect();
+                let floors = vec![0.0; n];
+                let (mut a, mut b) = (BinResult::new(n), BinResult::new(n));
+                a.load(&m, n, &order);
+                b.load(&m, n, &order);
+                let mut factor = Factor::new(n);
+                factor.load(&m, n, &order);
+                factor.condition(&mut a, &floors);
+                let mut scratch = BinScratch::new(n);
+                scratch.load(&m, n, &order);
+                scratch.condition(&mut b, &floors);
+                let what = format!("n = {n}, structure {structure}");
+                assert_eq!(a.role, b.role, "{what}");
+                assert_eq!(a.inverted, b.inverted, "{what}");
+                // A small diagonal may leave the matrix indefinite (a negative pivot).
+                if structure != 2 {
+                    assert_eq!(a.inverted, structure != 3 || n == 2, "{what}");
+                }
+                let y = a.diagonal[n - 1];
+                for r in 0..n - 1 {
+                    let d = a.diagonal[r];
+                    close(a.pivot[r], b.pivot[r], d, &what);
+                    close(a.remaining_output[r], b.remaining_output[r], y, &what);
+                    let scale = (d * y).sqrt();
+                    close(a.cross[r].re, b.cross[r].re, scale, &what);
+                    close(a.cross[r].im, b.cross[r].im, scale, &what);
+                    if a.inverted {
+                        close(a.all_others[r], b.all_others[r], 1.0, &what);
+                    }
+                }
+                close(a.noise, b.noise, y, &what);
             }
         }
     }

@@ -51,7 +51,7 @@ pub(crate) fn add_bin(totals: &mut [Complex64], panel: &[Complex64], count: usiz
     );
 }
 
-/// The instruction set the hand-vectorised per-bin kernels (conditioning) run with.
+/// The widest instruction set of this CPU (reported; faer picks its kernels by it).
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub(crate) enum Isa {
     /// Plain Rust, whatever the target.
@@ -77,22 +77,6 @@ impl Isa {
             }
         }
         Isa::Portable
-    }
-
-    /// Every instruction set this CPU can run, narrowest first (for tests that compare them).
-    #[cfg(test)]
-    pub(crate) fn available() -> Vec<Isa> {
-        let mut all = vec![Isa::Portable];
-        #[cfg(target_arch = "x86_64")]
-        {
-            if std::arch::is_x86_feature_detected!("avx2") {
-                all.push(Isa::Avx2);
-            }
-            if std::arch::is_x86_feature_detected!("avx512f") {
-                all.push(Isa::Avx512);
-            }
-        }
-        all
     }
 }
 
