@@ -516,7 +516,9 @@ fn inputs_without_power_at_some_bins_are_named_and_left_out() {
     let dir = tempfile::tempdir().unwrap();
     let (nperseg, fs) = (256usize, 1000.0);
     let mut lcg = miso_testkit::Lcg::new(21);
-    let phases: Vec<f64> = (0..31).map(|_| std::f64::consts::TAU * lcg.centred()).collect();
+    let phases: Vec<f64> = (0..31)
+        .map(|_| std::f64::consts::TAU * lcg.centred())
+        .collect();
     let mut text = String::from("time_s,zero,band,noise,y\n");
     let rows = 64 * nperseg;
     for n in 0..rows {

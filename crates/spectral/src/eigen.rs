@@ -1,4 +1,12 @@
-//! Eigen-decomposition of small complex Hermitian matrices by the cyclic Jacobi method.
+//! Eigen-decomposition of small complex Hermitian matrices: through faer
+//! ([`hermitian_eigen_faer`], the principal inputs' route: Householder tridiagonalisation and
+//! the tridiagonal solver, `O(n³)` once), and by the cyclic Jacobi method
+//! ([`hermitian_eigen`], kept as the independent reference it is checked against).
+//!
+//! Both give the same [`HermitianEigen`]: eigenvalues descending, each eigenvector's phase
+//! fixed the same way, so that they agree to round-off wherever the eigenvalues are apart.
+//!
+//! # The Jacobi method
 //!
 //! A Hermitian `n × n` matrix `A` is driven to diagonal form by plane rotations: for each
 //! pair `p < q` in row order, with `a_pq = |a_pq|·e^{iφ}`, the unitary `J` equal to the
@@ -35,6 +43,10 @@
 //! assert!((au0 - u[0] * 3.0).norm() < 1e-15);
 //! ```
 
+use faer::dyn_stack::{MemBuffer, MemStack};
+use faer::linalg::evd::{self_adjoint_evd, self_adjoint_evd_scratch, ComputeEigenvectors};
+use faer::diag::Diag;
+use faer::{Mat, Par};
 use num_complex::Complex64;
 
 /// Sweeps after which the iteration stops even if a rotation was still made (then
@@ -95,14 +107,93 @@ pub fn hermitian_eigen(matrix: &[Complex64], n: usize) -> HermitianEigen {
         v[i * n + i] = Complex64::new(1.0, 0.0);
     }
     let (sweeps, converged) = rotate(&mut a, &mut v, n);
+    let values: Vec<f64> = (0..n).map(|k| a[k * n + k].re).collect();
+    sorted(&values, &v, n, sweeps, converged)
+}
 
-    // Sort descending; the sort is stable, so equal eigenvalues keep their positions.
+/// Eigen-decomposition of the Hermitian `n × n` row-major `matrix` through faer's
+/// self-adjoint eigen-solver (sequential: the same bits whatever the thread count), in the
+/// form of [`hermitian_eigen`]: eigenvalues descending, each eigenvector's largest component
+/// real and positive. `sweeps` is 0; `converged` is false if faer reported no convergence
+/// (the values are then those of the Jacobi method instead).
+///
+/// Only the diagonal's real parts and the entries above the diagonal are read.
+///
+/// ```
+/// use miso_spectral::eigen::{hermitian_eigen, hermitian_eigen_faer};
+/// use miso_spectral::Complex64;
+/// let c = |re, im| Complex64::new(re, im);
+/// let a = [c(2.0, 0.0), c(0.0, 1.0), c(0.0, -1.0), c(2.0, 0.0)];
+/// let (faer, jacobi) = (hermitian_eigen_faer(&a, 2), hermitian_eigen(&a, 2));
+/// assert!((faer.values[0] - 3.0).abs() < 1e-15 && (faer.values[1] - 1.0).abs() < 1e-15);
+/// for (x, y) in faer.vectors.iter().zip(&jacobi.vectors) {
+///     assert!((x - y).norm() < 1e-15);
+/// }
+/// ```
+///
+/// # Panics
+///
+/// When `matrix` does not hold `n²` values.
+pub fn hermitian_eigen_faer(matrix: &[Complex64], n: usize) -> HermitianEigen {
+    assert_eq!(
+        matrix.len(),
+        n * n,
+        "a {n} × {n} matrix holds {} values",
+        n * n
+    );
+    let a = Mat::from_fn(n, n, |i, j| match i.cmp(&j) {
+        std::cmp::Ordering::Equal => Complex64::new(matrix[i * n + i].re, 0.0),
+        std::cmp::Ordering::Less => matrix[i * n + j],
+        std::cmp::Ordering::Greater => matrix[j * n + i].conj(),
+    });
+    let mut s = Diag::<Complex64>::zeros(n);
+    let mut u = Mat::<Complex64>::zeros(n, n);
+    let mut buffer = MemBuffer::new(self_adjoint_evd_scratch::<Complex64>(
+        n,
+        ComputeEigenvectors::Yes,
+        Par::Seq,
+        Default::default(),
+    ));
+    let solved = self_adjoint_evd(
+        a.as_ref(),
+        s.as_mut(),
+        Some(u.as_mut()),
+        Par::Seq,
+        MemStack::new(&mut buffer),
+        Default::default(),
+    );
+    if solved.is_err() {
+        let mut jacobi = hermitian_eigen(matrix, n);
+        jacobi.converged = false;
+        return jacobi;
+    }
+    let values: Vec<f64> = (0..n).map(|k| s[k].re).collect();
+    let mut v = vec![Complex64::new(0.0, 0.0); n * n];
+    for i in 0..n {
+        for k in 0..n {
+            v[i * n + k] = u[(i, k)];
+        }
+    }
+    sorted(&values, &v, n, 0, true)
+}
+
+/// The decomposition with eigenvalues `values[k]` and eigenvectors the columns of the
+/// row-major `v`, sorted descending (a stable sort: equal eigenvalues keep their positions)
+/// and each eigenvector's phase fixed: its first component of largest modulus real and
+/// positive.
+fn sorted(
+    values: &[f64],
+    v: &[Complex64],
+    n: usize,
+    sweeps: usize,
+    converged: bool,
+) -> HermitianEigen {
+    let zero = Complex64::new(0.0, 0.0);
     let mut order: Vec<usize> = (0..n).collect();
-    order.sort_by(|&x, &y| a[y * n + y].re.total_cmp(&a[x * n + x].re));
-    let values: Vec<f64> = order.iter().map(|&k| a[k * n + k].re).collect();
+    order.sort_by(|&x, &y| values[y].total_cmp(&values[x]));
+    let values: Vec<f64> = order.iter().map(|&k| values[k]).collect();
     let mut vectors = vec![zero; n * n];
     for (column, &k) in order.iter().enumerate() {
-        // Phase: the first component of largest modulus becomes real and positive.
         let mut largest = (0, -1.0);
         for i in 0..n {
             let modulus = v[i * n + k].norm_sqr();
@@ -206,6 +297,65 @@ mod tests {
         assert_eq!(eigen.values, vec![5.0, 1.0]);
         assert_eq!(eigen.vector(0), vec![c(0.0, 0.0), c(1.0, 0.0)]);
         assert_eq!(eigen.sweeps, 1);
+    }
+
+    /// faer's route against the Jacobi reference on random positive semi-definite Hermitian
+    /// matrices (`B·Bᴴ`, up to 64 × 64, some rank-deficient): eigenvalues within `1e-12·λ_1`;
+    /// eigenvectors of eigenvalues apart from their neighbours by more than `1e-4·λ_1` within
+    /// `1e-9` (after the same phase rule), and `A·u = λ·u` to round-off for every one.
+    #[test]
+    fn faer_and_jacobi_agree_to_round_off() {
+        let mut lcg = miso_testkit::Lcg::new(11);
+        for (n, rank) in [
+            (1, 1),
+            (2, 2),
+            (5, 5),
+            (16, 16),
+            (17, 9),
+            (40, 40),
+            (64, 64),
+        ] {
+            let b: Vec<Complex64> = (0..n * rank)
+                .map(|_| c(lcg.centred(), lcg.centred()))
+                .collect();
+            let mut a = vec![c(0.0, 0.0); n * n];
+            for i in 0..n {
+                for j in 0..n {
+                    for k in 0..rank {
+                        a[i * n + j] += b[i * rank + k] * b[j * rank + k].conj();
+                    }
+                }
+            }
+            let (faer, jacobi) = (hermitian_eigen_faer(&a, n), hermitian_eigen(&a, n));
+            assert!(faer.converged && jacobi.converged, "n = {n}");
+            let largest = jacobi.values[0];
+            for k in 0..n {
+                let (x, y) = (faer.values[k], jacobi.values[k]);
+                assert!(
+                    (x - y).abs() <= 1e-12 * largest,
+                    "n = {n}, λ_{k}: {x} vs {y}"
+                );
+                let u = faer.vector(k);
+                for i in 0..n {
+                    let au: Complex64 = (0..n).map(|j| a[i * n + j] * u[j]).sum();
+                    assert!(
+                        (au - u[i] * x).norm() <= 1e-12 * largest,
+                        "n = {n}, k = {k}"
+                    );
+                }
+                let gap = [k.checked_sub(1), Some(k + 1)]
+                    .into_iter()
+                    .flatten()
+                    .filter(|&m| m < n)
+                    .map(|m| (jacobi.values[m] - y).abs())
+                    .fold(f64::INFINITY, f64::min);
+                if gap > 1e-4 * largest {
+                    for (p, q) in u.iter().zip(jacobi.vector(k)) {
+                        assert!((p - q).norm() <= 1e-9, "n = {n}, u_{k}: {p} vs {q}");
+                    }
+                }
+            }
+        }
     }
 
     #[test]

@@ -7,7 +7,8 @@
 //! G_xx = U·Λ·Uᴴ,   Λ = diag(λ_1 ≥ λ_2 ≥ … ≥ λ_q),   U = [u_1 … u_q] unitary
 //! ```
 //!
-//! (by the Jacobi method of [`crate::eigen`]). With the library's convention
+//! (by faer's self-adjoint eigen-solver, [`crate::eigen::hermitian_eigen_faer`]; the Jacobi
+//! method of [`crate::eigen`] is the tests' reference). With the library's convention
 //! `G_ij = E[conj(X_i)·X_j]`, the virtual input `V_k = Σ_i u_ik·X_i` has autospectrum
 //! `u_kᴴ·G_xx·u_k = λ_k`, the virtual inputs are mutually uncorrelated (`u_jᴴ·G_xx·u_k = 0`),
 //! and
@@ -59,7 +60,7 @@
 //! coherence is NaN, it is left out of the sum, and the bin is counted in
 //! [`PrincipalWarnings::degenerate_eigenvalue_bins`].
 
-use crate::eigen::{hermitian_eigen, HermitianEigen};
+use crate::eigen::{hermitian_eigen_faer, HermitianEigen};
 use crate::{SpectralError, SpectralMatrix};
 use num_complex::Complex64;
 use rayon::prelude::*;
@@ -67,7 +68,8 @@ use rayon::prelude::*;
 /// Relative size, against the largest eigenvalue of the bin, at or below which an eigenvalue
 /// is taken as zero.
 ///
-/// The Jacobi rotations leave an absolute error of order `q·ε·λ_1` in every eigenvalue
+/// A backward-stable eigen-solver (faer's, or the Jacobi rotations) leaves an absolute error
+/// of order `q·ε·λ_1` in every eigenvalue
 /// (`ε ≈ 2.2·10⁻¹⁶`; about `1.4·10⁻¹⁴·λ_1` for 64 inputs), so an eigenvalue below
 /// `10⁻¹²·λ_1` is not known to better than a few per cent, and its virtual coherence,
 /// divided by it, is not known at all.
@@ -98,8 +100,9 @@ pub struct PrincipalWarnings {
     pub zero_output_bins: usize,
     /// Virtual coherences, or sums of them, that exceeded 1 by round-off and were set to 1.
     pub rounded_to_one: usize,
-    /// Bins where the Jacobi iteration stopped at [`crate::eigen::MAX_SWEEPS`] sweeps before
-    /// converging (not seen in practice; the values are then less accurate).
+    /// Bins where faer's eigen-solver reported no convergence and the Jacobi iteration, used
+    /// instead, stopped at [`crate::eigen::MAX_SWEEPS`] sweeps or was not needed (not seen in
+    /// practice).
     pub unconverged_bins: usize,
 }
 
@@ -146,7 +149,7 @@ pub fn principal_bin(
     let q = gxy.len();
     assert_eq!(gxx.len(), q * q, "{q} inputs need a {q} × {q} input matrix");
     let (eigen, cross_in) = match scaling {
-        InputScaling::Raw => (hermitian_eigen(gxx, q), gxy.to_vec()),
+        InputScaling::Raw => (hermitian_eigen_faer(gxx, q), gxy.to_vec()),
         InputScaling::Normalised => {
             let scale: Vec<f64> = (0..q)
                 .map(|i| {
@@ -162,7 +165,7 @@ pub fn principal_bin(
                 .map(|index| gxx[index] * (scale[index / q] * scale[index % q]))
                 .collect();
             let cross: Vec<Complex64> = gxy.iter().zip(&scale).map(|(g, s)| g * s).collect();
-            (hermitian_eigen(&normalised, q), cross)
+            (hermitian_eigen_faer(&normalised, q), cross)
         }
     };
     let largest = eigen.values.first().copied().unwrap_or(0.0);
