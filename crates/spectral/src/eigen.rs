@@ -43,9 +43,9 @@
 //! assert!((au0 - u[0] * 3.0).norm() < 1e-15);
 //! ```
 
+use faer::diag::Diag;
 use faer::dyn_stack::{MemBuffer, MemStack};
 use faer::linalg::evd::{self_adjoint_evd, self_adjoint_evd_scratch, ComputeEigenvectors};
-use faer::diag::Diag;
 use faer::{Mat, Par};
 use num_complex::Complex64;
 
