@@ -514,3 +514,76 @@ fn mdf4_table_conversions_are_analysed_and_text_channels_refused_with_the_reason
     );
     assert!(run.status.success(), "{}", stderr(&run));
 }
+
+#[test]
+fn channels_that_start_apart_are_aligned_and_the_frf_phase_is_the_delays() {
+    // asammdf groups and nptdms channels whose first samples are 0.28 ms (0.28 samples at
+    // 1 kHz) apart: the FRF of c against a is the delay, e^{-i 2 pi f 0.28 ms}, in the
+    // interpolation's passband, where sample by sample its phase would be 0.
+    let dir = tempfile::tempdir().unwrap();
+    for file in ["rig/mdf4/offsets.mf4", "rig/tdms/offsets.tdms"] {
+        let out = dir.path().join("frf.csv");
+        let run = spectral(
+            &[
+                "frf",
+                data(file).to_str().unwrap(),
+                "--inputs",
+                "a",
+                "--outputs",
+                "c",
+                "--nperseg",
+                "128",
+                "--output-file",
+                out.to_str().unwrap(),
+            ],
+            dir.path(),
+        );
+        assert!(run.status.success(), "{file}: {}", stderr(&run));
+        let summary = String::from_utf8_lossy(&run.stdout);
+        assert!(
+            summary.contains("warning: ") && summary.contains("aligned onto the time grid of 'a'"),
+            "{file}: {summary}"
+        );
+        let (names, rows) = read_csv(&out);
+        let phase = names.iter().position(|n| n == "c/a_phase_rad").unwrap();
+        let mut checked = 0;
+        for row in rows.iter().filter(|row| row[0] > 0.0 && row[0] <= 400.0) {
+            let truth = -2.0 * std::f64::consts::PI * row[0] * 0.28e-3;
+            assert!(
+                (row[phase] - truth).abs() < 0.01,
+                "{file} at {} Hz: phase {} rad, the delay's {truth}",
+                row[0],
+                row[phase]
+            );
+            checked += 1;
+        }
+        assert_eq!(checked, 51);
+
+        let refused = spectral(
+            &[
+                "frf",
+                data(file).to_str().unwrap(),
+                "--inputs",
+                "a",
+                "--outputs",
+                "c",
+                "--nperseg",
+                "128",
+                "--start-times",
+                "refuse",
+                "--output-file",
+                dir.path().join("refused.csv").to_str().unwrap(),
+            ],
+            dir.path(),
+        );
+        assert_refusal(
+            file,
+            &refused,
+            &[
+                "channel 'c' starts 0.00028 s (0.280 samples) after 'a'",
+                "give --start-times align",
+            ],
+        );
+        assert!(!dir.path().join("refused.csv").exists());
+    }
+}

@@ -159,6 +159,7 @@ impl ReadArgs {
                 allow_truncated: self.allow_truncated,
             },
             resample: self.resample,
+            start_times: miso_records::StartTimes::Align,
         })
     }
 }

@@ -3,7 +3,7 @@
 
 use anyhow::Result;
 use clap::{Args, ValueEnum};
-use miso_records::{Format, OpenOptions, ReadOptions, RecordSource};
+use miso_records::{Format, OpenOptions, ReadOptions, RecordSource, StartTimes};
 use std::path::Path;
 
 /// `--format` values.
@@ -38,6 +38,25 @@ impl From<FormatArg> for Format {
             FormatArg::Mdf4 => Format::Mdf4,
             FormatArg::Uff => Format::Uff,
             FormatArg::Mat => Format::Mat,
+        }
+    }
+}
+
+/// `--start-times` values.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, ValueEnum)]
+pub enum StartTimesArg {
+    /// Align onto the first channel's time grid.
+    #[default]
+    Align,
+    /// Refuse, naming the offset.
+    Refuse,
+}
+
+impl From<StartTimesArg> for StartTimes {
+    fn from(arg: StartTimesArg) -> StartTimes {
+        match arg {
+            StartTimesArg::Align => StartTimes::Align,
+            StartTimesArg::Refuse => StartTimes::Refuse,
         }
     }
 }
@@ -94,6 +113,19 @@ pub struct InputOptions {
     #[arg(long, help_heading = "Input format", value_name = "HZ")]
     pub resample: Option<f64>,
 
+    /// Channels whose first samples were taken at different times (MDF 4 channel groups,
+    /// TDMS wf_start_time / wf_start_offset) by more than a tenth of a sample: align them
+    /// onto the first channel's time grid by band-limited interpolation (dropping about 160
+    /// samples at each end), or refuse them.
+    #[arg(
+        long,
+        help_heading = "Input format",
+        value_enum,
+        value_name = "HOW",
+        default_value = "align"
+    )]
+    pub start_times: StartTimesArg,
+
     /// A derived channel NAME=EXPR, evaluated while streaming (repeatable): channel names,
     /// numbers, + - * /, ^ with integer exponents, abs, sign, sqrt, diff (forward
     /// difference × fs), gradient (central, as numpy.gradient), integral (trapezoidal from
@@ -133,6 +165,7 @@ impl InputOptions {
                 allow_truncated: self.allow_truncated,
             },
             resample: self.resample,
+            start_times: self.start_times.into(),
         }
     }
 }

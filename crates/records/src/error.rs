@@ -309,6 +309,8 @@ pub enum ReadOption {
     Decimal,
     /// The common rate to resample every channel to, Hz.
     Resample,
+    /// What to do with channels that start at different times.
+    StartTimes,
 }
 
 impl ReadOption {
@@ -325,6 +327,7 @@ impl ReadOption {
             ReadOption::Comment => "comment",
             ReadOption::Decimal => "decimal",
             ReadOption::Resample => "resample",
+            ReadOption::StartTimes => "start_times",
         }
     }
 }
@@ -395,8 +398,13 @@ impl ErrorKind {
             }
             ErrorKind::NotANumber { text } => format!("'{text}' is not a number"),
             ErrorKind::Misaligned(m) => format!(
-                "channel '{}' starts {} s ({:.3} samples) after '{}': channels whose start times differ by more than a tenth of a sample are not combined sample by sample",
-                m.channel, m.offset_s, m.offset_samples, m.reference
+                "channel '{}' starts {} s ({:.3} samples) after '{}': channels whose start times differ by more than a tenth of a sample are not combined sample by sample ({} {} to align them by time)",
+                m.channel,
+                m.offset_s,
+                m.offset_samples,
+                m.reference,
+                words.verb(),
+                words.with_value(O::StartTimes, &"align")
             ),
             ErrorKind::Skipped { channel, reason } => {
                 format!("channel '{channel}' is skipped: {reason}")
@@ -549,6 +557,7 @@ impl ErrorKind {
             | ErrorKind::EmptyName { .. }
             | ErrorKind::NameTwice { .. } => Some(O::Names),
             ErrorKind::MixedRates { .. } => Some(O::Resample),
+            ErrorKind::Misaligned(_) => Some(O::StartTimes),
             ErrorKind::AmbiguousDelimiter => Some(O::Delimiter),
             ErrorKind::EndsInSkippedRows { .. } => Some(O::SkipRows),
             _ => None,

@@ -38,4 +38,4 @@ pub use error::{
 };
 pub use open::{describe, open};
 pub use recording::{ChannelInfo, FileInfo, ReadOptions, Recording};
-pub use source::{Format, OpenOptions, RecordSource};
+pub use source::{Format, OpenOptions, RecordSource, StartTimes};

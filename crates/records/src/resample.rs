@@ -24,6 +24,16 @@
 //!
 //! When `from_hz == to_hz` the samples pass through bit for bit.
 //!
+//! # Shifted in time
+//!
+//! [`Resampler::shifted`] also moves the output grid along the input's time axis: output
+//! sample `k` is the band-limited input at input position `k * from_hz / to_hz + shift`
+//! (`shift` in input samples, of any sign and size), with the same filter, even when the
+//! rates are equal. This is how channels whose first samples were taken at different times
+//! are brought onto one channel's time grid. The output still has
+//! `floor(n_in * to_hz / from_hz)` samples; those whose filter reaches past either end of
+//! the input (see [`Resampler::lost_at_ends`]) feel the zeros there.
+//!
 //! # The filter
 //!
 //! A windowed sinc: a squared Blackman–Harris window, a cutoff (half amplitude) at 0.95 of the
@@ -81,6 +91,10 @@ use std::path::Path;
 /// downsampling factor) gets too long to be worth it.
 pub const MAX_RATIO: f64 = 256.0;
 
+/// The largest shift [`Resampler::shifted`] takes, in input samples (2^52: every whole
+/// number of samples up to it is exact in `f64`).
+const MAX_SHIFT: f64 = 4_503_599_627_370_496.0;
+
 /// Filter taps per sample of the lower of the two rates (rounded up to a multiple of 8).
 const TAPS_PER_LOW_SAMPLE: f64 = 320.0;
 /// The window applied to the sinc.
@@ -111,6 +125,11 @@ pub enum RateError {
         /// The output rate, in Hz.
         to_hz: f64,
     },
+    /// A shift of the output grid that is not finite or beyond 2^52 input samples.
+    BadShift {
+        /// The shift given, in input samples.
+        samples: f64,
+    },
 }
 
 impl fmt::Display for RateError {
@@ -123,6 +142,10 @@ impl fmt::Display for RateError {
             RateError::RatioOutOfRange { from_hz, to_hz } => write!(
                 f,
                 "cannot resample from {from_hz} Hz to {to_hz} Hz: the rates may differ by a factor of at most {MAX_RATIO}"
+            ),
+            RateError::BadShift { samples } => write!(
+                f,
+                "cannot shift a channel by {samples} samples: the shift must be finite and at most 2^52 samples"
             ),
         }
     }
@@ -236,10 +259,13 @@ struct Sinc {
     /// the signal.
     buf: Vec<f64>,
     buf_start: i64,
+    /// The output grid's shift along the input axis, in input samples: its floor and its
+    /// fraction in `[0, 1)`.
+    shift: (i64, f64),
 }
 
 impl Sinc {
-    fn new(from_hz: f64, to_hz: f64, ratio: f64) -> Sinc {
+    fn new(from_hz: f64, to_hz: f64, ratio: f64, shift: (i64, f64)) -> Sinc {
         // Everything is scaled to the lower rate: downsampling by `ratio` needs a filter
         // `1 / ratio` times longer (in input samples) for the same transition band.
         let low = ratio.min(1.0);
@@ -273,6 +299,7 @@ impl Sinc {
             n_in: 0,
             buf: Vec::new(),
             buf_start: 0,
+            shift,
         };
         sinc.reset();
         sinc
@@ -293,6 +320,10 @@ impl Sinc {
     /// `t = p - taps/2 + 1 - 1/table_points`, returned as its floor and fraction.
     fn start(&self, k: u64) -> (i64, f64) {
         let (int, frac) = self.step.position(k);
+        let (int, frac) = match frac + self.shift.1 {
+            f if f >= 1.0 => (int + self.shift.0 + 1, f - 1.0),
+            f => (int + self.shift.0, f),
+        };
         let base = int - self.taps as i64 / 2 + 1;
         let g = frac - 1.0 / self.table_points as f64;
         if g >= 0.0 {
@@ -312,6 +343,12 @@ impl Sinc {
         let mut nearest = [(0isize, 0isize); 4];
         while self.next_out < limit {
             let (t_int, t_frac) = self.start(self.next_out);
+            // Wholly before the buffered zeros (a grid shifted to before the signal): zero.
+            if t_int - 1 < self.buf_start {
+                out.push(0.0);
+                self.next_out += 1;
+                continue;
+            }
             // The 4-point stencil reaches table indices t_int - 1 ..= t_int + 1, and each
             // reads `taps` samples (and rubato checks one more is there).
             if t_int + 1 + self.taps as i64 + 1 > end {
@@ -371,12 +408,58 @@ impl Resampler {
     /// more than [`MAX_RATIO`] times the other.
     pub fn new(from_hz: f64, to_hz: f64) -> Result<Resampler, RateError> {
         let ratio = check_rates(from_hz, to_hz)?;
-        let sinc = (from_hz != to_hz).then(|| Box::new(Sinc::new(from_hz, to_hz, ratio)));
+        let sinc = (from_hz != to_hz).then(|| Box::new(Sinc::new(from_hz, to_hz, ratio, (0, 0.0))));
         Ok(Resampler {
             from_hz,
             to_hz,
             sinc,
         })
+    }
+
+    /// A resampler from `from_hz` to `to_hz` whose output grid is shifted by `shift` input
+    /// samples: output sample `k` is the band-limited input at input position
+    /// `k * from_hz / to_hz + shift`. The filter is always applied, also when the rates are
+    /// equal (then with the response of a conversion at that rate). The rates are checked as
+    /// by [`new`](Self::new); a `shift` that is not finite or exceeds 2^52 input samples is
+    /// refused as well ([`RateError::BadShift`]).
+    ///
+    /// A channel whose first sample was taken `d` seconds after the reference grid's first
+    /// sample is brought onto that grid with `shift = -d * from_hz`.
+    pub fn shifted(from_hz: f64, to_hz: f64, shift: f64) -> Result<Resampler, RateError> {
+        let ratio = check_rates(from_hz, to_hz)?;
+        if !(shift.is_finite() && shift.abs() <= MAX_SHIFT) {
+            return Err(RateError::BadShift { samples: shift });
+        }
+        let int = shift.floor();
+        let frac = (shift - int).clamp(0.0, 1.0 - f64::EPSILON / 2.0);
+        let sinc = Sinc::new(from_hz, to_hz, ratio, (int as i64, frac));
+        Ok(Resampler {
+            from_hz,
+            to_hz,
+            sinc: Some(Box::new(sinc)),
+        })
+    }
+
+    /// How many output samples at the start and at the end of a channel may read the zeros
+    /// outside it: those whose filter (the input positions within [`filter_len`](Self::filter_len)
+    /// / 2 + 2 samples of the output's position) reaches before the first or past the last
+    /// input sample. Both are bounds that hold for any input length: the count at the end
+    /// is at most one more than for the actual length. `(0, 0)` when the rates are equal and
+    /// nothing is shifted (the samples pass through).
+    ///
+    /// With `h = filter_len / 2 + 2`, `s = from_hz / to_hz` and the shift `d`:
+    /// `lead = max(0, ceil((h - d) / s))` and `tail = max(0, ceil((h + 1 + d) / s))`. At
+    /// 1000 Hz and no change of rate (`filter_len` 320): 162 samples minus the shift at
+    /// the start, 163 plus the shift at the end.
+    pub fn lost_at_ends(&self) -> (u64, u64) {
+        let Some(sinc) = &self.sinc else {
+            return (0, 0);
+        };
+        let h = (sinc.taps / 2 + 2) as f64;
+        let s = self.from_hz / self.to_hz;
+        let d = sinc.shift.0 as f64 + sinc.shift.1;
+        let count = |x: f64| (x / s).ceil().max(0.0) as u64;
+        (count(h - d), count(h + 1.0 + d))
     }
 
     /// The input rate, in Hz.
@@ -419,6 +502,11 @@ impl Resampler {
         if let Some(sinc) = &mut self.sinc {
             let total = output_len(sinc.n_in, self.from_hz, self.to_hz);
             while sinc.next_out < total {
+                // Wholly past the signal (a grid shifted to after it): zeros.
+                if sinc.start(sinc.next_out).0 - 1 > sinc.n_in as i64 {
+                    out.resize(out.len() + (total - sinc.next_out) as usize, 0.0);
+                    break;
+                }
                 let zeros = sinc.buf.len() + sinc.taps + 2;
                 sinc.buf.resize(zeros, 0.0);
                 sinc.run(total, out);

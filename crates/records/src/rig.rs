@@ -8,12 +8,22 @@
 //! target rate is given, to which every channel used is resampled (see
 //! [`crate::resample`]). Channels of one rate but different lengths are analysed over the
 //! shortest, with a warning.
+//!
+//! Start times: where the file tells when each channel's first sample was taken (an MDF 4
+//! group's time master, a TDMS channel's `wf_start_time` and `wf_start_offset`), channels
+//! whose start differs from the first used channel's by more than a tenth of a sample (at
+//! the common rate) are, by default ([`StartTimes::Align`]), brought onto the first
+//! channel's time grid by the resampler's band-limited interpolation
+//! ([`Resampler::shifted`]); the rows at either end where the filter reaches past a shifted
+//! channel's first or last sample ([`Resampler::lost_at_ends`]) are dropped from every
+//! channel, and a warning says so. With [`StartTimes::Refuse`] such channels are refused
+//! ([`ErrorKind::Misaligned`]).
 
 use crate::batch::{Piece, RecordInfo, Source};
-use crate::error::{ErrorKind, Result};
+use crate::error::{ErrorKind, Misalignment, Result};
 use crate::recording::{ReadOptions, Recording};
 use crate::resample::Resampler;
-use crate::source::{Format, OpenOptions, RecordSource, BATCH_FRAMES};
+use crate::source::{Format, OpenOptions, RecordSource, StartTimes, BATCH_FRAMES};
 use std::path::Path;
 
 /// Open a rig-format file as its [`Recording`].
@@ -67,6 +77,14 @@ pub struct RigSource {
     names: Vec<String>,
     /// Bring the channels used to this rate.
     resample: Option<f64>,
+    /// Align channels that start at different times, or refuse them.
+    start_times: StartTimes,
+    /// Per selected channel, output samples still to drop at the start (alignment).
+    skip: Vec<u64>,
+    /// Rows never handed out at the end (alignment): the last rows of every channel.
+    hold: usize,
+    /// Whether the warning of channels of different lengths was given.
+    warned_length: bool,
     /// The channels used, in `names` order, and the rate they share (after resampling).
     selected: Vec<usize>,
     rate: Option<f64>,
@@ -125,6 +143,10 @@ impl RigSource {
             recording,
             names,
             resample: options.resample,
+            start_times: options.start_times,
+            skip: Vec::new(),
+            hold: 0,
+            warned_length: false,
             selected: Vec::new(),
             rate: None,
             pending: Vec::new(),
@@ -137,30 +159,74 @@ impl RigSource {
         })
     }
 
-    /// Refuse channels of `selected` whose start times (where the file tells them) differ
-    /// from the first one's by more than a tenth of a sample at `rate`.
-    fn check_start_times(&self, selected: &[usize], rate: f64) -> Result<()> {
+    /// Channels of `selected` whose start times (where the file tells them) differ from the
+    /// first one's by more than a tenth of a sample at `rate`: `(position in selected,
+    /// offset)`, refused under [`StartTimes::Refuse`].
+    fn misaligned(&self, selected: &[usize], rate: f64) -> Result<Vec<(usize, Misalignment)>> {
         let starts: Vec<(usize, f64)> = selected
             .iter()
-            .filter_map(|&c| Some((c, self.recording.start_time_s(c)?)))
+            .enumerate()
+            .filter_map(|(k, &c)| Some((k, self.recording.start_time_s(c)?)))
             .collect();
         let Some(&(reference, first)) = starts.first() else {
-            return Ok(());
+            return Ok(Vec::new());
         };
-        for &(c, start) in &starts[1..] {
+        let mut misaligned = Vec::new();
+        for &(k, start) in &starts[1..] {
             let offset_s = start - first;
             let offset_samples = offset_s * rate;
             if offset_samples.abs() > MAX_START_OFFSET_SAMPLES {
-                return Err(self.source.error(ErrorKind::Misaligned(Box::new(
-                    crate::error::Misalignment {
-                        reference: self.names[reference].clone(),
-                        channel: self.names[c].clone(),
-                        offset_s,
-                        offset_samples,
-                    },
-                ))));
+                let m = Misalignment {
+                    reference: self.names[selected[reference]].clone(),
+                    channel: self.names[selected[k]].clone(),
+                    offset_s,
+                    offset_samples,
+                };
+                if self.start_times == StartTimes::Refuse {
+                    return Err(self.source.error(ErrorKind::Misaligned(Box::new(m))));
+                }
+                misaligned.push((k, m));
             }
         }
+        Ok(misaligned)
+    }
+
+    /// Bring the `misaligned` channels onto the reference's time grid at `rate`: shifted
+    /// resamplers for them, the rows lost at the ends, and the warning that says so.
+    fn align(
+        &mut self,
+        selected: &[usize],
+        rates: &[Option<f64>],
+        rate: f64,
+        misaligned: &[(usize, Misalignment)],
+    ) -> Result<()> {
+        let (mut lead, mut tail) = (0u64, 0u64);
+        for (k, m) in misaligned {
+            let from = rates[*k].expect("every rate is known here");
+            let resampler = Resampler::shifted(from, rate, -m.offset_s * from)
+                .map_err(|e| e.into_read_error(self.source.path()))?;
+            let (l, t) = resampler.lost_at_ends();
+            lead = lead.max(l);
+            tail = tail.max(t);
+            self.resamplers[*k] = Some(resampler);
+        }
+        self.skip = vec![lead; selected.len()];
+        self.hold = usize::try_from(tail).unwrap_or(usize::MAX);
+        let offsets: Vec<String> = misaligned
+            .iter()
+            .map(|(_, m)| {
+                format!(
+                    "'{}' starts {} s ({:.3} samples) after it",
+                    m.channel, m.offset_s, m.offset_samples
+                )
+            })
+            .collect();
+        self.warnings.push(format!(
+            "{}: channels aligned onto the time grid of '{}' by band-limited interpolation ({}); the first {lead} and last {tail} samples of each channel were dropped",
+            self.source,
+            misaligned[0].1.reference,
+            offsets.join(", ")
+        ));
         Ok(())
     }
 
@@ -181,21 +247,23 @@ impl RigSource {
             let all: Vec<usize> = (0..self.names.len()).collect();
             self.select(&all)?;
         }
-        while !self.ended && self.pending.iter().any(|p| p.len() < BATCH_FRAMES) {
+        let wanted = BATCH_FRAMES.saturating_add(self.hold);
+        while !self.ended && self.pending.iter().any(|p| p.len() < wanted) {
             if !self.read_block()? {
                 self.ended = true;
             }
         }
         let shortest = self.pending.iter().map(Vec::len).min().unwrap_or(0);
-        let rows = shortest.min(BATCH_FRAMES);
+        let rows = shortest.saturating_sub(self.hold).min(BATCH_FRAMES);
         if rows == 0 {
             if self.rows == 0 {
                 return Err(self.source.error(ErrorKind::Empty));
             }
             let longest = self.pending.iter().map(Vec::len).max().unwrap_or(0);
             // Resampled channels of one duration may differ by a sample of rounding.
-            let slack = usize::from(self.resample.is_some());
-            if longest > slack && self.warnings.is_empty() {
+            let slack = usize::from(self.resample.is_some() || self.hold > 0);
+            if longest - shortest > slack && !self.warned_length {
+                self.warned_length = true;
                 self.warnings.push(format!(
                     "{}: the channels used differ in length; the first {} samples of each were analysed",
                     self.source, self.rows
@@ -209,11 +277,12 @@ impl RigSource {
     /// at the end, flush them. False at the end.
     fn read_block(&mut self) -> Result<bool> {
         let more = self.recording.next_block(&self.selected, &mut self.raw)?;
-        for ((raw, pending), resampler) in self
+        for (((raw, pending), resampler), skip) in self
             .raw
             .iter_mut()
             .zip(&mut self.pending)
             .zip(&mut self.resamplers)
+            .zip(&mut self.skip)
         {
             match resampler {
                 Some(resampler) => {
@@ -226,6 +295,13 @@ impl RigSource {
                 // An empty buffer takes the block's storage as it is, without a copy.
                 None if pending.is_empty() => std::mem::swap(raw, pending),
                 None => pending.append(raw),
+            }
+            if *skip > 0 {
+                let dropped = pending
+                    .len()
+                    .min(usize::try_from(*skip).unwrap_or(usize::MAX));
+                pending.drain(..dropped);
+                *skip -= dropped as u64;
             }
         }
         Ok(more)
@@ -310,8 +386,13 @@ impl RecordSource for RigSource {
             self.resamplers = selected.iter().map(|_| None).collect();
             self.rate = first;
         }
+        self.skip = vec![0; selected.len()];
+        self.hold = 0;
         if let Some(rate) = self.rate {
-            self.check_start_times(&selected, rate)?;
+            let misaligned = self.misaligned(&selected, rate)?;
+            if !misaligned.is_empty() {
+                self.align(&selected, &rates, rate, &misaligned)?;
+            }
         }
         self.pending = vec![Vec::new(); selected.len()];
         self.raw = vec![Vec::new(); selected.len()];

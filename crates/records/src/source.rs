@@ -127,6 +127,24 @@ pub struct OpenOptions {
     pub read: ReadOptions,
     /// Bring every channel used to this rate (Hz), for files whose channels differ in rate.
     pub resample: Option<f64>,
+    /// What to do with channels whose first samples were taken at different times (MDF 4
+    /// channel groups, TDMS channels with their own `wf_start_time` / `wf_start_offset`).
+    pub start_times: StartTimes,
+}
+
+/// Channels used together whose start times (as the file tells them) differ by more than a
+/// tenth of a sample.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
+pub enum StartTimes {
+    /// Bring each such channel onto the time grid of the first channel used (in file order)
+    /// by band-limited interpolation (the [`crate::resample`] filter), dropping the rows at
+    /// either end where the filter reaches past a channel's first or last sample; with a
+    /// warning. As asammdf's `resample` and `to_dataframe` put channel groups on one time
+    /// base.
+    #[default]
+    Align,
+    /// Refuse them ([`ErrorKind::Misaligned`], with the offset).
+    Refuse,
 }
 
 impl OpenOptions {

@@ -500,6 +500,9 @@ pub struct Reader {
     /// Per channel: the first output slot that wants it (`usize::MAX`: none).
     slot: Vec<usize>,
     warnings: Vec<String>,
+    /// Per channel: its first sample's time (s), relative to the first channel's
+    /// `wf_start_time`, from `wf_start_time` and `wf_start_offset` where it has them.
+    starts: Vec<Option<f64>>,
 }
 
 /// Open a TDMS file: read every segment's lead-in and metadata (seeking over the raw data),
@@ -625,6 +628,40 @@ pub fn open(path: &Path, options: &ReadOptions) -> Result<Reader> {
         }
     }
 
+    // Start times: wf_start_time (relative to the first channel's, to keep the fractions
+    // exact) plus wf_start_offset.
+    let stamp = |object: &Object| match object.property("wf_start_time") {
+        Some(&Value::Time(seconds, fraction)) => Some((seconds, fraction)),
+        _ => None,
+    };
+    let listed: Vec<&Object> = objects
+        .iter()
+        .enumerate()
+        .filter(|&(k, _)| object_channel[k] != usize::MAX)
+        .map(|(_, object)| object)
+        .collect();
+    let reference = listed
+        .iter()
+        .find_map(|object| stamp(object))
+        .map_or(0, |(s, _)| s);
+    let starts = listed
+        .iter()
+        .map(|object| {
+            let time = stamp(object);
+            let offset = object
+                .property("wf_start_offset")
+                .and_then(Value::as_f64)
+                .filter(|v| v.is_finite());
+            if time.is_none() && offset.is_none() {
+                return None;
+            }
+            let from_time = time.map_or(0.0, |(seconds, fraction)| {
+                (seconds - reference) as f64 + fraction as f64 / 18_446_744_073_709_551_616.0
+            });
+            Some(from_time + offset.unwrap_or(0.0))
+        })
+        .collect();
+
     let n = channels.len();
     Ok(Reader {
         path: path.to_path_buf(),
@@ -646,6 +683,7 @@ pub fn open(path: &Path, options: &ReadOptions) -> Result<Reader> {
         buf: Vec::new(),
         slot: vec![usize::MAX; n],
         warnings,
+        starts,
     })
 }
 
@@ -1209,6 +1247,10 @@ impl Reader {
 impl Recording for Reader {
     fn info(&self) -> &FileInfo {
         &self.info
+    }
+
+    fn start_time_s(&self, channel: usize) -> Option<f64> {
+        self.starts.get(channel).copied().flatten()
     }
 
     fn next_block(&mut self, channels: &[usize], out: &mut [Vec<f64>]) -> Result<bool> {

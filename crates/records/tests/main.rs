@@ -2,6 +2,7 @@
 
 mod common;
 
+mod align;
 mod csv;
 
 mod derive;

@@ -706,47 +706,9 @@ fn a_skipped_channel_asked_for_is_refused_with_its_reason() {
 }
 
 #[test]
-fn groups_that_start_apart_are_refused_with_the_offset() {
-    use miso_records::{Misalignment, OpenOptions};
-    let path = fixture("offsets.mf4");
-    let reader = open(&path);
+fn group_start_times_are_the_time_masters_first_stamps() {
+    let reader = open(&fixture("offsets.mf4"));
     let starts: Vec<Option<f64>> = (0..3).map(|c| reader.start_time_s(c)).collect();
     // asammdf's own time stamps, as the fixture script wrote and checked them.
     assert_eq!(starts, [Some(0.0), Some(0.05e-3), Some(0.28e-3)]);
-    let mut record = miso_records::open(&path, &OpenOptions::default()).unwrap();
-    // A twentieth of a sample apart: combined.
-    record.select(&[0, 1]).unwrap();
-    assert!(record.next_batch().unwrap().is_some());
-    let mut record = miso_records::open(&path, &OpenOptions::default()).unwrap();
-    let err = record.select(&[0, 2]).unwrap_err();
-    match &err.kind {
-        ErrorKind::Misaligned(m) => {
-            let Misalignment {
-                reference,
-                channel,
-                offset_s,
-                offset_samples,
-            } = &**m;
-            assert_eq!((reference.as_str(), channel.as_str()), ("a", "c"));
-            assert!((offset_s - 0.28e-3).abs() < 1e-12, "{offset_s}");
-            assert!((offset_samples - 0.28).abs() < 1e-9, "{offset_samples}");
-        }
-        other => panic!("{other:?}"),
-    }
-    assert!(
-        err.to_string()
-            .contains("starts 0.00028 s (0.280 samples) after 'a'"),
-        "{err}"
-    );
-    // At a common rate the offset is counted in its samples.
-    let options = OpenOptions {
-        resample: Some(500.0),
-        ..OpenOptions::default()
-    };
-    let mut record = miso_records::open(&path, &options).unwrap();
-    let err = record.select(&[1, 2]).unwrap_err();
-    assert!(
-        err.to_string().contains("(0.115 samples) after 'b'"),
-        "{err}"
-    );
 }

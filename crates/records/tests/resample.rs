@@ -365,3 +365,96 @@ fn output_len_matches_the_output() {
     assert_eq!(output_len(146, 44100.0, 48000.0), 158);
     assert_eq!(output_len(u64::MAX, 7.0, 7.0), u64::MAX);
 }
+
+/// The whole signal through [`Resampler::shifted`], pushed in chunks of `chunk`.
+fn shifted_chunked(x: &[f64], from: f64, to: f64, shift: f64, chunk: usize) -> Vec<f64> {
+    let mut r = Resampler::shifted(from, to, shift).unwrap();
+    let mut out = Vec::new();
+    for piece in x.chunks(chunk.max(1)) {
+        r.push(piece, &mut out);
+    }
+    r.finish(&mut out);
+    out
+}
+
+#[test]
+fn a_shifted_grid_evaluates_the_input_at_the_shifted_times() {
+    // A tone in the passband, read `shift` input samples later: its phase moves by
+    // 2 pi f shift / from, its amplitude stays.
+    let n = 6000;
+    for (from, to) in [(1000.0, 1000.0), (1000.0, 480.0), (500.0, 1000.0)] {
+        let f = 0.3 * f64::min(from, to);
+        let x = tone(f, 1.0, 0.4, from, n);
+        for shift in [-0.28, 0.05, 0.5, 3.75, -12.25] {
+            let y = shifted_chunked(&x, from, to, shift, 1000);
+            assert_eq!(y.len() as u64, output_len(n as u64, from, to));
+            let (lead, tail) = Resampler::shifted(from, to, shift).unwrap().lost_at_ends();
+            let kept = &y[lead as usize..y.len() - tail as usize];
+            // y[k] (kept from `lead` on) is x at position (k + lead) * from / to + shift.
+            let phase0 = 0.4 + 2.0 * PI * f * (lead as f64 / to + shift / from);
+            let (a, phase) = fit(kept, f, to, 0);
+            assert!(
+                (a - 1.0).abs() < 1e-6,
+                "{from}->{to} by {shift}: amplitude {a}"
+            );
+            let err = (phase - phase0 + PI).rem_euclid(2.0 * PI) - PI;
+            assert!(
+                err.abs() < 1e-6,
+                "{from}->{to} by {shift}: phase off by {err}"
+            );
+        }
+    }
+}
+
+#[test]
+fn the_rows_kept_read_nothing_outside_the_input() {
+    // The outputs between the counts of `lost_at_ends` are the same whatever lies beyond
+    // the input's ends: computed with other samples there, they do not change.
+    let x = noise(3000);
+    let pad = 700;
+    let mut wider = noise(3000 + 2 * pad);
+    wider[pad..pad + x.len()].copy_from_slice(&x);
+    for (from, to) in [(1000.0, 1000.0), (1000.0, 480.0), (480.0, 1000.0)] {
+        for shift in [-0.28, 0.28, 7.5, -40.0] {
+            let y = shifted_chunked(&x, from, to, shift, 333);
+            let r = Resampler::shifted(from, to, shift).unwrap();
+            let (lead, tail) = r.lost_at_ends();
+            // The same grid over the wider input: shifted by the padding, in input samples.
+            let z = shifted_chunked(&wider, from, to, shift + pad as f64, 4096);
+            for k in lead as usize..y.len() - tail as usize {
+                assert!(
+                    (y[k] - z[k]).abs() <= 1e-12,
+                    "{from}->{to} by {shift}: output {k} of {} reads past the input ({} vs {})",
+                    y.len(),
+                    y[k],
+                    z[k]
+                );
+            }
+        }
+    }
+}
+
+#[test]
+fn a_shifted_grid_is_independent_of_chunking() {
+    let x = noise(5000);
+    for shift in [-0.28, 1234.5, -2000.25] {
+        let whole = shifted_chunked(&x, 1000.0, 1000.0, shift, x.len());
+        for chunk in [1, 7, 4096] {
+            assert_eq!(
+                bits(&shifted_chunked(&x, 1000.0, 1000.0, shift, chunk)),
+                bits(&whole),
+                "shift {shift}, chunk {chunk}"
+            );
+        }
+    }
+}
+
+#[test]
+fn bad_shifts_are_errors() {
+    for shift in [f64::NAN, f64::INFINITY, 1e17] {
+        assert!(matches!(
+            Resampler::shifted(1000.0, 1000.0, shift),
+            Err(RateError::BadShift { .. })
+        ));
+    }
+}

@@ -5,7 +5,8 @@ Three channel groups at 1000 Hz, 1024 samples each, holding copies of one signal
 common.py whose time masters start at different times, as a CAN logger writes them:
 - `a` (group "a") starts at t = 0;
 - `b` (group "b") at t = 0.05 ms (a twentieth of a sample: combined as is);
-- `c` (group "c") at t = 0.28 ms (0.28 samples: refused, naming the offset).
+- `c` (group "c") at t = 0.28 ms (0.28 samples: aligned onto a's time grid, or refused
+  naming the offset).
 """
 import datetime
 import pathlib
