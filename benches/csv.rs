@@ -29,7 +29,7 @@ fn write_workload(path: &std::path::Path) -> u64 {
 }
 
 fn stream_rows(path: &std::path::Path) -> usize {
-    let mut stream = miso_records::csv::CsvStream::open(path).unwrap();
+    let mut stream = miso_records::CsvStream::open(path).unwrap();
     let mut rows = 0;
     while let Some(pieces) = stream.next_batch().unwrap() {
         rows += pieces.iter().map(|p| p.rows()).sum::<usize>();

@@ -19,8 +19,8 @@ pub const SEED: u64 = 0x2545_f491_4f6c_dd1d;
 pub fn reference() -> Vec<Vec<f64>> {
     match std::env::var_os("MISO_REFERENCE_CSV") {
         Some(path) => {
-            let mut stream = miso_records::csv::CsvStream::open(std::path::Path::new(&path))
-                .expect("reference CSV");
+            let mut stream =
+                miso_records::CsvStream::open(std::path::Path::new(&path)).expect("reference CSV");
             let time = stream.info().time_column();
             let mut columns = vec![Vec::new(); stream.names().len()];
             while let Some(pieces) = stream.next_batch().expect("reference CSV") {

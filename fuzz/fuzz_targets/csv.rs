@@ -12,8 +12,8 @@
 #![no_main]
 
 use libfuzzer_sys::fuzz_target;
-use miso_records::batch::Source;
-use miso_records::csv::{CsvOptions, CsvStream};
+use miso_records::Source;
+use miso_records::{CsvOptions, CsvStream};
 use miso_records::{RecordSource, UniformTime};
 use std::io::Read;
 use std::path::Path;

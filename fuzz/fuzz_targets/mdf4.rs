@@ -2,10 +2,10 @@
 #![no_main]
 
 use libfuzzer_sys::fuzz_target;
-use miso_records::{Format, Recording};
+use miso_records::Format;
 
 fuzz_target!(|bytes: &[u8]| {
     miso_fuzz::rig_target(bytes, Format::Mdf4, |path, options| {
-        miso_records::mdf4::open(path, options).map(|r| Box::new(r) as Box<dyn Recording>)
+        miso_records::open_recording(path, Format::Mdf4, options)
     });
 });

@@ -140,19 +140,19 @@ impl ReadArgs {
             delimiter: self
                 .delimiter
                 .as_deref()
-                .map(|d| parsed("delimiter <D>", d, miso_records::csv::parse_delimiter))
+                .map(|d| parsed("delimiter <D>", d, miso_records::parse_delimiter))
                 .transpose()?,
             skip_rows: self.skip_rows,
             header_rows: self.header_rows,
             comment: self
                 .comment
                 .as_deref()
-                .map(|c| parsed("comment <CHAR>", c, miso_records::csv::parse_comment))
+                .map(|c| parsed("comment <CHAR>", c, miso_records::parse_comment))
                 .transpose()?,
             decimal: self
                 .decimal
                 .as_deref()
-                .map(|d| parsed("decimal <MARK>", d, miso_records::csv::parse_decimal))
+                .map(|d| parsed("decimal <MARK>", d, miso_records::parse_decimal))
                 .transpose()?,
             read: ReadOptions {
                 fs: self.fs,

@@ -8,7 +8,7 @@ use crate::render::output::{push_float, write_atomically};
 use anyhow::{bail, Result};
 use clap::{Args, ValueEnum};
 use miso_pipeline::FrfRecord;
-use miso_records::uff::write::{write_function, Dof, Function, Ordinates};
+use miso_records::uff::{write_function, Dof, Function, Ordinates};
 use miso_spectral::Estimator;
 use std::io::Write;
 use std::path::{Path, PathBuf};

@@ -4,7 +4,7 @@ use crate::flags::input::InputOptions;
 use crate::render::output::write_atomically;
 use anyhow::Result;
 use clap::Args;
-use miso_records::uff::functions::{read_functions, FunctionDataset, Values};
+use miso_records::uff::{read_functions, FunctionDataset, Values};
 use miso_records::FileInfo;
 use std::io::Write;
 use std::path::PathBuf;
@@ -150,7 +150,7 @@ fn write_table(info: &FileInfo, out: &mut dyn Write) -> std::io::Result<()> {
     writeln!(
         out,
         "{}: {}, {} channels",
-        miso_records::error::file_label(&info.path),
+        miso_records::file_label(&info.path),
         info.format,
         info.channels.len()
     )?;
@@ -231,7 +231,7 @@ fn write_json(
         .map(|(k, v)| serde_json::json!([k, v]))
         .collect();
     let mut value = serde_json::json!({
-        "file": miso_records::error::file_label(&info.path),
+        "file": miso_records::file_label(&info.path),
         "format": info.format,
         "channels": channels,
         "metadata": metadata,

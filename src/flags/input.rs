@@ -87,7 +87,7 @@ pub struct InputOptions {
 
     /// CSV field delimiter: ',', ';', '|', ':' or tab (also '\t') [default: a comma, or ';'
     /// or tab if the header line has one of them and no comma].
-    #[arg(long, help_heading = "Input format", value_name = "D", value_parser = miso_records::csv::parse_delimiter)]
+    #[arg(long, help_heading = "Input format", value_name = "D", value_parser = miso_records::parse_delimiter)]
     pub delimiter: Option<u8>,
 
     /// CSV lines skipped before the header (a title, metadata, a units line).
@@ -100,12 +100,12 @@ pub struct InputOptions {
     pub header_rows: Option<usize>,
 
     /// Skip CSV lines that start with this character (e.g. '#').
-    #[arg(long, help_heading = "Input format", value_name = "CHAR", value_parser = miso_records::csv::parse_comment)]
+    #[arg(long, help_heading = "Input format", value_name = "CHAR", value_parser = miso_records::parse_comment)]
     pub comment: Option<u8>,
 
     /// CSV decimal mark: '.' or ',' [default: ',' when the delimiter is ';' or tab and the
     /// first data line has commas and no points; else '.'].
-    #[arg(long, help_heading = "Input format", value_name = "MARK", value_parser = miso_records::csv::parse_decimal)]
+    #[arg(long, help_heading = "Input format", value_name = "MARK", value_parser = miso_records::parse_decimal)]
     pub decimal: Option<u8>,
 
     /// Bring every channel used to this rate (Hz) with a band-limited resampler, for files

@@ -15,27 +15,32 @@
 
 #![deny(missing_docs)]
 
-pub mod batch;
-pub mod csv;
+mod batch;
+mod csv;
 pub mod derive;
-pub mod error;
-pub mod mat;
-pub mod mdf4;
+mod error;
+mod mat;
+mod mdf4;
 mod open;
-pub mod raw;
-pub mod recording;
+mod raw;
+mod recording;
 pub mod resample;
-pub mod rig;
-pub mod source;
-pub mod tdms;
+mod rig;
+mod source;
+mod tdms;
 pub mod uff;
-pub mod wav;
+mod wav;
 
+// The surface: everything a user names is here, at one path. The three public modules are
+// subjects of their own (derived channels, the resampler, UFF function files).
 pub use batch::{resolve_column, Piece, RecordInfo, Source, UniformTime, TIME_COLUMNS};
+pub use csv::{parse_comment, parse_decimal, parse_delimiter, CsvOptions, CsvStream};
 pub use error::{
-    ChannelRef, ErrorKind, Misalignment, Neutral, OptionWords, Position, ReadError, ReadOption,
-    Result,
+    file_label, ChannelRef, ErrorKind, Misalignment, Neutral, OptionWords, Position, ReadError,
+    ReadOption, Result,
 };
 pub use open::{describe, open};
 pub use recording::{ChannelInfo, FileInfo, ReadOptions, Recording};
+pub use rig::open_recording;
 pub use source::{Format, OpenOptions, RecordSource, StartTimes};
+pub use wav::WavStream;

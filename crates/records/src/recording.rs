@@ -89,6 +89,22 @@ pub trait Recording: Send {
     }
 }
 
+/// A boxed recording is a recording (what [`crate::open_recording`] hands out).
+impl<R: Recording + ?Sized> Recording for Box<R> {
+    fn info(&self) -> &FileInfo {
+        (**self).info()
+    }
+    fn next_block(&mut self, channels: &[usize], out: &mut [Vec<f64>]) -> Result<bool> {
+        (**self).next_block(channels, out)
+    }
+    fn warnings(&self) -> Vec<String> {
+        (**self).warnings()
+    }
+    fn start_time_s(&self, channel: usize) -> Option<f64> {
+        (**self).start_time_s(channel)
+    }
+}
+
 /// The check every [`Recording::next_block`] starts with: as many output vectors as
 /// channels asked for ([`ErrorKind::Option`] otherwise), and every index below `available`
 /// ([`ErrorKind::Channel`] otherwise).

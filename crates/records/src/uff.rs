@@ -64,8 +64,11 @@
 //! channel in turn, up to [`BLOCK_VALUES`] values (text: whole lines, so a block may hold up
 //! to a line more) from that channel's own position in the file.
 
-pub mod functions;
-pub mod write;
+mod functions;
+mod write;
+
+pub use functions::{read_functions, FunctionDataset, Values};
+pub use write::{write_function, Dof, Function, Ordinates};
 
 use crate::error::{ChannelRef, ErrorKind, Position, ReadError, Result};
 use crate::recording::{ChannelInfo, FileInfo, ReadOptions, Recording};
@@ -186,7 +189,7 @@ struct Cursor {
 /// A UFF dataset 58/58b file opened for reading: the index of its channels, and each
 /// channel's read position.
 #[derive(Debug)]
-pub struct Reader {
+pub(crate) struct Reader {
     path: PathBuf,
     file: BufReader<File>,
     info: FileInfo,
@@ -556,7 +559,7 @@ struct Index {
 /// [`ErrorKind::Corrupt`] where records contradict themselves, [`ErrorKind::NotANumber`] at
 /// a data cell that is no number, and [`ErrorKind::Unsupported`] if no dataset is a real time
 /// response.
-pub fn open(path: &Path, options: &ReadOptions) -> Result<Reader> {
+pub(crate) fn open(path: &Path, options: &ReadOptions) -> Result<Reader> {
     let file = File::open(path).map_err(|e| ReadError::io(path, None, e))?;
     let len = file
         .metadata()

@@ -6,7 +6,7 @@
 
 use crate::common::rig_fixture;
 use miso_records::resample::Resampler;
-use miso_records::{ErrorKind, OpenOptions, ReadOptions, Recording, StartTimes};
+use miso_records::{ErrorKind, Format, OpenOptions, ReadOptions, Recording, StartTimes};
 use std::f64::consts::PI;
 use std::path::Path;
 
@@ -83,7 +83,8 @@ fn assert_delayed(reference: &[f64], aligned: &[f64], delay_s: f64) {
 #[test]
 fn mdf4_groups_that_start_apart_are_aligned_onto_the_first_groups_grid() {
     let path = rig_fixture("mdf4", "offsets.mf4");
-    let mut file = miso_records::mdf4::open(&path, &ReadOptions::default()).unwrap();
+    let mut file =
+        miso_records::open_recording(&path, Format::Mdf4, &ReadOptions::default()).unwrap();
     let x = raw(&mut file, 0);
     assert_eq!(x.len(), N);
     let (got, warnings) = read(&path, &OpenOptions::default(), &[0, 1, 2]);
@@ -163,7 +164,8 @@ fn mdf4_groups_that_start_apart_are_refused_when_asked() {
 #[test]
 fn tdms_channels_with_their_own_start_times() {
     let path = rig_fixture("tdms", "offsets.tdms");
-    let mut file = miso_records::tdms::open(&path, &ReadOptions::default()).unwrap();
+    let mut file =
+        miso_records::open_recording(&path, Format::Tdms, &ReadOptions::default()).unwrap();
     let starts: Vec<f64> = (0..4).map(|c| file.start_time_s(c).unwrap()).collect();
     // nptdms's wf_start_offset (b, c) and wf_start_time 280 us later (d).
     let want = [0.0, 0.05e-3, 0.28e-3, 0.28e-3];

@@ -2,8 +2,8 @@
 //! there), independence of batch boundaries, selection, the end rules and the parser's
 //! errors.
 
-use miso_records::csv::CsvStream;
 use miso_records::derive::{definition, nonlinear_terms, DeriveError, Derived};
+use miso_records::CsvStream;
 use miso_records::{ErrorKind, Piece, ReadError, RecordInfo, RecordSource, Source};
 use std::path::{Path, PathBuf};
 use std::sync::{Arc, Mutex};

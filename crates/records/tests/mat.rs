@@ -1,9 +1,20 @@
 //! The MATLAB reader against files written by scipy.io.savemat and h5py
 //! (tests/data/rig/generate_mat.py), and their CSV twins.
 
-use miso_records::mat;
 use miso_records::{ErrorKind, Position, ReadError, ReadOptions, Recording};
 use std::path::{Path, PathBuf};
+
+/// The MATLAB reader as users reach it: through [`miso_records::open_recording`].
+mod reader {
+    use miso_records::{Format, ReadOptions, Recording, Result};
+    use std::path::Path;
+
+    pub type Reader = Box<dyn Recording>;
+
+    pub fn open(path: &Path, options: &ReadOptions) -> Result<Reader> {
+        miso_records::open_recording(path, Format::Mat, options)
+    }
+}
 
 fn fixture(name: &str) -> PathBuf {
     crate::common::rig_fixture("mat", name)
@@ -14,12 +25,12 @@ fn twin(name: &str) -> (Vec<String>, Vec<Vec<f64>>) {
     crate::common::read_twin(&fixture(name))
 }
 
-fn open(name: &str) -> mat::Reader {
-    mat::open(&fixture(name), &ReadOptions::default()).unwrap()
+fn open(name: &str) -> reader::Reader {
+    reader::open(&fixture(name), &ReadOptions::default()).unwrap()
 }
 
 fn open_err(name: &str, options: &ReadOptions) -> ReadError {
-    match mat::open(&fixture(name), options) {
+    match reader::open(&fixture(name), options) {
         Ok(_) => panic!("{name} opened"),
         Err(e) => e,
     }
@@ -39,7 +50,7 @@ fn read_all(r: &mut dyn Recording, channels: &[usize]) -> Result<Vec<Vec<f64>>, 
     Ok(out)
 }
 
-fn index_of(r: &mat::Reader, name: &str) -> usize {
+fn index_of(r: &reader::Reader, name: &str) -> usize {
     r.info()
         .channels
         .iter()
@@ -47,7 +58,7 @@ fn index_of(r: &mat::Reader, name: &str) -> usize {
         .unwrap_or_else(|| panic!("no channel {name}"))
 }
 
-fn meta<'a>(r: &'a mat::Reader, key: &str) -> Vec<&'a str> {
+fn meta<'a>(r: &'a reader::Reader, key: &str) -> Vec<&'a str> {
     r.info()
         .metadata
         .iter()
@@ -57,7 +68,7 @@ fn meta<'a>(r: &'a mat::Reader, key: &str) -> Vec<&'a str> {
 }
 
 /// The file's channels are the twin's (by name, any order) and hold its values exactly.
-fn assert_matches_twin(file: &str, twin_name: &str, format: &str, types: &[&str]) -> mat::Reader {
+fn assert_matches_twin(file: &str, twin_name: &str, format: &str, types: &[&str]) -> reader::Reader {
     let mut r = open(file);
     let (names, cols) = twin(twin_name);
     let info = r.info().clone();
@@ -229,7 +240,7 @@ fn the_rate_option() {
         fs: Some(1000.5),
         ..Default::default()
     };
-    let r = mat::open(&path, &given).unwrap();
+    let r = reader::open(&path, &given).unwrap();
     assert_eq!(r.info().channels[0].sample_rate_hz, Some(1000.5));
     let far = ReadOptions {
         fs: Some(2000.0),
@@ -239,9 +250,9 @@ fn the_rate_option() {
     assert!(matches!(err.kind, ErrorKind::Option(_)), "{err}");
     assert!(err.to_string().contains("rig_v5.mat"), "{err}");
     // No fs variable: no rate unless given.
-    let x = mat::open(&fixture("nan.mat"), &ReadOptions::default()).unwrap();
+    let x = reader::open(&fixture("nan.mat"), &ReadOptions::default()).unwrap();
     assert_eq!(x.info().channels[0].sample_rate_hz, None);
-    let x = mat::open(&fixture("nan.mat"), &far).unwrap();
+    let x = reader::open(&fixture("nan.mat"), &far).unwrap();
     assert_eq!(x.info().channels[0].sample_rate_hz, Some(2000.0));
 }
 
@@ -290,7 +301,7 @@ fn check_truncated(file: &str, expect: Option<u64>, names: &[&str]) {
         allow_truncated: true,
         ..Default::default()
     };
-    let mut r = mat::open(&fixture(file), &options).unwrap();
+    let mut r = reader::open(&fixture(file), &options).unwrap();
     let got_names: Vec<&str> = r.info().channels.iter().map(|c| c.name.as_str()).collect();
     assert_eq!(got_names, names, "{file}");
     for c in &r.info().channels {
@@ -336,7 +347,7 @@ fn truncated_v73_data() {
 #[test]
 fn a_broken_zlib_stream_is_corrupt() {
     let path = fixture("broken_zlib.mat");
-    let err = match mat::open(&path, &ReadOptions::default()) {
+    let err = match reader::open(&path, &ReadOptions::default()) {
         Err(e) => e,
         Ok(mut r) => {
             let all: Vec<usize> = (0..r.info().channels.len()).collect();
@@ -404,7 +415,7 @@ fn survive(path: &Path) {
         allow_truncated: true,
         ..Default::default()
     };
-    if let Ok(mut r) = mat::open(path, &options) {
+    if let Ok(mut r) = reader::open(path, &options) {
         let all: Vec<usize> = (0..r.info().channels.len()).collect();
         let _ = read_all(&mut r, &all);
     }

@@ -1,8 +1,19 @@
 //! The MDF 4 reader against the asammdf fixtures in tests/data/rig/mdf4 and their CSV twins.
 
-use miso_records::mdf4;
 use miso_records::{ErrorKind, Position, ReadError, ReadOptions, Recording};
 use std::path::{Path, PathBuf};
+
+/// The MDF 4 reader as users reach it: through [`miso_records::open_recording`].
+mod reader {
+    use miso_records::{Format, ReadOptions, Recording, Result};
+    use std::path::Path;
+
+    pub type Reader = Box<dyn Recording>;
+
+    pub fn open(path: &Path, options: &ReadOptions) -> Result<Reader> {
+        miso_records::open_recording(path, Format::Mdf4, options)
+    }
+}
 
 const NAMES: [&str; 5] = ["engine_n", "road_m", "roll_rad", "torque_nm", "response_m"];
 const UNITS: [&str; 5] = ["N", "m", "rad", "N m", "m"];
@@ -33,12 +44,12 @@ fn twin(name: &str) -> (Vec<String>, Vec<Vec<f64>>) {
     (header[1..].to_vec(), columns)
 }
 
-fn open(path: &Path) -> mdf4::Reader {
-    mdf4::open(path, &ReadOptions::default()).unwrap()
+fn open(path: &Path) -> reader::Reader {
+    reader::open(path, &ReadOptions::default()).unwrap()
 }
 
 fn open_err(path: &Path) -> ReadError {
-    match mdf4::open(path, &ReadOptions::default()) {
+    match reader::open(path, &ReadOptions::default()) {
         Ok(_) => panic!("{} opened", path.display()),
         Err(e) => e,
     }
@@ -322,7 +333,7 @@ fn truncated_inside_the_data_block() {
         allow_truncated: true,
         ..ReadOptions::default()
     };
-    let mut reader = mdf4::open(&path, &options).unwrap();
+    let mut reader = reader::open(&path, &options).unwrap();
     assert!(reader
         .info()
         .channels
@@ -519,7 +530,7 @@ fn any_cut_or_flipped_byte_gives_an_error_or_data_never_a_panic() {
     let (mut read, mut refused) = (0, 0);
     for bytes in cases {
         std::fs::write(&path, &bytes).unwrap();
-        match mdf4::open(&path, &ReadOptions::default()) {
+        match reader::open(&path, &ReadOptions::default()) {
             Ok(mut reader) => {
                 let all: Vec<usize> = (0..reader.info().channels.len()).collect();
                 let mut out = vec![Vec::new(); all.len()];

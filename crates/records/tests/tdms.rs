@@ -1,10 +1,21 @@
 //! The TDMS reader against the fixtures in tests/data/rig/tdms (written by nptdms, or built
 //! byte by byte and checked with nptdms, see generate_tdms.py) and against files built here.
 
-use miso_records::tdms;
 use miso_records::{ErrorKind, ReadError, ReadOptions, Recording};
 use std::path::{Path, PathBuf};
 use std::sync::atomic::{AtomicUsize, Ordering};
+
+/// The TDMS reader as users reach it: through [`miso_records::open_recording`].
+mod reader {
+    use miso_records::{Format, ReadOptions, Recording, Result};
+    use std::path::Path;
+
+    pub type Reader = Box<dyn Recording>;
+
+    pub fn open(path: &Path, options: &ReadOptions) -> Result<Reader> {
+        miso_records::open_recording(path, Format::Tdms, options)
+    }
+}
 
 fn fixture(name: &str) -> PathBuf {
     crate::common::rig_fixture("tdms", name)
@@ -15,8 +26,8 @@ fn csv(name: &str) -> (Vec<String>, Vec<Vec<f64>>) {
     crate::common::read_twin(&fixture(name))
 }
 
-fn open(path: &Path) -> tdms::Reader {
-    tdms::open(path, &ReadOptions::default()).unwrap_or_else(|e| panic!("{e}"))
+fn open(path: &Path) -> reader::Reader {
+    reader::open(path, &ReadOptions::default()).unwrap_or_else(|e| panic!("{e}"))
 }
 
 /// Every block of `channels`; also the number of blocks.
@@ -30,12 +41,12 @@ fn read_all(reader: &mut dyn Recording, channels: &[usize]) -> (Vec<Vec<f64>>, u
     (out, blocks)
 }
 
-fn all(reader: &mut tdms::Reader) -> Vec<Vec<f64>> {
+fn all(reader: &mut reader::Reader) -> Vec<Vec<f64>> {
     let n: Vec<usize> = (0..reader.info().channels.len()).collect();
     read_all(reader, &n).0
 }
 
-fn names(reader: &tdms::Reader) -> Vec<String> {
+fn names(reader: &reader::Reader) -> Vec<String> {
     reader
         .info()
         .channels
@@ -44,7 +55,7 @@ fn names(reader: &tdms::Reader) -> Vec<String> {
         .collect()
 }
 
-fn meta<'a>(reader: &'a tdms::Reader, key: &str) -> Option<&'a str> {
+fn meta<'a>(reader: &'a reader::Reader, key: &str) -> Option<&'a str> {
     reader
         .info()
         .metadata
@@ -62,7 +73,7 @@ fn assert_same(got: &[f64], want: &[f64], what: &str) {
 }
 
 fn open_err(path: &Path, options: &ReadOptions) -> ReadError {
-    match tdms::open(path, options) {
+    match reader::open(path, options) {
         Ok(_) => panic!("{} opened", path.display()),
         Err(e) => e,
     }
@@ -281,7 +292,7 @@ fn truncated_inside_the_last_segment() {
         allow_truncated: true,
         ..ReadOptions::default()
     };
-    let mut reader = tdms::open(&path, &options).unwrap();
+    let mut reader = reader::open(&path, &options).unwrap();
     assert!(reader
         .info()
         .channels
@@ -452,7 +463,7 @@ fn chunks_larger_than_one_block() {
         fs: Some(100.0),
         ..ReadOptions::default()
     };
-    let reader = tdms::open(&path, &options).unwrap();
+    let reader = reader::open(&path, &options).unwrap();
     assert_eq!(reader.info().channels[1].sample_rate_hz, Some(100.0));
     std::fs::remove_file(path).unwrap();
 }
@@ -487,7 +498,7 @@ fn interrupted_writer_is_truncated() {
         allow_truncated: true,
         ..ReadOptions::default()
     };
-    let mut reader = tdms::open(&path, &options).unwrap();
+    let mut reader = reader::open(&path, &options).unwrap();
     let (got, _) = read_all(&mut reader, &[0]);
     assert_same(&got[0], &(0..300).map(f64::from).collect::<Vec<_>>(), "a");
     assert_eq!(reader.warnings().len(), 1);
@@ -516,7 +527,7 @@ fn every_cut_of_a_file_is_truncated_unless_at_a_segment_boundary() {
         .filter(|&len| len <= bytes.len());
     for len in lengths {
         std::fs::write(&path, &bytes[..len]).unwrap();
-        let result = tdms::open(&path, &ReadOptions::default());
+        let result = reader::open(&path, &ReadOptions::default());
         match (len, boundaries.contains(&len), result) {
             (0, _, Err(e)) => assert!(matches!(e.kind, ErrorKind::Empty), "{e}"),
             (_, true, Ok(mut r)) => {
@@ -567,7 +578,7 @@ fn damaged_bytes_never_panic() {
                 bytes[at] = next() as u8;
             }
             std::fs::write(&path, &bytes).unwrap();
-            let outcome = tdms::open(&path, &ReadOptions::default()).and_then(|mut r| {
+            let outcome = reader::open(&path, &ReadOptions::default()).and_then(|mut r| {
                 let n: Vec<usize> = (0..r.info().channels.len()).collect();
                 let mut out = vec![Vec::new(); n.len()];
                 while r.next_block(&n, &mut out)? {}

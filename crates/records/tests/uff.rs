@@ -2,9 +2,21 @@
 //! CSV twins, the corrupt fixtures, and small files written here for the cases pyuff does
 //! not write (big-endian f32 58b, touching numbers, uneven abscissa, FRF only).
 
-use miso_records::uff::{self, BLOCK_VALUES};
+use miso_records::uff::BLOCK_VALUES;
 use miso_records::{ErrorKind, Position, ReadError, ReadOptions, Recording};
 use std::path::{Path, PathBuf};
+
+/// The UFF reader as users reach it: through [`miso_records::open_recording`].
+mod reader {
+    use miso_records::{Format, ReadOptions, Recording, Result};
+    use std::path::Path;
+
+    pub type Reader = Box<dyn Recording>;
+
+    pub fn open(path: &Path, options: &ReadOptions) -> Result<Reader> {
+        miso_records::open_recording(path, Format::Uff, options)
+    }
+}
 
 fn fixture(name: &str) -> PathBuf {
     crate::common::rig_fixture("uff", name)
@@ -16,7 +28,7 @@ fn twin(name: &str) -> (Vec<String>, Vec<Vec<f64>>) {
 }
 
 /// Every sample of `channels`, through next_block.
-fn read_all(reader: &mut uff::Reader, channels: &[usize]) -> Result<Vec<Vec<f64>>, ReadError> {
+fn read_all(reader: &mut reader::Reader, channels: &[usize]) -> Result<Vec<Vec<f64>>, ReadError> {
     let mut out = vec![Vec::new(); channels.len()];
     let mut calls = 0;
     while reader.next_block(channels, &mut out)? {
@@ -30,12 +42,12 @@ fn read_all(reader: &mut uff::Reader, channels: &[usize]) -> Result<Vec<Vec<f64>
     Ok(out)
 }
 
-fn open(path: &Path) -> Result<uff::Reader, ReadError> {
-    uff::open(path, &ReadOptions::default())
+fn open(path: &Path) -> Result<reader::Reader, ReadError> {
+    reader::open(path, &ReadOptions::default())
 }
 
-fn open_truncated(path: &Path) -> Result<uff::Reader, ReadError> {
-    uff::open(
+fn open_truncated(path: &Path) -> Result<reader::Reader, ReadError> {
+    reader::open(
         path,
         &ReadOptions {
             allow_truncated: true,
@@ -151,7 +163,7 @@ fn message(err: &ReadError) -> String {
 #[test]
 fn bad_magic() {
     let path = fixture("bad_magic.uff");
-    let err = open(&path).unwrap_err();
+    let err = open(&path).err().unwrap();
     assert!(matches!(err.kind, ErrorKind::BadMagic { .. }), "{err}");
     assert_eq!(err.position, Position::byte(0));
     let msg = message(&err);
@@ -165,7 +177,7 @@ fn bad_magic() {
 fn truncated_ascii() {
     let path = fixture("truncated_ascii.uff");
     let len = std::fs::metadata(&path).unwrap().len();
-    let err = open(&path).unwrap_err();
+    let err = open(&path).err().unwrap();
     assert!(
         matches!(
             err.kind,
@@ -202,7 +214,7 @@ fn truncated_ascii() {
 fn truncated_binary() {
     let path = fixture("truncated_binary.uff");
     let len = std::fs::metadata(&path).unwrap().len();
-    let err = open(&path).unwrap_err();
+    let err = open(&path).err().unwrap();
     assert!(
         matches!(
             err.kind,
@@ -225,7 +237,7 @@ fn truncated_binary() {
 
 #[test]
 fn not_a_number_names_line_and_channel() {
-    let err = open(&fixture("not_a_number.uff")).unwrap_err();
+    let err = open(&fixture("not_a_number.uff")).err().unwrap();
     match &err.kind {
         ErrorKind::NotANumber { text } => assert_eq!(text, "1.2345six7e-1"),
         other => panic!("{other:?}"),
@@ -250,7 +262,7 @@ fn not_a_number_names_line_and_channel() {
 
 #[test]
 fn a_record_that_claims_more_values_than_it_holds() {
-    let err = open(&fixture("short_record.uff")).unwrap_err();
+    let err = open(&fixture("short_record.uff")).err().unwrap();
     match &err.kind {
         ErrorKind::Corrupt(what) => assert!(
             what.contains("declares 60 values, the data holds 50"),
@@ -269,7 +281,7 @@ fn a_record_that_claims_more_values_than_it_holds() {
         "{err}"
     );
 
-    let err = open(&fixture("short_record_binary.uff")).unwrap_err();
+    let err = open(&fixture("short_record_binary.uff")).err().unwrap();
     match &err.kind {
         ErrorKind::Corrupt(what) => assert!(what.contains("400 data bytes"), "{what}"),
         other => panic!("{other:?}"),
@@ -428,7 +440,7 @@ fn a_number_with_a_dropped_exponent_letter_is_refused_not_split() {
     let mut text = header("    58", "x", (1, 2), 2, 1, "1.00000E-03", "m");
     text.push_str("  0.12345+100  1.00000E+00\n    -1\n");
     let file = Temp::new("exp.uff", text.as_bytes());
-    let err = open(&file.0).unwrap_err();
+    let err = open(&file.0).err().unwrap();
     assert!(
         matches!(&err.kind, ErrorKind::NotANumber { text } if text == "0.12345+100"),
         "{err}"
@@ -459,19 +471,19 @@ fn only_frfs_is_unsupported_and_no_dataset_58_too() {
     let mut text = header("    58", "H11", (4, 6), 1, 1, "1.00000E+00", "NONE");
     text.push_str("   1.00000000000e+00   2.00000000000e+00\n    -1\n");
     let file = Temp::new("frf.uff", text.as_bytes());
-    let err = open(&file.0).unwrap_err();
+    let err = open(&file.0).err().unwrap();
     match &err.kind {
         ErrorKind::Unsupported(what) => assert!(what.contains("function type 4"), "{what}"),
         other => panic!("{other:?}"),
     }
     let file = Temp::new("units.uff", b"    -1\n   164\n         1  SI  2\n    -1\n");
-    let err = open(&file.0).unwrap_err();
+    let err = open(&file.0).err().unwrap();
     assert!(
         matches!(&err.kind, ErrorKind::Unsupported(w) if w.contains("164")),
         "{err}"
     );
     let file = Temp::new("blank.uff", b"\n  \n");
-    assert!(matches!(open(&file.0).unwrap_err().kind, ErrorKind::Empty));
+    assert!(matches!(open(&file.0).err().unwrap().kind, ErrorKind::Empty));
 }
 
 #[test]
@@ -532,7 +544,7 @@ fn no_panic_on_any_cut_or_flipped_byte() {
                         allow_truncated: allow,
                         ..ReadOptions::default()
                     };
-                    if let Ok(mut reader) = uff::open(&file.0, &options) {
+                    if let Ok(mut reader) = reader::open(&file.0, &options) {
                         let all: Vec<usize> = (0..reader.info().channels.len()).collect();
                         let _ = read_all(&mut reader, &all);
                     }
@@ -549,7 +561,7 @@ fn a_cut_outside_the_data_keeps_the_complete_channels() {
     // Inside the header of the third channel (its ID line 2).
     let third = good.windows(9).position(|w| w == b"roll_rad ").unwrap();
     let file = Temp::new("cut_header.uff", &good[..third + 30]);
-    let err = open(&file.0).unwrap_err();
+    let err = open(&file.0).err().unwrap();
     assert!(
         matches!(
             err.kind,
@@ -580,7 +592,7 @@ fn a_record_that_holds_more_values_than_it_claims() {
     let mut bytes = bytes.clone();
     bytes[at..at + 10].copy_from_slice(b"        47");
     let file = Temp::new("long_record.uff", &bytes);
-    let err = open(&file.0).unwrap_err();
+    let err = open(&file.0).err().unwrap();
     match &err.kind {
         ErrorKind::Corrupt(what) => {
             assert!(

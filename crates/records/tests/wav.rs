@@ -2,7 +2,7 @@
 //! by tests/data/rig/generate_wav.py) and the values the writers' own readers give back.
 
 use crate::common::{read_twin, rig_fixture};
-use miso_records::wav::WavStream;
+use miso_records::WavStream;
 use miso_records::{OpenOptions, RecordSource};
 
 /// Every sample of the WAV fixture `name`, channel by channel, and its sample type.

@@ -189,8 +189,8 @@ enum RowError {
 /// what to use, as `--delimiter` words it.
 ///
 /// ```
-/// assert_eq!(miso_records::csv::parse_delimiter("tab"), Ok(b'\t'));
-/// assert!(miso_records::csv::parse_delimiter(".").is_err());
+/// assert_eq!(miso_records::parse_delimiter("tab"), Ok(b'\t'));
+/// assert!(miso_records::parse_delimiter(".").is_err());
 /// ```
 pub fn parse_delimiter(text: &str) -> std::result::Result<u8, String> {
     match text {
@@ -209,8 +209,8 @@ pub fn parse_delimiter(text: &str) -> std::result::Result<u8, String> {
 /// letter, digit, `+`, `-`, `.` or `"`).
 ///
 /// ```
-/// assert_eq!(miso_records::csv::parse_comment("#"), Ok(b'#'));
-/// assert!(miso_records::csv::parse_comment("-").is_err());
+/// assert_eq!(miso_records::parse_comment("#"), Ok(b'#'));
+/// assert!(miso_records::parse_comment("-").is_err());
 /// ```
 pub fn parse_comment(text: &str) -> std::result::Result<u8, String> {
     match text.as_bytes() {
@@ -226,8 +226,8 @@ pub fn parse_comment(text: &str) -> std::result::Result<u8, String> {
 /// A decimal mark: `.` (`point`) or `,` (`comma`).
 ///
 /// ```
-/// assert_eq!(miso_records::csv::parse_decimal(","), Ok(b','));
-/// assert!(miso_records::csv::parse_decimal(";").is_err());
+/// assert_eq!(miso_records::parse_decimal(","), Ok(b','));
+/// assert!(miso_records::parse_decimal(";").is_err());
 /// ```
 pub fn parse_decimal(text: &str) -> std::result::Result<u8, String> {
     match text {

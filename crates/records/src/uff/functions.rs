@@ -9,8 +9,8 @@
 //! contradicts, or a cell that is no number, is [`ErrorKind::Corrupt`], at its byte.
 //!
 //! ```
-//! use miso_records::uff::functions::{read_functions, Values};
-//! use miso_records::uff::write::{write_function, Dof, Function, Ordinates};
+//! use miso_records::uff::{read_functions, Values};
+//! use miso_records::uff::{write_function, Dof, Function, Ordinates};
 //! let h = [[1.0, -0.5], [0.125, 2.0]];
 //! let function = Function {
 //!     function_type: 4,

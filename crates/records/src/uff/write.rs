@@ -28,7 +28,7 @@
 //! field. The binary form holds the doubles exactly.
 //!
 //! ```
-//! use miso_records::uff::write::{write_function, Dof, Function, Ordinates};
+//! use miso_records::uff::{write_function, Dof, Function, Ordinates};
 //! let values = [[1.0, 0.5], [0.25, -2.0], [3.0, 0.0]];
 //! let function = Function {
 //!     function_type: 4,
