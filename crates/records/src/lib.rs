@@ -16,6 +16,7 @@
 #![deny(missing_docs)]
 
 mod batch;
+mod binary;
 mod csv;
 pub mod derive;
 mod error;

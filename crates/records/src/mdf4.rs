@@ -68,6 +68,7 @@
 //! stops there and [`Recording::warnings`] says so. NaN and infinite samples are
 //! [`ErrorKind::NotFinite`] with the channel and sample.
 
+use crate::binary::{civil_from_days, le_u64};
 use crate::error::{ChannelRef, ErrorKind, Position, ReadError, Result};
 use crate::recording::{ChannelInfo, FileInfo, ReadOptions, Recording};
 use flate2::read::ZlibDecoder;
@@ -441,21 +442,6 @@ impl Block {
     fn f64(&self, i: usize) -> f64 {
         f64::from_bits(le_u64(&self.data, i))
     }
-}
-
-/// Little-endian value of up to 8 bytes from `bytes[at..]` (missing bytes read as zero; the
-/// callers check lengths before).
-fn le_u64(bytes: &[u8], at: usize) -> u64 {
-    let mut v = 0u64;
-    for k in (0..8).rev() {
-        let b = at
-            .checked_add(k)
-            .and_then(|i| bytes.get(i))
-            .copied()
-            .unwrap_or(0);
-        v = (v << 8) | u64::from(b);
-    }
-    v
 }
 
 /// A block type for messages: `##DT`, or the bytes escaped when they are not text.
@@ -1875,20 +1861,6 @@ fn format_start_time(ns: u64, flags: u8, offset_min: i64) -> String {
     s
 }
 
-/// The proleptic Gregorian date of day `z` counted from 1970-01-01.
-fn civil_from_days(z: i64) -> (i64, i64, i64) {
-    let z = z + 719_468;
-    let era = z.div_euclid(146_097);
-    let doe = z.rem_euclid(146_097);
-    let yoe = (doe - doe / 1460 + doe / 36_524 - doe / 146_096) / 365;
-    let doy = doe - (365 * yoe + yoe / 4 - yoe / 100);
-    let mp = (5 * doy + 2) / 153;
-    let d = doy - (153 * mp + 2) / 5 + 1;
-    let m = if mp < 10 { mp + 3 } else { mp - 9 };
-    let y = yoe + era * 400 + i64::from(m <= 2);
-    (y, m, d)
-}
-
 /// The text of an MD block: its `<TX>` element, or the whole text when it has none.
 fn md_text(xml: &str) -> String {
     match xml_element(xml, "TX") {
@@ -2017,14 +1989,6 @@ fn xml_unescape(s: &str) -> String {
 #[cfg(test)]
 mod tests {
     use super::*;
-
-    #[test]
-    fn dates_from_days() {
-        assert_eq!(civil_from_days(0), (1970, 1, 1));
-        assert_eq!(civil_from_days(19_860), (2024, 5, 17));
-        assert_eq!(civil_from_days(-1), (1969, 12, 31));
-        assert_eq!(civil_from_days(11_016), (2000, 2, 29));
-    }
 
     #[test]
     fn start_time_forms() {

@@ -57,6 +57,7 @@
 //!   longer than its segment): `Corrupt`, naming the byte offset.
 //! - NaN or infinite samples (after scaling): `NotFinite`, naming channel and sample.
 
+use crate::binary::civil_from_days;
 use crate::error::{ChannelRef, ErrorKind, Position, ReadError, Result};
 use crate::recording::{ChannelInfo, FileInfo, ReadOptions, Recording};
 use std::collections::HashMap;
@@ -231,18 +232,8 @@ fn render_time(secs: i64, frac: u64) -> String {
     let Some(unix) = secs.and_then(|s| s.checked_sub(2_082_844_800)) else {
         return format!("{secs:?} s since 1904", secs = secs.unwrap_or(i64::MAX));
     };
-    let days = unix.div_euclid(86_400);
     let sod = unix.rem_euclid(86_400);
-    // Days to the proleptic Gregorian calendar (eras of 400 years from 0000-03-01).
-    let z = days + 719_468;
-    let era = z.div_euclid(146_097);
-    let doe = z.rem_euclid(146_097);
-    let yoe = (doe - doe / 1460 + doe / 36_524 - doe / 146_096) / 365;
-    let doy = doe - (365 * yoe + yoe / 4 - yoe / 100);
-    let mp = (5 * doy + 2) / 153;
-    let day = doy - (153 * mp + 2) / 5 + 1;
-    let month = if mp < 10 { mp + 3 } else { mp - 9 };
-    let year = yoe + era * 400 + i64::from(month <= 2);
+    let (year, month, day) = civil_from_days(unix.div_euclid(86_400));
     let (h, m, s) = (sod / 3600, sod / 60 % 60, sod % 60);
     if micros == 0 {
         format!("{year:04}-{month:02}-{day:02}T{h:02}:{m:02}:{s:02}Z")

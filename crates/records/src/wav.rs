@@ -13,6 +13,7 @@
 //! `soundfile.read` return) and must be finite.
 
 use crate::batch::{Piece, RecordInfo, Source};
+use crate::binary::{le_u16, le_u32};
 use crate::error::{ChannelRef, ErrorKind, Position, ReadError, Result};
 use crate::source::{read_full, OpenOptions, RecordSource, BATCH_FRAMES};
 use std::io::Read;
@@ -103,14 +104,6 @@ impl HeaderReader<'_> {
     }
 }
 
-fn u16_at(bytes: &[u8], at: usize) -> u16 {
-    u16::from_le_bytes([bytes[at], bytes[at + 1]])
-}
-
-fn u32_at(bytes: &[u8], at: usize) -> u32 {
-    u32::from_le_bytes([bytes[at], bytes[at + 1], bytes[at + 2], bytes[at + 3]])
-}
-
 /// The name of a format tag that is not read, for the message.
 fn tag_name(tag: u16) -> &'static str {
     match tag {
@@ -132,11 +125,11 @@ fn parse_fmt(fmt: &[u8]) -> std::result::Result<(usize, u32, SampleType), Header
             fmt.len()
         ));
     }
-    let mut tag = u16_at(fmt, 0);
-    let channels = usize::from(u16_at(fmt, 2));
-    let rate = u32_at(fmt, 4);
-    let block_align = usize::from(u16_at(fmt, 12));
-    let bits = u16_at(fmt, 14);
+    let mut tag = le_u16(fmt, 0);
+    let channels = usize::from(le_u16(fmt, 2));
+    let rate = le_u32(fmt, 4);
+    let block_align = usize::from(le_u16(fmt, 12));
+    let bits = le_u16(fmt, 14);
     let mut valid_bits = bits;
     if tag == 0xFFFE {
         if fmt.len() < 40 {
@@ -145,14 +138,14 @@ fn parse_fmt(fmt: &[u8]) -> std::result::Result<(usize, u32, SampleType), Header
                 fmt.len()
             ));
         }
-        valid_bits = u16_at(fmt, 18);
+        valid_bits = le_u16(fmt, 18);
         if fmt[26..40] != GUID_TAIL {
             return invalid(
                 "unsupported sample format: the extensible header's sub-format is not PCM or IEEE float"
                     .to_string(),
             );
         }
-        tag = u16_at(fmt, 24);
+        tag = le_u16(fmt, 24);
         if valid_bits == 0 {
             valid_bits = bits;
         }
@@ -221,7 +214,7 @@ fn parse_header(reader: &mut HeaderReader<'_>) -> std::result::Result<Header, He
     let mut format = None;
     loop {
         let chunk: [u8; 8] = reader.bytes()?;
-        let size = u64::from(u32_at(&chunk, 4));
+        let size = u64::from(le_u32(&chunk, 4));
         let padded = size + size % 2;
         match &chunk[0..4] {
             b"fmt " => {

@@ -68,7 +68,12 @@ fn meta<'a>(r: &'a reader::Reader, key: &str) -> Vec<&'a str> {
 }
 
 /// The file's channels are the twin's (by name, any order) and hold its values exactly.
-fn assert_matches_twin(file: &str, twin_name: &str, format: &str, types: &[&str]) -> reader::Reader {
+fn assert_matches_twin(
+    file: &str,
+    twin_name: &str,
+    format: &str,
+    types: &[&str],
+) -> reader::Reader {
     let mut r = open(file);
     let (names, cols) = twin(twin_name);
     let info = r.info().clone();

@@ -483,7 +483,10 @@ fn only_frfs_is_unsupported_and_no_dataset_58_too() {
         "{err}"
     );
     let file = Temp::new("blank.uff", b"\n  \n");
-    assert!(matches!(open(&file.0).err().unwrap().kind, ErrorKind::Empty));
+    assert!(matches!(
+        open(&file.0).err().unwrap().kind,
+        ErrorKind::Empty
+    ));
 }
 
 #[test]
