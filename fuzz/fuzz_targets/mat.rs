@@ -5,7 +5,5 @@ use libfuzzer_sys::fuzz_target;
 use miso_records::Format;
 
 fuzz_target!(|bytes: &[u8]| {
-    miso_fuzz::rig_target(bytes, Format::Mat, |path, options| {
-        miso_records::open_recording(path, Format::Mat, options)
-    });
+    miso_fuzz::rig_target(bytes, Format::Mat);
 });

@@ -5,7 +5,5 @@ use libfuzzer_sys::fuzz_target;
 use miso_records::Format;
 
 fuzz_target!(|bytes: &[u8]| {
-    miso_fuzz::rig_target(bytes, Format::Mdf4, |path, options| {
-        miso_records::open_recording(path, Format::Mdf4, options)
-    });
+    miso_fuzz::rig_target(bytes, Format::Mdf4);
 });

@@ -137,30 +137,42 @@ pub fn drain_recording(recording: &mut dyn Recording) {
 /// A rig-format target: `bytes` as a file of `format`, read twice to the end:
 /// through [`miso_records::open`] (as the binary reads it: every channel selected, which must
 /// share one rate, whole files only), and through the format's own reader with
-/// `allow_truncated` (every channel, whatever its rate, a cut final block dropped).
-pub fn rig_target(
-    bytes: &[u8],
-    format: Format,
-    open: impl Fn(&Path, &ReadOptions) -> miso_records::Result<Box<dyn Recording>>,
-) {
-    let path = scratch_file(bytes, format.name());
-    let read = ReadOptions {
+/// `allow_truncated` (every channel, whatever its rate, a cut final block dropped). TDMS,
+/// MDF 4 and UFF are read from the bytes in memory ([`miso_records::read`],
+/// [`miso_records::read_recording`]); MATLAB files, read from a path only, from a scratch
+/// file.
+pub fn rig_target(bytes: &[u8], format: Format) {
+    let strict = ReadOptions {
         fs: Some(FS),
         allow_truncated: false,
     };
-    open_and_drain(
-        &path,
-        format,
-        OpenOptions {
-            read,
-            ..OpenOptions::default()
-        },
-    );
-    let read = ReadOptions {
+    let lenient = ReadOptions {
         fs: Some(FS),
         allow_truncated: true,
     };
-    if let Ok(mut recording) = open(&path, &read) {
+    let options = OpenOptions {
+        format: Some(format),
+        read: strict,
+        ..OpenOptions::default()
+    };
+    let name = Path::new(match format {
+        Format::Tdms => "fuzz.tdms",
+        Format::Mdf4 => "fuzz.mf4",
+        _ => "fuzz.uff",
+    });
+    let recording = if format == Format::Mat {
+        let path = scratch_file(bytes, format.name());
+        open_and_drain(&path, format, options);
+        miso_records::open_recording(&path, format, &lenient)
+    } else {
+        let input = std::io::Cursor::new(bytes.to_vec());
+        if let Ok(mut source) = miso_records::read(name, input, &options) {
+            drain_source(source.as_mut());
+        }
+        let input = std::io::Cursor::new(bytes.to_vec());
+        miso_records::read_recording(name, input, format, &lenient)
+    };
+    if let Ok(mut recording) = recording {
         let _ = recording.info().clone();
         drain_recording(recording.as_mut());
     }

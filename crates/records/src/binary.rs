@@ -1,5 +1,41 @@
-//! Helpers the binary readers share: little-endian fields at a byte offset and the calendar
-//! behind their time stamps.
+//! Helpers the binary readers share: their input (a file or bytes, anything `Read + Seek`),
+//! little-endian fields at a byte offset and the calendar behind their time stamps.
+
+use crate::error::{ReadError, Result};
+use std::io::{Read, Seek, SeekFrom};
+use std::path::Path;
+
+/// What a seeking reader reads from: a file, bytes in memory (`std::io::Cursor`), anything
+/// that reads and seeks.
+pub trait ReadSeek: Read + Seek + Send {}
+
+impl<T: Read + Seek + Send + ?Sized> ReadSeek for T {}
+
+impl std::fmt::Debug for dyn ReadSeek {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str("ReadSeek")
+    }
+}
+
+/// A reader's input.
+pub(crate) type Input = Box<dyn ReadSeek>;
+
+/// The file at `path` as an [`Input`].
+pub(crate) fn open_file(path: &Path) -> Result<Input> {
+    let file = std::fs::File::open(path).map_err(|e| ReadError::io(path, None, e))?;
+    Ok(Box::new(file))
+}
+
+/// The length of `input` in bytes; `input` is left at its start. `name` names it in errors.
+pub(crate) fn input_len(name: &Path, input: &mut dyn ReadSeek) -> Result<u64> {
+    let len = input
+        .seek(SeekFrom::End(0))
+        .map_err(|e| ReadError::io(name, None, e))?;
+    input
+        .seek(SeekFrom::Start(0))
+        .map_err(|e| ReadError::io(name, None, e))?;
+    Ok(len)
+}
 
 /// Little-endian value of up to 8 bytes from `bytes[at..]` (missing bytes read as zero; the
 /// callers check lengths before).

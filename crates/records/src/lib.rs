@@ -40,8 +40,8 @@ pub use error::{
     file_label, ChannelRef, ErrorKind, Misalignment, Neutral, OptionWords, Position, ReadError,
     ReadOption, Result,
 };
-pub use open::{describe, open};
+pub use open::{describe, open, read};
 pub use recording::{ChannelInfo, FileInfo, ReadOptions, Recording};
-pub use rig::open_recording;
+pub use rig::{open_recording, read_recording};
 pub use source::{Format, OpenOptions, RecordSource, StartTimes};
 pub use wav::WavStream;

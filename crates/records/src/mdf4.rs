@@ -68,12 +68,11 @@
 //! stops there and [`Recording::warnings`] says so. NaN and infinite samples are
 //! [`ErrorKind::NotFinite`] with the channel and sample.
 
-use crate::binary::{civil_from_days, le_u64};
+use crate::binary::{civil_from_days, input_len, le_u64, open_file, Input};
 use crate::error::{ChannelRef, ErrorKind, Position, ReadError, Result};
 use crate::recording::{ChannelInfo, FileInfo, ReadOptions, Recording};
 use flate2::read::ZlibDecoder;
 use std::collections::HashSet;
-use std::fs::File;
 use std::io::{BufReader, Read, Seek, SeekFrom};
 use std::path::{Path, PathBuf};
 
@@ -103,11 +102,12 @@ const RATE_DIGITS: i32 = 12;
 /// a data block (unless `options.allow_truncated`), [`ErrorKind::NonUniform`] for a group
 /// whose time stamps are not uniform, and [`ErrorKind::Corrupt`] for contradictory structure.
 pub fn open(path: &Path, options: &ReadOptions) -> Result<Reader> {
-    let file = File::open(path).map_err(|e| ReadError::io(path, None, e))?;
-    let len = file
-        .metadata()
-        .map_err(|e| ReadError::io(path, None, e))?
-        .len();
+    open_from(path, open_file(path)?, options)
+}
+
+/// [`open`] on `file`, named `path` in errors and in the info.
+pub(crate) fn open_from(path: &Path, mut file: Input, options: &ReadOptions) -> Result<Reader> {
+    let len = input_len(path, &mut file)?;
     let mut src = Source {
         path: path.to_path_buf(),
         file: BufReader::new(file),
@@ -232,7 +232,7 @@ impl Recording for Reader {
 /// The file, its length, and the reads every parser step needs.
 struct Source {
     path: PathBuf,
-    file: BufReader<File>,
+    file: BufReader<Input>,
     len: u64,
 }
 

@@ -4,6 +4,7 @@ use crate::batch::Source;
 use crate::csv::CsvStream;
 use crate::error::{ErrorKind, ReadOption, Result};
 use crate::source::{Format, OpenOptions, RecordSource};
+use std::io::{Read, Seek};
 use std::path::Path;
 
 /// Open `path` (or stdin for `-`) as `options` say and read its header.
@@ -53,6 +54,20 @@ pub fn open(path: &Path, options: &OpenOptions) -> Result<Box<dyn RecordSource>>
             Box::new(crate::rig::RigSource::new(recording, options)?)
         }
     })
+}
+
+/// A rig-format record (TDMS, MDF 4, UFF) read from `input` rather than a path (bytes in
+/// memory through `std::io::Cursor`), named `name` in errors and its info: [`open`] with
+/// the same options, for the formats [`read_recording`](crate::read_recording) reads.
+pub fn read(
+    name: &Path,
+    input: impl Read + Seek + Send + 'static,
+    options: &OpenOptions,
+) -> Result<Box<dyn RecordSource>> {
+    let format = options.format_of(name)?;
+    options.check_applicable(name, format)?;
+    let recording = crate::rig::read_recording(name, input, format, &options.read)?;
+    Ok(Box::new(crate::rig::RigSource::new(recording, options)?))
 }
 
 /// What `path` holds, without analysing it: every channel with group, name, unit, rate,

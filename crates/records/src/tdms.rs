@@ -57,11 +57,10 @@
 //!   longer than its segment): `Corrupt`, naming the byte offset.
 //! - NaN or infinite samples (after scaling): `NotFinite`, naming channel and sample.
 
-use crate::binary::civil_from_days;
+use crate::binary::{civil_from_days, input_len, open_file, Input};
 use crate::error::{ChannelRef, ErrorKind, Position, ReadError, Result};
 use crate::recording::{ChannelInfo, FileInfo, ReadOptions, Recording};
 use std::collections::HashMap;
-use std::fs::File;
 use std::io::{BufReader, Read, Seek, SeekFrom};
 use std::path::{Path, PathBuf};
 use std::sync::Arc;
@@ -473,7 +472,7 @@ impl Meta<'_> {
 pub struct Reader {
     path: PathBuf,
     info: FileInfo,
-    file: BufReader<File>,
+    file: BufReader<Input>,
     /// Where `file` is.
     pos: u64,
     segments: Vec<Segment>,
@@ -499,11 +498,12 @@ pub struct Reader {
 /// Open a TDMS file: read every segment's lead-in and metadata (seeking over the raw data),
 /// so channels, units, rates, sample counts and properties are known before any sample is.
 pub fn open(path: &Path, options: &ReadOptions) -> Result<Reader> {
-    let file = File::open(path).map_err(|e| ReadError::io(path, None, e))?;
-    let len = file
-        .metadata()
-        .map_err(|e| ReadError::io(path, None, e))?
-        .len();
+    open_from(path, open_file(path)?, options)
+}
+
+/// [`open`] on `file`, named `path` in errors and in the info.
+pub(crate) fn open_from(path: &Path, mut file: Input, options: &ReadOptions) -> Result<Reader> {
+    let len = input_len(path, &mut file)?;
     if len == 0 {
         return Err(ReadError::file(path, ErrorKind::Empty));
     }
@@ -775,14 +775,14 @@ struct Walk<'a> {
 }
 
 impl Walk<'_> {
-    fn read_at(&self, file: &mut BufReader<File>, at: u64, buf: &mut [u8]) -> Result<()> {
+    fn read_at(&self, file: &mut BufReader<Input>, at: u64, buf: &mut [u8]) -> Result<()> {
         file.seek(SeekFrom::Start(at))
             .and_then(|_| file.read_exact(buf))
             .map_err(|e| ReadError::io(self.path, Some(at), e))
     }
 
     /// Walk every segment; `Some(cut)` where the file ends inside one.
-    fn run(&mut self, file: &mut BufReader<File>) -> Result<Option<Cut>> {
+    fn run(&mut self, file: &mut BufReader<Input>) -> Result<Option<Cut>> {
         let path = self.path;
         let mut pos = 0u64;
         let mut first = true;

@@ -70,9 +70,9 @@ mod write;
 pub use functions::{read_functions, FunctionDataset, Values};
 pub use write::{write_function, Dof, Function, Ordinates};
 
+use crate::binary::{input_len, open_file, Input};
 use crate::error::{ChannelRef, ErrorKind, Position, ReadError, Result};
 use crate::recording::{ChannelInfo, FileInfo, ReadOptions, Recording};
-use std::fs::File;
 use std::io::{self, BufRead, BufReader, Read, Seek, SeekFrom};
 use std::path::{Path, PathBuf};
 
@@ -191,7 +191,7 @@ struct Cursor {
 #[derive(Debug)]
 pub(crate) struct Reader {
     path: PathBuf,
-    file: BufReader<File>,
+    file: BufReader<Input>,
     info: FileInfo,
     records: Vec<Record>,
     cursors: Vec<Cursor>,
@@ -440,7 +440,7 @@ struct BinaryHeader {
 /// The open-time pass over the file.
 struct Scan<'a> {
     path: &'a Path,
-    r: BufReader<File>,
+    r: BufReader<Input>,
     /// Byte offset of the next unread byte.
     pos: u64,
     /// Number of the next line, while no binary data has been skipped.
@@ -560,11 +560,12 @@ struct Index {
 /// a data cell that is no number, and [`ErrorKind::Unsupported`] if no dataset is a real time
 /// response.
 pub(crate) fn open(path: &Path, options: &ReadOptions) -> Result<Reader> {
-    let file = File::open(path).map_err(|e| ReadError::io(path, None, e))?;
-    let len = file
-        .metadata()
-        .map_err(|e| ReadError::io(path, None, e))?
-        .len();
+    open_from(path, open_file(path)?, options)
+}
+
+/// [`open`] on `file`, named `path` in errors and in the info.
+pub(crate) fn open_from(path: &Path, mut file: Input, options: &ReadOptions) -> Result<Reader> {
+    let len = input_len(path, &mut file)?;
     let mut r = BufReader::with_capacity(64 * 1024, file);
     check_magic(path, &mut r)?;
     let mut scan = Scan {
@@ -666,7 +667,7 @@ pub(crate) fn open(path: &Path, options: &ReadOptions) -> Result<Reader> {
 }
 
 /// The file must open with a `-1` line (after blank lines, if any).
-fn check_magic(path: &Path, r: &mut BufReader<File>) -> Result<()> {
+fn check_magic(path: &Path, r: &mut BufReader<Input>) -> Result<()> {
     let head = r.fill_buf().map_err(|e| ReadError::io(path, Some(0), e))?;
     let head = &head[..head.len().min(4096)];
     let start = head.iter().position(|b| !b.is_ascii_whitespace());

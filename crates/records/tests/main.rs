@@ -8,6 +8,7 @@ mod csv;
 mod derive;
 mod mat;
 mod mdf4;
+mod memory;
 mod resample;
 mod tdms;
 mod uff;
