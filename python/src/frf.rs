@@ -9,7 +9,7 @@ use crate::stream::file_request;
 use miso_pipeline::frf::{column_names, row, write_uff, UffOptions, PARTS};
 use miso_pipeline::request::{AnalysisRequest, Choice, Data};
 use miso_pipeline::FrfRecord;
-use miso_records::uff::write::Dof;
+use miso_records::uff::Dof;
 use miso_spectral::Estimator;
 use numpy::{PyArray1, PyReadonlyArray1};
 use pyo3::prelude::*;

@@ -9,7 +9,7 @@ use anyhow::{bail, Result};
 use clap::{Args, ValueEnum};
 use miso_pipeline::frf::{self as frf_table, column_names, write_uff, UffOptions};
 use miso_pipeline::FrfRecord;
-use miso_records::uff::write::Dof;
+use miso_records::uff::Dof;
 use miso_spectral::Estimator;
 use std::io::Write;
 use std::path::{Path, PathBuf};

@@ -4,7 +4,7 @@
 use anyhow::Result;
 use clap::{Args, ValueEnum};
 use miso_pipeline::request::{AnalysisRequest, Data, WelchRequest};
-use miso_records::{Format, OpenOptions, ReadOptions, RecordSource};
+use miso_records::{Format, OpenOptions, ReadOptions, RecordSource, StartTimes};
 use std::path::Path;
 
 /// `--format` values.
@@ -39,6 +39,25 @@ impl From<FormatArg> for Format {
             FormatArg::Mdf4 => Format::Mdf4,
             FormatArg::Uff => Format::Uff,
             FormatArg::Mat => Format::Mat,
+        }
+    }
+}
+
+/// `--start-times` values.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, ValueEnum)]
+pub enum StartTimesArg {
+    /// Align onto the first channel's time grid.
+    #[default]
+    Align,
+    /// Refuse, naming the offset.
+    Refuse,
+}
+
+impl From<StartTimesArg> for StartTimes {
+    fn from(arg: StartTimesArg) -> StartTimes {
+        match arg {
+            StartTimesArg::Align => StartTimes::Align,
+            StartTimesArg::Refuse => StartTimes::Refuse,
         }
     }
 }
@@ -80,7 +99,7 @@ pub struct InputOptions {
 
     /// CSV field delimiter: ',', ';', '|', ':' or tab (also '\t') [default: a comma, or ';'
     /// or tab if the header line has one of them and no comma].
-    #[arg(long, help_heading = "Input format", value_name = "D", value_parser = miso_records::csv::parse_delimiter)]
+    #[arg(long, help_heading = "Input format", value_name = "D", value_parser = miso_records::parse_delimiter)]
     pub delimiter: Option<u8>,
 
     /// CSV lines skipped before the header (a title, metadata, a units line).
@@ -93,18 +112,31 @@ pub struct InputOptions {
     pub header_rows: Option<usize>,
 
     /// Skip CSV lines that start with this character (e.g. '#').
-    #[arg(long, help_heading = "Input format", value_name = "CHAR", value_parser = miso_records::csv::parse_comment)]
+    #[arg(long, help_heading = "Input format", value_name = "CHAR", value_parser = miso_records::parse_comment)]
     pub comment: Option<u8>,
 
     /// CSV decimal mark: '.' or ',' [default: ',' when the delimiter is ';' or tab and the
     /// first data line has commas and no points; else '.'].
-    #[arg(long, help_heading = "Input format", value_name = "MARK", value_parser = miso_records::csv::parse_decimal)]
+    #[arg(long, help_heading = "Input format", value_name = "MARK", value_parser = miso_records::parse_decimal)]
     pub decimal: Option<u8>,
 
     /// Bring every channel used to this rate (Hz) with a band-limited resampler, for files
     /// whose channels are sampled at different rates (MDF 4 channel groups, TDMS).
     #[arg(long, help_heading = "Input format", value_name = "HZ")]
     pub resample: Option<f64>,
+
+    /// Channels whose first samples were taken at different times (MDF 4 channel groups,
+    /// TDMS wf_start_time / wf_start_offset) by more than a tenth of a sample: align them
+    /// onto the first channel's time grid by band-limited interpolation (dropping about 160
+    /// samples at each end), or refuse them.
+    #[arg(
+        long,
+        help_heading = "Input format",
+        value_enum,
+        value_name = "HOW",
+        default_value = "align"
+    )]
+    pub start_times: StartTimesArg,
 
     /// A derived channel NAME=EXPR, evaluated while streaming (repeatable): channel names,
     /// numbers, + - * /, ^ with integer exponents, abs, sign, sqrt, diff (forward
@@ -145,6 +177,7 @@ impl InputOptions {
                 allow_truncated: self.allow_truncated,
             },
             resample: self.resample,
+            start_times: self.start_times.into(),
         }
     }
 }

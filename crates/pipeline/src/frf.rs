@@ -2,7 +2,7 @@
 //! columns (the CSV's, and the Python result's) and the Universal File datasets 58.
 
 use crate::FrfRecord;
-use miso_records::uff::write::{write_function, Dof, Function, Ordinates};
+use miso_records::uff::{write_function, Dof, Function, Ordinates};
 use miso_records::{OpenOptions, ReadError};
 use std::io::{self, Write};
 use std::path::Path;

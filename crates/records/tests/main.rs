@@ -2,11 +2,13 @@
 
 mod common;
 
+mod align;
 mod csv;
 
 mod derive;
 mod mat;
 mod mdf4;
+mod memory;
 mod resample;
 mod tdms;
 mod uff;
