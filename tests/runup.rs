@@ -135,9 +135,22 @@ fn run_up_map_from_the_tacho_covers_the_sweep() {
             "1024",
             "-o",
             "map.csv",
+            "--plot",
+            "map.svg",
+            "--order-lines",
+            "2,4",
+            "--plot-max-frequency",
+            "200",
         ],
         d,
     );
+    // Colour maps: the autospectrum and the four partial coherences, five rpm bins, the
+    // 21 frequency bins up to 200 Hz (fs 10 kHz, 1024 per segment: 9.77 Hz apart).
+    let svg = std::fs::read_to_string(d.join("map.svg")).unwrap();
+    check_map_svg(&svg, 5, 5 * 21, 2, "frequency (Hz)");
+    for name in INPUTS.split(',').skip(1) {
+        assert!(svg.contains(&format!("with {name} · ")), "{name}");
+    }
     let (map_header, map_rows) = read_csv(&d.join("map.csv"));
     let mut rpm = column(&map_header, &map_rows, "rpm");
     rpm.dedup();
@@ -148,6 +161,96 @@ fn run_up_map_from_the_tacho_covers_the_sweep() {
     let total: f64 = (0..5).map(|b| segments[b * bins]).sum();
     assert_eq!(total, 77.0);
     assert_eq!(rows.len(), 40000);
+}
+
+/// Parse an rpm-map SVG: `panels` colour maps with their titles, axis labels and colour bars,
+/// `cells` cells in each, `lines` order lines over each.
+fn check_map_svg(svg: &str, panels: usize, cells: usize, lines: usize, y_label: &str) {
+    assert!(svg.starts_with("<svg") && svg.trim_end().ends_with("</svg>"));
+    assert!(!svg.contains("NaN"));
+    let elements = |tag: &str| -> Vec<&str> {
+        svg.split(&format!("<{tag} "))
+            .skip(1)
+            .map(|e| &e[..e.find('>').unwrap()])
+            .collect()
+    };
+    let texts: Vec<&str> = svg
+        .split("<text")
+        .skip(1)
+        .map(|t| {
+            let t = &t[t.find('>').unwrap() + 1..];
+            t[..t.find("</text>").unwrap()].trim()
+        })
+        .collect();
+    let count = |wanted: &str| texts.iter().filter(|t| **t == wanted).count();
+    assert_eq!(count("engine speed (rpm)"), panels, "{texts:?}");
+    assert_eq!(count(y_label), panels);
+    assert_eq!(
+        texts
+            .iter()
+            .filter(|t| t.starts_with("autospectrum of heat_flux_w"))
+            .count(),
+        1
+    );
+    assert_eq!(
+        texts
+            .iter()
+            .filter(|t| t.starts_with("partial coherence of heat_flux_w with"))
+            .count(),
+        panels - 1
+    );
+    assert_eq!(count("partial coherence γ² (-)"), panels - 1);
+    assert_eq!(
+        texts
+            .iter()
+            .filter(|t| t.starts_with("G_yy (dB re 1 unit²/"))
+            .count(),
+        1
+    );
+    for order in ["order 2", "order 4"].iter().take(lines) {
+        assert_eq!(count(order), panels, "{order}");
+    }
+    // Order lines: white polylines, one per order and panel.
+    let white = elements("polyline")
+        .into_iter()
+        .filter(|p| p.contains("stroke=\"#FFFFFF\""))
+        .count();
+    assert_eq!(white, lines * panels);
+    // Cells and colour bars (64 steps each): filled rectangles other than the white page.
+    let filled = elements("rect")
+        .into_iter()
+        .filter(|r| !r.contains("fill=\"#FFFFFF\""))
+        .count();
+    assert_eq!(filled, panels * (cells + 64));
+}
+
+#[test]
+fn bad_order_lines_are_refused() {
+    let dir = tempfile::tempdir().unwrap();
+    let d = dir.path();
+    std::fs::write(d.join("r.csv"), "x,y,rpm\n1,2,1000\n").unwrap();
+    for bad in ["2,x", "0", "-1", "nan", "inf", ""] {
+        let out = spectral(
+            &[
+                "rpm-map",
+                "r.csv",
+                "--rpm",
+                "rpm",
+                "--inputs",
+                "x",
+                "--output",
+                "y",
+                "--rpm-step",
+                "50",
+                "--plot",
+                "m.svg",
+                &format!("--order-lines={bad}"),
+            ],
+            d,
+        );
+        assert_refusal(&format!("--order-lines {bad}"), &out, &["--order-lines"]);
+    }
+    assert!(!d.join("m.svg").exists());
 }
 
 #[test]

@@ -36,7 +36,11 @@ Output (-o): CSV in long form, one row per (rpm bin, frequency):
 (order instead of frequency_hz with --domain order). averages is n_d of the bin (n_d/2 at \
 DC and Nyquist); segments the Welch segments in it. Every bin of the range is written: a \
 bin with fewer segments than the inputs need (q + 1) has its averages and NaN elsewhere. \
-The summary (stdout, stderr with -o -) lists the bins with their segments.")]
+The summary (stdout, stderr with -o -) lists the bins with their segments.
+
+--plot map.svg: colour maps, engine speed against frequency (or order), of the output's \
+autospectrum (dB) and of each partial coherence, with colour bars; --order-lines draws \
+orders over them.")]
 pub struct RpmMapArgs {
     /// The recording (any format `spectral coherence` reads).
     pub file: PathBuf,
@@ -85,6 +89,36 @@ pub struct RpmMapArgs {
     /// Write the map as CSV to this file (- for stdout).
     #[arg(short = 'o', long = "output-file", value_name = "MAP.csv")]
     pub output_file: Option<PathBuf>,
+
+    /// Draw colour maps (SVG): the output's autospectrum in dB and each partial coherence,
+    /// engine speed against frequency (or order), with a colour bar.
+    #[arg(long, value_name = "MAP.svg")]
+    pub plot: Option<PathBuf>,
+
+    /// Orders to draw over the colour maps, comma-separated (e.g. 2,4): the lines
+    /// f = k·rpm/60 (horizontal lines with --domain order).
+    #[arg(long, value_delimiter = ',', value_name = "K,...", requires = "plot")]
+    pub order_lines: Vec<String>,
+
+    /// Top of the colour maps' frequency axis, Hz (orders with --domain order) [default:
+    /// the Nyquist frequency].
+    #[arg(long, value_name = "F", requires = "plot")]
+    pub plot_max_frequency: Option<f64>,
+
+    /// Colour range of the autospectrum map, dB below its largest value.
+    #[arg(long, default_value_t = 60.0, value_name = "DB", requires = "plot")]
+    pub plot_db_range: f64,
+}
+
+/// The orders of `--order-lines`: finite, above 0.
+pub fn parse_order_lines(texts: &[String]) -> Result<Vec<f64>> {
+    texts
+        .iter()
+        .map(|text| match text.trim().parse::<f64>() {
+            Ok(order) if order.is_finite() && order > 0.0 => Ok(order),
+            _ => bail!("--order-lines expects orders above 0, got '{text}'"),
+        })
+        .collect()
 }
 
 /// What the front ends need of an rpm map: the channel names and the analysed bins.
@@ -102,6 +136,27 @@ pub fn run(args: RpmMapArgs) -> Result<()> {
     if let Some(path) = &args.output_file {
         crate::render::output::check_output_path(path)?;
         crate::render::output::check_distinct(&[("input", &args.file)], &[("-o", path)])?;
+    }
+    if let Some(path) = &args.plot {
+        crate::render::plot::check_plot_path(path)?;
+        crate::render::output::check_distinct(&[("input", &args.file)], &[("--plot", path)])?;
+        if let Some(out) = &args.output_file {
+            if out == path {
+                bail!("--plot and -o name the same file: {}", path.display());
+            }
+        }
+    }
+    let order_lines = parse_order_lines(&args.order_lines)?;
+    if let Some(top) = args.plot_max_frequency {
+        if !(top.is_finite() && top > 0.0) {
+            bail!("--plot-max-frequency must be above 0, got {top}");
+        }
+    }
+    if !(args.plot_db_range.is_finite() && args.plot_db_range > 0.0) {
+        bail!(
+            "--plot-db-range must be above 0 dB, got {}",
+            args.plot_db_range
+        );
     }
     let step = check_rpm_step(args.rpm_step)?;
     let range = args.rpm_range.as_deref().map(parse_rpm_range).transpose()?;
@@ -164,6 +219,20 @@ pub fn run(args: RpmMapArgs) -> Result<()> {
     };
     if let Some(path) = &args.output_file {
         write_atomically(path, |out| write_map_csv(&result, axis, out))?;
+    }
+    if let Some(path) = &args.plot {
+        let plot = map_plot(
+            &result,
+            &loaded.names[q],
+            &MapPlotOptions {
+                rpm_step: step,
+                order_domain: args.domain == Domain::Order,
+                order_lines,
+                max_frequency: args.plot_max_frequency,
+                db_range: args.plot_db_range,
+            },
+        );
+        crate::render::plot::rpm_map_plot(path, &plot)?;
     }
     let to_stdout = args
         .output_file
@@ -228,6 +297,86 @@ pub fn write_map_csv(result: &MapResult, axis: &str, out: &mut dyn Write) -> Res
         }
     }
     Ok(())
+}
+
+/// How the colour maps of an rpm map are drawn.
+pub struct MapPlotOptions {
+    /// Width of the rpm bins, rpm.
+    pub rpm_step: f64,
+    /// The rows are orders, not Hz.
+    pub order_domain: bool,
+    /// Orders drawn over the maps.
+    pub order_lines: Vec<f64>,
+    /// Top of the vertical axis; `None`: the last row (Nyquist).
+    pub max_frequency: Option<f64>,
+    /// Colour range of the autospectrum, dB below its largest value.
+    pub db_range: f64,
+}
+
+/// The colour maps of a map: the output's autospectrum, `10·log10(G_yy)` (dB re 1 unit²/Hz,
+/// per order in the order domain), over `db_range` dB below its largest value, then the
+/// ordered partial coherence of each input on 0 … 1. Bins without an analysis are NaN (grey).
+pub fn map_plot(
+    result: &MapResult,
+    output: &str,
+    options: &MapPlotOptions,
+) -> crate::render::plot::RpmMapPlot {
+    use crate::render::plot::{MapPanel, RpmMapPlot};
+    let rows = result.frequencies.len();
+    let column = |pick: &dyn Fn(&miso_spectral::Miso) -> &[f64], db: bool| -> Vec<Vec<f64>> {
+        result
+            .bins
+            .iter()
+            .map(|bin| match &bin.result {
+                Some((miso, _)) => pick(miso)
+                    .iter()
+                    .map(|&v| if db { 10.0 * v.log10() } else { v })
+                    .collect(),
+                None => vec![f64::NAN; rows],
+            })
+            .collect()
+    };
+    let psd = column(&|m| &m.output_psd, true);
+    let top = psd
+        .iter()
+        .flatten()
+        .copied()
+        .filter(|v| v.is_finite())
+        .fold(f64::NEG_INFINITY, f64::max);
+    let top = if top.is_finite() { top } else { 0.0 };
+    let per = if options.order_domain { "order" } else { "Hz" };
+    let mut panels = vec![MapPanel {
+        title: format!("autospectrum of {output}"),
+        colour_label: format!("G_yy (dB re 1 unit²/{per})"),
+        values: psd,
+        range: (top - options.db_range, top),
+    }];
+    for (i, name) in result.inputs.iter().enumerate() {
+        let title = if i == 0 {
+            format!("partial coherence of {output} with {name}")
+        } else {
+            format!("partial coherence of {output} with {name} · {i}!")
+        };
+        panels.push(MapPanel {
+            title,
+            colour_label: "partial coherence γ² (-)".into(),
+            values: column(&|m| &m.partial[i], false),
+            range: (0.0, 1.0),
+        });
+    }
+    let last = result.frequencies.last().copied().unwrap_or(1.0);
+    RpmMapPlot {
+        rpm: result.bins.iter().map(|b| b.rpm).collect(),
+        rpm_step: options.rpm_step,
+        frequencies: result.frequencies.clone(),
+        max_frequency: options
+            .max_frequency
+            .unwrap_or(last)
+            .min(last.max(f64::MIN_POSITIVE)),
+        order_domain: options.order_domain,
+        order_lines: options.order_lines.clone(),
+        panels,
+    }
 }
 
 fn summary(source: &str, args: &RpmMapArgs, result: &MapResult, output: &str) -> String {
