@@ -108,6 +108,16 @@ fn short_run_writes_every_file_with_sound_numbers() {
         "sources_heat_flux_shares.csv".to_string(),
         "table5.csv".to_string(),
     ];
+    for name in [
+        "runup_map.csv",
+        "runup_order2.csv",
+        "runup_deformation.svg",
+        "runup_rpm_map.svg",
+        "runup_order2.svg",
+        "runup_order2_shares.svg",
+    ] {
+        expected.push(name.to_string());
+    }
     for mounts in ["classic", "hydraulic"] {
         expected.push(format!("heat_{mounts}_envelope.csv"));
         expected.push(format!("fig6_heat_flux_{mounts}.svg"));
@@ -196,6 +206,8 @@ fn short_run_writes_every_file_with_sound_numbers() {
         "**What drives the heat, hydraulic mounts.**",
         "](sources_heat_flux_hydraulic.svg)",
         "## The same analysis on linear responses",
+        "## Run-up: which excitation drives mount 1 at each speed",
+        "](runup_rpm_map.svg)",
         "## Figures",
         "## Files",
     ] {
@@ -214,6 +226,96 @@ fn short_run_writes_every_file_with_sound_numbers() {
     assert!(report.contains("docs/model.md in the miso repository"));
 
     check_sources(&out_dir, 1024);
+    check_runup(&out_dir, &report);
+}
+
+/// The run-up of a short study: 48828 steps (40000 of 524288 of the 640000 of the full
+/// run-up), 94 segments of 1024: bins of 150 rpm so that each holds eight or more.
+fn check_runup(out_dir: &Path, report: &str) {
+    let cut = rows(&out_dir.join("runup_order2.csv"));
+    let rpm: Vec<f64> = cut.iter().map(|r| number(r, "rpm")).collect();
+    let expected: Vec<f64> = (6..=16).map(|b| 150.0 * b as f64).collect();
+    assert_eq!(rpm, expected);
+    // The order-2 cut against 4·m_r·r·λ·ω²/√2 with the parameters read from
+    // data/fap1314.toml, away from the sweep's ends.
+    let params = std::fs::read_to_string(
+        std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("data/fap1314.toml"),
+    )
+    .unwrap();
+    let value = |key: &str| -> f64 {
+        let line = params
+            .lines()
+            .find(|l| l.trim_start().starts_with(&format!("{key} ")))
+            .unwrap_or_else(|| panic!("{key}"));
+        line.split('=')
+            .nth(1)
+            .unwrap()
+            .split('#')
+            .next()
+            .unwrap()
+            .trim()
+            .parse()
+            .unwrap()
+    };
+    let factor = 4.0 * value("reduced_mass_kg") * value("crank_radius_m") * value("crank_ratio");
+    for row in &cut[1..cut.len() - 1] {
+        let omega = number(row, "rpm") * std::f64::consts::PI / 30.0;
+        let centre = factor * omega * omega / 2f64.sqrt();
+        // The bin's power mean of ω² lies within the ω² of its edges.
+        let known = number(row, "inertial_force_order_2_known_rms_n");
+        let spread = 2.0 * 75.0 / number(row, "rpm") + 1e-3;
+        assert!((known / centre - 1.0).abs() < spread, "{known} vs {centre}");
+        let ours = number(row, "inertial_force_order_2_rms_n");
+        // A 4.9 s sweep: three to eight blocks of 4 revolutions a bin.
+        assert!((ours / known - 1.0).abs() < 0.05, "{ours} vs {known}");
+        assert!(number(row, "blocks") >= 1.0);
+    }
+    // The shares of each excitation and the noise add up to the response spectrum.
+    let mut dominant = Vec::new();
+    for row in &cut {
+        let shares: Vec<f64> = [
+            "share_frame_z_m",
+            "share_frame_roll_rad",
+            "share_inertial_force_n",
+            "share_engine_torque_nm",
+            "share_noise",
+        ]
+        .iter()
+        .map(|k| number(row, k))
+        .collect();
+        if shares[0].is_nan() {
+            continue;
+        }
+        let total: f64 = shares.iter().sum();
+        assert!((total - 1.0).abs() < 1e-6, "{shares:?}");
+        let order2 = number(row, "order_2_frequency_hz");
+        assert!((order2 - 2.0 * number(row, "rpm") / 60.0).abs() <= 10000.0 / 1024.0 / 2.0);
+        if shares[2] > 0.5 {
+            dominant.push(number(row, "rpm"));
+        }
+    }
+    // The sentence of the report follows the shares.
+    if dominant.is_empty() {
+        assert!(
+            report.contains("dominates the mount-1 deformation at the second order at no speed")
+        );
+    } else {
+        let first = format!("{:.0}", dominant[0]);
+        assert!(
+            report.contains(&format!("at the second order from {first}"))
+                || report.contains(&format!("at the second order at {first}"))
+        );
+    }
+    // The map: 11 bins of 513 frequencies, with the columns of `spectral rpm-map -o`.
+    let map = std::fs::read_to_string(out_dir.join("runup_map.csv")).unwrap();
+    assert!(map.starts_with("rpm,frequency_hz,averages,output_psd,ordinary_frame_z_m,"));
+    assert_eq!(map.lines().count(), 1 + 11 * 513);
+    let svg = std::fs::read_to_string(out_dir.join("runup_rpm_map.svg")).unwrap();
+    assert_eq!(
+        svg.matches("partial coherence of mount1_deformation_m with")
+            .count(),
+        4
+    );
 }
 
 /// Mean over the bins above 0 Hz of a per-bin column.

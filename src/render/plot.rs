@@ -780,7 +780,7 @@ pub fn colour_scale(t: f64) -> RGBColor {
 
 /// The chart of a run-up figure: engine speed on x, the given quantity on y, with the
 /// house's caption, fonts and grid. Both the colour maps of [`rpm_map_plot`] and the line
-/// charts of a run-up put speed on x this way.
+/// charts of a run-up ([`runup_panel`]) put speed on x this way.
 fn runup_chart<'a, DB: DrawingBackend>(
     area: &'a DrawingArea<DB, Shift>,
     title: &str,
@@ -812,6 +812,28 @@ fn runup_chart<'a, DB: DrawingBackend>(
 
 /// The speed axis label of every run-up figure.
 pub const RPM_LABEL: &str = "engine speed (rpm)";
+
+/// A line chart against engine speed (for [`line_plot`]): the x label of every run-up
+/// figure, linear axes, the speed range of the bins `rpm` (centres, increasing) and their
+/// width `step`.
+pub fn runup_panel(
+    title: impl Into<String>,
+    y_label: impl Into<String>,
+    rpm: &[f64],
+    step: f64,
+) -> Panel {
+    let x_range = match (rpm.first(), rpm.last()) {
+        (Some(&lo), Some(&hi)) => Some((lo - 0.5 * step, hi + 0.5 * step)),
+        _ => None,
+    };
+    Panel {
+        title: title.into(),
+        x_label: RPM_LABEL.into(),
+        y_label: y_label.into(),
+        x_range,
+        ..Panel::default()
+    }
+}
 
 /// Colour maps of an rpm map, SVG: one panel per [`MapPanel`], each with engine speed on x,
 /// frequency (or order) on y, a cell per (rpm bin, frequency bin) coloured by

@@ -25,6 +25,7 @@ mod channels;
 mod figures;
 mod paper;
 mod report;
+mod runup;
 mod simulation;
 mod sources;
 mod summary;
@@ -60,6 +61,10 @@ Runs the paper's study on the built-in parameters (data/fap1314.toml) and writes
   sources_heat_flux_shares.csv    their band-integrated shares of the heat-flux power
   fig5_heat_amount.svg, fig6_heat_flux_<mounts>.svg, fig9_coherence_<mounts>_<output>.svg,
   sources_heat_flux_<mounts>.svg
+  runup_map.csv, runup_order2.csv  the 800 -> 2400 rpm run-up: rpm map of mount 1's deformation
+                                  on the four excitations, second-order cut of the inertial
+                                  force and each excitation's share at the second order
+  runup_deformation.svg, runup_rpm_map.svg, runup_order2.svg, runup_order2_shares.svg
 Takes a few seconds in a release build (two runs of 524288 RK4 steps).")]
 pub struct ReproduceArgs {
     /// Directory for the report, CSVs and figures (created if missing; an existing one that
@@ -116,6 +121,8 @@ struct Study {
     /// Definitions of the nonlinear inputs, as `spectral coherence --derive` writes them.
     definitions: [String; 5],
     table5: Vec<Table5Row>,
+    /// The 800 → 2400 rpm run-up.
+    runup: runup::RunUpStudy,
     /// Time taken by the simulations and the analyses.
     elapsed: Duration,
 }
@@ -246,6 +253,13 @@ fn study(
         .map(|(r, run)| sources::analyse_sources(r, run))
         .collect::<Result<Vec<_>>>()?;
     let definitions = channels::nonlinear_definitions(&params.mounts.b_m);
+    progress.set_message("run-up");
+    let runup = runup::run_up(
+        params,
+        args.seed,
+        runup::steps(params, setup.steps),
+        &setup.welch,
+    )?;
     progress.finish_and_clear();
     let elapsed = started.elapsed();
     let table5 = tables::table5_rows(&runs, &two_mounts, params);
@@ -257,6 +271,7 @@ fn study(
         sources,
         definitions,
         table5,
+        runup,
         elapsed,
     })
 }
@@ -304,6 +319,7 @@ fn write_outputs(out: &Path, args: &ReproduceArgs, setup: &Setup, study: &Study)
     write_atomically(&out.join("sources_heat_flux_shares.csv"), |w| {
         sources::write_shares_csv(runs, &study.sources, &study.definitions, w)
     })?;
+    runup::write_files(out, &study.runup)?;
     let report = report::report_markdown(&report::ReportInputs {
         args,
         params: &setup.params,
@@ -315,6 +331,7 @@ fn write_outputs(out: &Path, args: &ReproduceArgs, setup: &Setup, study: &Study)
         cases: &study.cases,
         sources: &study.sources,
         definitions: &study.definitions,
+        runup: &study.runup,
         elapsed: study.elapsed,
     });
     write_atomically(&out.join("report.md"), |w| {
@@ -331,6 +348,7 @@ fn output_names() -> Vec<String> {
         .into();
     names.push("fig5_heat_amount.svg".to_string());
     names.push("sources_heat_flux_shares.csv".to_string());
+    names.extend(runup::FILES.map(String::from));
     for run in ["classic", "hydraulic"] {
         for &(output, _) in &RESPONSES {
             let stem = format!("{run}_{}", CHANNELS[output]);

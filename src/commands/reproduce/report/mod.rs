@@ -7,9 +7,11 @@ mod coherence;
 mod files;
 mod intro;
 mod linear;
+mod runup;
 mod sources;
 mod table5;
 
+use super::runup::RunUpStudy;
 use super::simulation::Run;
 use super::sources::Sources;
 use super::tables::{Case, Table5Row};
@@ -28,6 +30,7 @@ pub(super) struct ReportInputs<'a> {
     pub(super) cases: &'a [Case],
     pub(super) sources: &'a [Sources],
     pub(super) definitions: &'a [String; 5],
+    pub(super) runup: &'a RunUpStudy,
     pub(super) elapsed: std::time::Duration,
 }
 
@@ -42,6 +45,7 @@ const SECTIONS: &[Section] = &[
     coherence::preload,
     sources::markdown,
     linear::markdown,
+    runup::markdown,
     files::figures,
     files::files,
     files::warnings,
