@@ -297,3 +297,71 @@ fn bad_speeds_are_one_line_errors() {
     assert_eq!(out.status.code(), Some(2));
     assert!(!d.join("m.csv").exists());
 }
+
+#[test]
+fn orders_csv_writes_blocks_as_integers() {
+    let dir = tempfile::tempdir().unwrap();
+    let d = dir.path();
+    run_ok(
+        &[
+            "simulate",
+            "--run-up",
+            "1000:1400",
+            "--steps",
+            "40000",
+            "-o",
+            "run.csv",
+        ],
+        d,
+    );
+    for spectrum in [false, true] {
+        let mut args = vec![
+            "orders",
+            "run.csv",
+            "--tacho",
+            "tacho_v",
+            "--pulses-per-rev",
+            "1",
+            "--columns",
+            "inertial_force_n,frame_z_m",
+            "--orders",
+            "2,4",
+            "--rpm-step",
+            "100",
+            "--revolutions",
+            "4",
+            "-o",
+            "cuts.csv",
+        ];
+        if spectrum {
+            args.push("--spectrum");
+        }
+        run_ok(&args, d);
+        let text = std::fs::read_to_string(d.join("cuts.csv")).unwrap();
+        let mut lines = text.lines();
+        let header: Vec<&str> = lines.next().unwrap().split(',').collect();
+        assert_eq!(header.last(), Some(&"blocks"));
+        if !spectrum {
+            assert_eq!(
+                header,
+                [
+                    "rpm",
+                    "inertial_force_n_order_2",
+                    "inertial_force_n_order_4",
+                    "frame_z_m_order_2",
+                    "frame_z_m_order_4",
+                    "blocks"
+                ]
+            );
+        }
+        let mut total = 0;
+        for line in lines {
+            let blocks = line.rsplit(',').next().unwrap();
+            let count: usize = blocks
+                .parse()
+                .unwrap_or_else(|_| panic!("blocks '{blocks}' is not an integer: {line}"));
+            total += count;
+        }
+        assert!(total > 0);
+    }
+}

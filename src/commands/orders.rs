@@ -183,13 +183,14 @@ pub fn cuts_columns(names: &[String], orders: &[String]) -> Vec<String> {
     header
 }
 
-fn write_row(out: &mut dyn Write, values: &[f64]) -> std::io::Result<()> {
+/// One row: `values`, then the block count written as an integer.
+fn write_row(out: &mut dyn Write, values: &[f64], blocks: usize) -> std::io::Result<()> {
     let mut line = String::new();
     for &value in values {
         push_float(&mut line, value);
         line.push(',');
     }
-    line.pop();
+    line.push_str(&blocks.to_string());
     line.push('\n');
     out.write_all(line.as_bytes())
 }
@@ -206,8 +207,7 @@ fn write_cuts_csv(
         for channel in &cuts.cuts {
             values.extend(channel.iter().map(|order| order[b]));
         }
-        values.push(cuts.blocks[b] as f64);
-        write_row(out, &values)?;
+        write_row(out, &values, cuts.blocks[b])?;
     }
     Ok(())
 }
@@ -221,8 +221,7 @@ fn write_spectrum_csv(cuts: &OrderCuts, names: &[String], out: &mut dyn Write) -
         for (k, &order) in cuts.spectrum_orders.iter().enumerate() {
             let mut values = vec![rpm, order];
             values.extend(cuts.spectra[b].iter().map(|channel| channel[k]));
-            values.push(cuts.blocks[b] as f64);
-            write_row(out, &values)?;
+            write_row(out, &values, cuts.blocks[b])?;
         }
     }
     Ok(())
