@@ -161,6 +161,44 @@ fn run_up_map_from_the_tacho_covers_the_sweep() {
     let total: f64 = (0..5).map(|b| segments[b * bins]).sum();
     assert_eq!(total, 77.0);
     assert_eq!(rows.len(), 40000);
+
+    // The file is streamed (segments to their bins as they arrive, the tacho in passes of
+    // its own); stdin, read once, is held whole and mapped by the whole-record route. Both
+    // give the same map, bit for bit; so does the level given rather than found.
+    let map_args = |file: &'static str, extra: &[&'static str]| {
+        let mut args = vec![
+            "rpm-map",
+            file,
+            "--tacho",
+            "tacho_v",
+            "--pulses-per-rev",
+            "1",
+            "--inputs",
+            INPUTS,
+            "--output",
+            "heat_flux_w",
+            "--rpm-step",
+            "100",
+            "--nperseg",
+            "1024",
+            "-o",
+            "other.csv",
+        ];
+        args.extend_from_slice(extra);
+        args
+    };
+    let whole = std::process::Command::new(env!("CARGO_BIN_EXE_spectral"))
+        .args(map_args("-", &["--format", "csv"]))
+        .current_dir(d)
+        .stdin(std::fs::File::open(d.join("run.csv")).unwrap())
+        .output()
+        .unwrap();
+    assert!(whole.status.success(), "{}", stderr(&whole));
+    let streamed = std::fs::read(d.join("map.csv")).unwrap();
+    assert_eq!(std::fs::read(d.join("other.csv")).unwrap(), streamed);
+    // Halfway between 0 and 5 V, as the default finds it.
+    run_ok(&map_args("run.csv", &["--tacho-level", "2.5"]), d);
+    assert_eq!(std::fs::read(d.join("other.csv")).unwrap(), streamed);
 }
 
 /// Parse an rpm-map SVG: `panels` colour maps with their titles, axis labels and colour bars,

@@ -7,6 +7,7 @@ use crate::render::output::{push_float, write_atomically};
 use anyhow::{bail, Context, Result};
 use clap::{Args, ValueEnum};
 use miso_orders::analysis::{analyse_map, BinAnalysis};
+use miso_orders::map::MapStream;
 use miso_orders::{angle_resample, rpm_map, RpmMapRequest};
 use std::io::Write;
 use std::path::PathBuf;
@@ -170,10 +171,57 @@ pub fn run(args: RpmMapArgs) -> Result<()> {
         );
     }
     let (speed_key, speed) = args.speed.source()?;
+    let q = args.inputs.len();
+    let streamed = args.domain == Domain::Time && !miso_records::Source::new(&args.file).is_stdin();
+    let (source, names, result) = if streamed {
+        stream_map(&args, &speed_key, speed, step, range)?
+    } else {
+        load_map(&args, &speed_key, speed, step, range)?
+    };
+    let axis = match args.domain {
+        Domain::Time => "frequency_hz",
+        Domain::Order => "order",
+    };
+    if let Some(path) = &args.output_file {
+        write_atomically(path, |out| write_map_csv(&result, axis, out))?;
+    }
+    if let Some(path) = &args.plot {
+        let plot = map_plot(
+            &result,
+            &names[q],
+            &MapPlotOptions {
+                rpm_step: step,
+                order_domain: args.domain == Domain::Order,
+                order_lines,
+                max_frequency: args.plot_max_frequency,
+                db_range: args.plot_db_range,
+            },
+        );
+        crate::render::plot::rpm_map_plot(path, &plot)?;
+    }
+    let to_stdout = args
+        .output_file
+        .as_deref()
+        .is_some_and(crate::render::output::is_stdout);
+    crate::render::sink::summary(to_stdout, &summary(&source, &args, &result, &names[q]))
+}
+
+/// The record's source, the names of the channels (inputs, then the output) and the map.
+type Mapped = (String, Vec<String>, MapResult);
+
+/// The map of a record read whole (the order domain resamples the whole record; stdin
+/// cannot be read twice).
+fn load_map(
+    args: &RpmMapArgs,
+    speed_key: &str,
+    speed: miso_orders::Speed,
+    step: f64,
+    range: Option<(f64, f64)>,
+) -> Result<Mapped> {
     let mut record = input::open(&args.file, &args.input, args.welch.fs)?;
     let mut keys = args.inputs.clone();
     keys.push(args.output.clone());
-    keys.push(speed_key);
+    keys.push(speed_key.to_string());
     let loaded =
         miso_pipeline::load(&mut *record, &keys, args.welch.fs).map_err(crate::pipeline_error)?;
     let source = loaded.record.source.to_string();
@@ -213,35 +261,228 @@ pub fn run(args: RpmMapArgs) -> Result<()> {
         frequencies: welch.settings().frequencies(),
         bins,
     };
-    let axis = match args.domain {
-        Domain::Time => "frequency_hz",
-        Domain::Order => "order",
+    Ok((source, loaded.names[..=q].to_vec(), result))
+}
+
+/// What a pass over a record found: its header, the names of the channels read, the rate.
+struct Pass {
+    record: miso_records::RecordInfo,
+    names: Vec<String>,
+    fs: f64,
+}
+
+/// One pass over the channels `keys` of the file, batch by batch, with the rate rules of
+/// `spectral coherence`: `each(channels, first_row)` gets every piece.
+fn pass(
+    args: &RpmMapArgs,
+    keys: &[String],
+    mut each: impl FnMut(&[&[f64]], usize) -> Result<()>,
+) -> Result<Pass> {
+    use miso_pipeline::{agree_rates, check_rate, final_rate, spectra_columns};
+    let fs = args.welch.fs;
+    let mut record = input::open(&args.file, &args.input, fs)?;
+    let record = &mut *record;
+    let fail = crate::pipeline_error;
+    check_rate(fs, record).map_err(fail)?;
+    let header = record.info();
+    let time = record.time_column();
+    let columns =
+        spectra_columns(&header, time, &|key| record.column(key), Some(keys)).map_err(fail)?;
+    record.select(&columns)?;
+    let file = header.source.to_string();
+    let stated = record.stated_rate();
+    if stated.is_some() {
+        agree_rates(&file, fs, stated.clone()).map_err(fail)?;
+    }
+    let mut clock = time
+        .map(|c| miso_records::UniformTime::new(header.source.clone(), header.names[c].clone(), c));
+    let mut rows = 0;
+    let mut spare = Vec::new();
+    while let Some(batch) = record.next_owned_batch(std::mem::take(&mut spare))? {
+        for piece in &batch {
+            if let (Some(clock), Some(c)) = (clock.as_mut(), time) {
+                clock.push_rows(&piece.columns[c], &piece.lines)?;
+            }
+            let channels: Vec<&[f64]> = columns
+                .iter()
+                .map(|&c| piece.columns[c].as_slice())
+                .collect();
+            let length = channels.first().map_or(0, |c| c.len());
+            each(&channels, rows)?;
+            rows += length;
+        }
+        spare = batch;
+    }
+    let measured = match (&clock, stated) {
+        (Some(clock), _) => {
+            let name = &header.names[time.expect("a clock has a time column")];
+            Some((clock.finish()?, format!("the time column '{name}'")))
+        }
+        (None, stated) => stated,
     };
-    if let Some(path) = &args.output_file {
-        write_atomically(path, |out| write_map_csv(&result, axis, out))?;
+    let fs = final_rate(record, fs, measured).map_err(fail)?;
+    Ok(Pass {
+        record: record.info(),
+        names: columns.iter().map(|&c| header.names[c].clone()).collect(),
+        fs,
+    })
+}
+
+/// The map of a time-domain record streamed: segments go to their bins as they arrive, so
+/// memory does not grow with the record. A speed channel takes one pass; a tacho first
+/// passes over the tacho alone (twice without --tacho-level: its range, then its crossings).
+fn stream_map(
+    args: &RpmMapArgs,
+    speed_key: &str,
+    speed: miso_orders::Speed,
+    step: f64,
+    range: Option<(f64, f64)>,
+) -> Result<Mapped> {
+    use miso_orders::tacho::Crossings;
+    use miso_orders::OrderError;
+    let q = args.inputs.len();
+    let describe = args.speed.describe();
+    // The tacho's speed curve, from passes over the tacho alone.
+    let curve = match speed {
+        miso_orders::Speed::Rpm => None,
+        miso_orders::Speed::Tacho {
+            pulses_per_rev,
+            level,
+        } => {
+            let tacho_key = [speed_key.to_string()];
+            let level = match level {
+                Some(level) => level,
+                None => {
+                    let (mut lo, mut hi) = (f64::INFINITY, f64::NEG_INFINITY);
+                    let mut bad: Option<OrderError> = None;
+                    let found = pass(args, &tacho_key, |c, first| {
+                        if bad.is_none() {
+                            if let Some(n) = c[0].iter().position(|v| !v.is_finite()) {
+                                bad = Some(OrderError::NonFinite {
+                                    sample: first + n,
+                                    value: c[0][n],
+                                });
+                            }
+                        }
+                        for &v in c[0] {
+                            lo = lo.min(v);
+                            hi = hi.max(v);
+                        }
+                        Ok(())
+                    })?;
+                    let source = found.record.source.to_string();
+                    let fail = |e: OrderError| {
+                        anyhow::Error::new(e).context(format!("{source}: {describe}"))
+                    };
+                    if let Some(error) = bad {
+                        return Err(fail(error));
+                    }
+                    if lo > hi {
+                        return Err(fail(OrderError::TooFewPulses {
+                            needed: 2,
+                            got: 0,
+                            level: f64::NAN,
+                        }));
+                    }
+                    if lo == hi {
+                        return Err(fail(OrderError::ConstantTacho { value: lo }));
+                    }
+                    0.5 * (lo + hi)
+                }
+            };
+            let mut crossings = Crossings::new(level);
+            let mut bad: Option<OrderError> = None;
+            let found = pass(args, &tacho_key, |c, first| {
+                if bad.is_none() {
+                    if let Some(n) = c[0].iter().position(|v| !v.is_finite()) {
+                        bad = Some(OrderError::NonFinite {
+                            sample: first + n,
+                            value: c[0][n],
+                        });
+                    }
+                }
+                crossings.push(c[0]);
+                Ok(())
+            })?;
+            let source = found.record.source.to_string();
+            let context = || format!("{source}: {describe}");
+            if let Some(error) = bad {
+                return Err(anyhow::Error::new(error).context(context()));
+            }
+            let curve = crossings
+                .speed(found.fs, pulses_per_rev)
+                .with_context(context)?;
+            Some((curve, found.fs))
+        }
+    };
+    let mut keys = args.inputs.clone();
+    keys.push(args.output.clone());
+    if curve.is_none() {
+        keys.push(speed_key.to_string());
     }
-    if let Some(path) = &args.plot {
-        let plot = map_plot(
-            &result,
-            &loaded.names[q],
-            &MapPlotOptions {
-                rpm_step: step,
-                order_domain: args.domain == Domain::Order,
-                order_lines,
-                max_frequency: args.plot_max_frequency,
-                db_range: args.plot_db_range,
-            },
-        );
-        crate::render::plot::rpm_map_plot(path, &plot)?;
+    let mut config = args.welch.config()?;
+    if let Some(rate) = curve.as_ref().map(|c| c.1).or(args.welch.fs) {
+        config = config.sample_rate(rate);
     }
-    let to_stdout = args
-        .output_file
-        .as_deref()
-        .is_some_and(crate::render::output::is_stdout);
-    crate::render::sink::summary(
-        to_stdout,
-        &summary(&source, &args, &result, &loaded.names[q]),
-    )
+    let welch = config
+        .build()
+        .map_err(|error| anyhow::Error::new(miso_pipeline::PipelineError::Plan(error)))?;
+    let request = RpmMapRequest {
+        rpm_step: step,
+        range,
+    };
+    let mut stream = MapStream::new(&welch, q + 1, &request)?;
+    let mut cursor = curve.as_ref().map(|c| c.0.cursor());
+    let mut rpm = Vec::new();
+    let mut failed: Option<miso_orders::OrderError> = None;
+    let done = pass(args, &keys, |c, first| {
+        if failed.is_some() {
+            return Ok(());
+        }
+        let speed: &[f64] = match cursor.as_mut() {
+            Some(cursor) => {
+                rpm.clear();
+                rpm.extend((0..c[0].len()).map(|n| cursor.at((first + n) as f64)));
+                &rpm
+            }
+            None => c[q + 1],
+        };
+        if let Err(error) = stream.push(&c[..=q], speed) {
+            failed = Some(error);
+        }
+        Ok(())
+    })?;
+    let source = done.record.source.to_string();
+    if let Some(error) = failed {
+        // A speed channel's fault is the speed's; the others the record's.
+        return Err(match error {
+            miso_orders::OrderError::NonFinite { .. }
+            | miso_orders::OrderError::NonPositiveSpeed { .. } => {
+                anyhow::Error::new(error).context(format!("{source}: {describe}"))
+            }
+            other => anyhow::Error::new(other).context(source.clone()),
+        });
+    }
+    welch
+        .settings()
+        .check_length(done.record.rows(), 0)
+        .map_err(|error| {
+            anyhow::Error::new(miso_pipeline::PipelineError::spectral(&source, error))
+        })?;
+    let map = stream
+        .finish(Some(done.fs))
+        .with_context(|| source.clone())?;
+    let inputs: Vec<usize> = (0..q).collect();
+    let mut settings = welch.settings().clone();
+    settings.fs = done.fs;
+    let bins =
+        analyse_map(&map, &settings, &inputs, q, args.level).with_context(|| source.clone())?;
+    let result = MapResult {
+        inputs: done.names[..q].to_vec(),
+        frequencies: settings.frequencies(),
+        bins,
+    };
+    Ok((source, done.names[..=q].to_vec(), result))
 }
 
 /// The CSV header of a map.

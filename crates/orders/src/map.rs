@@ -2,6 +2,7 @@
 
 use crate::{positive, OrderError, Result};
 use miso_spectral::{SpectralMatrix, Welch, WelchAccumulator};
+use std::collections::BTreeMap;
 
 /// The most rpm bins a map may have.
 pub const MAX_BINS: usize = 100_000;
@@ -121,65 +122,235 @@ pub fn rpm_map(
     positive("the rpm step", request.rpm_step)?;
     crate::check_rpm(rpm)?;
     crate::check_channels(channels, rpm.len())?;
-    let settings = welch.settings();
-    let (n, hop) = (settings.nperseg, settings.step());
-    let segments = settings.segments_in(rpm.len());
-    if segments == 0 {
-        return Err(OrderError::TooShort {
-            needed: n,
-            got: rpm.len(),
-        });
+    let mut stream = MapStream::new(welch, channels.len(), request)?;
+    stream.push(channels, rpm)?;
+    stream.finish(None)
+}
+
+/// [`rpm_map`] of a record that arrives in pieces: each Welch segment goes to its bin as
+/// soon as its last sample arrives, and only the samples of one segment are held, so memory
+/// does not grow with the record (one spectral matrix per rpm bin, one speed per segment).
+/// Pieces of any length give, bit for bit, the map of the whole record.
+///
+/// ```
+/// use miso_orders::{map::MapStream, rpm_map, RpmMapRequest};
+/// use miso_spectral::WelchConfig;
+/// let welch = WelchConfig::new(1000.0, 256).build().unwrap();
+/// let x: Vec<f64> = (0..4096).map(|n| (0.3 * n as f64).sin() + (n % 7) as f64).collect();
+/// let rpm: Vec<f64> = (0..4096).map(|n| 1000.0 + 1000.0 * n as f64 / 4095.0).collect();
+/// let request = RpmMapRequest { rpm_step: 500.0, range: None };
+/// let whole = rpm_map(&welch, &[&x], &rpm, &request).unwrap();
+/// let mut stream = MapStream::new(&welch, 1, &request).unwrap();
+/// for (piece, speed) in x.chunks(1000).zip(rpm.chunks(1000)) {
+///     stream.push(&[piece], speed).unwrap();
+/// }
+/// let streamed = stream.finish(None).unwrap();
+/// assert_eq!(streamed.segment_rpm, whole.segment_rpm);
+/// let (a, b) = (whole.bins[1].matrix.as_ref().unwrap(), streamed.bins[1].matrix.as_ref().unwrap());
+/// assert_eq!(a.matrix(3), b.matrix(3));
+/// ```
+pub struct MapStream<'w> {
+    welch: &'w Welch,
+    channels: usize,
+    step: f64,
+    range: Option<(i64, i64)>,
+    request_range: Option<(f64, f64)>,
+    nperseg: usize,
+    hop: usize,
+    /// Pending samples per channel, the first at absolute index `start`.
+    pending: Vec<Vec<f64>>,
+    pending_rpm: Vec<f64>,
+    start: usize,
+    /// Samples pushed so far.
+    samples: usize,
+    /// The stretch being accumulated: its bin and sums.
+    open: Option<(i64, WelchAccumulator)>,
+    /// Finished stretches merged per bin, with the bin's segment count.
+    bins: BTreeMap<i64, (Option<WelchAccumulator>, usize)>,
+    segment_rpm: Vec<f64>,
+    /// Lowest and highest bin of any segment.
+    seen: Option<(i64, i64)>,
+}
+
+impl<'w> MapStream<'w> {
+    /// A map of `channels` channels by `welch`'s plan, as `request` asks.
+    pub fn new(welch: &'w Welch, channels: usize, request: &RpmMapRequest) -> Result<Self> {
+        positive("the rpm step", request.rpm_step)?;
+        let step = request.rpm_step;
+        let range = match request.range {
+            Some(range) => {
+                let (first, count) = bin_range(&[], Some(range), step)?;
+                Some((first, first + count as i64 - 1))
+            }
+            None => None,
+        };
+        let settings = welch.settings();
+        Ok(Self {
+            welch,
+            channels,
+            step,
+            range,
+            request_range: request.range,
+            nperseg: settings.nperseg,
+            hop: settings.step(),
+            pending: vec![Vec::new(); channels],
+            pending_rpm: Vec::new(),
+            start: 0,
+            samples: 0,
+            open: None,
+            bins: BTreeMap::new(),
+            segment_rpm: Vec::new(),
+            seen: None,
+        })
     }
-    // Mean speed of each segment from running sums.
-    let mut prefix = Vec::with_capacity(rpm.len() + 1);
-    prefix.push(0.0);
-    let mut total = 0.0;
-    for &r in rpm {
-        total += r;
-        prefix.push(total);
-    }
-    let segment_rpm: Vec<f64> = (0..segments)
-        .map(|s| (prefix[s * hop + n] - prefix[s * hop]) / n as f64)
-        .collect();
-    let step = request.rpm_step;
-    let segment_bin: Vec<i64> = segment_rpm.iter().map(|&r| rpm_bin(r, step)).collect();
-    let (first, count) = bin_range(&segment_bin, request.range, step)?;
-    let last = first + count as i64 - 1;
-    let mut accumulators: Vec<Option<WelchAccumulator>> = (0..count).map(|_| None).collect();
-    let mut counts = vec![0usize; count];
-    // Runs of consecutive segments in one bin, each streamed as one stretch.
-    let mut s = 0;
-    while s < segments {
-        let bin = segment_bin[s];
-        let mut end = s + 1;
-        while end < segments && segment_bin[end] == bin {
-            end += 1;
+
+    /// The next samples: `channels[c]` of each channel and the speed at each, rpm, all of
+    /// one length. Speeds must be finite and above 0, samples finite.
+    pub fn push(&mut self, channels: &[&[f64]], rpm: &[f64]) -> Result<()> {
+        if channels.len() != self.channels {
+            return Err(OrderError::Length {
+                channel: channels.len(),
+                expected: self.channels,
+                got: channels.len(),
+            });
         }
-        if (first..=last).contains(&bin) {
-            let slot = (bin - first) as usize;
-            let (start, stop) = (s * hop, (end - 1) * hop + n);
-            let mut stretch = welch.accumulator(channels.len())?;
-            let pieces: Vec<&[f64]> = channels.iter().map(|c| &c[start..stop]).collect();
-            stretch.push_channels(&pieces)?;
-            counts[slot] += end - s;
-            match &mut accumulators[slot] {
-                Some(open) => open.merge(stretch)?,
-                empty => *empty = Some(stretch),
+        for (channel, data) in channels.iter().enumerate() {
+            if data.len() != rpm.len() {
+                return Err(OrderError::Length {
+                    channel,
+                    expected: rpm.len(),
+                    got: data.len(),
+                });
+            }
+            if let Some(n) = data.iter().position(|v| !v.is_finite()) {
+                return Err(OrderError::NonFiniteData {
+                    channel,
+                    sample: self.samples + n,
+                    value: data[n],
+                });
             }
         }
-        s = end;
+        for (n, &value) in rpm.iter().enumerate() {
+            if !value.is_finite() {
+                return Err(OrderError::NonFinite {
+                    sample: self.samples + n,
+                    value,
+                });
+            }
+            if value <= 0.0 {
+                return Err(OrderError::NonPositiveSpeed {
+                    sample: self.samples + n,
+                    rpm: value,
+                });
+            }
+        }
+        for (pending, data) in self.pending.iter_mut().zip(channels) {
+            pending.extend_from_slice(data);
+        }
+        self.pending_rpm.extend_from_slice(rpm);
+        self.samples += rpm.len();
+        self.drain()
     }
-    let bins = accumulators
-        .into_iter()
-        .zip(counts)
-        .enumerate()
-        .map(|(k, (accumulator, segments))| {
-            Ok(RpmBin {
-                rpm: (first + k as i64) as f64 * step,
+
+    /// Every segment whose samples have all arrived goes to its bin.
+    fn drain(&mut self) -> Result<()> {
+        let (n, hop) = (self.nperseg, self.hop);
+        loop {
+            let s = self.segment_rpm.len();
+            let begin = s * hop;
+            if begin + n > self.samples {
+                break;
+            }
+            let offset = begin - self.start;
+            let mean = self.pending_rpm[offset..offset + n].iter().sum::<f64>() / n as f64;
+            self.segment_rpm.push(mean);
+            let bin = rpm_bin(mean, self.step);
+            self.seen = Some(match self.seen {
+                Some((lo, hi)) => (lo.min(bin), hi.max(bin)),
+                None => (bin, bin),
+            });
+            let wanted = self.range.is_none_or(|(lo, hi)| (lo..=hi).contains(&bin));
+            let continues = matches!(&self.open, Some((open, _)) if *open == bin) && s > 0;
+            if !continues {
+                self.close()?;
+            }
+            if wanted {
+                // A continued stretch needs the segment's last `hop` samples, a new one all.
+                let from = if continues { offset + n - hop } else { offset };
+                let pieces: Vec<&[f64]> =
+                    self.pending.iter().map(|c| &c[from..offset + n]).collect();
+                let accumulator = match &mut self.open {
+                    Some((_, accumulator)) if continues => accumulator,
+                    open => {
+                        *open = Some((bin, self.welch.accumulator(self.channels)?));
+                        &mut open.as_mut().expect("just opened").1
+                    }
+                };
+                accumulator.push_channels(&pieces)?;
+                self.bins.entry(bin).or_insert((None, 0)).1 += 1;
+            }
+            // Samples before the next segment's start are no longer needed.
+            let keep_from = (s + 1) * hop;
+            if keep_from - self.start >= 1 << 16 || keep_from - self.start > 4 * n {
+                let cut = keep_from - self.start;
+                for pending in &mut self.pending {
+                    pending.drain(..cut);
+                }
+                self.pending_rpm.drain(..cut);
+                self.start = keep_from;
+            }
+        }
+        Ok(())
+    }
+
+    /// Merge the open stretch into its bin.
+    fn close(&mut self) -> Result<()> {
+        if let Some((bin, stretch)) = self.open.take() {
+            let slot = &mut self.bins.entry(bin).or_insert((None, 0)).0;
+            // A bin keeps an accumulator that is only merged into: it holds its sums, not the
+            // sample and transform buffers of a stream, which go with the stretch.
+            let sums = match slot {
+                Some(sums) => sums,
+                empty => empty.insert(self.welch.accumulator(self.channels)?),
+            };
+            sums.merge(stretch)?;
+        }
+        Ok(())
+    }
+
+    /// The map, its matrices labelled with the sampling rate `fs` (Hz) when given (a rate
+    /// known only at the end of the record), otherwise with the plan's.
+    pub fn finish(mut self, fs: Option<f64>) -> Result<RpmMap> {
+        self.close()?;
+        let Some((lo, hi)) = self.seen else {
+            return Err(OrderError::TooShort {
+                needed: self.nperseg,
+                got: self.samples,
+            });
+        };
+        let (first, count) = bin_range(&[lo, hi], self.request_range, self.step)?;
+        let mut bins = Vec::with_capacity(count);
+        for k in 0..count {
+            let b = first + k as i64;
+            let (accumulator, segments) = self.bins.remove(&b).unwrap_or((None, 0));
+            let matrix = match accumulator {
+                Some(mut accumulator) => {
+                    if let Some(fs) = fs {
+                        accumulator.set_sample_rate(fs)?;
+                    }
+                    Some(accumulator.finish()?)
+                }
+                None => None,
+            };
+            bins.push(RpmBin {
+                rpm: b as f64 * self.step,
                 segments,
-                matrix: accumulator.map(WelchAccumulator::finish).transpose()?,
-            })
+                matrix,
+            });
+        }
+        Ok(RpmMap {
+            bins,
+            segment_rpm: self.segment_rpm,
         })
-        .collect::<Result<_>>()?;
-    Ok(RpmMap { bins, segment_rpm })
+    }
 }

@@ -57,53 +57,125 @@ pub fn tacho_rpm(x: &[f64], fs: f64, pulses_per_rev: u32, level: Option<f64>) ->
             value: level,
         });
     }
-    let crossings = rising_crossings(x, level);
-    if crossings.len() < 2 {
-        return Err(OrderError::TooFewPulses {
-            needed: 2,
-            got: crossings.len(),
+    let mut crossings = Crossings::new(level);
+    crossings.push(x);
+    let curve = crossings.speed(fs, pulses_per_rev)?;
+    let mut cursor = curve.cursor();
+    Ok((0..x.len()).map(|n| cursor.at(n as f64)).collect())
+}
+
+/// Rising crossings of a level (`x[n−1] < level ≤ x[n]`) found in a channel pushed in
+/// pieces, in fractional samples of the whole channel: the first pass of a streamed speed.
+///
+/// ```
+/// use miso_orders::tacho::Crossings;
+/// let x: Vec<f64> = (0..1000).map(|n| if n % 100 < 10 { 5.0 } else { 0.0 }).collect();
+/// let mut crossings = Crossings::new(2.5);
+/// for piece in x.chunks(77) {
+///     crossings.push(piece);
+/// }
+/// assert_eq!(crossings.positions()[..2], [99.5, 199.5]);
+/// ```
+#[derive(Debug, Clone)]
+pub struct Crossings {
+    level: f64,
+    previous: Option<f64>,
+    samples: usize,
+    positions: Vec<f64>,
+}
+
+impl Crossings {
+    /// No samples yet; crossings of `level`.
+    pub fn new(level: f64) -> Self {
+        Self {
             level,
-        });
-    }
-    // Mean speed between successive crossings, at their midpoints (in samples).
-    let scale = 60.0 * fs / f64::from(pulses_per_rev);
-    let points: Vec<(f64, f64)> = crossings
-        .windows(2)
-        .map(|c| (0.5 * (c[0] + c[1]), scale / (c[1] - c[0])))
-        .collect();
-    Ok(interpolate(&points, x.len()))
-}
-
-/// Rising crossings of `level` (`x[n−1] < level ≤ x[n]`), in fractional samples.
-fn rising_crossings(x: &[f64], level: f64) -> Vec<f64> {
-    let mut out = Vec::new();
-    for n in 1..x.len() {
-        let (a, b) = (x[n - 1], x[n]);
-        if a < level && b >= level {
-            out.push((n - 1) as f64 + (level - a) / (b - a));
+            previous: None,
+            samples: 0,
+            positions: Vec::new(),
         }
     }
-    out
+
+    /// The next samples of the channel.
+    pub fn push(&mut self, x: &[f64]) {
+        let level = self.level;
+        for &b in x {
+            if let Some(a) = self.previous {
+                if a < level && b >= level {
+                    self.positions
+                        .push((self.samples - 1) as f64 + (level - a) / (b - a));
+                }
+            }
+            self.previous = Some(b);
+            self.samples += 1;
+        }
+    }
+
+    /// The crossings so far, fractional samples.
+    pub fn positions(&self) -> &[f64] {
+        &self.positions
+    }
+
+    /// The speed between successive crossings (see [`tacho_rpm`]), at `fs` Hz with
+    /// `pulses_per_rev` pulses per revolution; fewer than two crossings is
+    /// [`OrderError::TooFewPulses`].
+    pub fn speed(&self, fs: f64, pulses_per_rev: u32) -> Result<SpeedCurve> {
+        positive("the sampling rate", fs)?;
+        positive("the pulses per revolution", f64::from(pulses_per_rev))?;
+        if self.positions.len() < 2 {
+            return Err(OrderError::TooFewPulses {
+                needed: 2,
+                got: self.positions.len(),
+                level: self.level,
+            });
+        }
+        // Mean speed between successive crossings, at their midpoints (in samples).
+        let scale = 60.0 * fs / f64::from(pulses_per_rev);
+        let points = self
+            .positions
+            .windows(2)
+            .map(|c| (0.5 * (c[0] + c[1]), scale / (c[1] - c[0])))
+            .collect();
+        Ok(SpeedCurve { points })
+    }
 }
 
-/// Values at samples `0..len` linear between `points` (`(position, value)`, positions
-/// increasing), held outside them.
-fn interpolate(points: &[(f64, f64)], len: usize) -> Vec<f64> {
-    let mut out = Vec::with_capacity(len);
-    let mut k = 0;
-    for n in 0..len {
-        let t = n as f64;
-        while k + 1 < points.len() && points[k + 1].0 <= t {
-            k += 1;
+/// The speed of a tacho as a curve: linear between the midpoints of successive crossings,
+/// held before the first and after the last ([`tacho_rpm`]).
+#[derive(Debug, Clone)]
+pub struct SpeedCurve {
+    points: Vec<(f64, f64)>,
+}
+
+impl SpeedCurve {
+    /// A reader of the curve at increasing sample positions.
+    pub fn cursor(&self) -> SpeedCursor<'_> {
+        SpeedCursor {
+            points: &self.points,
+            k: 0,
         }
-        let (t0, v0) = points[k];
-        let value = match points.get(k + 1) {
+    }
+}
+
+/// Reads a [`SpeedCurve`] at increasing positions, in constant time per position.
+#[derive(Debug, Clone)]
+pub struct SpeedCursor<'a> {
+    points: &'a [(f64, f64)],
+    k: usize,
+}
+
+impl SpeedCursor<'_> {
+    /// The speed, rpm, at sample position `t` (not below the previous one asked).
+    pub fn at(&mut self, t: f64) -> f64 {
+        let points = self.points;
+        while self.k + 1 < points.len() && points[self.k + 1].0 <= t {
+            self.k += 1;
+        }
+        let (t0, v0) = points[self.k];
+        match points.get(self.k + 1) {
             Some(&(t1, v1)) if t > t0 => v0 + (v1 - v0) * (t - t0) / (t1 - t0),
             _ => v0,
-        };
-        out.push(value);
+        }
     }
-    out
 }
 
 /// Check a speed channel: every sample finite and above 0 rpm.
