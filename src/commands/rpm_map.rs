@@ -297,22 +297,43 @@ fn pass(
     let mut clock = time
         .map(|c| miso_records::UniformTime::new(header.source.clone(), header.names[c].clone(), c));
     let mut rows = 0;
-    let mut spare = Vec::new();
-    while let Some(batch) = record.next_owned_batch(std::mem::take(&mut spare))? {
-        for piece in &batch {
-            if let (Some(clock), Some(c)) = (clock.as_mut(), time) {
-                clock.push_rows(&piece.columns[c], &piece.lines)?;
+    // As `spectral coherence` streams: the next batch is read and parsed on its own thread
+    // while this one is mapped; one batch waits at most, used ones go back to the reader.
+    std::thread::scope(|scope| -> Result<()> {
+        let (sender, batches) =
+            std::sync::mpsc::sync_channel::<miso_records::Result<Vec<miso_records::Piece>>>(1);
+        let (recycle, returned) = std::sync::mpsc::channel::<Vec<miso_records::Piece>>();
+        let reader = &mut *record;
+        scope.spawn(move || loop {
+            let spare = returned.try_recv().unwrap_or_default();
+            let batch = match reader.next_owned_batch(spare) {
+                Ok(Some(batch)) => Ok(batch),
+                Ok(None) => break,
+                Err(error) => Err(error),
+            };
+            let failed = batch.is_err();
+            if sender.send(batch).is_err() || failed {
+                break;
             }
-            let channels: Vec<&[f64]> = columns
-                .iter()
-                .map(|&c| piece.columns[c].as_slice())
-                .collect();
-            let length = channels.first().map_or(0, |c| c.len());
-            each(&channels, rows)?;
-            rows += length;
+        });
+        for batch in batches {
+            let batch = batch?;
+            for piece in &batch {
+                if let (Some(clock), Some(c)) = (clock.as_mut(), time) {
+                    clock.push_rows(&piece.columns[c], &piece.lines)?;
+                }
+                let channels: Vec<&[f64]> = columns
+                    .iter()
+                    .map(|&c| piece.columns[c].as_slice())
+                    .collect();
+                let length = channels.first().map_or(0, |c| c.len());
+                each(&channels, rows)?;
+                rows += length;
+            }
+            let _ = recycle.send(batch);
         }
-        spare = batch;
-    }
+        Ok(())
+    })?;
     let measured = match (&clock, stated) {
         (Some(clock), _) => {
             let name = &header.names[time.expect("a clock has a time column")];
