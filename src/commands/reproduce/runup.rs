@@ -107,36 +107,9 @@ pub(super) fn steps(params: &Params, steps: u64) -> u64 {
 
 /// Simulate the run-up and analyse it with the study's Welch plan.
 pub(super) fn run_up(params: &Params, seed: u64, steps: u64, welch: &Welch) -> Result<RunUpStudy> {
-    let mut options = Options::new(params, MountKind::Classic);
-    options.seed = seed;
-    options.steps = steps;
-    options.run_up = Some(SWEEP);
-    let dt = options.dt_s;
+    let (data, tacho, truth, dt) = simulate(params, seed, steps)?;
     let fs = 1.0 / dt;
-    let simulation = Simulation::new(params, options).map_err(|err| anyhow!("run-up: {err}"))?;
-    let len = usize::try_from(steps).unwrap_or(usize::MAX);
-    let mut data: Vec<Vec<f64>> = (0..INPUTS.len() + 1)
-        .map(|_| Vec::with_capacity(len))
-        .collect();
-    let mut tacho = Vec::with_capacity(len);
-    let mut truth = Vec::with_capacity(len);
-    let summary = simulation.run(|s: &Sample| -> Result<()> {
-        for (channel, value) in data.iter_mut().zip([
-            s.frame_z_m,
-            s.frame_roll_rad,
-            s.inertial_force_n,
-            s.engine_torque_nm,
-            s.mount_deformation_m[0],
-        ]) {
-            channel.push(value);
-        }
-        tacho.push(s.tacho_v);
-        truth.push(s.engine_speed_rpm);
-        Ok(())
-    })?;
-    if !summary.is_finite() {
-        bail!("run-up: the simulation diverged (non-finite state); check the parameters");
-    }
+    let len = truth.len();
     let rpm = tacho_rpm(&tacho, fs, 1, None).context("run-up: tacho")?;
     // After the first two revolutions: the speed is exact from the second crossing on.
     let mut revolutions = 0.0;
@@ -174,6 +147,86 @@ pub(super) fn run_up(params: &Params, seed: u64, steps: u64, welch: &Welch) -> R
     };
 
     // The second-order cut of the inertial force, against its amplitude 4·m_r·r·λ·ω².
+    let (cut, revolutions) = order_cut(params, channels[INERTIAL], &rpm, &truth, dt, rpm_step)?;
+    let inner = if cut.len() > 2 {
+        &cut[1..cut.len() - 1]
+    } else {
+        &cut[..]
+    };
+    let cut_error = inner
+        .iter()
+        .filter(|c| c.1.is_finite())
+        .map(|c| (c.1 / c.2 - 1.0).abs())
+        .fold(0.0, f64::max);
+
+    let envelope = envelope(&data[INPUTS.len()], &truth);
+    Ok(RunUpStudy {
+        steps,
+        rpm_step,
+        speed_error,
+        map,
+        shares,
+        cut,
+        cut_error,
+        revolutions,
+        envelope,
+    })
+}
+
+/// The run-up simulated: the excitations and the response (in [`INPUTS`] order, then
+/// [`OUTPUT`]), the tacho, the true speed, and the time step.
+#[allow(clippy::type_complexity)]
+fn simulate(
+    params: &Params,
+    seed: u64,
+    steps: u64,
+) -> Result<(Vec<Vec<f64>>, Vec<f64>, Vec<f64>, f64)> {
+    let mut options = Options::new(params, MountKind::Classic);
+    options.seed = seed;
+    options.steps = steps;
+    options.run_up = Some(SWEEP);
+    let dt = options.dt_s;
+    let simulation = Simulation::new(params, options).map_err(|err| anyhow!("run-up: {err}"))?;
+    let len = usize::try_from(steps).unwrap_or(usize::MAX);
+    let mut data: Vec<Vec<f64>> = (0..INPUTS.len() + 1)
+        .map(|_| Vec::with_capacity(len))
+        .collect();
+    let mut tacho = Vec::with_capacity(len);
+    let mut truth = Vec::with_capacity(len);
+    let summary = simulation.run(|s: &Sample| -> Result<()> {
+        for (channel, value) in data.iter_mut().zip([
+            s.frame_z_m,
+            s.frame_roll_rad,
+            s.inertial_force_n,
+            s.engine_torque_nm,
+            s.mount_deformation_m[0],
+        ]) {
+            channel.push(value);
+        }
+        tacho.push(s.tacho_v);
+        truth.push(s.engine_speed_rpm);
+        Ok(())
+    })?;
+    if !summary.is_finite() {
+        bail!("run-up: the simulation diverged (non-finite state); check the parameters");
+    }
+    Ok((data, tacho, truth, dt))
+}
+
+/// The second-order cut of `force` (at step `dt`, speed `rpm` from the tacho, `truth` the
+/// true speed) per bin of `rpm_step`, with the known RMS of each bin; and the revolutions
+/// per block used.
+#[allow(clippy::type_complexity)]
+fn order_cut(
+    params: &Params,
+    force: &[f64],
+    rpm: &[f64],
+    truth: &[f64],
+    dt: f64,
+    rpm_step: f64,
+) -> Result<(Vec<(f64, f64, f64, usize)>, usize)> {
+    let fs = 1.0 / dt;
+    let len = truth.len();
     // Blocks of 16 revolutions, fewer (down to 4) when a bin holds under 32 revolutions at
     // the start of a fast sweep, so that every bin gets blocks of its own speed.
     let duration = len as f64 * dt;
@@ -184,7 +237,7 @@ pub(super) fn run_up(params: &Params, seed: u64, steps: u64, welch: &Welch) -> R
     } else {
         (bin_revolutions / 2.0).floor().clamp(4.0, 16.0) as usize
     };
-    let domain = angle_resample(&[channels[INERTIAL]], &rpm, fs, 128).context("run-up")?;
+    let domain = angle_resample(&[force], rpm, fs, 128).context("run-up")?;
     let cuts = order_cuts(
         &domain,
         &OrderRequest {
@@ -202,7 +255,7 @@ pub(super) fn run_up(params: &Params, seed: u64, steps: u64, welch: &Welch) -> R
     let factor = 4.0 * engine.reduced_mass_kg * engine.crank_radius_m * engine.crank_ratio;
     let first_bin = miso_orders::rpm_bin(cuts.rpm.first().copied().unwrap_or(0.0), rpm_step);
     let mut power = vec![(0.0, 0usize); cuts.rpm.len()];
-    for &r in &truth {
+    for &r in truth {
         let b = miso_orders::rpm_bin(r, rpm_step) - first_bin;
         if let Some(slot) = usize::try_from(b).ok().and_then(|b| power.get_mut(b)) {
             let omega = r * std::f64::consts::PI / 30.0;
@@ -220,21 +273,15 @@ pub(super) fn run_up(params: &Params, seed: u64, steps: u64, welch: &Welch) -> R
             (r, cuts.cuts[0][0][b], known, cuts.blocks[b])
         })
         .collect();
-    let inner = if cut.len() > 2 {
-        &cut[1..cut.len() - 1]
-    } else {
-        &cut[..]
-    };
-    let cut_error = inner
-        .iter()
-        .filter(|c| c.1.is_finite())
-        .map(|c| (c.1 / c.2 - 1.0).abs())
-        .fold(0.0, f64::max);
+    Ok((cut, revolutions))
+}
 
+/// Min/max of `deformation` per block of samples, against the block's mean true speed.
+fn envelope(deformation: &[f64], truth: &[f64]) -> Vec<(f64, f64, f64)> {
+    let len = truth.len();
     // Deformation against speed: min/max per block.
     let block = len.div_ceil(plot_columns()).max(1);
-    let deformation = &data[INPUTS.len()];
-    let envelope = deformation
+    deformation
         .chunks(block)
         .zip(truth.chunks(block))
         .map(|(d, r)| {
@@ -245,18 +292,7 @@ pub(super) fn run_up(params: &Params, seed: u64, steps: u64, welch: &Welch) -> R
                 });
             (r.iter().sum::<f64>() / r.len() as f64, lo, hi)
         })
-        .collect();
-    Ok(RunUpStudy {
-        steps,
-        rpm_step,
-        speed_error,
-        map,
-        shares,
-        cut,
-        cut_error,
-        revolutions,
-        envelope,
-    })
+        .collect()
 }
 
 fn plot_columns() -> usize {
