@@ -11,6 +11,7 @@ mod faults;
 mod formats;
 mod layout;
 mod names;
+mod non_finite;
 mod output_directory;
 mod plot;
 mod reproduce;

@@ -22,6 +22,7 @@ fuzz_target!(|bytes: &[u8]| {
         read: ReadOptions {
             fs: Some(miso_fuzz::FS),
             allow_truncated: false,
+            allow_non_finite: false,
         },
         ..OpenOptions::default()
     };

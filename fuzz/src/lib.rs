@@ -145,10 +145,12 @@ pub fn rig_target(bytes: &[u8], format: Format) {
     let strict = ReadOptions {
         fs: Some(FS),
         allow_truncated: false,
+        allow_non_finite: false,
     };
     let lenient = ReadOptions {
         fs: Some(FS),
         allow_truncated: true,
+        allow_non_finite: true,
     };
     let options = OpenOptions {
         format: Some(format),

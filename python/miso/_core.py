@@ -212,6 +212,7 @@ def coherence(
     scaling: str = "density",
     symmetric_window: bool = False,
     derive: Any = None,
+    non_finite: str = "error",
     **read_options: Any,
 ) -> CoherenceResult:
     """Ordinary, partial and multiple coherence of an output with ordered inputs.
@@ -246,11 +247,16 @@ def coherence(
     expression language of ``spectral coherence --derive`` (``diff(x)``, ``integral(x)``,
     ``x^2``, ``lag(x, 3)``...), e.g. ``derive={"v": "diff(x)"}``.
 
+    ``non_finite`` is ``"error"`` (a NaN or infinite sample is a :class:`DataError`) or
+    ``"drop-segments"``: the Welch segments that hold one are left out (``warnings`` says
+    how many; ``segments`` and ``averages`` count those kept), as ``--non-finite``.
+
     Raises a subclass of :class:`MisoError` for the kind of bad input, with the file and the
     position as attributes.
     """
     welch = _options.welch_args(
-        nperseg, overlap, noverlap, nfft, window, detrend, scaling, symmetric_window
+        nperseg, overlap, noverlap, nfft, window, detrend, scaling, symmetric_window,
+        non_finite,
     )
     level = float(level)
     _options.parse_band(band, float("inf"))
@@ -271,7 +277,7 @@ def coherence(
         return CoherenceResult(
             analysis, names[:-1], names[-1], info["source"], band, info["warnings"]
         )
-    chosen, analysis = _miso.analyse_table(
+    chosen, analysis, warnings = _miso.analyse_table(
         source.columns,
         source.names,
         source.source,
@@ -283,7 +289,7 @@ def coherence(
         derive=derived,
         stated_fs=source.stated_fs,
     )
-    return CoherenceResult(analysis, chosen[:-1], chosen[-1], source.source, band)
+    return CoherenceResult(analysis, chosen[:-1], chosen[-1], source.source, band, warnings)
 
 
 def _path_key(key):

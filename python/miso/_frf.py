@@ -38,6 +38,7 @@ def frf(
     scaling: str = "density",
     symmetric_window: bool = False,
     derive: Any = None,
+    non_finite: str = "error",
     **read_options: Any,
 ) -> FrfResult:
     """System frequency responses of ``outputs`` to ``inputs``, as ``spectral frf``.
@@ -45,14 +46,15 @@ def frf(
     ``estimator`` is ``"h1"`` (``H = G_xx⁻¹·G_xy``: noise on the outputs), ``"h2"`` (noise
     on the inputs; with several inputs, at least as many outputs) or ``"hv"`` (total least
     squares: noise on both), as MATLAB's ``tfestimate``. ``data``, the Welch options,
-    ``derive`` and ``read_options`` are those of :func:`miso.coherence`; ``level`` is the
+    ``derive``, ``non_finite`` and ``read_options`` are those of :func:`miso.coherence`; ``level`` is the
     confidence level of the ``|H|`` bounds.
 
     Returns a :class:`FrfResult`: ``to_pandas()`` has the CSV's columns with each FRF as one
     complex column ``"<Y>/<X>"``, ``to_uff(path)`` writes Universal File dataset 58.
     """
     welch = _options.welch_args(
-        nperseg, overlap, noverlap, nfft, window, detrend, scaling, symmetric_window
+        nperseg, overlap, noverlap, nfft, window, detrend, scaling, symmetric_window,
+        non_finite,
     )
     derived = _options.derive_pairs(derive)
     ins, outs = _keys(inputs), _keys(outputs)

@@ -78,7 +78,7 @@ def analyse_table(
     output: Optional[str] = None,
     derive: Sequence[Tuple[str, str]] = (),
     stated_fs: Optional[float] = None,
-) -> Tuple[List[str], Dict[str, Any]]: ...
+) -> Tuple[List[str], Dict[str, Any], List[str]]: ...
 def stream_coherence(
     path: _Path,
     read: Dict[str, Any],

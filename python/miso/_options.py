@@ -69,7 +69,8 @@ def detrend_name(detrend):
     )
 
 
-def welch_args(nperseg, overlap, noverlap, nfft, window, detrend, scaling, symmetric_window):
+def welch_args(nperseg, overlap, noverlap, nfft, window, detrend, scaling, symmetric_window,
+               non_finite="error"):
     """The dict the extension's ``WelchArgs`` reads."""
     nperseg = count("nperseg", nperseg, optional=False)
     if overlap is not None:
@@ -87,6 +88,7 @@ def welch_args(nperseg, overlap, noverlap, nfft, window, detrend, scaling, symme
         "symmetric_window": bool(symmetric_window),
         "detrend": detrend_name(detrend),
         "scaling": scaling,
+        "non_finite": str(non_finite),
     }
 
 

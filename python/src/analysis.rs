@@ -226,6 +226,7 @@ fn dict_of<'py>(
     let warnings = PyDict::new(py);
     warnings.set_item("degenerate_input_bins", w.degenerate_input_bins.clone())?;
     warnings.set_item("undefined_ordinary_bins", w.undefined_ordinary_bins.clone())?;
+    warnings.set_item("no_power_bins", w.no_power_bins.clone())?;
     warnings.set_item("noise_free_output_bins", w.noise_free_output_bins)?;
     warnings.set_item("zero_output_bins", w.zero_output_bins)?;
     warnings.set_item("rounded_to_one", w.rounded_to_one)?;

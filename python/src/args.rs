@@ -4,7 +4,7 @@
 use crate::error::{fail, Context, Res};
 use miso_pipeline::request::WelchRequest;
 use miso_records::{Format, OpenOptions, ReadOptions};
-use miso_spectral::{Detrend, Scaling, Symmetry, Welch, WelchConfig, Window};
+use miso_spectral::{Detrend, NonFinite, Scaling, Welch, WelchConfig, Window};
 use pyo3::prelude::*;
 
 /// Welch options: `--nperseg`, `--overlap`/`--noverlap`, `--nfft`, `--window`,
@@ -21,6 +21,8 @@ pub struct WelchArgs {
     pub symmetric_window: bool,
     pub detrend: String,
     pub scaling: String,
+    /// `"error"` or `"drop-segments"`.
+    pub non_finite: String,
 }
 
 fn choice<T: Copy>(what: &str, text: &str, values: &[(&str, T)]) -> Res<T> {
@@ -46,44 +48,10 @@ impl WelchArgs {
             .context("invalid spectral parameters")
     }
 
-    /// The library's configuration (at 1 Hz until the rate is known).
+    /// The library's configuration (at 1 Hz until the rate is known), as the analysis
+    /// request makes it.
     pub fn config(&self) -> Res<WelchConfig> {
-        let window: Window = self.window.parse().context("--window")?;
-        let detrend = choice(
-            "detrend",
-            &self.detrend,
-            &[
-                ("none", Detrend::None),
-                ("constant", Detrend::Constant),
-                ("linear", Detrend::Linear),
-            ],
-        )?;
-        let scaling = choice(
-            "scaling",
-            &self.scaling,
-            &[
-                ("density", Scaling::Density),
-                ("spectrum", Scaling::Spectrum),
-            ],
-        )?;
-        let mut config = WelchConfig::new(1.0, self.nperseg)
-            .window(window)
-            .symmetry(if self.symmetric_window {
-                Symmetry::Symmetric
-            } else {
-                Symmetry::Periodic
-            })
-            .detrend(detrend)
-            .scaling(scaling);
-        config = match (self.noverlap, self.overlap) {
-            (Some(noverlap), _) => config.noverlap(noverlap),
-            (None, Some(fraction)) => config.overlap_fraction(fraction),
-            (None, None) => config,
-        };
-        if let Some(nfft) = self.nfft {
-            config = config.nfft(nfft);
-        }
-        Ok(config)
+        Ok(self.request(None)?.config())
     }
 }
 
@@ -158,6 +126,7 @@ impl ReadArgs {
             read: ReadOptions {
                 fs: self.fs,
                 allow_truncated: self.allow_truncated,
+                allow_non_finite: false,
             },
             resample: self.resample,
             start_times: miso_records::StartTimes::Align,
@@ -195,6 +164,14 @@ impl WelchArgs {
                     ("spectrum", Scaling::Spectrum),
                 ],
             )?),
+            non_finite: choice(
+                "non_finite",
+                &self.non_finite,
+                &[
+                    ("error", NonFinite::Error),
+                    ("drop-segments", NonFinite::DropSegments),
+                ],
+            )?,
         })
     }
 }

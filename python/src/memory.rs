@@ -154,7 +154,7 @@ pub fn analyse_table<'py>(
     output: Option<String>,
     derive: Vec<(String, String)>,
     stated_fs: Option<f64>,
-) -> PyResult<(Vec<String>, Bound<'py, PyDict>)> {
+) -> PyResult<(Vec<String>, Bound<'py, PyDict>, Vec<String>)> {
     let slices = column_slices(&columns, &names)?;
     let (chosen, analysed) = detached(py, || {
         analysis::check_level(level)?;
@@ -172,9 +172,11 @@ pub fn analyse_table<'py>(
         };
         let estimate = request.estimate().map_err(request_error)?;
         let chosen: Vec<String> = estimate.names().iter().map(|n| n.to_string()).collect();
-        Ok((chosen, analysis::conclude(estimate, level)?))
+        let warnings = estimate.warnings.clone();
+        Ok((chosen, (analysis::conclude(estimate, level)?, warnings)))
     })?;
+    let (analysed, warnings) = analysed;
     let q = chosen.len() - 1;
     let dict = analysis::to_dict(py, analysed, &chosen[..q])?;
-    Ok((chosen, dict))
+    Ok((chosen, dict, warnings))
 }

@@ -94,3 +94,19 @@ def test_tacho_rpm_refuses_a_constant_tacho_and_bad_arguments():
         miso.tacho_rpm(np.ones(1000), 1000.0, 0)
     with pytest.raises(miso.OptionError, match="fs"):
         miso.tacho_rpm(np.ones(1000), -1.0, 1)
+
+
+def test_non_finite_samples_refused_or_their_segments_dropped():
+    rng = np.random.default_rng(5)
+    x = rng.standard_normal((4000, 3))
+    x[:, 2] += x[:, 0]
+    x[1000, 1] = np.nan
+    frame = pd.DataFrame(x, columns=["a", "b", "y"])
+    with pytest.raises(miso.DataError, match="row 1000"):
+        miso.coherence(frame, fs=100.0, nperseg=64)
+    kept = miso.coherence(frame, fs=100.0, nperseg=64, non_finite="drop-segments")
+    # Segments of 64 at step 32 starting at 960 and 992 hold row 1000.
+    assert kept.segments == (4000 - 64) // 32 + 1 - 2
+    assert any("2 Welch segments left out" in w for w in kept.warnings), kept.warnings
+    with pytest.raises(miso.OptionError, match="non_finite"):
+        miso.coherence(frame, fs=100.0, nperseg=64, non_finite="skip")

@@ -175,6 +175,7 @@ impl InputOptions {
             read: ReadOptions {
                 fs,
                 allow_truncated: self.allow_truncated,
+                allow_non_finite: false,
             },
             resample: self.resample,
             start_times: self.start_times.into(),

@@ -4,7 +4,7 @@
 
 use anyhow::Context;
 use clap::{Args, ValueEnum};
-use miso_spectral::{Detrend, Scaling, Window};
+use miso_spectral::{Detrend, NonFinite, Scaling, Window};
 
 /// `--detrend` values.
 #[derive(Debug, Clone, Copy, ValueEnum)]
@@ -71,6 +71,21 @@ pub struct WelchOptions {
     /// Spectral scaling: density (units²/Hz) or spectrum (units²).
     #[arg(long, value_enum, default_value_t = ScalingArg::Density)]
     pub scaling: ScalingArg,
+
+    /// A sample that is not finite (NaN, ±Inf, as a conversion may give): refused with its
+    /// position, or every Welch segment holding one left out (counted in the summary and the
+    /// JSON; n_s and n_d are of the segments kept).
+    #[arg(long, value_enum, default_value_t = NonFiniteArg::Error, value_name = "POLICY")]
+    pub non_finite: NonFiniteArg,
+}
+
+/// `--non-finite` values.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
+pub enum NonFiniteArg {
+    /// Refuse the record at the first non-finite sample.
+    Error,
+    /// Leave out the segments that hold one; the others stay on the record's grid.
+    DropSegments,
 }
 
 impl WelchOptions {
@@ -113,6 +128,10 @@ impl WelchOptions {
                 ScalingArg::Density => Scaling::Density,
                 ScalingArg::Spectrum => Scaling::Spectrum,
             }),
+            non_finite: match welch.non_finite {
+                NonFiniteArg::Error => NonFinite::Error,
+                NonFiniteArg::DropSegments => NonFinite::DropSegments,
+            },
         })
     }
 }

@@ -365,8 +365,15 @@ pub fn stream(
         }
         Ok(())
     })?;
-    let warnings = record.warnings();
+    let mut warnings = record.warnings();
     let info = record.info();
+    if let Some((channel, sample, value)) = accumulator.first_dropped() {
+        warnings.push(format!(
+            "{} Welch segments left out: they hold a non-finite sample (the first: '{}', sample {sample} (0-based), {value})",
+            accumulator.dropped_segments(),
+            header.names[order[channel]],
+        ));
+    }
     let measured = match (&clock, stated) {
         (Some(clock), _) => {
             let name = &header.names[time.expect("a clock has a time column")];

@@ -45,8 +45,8 @@ use miso_records::{OpenOptions, ReadError, RecordInfo, RecordSource, Source};
 use miso_spectral::state_file::StateFile;
 use miso_spectral::stats::Reliability;
 use miso_spectral::{
-    Detrend, Miso, Scaling, SpectralError, SpectralMatrix, Symmetry, WelchAccumulator, WelchConfig,
-    Window,
+    Detrend, Miso, NonFinite, Scaling, SpectralError, SpectralMatrix, Symmetry, WelchAccumulator,
+    WelchConfig, Window,
 };
 use std::io::Read;
 use std::path::{Path, PathBuf};
@@ -105,6 +105,8 @@ pub struct WelchRequest {
     pub detrend: Option<Detrend>,
     /// Density or spectrum [default: density].
     pub scaling: Option<Scaling>,
+    /// What a non-finite sample does [default: refused].
+    pub non_finite: NonFinite,
 }
 
 /// The segment length when none is given.
@@ -124,7 +126,8 @@ impl WelchRequest {
             Symmetry::Periodic
         })
         .detrend(self.detrend.unwrap_or(Detrend::Constant))
-        .scaling(self.scaling.unwrap_or(Scaling::Density));
+        .scaling(self.scaling.unwrap_or(Scaling::Density))
+        .non_finite(self.non_finite);
         config = match (self.noverlap, self.overlap) {
             (Some(noverlap), _) => config.noverlap(noverlap),
             (None, Some(fraction)) => config.overlap_fraction(fraction),
@@ -446,6 +449,8 @@ impl AnalysisRequest {
             Data::Path(path) => {
                 let mut options = self.open.clone();
                 options.read.fs = fs;
+                // Non-finite samples reach the estimator only when it leaves them out.
+                options.read.allow_non_finite = self.welch.non_finite == NonFinite::DropSegments;
                 if self.names.is_some() {
                     options.names = names.cloned();
                 }
@@ -453,7 +458,9 @@ impl AnalysisRequest {
                 (record, Some((path.as_path(), options)))
             }
             Data::Columns(table) => {
-                let mut source = TableSource::new(Arc::clone(table)).map_err(RequestError::from)?;
+                let mut source =
+                    TableSource::new(Arc::clone(table), self.welch.non_finite == NonFinite::Error)
+                        .map_err(RequestError::from)?;
                 if let Some(names) = names {
                     source.names = names.clone();
                 }

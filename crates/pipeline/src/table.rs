@@ -92,7 +92,9 @@ pub(crate) struct TableSource {
 }
 
 impl TableSource {
-    pub(crate) fn new(table: Arc<Table>) -> Result<Self, TableError> {
+    /// The table's batches; with `finite_only`, a non-finite sample is refused here (with its
+    /// column and row), else it is left to the estimator's policy.
+    pub(crate) fn new(table: Arc<Table>, finite_only: bool) -> Result<Self, TableError> {
         let rows = table.columns.first().map_or(0, Vec::len);
         for (name, column) in table.names.iter().zip(&table.columns) {
             if column.len() != rows {
@@ -102,6 +104,10 @@ impl TableSource {
                     rows: column.len(),
                     expected: rows,
                 });
+            }
+            let data_column = Some(name) != table.time.map(|t| &table.names[t]);
+            if !finite_only && data_column {
+                continue;
             }
             if let Some((row, &value)) = column.iter().enumerate().find(|(_, v)| !v.is_finite()) {
                 return Err(TableError::NotFinite {

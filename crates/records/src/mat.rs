@@ -372,6 +372,8 @@ pub struct Reader {
     chunk_cache: Vec<(u64, Vec<u8>)>,
     scratch: Vec<u8>,
     warnings: Vec<String>,
+    /// Refuse a non-finite sample (see [`ReadOptions::allow_non_finite`]).
+    finite_only: bool,
 }
 
 /// Decoded chunks kept for channels that share them.
@@ -503,6 +505,7 @@ impl Reader {
             chunk_cache: Vec::new(),
             scratch: Vec::new(),
             warnings,
+            finite_only: !options.allow_non_finite,
         };
         if fs.is_none() {
             reader.rate_from_time_vector()?;
@@ -678,7 +681,7 @@ impl Reader {
         let step = per_sample as usize;
         for k in 0..count as usize {
             let x = num.decode(&self.scratch[k * step..], big);
-            if !x.is_finite() {
+            if self.finite_only && !x.is_finite() {
                 return Err(ReadError::new(
                     self.input.path(),
                     Position::Binary {
@@ -755,7 +758,7 @@ impl Reader {
         for k in 0..count {
             let at = ((first + k * step) as usize) * size;
             let x = num.decode(&bytes[at..at + size], big);
-            if !x.is_finite() {
+            if self.finite_only && !x.is_finite() {
                 return Err(ReadError::new(
                     self.input.path(),
                     Position::Binary {

@@ -25,6 +25,8 @@ pub struct RawStream {
     bytes: Vec<u8>,
     piece: [Piece; 1],
     done: bool,
+    /// Refuse a non-finite sample (see [`crate::ReadOptions::allow_non_finite`]).
+    finite_only: bool,
 }
 
 impl RawStream {
@@ -64,6 +66,7 @@ impl RawStream {
         // About 16 MB of bytes per batch at most, and at least one frame.
         let batch_frames = BATCH_FRAMES.min((1 << 24) / frame).max(1);
         Ok(RawStream {
+            finite_only: !options.read.allow_non_finite,
             source,
             reader,
             names,
@@ -140,7 +143,7 @@ impl RecordSource for RawStream {
                     [a, b, c, d] => f64::from(f32::from_le_bytes([a, b, c, d])),
                     _ => f64::from_le_bytes(sample.try_into().expect("8 bytes")),
                 };
-                if !value.is_finite() && bad.is_none() {
+                if self.finite_only && !value.is_finite() && bad.is_none() {
                     bad = Some((first + n as u64, c, value));
                 }
                 column.push(value);

@@ -56,6 +56,9 @@ pub struct ReadOptions {
     /// Read a file that ends inside a block up to its last complete sample, with a warning,
     /// instead of refusing it.
     pub allow_truncated: bool,
+    /// Hand non-finite samples (NaN, ±∞, as a conversion may give) on to the estimator
+    /// instead of refusing them, for an estimate that leaves out what holds them.
+    pub allow_non_finite: bool,
 }
 
 /// A recording read block by block, in constant memory.

@@ -204,6 +204,8 @@ pub(crate) struct Reader {
     line: Vec<u8>,
     bytes: Vec<u8>,
     values: Vec<f64>,
+    /// Refuse a non-finite sample (see [`ReadOptions::allow_non_finite`]).
+    finite_only: bool,
 }
 
 /// Open a universal file, index its dataset 58 channels, and check its structure.
@@ -317,6 +319,7 @@ pub(crate) fn open_from(path: &Path, mut file: Input, options: &ReadOptions) -> 
         line: Vec::with_capacity(128),
         bytes: Vec::new(),
         values: Vec::with_capacity(16),
+        finite_only: !options.allow_non_finite,
     })
 }
 
@@ -365,7 +368,7 @@ impl Reader {
                             f64::from_be_bytes(chunk.try_into().unwrap_or_default())
                         }
                     };
-                    if !v.is_finite() {
+                    if self.finite_only && !v.is_finite() {
                         return Err(ReadError::new(
                             &self.path,
                             Position::Binary {
@@ -428,7 +431,11 @@ impl Reader {
                         )
                     })?;
                     let take = self.values.len().min((samples - done) as usize);
-                    if let Some(k) = self.values[..take].iter().position(|v| !v.is_finite()) {
+                    let bad = match self.finite_only {
+                        true => self.values[..take].iter().position(|v| !v.is_finite()),
+                        false => None,
+                    };
+                    if let Some(k) = bad {
                         // The cell's column, where whitespace parts the cells.
                         let col = cells(&self.line).nth(k).map_or(0, |(col, _)| col);
                         return Err(ReadError::new(

@@ -264,6 +264,8 @@ pub struct WavStream {
     /// Interleaved samples of the batch being decoded.
     samples: Vec<f64>,
     piece: [Piece; 1],
+    /// Refuse a non-finite sample (see [`crate::ReadOptions::allow_non_finite`]).
+    finite_only: bool,
 }
 
 impl WavStream {
@@ -317,6 +319,7 @@ impl WavStream {
             }
         }
         Ok(WavStream {
+            finite_only: !options.read.allow_non_finite,
             source,
             reader,
             names,
@@ -391,7 +394,11 @@ impl WavStream {
                 f64::from(i32::from_le_bytes([b[0], b[1], b[2], b[3]])) / 2_147_483_648.0
             })),
         }
-        if let Some(at) = self.samples.iter().position(|v| !v.is_finite()) {
+        let bad = match self.finite_only {
+            true => self.samples.iter().position(|v| !v.is_finite()),
+            false => None,
+        };
+        if let Some(at) = bad {
             let channel = at % channels;
             let sample = first + (at / channels) as u64;
             let position = Position::Binary {

@@ -80,6 +80,22 @@ pub struct WelchConfig {
     symmetry: Symmetry,
     detrend: Detrend,
     scaling: Scaling,
+    non_finite: NonFinite,
+}
+
+/// What an accumulator does with a sample that is not finite (NaN, ±∞).
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
+pub enum NonFinite {
+    /// Refuse it: [`SpectralError::NonFinite`] with its channel and sample.
+    #[default]
+    Error,
+    /// Leave out every segment that holds it. The record is cut there: the segments wholly
+    /// before it are summed, the samples up to the next segment start of the record's grid
+    /// (`s·step`) are dropped, and the segments from there on stay on the same grid, so
+    /// that exactly the segments touching a non-finite sample are missing
+    /// ([`WelchAccumulator::dropped_segments`] counts them). `n_s` (and so `n_d`) is the
+    /// count of the segments summed.
+    DropSegments,
 }
 
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -116,7 +132,14 @@ impl WelchConfig {
             symmetry: Symmetry::Periodic,
             detrend: Detrend::Constant,
             scaling: Scaling::Density,
+            non_finite: NonFinite::Error,
         }
+    }
+
+    /// What the accumulator does with a non-finite sample [default: refuse it].
+    pub fn non_finite(mut self, policy: NonFinite) -> Self {
+        self.non_finite = policy;
+        self
     }
 
     /// Overlap of consecutive segments in samples.
@@ -249,6 +272,7 @@ impl WelchConfig {
                 scale,
             }),
             fft,
+            non_finite: self.non_finite,
         })
     }
 }
@@ -357,6 +381,7 @@ impl WelchSettings {
 pub struct Welch {
     settings: Arc<WelchSettings>,
     fft: Arc<dyn RealToComplex<f64>>,
+    non_finite: NonFinite,
 }
 
 impl std::fmt::Debug for Welch {
@@ -939,6 +964,12 @@ pub struct WelchAccumulator {
     record_segments: usize,
     /// Samples per channel received of the open record.
     record_samples: usize,
+    /// Samples still to drop before the next record starts (after a non-finite sample).
+    discard: usize,
+    /// Segments left out because they touch a non-finite sample.
+    dropped_segments: usize,
+    /// The first non-finite sample dropped: channel, 0-based sample of the stream, value.
+    first_dropped: Option<(usize, usize, f64)>,
 }
 
 impl WelchAccumulator {
@@ -969,6 +1000,9 @@ impl WelchAccumulator {
             samples: 0,
             record_segments: 0,
             record_samples: 0,
+            discard: 0,
+            dropped_segments: 0,
+            first_dropped: None,
             channels,
             plan,
         })
@@ -1070,8 +1104,19 @@ impl WelchAccumulator {
                     got: data.len(),
                 });
             }
-            check_finite(channel, self.record_samples, data)?;
+            if self.plan.non_finite == NonFinite::Error {
+                check_finite(channel, self.record_samples, data)?;
+            }
         }
+        if self.plan.non_finite == NonFinite::DropSegments {
+            return self.push_dropping(chunk);
+        }
+        self.push_finite(chunk)
+    }
+
+    /// Add finite samples of every channel (equal lengths, checked).
+    fn push_finite(&mut self, chunk: &[&[f64]]) -> Result<(), SpectralError> {
+        let len = chunk[0].len();
         self.prepare_push(len)?;
         for (pending, data) in self.pending.iter_mut().zip(chunk) {
             pending.extend_from_slice(data);
@@ -1081,6 +1126,72 @@ impl WelchAccumulator {
         self.drain_segments(false)
     }
 
+    /// [`NonFinite::DropSegments`]: push the finite runs of `chunk`, cutting the record at
+    /// each non-finite sample (see [`NonFinite`]).
+    fn push_dropping(&mut self, chunk: &[&[f64]]) -> Result<(), SpectralError> {
+        let len = chunk[0].len();
+        let mut at = 0;
+        while at < len {
+            if self.discard > 0 {
+                let skipped = self.discard.min(len - at);
+                at += skipped;
+                self.discard -= skipped;
+                self.samples += skipped;
+                continue;
+            }
+            let bad = chunk
+                .iter()
+                .enumerate()
+                .filter_map(|(c, data)| {
+                    let run = &data[at..];
+                    if all_finite(run) {
+                        return None;
+                    }
+                    run.iter().position(|v| !v.is_finite()).map(|i| (at + i, c))
+                })
+                .min();
+            let end = bad.map_or(len, |(row, _)| row);
+            if end > at {
+                let run: Vec<&[f64]> = chunk.iter().map(|data| &data[at..end]).collect();
+                self.push_finite(&run)?;
+            }
+            at = end;
+            if let Some((row, channel)) = bad {
+                self.first_dropped
+                    .get_or_insert((channel, self.samples, chunk[channel][row]));
+                self.cut_record()?;
+            }
+        }
+        Ok(())
+    }
+
+    /// Close the open record at a non-finite sample, the next one to arrive: sum its whole
+    /// segments, count those that hold the sample, and drop the samples up to the grid's
+    /// next segment start, where the next record begins.
+    fn cut_record(&mut self) -> Result<(), SpectralError> {
+        let settings = self.plan.settings.clone();
+        let (n, step) = (settings.nperseg, settings.step());
+        let bad = self.record_samples;
+        // Segments `s` with `s·step ≤ bad < s·step + n`.
+        let last = bad / step;
+        let first = (bad + 1).saturating_sub(n).div_ceil(step);
+        self.dropped_segments += last + 1 - first.min(last + 1);
+        self.close_record()?;
+        self.discard = (last + 1) * step - bad;
+        Ok(())
+    }
+
+    /// Segments left out because they hold a non-finite sample ([`NonFinite::DropSegments`]).
+    pub fn dropped_segments(&self) -> usize {
+        self.dropped_segments
+    }
+
+    /// The first non-finite sample met under [`NonFinite::DropSegments`]: its channel, its
+    /// 0-based index in the stream and its value.
+    pub fn first_dropped(&self) -> Option<(usize, usize, f64)> {
+        self.first_dropped
+    }
+
     /// Add whole frames of interleaved samples (`frames[n·channels + c]` is channel `c`).
     pub fn push_interleaved(&mut self, frames: &[f64]) -> Result<(), SpectralError> {
         if !frames.len().is_multiple_of(self.channels) {
@@ -1088,6 +1199,22 @@ impl WelchAccumulator {
                 len: frames.len(),
                 channels: self.channels,
             });
+        }
+        if self.plan.non_finite == NonFinite::DropSegments
+            && (self.discard > 0 || !all_finite(frames))
+        {
+            let columns: Vec<Vec<f64>> = (0..self.channels)
+                .map(|c| {
+                    frames
+                        .iter()
+                        .skip(c)
+                        .step_by(self.channels)
+                        .copied()
+                        .collect()
+                })
+                .collect();
+            let chunk: Vec<&[f64]> = columns.iter().map(Vec::as_slice).collect();
+            return self.push_dropping(&chunk);
         }
         if let Some(i) = frames.iter().position(|v| !v.is_finite()) {
             return Err(SpectralError::NonFinite {

@@ -4,6 +4,7 @@ mod common;
 
 mod limits;
 mod miso;
+mod non_finite;
 mod order;
 mod principal;
 mod reverse_path;

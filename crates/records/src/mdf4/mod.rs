@@ -158,6 +158,7 @@ pub(crate) fn open_from(path: &Path, mut file: Input, options: &ReadOptions) -> 
             metadata: parser.metadata,
         },
         src,
+        finite_only: !options.allow_non_finite,
         groups: parser.groups,
         channels: parser.channels,
         warnings: parser.warnings,
@@ -171,6 +172,8 @@ pub struct Reader {
     groups: Vec<Group>,
     channels: Vec<Channel>,
     warnings: Vec<String>,
+    /// Refuse a non-finite sample (see [`ReadOptions::allow_non_finite`]).
+    finite_only: bool,
 }
 
 impl Recording for Reader {
@@ -212,7 +215,7 @@ impl Recording for Reader {
                 column.reserve(n);
                 for (i, record) in stream.chunk().chunks_exact(rs).enumerate() {
                     let value = chan.conversion.apply(chan.layout.decode(record));
-                    if !value.is_finite() {
+                    if self.finite_only && !value.is_finite() {
                         let byte = stream.byte_of(i, chan.layout.offset);
                         return Err(ReadError::new(
                             &self.src.path,

@@ -122,6 +122,8 @@ pub struct Reader {
     /// Per channel: its first sample's time (s), relative to the first channel's
     /// `wf_start_time`, from `wf_start_time` and `wf_start_offset` where it has them.
     starts: Vec<Option<f64>>,
+    /// Refuse a non-finite sample (see [`ReadOptions::allow_non_finite`]).
+    finite_only: bool,
 }
 
 /// Open a TDMS file: read every segment's lead-in and metadata (seeking over the raw data),
@@ -304,6 +306,7 @@ pub(crate) fn open_from(path: &Path, mut file: Input, options: &ReadOptions) -> 
         slot: vec![usize::MAX; n],
         warnings,
         starts,
+        finite_only: !options.allow_non_finite,
     })
 }
 
@@ -426,7 +429,7 @@ impl Reader {
             }
         }
         // One pass without a branch per value (it vectorises); the position only when needed.
-        if values.iter().fold(true, |finite, v| finite & v.is_finite()) {
+        if !self.finite_only || values.iter().fold(true, |finite, v| finite & v.is_finite()) {
             return Ok(());
         }
         for (i, v) in values.iter().enumerate() {

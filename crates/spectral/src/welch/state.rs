@@ -782,17 +782,20 @@ impl WelchAccumulator {
         }
         self.segments = segments;
         self.samples = samples;
+        self.dropped_segments += other.dropped_segments;
+        self.first_dropped = self.first_dropped.or(other.first_dropped);
         Ok(())
     }
 
     /// Sum the open record's whole segments, drop its remaining samples, and start a new one.
-    fn close_record(&mut self) -> Result<(), SpectralError> {
+    pub(super) fn close_record(&mut self) -> Result<(), SpectralError> {
         self.drain_segments(true)?;
         for pending in &mut self.pending {
             pending.clear();
         }
         self.record_segments = 0;
         self.record_samples = 0;
+        self.discard = 0;
         Ok(())
     }
 }
