@@ -65,7 +65,7 @@ def users_script(path, frf_class):
     frame = pd.read_csv(path)
     exc = frame[["x1", "x2"]].to_numpy().T[None]
     resp = frame[["y1", "y2"]].to_numpy().T[None]
-    frf = frf_class(FS, exc=exc, resp=resp, exc_type="f", resp_type="d", window="hann",
+    frf = frf_class(int(FS), exc=exc, resp=resp, exc_type="f", resp_type="d", window="hann",
                     nperseg=NPERSEG, noverlap=NPERSEG // 2, fft_len=NPERSEG)
     return frf.get_H1(), frf.get_coherence()
 
