@@ -278,74 +278,32 @@ fn pass(
     keys: &[String],
     mut each: impl FnMut(&[&[f64]], usize) -> Result<()>,
 ) -> Result<Pass> {
-    use miso_pipeline::{agree_rates, check_rate, final_rate, spectra_columns};
+    use miso_pipeline::{spectra_columns, PassError};
     let fs = args.welch.fs;
     let mut record = input::open(&args.file, &args.input, fs)?;
     let record = &mut *record;
     let fail = crate::pipeline_error;
-    check_rate(fs, record).map_err(fail)?;
     let header = record.info();
     let time = record.time_column();
     let columns =
         spectra_columns(&header, time, &|key| record.column(key), Some(keys)).map_err(fail)?;
-    record.select(&columns)?;
-    let file = header.source.to_string();
-    let stated = record.stated_rate();
-    if stated.is_some() {
-        agree_rates(&file, fs, stated.clone()).map_err(fail)?;
-    }
-    let mut clock = time
-        .map(|c| miso_records::UniformTime::new(header.source.clone(), header.names[c].clone(), c));
-    let mut rows = 0;
     // As `spectral coherence` streams: the next batch is read and parsed on its own thread
-    // while this one is mapped; one batch waits at most, used ones go back to the reader.
-    std::thread::scope(|scope| -> Result<()> {
-        let (sender, batches) =
-            std::sync::mpsc::sync_channel::<miso_records::Result<Vec<miso_records::Piece>>>(1);
-        let (recycle, returned) = std::sync::mpsc::channel::<Vec<miso_records::Piece>>();
-        let reader = &mut *record;
-        scope.spawn(move || loop {
-            let spare = returned.try_recv().unwrap_or_default();
-            let batch = match reader.next_owned_batch(spare) {
-                Ok(Some(batch)) => Ok(batch),
-                Ok(None) => break,
-                Err(error) => Err(error),
-            };
-            let failed = batch.is_err();
-            if sender.send(batch).is_err() || failed {
-                break;
-            }
-        });
-        for batch in batches {
-            let batch = batch?;
-            for piece in &batch {
-                if let (Some(clock), Some(c)) = (clock.as_mut(), time) {
-                    clock.push_rows(&piece.columns[c], &piece.lines)?;
-                }
-                let channels: Vec<&[f64]> = columns
-                    .iter()
-                    .map(|&c| piece.columns[c].as_slice())
-                    .collect();
-                let length = channels.first().map_or(0, |c| c.len());
-                each(&channels, rows)?;
-                rows += length;
-            }
-            let _ = recycle.send(batch);
-        }
-        Ok(())
-    })?;
-    let measured = match (&clock, stated) {
-        (Some(clock), _) => {
-            let name = &header.names[time.expect("a clock has a time column")];
-            Some((clock.finish()?, format!("the time column '{name}'")))
-        }
-        (None, stated) => stated,
-    };
-    let fs = final_rate(record, fs, measured).map_err(fail)?;
-    Ok(Pass {
-        record: record.info(),
-        names: columns.iter().map(|&c| header.names[c].clone()).collect(),
+    // while this one is mapped.
+    let ((), passed) = miso_pipeline::pass(
+        record,
+        &columns,
         fs,
+        |_| Ok(()),
+        |_, c, first| each(c, first),
+    )
+    .map_err(|error| match error {
+        PassError::Pipeline(error) => fail(error),
+        PassError::Consumer(error) => error,
+    })?;
+    Ok(Pass {
+        record: passed.record,
+        names: columns.iter().map(|&c| header.names[c].clone()).collect(),
+        fs: passed.fs,
     })
 }
 

@@ -291,21 +291,57 @@ pub struct Streamed {
     pub warnings: Vec<String>,
 }
 
-/// Stream channels `order` (column indices, in that order) of `record` through the plan
-/// `config` describes, at the given rate `fs` or the record's own.
+/// A record passed over by [`pass`], besides what its batches fed.
+pub struct Passed {
+    /// Source, names and the rows read.
+    pub record: RecordInfo,
+    /// The rate: given, stated or measured on the time column (they agree to 0.1 %).
+    pub fs: f64,
+    /// What the reader wants the user to know (a truncated block dropped).
+    pub warnings: Vec<String>,
+}
+
+/// Why a [`pass`] stopped: the pipeline's own error, or the consumer's.
+#[derive(Debug)]
+pub enum PassError<E> {
+    /// Reading, the rate rules, the time column.
+    Pipeline(PipelineError),
+    /// What `start` or `each` returned.
+    Consumer(E),
+}
+
+impl<E> From<PipelineError> for PassError<E> {
+    fn from(error: PipelineError) -> Self {
+        PassError::Pipeline(error)
+    }
+}
+
+impl<E> From<ReadError> for PassError<E> {
+    fn from(error: ReadError) -> Self {
+        PassError::Pipeline(PipelineError::Read(error))
+    }
+}
+
+/// Pass the channels `order` (column indices, in that order) of `record`, batch by batch,
+/// to `each(state, channels, first_row)`, under the rate rules: the rate given (`fs`) must
+/// be a positive number, and it, a stated one ([`RecordSource::stated_rate`]) and a time
+/// column's must agree to 0.1 % (see [`final_rate`]); a time column is checked row by row
+/// (see [`UniformTime`]). `start` makes the state once the channels are selected, from the
+/// rate known before the first batch (given or stated; a time column's is known only at
+/// the end, in [`Passed::fs`]).
 ///
-/// The record is never held in memory: each batch goes straight into the accumulator. The
-/// rate is `fs`, a stated one ([`RecordSource::stated_rate`]) or the time column's; a time
-/// column is checked row by row (see [`UniformTime`]) and its rate, known only at the end, is
-/// applied with [`WelchAccumulator::set_sample_rate`], which gives bit for bit the plan built
-/// with that rate (until then the plan runs at `config`'s rate). Two rates at hand must agree
-/// to 0.1 % (see [`final_rate`]). A record shorter than one segment is refused.
-pub fn stream(
+/// Reading and parsing the next batch (on its own thread) overlaps the work on this one.
+/// Batches arrive in file order, so the first error in the file is still the one reported;
+/// one batch waits in the channel at most, so memory stays bounded. Used batches go back
+/// to the reader, which parses the next one into their storage: fresh multi-megabyte
+/// buffers per batch cost page faults and, freed, TLB flushes on both cores.
+pub fn pass<S, E>(
     record: &mut dyn RecordSource,
     order: &[usize],
-    config: &WelchConfig,
     fs: Option<f64>,
-) -> Result<Streamed> {
+    start: impl FnOnce(Option<f64>) -> std::result::Result<S, E>,
+    mut each: impl FnMut(&mut S, &[&[f64]], usize) -> std::result::Result<(), E>,
+) -> std::result::Result<(S, Passed), PassError<E>> {
     record.select(order)?;
     check_rate(fs, record)?;
     let header = record.info();
@@ -315,22 +351,11 @@ pub fn stream(
     if stated.is_some() {
         agree_rates(&file, fs, stated.clone())?;
     }
-    let mut config = config.clone();
-    if let Some(rate) = fs.or(stated.as_ref().map(|s| s.0)) {
-        config = config.sample_rate(rate);
-    }
-    let welch = config.build().map_err(PipelineError::Plan)?;
-    let mut accumulator = welch
-        .accumulator(order.len())
-        .map_err(|error| PipelineError::spectral(&file, error))?;
+    let mut state = start(fs.or(stated.as_ref().map(|s| s.0))).map_err(PassError::Consumer)?;
     let mut clock =
         time.map(|c| UniformTime::new(header.source.clone(), header.names[c].clone(), c));
-    // Reading and parsing the next batch (on its own thread) overlaps the transforms of this
-    // one. Batches arrive in file order, so the first error in the file is still the one
-    // reported; one batch waits in the channel at most, so memory stays bounded. Used batches
-    // go back to the reader, which parses the next one into their storage: fresh
-    // multi-megabyte buffers per batch cost page faults and, freed, TLB flushes on both cores.
-    std::thread::scope(|scope| -> Result<()> {
+    let mut rows = 0;
+    std::thread::scope(|scope| -> std::result::Result<(), PassError<E>> {
         let (sender, batches) =
             std::sync::mpsc::sync_channel::<miso_records::Result<Vec<Piece>>>(1);
         let (recycle, returned) = std::sync::mpsc::channel::<Vec<Piece>>();
@@ -356,24 +381,16 @@ pub fn stream(
                 }
                 let channels: Vec<&[f64]> =
                     order.iter().map(|&c| piece.columns[c].as_slice()).collect();
-                accumulator
-                    .push_channels(&channels)
-                    .map_err(|error| PipelineError::spectral(&file, error))?;
+                let length = channels.first().map_or(0, |c| c.len());
+                each(&mut state, &channels, rows).map_err(PassError::Consumer)?;
+                rows += length;
             }
             // The reader may have finished already; then the batch is simply dropped.
             let _ = recycle.send(batch);
         }
         Ok(())
     })?;
-    let mut warnings = record.warnings();
-    let info = record.info();
-    if let Some((channel, sample, value)) = accumulator.first_dropped() {
-        warnings.push(format!(
-            "{} Welch segments left out: they hold a non-finite sample (the first: '{}', sample {sample} (0-based), {value})",
-            accumulator.dropped_segments(),
-            header.names[order[channel]],
-        ));
-    }
+    let warnings = record.warnings();
     let measured = match (&clock, stated) {
         (Some(clock), _) => {
             let name = &header.names[time.expect("a clock has a time column")];
@@ -381,7 +398,62 @@ pub fn stream(
         }
         (None, stated) => stated,
     };
-    let rate = final_rate(record, fs, measured)?;
+    let fs = final_rate(record, fs, measured)?;
+    let passed = Passed {
+        record: record.info(),
+        fs,
+        warnings,
+    };
+    Ok((state, passed))
+}
+
+/// Stream channels `order` (column indices, in that order) of `record` through the plan
+/// `config` describes, at the given rate `fs` or the record's own ([`pass`]).
+///
+/// The record is never held in memory: each batch goes straight into the accumulator. A
+/// time column's rate, known only at the end, is applied with
+/// [`WelchAccumulator::set_sample_rate`], which gives bit for bit the plan built with that
+/// rate (until then the plan runs at `config`'s rate). A record shorter than one segment is
+/// refused.
+pub fn stream(
+    record: &mut dyn RecordSource,
+    order: &[usize],
+    config: &WelchConfig,
+    fs: Option<f64>,
+) -> Result<Streamed> {
+    let file = record.info().source.to_string();
+    let start = |rate: Option<f64>| -> Result<(Welch, WelchAccumulator)> {
+        let mut config = config.clone();
+        if let Some(rate) = rate {
+            config = config.sample_rate(rate);
+        }
+        let welch = config.build().map_err(PipelineError::Plan)?;
+        let accumulator = welch
+            .accumulator(order.len())
+            .map_err(|error| PipelineError::spectral(&file, error))?;
+        Ok((welch, accumulator))
+    };
+    let push = |(_, accumulator): &mut (Welch, WelchAccumulator), channels: &[&[f64]], _| {
+        accumulator
+            .push_channels(channels)
+            .map_err(|error| PipelineError::spectral(&file, error))
+    };
+    let ((welch, mut accumulator), passed) =
+        pass(record, order, fs, start, push).map_err(|error| match error {
+            PassError::Pipeline(error) | PassError::Consumer(error) => error,
+        })?;
+    let Passed {
+        record: info,
+        fs: rate,
+        mut warnings,
+    } = passed;
+    if let Some((channel, sample, value)) = accumulator.first_dropped() {
+        warnings.push(format!(
+            "{} Welch segments left out: they hold a non-finite sample (the first: '{}', sample {sample} (0-based), {value})",
+            accumulator.dropped_segments(),
+            info.names[order[channel]],
+        ));
+    }
     accumulator
         .set_sample_rate(rate)
         .map_err(|error| PipelineError::spectral(&file, error))?;
