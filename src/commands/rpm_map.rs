@@ -317,8 +317,7 @@ fn stream_map(
     step: f64,
     range: Option<(f64, f64)>,
 ) -> Result<Mapped> {
-    use miso_orders::tacho::Crossings;
-    use miso_orders::OrderError;
+    use miso_orders::tacho::{Crossings, TachoRange};
     let q = args.inputs.len();
     let describe = args.speed.describe();
     // The tacho's speed curve, from passes over the tacho alone.
@@ -332,62 +331,27 @@ fn stream_map(
             let level = match level {
                 Some(level) => level,
                 None => {
-                    let (mut lo, mut hi) = (f64::INFINITY, f64::NEG_INFINITY);
-                    let mut bad: Option<OrderError> = None;
-                    let found = pass(args, &tacho_key, |c, first| {
-                        if bad.is_none() {
-                            if let Some(n) = c[0].iter().position(|v| !v.is_finite()) {
-                                bad = Some(OrderError::NonFinite {
-                                    sample: first + n,
-                                    value: c[0][n],
-                                });
-                            }
-                        }
-                        for &v in c[0] {
-                            lo = lo.min(v);
-                            hi = hi.max(v);
-                        }
+                    let mut range = TachoRange::new();
+                    let found = pass(args, &tacho_key, |c, _| {
+                        range.push(c[0]);
                         Ok(())
                     })?;
                     let source = found.record.source.to_string();
-                    let fail = |e: OrderError| {
-                        anyhow::Error::new(e).context(format!("{source}: {describe}"))
-                    };
-                    if let Some(error) = bad {
-                        return Err(fail(error));
-                    }
-                    if lo > hi {
-                        return Err(fail(OrderError::TooFewPulses {
-                            needed: 2,
-                            got: 0,
-                            level: f64::NAN,
-                        }));
-                    }
-                    if lo == hi {
-                        return Err(fail(OrderError::ConstantTacho { value: lo }));
-                    }
-                    0.5 * (lo + hi)
+                    range
+                        .level(None)
+                        .with_context(|| format!("{source}: {describe}"))?
                 }
             };
             let mut crossings = Crossings::new(level);
-            let mut bad: Option<OrderError> = None;
-            let found = pass(args, &tacho_key, |c, first| {
-                if bad.is_none() {
-                    if let Some(n) = c[0].iter().position(|v| !v.is_finite()) {
-                        bad = Some(OrderError::NonFinite {
-                            sample: first + n,
-                            value: c[0][n],
-                        });
-                    }
-                }
+            let mut range = TachoRange::new();
+            let found = pass(args, &tacho_key, |c, _| {
+                range.push(c[0]);
                 crossings.push(c[0]);
                 Ok(())
             })?;
             let source = found.record.source.to_string();
             let context = || format!("{source}: {describe}");
-            if let Some(error) = bad {
-                return Err(anyhow::Error::new(error).context(context()));
-            }
+            range.check_finite().with_context(context)?;
             let curve = crossings
                 .speed(found.fs, pulses_per_rev)
                 .with_context(context)?;

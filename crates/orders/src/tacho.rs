@@ -32,36 +32,102 @@ use crate::{positive, OrderError, Result};
 pub fn tacho_rpm(x: &[f64], fs: f64, pulses_per_rev: u32, level: Option<f64>) -> Result<Vec<f64>> {
     positive("the sampling rate", fs)?;
     positive("the pulses per revolution", f64::from(pulses_per_rev))?;
-    let (mut lo, mut hi) = (f64::INFINITY, f64::NEG_INFINITY);
-    for (sample, &value) in x.iter().enumerate() {
-        if !value.is_finite() {
-            return Err(OrderError::NonFinite { sample, value });
-        }
-        lo = lo.min(value);
-        hi = hi.max(value);
-    }
-    if x.is_empty() {
-        return Err(OrderError::TooFewPulses {
-            needed: 2,
-            got: 0,
-            level: level.unwrap_or(f64::NAN),
-        });
-    }
-    if lo == hi {
-        return Err(OrderError::ConstantTacho { value: lo });
-    }
-    let level = level.unwrap_or(0.5 * (lo + hi));
-    if !level.is_finite() {
-        return Err(OrderError::NonFinite {
-            sample: 0,
-            value: level,
-        });
-    }
+    let mut range = TachoRange::new();
+    range.push(x);
+    let level = range.level(level)?;
     let mut crossings = Crossings::new(level);
     crossings.push(x);
     let curve = crossings.speed(fs, pulses_per_rev)?;
     let mut cursor = curve.cursor();
     Ok((0..x.len()).map(|n| cursor.at(n as f64)).collect())
+}
+
+/// The range of a tacho pushed in pieces and its first non-finite sample: what the
+/// crossing level of [`tacho_rpm`] (by default halfway between the extremes) is checked and
+/// chosen from, in one pass over the tacho however it arrives.
+///
+/// ```
+/// use miso_orders::tacho::TachoRange;
+/// let mut range = TachoRange::new();
+/// range.push(&[0.0, 5.0]);
+/// range.push(&[0.0]);
+/// assert_eq!(range.level(None).unwrap(), 2.5);
+/// assert_eq!(range.level(Some(1.0)).unwrap(), 1.0);
+/// ```
+#[derive(Debug, Clone)]
+pub struct TachoRange {
+    lo: f64,
+    hi: f64,
+    samples: usize,
+    non_finite: Option<OrderError>,
+}
+
+impl Default for TachoRange {
+    fn default() -> Self {
+        Self::new()
+    }
+}
+
+impl TachoRange {
+    /// Nothing pushed yet.
+    pub fn new() -> Self {
+        TachoRange {
+            lo: f64::INFINITY,
+            hi: f64::NEG_INFINITY,
+            samples: 0,
+            non_finite: None,
+        }
+    }
+
+    /// The next samples of the tacho.
+    pub fn push(&mut self, piece: &[f64]) {
+        if self.non_finite.is_none() {
+            if let Some(n) = piece.iter().position(|v| !v.is_finite()) {
+                self.non_finite = Some(OrderError::NonFinite {
+                    sample: self.samples + n,
+                    value: piece[n],
+                });
+            }
+        }
+        for &value in piece {
+            self.lo = self.lo.min(value);
+            self.hi = self.hi.max(value);
+        }
+        self.samples += piece.len();
+    }
+
+    /// The first non-finite sample pushed ([`OrderError::NonFinite`]), if any.
+    pub fn check_finite(&self) -> Result<()> {
+        match &self.non_finite {
+            Some(error) => Err(error.clone()),
+            None => Ok(()),
+        }
+    }
+
+    /// The crossing level: `given`, or halfway between the extremes. Errors: a non-finite
+    /// sample, no samples ([`OrderError::TooFewPulses`]), a constant tacho
+    /// ([`OrderError::ConstantTacho`]), a level that is not finite.
+    pub fn level(&self, given: Option<f64>) -> Result<f64> {
+        self.check_finite()?;
+        if self.samples == 0 {
+            return Err(OrderError::TooFewPulses {
+                needed: 2,
+                got: 0,
+                level: given.unwrap_or(f64::NAN),
+            });
+        }
+        if self.lo == self.hi {
+            return Err(OrderError::ConstantTacho { value: self.lo });
+        }
+        let level = given.unwrap_or(0.5 * (self.lo + self.hi));
+        if !level.is_finite() {
+            return Err(OrderError::NonFinite {
+                sample: 0,
+                value: level,
+            });
+        }
+        Ok(level)
+    }
 }
 
 /// Rising crossings of a level (`x[n−1] < level ≤ x[n]`) found in a channel pushed in
