@@ -103,13 +103,22 @@ pub fn line_plot(path: &Path, size: (u32, u32), panels: &[Panel]) -> Result<()> 
     if panels.is_empty() {
         bail!("{}: nothing to plot", path.display());
     }
+    write_svg(path, size, |root| draw_panels(root, size, panels))
+}
+
+/// Draw a picture of `size` with `draw` and write it to `path` atomically, as SVG (PNG is
+/// refused with the reason).
+fn write_svg(
+    path: &Path,
+    size: (u32, u32),
+    draw: impl FnOnce(&DrawingArea<SVGBackend<'_>, Shift>) -> Result<()>,
+) -> Result<()> {
     match Format::of(path)? {
         Format::Svg => {
             let mut text = String::new();
             {
                 let root = SVGBackend::with_string(&mut text, size).into_drawing_area();
-                draw_panels(&root, size, panels)
-                    .with_context(|| format!("{}: cannot draw the plot", path.display()))?;
+                draw(&root).with_context(|| format!("{}: cannot draw the plot", path.display()))?;
                 root.present()
                     .map_err(|e| anyhow!("{}: cannot draw the plot: {e}", path.display()))?;
             }
@@ -844,23 +853,7 @@ pub fn rpm_map_plot(path: &Path, plot: &RpmMapPlot) -> Result<()> {
         bail!("{}: nothing to plot", path.display());
     }
     let size = (SIZE.0, MAP_HEIGHT * plot.panels.len() as u32);
-    match Format::of(path)? {
-        Format::Svg => {
-            let mut text = String::new();
-            {
-                let root = SVGBackend::with_string(&mut text, size).into_drawing_area();
-                draw_maps(&root, plot)
-                    .with_context(|| format!("{}: cannot draw the plot", path.display()))?;
-                root.present()
-                    .map_err(|e| anyhow!("{}: cannot draw the plot: {e}", path.display()))?;
-            }
-            crate::render::output::write_atomically(path, |out| {
-                out.write_all(text.as_bytes())
-                    .with_context(|| format!("{}: cannot write the plot", path.display()))
-            })
-        }
-        Format::Png => Err(png_unavailable(path)),
-    }
+    write_svg(path, size, |root| draw_maps(root, plot))
 }
 
 /// The rows of cells of a map: `(first bin, last bin, y0, y1)`, at most [`MAP_ROWS`], covering
