@@ -19,15 +19,16 @@ turns in each round; medians of RUNS rounds after a warm-up round, the load aver
 
 import argparse
 import os
-import statistics
 import subprocess
+import sys
 import tempfile
-import time
 from pathlib import Path
 
-import numpy as np
-import pandas as pd
-import scipy.signal
+sys.path.insert(0, str(Path(__file__).parent))
+import compare  # noqa: E402
+import numpy as np  # noqa: E402
+import pandas as pd  # noqa: E402
+import scipy.signal  # noqa: E402
 
 FS = 10000.0
 ROWS = 1 << 20
@@ -111,13 +112,7 @@ def main():
     before = os.getloadavg()[0]
     for side in sides:
         side()
-    spent = [[], []]
-    for _ in range(args.runs):
-        for times, side in zip(spent, sides):
-            start = time.perf_counter()
-            side()
-            times.append(time.perf_counter() - start)
-    ours, theirs = (statistics.median(t) for t in spent)
+    ours, theirs = compare.median_times(sides, args.runs)
     print(f"file {path.stat().st_size / 1e6:.0f} MB; H1 and coherence agree to {worst:.2g}")
     print(f"| spectral frf 2x2, 2^20 rows, 17-digit CSV | {ours:.3f} s | pandas + pyFRF "
           f"{theirs:.3f} s | {theirs / ours:.2f}x | load {before:.1f} / {os.getloadavg()[0]:.1f} |")

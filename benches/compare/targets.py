@@ -26,11 +26,9 @@ comparison take turns within each round, medians of RUNS rounds:
 import argparse
 import json
 import os
-import statistics
 import subprocess
 import sys
 import tempfile
-import time
 from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).parent))
@@ -61,13 +59,7 @@ def interleaved(functions, runs):
     warm-up round."""
     for f in functions:
         f()
-    spent = [[] for _ in functions]
-    for _ in range(runs):
-        for times, f in zip(spent, functions):
-            start = time.perf_counter()
-            f()
-            times.append(time.perf_counter() - start)
-    return [statistics.median(t) for t in spent]
+    return compare.median_times(functions, runs)
 
 
 def run(command):
