@@ -135,11 +135,16 @@ class FrfResult:
         ``_im`` columns as one complex column ``"<Y>/<X>"`` in their place."""
         import pandas as pd
 
+        # By the FRFs' own keys, not by parsing names: a channel's name may hold "/" or end
+        # in "_re".
+        real = {f"{y}/{x}_re": (y, x) for y, x in self.h}
+        imaginary = {f"{y}/{x}_im" for y, x in self.h}
         out: Dict[str, NDArray[Any]] = {}
         for name, values in self._columns:
-            if name.endswith("_re"):
-                out[name[: -len("_re")]] = self.h[tuple(name[: -len("_re")].split("/", 1))]  # type: ignore[index]
-            elif not name.endswith("_im"):
+            if name in real:
+                y, x = real[name]
+                out[f"{y}/{x}"] = self.h[(y, x)]
+            elif name not in imaginary:
                 out[name] = values
         return pd.DataFrame(out, copy=False)
 

@@ -110,3 +110,14 @@ def test_non_finite_samples_refused_or_their_segments_dropped():
     assert any("2 Welch segments left out" in w for w in kept.warnings), kept.warnings
     with pytest.raises(miso.OptionError, match="non_finite"):
         miso.coherence(frame, fs=100.0, nperseg=64, non_finite="skip")
+
+
+def test_to_pandas_keys_the_frfs_by_their_channels_not_by_their_names():
+    rng = np.random.default_rng(9)
+    x = rng.standard_normal(4096)
+    data = {"in/a": x, "out_re": 0.5 * x + 0.1 * rng.standard_normal(4096)}
+    result = miso.frf(data, "in/a", "out_re", fs=100.0, nperseg=256)
+    frame = result.to_pandas()
+    assert list(frame.columns)[:2] == ["frequency_hz", "out_re/in/a"]
+    np.testing.assert_array_equal(frame["out_re/in/a"].to_numpy(), result.h[("out_re", "in/a")])
+    assert "coherence_out_re" in frame.columns
