@@ -156,3 +156,29 @@ fn ambiguous_decimal_mark_is_refused_naming_the_option() {
     );
     assert_refusal("comma twice", &run, &["clean.csv", "decimal mark"]);
 }
+
+#[test]
+fn units_of_a_csv_header_reach_the_uff_of_its_frfs() {
+    let dir = tempfile::tempdir().unwrap();
+    let text = clean().replacen("time_s,a,b,y", "Time [s], a [N], b [N], y (m/s2)", 1);
+    std::fs::write(dir.path().join("units.csv"), text).unwrap();
+    let run = spectral(
+        &[
+            "frf",
+            "units.csv",
+            "--inputs",
+            "a",
+            "--outputs",
+            "y",
+            "--nperseg",
+            "128",
+            "-o",
+            "frf.uff",
+        ],
+        dir.path(),
+    );
+    assert!(run.status.success(), "{}", stderr(&run));
+    let uff = std::fs::read_to_string(dir.path().join("frf.uff")).unwrap();
+    // ID line 5 is the FRF's unit, output over input.
+    assert!(uff.lines().any(|l| l.trim() == "m/s2/N"), "{uff:.2000}");
+}

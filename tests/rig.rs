@@ -587,3 +587,28 @@ fn channels_that_start_apart_are_aligned_and_the_frf_phase_is_the_delays() {
         assert!(!dir.path().join("refused.csv").exists());
     }
 }
+
+#[test]
+fn a_rig_files_units_reach_the_uff_of_its_frfs() {
+    let dir = tempfile::tempdir().unwrap();
+    let file = data("rig/mdf4/rig_uncompressed.mf4");
+    let run = spectral(
+        &[
+            "frf",
+            file.to_str().unwrap(),
+            "--inputs",
+            "engine_n",
+            "--outputs",
+            "response_m",
+            "--nperseg",
+            "512",
+            "-o",
+            "frf.uff",
+        ],
+        dir.path(),
+    );
+    assert!(run.status.success(), "{}", stderr(&run));
+    let uff = std::fs::read_to_string(dir.path().join("frf.uff")).unwrap();
+    // ID line 5 is the FRF's unit, output over input, as the MDF file states them.
+    assert!(uff.lines().any(|l| l.trim() == "m/N"), "{uff:.2000}");
+}

@@ -7,7 +7,7 @@ use crate::error::{detached, fail, request_error, Res};
 use crate::memory::{column_slices, table_data};
 use crate::stream::file_request;
 use miso_pipeline::frf::{column_names, row, write_uff, UffOptions, PARTS};
-use miso_pipeline::request::{AnalysisRequest, Choice, Data};
+use miso_pipeline::request::{AnalysisRequest, Choice};
 use miso_pipeline::FrfRecord;
 use miso_records::uff::Dof;
 use miso_spectral::Estimator;
@@ -15,11 +15,10 @@ use numpy::{PyArray1, PyReadonlyArray1};
 use pyo3::prelude::*;
 use pyo3::types::PyBytes;
 
-/// The FRFs of one pass, with the recording's units (rig formats) for the UFF.
+/// The FRFs of one pass (with the units the recording states, for the UFF).
 #[pyclass(module = "miso._miso", frozen)]
 pub struct FrfEstimate {
     estimate: FrfRecord,
-    units: Vec<(String, String)>,
 }
 
 fn estimator(name: &str) -> Res<Estimator> {
@@ -73,12 +72,8 @@ pub fn frf_file(
     let result = detached(py, || {
         let choice = Choice::Spectra { columns: None };
         let request = file_request(path, &read, &welch, definitions(&derive), choice)?;
-        let Data::Path(path) = &request.data else {
-            unreachable!("a file request reads a path")
-        };
-        let units = miso_pipeline::frf::recorded_units(path, &request.open)?;
         let estimate = estimate(&request, &inputs, &outputs, estimator, level)?;
-        Ok(FrfEstimate { estimate, units })
+        Ok(FrfEstimate { estimate })
     })?;
     Ok(result)
 }
@@ -111,10 +106,7 @@ pub fn frf_table<'py>(
             ..AnalysisRequest::new(table_data(&slices, names, source, stated_fs))
         };
         let estimate = estimate(&request, &inputs, &outputs, estimator, level)?;
-        Ok(FrfEstimate {
-            estimate,
-            units: Vec::new(),
-        })
+        Ok(FrfEstimate { estimate })
     })?;
     Ok(result)
 }
@@ -214,7 +206,7 @@ impl FrfEstimate {
                 .into_iter()
                 .map(|(name, node, direction)| (name, Dof { node, direction }))
                 .collect(),
-            units: self.units.clone(),
+            units: self.estimate.units.clone(),
         };
         let mut bytes = Vec::new();
         write_uff(&self.estimate, &options, &mut bytes)

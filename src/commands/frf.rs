@@ -163,15 +163,13 @@ pub fn run(args: FrfArgs) -> Result<()> {
             bail!("--nodes: '{name}' is not among the inputs and outputs");
         }
     }
-    let units =
-        miso_pipeline::frf::recorded_units(&args.file, &args.input.open_options(args.welch.fs))?;
     let path = &args.output_file;
     if uff {
         let options = UffOptions {
             binary: args.uff_binary,
             with_coherence: args.with_coherence,
             nodes,
-            units,
+            units: estimate.units.clone(),
         };
         write_atomically(path, |out| Ok(write_uff(&estimate, &options, out)?))?;
     } else {

@@ -3,9 +3,7 @@
 
 use crate::FrfRecord;
 use miso_records::uff::{write_function, Dof, Function, Ordinates};
-use miso_records::{OpenOptions, ReadError};
 use std::io::{self, Write};
-use std::path::Path;
 
 /// The parts of each FRF's columns, `<Y>/<X>_<part>`, in order.
 pub const PARTS: [&str; 8] = [
@@ -52,23 +50,6 @@ pub fn row(estimate: &FrfRecord, k: usize, values: &mut Vec<f64>) {
         }
     }
     values.extend(frf.coherence.iter().map(|c| c[k]));
-}
-
-/// The units the recording at `path` states for its channels, by name: the rig formats'
-/// (CSV, WAV and raw files state none, and give an empty list).
-pub fn recorded_units(
-    path: &Path,
-    options: &OpenOptions,
-) -> Result<Vec<(String, String)>, ReadError> {
-    if !options.format_of(path)?.is_rig() {
-        return Ok(Vec::new());
-    }
-    let info = miso_records::describe(path, options)?;
-    Ok(info
-        .channels
-        .into_iter()
-        .map(|c| (c.name, c.unit))
-        .collect())
 }
 
 /// How the UFF is written.

@@ -559,6 +559,9 @@ pub struct FrfRecord {
     pub frf: miso_spectral::Frf,
     /// What the reader wants the user to know.
     pub warnings: Vec<String>,
+    /// `(name, unit)` of each channel the recording states a unit for (a rig format's
+    /// channels, a CSV's units row or `name [unit]` header).
+    pub units: Vec<(String, String)>,
 }
 
 /// [`stream_coherence`] of `inputs` and `outputs`, then [`miso_spectral::Frf::estimate`]
@@ -586,6 +589,13 @@ pub fn stream_frf(
         }));
     }
     let selected = stream_coherence(record, Some(inputs), Some(outputs), config, fs)?;
+    let units: Vec<(String, String)> = record
+        .info()
+        .names
+        .into_iter()
+        .zip(record.units())
+        .filter(|(_, unit)| !unit.is_empty())
+        .collect();
     let source = selected.streamed.record.source.to_string();
     let matrix = selected
         .streamed
@@ -604,6 +614,7 @@ pub fn stream_frf(
         output_names,
         frf,
         warnings: selected.streamed.warnings,
+        units,
     })
 }
 

@@ -1399,6 +1399,16 @@ impl RecordSource for Derived {
     fn warnings(&self) -> Vec<String> {
         self.source.warnings()
     }
+
+    /// The recording's units, then none for the derived channels (an expression's unit is
+    /// not worked out).
+    fn units(&self) -> Vec<String> {
+        let mut units = self.source.units();
+        if !units.is_empty() {
+            units.extend(self.definitions.iter().map(|_| String::new()));
+        }
+        units
+    }
 }
 
 #[cfg(test)]

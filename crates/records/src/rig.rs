@@ -475,4 +475,12 @@ impl RecordSource for RigSource {
         all.extend(self.warnings.iter().cloned());
         all
     }
+
+    fn units(&self) -> Vec<String> {
+        let channels = &self.recording.info().channels;
+        channels
+            .iter()
+            .map(|channel| channel.unit.clone())
+            .collect()
+    }
 }
