@@ -1,0 +1,477 @@
+//! The accumulator: chunks of samples in, segments cut and transformed, panels of their
+//! spectra multiplied into the totals.
+
+use super::*;
+
+/// Accumulates the cross-spectral matrix from chunks of samples of any size.
+///
+/// Feeding the record in chunks gives bit for bit the result of
+/// [`Welch::spectral_matrix`] on the whole record, whatever the chunk sizes and whatever the
+/// number of threads. Memory is `O(channels × nperseg)` plus the `bins × channels²` sums,
+/// whatever the record's length.
+///
+/// Segments are transformed and multiplied in fixed panels of `k = max(32, ⌊p/4⌋)`
+/// consecutive segments of a record, on the [rayon] thread pool (its size, e.g.
+/// `RAYON_NUM_THREADS`, sets the parallelism, not the result): the transforms of a panel are
+/// shared out by channel and group of segments, its products by bins. A stream therefore
+/// holds back up to a panel's worth of samples before it transforms them.
+///
+/// [`state`](Self::state) saves the accumulator at any point ([`WelchState`]) and
+/// [`from_state`](Self::from_state) restores it, bit for bit; [`merge`](Self::merge) adds
+/// the estimate of another record (the segment-weighted mean of the two).
+///
+/// Sizes come from the parameters: [`Welch::accumulator`] refuses, as
+/// [`SpectralError::SizeOverflow`] or [`SpectralError::OutOfMemory`], an accumulator whose
+/// buffers could not be had, and the buffers only segments need (transforms, block spectra)
+/// are made when the first segment is complete, so a record shorter than `nperseg` never
+/// allocates them.
+pub struct WelchAccumulator {
+    pub(super) plan: Welch,
+    pub(super) channels: usize,
+    /// Samples not yet consumed, per channel.
+    pub(super) pending: Vec<Vec<f64>>,
+    /// One segment transform per thread, made on first use.
+    pub(super) transforms: Vec<Mutex<Slot>>,
+    /// The spectra of one panel, bin-major: per bin the `k × p` column-major matrix of the
+    /// panel's segments (see [`products`]). Made by [`fresh_zeros`] when the first segment is
+    /// complete.
+    pub(super) panel: Vec<Complex64>,
+    /// Per bin, the lower triangle of the `p × p` column-major sums `Σ conj(X_i)·X_j` (see
+    /// [`products`]): of every record merged in, then of the open one.
+    pub(super) sums: Vec<Complex64>,
+    /// Segments summed, over all records.
+    pub(super) segments: usize,
+    /// Samples per channel received, over all records.
+    pub(super) samples: usize,
+    /// Segments summed of the open record (the one `push_*` adds to); the panels are
+    /// numbered from its start.
+    pub(super) record_segments: usize,
+    /// Samples per channel received of the open record.
+    pub(super) record_samples: usize,
+    /// Samples still to drop before the next record starts (after a non-finite sample).
+    pub(super) discard: usize,
+    /// Segments left out because they touch a non-finite sample.
+    pub(super) dropped_segments: usize,
+    /// The first non-finite sample dropped: channel, 0-based sample of the stream, value.
+    pub(super) first_dropped: Option<(usize, usize, f64)>,
+}
+
+impl WelchAccumulator {
+    /// An empty accumulator; `Footprint::accumulator` has checked that the sizes fit.
+    pub(super) fn new(plan: Welch, channels: usize) -> Result<Self, SpectralError> {
+        let settings = plan.settings.clone();
+        // Room for what a stream holds back at most (see `drain_segments`) with a chunk of
+        // the same again: the buffers then do not grow by copying themselves as it starts.
+        // Up to `PENDING_ROOM` samples per channel; beyond that they grow with the data.
+        let held_back = panel_segments(channels).saturating_mul(settings.step());
+        let room = held_back
+            .saturating_add(settings.nperseg)
+            .saturating_mul(2)
+            .min(PENDING_ROOM);
+        let mut pending = Vec::new();
+        try_grow("pending samples", &mut pending, channels)?;
+        for _ in 0..channels {
+            let mut samples = Vec::new();
+            try_grow("pending samples", &mut samples, room)?;
+            pending.push(samples);
+        }
+        Ok(WelchAccumulator {
+            pending,
+            transforms: Vec::new(),
+            panel: Vec::new(),
+            sums: written_zeros("Welch sums", settings.bins() * channels * channels)?,
+            segments: 0,
+            samples: 0,
+            record_segments: 0,
+            record_samples: 0,
+            discard: 0,
+            dropped_segments: 0,
+            first_dropped: None,
+            channels,
+            plan,
+        })
+    }
+
+    /// Segments per panel (see [`panel_segments`]).
+    pub(super) fn panel_len(&self) -> usize {
+        panel_segments(self.channels)
+    }
+
+    /// Make what transforming segments needs (one segment transform per thread and the
+    /// panel), if not made yet: only once a segment is complete, so a record shorter than
+    /// `nperseg` never allocates them.
+    pub(super) fn prepare_transforms(&mut self) -> Result<(), SpectralError> {
+        let threads = rayon::current_num_threads().max(1);
+        let bins = self.plan.settings.bins();
+        if self.transforms.len() < threads {
+            let missing = threads - self.transforms.len();
+            try_grow("segment transforms", &mut self.transforms, missing)?;
+            while self.transforms.len() < threads {
+                self.transforms.push(Mutex::new(Slot {
+                    transform: self.plan.try_segment_transform()?,
+                    group: fresh_zeros("group spectra", GROUP * bins)?,
+                }));
+            }
+        }
+        if self.panel.is_empty() {
+            self.panel = fresh_zeros("Welch panel", self.panel_len() * self.channels * bins)?;
+        }
+        Ok(())
+    }
+
+    /// Room in `pending` for `len` more samples per channel, and the transforms if those
+    /// complete a segment: everything a push may need, before it changes anything.
+    pub(super) fn prepare_push(&mut self, len: usize) -> Result<(), SpectralError> {
+        for pending in &mut self.pending {
+            try_grow("pending samples", pending, len)?;
+        }
+        if self.pending[0].len() + len >= self.plan.settings.nperseg {
+            self.prepare_transforms()?;
+        }
+        Ok(())
+    }
+
+    /// Number of channels.
+    pub fn channels(&self) -> usize {
+        self.channels
+    }
+
+    /// Segments accumulated so far (transformed and summed; a stream may hold back a few).
+    pub fn segments(&self) -> usize {
+        self.segments
+    }
+
+    /// Samples per channel received so far.
+    pub fn samples(&self) -> usize {
+        self.samples
+    }
+
+    /// The settings the result will carry (after any [`set_sample_rate`](Self::set_sample_rate)).
+    pub fn settings(&self) -> &WelchSettings {
+        &self.plan.settings
+    }
+
+    /// Re-label the estimate with the sampling rate `fs`, at any time before
+    /// [`finish`](Self::finish).
+    ///
+    /// The sums do not depend on `fs`; only the density scale `1/(fs·Σw²)` and the bin
+    /// frequencies do, and both are applied in `finish`. The result is therefore bit for bit
+    /// the one of a plan built with `fs` from the start. This lets a reader that learns the
+    /// sampling rate only at the end of a stream (from a time column,
+    /// `fs = (n − 1)/(t_last − t_0)`) start accumulating at once.
+    pub fn set_sample_rate(&mut self, fs: f64) -> Result<(), SpectralError> {
+        if !(fs.is_finite() && fs > 0.0) {
+            return Err(SpectralError::SampleRate(fs));
+        }
+        let mut settings = (*self.plan.settings).clone();
+        settings.fs = fs;
+        settings.scale = scale_for(settings.scaling, fs, &settings.window);
+        self.plan.settings = Arc::new(settings);
+        Ok(())
+    }
+
+    /// Add the next samples of every channel (`chunk[c]` is channel `c`; equal lengths).
+    pub fn push_channels(&mut self, chunk: &[&[f64]]) -> Result<(), SpectralError> {
+        if chunk.len() != self.channels {
+            return Err(SpectralError::ChannelLength {
+                channel: chunk.len(),
+                expected: self.channels,
+                got: chunk.len(),
+            });
+        }
+        let len = chunk[0].len();
+        for (channel, data) in chunk.iter().enumerate() {
+            if data.len() != len {
+                return Err(SpectralError::ChannelLength {
+                    channel,
+                    expected: len,
+                    got: data.len(),
+                });
+            }
+            if self.plan.non_finite == NonFinite::Error {
+                check_finite(channel, self.record_samples, data)?;
+            }
+        }
+        if self.plan.non_finite == NonFinite::DropSegments {
+            return self.push_dropping(chunk);
+        }
+        self.push_finite(chunk)
+    }
+
+    /// Add finite samples of every channel (equal lengths, checked).
+    pub(super) fn push_finite(&mut self, chunk: &[&[f64]]) -> Result<(), SpectralError> {
+        let len = chunk[0].len();
+        self.prepare_push(len)?;
+        for (pending, data) in self.pending.iter_mut().zip(chunk) {
+            pending.extend_from_slice(data);
+        }
+        self.samples += len;
+        self.record_samples += len;
+        self.drain_segments(false)
+    }
+
+    /// [`NonFinite::DropSegments`]: push the finite runs of `chunk`, cutting the record at
+    /// each non-finite sample (see [`NonFinite`]).
+    pub(super) fn push_dropping(&mut self, chunk: &[&[f64]]) -> Result<(), SpectralError> {
+        let len = chunk[0].len();
+        let mut at = 0;
+        while at < len {
+            if self.discard > 0 {
+                let skipped = self.discard.min(len - at);
+                at += skipped;
+                self.discard -= skipped;
+                self.samples += skipped;
+                continue;
+            }
+            let bad = chunk
+                .iter()
+                .enumerate()
+                .filter_map(|(c, data)| {
+                    let run = &data[at..];
+                    if all_finite(run) {
+                        return None;
+                    }
+                    run.iter().position(|v| !v.is_finite()).map(|i| (at + i, c))
+                })
+                .min();
+            let end = bad.map_or(len, |(row, _)| row);
+            if end > at {
+                let run: Vec<&[f64]> = chunk.iter().map(|data| &data[at..end]).collect();
+                self.push_finite(&run)?;
+            }
+            at = end;
+            if let Some((row, channel)) = bad {
+                self.first_dropped
+                    .get_or_insert((channel, self.samples, chunk[channel][row]));
+                self.cut_record()?;
+            }
+        }
+        Ok(())
+    }
+
+    /// Close the open record at a non-finite sample, the next one to arrive: sum its whole
+    /// segments, count those that hold the sample, and drop the samples up to the grid's
+    /// next segment start, where the next record begins.
+    pub(super) fn cut_record(&mut self) -> Result<(), SpectralError> {
+        let settings = self.plan.settings.clone();
+        let (n, step) = (settings.nperseg, settings.step());
+        let bad = self.record_samples;
+        // Segments `s` with `s·step ≤ bad < s·step + n`.
+        let last = bad / step;
+        let first = (bad + 1).saturating_sub(n).div_ceil(step);
+        self.dropped_segments += last + 1 - first.min(last + 1);
+        self.close_record()?;
+        self.discard = (last + 1) * step - bad;
+        Ok(())
+    }
+
+    /// Segments left out because they hold a non-finite sample ([`NonFinite::DropSegments`]).
+    pub fn dropped_segments(&self) -> usize {
+        self.dropped_segments
+    }
+
+    /// The first non-finite sample met under [`NonFinite::DropSegments`]: its channel, its
+    /// 0-based index in the stream and its value.
+    pub fn first_dropped(&self) -> Option<(usize, usize, f64)> {
+        self.first_dropped
+    }
+
+    /// Add whole frames of interleaved samples (`frames[n·channels + c]` is channel `c`).
+    pub fn push_interleaved(&mut self, frames: &[f64]) -> Result<(), SpectralError> {
+        if !frames.len().is_multiple_of(self.channels) {
+            return Err(SpectralError::PartialFrame {
+                len: frames.len(),
+                channels: self.channels,
+            });
+        }
+        if self.plan.non_finite == NonFinite::DropSegments
+            && (self.discard > 0 || !all_finite(frames))
+        {
+            let columns: Vec<Vec<f64>> = (0..self.channels)
+                .map(|c| {
+                    frames
+                        .iter()
+                        .skip(c)
+                        .step_by(self.channels)
+                        .copied()
+                        .collect()
+                })
+                .collect();
+            let chunk: Vec<&[f64]> = columns.iter().map(Vec::as_slice).collect();
+            return self.push_dropping(&chunk);
+        }
+        if let Some(i) = frames.iter().position(|v| !v.is_finite()) {
+            return Err(SpectralError::NonFinite {
+                channel: i % self.channels,
+                sample: self.record_samples + i / self.channels,
+                value: frames[i],
+            });
+        }
+        let len = frames.len() / self.channels;
+        self.prepare_push(len)?;
+        for (c, pending) in self.pending.iter_mut().enumerate() {
+            pending.extend(frames.iter().skip(c).step_by(self.channels));
+        }
+        self.samples += len;
+        self.record_samples += len;
+        self.drain_segments(false)
+    }
+
+    /// Transform the segments held in `pending` and keep the samples later segments need.
+    ///
+    /// Unless `all`, only whole panels are transformed.
+    pub(super) fn drain_segments(&mut self, all: bool) -> Result<(), SpectralError> {
+        let settings = self.plan.settings.clone();
+        let available = settings.segments_in(self.pending[0].len());
+        let segments = if all {
+            available
+        } else {
+            let k = self.panel_len();
+            (available / k) * k
+        };
+        if segments == 0 {
+            return Ok(());
+        }
+        let pending = std::mem::take(&mut self.pending);
+        let run = {
+            let data: Vec<&[f64]> = pending.iter().map(Vec::as_slice).collect();
+            // `push_*` checked the samples already.
+            self.run_segments(&data, segments, false)
+        };
+        self.pending = pending;
+        run?;
+        let consumed = segments * settings.step();
+        for p in &mut self.pending {
+            p.drain(..consumed.min(p.len()));
+        }
+        Ok(())
+    }
+
+    /// Transform segments `0 .. segments` of `data` (segment `s` starts at `s·step`) and add
+    /// them to the sums, panel by panel. Every panel but the last must be whole.
+    ///
+    /// With `check`, also tells whether every sample of the segments is finite (`false` when
+    /// any is not; the sums are then of no use).
+    pub(super) fn run_segments(
+        &mut self,
+        data: &[&[f64]],
+        segments: usize,
+        check: bool,
+    ) -> Result<bool, SpectralError> {
+        if segments == 0 {
+            return Ok(true);
+        }
+        let finite = AtomicBool::new(true);
+        self.prepare_transforms()?;
+        let settings = &*self.plan.settings;
+        let (bins, n, step) = (settings.bins(), settings.nperseg, settings.step());
+        let p = self.channels;
+        let k = self.panel_len();
+        // Every call but the last of a record starts on a whole panel.
+        debug_assert!(self.record_segments.is_multiple_of(k));
+        let transforms = &self.transforms;
+        for first in (0..segments).step_by(k) {
+            let count = k.min(segments - first);
+            let groups = count.div_ceil(GROUP);
+            let panel = PanelPtr(self.panel.as_mut_ptr());
+            // The transforms of the panel, one job per (channel, group of segments), taken by
+            // whichever thread is free; each thread uses the transform and buffers of its own
+            // slot, so the lock is never contended.
+            (0..p * groups).into_par_iter().for_each(|job| {
+                let slot = rayon::current_thread_index().unwrap_or(0) % transforms.len();
+                let mut slot = transforms[slot]
+                    .lock()
+                    .unwrap_or_else(std::sync::PoisonError::into_inner);
+                let Slot { transform, group } = &mut *slot;
+                let (c, g) = (job / groups, job % groups);
+                let s0 = g * GROUP;
+                let members = GROUP.min(count - s0);
+                for (s, spectrum) in group.chunks_exact_mut(bins).take(members).enumerate() {
+                    let index = first + s0 + s;
+                    let segment = &data[c][index * step..index * step + n];
+                    // Each segment checks only the samples up to where the next one starts
+                    // (the last one checks all of its own): every sample once, whatever the
+                    // overlap.
+                    let own = if index + 1 == segments { n } else { step };
+                    if check && !all_finite(&segment[..own]) {
+                        finite.store(false, Ordering::Relaxed);
+                    }
+                    transform.run(segment, spectrum);
+                }
+                for f in 0..bins {
+                    let at = (f * p + c) * k + s0;
+                    for s in 0..members {
+                        // SAFETY: `at + s < (f·p + c + 1)·k ≤ bins·p·k`, the panel's length;
+                        // entry `(f, c, s0 + s)` belongs to this job alone, and nothing else
+                        // reads or writes the panel until the jobs are done.
+                        unsafe { *panel.get().add(at + s) = group[s * bins + f] };
+                    }
+                }
+            });
+            // The products, by bins, which idle threads may take: each bin's totals get the
+            // panel's rank-`count` update (see [`products`]).
+            let bins_per_task = (1 << 14) / (p * p * k).max(1) + 1;
+            self.sums
+                .par_chunks_mut(p * p * bins_per_task)
+                .zip(self.panel.par_chunks(p * k * bins_per_task))
+                .for_each(|(totals, panel)| {
+                    for (g, x) in totals
+                        .chunks_exact_mut(p * p)
+                        .zip(panel.chunks_exact(p * k))
+                    {
+                        products::add_bin(g, x, count, k);
+                    }
+                });
+        }
+        self.segments += segments;
+        self.record_segments += segments;
+        Ok(finite.load(Ordering::Relaxed))
+    }
+
+    /// Average and scale the sums into the full Hermitian matrix per bin.
+    ///
+    /// The matrices take the storage of the sums, in place: per bin, the lower triangle of
+    /// the column-major sums becomes the row-major `G` (`G_ij` of `i > j` from the sum at
+    /// `(i, j)`, its conjugate for `G_ji`), so that nothing is allocated at the peak.
+    pub fn finish(mut self) -> Result<SpectralMatrix, SpectralError> {
+        self.drain_segments(true)?;
+        let settings = self.plan.settings.clone();
+        if self.segments == 0 {
+            return Err(SpectralError::NotEnoughSamples {
+                needed: settings.nperseg,
+                got: self.samples,
+            });
+        }
+        let p = self.channels;
+        self.panel = Vec::new();
+        self.pending = Vec::new();
+        self.transforms = Vec::new();
+        let mut matrices = std::mem::take(&mut self.sums);
+        let inverse_segments = 1.0 / self.segments as f64;
+        matrices
+            .par_chunks_exact_mut(p * p)
+            .enumerate()
+            .for_each(|(k, matrix)| {
+                let factor = settings.bin_scale(k) * inverse_segments;
+                for j in 0..p {
+                    // Column-major `(j, j)` and row-major `(j, j)` are the same entry.
+                    let diagonal = matrix[j * p + j].re * factor;
+                    matrix[j * p + j] = Complex64::new(diagonal, 0.0);
+                    for i in j + 1..p {
+                        // Column-major `(i, j)` is row-major `(j, i)`.
+                        let value = matrix[i + j * p] * factor;
+                        matrix[i * p + j] = value;
+                        matrix[j * p + i] = value.conj();
+                    }
+                }
+            });
+        Ok(SpectralMatrix {
+            frequencies: settings.frequencies(),
+            channels: p,
+            segments: self.segments,
+            samples: self.samples,
+            matrices,
+            settings,
+        })
+    }
+}
