@@ -63,6 +63,111 @@ struct StepOutput<V> {
     damping_work: V,
 }
 
+/// The random excitations of a run, each from its own stream of the seed: the frame's
+/// bounce and roll samples (eq. 11, `A(u − 0.5)`) and the engine torque (eq. 10).
+struct Draws<'a> {
+    simulation: &'a Simulation,
+    frame_z: Pcg32,
+    frame_roll: Pcg32,
+    torque: Pcg32,
+    torque_on: bool,
+}
+
+impl<'a> Draws<'a> {
+    fn new(simulation: &'a Simulation) -> Self {
+        let seed = simulation.options.seed;
+        Draws {
+            simulation,
+            frame_z: stream(seed, Stream::FrameZ),
+            frame_roll: stream(seed, Stream::FrameRoll),
+            torque: stream(seed, Stream::EngineTorque),
+            torque_on: simulation.torque_random_nm != 0.0 || simulation.torque_base_nm != 0.0,
+        }
+    }
+
+    /// The next frame sample `(Z0, φ0)`.
+    #[inline(always)]
+    fn frame(&mut self) -> (f64, f64) {
+        let draw = |rng: &mut Pcg32, amplitude: f64| {
+            if amplitude == 0.0 {
+                0.0
+            } else {
+                amplitude * (next_unit(rng) - 0.5)
+            }
+        };
+        (
+            draw(&mut self.frame_z, self.simulation.frame_z_amplitude_m),
+            draw(
+                &mut self.frame_roll,
+                self.simulation.frame_roll_amplitude_rad,
+            ),
+        )
+    }
+
+    /// The next step's engine torque `M_t` (N·m).
+    #[inline(always)]
+    fn torque(&mut self) -> f64 {
+        let s = self.simulation;
+        if self.torque_on {
+            s.torque_base_nm + s.torque_random_nm * next_unit(&mut self.torque)
+        } else {
+            0.0
+        }
+    }
+}
+
+/// The heat flux's extremes and shifted sums for its mean and variance (shift = the first
+/// value, against cancellation).
+struct FluxStatistics {
+    shift: f64,
+    sum: f64,
+    sum_sq: f64,
+    min: f64,
+    max: f64,
+}
+
+impl FluxStatistics {
+    fn new() -> Self {
+        FluxStatistics {
+            shift: 0.0,
+            sum: 0.0,
+            sum_sq: 0.0,
+            min: f64::INFINITY,
+            max: f64::NEG_INFINITY,
+        }
+    }
+
+    /// Add step `n`'s flux.
+    #[inline(always)]
+    fn push(&mut self, n: u64, heat_flux: f64) {
+        if n == 0 {
+            self.shift = heat_flux;
+        }
+        let centred = heat_flux - self.shift;
+        self.sum += centred;
+        self.sum_sq += centred * centred;
+        // (A NaN flux leaves min and max as they are; the run is then not finite anyway.)
+        self.min = if heat_flux < self.min {
+            heat_flux
+        } else {
+            self.min
+        };
+        self.max = if heat_flux > self.max {
+            heat_flux
+        } else {
+            self.max
+        };
+    }
+
+    /// The standard deviation and the RMS of `count` values.
+    fn std_and_rms(&self, count: f64) -> (f64, f64) {
+        let mean_centred = self.sum / count;
+        let variance = (self.sum_sq / count - mean_centred * mean_centred).max(0.0);
+        let mean_flux = self.shift + mean_centred;
+        (variance.sqrt(), (variance + mean_flux * mean_flux).sqrt())
+    }
+}
+
 impl Simulation {
     /// The loop's constants for lanes `V`.
     #[inline(always)]
@@ -256,25 +361,7 @@ impl Simulation {
         let inverse_dt = 1.0 / dt;
         let sp = V::splat;
 
-        let mut frame_z_rng: Pcg32 = stream(o.seed, Stream::FrameZ);
-        let mut frame_roll_rng: Pcg32 = stream(o.seed, Stream::FrameRoll);
-        let mut torque_rng: Pcg32 = stream(o.seed, Stream::EngineTorque);
-        let draw = |rng: &mut Pcg32, amplitude: f64| {
-            if amplitude == 0.0 {
-                0.0
-            } else {
-                amplitude * (next_unit(rng) - 0.5)
-            }
-        };
-        let (z_amplitude, roll_amplitude) =
-            (self.frame_z_amplitude_m, self.frame_roll_amplitude_rad);
-        let mut draw_frame = || {
-            (
-                draw(&mut frame_z_rng, z_amplitude),
-                draw(&mut frame_roll_rng, roll_amplitude),
-            )
-        };
-        let torque_on = self.torque_random_nm != 0.0 || self.torque_base_nm != 0.0;
+        let mut draws = Draws::new(self);
         let (rot_cos, rot_sin) = self.half_step_rotation;
         let rotate = |(c, s): (f64, f64)| (c * rot_cos - s * rot_sin, s * rot_cos + c * rot_sin);
         // The frame displacement at the four mounts, Z0 − b_i φ0 (eq. 6).
@@ -286,8 +373,8 @@ impl Simulation {
         let s0 = o.initial_state;
         // The frame samples n, n + 1 and n + 2 (drawn one step ahead, so that the next
         // step's frame rate is known before this step ends).
-        let mut frame_sample = draw_frame();
-        let mut frame_sample_next = draw_frame();
+        let mut frame_sample = draws.frame();
+        let mut frame_sample_next = draws.frame();
         let mut frame_start = frame_at_mounts(frame_sample);
         let mut frame_end = frame_at_mounts(frame_sample_next);
         let u = sp(s0.z_rate_m_per_s) - k.b * sp(s0.roll_rate_rad_per_s);
@@ -304,18 +391,11 @@ impl Simulation {
         let mut phase = (1.0, 0.0);
         let mut heat_energy = 0.0;
         let mut damping_work = sp(0.0);
-        // Shifted sums for mean / variance (shift = first value, against cancellation).
-        let mut shift = 0.0;
-        let (mut sum, mut sum_sq) = (0.0, 0.0);
-        let (mut min, mut max) = (f64::INFINITY, f64::NEG_INFINITY);
+        let mut flux = FluxStatistics::new();
 
         for n in 0..o.steps {
-            let frame_sample_after = draw_frame();
-            let torque = if torque_on {
-                self.torque_base_nm + self.torque_random_nm * next_unit(&mut torque_rng)
-            } else {
-                0.0
-            };
+            let frame_sample_after = draws.frame();
+            let torque = draws.torque();
             // The frame is linear within the step (docs/model.md): middle value per mount.
             let frame_after = frame_at_mounts(frame_sample_after);
             let frame = FrameStep {
@@ -356,15 +436,7 @@ impl Simulation {
                 tacho_v: tacho_v(revolutions, speed_rpm * dt / 60.0),
             })?;
 
-            if n == 0 {
-                shift = heat_flux;
-            }
-            let centred = heat_flux - shift;
-            sum += centred;
-            sum_sq += centred * centred;
-            // (A NaN flux leaves min and max as they are; the run is then not finite anyway.)
-            min = if heat_flux < min { heat_flux } else { min };
-            max = if heat_flux > max { heat_flux } else { max };
+            flux.push(n, heat_flux);
 
             state = next;
             frame_sample = frame_sample_next;
@@ -378,9 +450,7 @@ impl Simulation {
 
         let count = o.steps as f64;
         let duration_s = count * dt;
-        let mean_centred = sum / count;
-        let variance = (sum_sq / count - mean_centred * mean_centred).max(0.0);
-        let mean_flux = shift + mean_centred;
+        let (std_heat_flux_w, rms_heat_flux_w) = flux.std_and_rms(count);
         Ok(Summary {
             steps: o.steps,
             dt_s: dt,
@@ -388,10 +458,10 @@ impl Simulation {
             heat_energy_j: heat_energy,
             damping_energy_j: damping_work.sum(),
             mean_heat_flux_w: heat_energy / duration_s,
-            std_heat_flux_w: variance.sqrt(),
-            rms_heat_flux_w: (variance + mean_flux * mean_flux).sqrt(),
-            min_heat_flux_w: min,
-            max_heat_flux_w: max,
+            std_heat_flux_w,
+            rms_heat_flux_w,
+            min_heat_flux_w: flux.min,
+            max_heat_flux_w: flux.max,
             final_state: State {
                 z_m: state.body_z.sum(),
                 z_rate_m_per_s: state.body_z_rate.sum(),
