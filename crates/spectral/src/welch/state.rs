@@ -8,6 +8,9 @@ use crate::{SpectralError, Symmetry, Window};
 use num_complex::Complex64;
 use serde::{Deserialize, Serialize};
 
+mod reader;
+use reader::Reader;
+
 /// The layout version [`WelchState`] writes, and the only one it reads.
 pub const STATE_FORMAT_VERSION: u32 = 2;
 
@@ -468,7 +471,7 @@ impl WelchState {
     /// A state from [`to_bytes`](Self::to_bytes): wrong magic, another version, truncated or
     /// trailing bytes, lengths past the end and inconsistent contents are errors.
     pub fn from_bytes(bytes: &[u8]) -> Result<WelchState, SpectralError> {
-        let mut reader = Reader { bytes, at: 0 };
+        let mut reader = Reader::new(bytes);
         if reader.take(8, "magic")? != STATE_MAGIC {
             return Err(invalid(
                 "not a Welch state (the first 8 bytes are not \"MISOWLCH\")",
@@ -576,70 +579,6 @@ impl WelchState {
         };
         state.check()?;
         Ok(state)
-    }
-}
-
-/// Little-endian values from a byte slice, every read checked against its end.
-struct Reader<'a> {
-    bytes: &'a [u8],
-    at: usize,
-}
-
-impl Reader<'_> {
-    fn left(&self) -> usize {
-        self.bytes.len() - self.at
-    }
-
-    fn take(&mut self, n: usize, what: &str) -> Result<&[u8], SpectralError> {
-        if n > self.left() {
-            return Err(invalid(format!(
-                "truncated: {what} needs {n} bytes at offset {}, {} are left",
-                self.at,
-                self.left()
-            )));
-        }
-        let taken = &self.bytes[self.at..self.at + n];
-        self.at += n;
-        Ok(taken)
-    }
-
-    fn array<const N: usize>(&mut self, what: &str) -> Result<[u8; N], SpectralError> {
-        Ok(self.take(N, what)?.try_into().expect("N bytes"))
-    }
-
-    fn u8(&mut self, what: &str) -> Result<u8, SpectralError> {
-        Ok(self.array::<1>(what)?[0])
-    }
-
-    fn u32(&mut self, what: &str) -> Result<u32, SpectralError> {
-        Ok(u32::from_le_bytes(self.array(what)?))
-    }
-
-    fn u64(&mut self, what: &str) -> Result<u64, SpectralError> {
-        Ok(u64::from_le_bytes(self.array(what)?))
-    }
-
-    fn f64(&mut self, what: &str) -> Result<f64, SpectralError> {
-        Ok(f64::from_le_bytes(self.array(what)?))
-    }
-
-    /// `count` values, once the bytes for them are known to be there.
-    fn f64s(&mut self, count: u64, what: &str) -> Result<Vec<f64>, SpectralError> {
-        let bytes = count
-            .checked_mul(8)
-            .filter(|&bytes| bytes <= self.left() as u64)
-            .ok_or_else(|| {
-                invalid(format!(
-                    "{what}: {count} values at offset {} run past the end ({} bytes left)",
-                    self.at,
-                    self.left()
-                ))
-            })?;
-        let raw = self.take(bytes as usize, what)?;
-        Ok(raw
-            .chunks_exact(8)
-            .map(|chunk| f64::from_le_bytes(chunk.try_into().expect("8 bytes")))
-            .collect())
     }
 }
 
