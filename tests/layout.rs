@@ -419,7 +419,7 @@ const REPRODUCE_FUNCTION_LINES: usize = 120;
 const REPRODUCE_FILE_LINES: usize = 800;
 
 /// The shape of the code outside the tests (the binary, the library crates, the Python
-/// binding): files over 800 lines and functions over 120 lines, printed (run with
+/// binding), test modules left out: files over 800 lines and functions over 120 lines, printed (run with
 /// `--nocapture`); `src/commands/reproduce/` must have none of either.
 #[test]
 fn the_code_shape_is_reported_and_the_paper_study_has_no_long_function() {
@@ -438,7 +438,8 @@ fn the_code_shape_is_reported_and_the_paper_study_has_no_long_function() {
     for file in &files {
         let text = std::fs::read_to_string(file).unwrap();
         let shown = file.strip_prefix(root()).unwrap().display().to_string();
-        let lines = text.lines().count();
+        // Lines outside the file's test module, as for the functions.
+        let lines = text.split("#[cfg(test)]").next().unwrap().lines().count();
         if lines > 800 {
             long_files.push(format!("{shown}: {lines} lines"));
         }
