@@ -170,186 +170,299 @@ pub fn read_functions(path: &Path) -> Result<Vec<FunctionDataset>> {
         let Some(id_start) = lines.line(&mut buf)? else {
             return Ok(found);
         };
-        let id: Vec<u8> = buf.clone();
-        let cells_of: Vec<&[u8]> = cells(&id).map(|(_, c)| c).collect();
+        let header = Header::parse(&buf);
+        if header.dataset != Some(58) {
+            skip_dataset(&mut lines, &mut buf, &header)?;
+            continue;
+        }
+        if let Some(dataset) = read_function(&mut lines, &mut buf, start, id_start, &header)? {
+            found.push(dataset);
+        }
+    }
+}
+
+/// The line after a dataset's `-1`: its number, and for a binary (`58b`) dataset the
+/// byte order (`1` little, `2` big endian), the lines of text before the data and the data's
+/// byte count.
+struct Header {
+    dataset: Option<i64>,
+    binary: bool,
+    byte_order: i64,
+    lines_after: i64,
+    bytes: i64,
+}
+
+impl Header {
+    fn parse(line: &[u8]) -> Header {
+        let cells_of: Vec<&[u8]> = cells(line).map(|(_, c)| c).collect();
         let first = cells_of.first().copied().unwrap_or(b"");
         let (number_text, binary) = match first.strip_suffix(b"b").or(first.strip_suffix(b"B")) {
             Some(n) => (n, true),
             None => (first, false),
         };
-        let dataset = integer(number_text);
-        if dataset != Some(58) {
-            // Another dataset: up to its closing -1 (a binary one by its byte count).
-            if binary {
-                let bytes = cells_of.get(4).and_then(|c| integer(c)).unwrap_or(0);
-                let lines_after = cells_of.get(3).and_then(|c| integer(c)).unwrap_or(0);
-                for _ in 0..lines_after {
-                    lines.line(&mut buf)?.ok_or_else(|| lines.cut())?;
-                }
-                skip_bytes(&mut lines, bytes.max(0) as u64)?;
-            }
-            loop {
-                match lines.line(&mut buf)? {
-                    None => return Err(lines.cut()),
-                    Some(_) if is_end_line(&buf) => break,
-                    Some(_) => {}
-                }
-            }
-            continue;
+        let at = |i: usize| cells_of.get(i).and_then(|c| integer(c));
+        Header {
+            dataset: integer(number_text),
+            binary,
+            byte_order: at(1).unwrap_or(1),
+            lines_after: at(3).unwrap_or(0),
+            bytes: at(4).unwrap_or(-1),
         }
-        let (little_endian, bytes) = if binary {
-            let order = cells_of.get(1).and_then(|c| integer(c)).unwrap_or(1);
-            let bytes = cells_of.get(4).and_then(|c| integer(c)).unwrap_or(-1);
-            if bytes < 0 {
-                return Err(lines.corrupt(id_start, "58b header line without a byte count".into()));
-            }
-            (order != 2, bytes as u64)
-        } else {
-            (true, 0)
-        };
-        let mut records: Vec<Vec<u8>> = Vec::with_capacity(11);
-        let mut starts = Vec::with_capacity(11);
-        for _ in 0..11 {
-            let s = lines.line(&mut buf)?.ok_or_else(|| lines.cut())?;
-            records.push(buf.clone());
-            starts.push(s);
+    }
+}
+
+/// Another dataset than 58: up to its closing `-1` (a binary one by its byte count).
+fn skip_dataset(lines: &mut Lines, buf: &mut Vec<u8>, header: &Header) -> Result<()> {
+    if header.binary {
+        for _ in 0..header.lines_after {
+            lines.line(buf)?.ok_or_else(|| lines.cut())?;
         }
-        let bad = |i: usize| lines.corrupt(starts[i], format!("record {} of dataset 58", i + 1));
-        let r6: Vec<i64> = cells(&records[5]).filter_map(|(_, c)| integer(c)).collect();
-        let function_type = integer(field(&records[5], 0, 5))
-            .or(r6.first().copied())
-            .ok_or_else(|| bad(5))?;
-        let r7: Vec<&[u8]> = cells(&records[6]).map(|(_, c)| c).collect();
+        skip_bytes(lines, header.bytes.max(0) as u64)?;
+    }
+    loop {
+        match lines.line(buf)? {
+            None => return Err(lines.cut()),
+            Some(_) if is_end_line(buf) => return Ok(()),
+            Some(_) => {}
+        }
+    }
+}
+
+/// Record 7 of a dataset 58: how many values of which kind follow.
+struct Layout {
+    count: usize,
+    complex: bool,
+    single: bool,
+    /// Even abscissa spacing (otherwise abscissa and ordinate are interleaved).
+    even: bool,
+    /// Numbers per value: 1 or 2 (complex), plus the abscissa of an uneven one.
+    per_value: usize,
+    /// Numbers in the data: `count · per_value`.
+    numbers: usize,
+    abscissa_min: f64,
+    abscissa_increment: f64,
+}
+
+impl Layout {
+    /// Record 7 (ordinate type, count, spacing, minimum, increment), or `None` when it is
+    /// not one.
+    fn parse(record: &[u8]) -> Option<Layout> {
+        let r7: Vec<&[u8]> = cells(record).map(|(_, c)| c).collect();
         let get = |i: usize| r7.get(i).copied().unwrap_or(b"");
-        let (Some(ordinate), Some(count), Some(spacing), Some(min)) = (
-            integer(get(0)),
-            integer(get(1)),
-            integer(get(2)),
-            number(get(3)),
-        ) else {
-            return Err(bad(6));
-        };
-        let increment = decimal(get(4)).map(|d| d.0).ok_or_else(|| bad(6))?;
-        let count = usize::try_from(count).map_err(|_| bad(6))?;
+        let (ordinate, count, spacing, abscissa_min) = (
+            integer(get(0))?,
+            integer(get(1))?,
+            integer(get(2))?,
+            number(get(3))?,
+        );
+        let abscissa_increment = decimal(get(4))?.0;
+        let count = usize::try_from(count).ok()?;
         let (complex, single) = match ordinate {
             2 => (false, true),
             4 => (false, false),
             5 => (true, true),
             6 => (true, false),
-            _ => return Err(bad(6)),
+            _ => return None,
         };
         let even = spacing == 1;
-        // Uneven abscissa: abscissa and ordinate interleaved; kept as read (values only).
         let per_value = (if complex { 2 } else { 1 }) + usize::from(!even);
-        let doubles = count.checked_mul(per_value).ok_or_else(|| bad(6))?;
-        let time_response = function_type == 1;
-        let mut data = Vec::new();
-        if binary {
-            let size = if single { 4 } else { 8 };
-            if doubles as u64 * size != bytes {
-                return Err(lines.corrupt(
-                    starts[6],
-                    format!("record 7 declares {count} values, the 58b header {bytes} data bytes"),
-                ));
-            }
-            if time_response {
-                skip_bytes(&mut lines, bytes)?;
-            } else {
-                let mut raw = vec![0u8; bytes as usize];
-                lines.r.read_exact(&mut raw).map_err(|_| lines.cut())?;
-                lines.pos += bytes;
-                data = raw
-                    .chunks_exact(size as usize)
-                    .map(|c| match (single, little_endian) {
-                        (true, true) => f32::from_le_bytes(c.try_into().unwrap()) as f64,
-                        (true, false) => f32::from_be_bytes(c.try_into().unwrap()) as f64,
-                        (false, true) => f64::from_le_bytes(c.try_into().unwrap()),
-                        (false, false) => f64::from_be_bytes(c.try_into().unwrap()),
-                    })
-                    .collect();
-            }
-            // The closing -1 (after an optional line end).
-            loop {
-                match lines.line(&mut buf)? {
-                    None => return Err(lines.cut()),
-                    Some(_) if is_end_line(&buf) => break,
-                    Some(_) if buf.iter().all(u8::is_ascii_whitespace) => {}
-                    Some(s) => return Err(lines.corrupt(s, "58b data not followed by -1".into())),
-                }
-            }
+        Some(Layout {
+            count,
+            complex,
+            single,
+            even,
+            per_value,
+            numbers: count.checked_mul(per_value)?,
+            abscissa_min,
+            abscissa_increment,
+        })
+    }
+}
+
+/// The dataset 58 whose `-1` is at byte `start` and whose header line is at `id_start`:
+/// its 11 records, then its values; `None` for a time response (function type 1), whose
+/// values are skipped.
+fn read_function(
+    lines: &mut Lines,
+    buf: &mut Vec<u8>,
+    start: u64,
+    id_start: u64,
+    header: &Header,
+) -> Result<Option<FunctionDataset>> {
+    let bytes = match (header.binary, header.bytes) {
+        (false, _) => 0,
+        (true, bytes) if bytes >= 0 => bytes as u64,
+        (true, _) => {
+            return Err(lines.corrupt(id_start, "58b header line without a byte count".into()))
+        }
+    };
+    let mut records: Vec<Vec<u8>> = Vec::with_capacity(11);
+    let mut starts = Vec::with_capacity(11);
+    for _ in 0..11 {
+        let s = lines.line(buf)?.ok_or_else(|| lines.cut())?;
+        records.push(buf.clone());
+        starts.push(s);
+    }
+    let bad = |i: usize| lines.corrupt(starts[i], format!("record {} of dataset 58", i + 1));
+    let r6: Vec<i64> = cells(&records[5]).filter_map(|(_, c)| integer(c)).collect();
+    let function_type = integer(field(&records[5], 0, 5))
+        .or(r6.first().copied())
+        .ok_or_else(|| bad(5))?;
+    let layout = Layout::parse(&records[6]).ok_or_else(|| bad(6))?;
+    let time_response = function_type == 1;
+    let mut data = if header.binary {
+        let little_endian = header.byte_order != 2;
+        read_binary(
+            lines,
+            buf,
+            &layout,
+            bytes,
+            little_endian,
+            time_response,
+            starts[6],
+        )?
+    } else {
+        read_text(lines, buf, &layout, time_response, starts[6])?
+    };
+    if time_response {
+        return Ok(None);
+    }
+    if !layout.even {
+        // Drop the abscissa of each (x, value) group.
+        data = data
+            .chunks_exact(layout.per_value)
+            .flat_map(|c| c[1..].to_vec())
+            .collect();
+    }
+    let values = if layout.complex {
+        Values::Complex(data.chunks_exact(2).map(|c| [c[0], c[1]]).collect())
+    } else {
+        Values::Real(data)
+    };
+    // Record 6, (2(I5,I10),2(1X,10A1,I10,I4)): by its columns, else (a writer that
+    // did not keep them) the integers in order: type, id, version, load case, node,
+    // direction, node, direction (the entity names are text).
+    let r = &records[5];
+    let fixed = [(41, 10), (51, 4), (66, 10), (76, 4)].map(|(s, w)| integer(field(r, s, w)));
+    let node = |i: usize| match fixed {
+        [Some(_), Some(_), Some(_), Some(_)] => fixed[i].unwrap_or(0),
+        _ => r6.get(4 + i).copied().unwrap_or(0),
+    };
+    Ok(Some(FunctionDataset {
+        byte: start,
+        id_lines: [0, 1, 2, 3, 4].map(|i| label(&records[i])),
+        function_type,
+        response_node: node(0),
+        response_direction: node(1),
+        reference_node: node(2),
+        reference_direction: node(3),
+        abscissa_min: layout.abscissa_min,
+        abscissa_increment: if layout.even {
+            layout.abscissa_increment
         } else {
-            loop {
-                let Some(s) = lines.line(&mut buf)? else {
-                    if data.len() == doubles || time_response {
-                        break;
-                    }
-                    return Err(lines.cut());
-                };
-                if is_end_line(&buf) {
-                    break;
-                }
-                if time_response {
-                    continue;
-                }
-                for (col, cell) in cells(&buf) {
-                    let value = number(cell).ok_or_else(|| {
-                        lines.corrupt(
-                            s + col as u64,
-                            format!("'{}' is not a number", String::from_utf8_lossy(cell)),
-                        )
-                    })?;
-                    data.push(value);
-                }
+            f64::NAN
+        },
+        numerator_unit: label(field(&records[8], 46, 21)),
+        denominator_unit: label(field(&records[9], 46, 21)),
+        values,
+    }))
+}
+
+/// The `bytes` data bytes of a 58b dataset as numbers (none for a time response, whose data
+/// is skipped), then its closing `-1`; `record_7` is where record 7 starts.
+fn read_binary(
+    lines: &mut Lines,
+    buf: &mut Vec<u8>,
+    layout: &Layout,
+    bytes: u64,
+    little_endian: bool,
+    time_response: bool,
+    record_7: u64,
+) -> Result<Vec<f64>> {
+    let size = if layout.single { 4 } else { 8 };
+    if layout.numbers as u64 * size != bytes {
+        return Err(lines.corrupt(
+            record_7,
+            format!(
+                "record 7 declares {} values, the 58b header {bytes} data bytes",
+                layout.count
+            ),
+        ));
+    }
+    let mut data = Vec::new();
+    if time_response {
+        skip_bytes(lines, bytes)?;
+    } else {
+        let mut raw = vec![0u8; bytes as usize];
+        lines.r.read_exact(&mut raw).map_err(|_| lines.cut())?;
+        lines.pos += bytes;
+        let single = layout.single;
+        data = raw
+            .chunks_exact(size as usize)
+            .map(|c| match (single, little_endian) {
+                (true, true) => f32::from_le_bytes(c.try_into().unwrap()) as f64,
+                (true, false) => f32::from_be_bytes(c.try_into().unwrap()) as f64,
+                (false, true) => f64::from_le_bytes(c.try_into().unwrap()),
+                (false, false) => f64::from_be_bytes(c.try_into().unwrap()),
+            })
+            .collect();
+    }
+    // The closing -1 (after an optional line end).
+    loop {
+        match lines.line(buf)? {
+            None => return Err(lines.cut()),
+            Some(_) if is_end_line(buf) => return Ok(data),
+            Some(_) if buf.iter().all(u8::is_ascii_whitespace) => {}
+            Some(s) => return Err(lines.corrupt(s, "58b data not followed by -1".into())),
+        }
+    }
+}
+
+/// The numbers of an ASCII dataset 58 up to its closing `-1` (none for a time response,
+/// whose lines are skipped), checked against the count of record 7 (at `record_7`).
+fn read_text(
+    lines: &mut Lines,
+    buf: &mut Vec<u8>,
+    layout: &Layout,
+    time_response: bool,
+    record_7: u64,
+) -> Result<Vec<f64>> {
+    let mut data = Vec::new();
+    loop {
+        let Some(s) = lines.line(buf)? else {
+            if data.len() == layout.numbers || time_response {
+                break;
             }
-            if !time_response && data.len() != doubles {
-                return Err(lines.corrupt(
-                    starts[6],
-                    format!(
-                        "record 7 declares {count} values, the data holds {} numbers for {doubles}",
-                        data.len()
-                    ),
-                ));
-            }
+            return Err(lines.cut());
+        };
+        if is_end_line(buf) {
+            break;
         }
         if time_response {
             continue;
         }
-        if !even {
-            // Drop the abscissa of each (x, value) group.
-            data = data
-                .chunks_exact(per_value)
-                .flat_map(|c| c[1..].to_vec())
-                .collect();
+        for (col, cell) in cells(buf) {
+            let value = number(cell).ok_or_else(|| {
+                lines.corrupt(
+                    s + col as u64,
+                    format!("'{}' is not a number", String::from_utf8_lossy(cell)),
+                )
+            })?;
+            data.push(value);
         }
-        let values = if complex {
-            Values::Complex(data.chunks_exact(2).map(|c| [c[0], c[1]]).collect())
-        } else {
-            Values::Real(data)
-        };
-        // Record 6, (2(I5,I10),2(1X,10A1,I10,I4)): by its columns, else (a writer that
-        // did not keep them) the integers in order: type, id, version, load case, node,
-        // direction, node, direction (the entity names are text).
-        let r = &records[5];
-        let fixed = [(41, 10), (51, 4), (66, 10), (76, 4)].map(|(s, w)| integer(field(r, s, w)));
-        let node = |i: usize| match fixed {
-            [Some(_), Some(_), Some(_), Some(_)] => fixed[i].unwrap_or(0),
-            _ => r6.get(4 + i).copied().unwrap_or(0),
-        };
-        found.push(FunctionDataset {
-            byte: start,
-            id_lines: [0, 1, 2, 3, 4].map(|i| label(&records[i])),
-            function_type,
-            response_node: node(0),
-            response_direction: node(1),
-            reference_node: node(2),
-            reference_direction: node(3),
-            abscissa_min: min,
-            abscissa_increment: if even { increment } else { f64::NAN },
-            numerator_unit: label(field(&records[8], 46, 21)),
-            denominator_unit: label(field(&records[9], 46, 21)),
-            values,
-        });
     }
+    if !time_response && data.len() != layout.numbers {
+        return Err(lines.corrupt(
+            record_7,
+            format!(
+                "record 7 declares {} values, the data holds {} numbers for {}",
+                layout.count,
+                data.len(),
+                layout.numbers
+            ),
+        ));
+    }
+    Ok(data)
 }
 
 fn skip_bytes(lines: &mut Lines, bytes: u64) -> Result<()> {
