@@ -211,6 +211,27 @@ pub struct OrderCuts {
     pub spectra: Vec<Vec<Vec<f64>>>,
 }
 
+/// The spectral line of each order in a block of `revolutions` revolutions (order `k` is
+/// line `k·revolutions`, rounded), each order checked to be finite, ≥ 0 and at most the
+/// `nyquist` order of the angle domain.
+fn order_lines(orders: &[f64], nyquist: f64, revolutions: f64) -> Result<Vec<usize>> {
+    orders
+        .iter()
+        .map(|&order| {
+            if !(order.is_finite() && order >= 0.0) {
+                return Err(OrderError::NotPositive {
+                    what: "an order",
+                    value: order,
+                });
+            }
+            if order > nyquist {
+                return Err(OrderError::OrderAboveNyquist { order, nyquist });
+            }
+            Ok((order * revolutions).round() as usize)
+        })
+        .collect()
+}
+
 /// Order amplitudes per rpm bin from the angle-domain channels of `domain`.
 ///
 /// The resampled channels are cut into blocks of `R = revolutions` revolutions (`L = R·spr`
@@ -237,20 +258,7 @@ pub fn order_cuts(domain: &AngleDomain, request: &OrderRequest) -> Result<OrderC
     positive("the revolutions per block", request.revolutions as f64)?;
     let spr = domain.samples_per_rev;
     let revs = request.revolutions as f64;
-    let nyquist = spr as f64 / 2.0;
-    let mut lines = Vec::with_capacity(request.orders.len());
-    for &order in &request.orders {
-        if !(order.is_finite() && order >= 0.0) {
-            return Err(OrderError::NotPositive {
-                what: "an order",
-                value: order,
-            });
-        }
-        if order > nyquist {
-            return Err(OrderError::OrderAboveNyquist { order, nyquist });
-        }
-        lines.push((order * revs).round() as usize);
-    }
+    let lines = order_lines(&request.orders, spr as f64 / 2.0, revs)?;
     let len = request
         .revolutions
         .checked_mul(spr)
