@@ -283,23 +283,12 @@ pub(super) fn dataset(
     index.datasets_58 += 1;
     let k = index.datasets_58;
     let what = format!("dataset 58 at byte {}", id.start);
-    // Records 1-11.
-    let mut records: Vec<Vec<u8>> = Vec::with_capacity(11);
-    let mut starts = Vec::with_capacity(11);
-    for _ in 0..11 {
-        match scan.line(buf)? {
-            Some(line) if line.terminated || binary.is_none() => {
-                records.push(buf.clone());
-                starts.push(line.start);
-            }
-            _ => {
-                return Ok(Outcome::Cut(Cut {
-                    channel: None,
-                    what: format!("the header of {what}"),
-                }))
-            }
-        }
-    }
+    let Some((records, starts)) = header_records(scan, buf, binary.is_some())? else {
+        return Ok(Outcome::Cut(Cut {
+            channel: None,
+            what: format!("the header of {what}"),
+        }));
+    };
     let header = header_58(scan, k, &records, &starts)?;
     if index.metadata.is_none() {
         let meta = header
@@ -311,62 +300,7 @@ pub(super) fn dataset(
             .collect();
         index.metadata = Some(meta);
     }
-    // Is it a channel?
-    let mut skip_reason = None;
-    if header.function_type != 1 {
-        let kind = usize::try_from(header.function_type)
-            .ok()
-            .and_then(|t| FUNCTION_TYPES.get(t))
-            .unwrap_or(&"unknown");
-        skip_reason = Some(format!(
-            "function type {} ({kind}) is not a time response",
-            header.function_type
-        ));
-    }
-    let precision = match header.ordinate_type {
-        2 => Some(Precision::F32),
-        4 => Some(Precision::F64),
-        5 | 6 => {
-            skip_reason.get_or_insert_with(|| "complex ordinates are not a time signal".into());
-            None
-        }
-        t => {
-            skip_reason.get_or_insert_with(|| format!("unknown ordinate data type {t}"));
-            None
-        }
-    };
-    let mut storage = Storage::Text;
-    if let Some(b) = &binary {
-        if b.ascii_lines != 11 {
-            return Err(scan.corrupt(
-                id.start,
-                format!(
-                    "a 58b header line gives {} ASCII lines; dataset 58 has 11",
-                    b.ascii_lines
-                ),
-            ));
-        }
-        match (b.byte_order, b.fp_format) {
-            (1 | 2, 2) => {
-                storage = Storage::Binary {
-                    big_endian: b.byte_order == 2,
-                }
-            }
-            (1 | 2, f) => {
-                let name = match f {
-                    1 => "DEC VMS",
-                    3 => "IBM 5/370",
-                    _ => "unknown",
-                };
-                skip_reason.get_or_insert_with(|| {
-                    format!("floating-point format {f} ({name}) is not IEEE 754")
-                });
-            }
-            (o, _) => {
-                skip_reason.get_or_insert_with(|| format!("unknown byte ordering {o}"));
-            }
-        }
-    }
+    let (precision, storage, skip_reason) = channel_kind(scan, id.start, &header, &binary)?;
     let name = if header.name.is_empty() {
         format!("record{k}")
     } else {
@@ -382,33 +316,9 @@ pub(super) fn dataset(
         }
         return skip_dataset(scan, buf, binary.as_ref(), 11, what);
     };
-    let rate = if !header.even {
-        None
-    } else if header.increment.is_finite() && header.increment > 0.0 {
-        Some(sample_rate(header.increment, header.increment_digits))
-    } else if let Some(fs) = options.fs {
-        Some(fs)
-    } else {
-        return Err(ReadError::new(
-            scan.path,
-            Position::byte(starts[6]),
-            ErrorKind::NoRate(format!(
-                "channel '{name}': abscissa increment {} gives no sample rate; give one",
-                header.increment
-            )),
-        ));
-    };
+    let rate = channel_rate(scan, &header, options, &name, starts[6])?;
     let index_of = index.channels.len();
-    let data_type = match (storage, header.even) {
-        (Storage::Text, true) => format!("{} (text)", precision.name()),
-        (Storage::Text, false) => format!("{} (text, uneven abscissa)", precision.name()),
-        (Storage::Binary { big_endian }, even) => format!(
-            "{}{}{}",
-            precision.name(),
-            if big_endian { " (big-endian)" } else { "" },
-            if even { "" } else { " (uneven abscissa)" }
-        ),
-    };
+    let data_type = data_type_name(storage, precision, header.even);
     let mut record = Record {
         storage,
         precision,
@@ -455,6 +365,140 @@ pub(super) fn dataset(
                 what: format!("the data of {what} ('{name}')"),
             }))
         }
+    }
+}
+
+/// Records 1-11 of a dataset 58, and the byte where each starts.
+type HeaderRecords = (Vec<Vec<u8>>, Vec<u64>);
+
+/// Records 1-11 of a dataset 58 and where each starts; `None` when the file ends among them
+/// (in a binary dataset, also when its last header line is not ended).
+fn header_records(
+    scan: &mut Scan,
+    buf: &mut Vec<u8>,
+    binary: bool,
+) -> Result<Option<HeaderRecords>> {
+    let mut records: Vec<Vec<u8>> = Vec::with_capacity(11);
+    let mut starts = Vec::with_capacity(11);
+    for _ in 0..11 {
+        match scan.line(buf)? {
+            Some(line) if line.terminated || !binary => {
+                records.push(buf.clone());
+                starts.push(line.start);
+            }
+            _ => return Ok(None),
+        }
+    }
+    Ok(Some((records, starts)))
+}
+
+/// Is the dataset a channel? Its precision and storage, or why it is skipped (the first
+/// reason found: not a time response, complex or unknown ordinates, a binary format that is
+/// not IEEE 754 or an unknown byte order). A 58b header that does not give 11 ASCII lines is
+/// an error (at `id_start`).
+fn channel_kind(
+    scan: &Scan,
+    id_start: u64,
+    header: &Header58,
+    binary: &Option<BinaryHeader>,
+) -> Result<(Option<Precision>, Storage, Option<String>)> {
+    let mut skip_reason = None;
+    if header.function_type != 1 {
+        let kind = usize::try_from(header.function_type)
+            .ok()
+            .and_then(|t| FUNCTION_TYPES.get(t))
+            .unwrap_or(&"unknown");
+        skip_reason = Some(format!(
+            "function type {} ({kind}) is not a time response",
+            header.function_type
+        ));
+    }
+    let precision = match header.ordinate_type {
+        2 => Some(Precision::F32),
+        4 => Some(Precision::F64),
+        5 | 6 => {
+            skip_reason.get_or_insert_with(|| "complex ordinates are not a time signal".into());
+            None
+        }
+        t => {
+            skip_reason.get_or_insert_with(|| format!("unknown ordinate data type {t}"));
+            None
+        }
+    };
+    let mut storage = Storage::Text;
+    if let Some(b) = &binary {
+        if b.ascii_lines != 11 {
+            return Err(scan.corrupt(
+                id_start,
+                format!(
+                    "a 58b header line gives {} ASCII lines; dataset 58 has 11",
+                    b.ascii_lines
+                ),
+            ));
+        }
+        match (b.byte_order, b.fp_format) {
+            (1 | 2, 2) => {
+                storage = Storage::Binary {
+                    big_endian: b.byte_order == 2,
+                }
+            }
+            (1 | 2, f) => {
+                let name = match f {
+                    1 => "DEC VMS",
+                    3 => "IBM 5/370",
+                    _ => "unknown",
+                };
+                skip_reason.get_or_insert_with(|| {
+                    format!("floating-point format {f} ({name}) is not IEEE 754")
+                });
+            }
+            (o, _) => {
+                skip_reason.get_or_insert_with(|| format!("unknown byte ordering {o}"));
+            }
+        }
+    }
+    Ok((precision, storage, skip_reason))
+}
+
+/// The sample rate of an evenly spaced channel, from its abscissa increment (written with
+/// `increment_digits` digits), else the rate of the options; `None` for an uneven abscissa.
+/// No rate at all is an error at record 7 (`record_7`).
+fn channel_rate(
+    scan: &Scan,
+    header: &Header58,
+    options: &ReadOptions,
+    name: &str,
+    record_7: u64,
+) -> Result<Option<f64>> {
+    Ok(if !header.even {
+        None
+    } else if header.increment.is_finite() && header.increment > 0.0 {
+        Some(sample_rate(header.increment, header.increment_digits))
+    } else if let Some(fs) = options.fs {
+        Some(fs)
+    } else {
+        return Err(ReadError::new(
+            scan.path,
+            Position::byte(record_7),
+            ErrorKind::NoRate(format!(
+                "channel '{name}': abscissa increment {} gives no sample rate; give one",
+                header.increment
+            )),
+        ));
+    })
+}
+
+/// The channel's data type as `info` lists it: precision, storage, byte order, spacing.
+fn data_type_name(storage: Storage, precision: Precision, even: bool) -> String {
+    match (storage, even) {
+        (Storage::Text, true) => format!("{} (text)", precision.name()),
+        (Storage::Text, false) => format!("{} (text, uneven abscissa)", precision.name()),
+        (Storage::Binary { big_endian }, even) => format!(
+            "{}{}{}",
+            precision.name(),
+            if big_endian { " (big-endian)" } else { "" },
+            if even { "" } else { " (uneven abscissa)" }
+        ),
     }
 }
 
