@@ -153,7 +153,57 @@ pub(crate) fn open_from(path: &Path, mut file: Input, options: &ReadOptions) -> 
         objects, segments, ..
     } = walk;
 
-    // Channels: channel objects with samples, in the order the file first names them.
+    let Listed {
+        object_channel,
+        channels,
+        scales,
+    } = listed_channels(path, &objects, options)?;
+    let warnings = match cut {
+        Some(cut) => vec![cut_warning(path, &cut, &objects, &object_channel, options)?],
+        None => Vec::new(),
+    };
+    if channels.is_empty() {
+        return Err(ReadError::file(path, ErrorKind::Empty));
+    }
+    let metadata = file_metadata(&objects, &object_channel);
+    let starts = start_times(&objects, &object_channel);
+
+    let n = channels.len();
+    Ok(Reader {
+        path: path.to_path_buf(),
+        info: FileInfo {
+            path: path.to_path_buf(),
+            format: "TDMS".to_string(),
+            channels,
+            metadata,
+        },
+        file,
+        pos: u64::MAX,
+        segments,
+        object_channel,
+        scales,
+        segment: 0,
+        chunk: 0,
+        block: 0,
+        passed: vec![0; n],
+        buf: Vec::new(),
+        slot: vec![usize::MAX; n],
+        warnings,
+        starts,
+        finite_only: !options.allow_non_finite,
+    })
+}
+
+/// The channels a TDMS file lists: channel objects with samples, in the order the file first
+/// names them, with the channel index of each object (`usize::MAX`: not a channel) and each
+/// channel's scaling.
+struct Listed {
+    object_channel: Vec<usize>,
+    channels: Vec<ChannelInfo>,
+    scales: Vec<Vec<(f64, f64)>>,
+}
+
+fn listed_channels(path: &Path, objects: &[Object], options: &ReadOptions) -> Result<Listed> {
     let mut object_channel = vec![usize::MAX; objects.len()];
     let mut channels = Vec::new();
     let mut scales = Vec::new();
@@ -164,7 +214,7 @@ pub(crate) fn open_from(path: &Path, mut file: Input, options: &ReadOptions) -> 
         if object.total == 0 {
             continue;
         }
-        let scale = scaling(path, &objects, object)?;
+        let scale = scaling(path, objects, object)?;
         let unit = object
             .property("unit_string")
             .and_then(Value::as_str)
@@ -191,42 +241,54 @@ pub(crate) fn open_from(path: &Path, mut file: Input, options: &ReadOptions) -> 
         });
         scales.push(scale);
     }
+    Ok(Listed {
+        object_channel,
+        channels,
+        scales,
+    })
+}
 
-    let mut warnings = Vec::new();
-    if let Some(cut) = cut {
-        let channel = cut
-            .object
-            .filter(|&o| object_channel[o] != usize::MAX)
-            .or_else(|| object_channel.iter().position(|&c| c != usize::MAX));
-        let complete = channel.map_or(0, |o| objects[o].total);
-        if !options.allow_truncated {
-            return Err(ReadError::new(
-                path,
-                Position::Binary {
-                    byte: cut.byte,
-                    channel: channel
-                        .map(|o| ChannelRef::new(object_channel[o], objects[o].label())),
-                    sample: Some(complete),
-                },
-                ErrorKind::Truncated {
-                    complete_samples: complete,
-                },
-            ));
-        }
-        warnings.push(format!(
-            "{}: the file ends inside a segment's {} at byte {} (an interrupted recording?): \
-             read the {complete} complete samples per channel before it",
-            crate::error::file_label(path),
-            cut.what,
-            cut.byte
+/// A file that ends inside a segment: the warning that the complete samples before the cut
+/// are read, or, unless truncated files are allowed, the error at the cut.
+fn cut_warning(
+    path: &Path,
+    cut: &Cut,
+    objects: &[Object],
+    object_channel: &[usize],
+    options: &ReadOptions,
+) -> Result<String> {
+    let channel = cut
+        .object
+        .filter(|&o| object_channel[o] != usize::MAX)
+        .or_else(|| object_channel.iter().position(|&c| c != usize::MAX));
+    let complete = channel.map_or(0, |o| objects[o].total);
+    if !options.allow_truncated {
+        return Err(ReadError::new(
+            path,
+            Position::Binary {
+                byte: cut.byte,
+                channel: channel.map(|o| ChannelRef::new(object_channel[o], objects[o].label())),
+                sample: Some(complete),
+            },
+            ErrorKind::Truncated {
+                complete_samples: complete,
+            },
         ));
     }
-    if channels.is_empty() {
-        return Err(ReadError::file(path, ErrorKind::Empty));
-    }
+    Ok(format!(
+        "{}: the file ends inside a segment's {} at byte {} (an interrupted recording?): \
+         read the {complete} complete samples per channel before it",
+        crate::error::file_label(path),
+        cut.what,
+        cut.byte
+    ))
+}
 
+/// The file's and the groups' properties (`group/name`), then each listed channel's
+/// `wf_start_time`, rendered as text.
+fn file_metadata(objects: &[Object], object_channel: &[usize]) -> Vec<(String, String)> {
     let mut metadata = Vec::new();
-    for object in &objects {
+    for object in objects {
         match &object.kind {
             Kind::Root => {
                 for (name, value) in &object.properties {
@@ -249,9 +311,12 @@ pub(crate) fn open_from(path: &Path, mut file: Input, options: &ReadOptions) -> 
             metadata.push((format!("{}/wf_start_time", object.label()), start.render()));
         }
     }
+    metadata
+}
 
-    // Start times: wf_start_time (relative to the first channel's, to keep the fractions
-    // exact) plus wf_start_offset.
+/// Each listed channel's start time in seconds: `wf_start_time` (relative to the first
+/// channel's, to keep the fractions exact) plus `wf_start_offset`; `None` without either.
+fn start_times(objects: &[Object], object_channel: &[usize]) -> Vec<Option<f64>> {
     let stamp = |object: &Object| match object.property("wf_start_time") {
         Some(&Value::Time(seconds, fraction)) => Some((seconds, fraction)),
         _ => None,
@@ -266,7 +331,7 @@ pub(crate) fn open_from(path: &Path, mut file: Input, options: &ReadOptions) -> 
         .iter()
         .find_map(|object| stamp(object))
         .map_or(0, |(s, _)| s);
-    let starts = listed
+    listed
         .iter()
         .map(|object| {
             let time = stamp(object);
@@ -282,32 +347,7 @@ pub(crate) fn open_from(path: &Path, mut file: Input, options: &ReadOptions) -> 
             });
             Some(from_time + offset.unwrap_or(0.0))
         })
-        .collect();
-
-    let n = channels.len();
-    Ok(Reader {
-        path: path.to_path_buf(),
-        info: FileInfo {
-            path: path.to_path_buf(),
-            format: "TDMS".to_string(),
-            channels,
-            metadata,
-        },
-        file,
-        pos: u64::MAX,
-        segments,
-        object_channel,
-        scales,
-        segment: 0,
-        chunk: 0,
-        block: 0,
-        passed: vec![0; n],
-        buf: Vec::new(),
-        slot: vec![usize::MAX; n],
-        warnings,
-        starts,
-        finite_only: !options.allow_non_finite,
-    })
+        .collect()
 }
 
 /// A property of the channel, else of its group, else of the file.
