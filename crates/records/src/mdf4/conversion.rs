@@ -166,73 +166,94 @@ pub(super) fn conversion(
         }
         4 | 5 => {
             need(2)?;
-            if values % 2 != 0 {
-                return Err(src.corrupt(
-                    cc.data_at(6),
-                    format!("a value-to-value table (CC type {cc_type}) of {values} values (key, value pairs)"),
-                ));
-            }
-            let keys: Vec<f64> = (0..values / 2).map(|i| value(2 * i)).collect();
-            let results: Vec<f64> = (0..values / 2).map(|i| value(2 * i + 1)).collect();
-            check_table(src, &cc, &keys, &results)?;
-            Ok(if cc_type == 4 {
-                Conversion::Interpolated {
-                    keys,
-                    values: results,
-                }
-            } else {
-                Conversion::Nearest {
-                    keys,
-                    values: results,
-                }
-            })
+            Ok(value_table(src, &cc, cc_type, values)?)
         }
         6 => {
             need(1)?;
-            if values % 3 != 1 {
-                return Err(src.corrupt(
-                    cc.data_at(6),
-                    format!("a value-range-to-value table (CC type 6) of {values} values (3 per range and a default)"),
-                ));
-            }
-            let ranges = values / 3;
-            let lower: Vec<f64> = (0..ranges).map(|i| value(3 * i)).collect();
-            let upper: Vec<f64> = (0..ranges).map(|i| value(3 * i + 1)).collect();
-            let results: Vec<f64> = (0..ranges).map(|i| value(3 * i + 2)).collect();
-            let all = lower.iter().chain(&upper).chain(&results);
-            if let Some(bad) = all
-                .chain([value(values - 1)].iter())
-                .find(|v| !v.is_finite())
-            {
-                return Err(src.corrupt(
-                    cc.data_at(24),
-                    format!("a value-range-to-value table (CC type 6) holds {bad}"),
-                ));
-            }
-            Ok(Conversion::Ranges {
-                lower,
-                upper,
-                values: results,
-                default: value(values - 1),
-                float_raw: matches!(data_type, 4 | 5),
-            })
+            Ok(range_table(src, &cc, values, data_type)?)
         }
-        t => {
-            let what = match t {
-                3 => "algebraic conversion (CC type 3): formulas are not evaluated",
-                7 => "value-to-text conversion (CC type 7): a channel of states, not numbers",
-                8 => "value-range-to-text conversion (CC type 8): a channel of states, not numbers",
-                9 => "text-to-value conversion (CC type 9)",
-                10 => "text-to-text conversion (CC type 10)",
-                11 => "bit-field-to-text conversion (CC type 11): a channel of states, not numbers",
-                _ => "unknown conversion type",
-            };
-            if t > 11 {
-                Err(format!("{what} {t}"))
-            } else {
-                Err(what.to_string())
-            }
-        }
+        t => Err(not_numeric(t)),
     };
     Ok((conv, unit))
+}
+
+/// A value-to-value table of `values` values (key, value pairs), interpolated (CC type 4) or
+/// not (type 5).
+fn value_table(src: &Source, cc: &Block, cc_type: u8, values: usize) -> Result<Conversion> {
+    if !values.is_multiple_of(2) {
+        return Err(src.corrupt(
+            cc.data_at(6),
+            format!(
+                "a value-to-value table (CC type {cc_type}) of {values} values (key, value pairs)"
+            ),
+        ));
+    }
+    let value = |i: usize| cc.f64(24 + 8 * i);
+    let keys: Vec<f64> = (0..values / 2).map(|i| value(2 * i)).collect();
+    let results: Vec<f64> = (0..values / 2).map(|i| value(2 * i + 1)).collect();
+    check_table(src, cc, &keys, &results)?;
+    Ok(if cc_type == 4 {
+        Conversion::Interpolated {
+            keys,
+            values: results,
+        }
+    } else {
+        Conversion::Nearest {
+            keys,
+            values: results,
+        }
+    })
+}
+
+/// A value-range-to-value table (CC type 6) of `values` values: (lower, upper, value) per
+/// range, then the default; `data_type` says whether the raw values are floating point.
+fn range_table(src: &Source, cc: &Block, values: usize, data_type: u8) -> Result<Conversion> {
+    if values % 3 != 1 {
+        return Err(src.corrupt(
+            cc.data_at(6),
+            format!(
+                "a value-range-to-value table (CC type 6) of {values} values (3 per range and a default)"
+            ),
+        ));
+    }
+    let value = |i: usize| cc.f64(24 + 8 * i);
+    let ranges = values / 3;
+    let lower: Vec<f64> = (0..ranges).map(|i| value(3 * i)).collect();
+    let upper: Vec<f64> = (0..ranges).map(|i| value(3 * i + 1)).collect();
+    let results: Vec<f64> = (0..ranges).map(|i| value(3 * i + 2)).collect();
+    let all = lower.iter().chain(&upper).chain(&results);
+    if let Some(bad) = all
+        .chain([value(values - 1)].iter())
+        .find(|v| !v.is_finite())
+    {
+        return Err(src.corrupt(
+            cc.data_at(24),
+            format!("a value-range-to-value table (CC type 6) holds {bad}"),
+        ));
+    }
+    Ok(Conversion::Ranges {
+        lower,
+        upper,
+        values: results,
+        default: value(values - 1),
+        float_raw: matches!(data_type, 4 | 5),
+    })
+}
+
+/// Why a conversion of CC type `t` gives no numbers (the channel is skipped, saying so).
+fn not_numeric(t: u8) -> String {
+    let what = match t {
+        3 => "algebraic conversion (CC type 3): formulas are not evaluated",
+        7 => "value-to-text conversion (CC type 7): a channel of states, not numbers",
+        8 => "value-range-to-text conversion (CC type 8): a channel of states, not numbers",
+        9 => "text-to-value conversion (CC type 9)",
+        10 => "text-to-text conversion (CC type 10)",
+        11 => "bit-field-to-text conversion (CC type 11): a channel of states, not numbers",
+        _ => "unknown conversion type",
+    };
+    if t > 11 {
+        format!("{what} {t}")
+    } else {
+        what.to_string()
+    }
 }
