@@ -3,6 +3,14 @@
 
 use super::*;
 
+/// A segment's lead-in: the table of contents, and the offsets (from the end of the lead-in)
+/// of the next segment and of the raw data.
+pub(super) struct LeadIn {
+    toc: u32,
+    next: u64,
+    raw: u64,
+}
+
 /// The state of the walk over the segments at `open`.
 pub(super) struct Walk<'a> {
     pub(super) path: &'a Path,
@@ -33,57 +41,10 @@ impl Walk<'_> {
         let mut pos = 0u64;
         let mut first = true;
         while pos < self.len {
-            let remaining = self.len - pos;
-            let mut lead = [0u8; LEAD_IN as usize];
-            let have = remaining.min(LEAD_IN) as usize;
-            self.read_at(file, pos, &mut lead[..have])?;
-            if lead[..have.min(4)] != b"TDSm"[..have.min(4)] {
-                if first {
-                    return Err(ReadError::new(
-                        path,
-                        Position::byte(0),
-                        ErrorKind::BadMagic {
-                            format: "TDMS",
-                            expected: "\"TDSm\"".into(),
-                        },
-                    ));
-                }
-                return Err(ReadError::corrupt(
-                    path,
-                    pos,
-                    "the next segment does not start with \"TDSm\"",
-                ));
-            }
-            if have < LEAD_IN as usize {
-                return Ok(Some(self.cut(pos, "lead-in")));
-            }
-            let toc = u32::from_le_bytes([lead[4], lead[5], lead[6], lead[7]]);
-            let big = toc & TOC_BIG_ENDIAN != 0;
-            let word = |a: usize, b: usize| {
-                let mut v = 0u64;
-                for k in a..b {
-                    let byte = if big { lead[k] } else { lead[a + b - 1 - k] };
-                    v = v << 8 | u64::from(byte);
-                }
-                v
+            let LeadIn { toc, next, raw } = match self.lead_in(file, pos, first)? {
+                Some(lead_in) => lead_in,
+                None => return Ok(Some(self.cut(pos, "lead-in"))),
             };
-            let (version, next, raw) = (word(8, 12), word(12, 20), word(20, 28));
-            if toc & TOC_DAQMX != 0 {
-                return Err(ReadError::new(
-                    path,
-                    Position::byte(pos + 4),
-                    ErrorKind::Unsupported(DAQMX_MESSAGE.into()),
-                ));
-            }
-            if version != 4712 && version != 4713 {
-                return Err(ReadError::new(
-                    path,
-                    Position::byte(pos + 8),
-                    ErrorKind::Unsupported(format!(
-                        "TDMS version {version} (this reader knows 4712 and 4713)"
-                    )),
-                ));
-            }
             let meta_start = pos + LEAD_IN;
             let interrupted = next == u64::MAX;
             if !interrupted && raw > next {
@@ -122,28 +83,7 @@ impl Walk<'_> {
 
             let layout = self.layout(pos, toc)?;
             let bytes = end - data;
-            let chunks = match bytes.checked_div(layout.chunk_bytes) {
-                _ if toc & TOC_RAW_DATA == 0 => 0,
-                None if bytes != 0 && !incomplete => {
-                    return Err(ReadError::corrupt(
-                        path,
-                        data,
-                        format!("{bytes} bytes of raw data, but the segment's channels hold none"),
-                    ));
-                }
-                None => 0,
-                Some(chunks) if !incomplete && chunks * layout.chunk_bytes != bytes => {
-                    return Err(ReadError::corrupt(
-                        path,
-                        data,
-                        format!(
-                            "{bytes} bytes of raw data are not a whole number of {}-byte chunks",
-                            layout.chunk_bytes
-                        ),
-                    ));
-                }
-                Some(chunks) => chunks,
-            };
+            let chunks = self.raw_chunks(toc, &layout, data, bytes, incomplete)?;
             for entry in &layout.entries {
                 let object = &mut self.objects[entry.object];
                 object.total = entry
@@ -175,6 +115,105 @@ impl Walk<'_> {
             first = false;
         }
         Ok(None)
+    }
+
+    /// The lead-in of the segment at `pos` (the first segment when `first`): its table of
+    /// contents and the offsets of the next segment and of the raw data, after the magic,
+    /// the version and the DAQmx flag are checked; `None` when the file ends inside it.
+    fn lead_in(
+        &self,
+        file: &mut BufReader<Input>,
+        pos: u64,
+        first: bool,
+    ) -> Result<Option<LeadIn>> {
+        let path = self.path;
+        let remaining = self.len - pos;
+        let mut lead = [0u8; LEAD_IN as usize];
+        let have = remaining.min(LEAD_IN) as usize;
+        self.read_at(file, pos, &mut lead[..have])?;
+        if lead[..have.min(4)] != b"TDSm"[..have.min(4)] {
+            if first {
+                return Err(ReadError::new(
+                    path,
+                    Position::byte(0),
+                    ErrorKind::BadMagic {
+                        format: "TDMS",
+                        expected: "\"TDSm\"".into(),
+                    },
+                ));
+            }
+            return Err(ReadError::corrupt(
+                path,
+                pos,
+                "the next segment does not start with \"TDSm\"",
+            ));
+        }
+        if have < LEAD_IN as usize {
+            return Ok(None);
+        }
+        let toc = u32::from_le_bytes([lead[4], lead[5], lead[6], lead[7]]);
+        let big = toc & TOC_BIG_ENDIAN != 0;
+        let word = |a: usize, b: usize| {
+            let mut v = 0u64;
+            for k in a..b {
+                let byte = if big { lead[k] } else { lead[a + b - 1 - k] };
+                v = v << 8 | u64::from(byte);
+            }
+            v
+        };
+        let (version, next, raw) = (word(8, 12), word(12, 20), word(20, 28));
+        if toc & TOC_DAQMX != 0 {
+            return Err(ReadError::new(
+                path,
+                Position::byte(pos + 4),
+                ErrorKind::Unsupported(DAQMX_MESSAGE.into()),
+            ));
+        }
+        if version != 4712 && version != 4713 {
+            return Err(ReadError::new(
+                path,
+                Position::byte(pos + 8),
+                ErrorKind::Unsupported(format!(
+                    "TDMS version {version} (this reader knows 4712 and 4713)"
+                )),
+            ));
+        }
+        Ok(Some(LeadIn { toc, next, raw }))
+    }
+
+    /// The whole chunks in the `bytes` bytes of raw data at `data` of a segment with `layout`
+    /// (none without raw data); in a complete segment they must fill the bytes exactly.
+    fn raw_chunks(
+        &self,
+        toc: u32,
+        layout: &Layout,
+        data: u64,
+        bytes: u64,
+        incomplete: bool,
+    ) -> Result<u64> {
+        let path = self.path;
+        Ok(match bytes.checked_div(layout.chunk_bytes) {
+            _ if toc & TOC_RAW_DATA == 0 => 0,
+            None if bytes != 0 && !incomplete => {
+                return Err(ReadError::corrupt(
+                    path,
+                    data,
+                    format!("{bytes} bytes of raw data, but the segment's channels hold none"),
+                ));
+            }
+            None => 0,
+            Some(chunks) if !incomplete && chunks * layout.chunk_bytes != bytes => {
+                return Err(ReadError::corrupt(
+                    path,
+                    data,
+                    format!(
+                        "{bytes} bytes of raw data are not a whole number of {}-byte chunks",
+                        layout.chunk_bytes
+                    ),
+                ));
+            }
+            Some(chunks) => chunks,
+        })
     }
 
     pub(super) fn cut(&self, byte: u64, what: &'static str) -> Cut {
