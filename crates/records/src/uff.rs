@@ -339,133 +339,157 @@ impl Reader {
         let channel = ChannelRef::new(c, self.info.channels[c].name.clone());
         match record.storage {
             Storage::Binary { big_endian } => {
-                let size = record.precision.size() as usize;
-                self.bytes.resize(want * size, 0);
-                self.file.read_exact(&mut self.bytes).map_err(|e| {
-                    if e.kind() == io::ErrorKind::UnexpectedEof {
-                        ReadError::corrupt(
-                            &self.path,
-                            offset,
-                            "the file is shorter than when it was opened",
-                        )
-                    } else {
-                        ReadError::io(&self.path, Some(offset), e)
-                    }
-                })?;
-                out.reserve(want);
-                for (k, chunk) in self.bytes.chunks_exact(size).enumerate() {
-                    let v = match (record.precision, big_endian) {
-                        (Precision::F32, false) => {
-                            f32::from_le_bytes(chunk.try_into().unwrap_or_default()) as f64
-                        }
-                        (Precision::F32, true) => {
-                            f32::from_be_bytes(chunk.try_into().unwrap_or_default()) as f64
-                        }
-                        (Precision::F64, false) => {
-                            f64::from_le_bytes(chunk.try_into().unwrap_or_default())
-                        }
-                        (Precision::F64, true) => {
-                            f64::from_be_bytes(chunk.try_into().unwrap_or_default())
-                        }
-                    };
-                    if self.finite_only && !v.is_finite() {
-                        return Err(ReadError::new(
-                            &self.path,
-                            Position::Binary {
-                                byte: offset + (k * size) as u64,
-                                channel: Some(channel),
-                                sample: Some(self.cursors[c].done + k as u64),
-                            },
-                            ErrorKind::NotFinite { value: v },
-                        ));
-                    }
-                    out.push(v);
-                }
-                let cursor = &mut self.cursors[c];
-                cursor.offset += (want * size) as u64;
-                cursor.done += want as u64;
+                self.read_binary_block(c, want, offset, big_endian, channel, out)?
             }
-            Storage::Text => {
-                let width = record.precision.width();
-                let samples = record.samples;
-                let mut pos = offset;
-                let mut line_no = cursor.line;
-                let mut done = cursor.done;
-                let mut got = 0usize;
-                while got < want {
-                    let start = pos;
-                    let raw = read_line(&mut self.file, &mut self.line)
-                        .map_err(|e| ReadError::io(&self.path, Some(start), e))?;
-                    let n = match raw {
-                        RawLine::Terminated(n) | RawLine::Unterminated(n) => n,
-                        RawLine::Eof | RawLine::TooLong => 0,
-                    };
-                    if n == 0 || is_end_line(&self.line) {
-                        return Err(ReadError::corrupt(
-                            &self.path,
-                            start,
-                            format!(
-                                "channel {} ({}): the data ends after {done} of {samples} values (the file changed since it was opened?)",
-                                c + 1,
-                                channel.name
-                            ),
-                        ));
-                    }
-                    let position = |col: usize, sample: u64| match line_no {
-                        Some(line) => Position::Text {
-                            line,
-                            column: Some(channel.clone()),
-                        },
-                        None => Position::Binary {
-                            byte: start + col as u64,
-                            channel: Some(channel.clone()),
-                            sample: Some(sample),
-                        },
-                    };
-                    self.values.clear();
-                    parse_line(&self.line, width, &mut self.values).map_err(|(col, cell)| {
-                        ReadError::new(
-                            &self.path,
-                            position(col, done),
-                            ErrorKind::NotANumber { text: cell },
-                        )
-                    })?;
-                    let take = self.values.len().min((samples - done) as usize);
-                    let bad = match self.finite_only {
-                        true => self.values[..take].iter().position(|v| !v.is_finite()),
-                        false => None,
-                    };
-                    if let Some(k) = bad {
-                        // The cell's column, where whitespace parts the cells.
-                        let col = cells(&self.line).nth(k).map_or(0, |(col, _)| col);
-                        return Err(ReadError::new(
-                            &self.path,
-                            Position::Binary {
-                                byte: start + col as u64,
-                                channel: Some(channel),
-                                sample: Some(done + k as u64),
-                            },
-                            ErrorKind::NotFinite {
-                                value: self.values[k],
-                            },
-                        ));
-                    }
-                    out.extend_from_slice(&self.values[..take]);
-                    got += take;
-                    done += take as u64;
-                    pos += n;
-                    line_no = line_no.map(|l| l + 1);
-                    if done >= samples {
-                        break;
-                    }
-                }
-                let cursor = &mut self.cursors[c];
-                cursor.offset = pos;
-                cursor.line = line_no;
-                cursor.done = done;
-            }
+            Storage::Text => self.read_text_block(c, want, offset, channel, out)?,
         }
         Ok(true)
+    }
+
+    /// `want` values of binary channel `c` from byte `offset` into `out`.
+    fn read_binary_block(
+        &mut self,
+        c: usize,
+        want: usize,
+        offset: u64,
+        big_endian: bool,
+        channel: ChannelRef,
+        out: &mut Vec<f64>,
+    ) -> Result<()> {
+        let record = &self.records[c];
+        let size = record.precision.size() as usize;
+        self.bytes.resize(want * size, 0);
+        self.file.read_exact(&mut self.bytes).map_err(|e| {
+            if e.kind() == io::ErrorKind::UnexpectedEof {
+                ReadError::corrupt(
+                    &self.path,
+                    offset,
+                    "the file is shorter than when it was opened",
+                )
+            } else {
+                ReadError::io(&self.path, Some(offset), e)
+            }
+        })?;
+        out.reserve(want);
+        for (k, chunk) in self.bytes.chunks_exact(size).enumerate() {
+            let v = match (record.precision, big_endian) {
+                (Precision::F32, false) => {
+                    f32::from_le_bytes(chunk.try_into().unwrap_or_default()) as f64
+                }
+                (Precision::F32, true) => {
+                    f32::from_be_bytes(chunk.try_into().unwrap_or_default()) as f64
+                }
+                (Precision::F64, false) => f64::from_le_bytes(chunk.try_into().unwrap_or_default()),
+                (Precision::F64, true) => f64::from_be_bytes(chunk.try_into().unwrap_or_default()),
+            };
+            if self.finite_only && !v.is_finite() {
+                return Err(ReadError::new(
+                    &self.path,
+                    Position::Binary {
+                        byte: offset + (k * size) as u64,
+                        channel: Some(channel),
+                        sample: Some(self.cursors[c].done + k as u64),
+                    },
+                    ErrorKind::NotFinite { value: v },
+                ));
+            }
+            out.push(v);
+        }
+        let cursor = &mut self.cursors[c];
+        cursor.offset += (want * size) as u64;
+        cursor.done += want as u64;
+        Ok(())
+    }
+
+    /// Up to `want` values of text channel `c` from byte `offset` into `out`, line by line.
+    fn read_text_block(
+        &mut self,
+        c: usize,
+        want: usize,
+        offset: u64,
+        channel: ChannelRef,
+        out: &mut Vec<f64>,
+    ) -> Result<()> {
+        let record = &self.records[c];
+        let cursor = &self.cursors[c];
+        let width = record.precision.width();
+        let samples = record.samples;
+        let mut pos = offset;
+        let mut line_no = cursor.line;
+        let mut done = cursor.done;
+        let mut got = 0usize;
+        while got < want {
+            let start = pos;
+            let raw = read_line(&mut self.file, &mut self.line)
+                .map_err(|e| ReadError::io(&self.path, Some(start), e))?;
+            let n = match raw {
+                RawLine::Terminated(n) | RawLine::Unterminated(n) => n,
+                RawLine::Eof | RawLine::TooLong => 0,
+            };
+            if n == 0 || is_end_line(&self.line) {
+                return Err(ReadError::corrupt(
+                    &self.path,
+                    start,
+                    format!(
+                        "channel {} ({}): the data ends after {done} of {samples} values (the file changed since it was opened?)",
+                        c + 1,
+                        channel.name
+                    ),
+                ));
+            }
+            let position = |col: usize, sample: u64| match line_no {
+                Some(line) => Position::Text {
+                    line,
+                    column: Some(channel.clone()),
+                },
+                None => Position::Binary {
+                    byte: start + col as u64,
+                    channel: Some(channel.clone()),
+                    sample: Some(sample),
+                },
+            };
+            self.values.clear();
+            parse_line(&self.line, width, &mut self.values).map_err(|(col, cell)| {
+                ReadError::new(
+                    &self.path,
+                    position(col, done),
+                    ErrorKind::NotANumber { text: cell },
+                )
+            })?;
+            let take = self.values.len().min((samples - done) as usize);
+            let bad = match self.finite_only {
+                true => self.values[..take].iter().position(|v| !v.is_finite()),
+                false => None,
+            };
+            if let Some(k) = bad {
+                // The cell's column, where whitespace parts the cells.
+                let col = cells(&self.line).nth(k).map_or(0, |(col, _)| col);
+                return Err(ReadError::new(
+                    &self.path,
+                    Position::Binary {
+                        byte: start + col as u64,
+                        channel: Some(channel),
+                        sample: Some(done + k as u64),
+                    },
+                    ErrorKind::NotFinite {
+                        value: self.values[k],
+                    },
+                ));
+            }
+            out.extend_from_slice(&self.values[..take]);
+            got += take;
+            done += take as u64;
+            pos += n;
+            line_no = line_no.map(|l| l + 1);
+            if done >= samples {
+                break;
+            }
+        }
+        let cursor = &mut self.cursors[c];
+        cursor.offset = pos;
+        cursor.line = line_no;
+        cursor.done = done;
+        Ok(())
     }
 }
 
