@@ -397,28 +397,14 @@ impl ErrorKind {
                 format!("value {value} is not finite (NaN and Inf are not data)")
             }
             ErrorKind::NotANumber { text } => format!("'{text}' is not a number"),
-            ErrorKind::Misaligned(m) => format!(
-                "channel '{}' starts {} s ({:.3} samples) after '{}': channels whose start times differ by more than a tenth of a sample are not combined sample by sample ({} {} to align them by time)",
-                m.channel,
-                m.offset_s,
-                m.offset_samples,
-                m.reference,
-                words.verb(),
-                words.with_value(O::StartTimes, &"align")
-            ),
+            ErrorKind::Misaligned(m) => misaligned(m, words),
             ErrorKind::Skipped { channel, reason } => {
                 format!("channel '{channel}' is skipped: {reason}")
             }
             ErrorKind::Ragged { fields, expected } => {
                 format!("{fields} fields, but the header has {expected}")
             }
-            ErrorKind::TimeStep { step, mean, so_far } => format!(
-                "time step {step} s differs from the mean step{} {mean} s by {:.1} % (sampling must be uniform; resample, or {} {} to ignore the time column)",
-                if *so_far { " so far" } else { "" },
-                100.0 * (step - mean).abs() / mean,
-                words.verb(),
-                words.option(O::Fs)
-            ),
+            ErrorKind::TimeStep { step, mean, so_far } => time_step(*step, *mean, *so_far, words),
             ErrorKind::NoRate(why) => format!("{why}: {}", words.give(O::Fs)),
             ErrorKind::NeedsChannels { format } => format!(
                 "raw {format} samples need {} (how many channels are interleaved)",
@@ -469,59 +455,21 @@ impl ErrorKind {
                 given,
                 found,
                 columns,
-            } if columns.is_empty() => format!(
-                "{} gives {given} names but the file has {found} channels",
-                words.option(O::Names)
-            ),
-            ErrorKind::NameCount {
-                given,
-                found,
-                columns,
-            } => format!(
-                "{} gives {given} names but the file has {found} columns ({})",
-                words.option(O::Names),
-                columns.join(", ")
-            ),
+            } => name_count(*given, *found, columns, words),
             ErrorKind::EmptyName { index } => {
                 format!("{}: name {} is empty", words.option(O::Names), index + 1)
             }
             ErrorKind::NameTwice { name } => {
                 format!("{}: '{name}' is given twice", words.option(O::Names))
             }
-            ErrorKind::MixedRates { rates } => {
-                let listed: Vec<String> = rates
-                    .iter()
-                    .map(|(name, rate)| format!("{name} {rate} Hz"))
-                    .collect();
-                format!(
-                    "the channels used have different sampling rates ({}): {} to bring them to one",
-                    listed.join(", "),
-                    words.give(O::Resample)
-                )
-            }
+            ErrorKind::MixedRates { rates } => mixed_rates(rates, words),
             ErrorKind::PartialFrame {
                 channels,
                 width,
                 frames,
                 over,
                 known_size,
-            } => {
-                let wrong = format!(
-                    "wrong {} or {}?",
-                    words.option(O::Channels),
-                    words.option(O::Format)
-                );
-                let frame = u64::from(*channels) * u64::from(*width);
-                match known_size {
-                    true => format!(
-                        "{} bytes is not a whole number of frames of {channels} channels × {width} bytes ({frames} frames and {over} bytes over): {wrong}",
-                        frames * frame + over
-                    ),
-                    false => format!(
-                        "the data ends inside frame {frames} ({over} of its {frame} bytes): not a whole number of frames of {channels} channels × {width} bytes: {wrong}"
-                    ),
-                }
-            }
+            } => partial_frame(*channels, *width, *frames, *over, *known_size, words),
             ErrorKind::AmbiguousDelimiter => format!(
                 "the header line has both ';' and tabs and no comma, so the delimiter is ambiguous: {}",
                 words.give(O::Delimiter)
@@ -649,6 +597,85 @@ impl std::error::Error for ReadError {}
 
 /// The result of a read.
 pub type Result<T, E = ReadError> = std::result::Result<T, E>;
+
+/// [`ErrorKind::Misaligned`] in words.
+fn misaligned(m: &Misalignment, words: &dyn OptionWords) -> String {
+    format!(
+        "channel '{}' starts {} s ({:.3} samples) after '{}': channels whose start times differ by more than a tenth of a sample are not combined sample by sample ({} {} to align them by time)",
+        m.channel,
+        m.offset_s,
+        m.offset_samples,
+        m.reference,
+        words.verb(),
+        words.with_value(ReadOption::StartTimes, &"align")
+    )
+}
+
+/// [`ErrorKind::TimeStep`] in words.
+fn time_step(step: f64, mean: f64, so_far: bool, words: &dyn OptionWords) -> String {
+    format!(
+        "time step {step} s differs from the mean step{} {mean} s by {:.1} % (sampling must be uniform; resample, or {} {} to ignore the time column)",
+        if so_far { " so far" } else { "" },
+        100.0 * (step - mean).abs() / mean,
+        words.verb(),
+        words.option(ReadOption::Fs)
+    )
+}
+
+/// [`ErrorKind::MixedRates`] in words.
+fn mixed_rates(rates: &[(String, f64)], words: &dyn OptionWords) -> String {
+    let listed: Vec<String> = rates
+        .iter()
+        .map(|(name, rate)| format!("{name} {rate} Hz"))
+        .collect();
+    format!(
+        "the channels used have different sampling rates ({}): {} to bring them to one",
+        listed.join(", "),
+        words.give(ReadOption::Resample)
+    )
+}
+
+/// [`ErrorKind::PartialFrame`] in words.
+fn partial_frame(
+    channels: u32,
+    width: u32,
+    frames: u64,
+    over: u64,
+    known_size: bool,
+    words: &dyn OptionWords,
+) -> String {
+    let wrong = format!(
+        "wrong {} or {}?",
+        words.option(ReadOption::Channels),
+        words.option(ReadOption::Format)
+    );
+    let frame = u64::from(channels) * u64::from(width);
+    match known_size {
+        true => format!(
+            "{} bytes is not a whole number of frames of {channels} channels × {width} bytes ({frames} frames and {over} bytes over): {wrong}",
+            frames * frame + over
+        ),
+        false => format!(
+            "the data ends inside frame {frames} ({over} of its {frame} bytes): not a whole number of frames of {channels} channels × {width} bytes: {wrong}"
+        ),
+    }
+}
+
+/// [`ErrorKind::NameCount`] in words (the file's columns listed where known).
+fn name_count(given: u32, found: u32, columns: &[String], words: &dyn OptionWords) -> String {
+    if columns.is_empty() {
+        format!(
+            "{} gives {given} names but the file has {found} channels",
+            words.option(ReadOption::Names)
+        )
+    } else {
+        format!(
+            "{} gives {given} names but the file has {found} columns ({})",
+            words.option(ReadOption::Names),
+            columns.join(", ")
+        )
+    }
+}
 
 #[cfg(test)]
 mod tests {
