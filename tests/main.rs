@@ -5,6 +5,7 @@ mod common;
 mod bench;
 mod coherence;
 mod csv_shapes;
+mod defaults;
 mod derive;
 mod docs;
 mod faults;

@@ -217,6 +217,22 @@ impl From<PipelineError> for Fail {
             P::Spectral { file, error } => {
                 Fail::new(spectral_class(&error), format!("{file}: {error}")).at(file)
             }
+            P::Chosen {
+                file,
+                default,
+                lengths,
+                error,
+            } => {
+                let inner = Fail::from(*error);
+                let message = miso_pipeline::chosen_message(
+                    &file,
+                    default.as_deref(),
+                    &lengths,
+                    &inner.message,
+                    "no inputs= given",
+                );
+                inner.reworded(message)
+            }
             P::Plan(error) => Fail::new(
                 Class::Option,
                 format!("invalid spectral parameters: {error}"),

@@ -71,7 +71,7 @@ pub fn run(args: SpectraArgs) -> Result<()> {
             .with_context(|| format!("{}: cannot write output file", path.display()))
     })?;
     let settings = matrix.settings();
-    let summary = format!(
+    let mut summary = format!(
         "{source}: {} columns, fs {} Hz, {} segments of {} samples (overlap {}, nfft {}), {} bins of {} Hz\n",
         names.len(),
         fs,
@@ -82,6 +82,11 @@ pub fn run(args: SpectraArgs) -> Result<()> {
         matrix.bins(),
         fs / settings.nfft as f64,
     );
+    if let Some(left) = finished.default.as_ref().and_then(|d| d.left_out_text()) {
+        summary.push_str(&format!(
+            "warning: {source}: left out of the default choice: {left}\n"
+        ));
+    }
     crate::render::sink::summary(to_stdout, &summary)
 }
 

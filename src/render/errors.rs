@@ -55,6 +55,18 @@ pub fn pipeline_error(error: &miso_pipeline::PipelineError) -> String {
         P::ListedTwice { file, name } => {
             format!("{file}: column '{name}' is listed twice in --columns")
         }
+        P::Chosen {
+            file,
+            default,
+            lengths,
+            error,
+        } => miso_pipeline::chosen_message(
+            file,
+            default.as_deref(),
+            lengths,
+            &pipeline_error(error),
+            "no --inputs given",
+        ),
         other => other.to_string(),
     }
 }

@@ -6,7 +6,8 @@
 //! 1. **Which channels**: [`coherence_channels`] (inputs, then one or more outputs; by
 //!    default the last data column is the output and the others the inputs) and
 //!    [`spectra_columns`] (every data column by default). Neither takes the time column, nor
-//!    a channel twice.
+//!    a channel twice. Where a file's channels have their own lengths and rates, the
+//!    default is the largest set that shares one length and one rate ([`defaults`]).
 //! 2. **Which rate**: [`check_rate`] before any data is read (a given rate must be a positive
 //!    number; without one the record must tell its own), and after the read the given rate,
 //!    a stated one (a header's, a rig channel's) and a time column's must agree to 0.1 %.
@@ -25,12 +26,14 @@
 //! (`--fs` / `fs=`, `--columns` / `columns=`) in their own terms.
 #![deny(missing_docs)]
 
+pub mod defaults;
 pub mod frf;
 pub mod request;
 pub mod summary;
 mod table;
 
-use miso_records::{Piece, ReadError, RecordInfo, RecordSource, UniformTime};
+use defaults::DefaultChoice;
+use miso_records::{ChannelShape, Piece, ReadError, RecordInfo, RecordSource, UniformTime};
 use miso_spectral::{SpectralError, Welch, WelchAccumulator, WelchConfig};
 
 /// Why a recording could not be brought to Welch sums.
@@ -107,6 +110,64 @@ pub enum PipelineError {
         /// The column's name.
         name: String,
     },
+    /// An error that follows from the channels chosen: the default ones (no channel
+    /// named), or channels of different lengths, analysed over the shortest.
+    #[error("{}", chosen_message(file, default.as_deref(), lengths, error, "no channels named"))]
+    Chosen {
+        /// The record.
+        file: String,
+        /// The default choice, where the channels were not named.
+        default: Option<Box<DefaultChoice>>,
+        /// `(name, samples)` of each channel used, where their lengths differ (else empty).
+        lengths: Vec<(String, u64)>,
+        /// The error (its message starts with the file).
+        error: Box<PipelineError>,
+    },
+}
+
+/// The message of [`PipelineError::Chosen`] with `error`'s own message (`message`),
+/// `unnamed` saying in the front end's words that no channel was named (`no --inputs
+/// given`): `a.mat: with the default channels a, b, c (no --inputs given): too few
+/// averages: …`, and `a.mat: too few averages: … (the channels used differ in length:
+/// stray 10000 samples, a 120000; they were analysed over the shortest)`.
+pub fn chosen_message(
+    file: &str,
+    default: Option<&DefaultChoice>,
+    lengths: &[(String, u64)],
+    message: &impl std::fmt::Display,
+    unnamed: &str,
+) -> String {
+    let message = message.to_string();
+    let inner = message
+        .strip_prefix(&format!("{file}: "))
+        .unwrap_or(&message);
+    let mut text = format!("{file}: ");
+    if let Some(choice) = default {
+        text.push_str(&format!(
+            "with the default channels {} ({unnamed}",
+            choice.channels.join(", ")
+        ));
+        if let Some(left) = choice.left_out_text() {
+            text.push_str(&format!("; left out: {left}"));
+        }
+        text.push_str("): ");
+    }
+    text.push_str(inner);
+    if !lengths.is_empty() {
+        let lengths: Vec<String> = lengths
+            .iter()
+            .enumerate()
+            .map(|(k, (name, n))| match k {
+                0 => format!("{name} {n} samples"),
+                _ => format!("{name} {n}"),
+            })
+            .collect();
+        text.push_str(&format!(
+            " (the channels used differ in length: {}; they were analysed over the shortest)",
+            lengths.join(", ")
+        ));
+    }
+    text
 }
 
 impl PipelineError {
@@ -141,8 +202,20 @@ pub fn coherence_channels(
     inputs: Option<&[String]>,
     outputs: Option<&[String]>,
 ) -> Result<(Vec<usize>, Vec<usize>)> {
-    let file = header.source.to_string();
     let data = data_columns(header, time);
+    coherence_among(header, time, &data, column, inputs, outputs)
+}
+
+/// [`coherence_channels`] with the defaults taken among `data` (column indices).
+fn coherence_among(
+    header: &RecordInfo,
+    time: Option<usize>,
+    data: &[usize],
+    column: &dyn Fn(&str) -> miso_records::Result<usize>,
+    inputs: Option<&[String]>,
+    outputs: Option<&[String]>,
+) -> Result<(Vec<usize>, Vec<usize>)> {
+    let file = header.source.to_string();
     let outputs: Vec<usize> = match outputs {
         Some(keys) => keys
             .iter()
@@ -480,9 +553,12 @@ pub struct Selected {
     pub inputs: usize,
     /// The sums and what the reader said.
     pub streamed: Streamed,
+    /// The default choice, where no channel was named (with the channels left out).
+    pub default: Option<DefaultChoice>,
 }
 
-/// [`check_rate`], [`spectra_columns`] of `keys`, then [`stream`] of those columns.
+/// [`check_rate`], [`spectra_columns`] of `keys` (with no keys, the [`defaults`]: the
+/// largest set of data columns of one length and rate), then [`stream`] of those columns.
 pub fn stream_spectra(
     record: &mut dyn RecordSource,
     keys: Option<&[String]>,
@@ -491,18 +567,31 @@ pub fn stream_spectra(
 ) -> Result<Selected> {
     check_rate(fs, record)?;
     let header = record.info();
-    let columns = spectra_columns(
-        &header,
-        record.time_column(),
-        &|key| record.column(key),
-        keys,
-    )?;
-    select_and_stream(record, &header, columns, 0, config, fs)
+    let time = record.time_column();
+    let columns = spectra_columns(&header, time, &|key| record.column(key), keys)?;
+    let (columns, default) = match keys {
+        Some(_) => (columns, None),
+        None => {
+            let shapes = record.shapes();
+            let (taken, left) = defaults::largest_agreeing(&columns, &shapes);
+            let choice = defaults::describe(&header.names, &shapes, &taken, &left);
+            (taken, Some(choice))
+        }
+    };
+    let mut selected = select_and_stream(record, &header, columns, 0, config, fs)?;
+    selected.default = default;
+    Ok(selected)
 }
 
 /// [`check_rate`], [`coherence_channels`] of `inputs` and `outputs`, then [`stream`] of the
 /// inputs and the outputs, refusing a record with fewer averages than the inputs need
 /// ([`WelchSettings::check_length`](miso_spectral::WelchSettings::check_length)).
+///
+/// With neither inputs nor outputs, the channels are the [`defaults`]: the largest set of
+/// data columns of one length and rate, the last of them the output. An error that follows
+/// from the channels (too few averages for the inputs, no input) is then
+/// [`PipelineError::Chosen`], naming the default choice; with channels named that differ
+/// in length, it names their lengths.
 pub fn stream_coherence(
     record: &mut dyn RecordSource,
     inputs: Option<&[String]>,
@@ -513,18 +602,93 @@ pub fn stream_coherence(
     check_rate(fs, record)?;
     let header = record.info();
     let time = record.time_column();
-    let (inputs, outputs) =
-        coherence_channels(&header, time, &|key| record.column(key), inputs, outputs)?;
+    let shapes = record.shapes();
+    let all = data_columns(&header, time);
+    let (data, default) = match (inputs, outputs) {
+        (None, None) => {
+            let (taken, left) = defaults::largest_agreeing(&all, &shapes);
+            let choice = defaults::describe(&header.names, &shapes, &taken, &left);
+            (taken, Some(choice))
+        }
+        _ => (all, None),
+    };
+    let chosen = |error, columns: &[usize], default: &Option<DefaultChoice>| {
+        let lengths = differing_lengths(&header, &shapes, columns);
+        chosen_error(error, default.as_ref(), lengths)
+    };
+    let (inputs, outputs) = coherence_among(
+        &header,
+        time,
+        &data,
+        &|key| record.column(key),
+        inputs,
+        outputs,
+    )
+    .map_err(|error| chosen(error, &data, &default))?;
     let q = inputs.len();
-    let columns = inputs.into_iter().chain(outputs).collect();
-    let selected = select_and_stream(record, &header, columns, q, config, fs)?;
+    let columns: Vec<usize> = inputs.into_iter().chain(outputs).collect();
+    let default = default.map(|choice| DefaultChoice {
+        channels: columns.iter().map(|&c| header.names[c].clone()).collect(),
+        ..choice
+    });
+    let mut selected = select_and_stream(record, &header, columns.clone(), q, config, fs)
+        .map_err(|error| chosen(error, &columns, &default))?;
     let streamed = &selected.streamed;
     streamed
         .welch
         .settings()
         .check_length(streamed.record.rows(), q)
-        .map_err(|error| PipelineError::spectral(&header.source, error))?;
+        .map_err(|error| {
+            let error = PipelineError::spectral(&header.source, error);
+            chosen(error, &columns, &default)
+        })?;
+    selected.default = default;
     Ok(selected)
+}
+
+/// `error` as [`PipelineError::Chosen`] where it follows from the channels: the estimator's
+/// error (too few averages, too short a record) with the `default` choice or with `lengths`
+/// that differ, and the want of an input with the default choice; otherwise as it is.
+pub fn chosen_error(
+    error: PipelineError,
+    default: Option<&DefaultChoice>,
+    lengths: Vec<(String, u64)>,
+) -> PipelineError {
+    let (file, follows) = match &error {
+        PipelineError::Spectral { file, .. } => (file.clone(), true),
+        PipelineError::NoInputs { file } => (file.clone(), default.is_some()),
+        _ => return error,
+    };
+    if !follows || (default.is_none() && lengths.is_empty()) {
+        return error;
+    }
+    let lengths = match &error {
+        PipelineError::Spectral { .. } => lengths,
+        _ => Vec::new(),
+    };
+    PipelineError::Chosen {
+        file,
+        default: default.cloned().map(Box::new),
+        lengths,
+        error: Box::new(error),
+    }
+}
+
+/// `(name, samples)` of the `columns` of `header`, where `shapes` tells lengths that
+/// differ among them; else empty.
+fn differing_lengths(
+    header: &RecordInfo,
+    shapes: &[ChannelShape],
+    columns: &[usize],
+) -> Vec<(String, u64)> {
+    let lengths: Vec<(String, u64)> = columns
+        .iter()
+        .filter_map(|&c| Some((header.names[c].clone(), shapes.get(c)?.samples?)))
+        .collect();
+    match lengths.iter().any(|(_, n)| *n != lengths[0].1) {
+        true => lengths,
+        false => Vec::new(),
+    }
 }
 
 /// [`stream`] of `columns` of `record` (whose header is `header`), with their names.
@@ -543,6 +707,7 @@ fn select_and_stream(
         names,
         inputs,
         streamed,
+        default: None,
     })
 }
 

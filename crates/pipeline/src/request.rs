@@ -39,6 +39,7 @@
 //! assert!(outputs[0].miso.ordinary[0][10] > 0.99);
 //! ```
 
+use crate::defaults::DefaultChoice;
 use crate::table::{table_rate, TableError, TableSource};
 use crate::{PipelineError, Selected};
 use miso_records::{OpenOptions, ReadError, RecordInfo, RecordSource, Source};
@@ -423,19 +424,28 @@ impl AnalysisRequest {
             names,
             inputs,
             streamed,
+            default,
         } = selected;
         let record = RecordInfo {
             names,
             ..streamed.record
         };
+        let mut warnings = streamed.warnings;
+        if let Some(left) = default.as_ref().and_then(DefaultChoice::left_out_text) {
+            warnings.push(format!(
+                "{}: left out of the default choice: {left}",
+                record.source
+            ));
+        }
         Ok(Estimate {
             channels: (0..record.names.len()).collect(),
             record,
             inputs,
             accumulator: streamed.accumulator,
-            warnings: streamed.warnings,
+            warnings,
             derived: self.derive.clone(),
             renamed: Vec::new(),
+            default,
         })
     }
 
@@ -550,6 +560,7 @@ impl AnalysisRequest {
             rows,
         };
         let column = |key: &str| miso_records::resolve_column(&record.source, &record.names, key);
+        let keyed = self.keyed();
         let (channels, inputs) = match &self.choice {
             Choice::Spectra { columns } => (
                 crate::spectra_columns(&record, None, &column, columns.as_deref())?,
@@ -567,6 +578,11 @@ impl AnalysisRequest {
                 (inputs.into_iter().chain(outputs).collect(), q)
             }
         };
+        let default = (!keyed).then(|| crate::defaults::DefaultChoice {
+            channels: channels.iter().map(|&c| record.names[c].clone()).collect(),
+            shape: Default::default(),
+            left_out: Vec::new(),
+        });
         Ok(Estimate {
             record,
             channels,
@@ -575,6 +591,7 @@ impl AnalysisRequest {
             warnings: Vec::new(),
             derived: Vec::new(),
             renamed: Vec::new(),
+            default,
         })
     }
 }
@@ -669,6 +686,9 @@ pub struct Estimate {
     pub derived: Vec<String>,
     /// The old names of [`AnalysisRequest::rename`] that named a chosen channel.
     pub renamed: Vec<String>,
+    /// The default choice, where no channel was named: the channels taken and those left
+    /// out (their length or rate differs), see [`crate::defaults`].
+    pub default: Option<DefaultChoice>,
 }
 
 impl Estimate {
@@ -683,10 +703,11 @@ impl Estimate {
     /// Average the sums into the spectral matrix.
     pub fn finish(self) -> Result<Finished> {
         let file = self.record.source.to_string();
+        let default = (self.inputs > 0).then_some(self.default.as_ref()).flatten();
         let matrix = self
             .accumulator
             .finish()
-            .map_err(|error| RequestError::Spectral { file, error })?;
+            .map_err(|error| chosen_spectral(file, error, default))?;
         Ok(Finished {
             record: self.record,
             channels: self.channels,
@@ -694,6 +715,7 @@ impl Estimate {
             matrix: Arc::new(matrix),
             warnings: self.warnings,
             derived: self.derived,
+            default: self.default,
         })
     }
 }
@@ -712,6 +734,25 @@ pub struct Finished {
     pub warnings: Vec<String>,
     /// The derived channels, `NAME=EXPR`.
     pub derived: Vec<String>,
+    /// The default choice, where no channel was named (see [`Estimate::default`]).
+    pub default: Option<DefaultChoice>,
+}
+
+/// The estimator's `error` about `file`: [`RequestError::Spectral`], or, with channels
+/// chosen by `default`, the [`PipelineError::Chosen`] that names them.
+fn chosen_spectral(
+    file: String,
+    error: SpectralError,
+    default: Option<&DefaultChoice>,
+) -> RequestError {
+    match default {
+        None => RequestError::Spectral { file, error },
+        Some(choice) => RequestError::Pipeline(crate::chosen_error(
+            PipelineError::Spectral { file, error },
+            Some(choice),
+            Vec::new(),
+        )),
+    }
 }
 
 /// The conditioning of one output on the inputs, with its statistics.
@@ -773,8 +814,9 @@ impl Finished {
     /// order), at confidence `level`.
     pub fn analyse(&self, order: &[usize], output: usize, level: f64) -> Result<OutputCoherence> {
         let file = self.record.source.to_string();
+        let default = (self.inputs > 0).then_some(self.default.as_ref()).flatten();
         let miso = Miso::analyse(&self.matrix, order, output)
-            .map_err(|error| RequestError::Spectral { file, error })?;
+            .map_err(|error| chosen_spectral(file, error, default))?;
         let reliability = Reliability::compute(&miso, self.matrix.settings(), level)
             .map_err(RequestError::Level)?;
         Ok(OutputCoherence {

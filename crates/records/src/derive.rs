@@ -1400,6 +1400,38 @@ impl RecordSource for Derived {
         self.source.warnings()
     }
 
+    /// The source's shapes, then each derived channel's: the shortest length of the
+    /// channels it is computed from, at their rate where they share one (unknown for a
+    /// definition of no channel).
+    fn shapes(&self) -> Vec<crate::ChannelShape> {
+        let mut shapes = self.source.shapes();
+        if shapes.is_empty() {
+            return shapes;
+        }
+        for definition in &self.definitions {
+            let mut columns = Vec::new();
+            definition.expr.columns(&mut columns);
+            let used: Vec<crate::ChannelShape> = columns.iter().map(|&c| shapes[c]).collect();
+            let samples = used.iter().filter_map(|s| s.samples).min();
+            let rate = used.first().and_then(|s| s.rate_hz);
+            let shared = used.iter().all(|s| {
+                crate::ChannelShape {
+                    samples: None,
+                    rate_hz: rate,
+                }
+                .agrees(&crate::ChannelShape {
+                    samples: None,
+                    rate_hz: s.rate_hz,
+                })
+            });
+            shapes.push(crate::ChannelShape {
+                samples,
+                rate_hz: rate.filter(|_| shared),
+            });
+        }
+        shapes
+    }
+
     /// The recording's units, then none for the derived channels (an expression's unit is
     /// not worked out).
     fn units(&self) -> Vec<String> {

@@ -43,5 +43,5 @@ pub use error::{
 pub use open::{describe, open, read};
 pub use recording::{ChannelInfo, FileInfo, ReadOptions, Recording};
 pub use rig::{open_recording, read_recording};
-pub use source::{Format, OpenOptions, RecordSource, StartTimes};
+pub use source::{ChannelShape, Format, OpenOptions, RecordSource, StartTimes};
 pub use wav::WavStream;

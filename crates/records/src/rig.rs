@@ -476,6 +476,22 @@ impl RecordSource for RigSource {
         all
     }
 
+    /// The channels' lengths and rates as the file states them; none under resampling
+    /// (every channel used is then brought to the one rate).
+    fn shapes(&self) -> Vec<crate::ChannelShape> {
+        if self.resample.is_some() {
+            return Vec::new();
+        }
+        let channels = &self.recording.info().channels;
+        channels
+            .iter()
+            .map(|channel| crate::ChannelShape {
+                samples: channel.samples,
+                rate_hz: channel.sample_rate_hz,
+            })
+            .collect()
+    }
+
     fn units(&self) -> Vec<String> {
         let channels = &self.recording.info().channels;
         channels

@@ -241,6 +241,42 @@ fn check_names(path: &Path, names: &[String]) -> Result<()> {
     Ok(())
 }
 
+/// How many samples a channel holds and at what rate, where a format lets its channels
+/// differ (a MATLAB file's variables, MDF 4 channel groups, TDMS channels, UFF datasets).
+/// `None` where the file does not tell.
+#[derive(Debug, Clone, Copy, Default, PartialEq)]
+pub struct ChannelShape {
+    /// The channel's samples.
+    pub samples: Option<u64>,
+    /// Its sampling rate, Hz.
+    pub rate_hz: Option<f64>,
+}
+
+impl ChannelShape {
+    /// Whether the file tells neither the length nor the rate (a derived channel of no
+    /// channel, say): such a channel goes with any other.
+    pub fn is_unknown(&self) -> bool {
+        self.samples.is_none() && self.rate_hz.is_none()
+    }
+
+    /// Whether `self` and `other` are one length and one rate (rates to 1e-9 relative).
+    ///
+    /// ```
+    /// use miso_records::ChannelShape;
+    /// let a = ChannelShape { samples: Some(120_000), rate_hz: Some(1000.0) };
+    /// let b = ChannelShape { samples: Some(10_000), rate_hz: Some(1000.0) };
+    /// assert!(a.agrees(&a) && !a.agrees(&b));
+    /// ```
+    pub fn agrees(&self, other: &ChannelShape) -> bool {
+        let rates = match (self.rate_hz, other.rate_hz) {
+            (Some(a), Some(b)) => (a - b).abs() <= 1e-9 * a.abs().max(b.abs()),
+            (None, None) => true,
+            _ => false,
+        };
+        self.samples == other.samples && rates
+    }
+}
+
 /// A record read in batches, whatever its format.
 pub trait RecordSource: Send {
     /// Source, channel names and the rows (frames) read so far.
@@ -308,6 +344,14 @@ pub trait RecordSource: Send {
     /// What the reader made of the file's layout (a CSV's index column skipped, a units
     /// row, the rate from a `#` line), as (what, how) pairs for `spectral info`.
     fn notes(&self) -> Vec<(String, String)> {
+        Vec::new()
+    }
+
+    /// Each column's own length and rate, in the order of `info().names`, where the format
+    /// lets its channels differ (the rig formats); empty where every column has the
+    /// record's rows and rate (CSV, WAV, raw, a table), and where the channels used are
+    /// all brought to one rate (resampling).
+    fn shapes(&self) -> Vec<ChannelShape> {
         Vec::new()
     }
 }
