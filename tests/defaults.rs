@@ -233,48 +233,58 @@ fn an_error_that_follows_from_the_default_channels_names_them() {
 #[test]
 fn channel_groups_at_two_rates_default_to_the_larger_group() {
     let dir = tempfile::tempdir().unwrap();
-    let file = data("rig/mdf4/two_rates.mf4");
-    let out = dir.path().join("fast.csv");
-    let run = spectral(
-        &[
-            "coherence",
-            file.to_str().unwrap(),
-            "--nperseg",
-            "128",
-            "-o",
-            out.to_str().unwrap(),
-        ],
-        dir.path(),
-    );
-    assert!(run.status.success(), "{}", stderr(&run));
-    let summary = String::from_utf8_lossy(&run.stdout);
-    assert!(
-        summary.contains(
-            "left out of the default choice: road_m (1024 samples at 500 Hz, the others 2048 at 1000 Hz)"
+    let cases = [
+        (
+            "rig/mdf4/two_rates.mf4",
+            "rig/mdf4/two_rates_fast.csv",
+            "road_m (1024 samples at 500 Hz, the others 2048 at 1000 Hz)",
         ),
-        "{summary}"
-    );
-    // The fast group's twin (the samples read back by asammdf, with their time column).
-    let twin = dir.path().join("twin.csv");
-    let run = spectral(
-        &[
-            "coherence",
-            data("rig/mdf4/two_rates_fast.csv").to_str().unwrap(),
-            "--nperseg",
-            "128",
-            "-o",
-            twin.to_str().unwrap(),
-        ],
-        dir.path(),
-    );
-    assert!(run.status.success(), "{}", stderr(&run));
-    let ((h1, r1), (h2, r2)) = (read_csv(&out), read_csv(&twin));
-    assert_eq!(h1, h2);
-    assert_eq!(r1.len(), r2.len());
-    for (x, y) in r1.iter().flatten().zip(r2.iter().flatten()) {
-        assert!(
-            (x - y).abs() <= 1e-9 * x.abs().max(y.abs()) || (x.is_nan() && y.is_nan()),
-            "{x} vs {y}"
+        (
+            "rig/tdms/rates.tdms",
+            "rig/tdms/rates_fast.csv",
+            "road_m (2048 samples at 500 Hz, the others 4096 at 1000 Hz)",
+        ),
+    ];
+    for (file, twin, left_out) in cases {
+        let out = dir.path().join("fast.csv");
+        let run = spectral(
+            &[
+                "coherence",
+                data(file).to_str().unwrap(),
+                "--nperseg",
+                "128",
+                "-o",
+                out.to_str().unwrap(),
+            ],
+            dir.path(),
         );
+        assert!(run.status.success(), "{file}: {}", stderr(&run));
+        let summary = String::from_utf8_lossy(&run.stdout);
+        let line = format!("left out of the default choice: {left_out}");
+        assert!(summary.contains(&line), "{file}: {summary}");
+        // The fast group's twin (the samples read back by the format's own library, with
+        // their time column).
+        let twin_out = dir.path().join("twin.csv");
+        let run = spectral(
+            &[
+                "coherence",
+                data(twin).to_str().unwrap(),
+                "--nperseg",
+                "128",
+                "-o",
+                twin_out.to_str().unwrap(),
+            ],
+            dir.path(),
+        );
+        assert!(run.status.success(), "{twin}: {}", stderr(&run));
+        let ((h1, r1), (h2, r2)) = (read_csv(&out), read_csv(&twin_out));
+        assert_eq!(h1, h2, "{file}");
+        assert_eq!(r1.len(), r2.len(), "{file}");
+        for (x, y) in r1.iter().flatten().zip(r2.iter().flatten()) {
+            assert!(
+                (x - y).abs() <= 1e-9 * x.abs().max(y.abs()) || (x.is_nan() && y.is_nan()),
+                "{file}: {x} vs {y}"
+            );
+        }
     }
 }

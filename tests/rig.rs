@@ -137,12 +137,17 @@ fn matrix_columns_and_group_names_select_channels() {
 fn several_rates_are_refused_naming_each_rate() {
     let dir = tempfile::tempdir().unwrap();
     for file in ["rig/mdf4/two_rates.mf4", "rig/tdms/rates.tdms"] {
+        // Named: refused (the default leaves the slow channel out, see tests/defaults.rs).
         let out = spectral(
             &[
                 "coherence",
                 data(file).to_str().unwrap(),
                 "--nperseg",
                 "128",
+                "--inputs",
+                "engine_n,road_m",
+                "--output",
+                "response_m",
             ],
             dir.path(),
         );

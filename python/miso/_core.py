@@ -275,7 +275,13 @@ def coherence(
         )
         names = info["names"]
         return CoherenceResult(
-            analysis, names[:-1], names[-1], info["source"], band, info["warnings"]
+            analysis,
+            names[:-1],
+            names[-1],
+            info["source"],
+            band,
+            info["warnings"],
+            info["left_out"],
         )
     chosen, analysis, warnings = _miso.analyse_table(
         source.columns,

@@ -65,16 +65,23 @@ class CoherenceResult:
     source : str
         Where the data came from (a path, ``<DataFrame>``, ``<dict>``, ``<array>``).
     warnings : list of str
-        What the reader flagged (a truncated block dropped, channels of unequal length).
+        What the reader flagged (a truncated block dropped, channels of unequal length,
+        channels left out of the default choice).
+    left_out : list of str
+        With no ``inputs`` or ``output`` given, the channels left out of the default choice
+        because their length or sampling rate differs from the largest set of channels
+        that share one (a stray short MATLAB variable, a channel group at another rate);
+        ``warnings`` says why. Empty when every channel was used or channels were named.
     miso_warnings : dict
         Counts of degenerate bins from the conditioning (see ``spectral::MisoWarnings``).
     """
 
-    def __init__(self, analysis, inputs, output, source, band=None, warnings=()):
+    def __init__(self, analysis, inputs, output, source, band=None, warnings=(), left_out=()):
         self.inputs = list(inputs)
         self.output = output
         self.source = source
         self.warnings = list(warnings)
+        self.left_out = list(left_out)
         self._columns = analysis["columns"]
         settings = analysis["settings"]
         self.settings = settings

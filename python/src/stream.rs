@@ -17,6 +17,8 @@ struct Info {
     names: Vec<String>,
     rows: usize,
     warnings: Vec<String>,
+    /// The channels left out of the default choice (their length or rate differs).
+    left_out: Vec<String>,
 }
 
 impl Info {
@@ -26,6 +28,11 @@ impl Info {
             names: estimate.names().iter().map(|n| n.to_string()).collect(),
             rows: estimate.record.rows(),
             warnings: estimate.warnings.clone(),
+            left_out: estimate
+                .default
+                .iter()
+                .flat_map(|d| d.left_out.iter().map(|c| c.name.clone()))
+                .collect(),
         }
     }
 
@@ -35,6 +42,7 @@ impl Info {
         d.set_item("names", &self.names)?;
         d.set_item("rows", self.rows)?;
         d.set_item("warnings", &self.warnings)?;
+        d.set_item("left_out", &self.left_out)?;
         Ok(d)
     }
 }
@@ -101,7 +109,8 @@ pub fn file_request(
 /// inputs then output, with the derived channels `derive` (`(name, expression)` pairs). With `level`,
 /// condition at once and return the analysis; without, return the closed state bytes (for
 /// merging with other files); `threads` as [`in_pool`]. Returns `(info, analysis or state)`;
-/// `info` has the source, the names (inputs then output), the rows and the reader's warnings.
+/// `info` has the source, the names (inputs then output), the rows, the reader's warnings
+/// and the channels left out of the default choice.
 #[pyfunction]
 #[pyo3(signature = (path, read, welch, inputs=None, output=None, level=None, threads=None, derive=Vec::new()))]
 #[allow(clippy::too_many_arguments)]

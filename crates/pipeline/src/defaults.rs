@@ -10,7 +10,9 @@
 //! default therefore takes the channels of the largest set that agree in both. Where two
 //! sets are equally large, the one holding the file's last data channel is taken (it is the
 //! default output), else the one whose first channel comes first in file order. A channel
-//! whose file tells neither its length nor its rate goes with any set.
+//! whose file tells neither its length nor its rate goes with any set. Where the largest
+//! set is a single channel, a coherence analysis takes every data channel instead (as the
+//! file has them: channels of different rates are then refused, naming each one's rate).
 //!
 //! The channels left out are listed in the [`DefaultChoice`], with their length and rate
 //! and the taken set's, for the front ends to say so.

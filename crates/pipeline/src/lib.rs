@@ -588,7 +588,8 @@ pub fn stream_spectra(
 /// ([`WelchSettings::check_length`](miso_spectral::WelchSettings::check_length)).
 ///
 /// With neither inputs nor outputs, the channels are the [`defaults`]: the largest set of
-/// data columns of one length and rate, the last of them the output. An error that follows
+/// data columns of one length and rate, the last of them the output (every data column
+/// where that set is a single channel). An error that follows
 /// from the channels (too few averages for the inputs, no input) is then
 /// [`PipelineError::Chosen`], naming the default choice; with channels named that differ
 /// in length, it names their lengths.
@@ -606,7 +607,12 @@ pub fn stream_coherence(
     let all = data_columns(&header, time);
     let (data, default) = match (inputs, outputs) {
         (None, None) => {
-            let (taken, left) = defaults::largest_agreeing(&all, &shapes);
+            let (mut taken, mut left) = defaults::largest_agreeing(&all, &shapes);
+            // One channel is no analysis: every channel then, as the file has them (the
+            // rig reader refuses channels of different rates, naming each one's).
+            if taken.len() < 2 {
+                (taken, left) = (all.clone(), Vec::new());
+            }
             let choice = defaults::describe(&header.names, &shapes, &taken, &left);
             (taken, Some(choice))
         }
