@@ -19,7 +19,12 @@ use std::sync::Arc;
 The file is CSV with a header row, WAV, or raw f32/f64 (see Input format). In a CSV a time \
 column (time_s, time or t) gives the sampling rate and must be uniform; a WAV header gives it; \
 otherwise --fs is required. Columns (channels) are chosen by name or 1-based index. By default the output is the last column and the \
-inputs are all other columns in file order; the order of --inputs is the conditioning order.
+inputs are all other columns in file order; the order of --inputs is the conditioning order. \
+Where a file's channels have their own lengths or rates (MATLAB variables, MDF 4 and TDMS \
+groups, UFF datasets), the default is the largest set of channels of one length and one rate \
+(a tie: the set holding the last channel, else the one first in file order), and the summary \
+names the channels left out and why; an error that follows from the default channels names \
+them.
 
 Output (-o): one CSV row per one-sided frequency bin. The first columns are exactly
   frequency_hz, output_psd, ordinary_<X>..., partial_<X>..., multiple

@@ -20,7 +20,9 @@ use std::path::PathBuf;
 The file is CSV with a header row, WAV, or raw f32/f64 (see Input format). In a CSV a time \
 column (time_s, time or t) gives the sampling rate and must be uniform; a WAV header gives \
 it; otherwise --fs is required. By default every column (channel) except the time column is \
-analysed, in file order.
+analysed, in file order; where a file's channels have their own lengths or rates (MATLAB \
+variables, MDF 4 and TDMS groups, UFF datasets), the largest set of one length and one rate, \
+the others named in the summary.
 
 Output (-o): one CSV row per one-sided frequency bin with the columns
   frequency_hz, psd_<X>... (one per column), csd_<X>_<Y>_re, csd_<X>_<Y>_im...
