@@ -140,6 +140,22 @@ fn a_stray_short_variable_is_left_out_of_the_default_channels_and_named() {
     assert!(summary.contains(line), "{summary}");
     let (header, _) = read_csv(&spectra);
     assert_eq!(&header[..4], ["frequency_hz", "psd_a", "psd_b", "psd_c"]);
+
+    // accumulate: the state holds the three, the summary names the stray one.
+    let state = dir.path().join("stray.state");
+    let run = spectral(
+        &[
+            "accumulate",
+            mat.to_str().unwrap(),
+            "-o",
+            state.to_str().unwrap(),
+        ],
+        dir.path(),
+    );
+    assert!(run.status.success(), "{}", stderr(&run));
+    let summary = String::from_utf8_lossy(&run.stdout);
+    assert!(summary.contains("3 channels"), "{summary}");
+    assert!(summary.contains(line), "{summary}");
 }
 
 #[test]

@@ -65,6 +65,7 @@ pub fn accumulate(args: AccumulateArgs) -> Result<()> {
     let mut merged: Option<(WelchAccumulator, Vec<String>)> = None;
     let mut renamed = Vec::new();
     let mut last = None;
+    let mut left_out = String::new();
     for file in &args.files {
         let choice = miso_pipeline::request::Choice::Spectra {
             columns: args.columns.clone(),
@@ -76,6 +77,12 @@ pub fn accumulate(args: AccumulateArgs) -> Result<()> {
         renamed.extend(estimate.renamed.iter().cloned());
         last = Some(request.clone());
         let header = &estimate.record;
+        if let Some(left) = estimate.default.as_ref().and_then(|d| d.left_out_text()) {
+            left_out.push_str(&format!(
+                "warning: {}: left out of the default choice: {left}\n",
+                header.source
+            ));
+        }
         if estimate.channels.iter().copied().ne(0..header.names.len()) {
             bail!(
                 "{}: a state's channels cannot be chosen when it is accumulated: join states with spectral merge",
@@ -113,7 +120,7 @@ pub fn accumulate(args: AccumulateArgs) -> Result<()> {
     };
     write_state(&args.output_file, &file)?;
     let summary = format!(
-        "{}: {} files, {} channels, {} segments of {} samples, fs {} Hz\n",
+        "{}: {} files, {} channels, {} segments of {} samples, fs {} Hz\n{left_out}",
         args.output_file.display(),
         file.records.len(),
         file.names.len(),
