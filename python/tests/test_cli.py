@@ -121,7 +121,9 @@ def miso_message(*args, **kwargs):
     ],
 )
 def test_errors_have_the_cli_message(cli, cli_args, kwargs):
-    assert miso_message(SMALL, **kwargs) == cli_message(cli, SMALL, *cli_args)
+    # The default channels' note names the option each front end's way.
+    want = cli_message(cli, SMALL, *cli_args).replace("(no --inputs given)", "(no inputs= given)")
+    assert miso_message(SMALL, **kwargs) == want
 
 
 @pytest.mark.parametrize(
