@@ -20,7 +20,9 @@ use std::path::PathBuf;
 The file is CSV with a header row, WAV, or raw f32/f64 (see Input format). In a CSV a time \
 column (time_s, time or t) gives the sampling rate and must be uniform; a WAV header gives \
 it; otherwise --fs is required. By default every column (channel) except the time column is \
-analysed, in file order.
+analysed, in file order; where a file's channels have their own lengths or rates (MATLAB \
+variables, MDF 4 and TDMS groups, UFF datasets), the largest set of one length and one rate, \
+the others named in the summary.
 
 Output (-o): one CSV row per one-sided frequency bin with the columns
   frequency_hz, psd_<X>... (one per column), csd_<X>_<Y>_re, csd_<X>_<Y>_im...
@@ -71,7 +73,7 @@ pub fn run(args: SpectraArgs) -> Result<()> {
             .with_context(|| format!("{}: cannot write output file", path.display()))
     })?;
     let settings = matrix.settings();
-    let summary = format!(
+    let mut summary = format!(
         "{source}: {} columns, fs {} Hz, {} segments of {} samples (overlap {}, nfft {}), {} bins of {} Hz\n",
         names.len(),
         fs,
@@ -82,6 +84,11 @@ pub fn run(args: SpectraArgs) -> Result<()> {
         matrix.bins(),
         fs / settings.nfft as f64,
     );
+    if let Some(left) = finished.default.as_ref().and_then(|d| d.left_out_text()) {
+        summary.push_str(&format!(
+            "warning: {source}: left out of the default choice: {left}\n"
+        ));
+    }
     crate::render::sink::summary(to_stdout, &summary)
 }
 
