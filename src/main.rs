@@ -116,6 +116,21 @@ fn pipeline_error(error: miso_pipeline::PipelineError) -> anyhow::Error {
     }
 }
 
+/// A run-up's error as the command line words it: the reader's and the request's errors as
+/// everywhere, a speed's or an analysis's under the file (and the speed channel) it is about.
+fn runup_error(error: miso_pipeline::runup::RunupError) -> anyhow::Error {
+    use miso_pipeline::runup::RunupError;
+    match error {
+        RunupError::Request(error) => crate::render::errors::request_error(error),
+        RunupError::Pipeline(error) => pipeline_error(error),
+        RunupError::Speed { file, speed, error } => {
+            anyhow::Error::new(error).context(format!("{file}: {speed}"))
+        }
+        RunupError::Order { file, error } => anyhow::Error::new(error).context(file),
+        RunupError::Bins(error) => anyhow::Error::new(error),
+    }
+}
+
 /// Report `message` as the one line of a failure and exit with status 2. A closed or full
 /// stderr loses the message, not the status.
 fn fail(message: &str) -> ! {

@@ -4,9 +4,10 @@
 use crate::flags::input::{self, InputOptions};
 use crate::flags::speed::{check_rpm_step, parse_rpm_range, SpeedOptions};
 use crate::render::output::{push_float, write_atomically};
-use anyhow::{bail, Context, Result};
+use anyhow::{bail, Result};
 use clap::{Args, ValueEnum};
-use miso_orders::{angle_resample, order_cuts, Amplitude, OrderCuts, OrderRequest};
+use miso_orders::{Amplitude, OrderRequest};
+use miso_pipeline::runup::{OrdersJob, OrdersResult, SpeedChannel};
 use std::io::Write;
 use std::path::PathBuf;
 
@@ -114,46 +115,36 @@ pub fn run(args: OrdersArgs) -> Result<()> {
             _ => bail!("--orders expects non-negative numbers, got '{text}'"),
         }
     }
-    let (speed_key, speed) = args.speed.source()?;
-    let mut record = input::open(&args.file, &args.input, args.fs)?;
-    let mut keys = args.columns.clone();
-    keys.push(speed_key);
-    let loaded =
-        miso_pipeline::load(&mut *record, &keys, args.fs).map_err(crate::pipeline_error)?;
-    let source = loaded.record.source.to_string();
-    let q = args.columns.len();
-    let rpm = speed
-        .rpm(&loaded.data[q], loaded.fs)
-        .with_context(|| format!("{source}: {}", args.speed.describe()))?;
-    let channels: Vec<&[f64]> = loaded.data[..q].iter().map(Vec::as_slice).collect();
-    let domain = angle_resample(&channels, &rpm, loaded.fs, args.samples_per_rev)
-        .with_context(|| source.clone())?;
-    let request = OrderRequest {
-        orders,
-        rpm_step: step,
-        range,
-        revolutions: args.revolutions,
-        amplitude: match args.amplitude {
-            AmplitudeArg::Rms => Amplitude::Rms,
-            AmplitudeArg::Peak => Amplitude::Peak,
+    let (key, speed) = args.speed.source()?;
+    let job = OrdersJob {
+        record: input::request(&args.file, &args.input, args.fs)?,
+        columns: args.columns.clone(),
+        speed: SpeedChannel { key, speed },
+        cuts: OrderRequest {
+            orders,
+            rpm_step: step,
+            range,
+            revolutions: args.revolutions,
+            amplitude: match args.amplitude {
+                AmplitudeArg::Rms => Amplitude::Rms,
+                AmplitudeArg::Peak => Amplitude::Peak,
+            },
         },
+        labels: args.orders.iter().map(|o| o.trim().to_string()).collect(),
+        samples_per_rev: args.samples_per_rev,
+        spectrum: args.spectrum,
     };
-    let cuts = order_cuts(&domain, &request).with_context(|| source.clone())?;
-    let names = &loaded.names[..q];
+    let result = job.run().map_err(crate::runup_error)?;
+    let (source, cuts) = (&result.source, &result.cuts);
+    let q = result.names.len();
     if let Some(path) = &args.output_file {
-        write_atomically(path, |out| {
-            if args.spectrum {
-                write_spectrum_csv(&cuts, names, out)
-            } else {
-                write_cuts_csv(&cuts, names, &args.orders, out)
-            }
-        })?;
+        write_atomically(path, |out| write_csv(&result, out))?;
     }
     let to_stdout = args
         .output_file
         .as_deref()
         .is_some_and(crate::render::output::is_stdout);
-    let filter = match domain.filter_hz {
+    let filter = match result.filter_hz {
         Some((pass, stop)) => {
             format!("anti-aliasing low-pass flat to {pass:.1} Hz, zero from {stop:.1} Hz")
         }
@@ -171,58 +162,22 @@ pub fn run(args: OrdersArgs) -> Result<()> {
     crate::render::sink::summary(to_stdout, &text)
 }
 
-/// The cuts: `rpm,<column>_order_<k>...,blocks`.
-pub fn cuts_columns(names: &[String], orders: &[String]) -> Vec<String> {
-    let mut header = vec!["rpm".to_string()];
-    for name in names {
-        for order in orders {
-            header.push(format!("{name}_order_{}", order.trim()));
-        }
-    }
-    header.push("blocks".to_string());
-    header
-}
-
-/// One row: `values`, then the block count written as an integer.
-fn write_row(out: &mut dyn Write, values: &[f64], blocks: usize) -> std::io::Result<()> {
+/// The cuts (or spectra) as CSV, columns [`OrdersResult::columns`]; the blocks written as
+/// an integer.
+fn write_csv(result: &OrdersResult, out: &mut dyn Write) -> Result<()> {
+    writeln!(out, "{}", result.columns().join(","))?;
     let mut line = String::new();
-    for &value in values {
-        push_float(&mut line, value);
-        line.push(',');
-    }
-    line.push_str(&blocks.to_string());
-    line.push('\n');
-    out.write_all(line.as_bytes())
-}
-
-fn write_cuts_csv(
-    cuts: &OrderCuts,
-    names: &[String],
-    orders: &[String],
-    out: &mut dyn Write,
-) -> Result<()> {
-    writeln!(out, "{}", cuts_columns(names, orders).join(","))?;
-    for (b, &rpm) in cuts.rpm.iter().enumerate() {
-        let mut values = vec![rpm];
-        for channel in &cuts.cuts {
-            values.extend(channel.iter().map(|order| order[b]));
+    let mut values = Vec::new();
+    for r in 0..result.rows() {
+        let blocks = result.row(r, &mut values);
+        line.clear();
+        for &value in &values {
+            push_float(&mut line, value);
+            line.push(',');
         }
-        write_row(out, &values, cuts.blocks[b])?;
-    }
-    Ok(())
-}
-
-fn write_spectrum_csv(cuts: &OrderCuts, names: &[String], out: &mut dyn Write) -> Result<()> {
-    let mut header = vec!["rpm".to_string(), "order".to_string()];
-    header.extend(names.iter().cloned());
-    header.push("blocks".to_string());
-    writeln!(out, "{}", header.join(","))?;
-    for (b, &rpm) in cuts.rpm.iter().enumerate() {
-        for (k, &order) in cuts.spectrum_orders.iter().enumerate() {
-            let mut values = vec![rpm, order];
-            values.extend(cuts.spectra[b].iter().map(|channel| channel[k]));
-            write_row(out, &values, cuts.blocks[b])?;
-        }
+        line.push_str(&blocks.to_string());
+        line.push('\n');
+        out.write_all(line.as_bytes())?;
     }
     Ok(())
 }

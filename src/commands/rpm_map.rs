@@ -4,11 +4,11 @@ use crate::flags::input::{self, InputOptions};
 use crate::flags::speed::{check_rpm_step, parse_rpm_range, SpeedOptions};
 use crate::flags::welch::WelchOptions;
 use crate::render::output::{push_float, write_atomically};
-use anyhow::{bail, Context, Result};
+use anyhow::{bail, Result};
 use clap::{Args, ValueEnum};
-use miso_orders::analysis::{analyse_map, BinAnalysis};
-use miso_orders::map::MapStream;
-use miso_orders::{angle_resample, rpm_map, RpmMapRequest};
+use miso_orders::RpmMapRequest;
+use miso_pipeline::request::AnalysisRequest;
+use miso_pipeline::runup::{MapDomain, RpmMapJob, RpmMapResult, SpeedChannel};
 use std::io::Write;
 use std::path::PathBuf;
 
@@ -122,16 +122,6 @@ pub fn parse_order_lines(texts: &[String]) -> Result<Vec<f64>> {
         .collect()
 }
 
-/// What the front ends need of an rpm map: the channel names and the analysed bins.
-pub struct MapResult {
-    /// Input names in conditioning order.
-    pub inputs: Vec<String>,
-    /// Frequencies (Hz) or orders of the rows.
-    pub frequencies: Vec<f64>,
-    /// The bins.
-    pub bins: Vec<BinAnalysis>,
-}
-
 /// Run `spectral rpm-map`.
 pub fn run(args: RpmMapArgs) -> Result<()> {
     if let Some(path) = &args.output_file {
@@ -170,25 +160,36 @@ pub fn run(args: RpmMapArgs) -> Result<()> {
             args.samples_per_rev
         );
     }
-    let (speed_key, speed) = args.speed.source()?;
-    let q = args.inputs.len();
-    let streamed = args.domain == Domain::Time && !miso_records::Source::new(&args.file).is_stdin();
-    let (source, names, result) = if streamed {
-        stream_map(&args, &speed_key, speed, step, range)?
-    } else {
-        load_map(&args, &speed_key, speed, step, range)?
+    let (key, speed) = args.speed.source()?;
+    let welch = args.welch.request()?;
+    let job = RpmMapJob {
+        record: AnalysisRequest {
+            welch,
+            ..input::request(&args.file, &args.input, args.welch.fs)?
+        },
+        inputs: args.inputs.clone(),
+        output: args.output.clone(),
+        speed: SpeedChannel { key, speed },
+        bins: RpmMapRequest {
+            rpm_step: step,
+            range,
+        },
+        domain: match args.domain {
+            Domain::Time => MapDomain::Time,
+            Domain::Order => MapDomain::Order {
+                samples_per_rev: args.samples_per_rev,
+            },
+        },
+        level: args.level,
     };
-    let axis = match args.domain {
-        Domain::Time => "frequency_hz",
-        Domain::Order => "order",
-    };
+    let result = job.run().map_err(crate::runup_error)?;
     if let Some(path) = &args.output_file {
-        write_atomically(path, |out| write_map_csv(&result, axis, out))?;
+        write_atomically(path, |out| write_map_csv(&result, out))?;
     }
     if let Some(path) = &args.plot {
         let plot = map_plot(
             &result,
-            &names[q],
+            &result.output,
             &MapPlotOptions {
                 rpm_step: step,
                 order_domain: args.domain == Domain::Order,
@@ -203,282 +204,26 @@ pub fn run(args: RpmMapArgs) -> Result<()> {
         .output_file
         .as_deref()
         .is_some_and(crate::render::output::is_stdout);
-    crate::render::sink::summary(to_stdout, &summary(&source, &args, &result, &names[q]))
+    crate::render::sink::summary(to_stdout, &summary(&args, &result))
 }
 
-/// The record's source, the names of the channels (inputs, then the output) and the map.
-type Mapped = (String, Vec<String>, MapResult);
-
-/// The map of a record read whole (the order domain resamples the whole record; stdin
-/// cannot be read twice).
-fn load_map(
-    args: &RpmMapArgs,
-    speed_key: &str,
-    speed: miso_orders::Speed,
-    step: f64,
-    range: Option<(f64, f64)>,
-) -> Result<Mapped> {
-    let mut record = input::open(&args.file, &args.input, args.welch.fs)?;
-    let mut keys = args.inputs.clone();
-    keys.push(args.output.clone());
-    keys.push(speed_key.to_string());
-    let loaded =
-        miso_pipeline::load(&mut *record, &keys, args.welch.fs).map_err(crate::pipeline_error)?;
-    let source = loaded.record.source.to_string();
-    let q = args.inputs.len();
-    let rpm = speed
-        .rpm(&loaded.data[q + 1], loaded.fs)
-        .with_context(|| format!("{source}: {}", args.speed.describe()))?;
-    let channels: Vec<&[f64]> = loaded.data[..=q].iter().map(Vec::as_slice).collect();
-    let mut config = args.welch.config()?;
-    let resampled;
-    let (channels, rpm) = match args.domain {
-        Domain::Time => {
-            config = config.sample_rate(loaded.fs);
-            (channels, rpm)
-        }
-        Domain::Order => {
-            resampled = angle_resample(&channels, &rpm, loaded.fs, args.samples_per_rev)
-                .with_context(|| source.clone())?;
-            config = config.sample_rate(args.samples_per_rev as f64);
-            let channels = resampled.channels.iter().map(Vec::as_slice).collect();
-            (channels, resampled.rpm.clone())
-        }
-    };
-    let welch = config
-        .build()
-        .map_err(|error| anyhow::Error::new(miso_pipeline::PipelineError::Plan(error)))?;
-    let request = RpmMapRequest {
-        rpm_step: step,
-        range,
-    };
-    let map = rpm_map(&welch, &channels, &rpm, &request).with_context(|| source.clone())?;
-    let inputs: Vec<usize> = (0..q).collect();
-    let bins = analyse_map(&map, welch.settings(), &inputs, q, args.level)
-        .with_context(|| source.clone())?;
-    let result = MapResult {
-        inputs: loaded.names[..q].to_vec(),
-        frequencies: welch.settings().frequencies(),
-        bins,
-    };
-    Ok((source, loaded.names[..=q].to_vec(), result))
-}
-
-/// What a pass over a record found: its header, the names of the channels read, the rate.
-struct Pass {
-    record: miso_records::RecordInfo,
-    names: Vec<String>,
-    fs: f64,
-}
-
-/// One pass over the channels `keys` of the file, batch by batch, with the rate rules of
-/// `spectral coherence`: `each(channels, first_row)` gets every piece.
-fn pass(
-    args: &RpmMapArgs,
-    keys: &[String],
-    mut each: impl FnMut(&[&[f64]], usize) -> Result<()>,
-) -> Result<Pass> {
-    use miso_pipeline::{spectra_columns, PassError};
-    let fs = args.welch.fs;
-    let mut record = input::open(&args.file, &args.input, fs)?;
-    let record = &mut *record;
-    let fail = crate::pipeline_error;
-    let header = record.info();
-    let time = record.time_column();
-    let columns =
-        spectra_columns(&header, time, &|key| record.column(key), Some(keys)).map_err(fail)?;
-    // As `spectral coherence` streams: the next batch is read and parsed on its own thread
-    // while this one is mapped.
-    let ((), passed) = miso_pipeline::pass(
-        record,
-        &columns,
-        fs,
-        |_| Ok(()),
-        |_, c, first| each(c, first),
-    )
-    .map_err(|error| match error {
-        PassError::Pipeline(error) => fail(error),
-        PassError::Consumer(error) => error,
-    })?;
-    Ok(Pass {
-        record: passed.record,
-        names: columns.iter().map(|&c| header.names[c].clone()).collect(),
-        fs: passed.fs,
-    })
-}
-
-/// The map of a time-domain record streamed: segments go to their bins as they arrive, so
-/// memory does not grow with the record. A speed channel takes one pass; a tacho first
-/// passes over the tacho alone (twice without --tacho-level: its range, then its crossings).
-fn stream_map(
-    args: &RpmMapArgs,
-    speed_key: &str,
-    speed: miso_orders::Speed,
-    step: f64,
-    range: Option<(f64, f64)>,
-) -> Result<Mapped> {
-    use miso_orders::tacho::{Crossings, TachoRange};
-    let q = args.inputs.len();
-    let describe = args.speed.describe();
-    // The tacho's speed curve, from passes over the tacho alone.
-    let curve = match speed {
-        miso_orders::Speed::Rpm => None,
-        miso_orders::Speed::Tacho {
-            pulses_per_rev,
-            level,
-        } => {
-            let tacho_key = [speed_key.to_string()];
-            let level = match level {
-                Some(level) => level,
-                None => {
-                    let mut range = TachoRange::new();
-                    let found = pass(args, &tacho_key, |c, _| {
-                        range.push(c[0]);
-                        Ok(())
-                    })?;
-                    let source = found.record.source.to_string();
-                    range
-                        .level(None)
-                        .with_context(|| format!("{source}: {describe}"))?
-                }
-            };
-            let mut crossings = Crossings::new(level);
-            let mut range = TachoRange::new();
-            let found = pass(args, &tacho_key, |c, _| {
-                range.push(c[0]);
-                crossings.push(c[0]);
-                Ok(())
-            })?;
-            let source = found.record.source.to_string();
-            let context = || format!("{source}: {describe}");
-            range.check_finite().with_context(context)?;
-            let curve = crossings
-                .speed(found.fs, pulses_per_rev)
-                .with_context(context)?;
-            Some((curve, found.fs))
-        }
-    };
-    let mut keys = args.inputs.clone();
-    keys.push(args.output.clone());
-    if curve.is_none() {
-        keys.push(speed_key.to_string());
-    }
-    let mut config = args.welch.config()?;
-    if let Some(rate) = curve.as_ref().map(|c| c.1).or(args.welch.fs) {
-        config = config.sample_rate(rate);
-    }
-    let welch = config
-        .build()
-        .map_err(|error| anyhow::Error::new(miso_pipeline::PipelineError::Plan(error)))?;
-    let request = RpmMapRequest {
-        rpm_step: step,
-        range,
-    };
-    let mut stream = MapStream::new(&welch, q + 1, &request)?;
-    let mut cursor = curve.as_ref().map(|c| c.0.cursor());
-    let mut rpm = Vec::new();
-    let mut failed: Option<miso_orders::OrderError> = None;
-    let done = pass(args, &keys, |c, first| {
-        if failed.is_some() {
-            return Ok(());
-        }
-        let speed: &[f64] = match cursor.as_mut() {
-            Some(cursor) => {
-                rpm.clear();
-                rpm.extend((0..c[0].len()).map(|n| cursor.at((first + n) as f64)));
-                &rpm
-            }
-            None => c[q + 1],
-        };
-        if let Err(error) = stream.push(&c[..=q], speed) {
-            failed = Some(error);
-        }
-        Ok(())
-    })?;
-    let source = done.record.source.to_string();
-    if let Some(error) = failed {
-        // A speed channel's fault is the speed's; the others the record's.
-        return Err(match error {
-            miso_orders::OrderError::NonFinite { .. }
-            | miso_orders::OrderError::NonPositiveSpeed { .. } => {
-                anyhow::Error::new(error).context(format!("{source}: {describe}"))
-            }
-            other => anyhow::Error::new(other).context(source.clone()),
-        });
-    }
-    welch
-        .settings()
-        .check_length(done.record.rows(), 0)
-        .map_err(|error| {
-            anyhow::Error::new(miso_pipeline::PipelineError::spectral(&source, error))
-        })?;
-    let map = stream
-        .finish(Some(done.fs))
-        .with_context(|| source.clone())?;
-    let inputs: Vec<usize> = (0..q).collect();
-    let mut settings = welch.settings().clone();
-    settings.fs = done.fs;
-    let bins =
-        analyse_map(&map, &settings, &inputs, q, args.level).with_context(|| source.clone())?;
-    let result = MapResult {
-        inputs: done.names[..q].to_vec(),
-        frequencies: settings.frequencies(),
-        bins,
-    };
-    Ok((source, done.names[..=q].to_vec(), result))
-}
-
-/// The CSV header of a map.
-pub fn map_columns(inputs: &[String], axis: &str) -> Vec<String> {
-    let mut names = vec![
-        "rpm".to_string(),
-        axis.to_string(),
-        "averages".to_string(),
-        "output_psd".to_string(),
-    ];
-    names.extend(inputs.iter().map(|x| format!("ordinary_{x}")));
-    names.extend(inputs.iter().map(|x| format!("partial_{x}")));
-    names.push("multiple".to_string());
-    names.push("significance_ordinary".to_string());
-    names.extend(inputs.iter().map(|x| format!("significance_{x}")));
-    names.push("significance_multiple".to_string());
-    names.push("segments".to_string());
-    names
-}
-
-/// The map as CSV, one row per (bin, frequency).
-pub fn write_map_csv(result: &MapResult, axis: &str, out: &mut dyn Write) -> Result<()> {
-    let header = map_columns(&result.inputs, axis);
+/// The map as CSV, one row per (bin, frequency), columns [`RpmMapResult::columns`].
+pub fn write_map_csv(result: &RpmMapResult, out: &mut dyn Write) -> Result<()> {
+    let header = result.columns();
     writeln!(out, "{}", header.join(","))?;
-    let q = result.inputs.len();
     let mut line = String::new();
     let mut values = Vec::with_capacity(header.len());
-    for bin in &result.bins {
-        for (k, &frequency) in result.frequencies.iter().enumerate() {
-            values.clear();
-            values.extend([bin.rpm, frequency, bin.averages[k]]);
-            match &bin.result {
-                Some((miso, reliability)) => {
-                    values.push(miso.output_psd[k]);
-                    values.extend(miso.ordinary.iter().map(|v| v[k]));
-                    values.extend(miso.partial.iter().map(|v| v[k]));
-                    values.push(miso.multiple[k]);
-                    values.push(reliability.ordinary_significance[k]);
-                    values.extend(reliability.partial_significance.iter().map(|v| v[k]));
-                    values.push(reliability.multiple_significance[k]);
-                }
-                None => values.extend(std::iter::repeat_n(f64::NAN, 2 * q + 2 + q + 2)),
-            }
-            values.push(bin.segments as f64);
-            line.clear();
-            for &value in &values {
-                push_float(&mut line, value);
-                line.push(',');
-            }
-            line.pop();
-            line.push('\n');
-            out.write_all(line.as_bytes())?;
+    for r in 0..result.rows() {
+        let segments = result.row(r, &mut values);
+        values.push(segments as f64);
+        line.clear();
+        for &value in &values {
+            push_float(&mut line, value);
+            line.push(',');
         }
+        line.pop();
+        line.push('\n');
+        out.write_all(line.as_bytes())?;
     }
     Ok(())
 }
@@ -501,7 +246,7 @@ pub struct MapPlotOptions {
 /// per order in the order domain), over `db_range` dB below its largest value, then the
 /// ordered partial coherence of each input on 0 … 1. Bins without an analysis are NaN (grey).
 pub fn map_plot(
-    result: &MapResult,
+    result: &RpmMapResult,
     output: &str,
     options: &MapPlotOptions,
 ) -> crate::render::plot::RpmMapPlot {
@@ -563,7 +308,8 @@ pub fn map_plot(
     }
 }
 
-fn summary(source: &str, args: &RpmMapArgs, result: &MapResult, output: &str) -> String {
+fn summary(args: &RpmMapArgs, result: &RpmMapResult) -> String {
+    let (source, output) = (&result.source, &result.output);
     let analysed = result.bins.iter().filter(|b| b.result.is_some()).count();
     let mut text = format!(
         "spectral rpm-map: {source}: output {output}, inputs {}; {} bins of {} rpm ({analysed} analysed)\n",

@@ -219,19 +219,25 @@ impl InputOptions {
 /// it streams: the analysis request's own record, for the subcommands that read a recording
 /// themselves (`frf`, `rpm-map`, `orders`). `fs` is `--fs`.
 pub fn open(path: &Path, options: &InputOptions, fs: Option<f64>) -> Result<Box<dyn RecordSource>> {
+    let request = request(path, options, fs)?;
+    request
+        .open_record(request.names.as_ref())
+        .map_err(crate::render::errors::request_error)
+}
+
+/// The request that [`open`] opens: the path, the format options, the derived channels, the
+/// rate and the names.
+pub fn request(path: &Path, options: &InputOptions, fs: Option<f64>) -> Result<AnalysisRequest> {
     let mut open = options.open_options(fs);
     let names = open.names.take();
-    let request = AnalysisRequest {
+    Ok(AnalysisRequest {
         open,
         derive: options.definitions()?,
         welch: WelchRequest {
             fs,
             ..WelchRequest::default()
         },
-        names: names.clone(),
+        names,
         ..AnalysisRequest::new(Data::Path(path.to_path_buf()))
-    };
-    request
-        .open_record(names.as_ref())
-        .map_err(crate::render::errors::request_error)
+    })
 }

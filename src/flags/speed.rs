@@ -68,15 +68,6 @@ impl SpeedOptions {
             _ => bail!("give the speed: --rpm CH, or --tacho CH --pulses-per-rev N"),
         }
     }
-
-    /// What the speed error is about, for its message.
-    pub fn describe(&self) -> String {
-        match (&self.rpm, &self.tacho) {
-            (Some(channel), _) => format!("speed channel '{channel}'"),
-            (_, Some(channel)) => format!("tacho '{channel}'"),
-            _ => "speed".to_string(),
-        }
-    }
 }
 
 /// `LO:HI` in rpm, both finite, `LO ≤ HI`.

@@ -27,6 +27,7 @@
 
 pub mod frf;
 pub mod request;
+pub mod runup;
 pub mod summary;
 mod table;
 

@@ -8,13 +8,14 @@
 //! increments need the whole record.
 
 use super::channels::LETTERS;
-use crate::commands::rpm_map::{map_plot, write_map_csv, MapPlotOptions, MapResult};
+use crate::commands::rpm_map::{map_plot, write_map_csv, MapPlotOptions};
 use crate::render::output::{push_float, write_atomically};
 use crate::render::plot::{self, colour, Series};
 use anyhow::{anyhow, bail, Context, Result};
 use miso_orders::analysis::{analyse_map, BinAnalysis};
 use miso_orders::RpmMapRequest;
 use miso_orders::{angle_resample, order_cuts, rpm_map, tacho_rpm, Amplitude, OrderRequest};
+use miso_pipeline::runup::RpmMapResult;
 use miso_sim::model::RunUp;
 use miso_sim::{channels, MountKind, Options, Params, Sample, Simulation};
 use miso_spectral::Welch;
@@ -63,7 +64,7 @@ pub(super) struct RunUpStudy {
     /// revolutions.
     pub(super) speed_error: f64,
     /// The map of the mount-1 deformation on [`INPUTS`].
-    pub(super) map: MapResult,
+    pub(super) map: RpmMapResult,
     /// Per bin: centre, the order-2 frequency line read, and each input's share of the
     /// output spectrum there (coherent output spectrum / output spectrum), then the noise's;
     /// NaN for a bin without analysis.
@@ -140,8 +141,11 @@ pub(super) fn run_up(params: &Params, seed: u64, steps: u64, welch: &Welch) -> R
         .iter()
         .map(|bin| order_shares(bin, &frequencies))
         .collect();
-    let map = MapResult {
+    let map = RpmMapResult {
+        source: "run-up".to_string(),
         inputs: INPUTS.iter().map(|s| s.to_string()).collect(),
+        output: OUTPUT.to_string(),
+        axis: "frequency_hz",
         frequencies,
         bins,
     };
@@ -323,9 +327,7 @@ fn order_shares(bin: &BinAnalysis, frequencies: &[f64]) -> (f64, f64, [f64; 5]) 
 
 /// Write the run-up's CSVs and figures into `out`.
 pub(super) fn write_files(out: &Path, study: &RunUpStudy) -> Result<()> {
-    write_atomically(&out.join("runup_map.csv"), |w| {
-        write_map_csv(&study.map, "frequency_hz", w)
-    })?;
+    write_atomically(&out.join("runup_map.csv"), |w| write_map_csv(&study.map, w))?;
     write_atomically(&out.join("runup_order2.csv"), |w| write_order_csv(study, w))?;
     let mut deformation = plot::runup_panel(
         format!(

@@ -1,0 +1,595 @@
+//! Run-ups: the rpm map (`spectral rpm-map`, `miso.rpm_map`) and computed order tracking
+//! (`spectral orders`, `miso.orders`) of a recording, each a typed request handled once
+//! here, with a typed result whose table has the same columns for every front end.
+//!
+//! - [`RpmMapJob::run`]: each Welch segment to the rpm bin of its mean speed, then the MISO
+//!   analysis of `spectral coherence` per bin ([`miso_orders::analysis::analyse_map`]). In
+//!   the time domain a path (not standard input) or a table is streamed: segments go to
+//!   their bins as they arrive, so memory does not grow with the record; a tacho first takes
+//!   passes over the tacho alone (two without a level: its range, then its crossings). The
+//!   order domain reads the record whole (it resamples the whole record).
+//! - [`OrdersJob::run`]: the record read whole, resampled to constant angle increments and
+//!   cut into order cuts or order spectra per rpm bin ([`miso_orders::order_cuts`]).
+//!
+//! The rows of the results: [`RpmMapResult::row`] (one per (bin, frequency), columns
+//! [`RpmMapResult::columns`]) and [`OrdersResult::row`] (one per bin, or per (bin, order
+//! line) for spectra). The last column of each (`segments`, `blocks`) is a count.
+//!
+//! ```
+//! use miso_orders::{RpmMapRequest, Speed};
+//! use miso_pipeline::request::{AnalysisRequest, Data, Table, WelchRequest};
+//! use miso_pipeline::runup::{MapDomain, RpmMapJob, SpeedChannel};
+//! // 2 s at 1 kHz: a constant 1500 rpm, y = 2·x.
+//! let x: Vec<f64> = (0..2000).map(|n| ((n * 7919) % 1000) as f64 / 1000.0 - 0.5).collect();
+//! let y: Vec<f64> = x.iter().map(|v| 2.0 * v).collect();
+//! let rpm = vec![1500.0; 2000];
+//! let names = vec!["x".to_string(), "y".to_string(), "rpm".to_string()];
+//! let table = std::sync::Arc::new(Table::new("<memory>", names, vec![x, y, rpm]));
+//! let job = RpmMapJob {
+//!     record: AnalysisRequest {
+//!         welch: WelchRequest { fs: Some(1000.0), nperseg: Some(256), ..WelchRequest::default() },
+//!         ..AnalysisRequest::new(Data::Columns(table))
+//!     },
+//!     inputs: vec!["x".into()],
+//!     output: "y".into(),
+//!     speed: SpeedChannel { key: "rpm".into(), speed: Speed::Rpm },
+//!     bins: RpmMapRequest { rpm_step: 100.0, range: None },
+//!     domain: MapDomain::Time,
+//!     level: 0.95,
+//! };
+//! let map = job.run().unwrap();
+//! assert_eq!(map.bins.len(), 1);
+//! assert_eq!(map.bins[0].rpm, 1500.0);
+//! let mut row = Vec::new();
+//! let segments = map.row(10, &mut row);
+//! assert_eq!(segments, map.bins[0].segments);
+//! assert_eq!(map.columns()[4], "ordinary_x");
+//! assert!((row[4] - 1.0).abs() < 1e-9); // y is exactly 2·x: coherence 1
+//! ```
+
+use crate::request::{AnalysisRequest, RequestError, WelchRequest};
+use crate::{PassError, PipelineError};
+use miso_orders::analysis::{analyse_map, BinAnalysis};
+use miso_orders::map::MapStream;
+use miso_orders::tacho::{Crossings, TachoRange};
+use miso_orders::{
+    angle_resample, order_cuts, OrderCuts, OrderError, OrderRequest, RpmMapRequest, Speed,
+};
+use miso_records::{RecordSource, Source};
+use miso_spectral::WelchConfig;
+
+/// Why a run-up analysis could not be made.
+#[derive(Debug, thiserror::Error)]
+pub enum RunupError {
+    /// Opening the data (a path or a table) failed.
+    #[error(transparent)]
+    Request(#[from] RequestError),
+    /// Reading, choosing the channels, the rate rules, the Welch plan.
+    #[error(transparent)]
+    Pipeline(#[from] PipelineError),
+    /// The speed (its channel or its tacho) of `file` is unusable.
+    #[error("{file}: {speed}: {error}")]
+    Speed {
+        /// The record.
+        file: String,
+        /// The speed channel as [`SpeedChannel::describe`] names it.
+        speed: String,
+        /// What is wrong with it.
+        error: OrderError,
+    },
+    /// The analysis of `file` failed (a data sample, too short a record, too many bins).
+    #[error("{file}: {error}")]
+    Order {
+        /// The record.
+        file: String,
+        /// What failed.
+        error: OrderError,
+    },
+    /// The rpm bins asked cannot be made (before any data is read).
+    #[error(transparent)]
+    Bins(OrderError),
+}
+
+/// What the run-ups return.
+pub type Result<T, E = RunupError> = std::result::Result<T, E>;
+
+/// The channel the speed comes from and how to read it.
+#[derive(Debug, Clone, PartialEq)]
+pub struct SpeedChannel {
+    /// The channel (name or 1-based index).
+    pub key: String,
+    /// A speed in rpm, or a tacho.
+    pub speed: Speed,
+}
+
+impl SpeedChannel {
+    /// How an error about the speed names it: `speed channel 'KEY'` or `tacho 'KEY'`.
+    pub fn describe(&self) -> String {
+        match self.speed {
+            Speed::Rpm => format!("speed channel '{}'", self.key),
+            Speed::Tacho { .. } => format!("tacho '{}'", self.key),
+        }
+    }
+
+    fn fault(&self, file: &str, error: OrderError) -> RunupError {
+        RunupError::Speed {
+            file: file.to_string(),
+            speed: self.describe(),
+            error,
+        }
+    }
+}
+
+fn order_error(file: &str, error: OrderError) -> RunupError {
+    RunupError::Order {
+        file: file.to_string(),
+        error,
+    }
+}
+
+/// The frequency axis of an rpm map.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum MapDomain {
+    /// Time samples, frequency in Hz.
+    Time,
+    /// Channels resampled to `samples_per_rev` angle samples per revolution ([`angle_resample`]);
+    /// frequency in orders. The Welch settings then count angle samples.
+    Order {
+        /// Angle samples per revolution (at least 4).
+        samples_per_rev: usize,
+    },
+}
+
+impl MapDomain {
+    /// The name of the frequency column: `frequency_hz` or `order`.
+    pub fn axis(&self) -> &'static str {
+        match self {
+            MapDomain::Time => "frequency_hz",
+            MapDomain::Order { .. } => "order",
+        }
+    }
+}
+
+/// An rpm map as a front end asks it.
+#[derive(Debug, Clone)]
+pub struct RpmMapJob {
+    /// The data (path or table), how it is read, derived channels, and the Welch settings
+    /// with the sampling rate (its `choice` and `rename` are not used).
+    pub record: AnalysisRequest,
+    /// Input channels, in conditioning order.
+    pub inputs: Vec<String>,
+    /// The output channel.
+    pub output: String,
+    /// The speed.
+    pub speed: SpeedChannel,
+    /// Width and range of the rpm bins.
+    pub bins: RpmMapRequest,
+    /// Hz or orders.
+    pub domain: MapDomain,
+    /// Confidence level of the significance levels, in (0, 1).
+    pub level: f64,
+}
+
+/// An analysed rpm map.
+#[derive(Debug, Clone)]
+pub struct RpmMapResult {
+    /// The record.
+    pub source: String,
+    /// Input names in conditioning order.
+    pub inputs: Vec<String>,
+    /// The output's name.
+    pub output: String,
+    /// The name of the frequency column ([`MapDomain::axis`]).
+    pub axis: &'static str,
+    /// Frequencies (Hz) or orders of the rows.
+    pub frequencies: Vec<f64>,
+    /// The bins, in rising rpm.
+    pub bins: Vec<BinAnalysis>,
+}
+
+/// The columns of a map with inputs `inputs` and frequency column `axis`:
+/// `rpm, AXIS, averages, output_psd, ordinary_<X>…, partial_<X>…, multiple,
+/// significance_ordinary, significance_<X>…, significance_multiple, segments`.
+pub fn map_columns(inputs: &[String], axis: &str) -> Vec<String> {
+    let mut names = vec![
+        "rpm".to_string(),
+        axis.to_string(),
+        "averages".to_string(),
+        "output_psd".to_string(),
+    ];
+    names.extend(inputs.iter().map(|x| format!("ordinary_{x}")));
+    names.extend(inputs.iter().map(|x| format!("partial_{x}")));
+    names.push("multiple".to_string());
+    names.push("significance_ordinary".to_string());
+    names.extend(inputs.iter().map(|x| format!("significance_{x}")));
+    names.push("significance_multiple".to_string());
+    names.push("segments".to_string());
+    names
+}
+
+impl RpmMapResult {
+    /// The table's columns ([`map_columns`]).
+    pub fn columns(&self) -> Vec<String> {
+        map_columns(&self.inputs, self.axis)
+    }
+
+    /// Rows of the table: one per (bin, frequency).
+    pub fn rows(&self) -> usize {
+        self.bins.len() * self.frequencies.len()
+    }
+
+    /// Row `r` (bin `r / frequencies`, frequency `r % frequencies`) into `values`: every
+    /// column but the last, NaN past `averages` for a bin without an analysis; returns the
+    /// last column, the bin's segments.
+    pub fn row(&self, r: usize, values: &mut Vec<f64>) -> usize {
+        let bin = &self.bins[r / self.frequencies.len()];
+        let k = r % self.frequencies.len();
+        let q = self.inputs.len();
+        values.clear();
+        values.extend([bin.rpm, self.frequencies[k], bin.averages[k]]);
+        match &bin.result {
+            Some((miso, reliability)) => {
+                values.push(miso.output_psd[k]);
+                values.extend(miso.ordinary.iter().map(|v| v[k]));
+                values.extend(miso.partial.iter().map(|v| v[k]));
+                values.push(miso.multiple[k]);
+                values.push(reliability.ordinary_significance[k]);
+                values.extend(reliability.partial_significance.iter().map(|v| v[k]));
+                values.push(reliability.multiple_significance[k]);
+            }
+            None => values.extend(std::iter::repeat_n(f64::NAN, 2 * q + 2 + q + 2)),
+        }
+        bin.segments
+    }
+}
+
+/// The request that opens the data of `record` as the readers take it: the rate given, the
+/// names, the derived channels (the Welch settings are for the analysis, not the reading).
+fn opener(record: &AnalysisRequest) -> AnalysisRequest {
+    AnalysisRequest {
+        welch: WelchRequest {
+            fs: record.welch.fs,
+            ..WelchRequest::default()
+        },
+        ..record.clone()
+    }
+}
+
+fn open(request: &AnalysisRequest) -> Result<Box<dyn RecordSource>> {
+    Ok(request.open_record(request.names.as_ref())?)
+}
+
+fn plan(config: WelchConfig) -> Result<miso_spectral::Welch> {
+    config
+        .build()
+        .map_err(|error| RunupError::Pipeline(PipelineError::Plan(error)))
+}
+
+/// What a pass over a record found: its source, the names of the channels read, the rate,
+/// the rows.
+struct Pass {
+    source: String,
+    names: Vec<String>,
+    fs: f64,
+    rows: usize,
+}
+
+/// One pass over the channels `keys` of the data, batch by batch, with the rate rules of
+/// [`crate::pass`] (the next batch read on its own thread): `each(channels, first_row)`
+/// gets every piece.
+fn pass(
+    request: &AnalysisRequest,
+    keys: &[String],
+    mut each: impl FnMut(&[&[f64]], usize),
+) -> Result<Pass> {
+    let fs = request.welch.fs;
+    let mut record = open(request)?;
+    let record = &mut *record;
+    let header = record.info();
+    let time = record.time_column();
+    let columns = crate::spectra_columns(&header, time, &|key| record.column(key), Some(keys))?;
+    let ((), passed) = crate::pass(
+        record,
+        &columns,
+        fs,
+        |_| Ok::<(), std::convert::Infallible>(()),
+        |_, c, first| {
+            each(c, first);
+            Ok(())
+        },
+    )
+    .map_err(|error| match error {
+        PassError::Pipeline(error) => RunupError::Pipeline(error),
+        PassError::Consumer(never) => match never {},
+    })?;
+    Ok(Pass {
+        source: passed.record.source.to_string(),
+        names: columns.iter().map(|&c| header.names[c].clone()).collect(),
+        fs: passed.fs,
+        rows: passed.record.rows(),
+    })
+}
+
+impl RpmMapJob {
+    /// The map: the level checked, the data opened, streamed or read whole (see the
+    /// module's description), binned and analysed.
+    pub fn run(&self) -> Result<RpmMapResult> {
+        crate::request::check_level(self.level)?;
+        let opener = opener(&self.record);
+        let streamed = self.domain == MapDomain::Time
+            && !matches!(&self.record.data, crate::request::Data::Path(p) if Source::new(p).is_stdin());
+        if streamed {
+            self.stream(&opener)
+        } else {
+            self.load(&opener)
+        }
+    }
+
+    fn result(
+        &self,
+        source: String,
+        names: &[String],
+        frequencies: Vec<f64>,
+        bins: Vec<BinAnalysis>,
+    ) -> RpmMapResult {
+        let q = self.inputs.len();
+        RpmMapResult {
+            source,
+            inputs: names[..q].to_vec(),
+            output: names[q].clone(),
+            axis: self.domain.axis(),
+            frequencies,
+            bins,
+        }
+    }
+
+    /// The map of a record read whole.
+    fn load(&self, opener: &AnalysisRequest) -> Result<RpmMapResult> {
+        let fs = self.record.welch.fs;
+        let mut record = open(opener)?;
+        let mut keys = self.inputs.clone();
+        keys.push(self.output.clone());
+        keys.push(self.speed.key.clone());
+        let loaded = crate::load(&mut *record, &keys, fs)?;
+        let source = loaded.record.source.to_string();
+        let q = self.inputs.len();
+        let rpm = self
+            .speed
+            .speed
+            .rpm(&loaded.data[q + 1], loaded.fs)
+            .map_err(|error| self.speed.fault(&source, error))?;
+        let channels: Vec<&[f64]> = loaded.data[..=q].iter().map(Vec::as_slice).collect();
+        let mut config = self.record.welch.config();
+        let resampled;
+        let (channels, rpm) = match self.domain {
+            MapDomain::Time => {
+                config = config.sample_rate(loaded.fs);
+                (channels, rpm)
+            }
+            MapDomain::Order { samples_per_rev } => {
+                resampled = angle_resample(&channels, &rpm, loaded.fs, samples_per_rev)
+                    .map_err(|error| order_error(&source, error))?;
+                config = config.sample_rate(samples_per_rev as f64);
+                let channels = resampled.channels.iter().map(Vec::as_slice).collect();
+                (channels, resampled.rpm.clone())
+            }
+        };
+        let welch = plan(config)?;
+        let map = miso_orders::rpm_map(&welch, &channels, &rpm, &self.bins)
+            .map_err(|error| order_error(&source, error))?;
+        let inputs: Vec<usize> = (0..q).collect();
+        let bins = analyse_map(&map, welch.settings(), &inputs, q, self.level)
+            .map_err(|error| order_error(&source, error))?;
+        let frequencies = welch.settings().frequencies();
+        Ok(self.result(source, &loaded.names, frequencies, bins))
+    }
+
+    /// The map of a time-domain record streamed.
+    fn stream(&self, opener: &AnalysisRequest) -> Result<RpmMapResult> {
+        let q = self.inputs.len();
+        // The tacho's speed curve, from passes over the tacho alone.
+        let curve = match self.speed.speed {
+            Speed::Rpm => None,
+            Speed::Tacho {
+                pulses_per_rev,
+                level,
+            } => {
+                let tacho_key = [self.speed.key.clone()];
+                let level = match level {
+                    Some(level) => level,
+                    None => {
+                        let mut range = TachoRange::new();
+                        let found = pass(opener, &tacho_key, |c, _| range.push(c[0]))?;
+                        range
+                            .level(None)
+                            .map_err(|error| self.speed.fault(&found.source, error))?
+                    }
+                };
+                let mut crossings = Crossings::new(level);
+                let mut range = TachoRange::new();
+                let found = pass(opener, &tacho_key, |c, _| {
+                    range.push(c[0]);
+                    crossings.push(c[0]);
+                })?;
+                let fault = |error| self.speed.fault(&found.source, error);
+                range.check_finite().map_err(fault)?;
+                let curve = crossings.speed(found.fs, pulses_per_rev).map_err(fault)?;
+                Some((curve, found.fs))
+            }
+        };
+        let mut keys = self.inputs.clone();
+        keys.push(self.output.clone());
+        if curve.is_none() {
+            keys.push(self.speed.key.clone());
+        }
+        let mut config = self.record.welch.config();
+        if let Some(rate) = curve.as_ref().map(|c| c.1).or(self.record.welch.fs) {
+            config = config.sample_rate(rate);
+        }
+        let welch = plan(config)?;
+        let mut stream = MapStream::new(&welch, q + 1, &self.bins).map_err(RunupError::Bins)?;
+        let mut cursor = curve.as_ref().map(|c| c.0.cursor());
+        let mut rpm = Vec::new();
+        let mut failed: Option<OrderError> = None;
+        let done = pass(opener, &keys, |c, first| {
+            if failed.is_some() {
+                return;
+            }
+            let speed: &[f64] = match cursor.as_mut() {
+                Some(cursor) => {
+                    rpm.clear();
+                    rpm.extend((0..c[0].len()).map(|n| cursor.at((first + n) as f64)));
+                    &rpm
+                }
+                None => c[q + 1],
+            };
+            if let Err(error) = stream.push(&c[..=q], speed) {
+                failed = Some(error);
+            }
+        })?;
+        let source = done.source.clone();
+        if let Some(error) = failed {
+            // A speed channel's fault is the speed's; the others the record's.
+            return Err(match error {
+                OrderError::NonFinite { .. } | OrderError::NonPositiveSpeed { .. } => {
+                    self.speed.fault(&source, error)
+                }
+                other => order_error(&source, other),
+            });
+        }
+        welch
+            .settings()
+            .check_length(done.rows, 0)
+            .map_err(|error| PipelineError::spectral(&source, error))?;
+        let map = stream
+            .finish(Some(done.fs))
+            .map_err(|error| order_error(&source, error))?;
+        let inputs: Vec<usize> = (0..q).collect();
+        let mut settings = welch.settings().clone();
+        settings.fs = done.fs;
+        let bins = analyse_map(&map, &settings, &inputs, q, self.level)
+            .map_err(|error| order_error(&source, error))?;
+        Ok(self.result(source, &done.names, settings.frequencies(), bins))
+    }
+}
+
+/// Computed order tracking as a front end asks it.
+#[derive(Debug, Clone)]
+pub struct OrdersJob {
+    /// The data (path or table), how it is read, derived channels and the sampling rate
+    /// (`welch.fs`; the other Welch settings are not used).
+    pub record: AnalysisRequest,
+    /// The channels tracked.
+    pub columns: Vec<String>,
+    /// The speed.
+    pub speed: SpeedChannel,
+    /// The orders, bins, block length and amplitude convention.
+    pub cuts: OrderRequest,
+    /// How each order is written in the cuts' column names (`<column>_order_<label>`), one
+    /// per order; empty: the orders as numbers (`2`, `2.5`).
+    pub labels: Vec<String>,
+    /// Angle samples per revolution (4 to 65536).
+    pub samples_per_rev: usize,
+    /// The order spectrum of each bin instead of the cuts.
+    pub spectrum: bool,
+}
+
+/// Order cuts or spectra of a record.
+#[derive(Debug, Clone)]
+pub struct OrdersResult {
+    /// The record.
+    pub source: String,
+    /// The tracked channels' names.
+    pub names: Vec<String>,
+    /// How the orders are written in the cuts' column names.
+    pub labels: Vec<String>,
+    /// Spectra rows rather than cuts.
+    pub spectrum: bool,
+    /// The anti-aliasing low-pass of the resampling, Hz: flat to the first, zero from the
+    /// second (`None`: none needed).
+    pub filter_hz: Option<(f64, f64)>,
+    /// The cuts and spectra per rpm bin.
+    pub cuts: OrderCuts,
+}
+
+impl OrdersResult {
+    /// The columns: `rpm, <column>_order_<k>…, blocks` for cuts, `rpm, order, <column>…,
+    /// blocks` for spectra.
+    pub fn columns(&self) -> Vec<String> {
+        let mut header = vec!["rpm".to_string()];
+        if self.spectrum {
+            header.push("order".to_string());
+            header.extend(self.names.iter().cloned());
+        } else {
+            for name in &self.names {
+                for label in &self.labels {
+                    header.push(format!("{name}_order_{label}"));
+                }
+            }
+        }
+        header.push("blocks".to_string());
+        header
+    }
+
+    /// Rows: one per bin (cuts) or per (bin, order line) (spectra).
+    pub fn rows(&self) -> usize {
+        match self.spectrum {
+            true => self.cuts.rpm.len() * self.cuts.spectrum_orders.len(),
+            false => self.cuts.rpm.len(),
+        }
+    }
+
+    /// Row `r` into `values`: every column but the last; returns the last, the bin's blocks.
+    pub fn row(&self, r: usize, values: &mut Vec<f64>) -> usize {
+        values.clear();
+        let cuts = &self.cuts;
+        if self.spectrum {
+            let lines = cuts.spectrum_orders.len();
+            let (b, k) = (r / lines, r % lines);
+            values.extend([cuts.rpm[b], cuts.spectrum_orders[k]]);
+            values.extend(cuts.spectra[b].iter().map(|channel| channel[k]));
+            cuts.blocks[b]
+        } else {
+            values.push(cuts.rpm[r]);
+            for channel in &cuts.cuts {
+                values.extend(channel.iter().map(|order| order[r]));
+            }
+            cuts.blocks[r]
+        }
+    }
+}
+
+impl OrdersJob {
+    /// Read the record whole, compute its speed, resample it and cut it.
+    pub fn run(&self) -> Result<OrdersResult> {
+        let opener = opener(&self.record);
+        let fs = self.record.welch.fs;
+        let mut record = open(&opener)?;
+        let mut keys = self.columns.clone();
+        keys.push(self.speed.key.clone());
+        let loaded = crate::load(&mut *record, &keys, fs)?;
+        let source = loaded.record.source.to_string();
+        let q = self.columns.len();
+        let rpm = self
+            .speed
+            .speed
+            .rpm(&loaded.data[q], loaded.fs)
+            .map_err(|error| self.speed.fault(&source, error))?;
+        let channels: Vec<&[f64]> = loaded.data[..q].iter().map(Vec::as_slice).collect();
+        let domain = angle_resample(&channels, &rpm, loaded.fs, self.samples_per_rev)
+            .map_err(|error| order_error(&source, error))?;
+        let cuts = order_cuts(&domain, &self.cuts).map_err(|error| order_error(&source, error))?;
+        let labels = match self.labels.is_empty() {
+            true => self.cuts.orders.iter().map(|k| k.to_string()).collect(),
+            false => self.labels.clone(),
+        };
+        Ok(OrdersResult {
+            source,
+            names: loaded.names[..q].to_vec(),
+            labels,
+            spectrum: self.spectrum,
+            filter_hz: domain.filter_hz,
+            cuts,
+        })
+    }
+}
