@@ -12,6 +12,9 @@ reads the recordings (CSV, WAV, raw, TDMS, MDF 4, UFF 58, MAT).
   :class:`FrfResult` (``to_pandas()``, ``to_uff(path)``).
 * :func:`read` -- a whole file in memory as a :class:`Recording`.
 * :func:`tacho_rpm` -- engine speed from a once-per-revolution (or N-per-rev) tacho.
+* :func:`rpm_map` -- the MISO analysis per rpm bin of a run-up (``spectral rpm-map``), and
+  :func:`orders` -- order cuts and order spectra (``spectral orders``): pandas DataFrames
+  with the command line's CSV columns.
 * :class:`Accumulator` -- streaming Welch sums: push blocks, merge, pickle.
 * :mod:`miso.fleet` -- many files, merged, optionally on a Dask cluster.
 
@@ -49,7 +52,7 @@ from ._miso import (
 from ._core import Accumulator, Recording, coherence, read, spectral_matrix
 from ._result import CoherenceResult
 from ._frf import FrfResult, frf
-from ._orders import tacho_rpm
+from ._orders import orders, rpm_map, tacho_rpm
 from . import fleet
 
 __all__ = [
@@ -71,7 +74,9 @@ __all__ = [
     "coherence",
     "fleet",
     "frf",
+    "orders",
     "read",
+    "rpm_map",
     "spectral_matrix",
     "tacho_rpm",
 ]

@@ -141,3 +141,31 @@ def frf_table(
 def tacho_rpm(
     x: _Floats, fs: float, pulses_per_rev: int, level: Optional[float] = None
 ) -> _Floats: ...
+_RunupData = Tuple[Any, ...]
+_SpeedArgs = Tuple[str, Optional[int], Optional[float]]
+def rpm_map(
+    data: _RunupData,
+    welch: Dict[str, Any],
+    inputs: Sequence[str],
+    output: str,
+    speed: _SpeedArgs,
+    rpm_step: float,
+    rpm_range: Optional[Tuple[float, float]],
+    samples_per_rev: Optional[int],
+    level: float,
+    derive: Sequence[Tuple[str, str]] = (),
+) -> Tuple[str, List[Tuple[str, npt.NDArray[Any]]]]: ...
+def orders(
+    data: _RunupData,
+    welch: Dict[str, Any],
+    columns: Sequence[str],
+    speed: _SpeedArgs,
+    orders: Sequence[float],
+    rpm_step: float,
+    rpm_range: Optional[Tuple[float, float]],
+    amplitude: str,
+    samples_per_rev: int,
+    revolutions: int,
+    spectrum: bool,
+    derive: Sequence[Tuple[str, str]] = (),
+) -> Tuple[str, List[Tuple[str, npt.NDArray[Any]]]]: ...

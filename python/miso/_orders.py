@@ -1,13 +1,17 @@
-"""Run-ups: the engine speed from a tacho, as ``spectral rpm-map --tacho`` computes it."""
+"""Run-ups: the engine speed from a tacho (:func:`tacho_rpm`), the rpm map of ``spectral
+rpm-map`` (:func:`rpm_map`) and the order tracking of ``spectral orders`` (:func:`orders`),
+as pandas DataFrames with the command line's CSV columns."""
 
 from __future__ import annotations
 
-from typing import Any, Optional
+import operator
+from typing import Any, Dict, List, Optional, Sequence, Tuple, Union
 
 import numpy as np
 from numpy.typing import NDArray
 
-from . import _miso
+from . import _miso, _options
+from ._core import FileSource, _path_key, _source
 
 
 def tacho_rpm(
@@ -35,3 +39,164 @@ def tacho_rpm(
     return _miso.tacho_rpm(
         samples, float(fs), pulses, None if level is None else float(level)
     )
+
+
+Key = Union[str, int]
+
+
+def _speed(
+    rpm: Optional[Key], tacho: Optional[Key], pulses_per_rev: Optional[int],
+    tacho_level: Optional[float],
+) -> Tuple[str, Optional[int], Optional[float]]:
+    """The speed keywords as the extension takes them: ``(key, pulses, level)``."""
+    if (rpm is None) == (tacho is None):
+        raise _miso.OptionError("give the speed: rpm='CH', or tacho='CH' with pulses_per_rev=N")
+    if rpm is not None:
+        if tacho_level is not None:
+            raise _miso.OptionError("tacho_level is for a tacho, not a speed channel (rpm=)")
+        return (_path_key(rpm), None, None)
+    pulses = 1 if pulses_per_rev is None else operator.index(pulses_per_rev)
+    if pulses < 1:
+        raise _miso.OptionError(f"pulses_per_rev must be at least 1, got {pulses_per_rev}")
+    return (_path_key(tacho), pulses, None if tacho_level is None else float(tacho_level))
+
+
+def _range(rpm_range: Optional[Sequence[float]]) -> Optional[Tuple[float, float]]:
+    if rpm_range is None:
+        return None
+    lo, hi = rpm_range
+    return (float(lo), float(hi))
+
+
+def _data(data: Any, fs: Optional[float], read_options: Dict[str, Any], function: str) -> Tuple[Any, ...]:
+    """``data`` as the extension's run-ups take it: ``("file", path, read)`` or
+    ``("table", columns, names, source, fs, stated_fs)``."""
+    source = _source(data, fs, read_options.pop("names", None), read_options, function)
+    if isinstance(source, FileSource):
+        return ("file", source.path, source.read)
+    return ("table", source.columns, source.names, source.source, source.fs, source.stated_fs)
+
+
+def _frame(columns: List[Tuple[str, NDArray[Any]]]) -> Any:
+    import pandas as pd
+
+    return pd.DataFrame(dict(columns), copy=False)
+
+
+def rpm_map(
+    data: Any,
+    *,
+    inputs: Union[Key, Sequence[Key]],
+    output: Key,
+    rpm_step: float,
+    rpm: Optional[Key] = None,
+    tacho: Optional[Key] = None,
+    pulses_per_rev: Optional[int] = None,
+    tacho_level: Optional[float] = None,
+    rpm_range: Optional[Sequence[float]] = None,
+    domain: str = "time",
+    samples_per_rev: int = 128,
+    level: float = 0.95,
+    fs: Optional[float] = None,
+    nperseg: int = 4096,
+    overlap: float = 0.5,
+    noverlap: Optional[int] = None,
+    nfft: Optional[int] = None,
+    window: Any = "hann",
+    detrend: str = "constant",
+    scaling: str = "density",
+    symmetric_window: bool = False,
+    derive: Any = None,
+    names: Optional[List[str]] = None,
+    **read_options: Any,
+) -> Any:
+    """The MISO analysis of :func:`miso.coherence` per rpm bin of a run-up, as ``spectral
+    rpm-map``: a DataFrame in long form, one row per (rpm bin, frequency), whose columns are
+    the CSV's (``rpm, frequency_hz, averages, output_psd, ordinary_<X>…, partial_<X>…,
+    multiple, significance_ordinary, significance_<X>…, significance_multiple, segments``;
+    ``order`` instead of ``frequency_hz`` with ``domain="order"``).
+
+    Each Welch segment goes to the bin of its mean speed: bins of width ``rpm_step`` rpm
+    centred on its multiples (``rpm_range=(lo, hi)``: the bins whose centres lie in it,
+    every one written; default: every bin a segment falls in). The speed is the channel
+    ``rpm`` (in rpm), or the tacho ``tacho`` with ``pulses_per_rev`` pulses per revolution
+    (rising-edge crossings of ``tacho_level``, by default halfway between its extremes; see
+    :func:`tacho_rpm`). A bin with fewer segments than ``len(inputs) + 1`` has its averages
+    and NaN elsewhere.
+
+    ``domain="order"`` resamples the channels to ``samples_per_rev`` samples per revolution
+    first (the Welch options then count angle samples). ``data``, the Welch options,
+    ``derive``, ``names`` and ``read_options`` are those of :func:`miso.coherence`; a path
+    is streamed in the time domain (memory does not grow with the record).
+
+    A bad keyword is an :class:`miso.OptionError`, a missing channel a
+    :class:`miso.ChannelError`, a constant tacho or a non-finite sample a
+    :class:`miso.DataError`.
+    """
+    welch = _options.welch_args(
+        nperseg, overlap, noverlap, nfft, window, detrend, scaling, symmetric_window,
+    )
+    speed = _speed(rpm, tacho, pulses_per_rev, tacho_level)
+    if domain not in ("time", "order"):
+        raise _miso.OptionError(f"domain must be 'time' or 'order', got {domain!r}")
+    spr = operator.index(samples_per_rev) if domain == "order" else None
+    ins = [_path_key(k) for k in ([inputs] if isinstance(inputs, (str, int)) else inputs)]
+    if names is not None:
+        read_options["names"] = names
+    raw = _data(data, fs, read_options, "rpm_map")
+    _, columns = _miso.rpm_map(
+        raw, welch, ins, _path_key(output), speed, float(rpm_step), _range(rpm_range), spr,
+        float(level), derive=_options.derive_pairs(derive),
+    )
+    return _frame(columns)
+
+
+def orders(
+    data: Any,
+    *,
+    columns: Union[Key, Sequence[Key]],
+    orders: Sequence[float] = (),
+    rpm: Optional[Key] = None,
+    tacho: Optional[Key] = None,
+    pulses_per_rev: Optional[int] = None,
+    tacho_level: Optional[float] = None,
+    rpm_step: float = 50.0,
+    rpm_range: Optional[Sequence[float]] = None,
+    amplitude: str = "rms",
+    spectrum: bool = False,
+    samples_per_rev: int = 128,
+    revolutions: int = 16,
+    fs: Optional[float] = None,
+    derive: Any = None,
+    names: Optional[List[str]] = None,
+    **read_options: Any,
+) -> Any:
+    """Computed order tracking of a run-up, as ``spectral orders``: a DataFrame whose
+    columns are the CSV's.
+
+    Each of ``columns`` is low-passed (zero-phase) and resampled to ``samples_per_rev``
+    samples per revolution of the integrated speed (``rpm`` or ``tacho``, as in
+    :func:`rpm_map`), cut into Hann-windowed blocks of ``revolutions`` revolutions
+    overlapped by half; each block goes to the rpm bin (width ``rpm_step``, centred on its
+    multiples) of its mean speed and a bin's amplitude is the power mean of its blocks'
+    (``amplitude="rms"`` or ``"peak"``, in the column's unit). ``orders`` are read on the
+    nearest line ``k / revolutions``.
+
+    Returns one row per bin, ``rpm, <column>_order_<k>…, blocks`` (NaN for a bin without
+    blocks; ``k`` written as the command line writes a number: ``2`` for 2.0, ``2.5``), or with ``spectrum=True`` one row per (bin, order
+    line), ``rpm, order, <column>…, blocks``. ``data``, ``derive``, ``names`` and
+    ``read_options`` are those of :func:`miso.coherence`; the record is read whole.
+    """
+    speed = _speed(rpm, tacho, pulses_per_rev, tacho_level)
+    keys = [_path_key(k) for k in ([columns] if isinstance(columns, (str, int)) else columns)]
+    ks = [float(k) for k in orders]
+    welch = _options.welch_args(4096, 0.5, None, None, "hann", "constant", "density", False)
+    if names is not None:
+        read_options["names"] = names
+    raw = _data(data, fs, read_options, "orders")
+    _, table = _miso.orders(
+        raw, welch, keys, speed, ks, float(rpm_step), _range(rpm_range), str(amplitude),
+        operator.index(samples_per_rev), operator.index(revolutions), bool(spectrum),
+        derive=_options.derive_pairs(derive),
+    )
+    return _frame(table)

@@ -129,6 +129,8 @@ fn _miso(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_class::<analysis::Summary>()?;
     m.add_class::<frf::FrfEstimate>()?;
     m.add_function(wrap_pyfunction!(orders::tacho_rpm, m)?)?;
+    m.add_function(wrap_pyfunction!(orders::rpm_map, m)?)?;
+    m.add_function(wrap_pyfunction!(orders::orders, m)?)?;
     m.add_function(wrap_pyfunction!(frf::frf_file, m)?)?;
     m.add_function(wrap_pyfunction!(frf::frf_table, m)?)?;
     m.add_class::<accumulator::Accumulator>()?;

@@ -137,7 +137,12 @@ EXAMPLE = '''
         frf: miso.FrfResult = miso.frf(path, "road_m", ["response_m"], estimator="hv")
         frf.to_uff(path + ".uff", nodes={"response_m": (1, "+Z")})
         rpm = miso.tacho_rpm(np.sin(np.linspace(0.0, 60.0, 6000)), 1000.0, 1)
-        return float(np.sqrt(np.mean(result.multiple**2))) + channels + samples + len(rpm)
+        table = miso.rpm_map(
+            path, inputs=["x"], output="y", rpm="rpm_rpm", rpm_step=100.0, nperseg=256
+        )
+        cuts = miso.orders(path, columns="y", orders=[2.0, 4], tacho="tacho_v", pulses_per_rev=1)
+        rows: int = len(table) + len(cuts)
+        return float(np.sqrt(np.mean(result.multiple**2))) + channels + samples + len(rpm) + rows
 '''
 
 
