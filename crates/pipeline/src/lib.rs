@@ -29,6 +29,7 @@
 pub mod defaults;
 pub mod frf;
 pub mod request;
+pub mod runup;
 pub mod summary;
 mod table;
 
