@@ -317,48 +317,65 @@ pub fn summary(
         "  (sig.level of the i-th input's partial coherence uses n_d − (i − 1) averages; ordinary: {:.4})",
         summary.ordinary_significance_level
     );
-    if let Some(ranges) = &analysis.order_ranges {
-        let names = given_names(analysis);
-        let _ = writeln!(
-            s,
-            "\n  over all {} orders (band means)    partial min / max     share of output min / max",
-            (1..=names.len()).product::<usize>()
-        );
-        for (name, range) in names.iter().zip(ranges) {
-            let _ = writeln!(
-                s,
-                "  {name:width$}  {:>28.4}  {:>7.4}  {:>14.4}  {:>7.4}",
-                range.partial.min,
-                range.partial.max,
-                range.coherent_fraction.min,
-                range.coherent_fraction.max,
-            );
-        }
-    }
-    if let Some(principal) = &analysis.principal {
-        let _ = writeln!(
-            s,
-            "\n  principal inputs (descending eigenvalue)  virtual coherence min / mean / max"
-        );
-        for (k, values) in principal.virtual_coherence.iter().enumerate() {
-            let _ = writeln!(
-                s,
-                "  {:width$}  {:>26}",
-                format!("principal {}", k + 1),
-                format3(Spread::of(values, bins))
-            );
-        }
-        let _ = writeln!(
-            s,
-            "  {:width$}  {:>26}  (= multiple coherence)",
-            "sum",
-            format3(Spread::of(&principal.virtual_multiple, bins))
-        );
-    }
+    write_order_ranges(&mut s, analysis, width);
+    write_principal(&mut s, analysis, bins, width);
     for line in warning_lines(analysis) {
         let _ = writeln!(s, "  {line}");
     }
     s
+}
+
+/// The summary's table of the partial coherence and output share of each input over all
+/// orders of conditioning (`--order all`), when the analysis has it.
+fn write_order_ranges(s: &mut String, analysis: &Analysis, width: usize) {
+    use std::fmt::Write as _;
+    let Some(ranges) = &analysis.order_ranges else {
+        return;
+    };
+    let names = given_names(analysis);
+    let _ = writeln!(
+        s,
+        "\n  over all {} orders (band means)    partial min / max     share of output min / max",
+        (1..=names.len()).product::<usize>()
+    );
+    for (name, range) in names.iter().zip(ranges) {
+        let _ = writeln!(
+            s,
+            "  {name:width$}  {:>28.4}  {:>7.4}  {:>14.4}  {:>7.4}",
+            range.partial.min,
+            range.partial.max,
+            range.coherent_fraction.min,
+            range.coherent_fraction.max,
+        );
+    }
+}
+
+/// The summary's table of the principal inputs' virtual coherences, when the analysis has
+/// them.
+fn write_principal(s: &mut String, analysis: &Analysis, bins: &[usize], width: usize) {
+    use std::fmt::Write as _;
+    let format3 = |s: Spread| format!("{:>8.4} {:>8.4} {:>8.4}", s.min, s.mean, s.max);
+    let Some(principal) = &analysis.principal else {
+        return;
+    };
+    let _ = writeln!(
+        s,
+        "\n  principal inputs (descending eigenvalue)  virtual coherence min / mean / max"
+    );
+    for (k, values) in principal.virtual_coherence.iter().enumerate() {
+        let _ = writeln!(
+            s,
+            "  {:width$}  {:>26}",
+            format!("principal {}", k + 1),
+            format3(Spread::of(values, bins))
+        );
+    }
+    let _ = writeln!(
+        s,
+        "  {:width$}  {:>26}  (= multiple coherence)",
+        "sum",
+        format3(Spread::of(&principal.virtual_multiple, bins))
+    );
 }
 
 /// Everything flagged by the analysis, one sentence each.
