@@ -1,7 +1,7 @@
 //! The MISO analysis of each bin of an rpm map.
 
 use crate::{Result, RpmMap};
-use miso_spectral::stats::{equivalent_averages, Reliability};
+use miso_spectral::stats::{averages_per_bin, Reliability};
 use miso_spectral::{Miso, WelchSettings};
 
 /// The analysis of one rpm bin.
@@ -43,26 +43,10 @@ pub fn analyse_map(
     output: usize,
     level: f64,
 ) -> Result<Vec<BinAnalysis>> {
-    let bins = settings.bins();
-    let nyquist = settings.nfft.is_multiple_of(2).then_some(settings.nfft / 2);
     map.bins
         .iter()
         .map(|bin| {
-            let n_d = equivalent_averages(
-                &settings.window,
-                settings.nperseg,
-                settings.noverlap,
-                bin.segments,
-            );
-            let averages = (0..bins)
-                .map(|k| {
-                    if k == 0 || Some(k) == nyquist {
-                        0.5 * n_d
-                    } else {
-                        n_d
-                    }
-                })
-                .collect();
+            let averages = averages_per_bin(settings, bin.segments);
             let result = match &bin.matrix {
                 Some(matrix) if bin.segments > inputs.len() => {
                     let miso = Miso::analyse(matrix, inputs, output)?;

@@ -277,6 +277,36 @@ pub fn equivalent_averages(
     n_s / (1.0 + 2.0 * sum)
 }
 
+/// `n_d` per frequency bin of a Welch estimate with `settings` over `segments` segments:
+/// [`equivalent_averages`] at every bin but DC and, for even `nfft`, Nyquist, which are
+/// real-valued (one real degree of freedom per segment) and carry `n_d / 2`.
+///
+/// ```
+/// use miso_spectral::{stats::averages_per_bin, WelchConfig};
+/// let welch = WelchConfig::new(1.0, 8).build().unwrap();
+/// let n = averages_per_bin(welch.settings(), 10);
+/// assert_eq!(n.len(), 5);
+/// assert_eq!((n[0], n[4]), (0.5 * n[1], 0.5 * n[1]));
+/// ```
+pub fn averages_per_bin(settings: &crate::WelchSettings, segments: usize) -> Vec<f64> {
+    let n_d = equivalent_averages(
+        &settings.window,
+        settings.nperseg,
+        settings.noverlap,
+        segments,
+    );
+    let nyquist = settings.nfft.is_multiple_of(2).then_some(settings.nfft / 2);
+    (0..settings.bins())
+        .map(|k| {
+            if k == 0 || Some(k) == nyquist {
+                0.5 * n_d
+            } else {
+                n_d
+            }
+        })
+        .collect()
+}
+
 /// `x > 0`, false for NaN.
 fn positive(x: f64) -> bool {
     x > 0.0

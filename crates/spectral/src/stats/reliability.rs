@@ -1,11 +1,11 @@
 //! The reliability of a whole analysis: every statistic of the module, per input and bin.
 
 use super::{
-    autospectrum_random_error, bias_corrected_coherence, bias_corrected_multiple_coherence,
-    coherence_random_error, coherence_significance, coherent_output_random_error,
-    equivalent_averages, fisher_interval_inputs, fisher_limits, frf_magnitude_random_error,
-    frf_phase_random_error, multiple_coherence_random_error, multiple_coherence_significance,
-    probability, single_input_shifts, two_sided_quantile,
+    autospectrum_random_error, averages_per_bin, bias_corrected_coherence,
+    bias_corrected_multiple_coherence, coherence_random_error, coherence_significance,
+    coherent_output_random_error, equivalent_averages, fisher_interval_inputs, fisher_limits,
+    frf_magnitude_random_error, frf_phase_random_error, multiple_coherence_random_error,
+    multiple_coherence_significance, probability, single_input_shifts, two_sided_quantile,
 };
 use crate::{Miso, SpectralError, WelchSettings};
 use rayon::prelude::*;
@@ -130,22 +130,13 @@ impl Reliability {
         }
         let alpha = 1.0 - level;
         let q = miso.inputs();
+        let averages_per_bin = averages_per_bin(settings, miso.segments);
         let n_d = equivalent_averages(
             &settings.window,
             settings.nperseg,
             settings.noverlap,
             miso.segments,
         );
-        let nyquist = settings.nfft.is_multiple_of(2).then_some(settings.nfft / 2);
-        let averages_per_bin: Vec<f64> = (0..bins)
-            .map(|k| {
-                if k == 0 || Some(k) == nyquist {
-                    0.5 * n_d
-                } else {
-                    n_d
-                }
-            })
-            .collect();
         let n = &averages_per_bin;
         // Everything below depends on the level only through this quantile, and on the bin
         // only through its estimate and n_d, which takes two values (interior, DC/Nyquist).
