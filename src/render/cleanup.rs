@@ -99,23 +99,45 @@ extern "C" fn on_signal(signal: c_int) {
 
 /// Unlink every registered path, then remove the registered directories (now empty of the
 /// registered files). Async-signal-safe.
+///
+/// The signal may run this on one thread while another is still giving a file its name in a
+/// registered directory (files are registered before they are named): a directory that is
+/// not empty yet is tried again, after another pass over the files, a few times 1 ms apart.
 fn remove_registered() {
-    for slot in &PATHS {
-        let path = slot.load(Ordering::SeqCst);
-        if !path.is_null() {
-            // SAFETY: a non-null slot holds a NUL-terminated string that is never freed.
+    for attempt in 0..5 {
+        if attempt > 0 {
+            let pause = libc::timespec {
+                tv_sec: 0,
+                tv_nsec: 1_000_000,
+            };
+            // SAFETY: nanosleep is async-signal-safe; `pause` outlives the call.
             unsafe {
-                libc::unlink(path);
+                libc::nanosleep(&pause, std::ptr::null_mut());
             }
         }
-    }
-    for slot in &PATHS {
-        let path = slot.load(Ordering::SeqCst);
-        if !path.is_null() {
-            // SAFETY: as above.
-            unsafe {
-                libc::rmdir(path);
+        for slot in &PATHS {
+            let path = slot.load(Ordering::SeqCst);
+            if !path.is_null() {
+                // SAFETY: a non-null slot holds a NUL-terminated string that is never freed.
+                unsafe {
+                    libc::unlink(path);
+                }
             }
+        }
+        let mut left = false;
+        for slot in &PATHS {
+            let path = slot.load(Ordering::SeqCst);
+            if !path.is_null() {
+                // SAFETY: as above; reading errno right after the failed call is safe here.
+                unsafe {
+                    if libc::rmdir(path) != 0 && *libc::__errno_location() == libc::ENOTEMPTY {
+                        left = true;
+                    }
+                }
+            }
+        }
+        if !left {
+            return;
         }
     }
 }

@@ -172,6 +172,8 @@ where
         // If this fails, the link reports the problem.
         let _ = std::fs::remove_file(real);
     }
+    // Registered before it has its name, so that no signal finds it named and unregistered.
+    note_staged(real);
     match link_unnamed(&file, real) {
         Ok(()) => {}
         // The name was taken again meanwhile (or is a dangling link): link under a fresh
@@ -187,7 +189,6 @@ where
         }
         Err(err) => bail!("{name}: cannot write output file: {}", sink::describe(&err)),
     }
-    note_staged(real);
     Ok(())
 }
 
@@ -310,13 +311,14 @@ where
     if real.is_file() {
         let _ = std::fs::remove_file(real);
     }
+    // As in `replace`: registered before the rename gives it its name.
+    note_staged(real);
     temporary.persist(real).map_err(|err| {
         anyhow!(
             "{name}: cannot write output file: {}",
             sink::describe(&err.error)
         )
     })?;
-    note_staged(real);
     Ok(())
 }
 
@@ -470,7 +472,8 @@ pub fn check_distinct(inputs: &[(&str, &Path)], outputs: &[(&str, &Path)]) -> Re
     Ok(())
 }
 
-/// Register a file just written into the staging directory of [`write_directory`].
+/// Register a file about to be named in the staging directory of [`write_directory`] (a
+/// path registered before it exists is simply not there to unlink).
 fn note_staged(path: &Path) {
     let mut staging = STAGING.lock().unwrap_or_else(|e| e.into_inner());
     if let Some((directory, files)) = staging.as_mut() {
