@@ -1,7 +1,7 @@
 //! The MISO analysis of each bin of an rpm map.
 
 use crate::{Result, RpmMap};
-use miso_spectral::stats::{averages_per_bin, Reliability};
+use miso_spectral::stats::{averages_per_bin, equivalent_averages, Reliability};
 use miso_spectral::{Miso, WelchSettings};
 
 /// The analysis of one rpm bin.
@@ -46,7 +46,13 @@ pub fn analyse_map(
     map.bins
         .iter()
         .map(|bin| {
-            let averages = averages_per_bin(settings, bin.segments);
+            let n_d = equivalent_averages(
+                &settings.window,
+                settings.nperseg,
+                settings.noverlap,
+                bin.segments,
+            );
+            let averages = averages_per_bin(settings, n_d);
             let result = match &bin.matrix {
                 Some(matrix) if bin.segments > inputs.len() => {
                     let miso = Miso::analyse(matrix, inputs, output)?;

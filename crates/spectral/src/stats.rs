@@ -277,24 +277,17 @@ pub fn equivalent_averages(
     n_s / (1.0 + 2.0 * sum)
 }
 
-/// `n_d` per frequency bin of a Welch estimate with `settings` over `segments` segments:
-/// [`equivalent_averages`] at every bin but DC and, for even `nfft`, Nyquist, which are
-/// real-valued (one real degree of freedom per segment) and carry `n_d / 2`.
+/// `n_d` per frequency bin of a Welch estimate with `settings` whose equivalent averages are
+/// `n_d` ([`equivalent_averages`]): `n_d` at every bin but DC and, for even `nfft`, Nyquist,
+/// which are real-valued (one real degree of freedom per segment) and carry `n_d / 2`.
 ///
 /// ```
 /// use miso_spectral::{stats::averages_per_bin, WelchConfig};
 /// let welch = WelchConfig::new(1.0, 8).build().unwrap();
-/// let n = averages_per_bin(welch.settings(), 10);
-/// assert_eq!(n.len(), 5);
-/// assert_eq!((n[0], n[4]), (0.5 * n[1], 0.5 * n[1]));
+/// let n = averages_per_bin(welch.settings(), 9.0);
+/// assert_eq!(n, [4.5, 9.0, 9.0, 9.0, 4.5]);
 /// ```
-pub fn averages_per_bin(settings: &crate::WelchSettings, segments: usize) -> Vec<f64> {
-    let n_d = equivalent_averages(
-        &settings.window,
-        settings.nperseg,
-        settings.noverlap,
-        segments,
-    );
+pub fn averages_per_bin(settings: &crate::WelchSettings, n_d: f64) -> Vec<f64> {
     let nyquist = settings.nfft.is_multiple_of(2).then_some(settings.nfft / 2);
     (0..settings.bins())
         .map(|k| {

@@ -130,13 +130,13 @@ impl Reliability {
         }
         let alpha = 1.0 - level;
         let q = miso.inputs();
-        let averages_per_bin = averages_per_bin(settings, miso.segments);
         let n_d = equivalent_averages(
             &settings.window,
             settings.nperseg,
             settings.noverlap,
             miso.segments,
         );
+        let averages_per_bin = averages_per_bin(settings, n_d);
         let n = &averages_per_bin;
         // Everything below depends on the level only through this quantile, and on the bin
         // only through its estimate and n_d, which takes two values (interior, DC/Nyquist).
