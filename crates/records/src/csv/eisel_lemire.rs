@@ -31,7 +31,7 @@ const LOW_NINE: u64 = 0x1ff;
 /// m, e = top 54 bits of (w << lz) · T[q],  exponent = ⌊q·log2 10⌋ + 64 + 1023 − lz − (1 − msb)
 /// value = round_half_even(m / 2) · 2^(exponent − 1075)
 /// ```
-#[inline]
+#[inline(always)]
 pub(super) fn eisel_lemire(w: u64, q: i32, negative: bool) -> Option<f64> {
     let sign = u64::from(negative) << 63;
     if w == 0 {

@@ -1267,8 +1267,19 @@ fn scan_number_at(bytes: &[u8], start: usize) -> Option<(f64, usize)> {
     // Far outside the table of powers (a field of a million leading zeros) is left to the
     // standard parser too.
     let power = i32::try_from(i64::from(exponent) - fraction_digits as i64).ok()?;
+    round_decimal(significand, power, negative).map(|value| (value, i))
+}
+
+/// `±significand · 10^power` correctly rounded, as `str::parse::<f64>` gives it, or `None`
+/// for the rare cases left to the standard parser.
+///
+/// Clinger's fast path where `significand ≤ 2^53` and `10^|power|` is exact (`|power| ≤
+/// 22`): the one multiplication or division of two exact values is correctly rounded.
+/// Otherwise [`eisel_lemire`].
+#[inline(always)]
+fn round_decimal(significand: u64, power: i32, negative: bool) -> Option<f64> {
     if significand > 1 << 53 || !(-22..=22).contains(&power) {
-        return eisel_lemire(significand, power, negative).map(|value| (value, i));
+        return eisel_lemire(significand, power, negative);
     }
     let m = significand as f64;
     let value = if power >= 0 {
@@ -1277,7 +1288,7 @@ fn scan_number_at(bytes: &[u8], start: usize) -> Option<(f64, usize)> {
         m / EXACT_POWERS[(-power) as usize]
     };
     let sign = u64::from(negative) << 63;
-    Some((f64::from_bits(value.to_bits() | sign), i))
+    Some(f64::from_bits(value.to_bits() | sign))
 }
 
 /// The digits of `number` (digits and at most one point) after its leading zeros.
@@ -1378,7 +1389,7 @@ fn digit_run(word: u64) -> (u64, usize) {
 /// for the end of the one before it.
 ///
 /// With `SIMD` (only where the CPU has SSE4.1), a field of at most 16 bytes is read by
-/// [`simd::field`] first.
+/// [`simd::field`] first, a longer one by [`simd::long_field`].
 #[inline(always)]
 fn fast_row<const SIMD: bool>(
     text: &[u8],
@@ -1402,7 +1413,14 @@ fn fast_row<const SIMD: bool>(
         if SIMD && closes {
             // SAFETY: `SIMD` is only set on the path taken where the CPU has SSE4.1 and
             // POPCNT.
-            if let Some(value) = unsafe { simd::field(text, field_start, end) } {
+            let value = unsafe {
+                if end - field_start <= 16 {
+                    simd::field(text, field_start, end)
+                } else {
+                    simd::long_field(text, field_start, end)
+                }
+            };
+            if let Some(value) = value {
                 row[c] = value;
                 field_start = end + 1;
                 continue;
@@ -1438,7 +1456,7 @@ fn fast_row<const SIMD: bool>(
 mod simd {
     //! Numbers read with SSE4.1, sixteen bytes at a time.
 
-    use super::{split_sign, EXACT_POWERS};
+    use super::{eisel_lemire, split_sign, EXACT_POWERS};
     use std::arch::x86_64::*;
 
     /// Shuffle controls that right-align the digits of a field: entry `[len − 1][point]` is
@@ -1521,6 +1539,169 @@ mod simd {
         let significand = u64::from(high) * 100_000_000 + u64::from(low);
         let value = significand as f64 / EXACT_POWERS[fraction_digits];
         Some(if negative { -value } else { value })
+    }
+
+    /// `10^n` for `n ≤ 19`, as integers.
+    const POWERS: [u64; 20] = {
+        let mut table = [1u64; 20];
+        let mut n = 1;
+        while n < 20 {
+            table[n] = table[n - 1] * 10;
+            n += 1;
+        }
+        table
+    };
+
+    /// The number that is exactly `text[start..end]`, for the shape in which full-precision
+    /// doubles are written (`-0.004965368265851146`, `1.2345678901234567e-05`): an optional
+    /// sign, 1 to 19 digits with at most one point among them (at most 16 before it), then
+    /// optionally `e` or `E`, an optional sign and 1 to 4 digits; at most 32 bytes after the
+    /// sign, and at least 64 bytes of `text` before `end`. `None` for anything else (which the general scanner
+    /// then reads, or refuses).
+    ///
+    /// The 32 bytes that end at `end` are classified at once (digit, point, exponent
+    /// letter) into bit masks, the field in their top `len` bits. Each digit run (before
+    /// and after the point) is then read from the 16 bytes that end where it ends, the
+    /// bytes before the run masked to zero (leading zeros), and combined three
+    /// multiply-add steps at a time as [`field`] does; a run of 17 to 19 digits is two
+    /// such reads. With at most 19 digits the significand is exact in a `u64`, and
+    /// [`eisel_lemire`] rounds it as the standard parser does (or declines).
+    #[target_feature(enable = "sse4.1,popcnt")]
+    #[inline]
+    pub(super) fn long_field(text: &[u8], start: usize, end: usize) -> Option<f64> {
+        let (negative, start) = split_sign(text, start)?;
+        let len = end.checked_sub(start)?;
+        if len == 0 || len > 32 || end < 64 || end > text.len() {
+            return None;
+        }
+        let base = end - 32;
+        // SAFETY: `base + 32 = end ≤ text.len()`: both 16-byte loads are in bounds; loads
+        // have no alignment requirement.
+        let (low, high) = unsafe {
+            let window = text.as_ptr().add(base);
+            (
+                _mm_loadu_si128(window.cast()),
+                _mm_loadu_si128(window.add(16).cast()),
+            )
+        };
+        let mask_of = |bytes: __m128i, wanted: u8| {
+            _mm_movemask_epi8(_mm_cmpeq_epi8(bytes, _mm_set1_epi8(wanted as i8))) as u32
+        };
+        let digit_mask = |bytes: __m128i| {
+            let values = _mm_sub_epi8(bytes, _mm_set1_epi8(b'0' as i8));
+            _mm_movemask_epi8(_mm_cmpeq_epi8(
+                _mm_min_epu8(values, _mm_set1_epi8(9)),
+                values,
+            )) as u32
+        };
+        let lower_case = |bytes: __m128i| _mm_or_si128(bytes, _mm_set1_epi8(0x20));
+        let field = u32::MAX << (32 - len);
+        let digits = (digit_mask(low) | digit_mask(high) << 16) & field;
+        let points = (mask_of(low, b'.') | mask_of(high, b'.') << 16) & field;
+        let letters =
+            (mask_of(lower_case(low), b'e') | mask_of(lower_case(high), b'e') << 16) & field;
+        // The mantissa's lanes end at the exponent letter, or at the field's end.
+        let (mantissa_end, exponent) = if letters == 0 {
+            (32, 0)
+        } else {
+            if letters & letters.wrapping_sub(1) != 0 {
+                return None;
+            }
+            let lane = letters.trailing_zeros() as usize;
+            (lane, exponent_at(text, base + lane + 1, end)?)
+        };
+        let mantissa = field & ((1u64 << mantissa_end) - 1) as u32;
+        let count = (digits & mantissa).count_ones() as usize;
+        if (digits | points) & mantissa != mantissa
+            || points & mantissa & (points & mantissa).wrapping_sub(1) != 0
+            || count.wrapping_sub(1) >= 19
+        {
+            return None;
+        }
+        // The point's lane, the mantissa's end without one.
+        let point = (u64::from(points & mantissa) | 1 << mantissa_end).trailing_zeros() as usize;
+        let integer_digits = point - (32 - len);
+        let fraction_digits = count - integer_digits;
+        if integer_digits > 16 {
+            return None;
+        }
+        // SAFETY: both runs end within `text[base..end]` and `base ≥ 32`, so the 16 bytes
+        // before each run's end, and the 16 before those, are in `text`.
+        let (integer, fraction) = unsafe {
+            (
+                sixteen(text, base + point, integer_digits),
+                run(text, base + mantissa_end, fraction_digits),
+            )
+        };
+        let significand = integer * POWERS[fraction_digits] + fraction;
+        // Always Eisel–Lemire: whether a significand of 16 or 17 digits is above 2^53 (where
+        // Clinger's path would not apply) is a coin toss no branch predictor gets right.
+        // Where it declines (an exact short decimal can sit on its undecided edge), the
+        // general scanner reads the field again.
+        eisel_lemire(significand, exponent - fraction_digits as i32, negative)
+    }
+
+    /// The exponent written at `text[start..end]`: an optional sign and 1 to 4 digits.
+    #[inline(always)]
+    fn exponent_at(text: &[u8], start: usize, end: usize) -> Option<i32> {
+        let digits = text.get(start..end)?;
+        let (negative, digits) = match digits {
+            [b'-', rest @ ..] => (true, rest),
+            [b'+', rest @ ..] => (false, rest),
+            _ => (false, digits),
+        };
+        if digits.is_empty() || digits.len() > 4 {
+            return None;
+        }
+        let mut value = 0i32;
+        for &digit in digits {
+            let digit = digit.wrapping_sub(b'0');
+            if digit > 9 {
+                return None;
+            }
+            value = value * 10 + i32::from(digit);
+        }
+        Some(if negative { -value } else { value })
+    }
+
+    /// The value of the `count` (at most 19) decimal digits that end just before
+    /// `text[end]`: the lower 16 and the ones above them read alike, without a branch on
+    /// the count (16, 17 and 18 fraction digits are equally common in such files).
+    ///
+    /// # Safety
+    /// The CPU has SSE4.1; `32 ≤ end ≤ text.len()`.
+    #[target_feature(enable = "sse4.1,popcnt")]
+    #[inline]
+    unsafe fn run(text: &[u8], end: usize, count: usize) -> u64 {
+        // SAFETY: as the caller promises, `end − 16 ≥ 16`.
+        let upper = unsafe { sixteen(text, end - 16, count.saturating_sub(16)) };
+        // SAFETY: as the caller promises.
+        upper * POWERS[16] + unsafe { sixteen(text, end, count.min(16)) }
+    }
+
+    /// The value of the `count` (at most 16) decimal digits that end just before
+    /// `text[end]`.
+    ///
+    /// # Safety
+    /// The CPU has SSE4.1; `16 ≤ end ≤ text.len()`.
+    #[target_feature(enable = "sse4.1,popcnt")]
+    #[inline]
+    unsafe fn sixteen(text: &[u8], end: usize, count: usize) -> u64 {
+        debug_assert!(16 <= end && end <= text.len() && count <= 16);
+        // SAFETY: `text[end − 16..end]` is in bounds (the caller's promise); the load has
+        // no alignment requirement.
+        let bytes = unsafe { _mm_loadu_si128(text.as_ptr().add(end - 16).cast()) };
+        let values = _mm_sub_epi8(bytes, _mm_set1_epi8(b'0' as i8));
+        // Lanes `16 − count` and above are the run's digits; those below become zeros.
+        let lanes = _mm_setr_epi8(0, 1, 2, 3, 4, 5, 6, 7, 8, 9, 10, 11, 12, 13, 14, 15);
+        let keep = _mm_cmpgt_epi8(lanes, _mm_set1_epi8(15 - count as i8));
+        let aligned = _mm_and_si128(values, keep);
+        let pairs = _mm_maddubs_epi16(aligned, _mm_set1_epi16(0x010a));
+        let quads = _mm_madd_epi16(pairs, _mm_set1_epi32(0x0001_0064));
+        let octets = _mm_madd_epi16(_mm_packus_epi32(quads, quads), _mm_set1_epi32(0x0001_2710));
+        let high = _mm_cvtsi128_si32(octets) as u32;
+        let low = _mm_extract_epi32::<1>(octets) as u32;
+        u64::from(high) * 100_000_000 + u64::from(low)
     }
 }
 
@@ -1712,7 +1893,7 @@ mod tests {
         let sse41 = std::arch::is_x86_feature_detected!("sse4.1")
             && std::arch::is_x86_feature_detected!("popcnt");
         #[cfg(target_arch = "x86_64")]
-        let mut taken_simd = 0;
+        let (mut taken_simd, mut taken_long) = (0, 0);
         for case in &cases {
             let fast = parse_fast(case.as_bytes());
             let standard = case.parse::<f64>().ok();
@@ -1729,6 +1910,15 @@ mod tests {
                     assert_eq!(Some(simd.to_bits()), standard.map(f64::to_bits), "{case}");
                     taken_simd += 1;
                 }
+                // After a line of other text, as the long-field reader needs.
+                let text = format!("{LONG_FIELD_PREFIX}{case},9876543210.5,\n");
+                let start = LONG_FIELD_PREFIX.len();
+                // SAFETY: the CPU has SSE4.1 and POPCNT.
+                let long = unsafe { simd::long_field(text.as_bytes(), start, start + case.len()) };
+                if let Some(long) = long {
+                    assert_eq!(Some(long.to_bits()), standard.map(f64::to_bits), "{case}");
+                    taken_long += 1;
+                }
             }
         }
         #[cfg(target_arch = "x86_64")]
@@ -1736,6 +1926,10 @@ mod tests {
             assert!(
                 taken_simd > cases.len() / 3,
                 "SSE4.1 path took {taken_simd}"
+            );
+            assert!(
+                taken_long > cases.len() / 2,
+                "long-field path took {taken_long}"
             );
         }
         // The fast path must be the common path, not a parser that declines everything.
@@ -1930,6 +2124,111 @@ mod tests {
                 }
             }
         }
+    }
+
+    /// What comes before a field in the long-field reader's tests: 64 bytes of other rows.
+    #[cfg(target_arch = "x86_64")]
+    const LONG_FIELD_PREFIX: &str =
+        "0.25,1e3,-7\n0.25,1e3,-7\n0.25,1e3,-7\n0.25,1e3,-7\n0.25,1e3,-7\n0.2\n";
+
+    /// Every shape the long-field reader takes (sign, 1 to 19 digits, the point anywhere or
+    /// nowhere, with and without an exponent, up to 32 bytes) is read, and read as
+    /// `str::parse` reads it; anything else is declined.
+    #[cfg(target_arch = "x86_64")]
+    #[test]
+    fn sse41_long_fields_of_every_shape() {
+        if !(std::arch::is_x86_feature_detected!("sse4.1")
+            && std::arch::is_x86_feature_detected!("popcnt"))
+        {
+            return;
+        }
+        assert_eq!(LONG_FIELD_PREFIX.len(), 64);
+        let mut read = 0;
+        for sign in ["", "-", "+"] {
+            for len in 1..=34usize {
+                for point in (0..len).map(Some).chain([None]) {
+                    for exponent in ["", "e-05", "E+17", "e3", "e-100", "e+0200"] {
+                        for seed in 0..3u32 {
+                            let body: String = (0..len)
+                                .map(|i| match point {
+                                    Some(p) if p == i => '.',
+                                    _ => char::from(
+                                        b'0' + ((i as u32 * 7 + seed * 3 + 1) % 10) as u8,
+                                    ),
+                                })
+                                .collect();
+                            let case = format!("{sign}{body}{exponent}");
+                            let text = format!("{LONG_FIELD_PREFIX}{case},98765432109876543,\n");
+                            let start = LONG_FIELD_PREFIX.len();
+                            // SAFETY: the CPU has SSE4.1 and POPCNT.
+                            let got = unsafe {
+                                simd::long_field(text.as_bytes(), start, start + case.len())
+                            };
+                            let standard = case.parse::<f64>().ok();
+                            let digits = len - usize::from(point.is_some());
+                            let bytes = len + exponent.len();
+                            let integer_digits = point.unwrap_or(len);
+                            if bytes <= 32 && (1..=19).contains(&digits) && integer_digits <= 16 {
+                                // The decimal taken apart here, and rounded by the
+                                // method the reader uses, which declines the products it
+                                // cannot decide (tested against `str::parse` on its own).
+                                let mantissa: String =
+                                    body.chars().filter(char::is_ascii_digit).collect();
+                                let fraction = point.map_or(0, |p| len - 1 - p) as i32;
+                                let power = exponent
+                                    .get(1..)
+                                    .map_or(0, |e| e.parse::<i32>().expect("the test's exponents"));
+                                let rounded = eisel_lemire(
+                                    mantissa.parse().expect("at most 19 digits"),
+                                    power - fraction,
+                                    sign == "-",
+                                );
+                                assert_eq!(
+                                    got.map(f64::to_bits),
+                                    rounded.map(f64::to_bits),
+                                    "{case}"
+                                );
+                                if let Some(got) = got {
+                                    assert_eq!(Some(got.to_bits()), standard.map(f64::to_bits));
+                                    read += 1;
+                                }
+                            } else {
+                                assert_eq!(got, None, "{case}");
+                            }
+                        }
+                    }
+                }
+            }
+        }
+        assert!(read > 10_000, "{read} shapes read");
+        // Not numbers, or not in the reader's shape: declined, whatever `str::parse` says.
+        for case in [
+            ".",
+            "-",
+            "1.2.3",
+            "1e5e5",
+            "1-2",
+            "1e",
+            "e5",
+            "1e+",
+            "1e12345",
+            "--1",
+            "1,5",
+            "0.12345678901234567890",
+            "1 .5",
+            "1e5.0",
+        ] {
+            let text = format!("{LONG_FIELD_PREFIX}{case}\n");
+            let start = LONG_FIELD_PREFIX.len();
+            // SAFETY: the CPU has SSE4.1 and POPCNT.
+            let got = unsafe { simd::long_field(text.as_bytes(), start, start + case.len()) };
+            assert_eq!(got, None, "{case}");
+        }
+        // Too close to the start of the text for the loads before the field.
+        let case = "0.33231932078346726";
+        // SAFETY: the CPU has SSE4.1 and POPCNT.
+        let got = unsafe { simd::long_field(case.as_bytes(), 0, case.len()) };
+        assert_eq!(got, None);
     }
 
     #[test]
