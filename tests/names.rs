@@ -202,3 +202,78 @@ fn accumulate_says_what_differs_between_the_files_and_how_to_map_it() {
     let same = std::fs::read(dir.path().join("same.csv")).unwrap();
     assert!(mapped == same, "the mapped files give other sums");
 }
+
+/// `--names` for every channel of a file whose channels are chosen by key: the file is
+/// opened once (the opened record tells whether the names fit), so a file that can be read
+/// only once, a named pipe, is analysed as the same bytes in a regular file are.
+#[cfg(unix)]
+#[test]
+fn names_for_every_channel_with_a_keyed_choice_open_the_file_once() {
+    use std::io::Write;
+    use std::os::unix::ffi::OsStrExt;
+    let dir = tempfile::tempdir().unwrap();
+    let mut text = String::from("time_s,a,b\n");
+    for k in 0..2048 {
+        let t = k as f64 / 100.0;
+        text.push_str(&format!("{t},{},{}\n", (0.3 * k as f64).sin(), k % 7));
+    }
+    std::fs::write(dir.path().join("plain.csv"), &text).unwrap();
+    let fifo = dir.path().join("pipe.csv");
+    let c_path = std::ffi::CString::new(fifo.as_os_str().as_bytes()).unwrap();
+    // SAFETY: `c_path` is a NUL-terminated path that lives across the call.
+    assert_eq!(unsafe { libc::mkfifo(c_path.as_ptr(), 0o600) }, 0, "mkfifo");
+    let writer = {
+        let fifo = fifo.clone();
+        std::thread::spawn(move || {
+            // Opening blocks until the reader opens the pipe; a reader that gives up early
+            // ends the write with a broken pipe, which is not this thread's failure.
+            let mut pipe = std::fs::OpenOptions::new().write(true).open(fifo).unwrap();
+            let _ = pipe.write_all(text.as_bytes());
+        })
+    };
+    let args = |input: &str, out: &str| {
+        [
+            "spectra",
+            input,
+            "--nperseg",
+            "256",
+            "--columns",
+            "x,y",
+            "--names",
+            "t,x,y",
+            "-o",
+            out,
+        ]
+        .map(String::from)
+    };
+    let mut child = std::process::Command::new(env!("CARGO_BIN_EXE_spectral"))
+        .args(args("pipe.csv", "piped.csv"))
+        .current_dir(dir.path())
+        .stderr(std::process::Stdio::piped())
+        .spawn()
+        .unwrap();
+    // A second open of the pipe would wait for a writer that is gone: give it a minute.
+    let deadline = std::time::Instant::now() + std::time::Duration::from_secs(60);
+    let status = loop {
+        if let Some(status) = child.try_wait().unwrap() {
+            break status;
+        }
+        if std::time::Instant::now() > deadline {
+            child.kill().unwrap();
+            child.wait().unwrap();
+            panic!("the named pipe was opened a second time: the read never ended");
+        }
+        std::thread::sleep(std::time::Duration::from_millis(50));
+    };
+    let mut message = String::new();
+    std::io::Read::read_to_string(&mut child.stderr.take().unwrap(), &mut message).unwrap();
+    assert!(status.success(), "{message}");
+    writer.join().unwrap();
+    let plain: Vec<String> = args("plain.csv", "regular.csv").to_vec();
+    let plain: Vec<&str> = plain.iter().map(String::as_str).collect();
+    run_ok(&plain, dir.path());
+    let piped = std::fs::read(dir.path().join("piped.csv")).unwrap();
+    let regular = std::fs::read(dir.path().join("regular.csv")).unwrap();
+    assert!(piped.starts_with(b"frequency_hz,psd_x,psd_y,csd_x_y_re"));
+    assert_eq!(piped, regular);
+}

@@ -247,7 +247,8 @@ pub fn read_file<'py>(
             (fs, measured) => Some(miso_pipeline::final_rate(&*record, fs, measured)?),
         };
         let units = if format.is_rig() {
-            let info = miso_records::describe(&path, &options)?;
+            // The info the reader read at the open: the file is parsed once.
+            let info = record.file_info();
             data.iter()
                 .map(|&c| {
                     info.channels

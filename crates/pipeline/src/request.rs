@@ -395,24 +395,28 @@ impl AnalysisRequest {
 
     /// The record with [`names`](Self::names) given to the reader where they name every
     /// channel of the file, or where no channel is chosen by key (the reader then says
-    /// what does not fit); whether they were.
+    /// what does not fit); whether they were. The file is opened once: where channels are
+    /// chosen by key, the opened record tells whether the names fit it.
     fn open_named(&self) -> Result<(Box<dyn RecordSource>, bool)> {
         let Some(names) = &self.names else {
             return Ok((self.open_record(None)?, false));
         };
-        let whole = match &self.data {
-            Data::Path(path) if !self.keyed() || Source::new(path).is_stdin() => true,
-            Data::Path(path) => {
-                let mut options = self.open.clone();
-                options.read.fs = self.welch.fs;
-                options.names = None;
-                miso_records::open(path, &options)?.info().names.len() == names.len()
+        match &self.data {
+            Data::Path(path) if !self.keyed() || Source::new(path).is_stdin() => {
+                Ok((self.open_record(Some(names))?, true))
             }
-            Data::Columns(table) => table.names.len() == names.len(),
-        };
-        match whole {
-            true => Ok((self.open_record(Some(names))?, true)),
-            false => Ok((self.open_record(None)?, false)),
+            Data::Path(_) => {
+                let (mut record, options) = self.open_plain(None)?;
+                let whole = record.info().names.len() == names.len();
+                if whole {
+                    record.rename(names)?;
+                }
+                Ok((self.with_derived(record, options)?, whole))
+            }
+            Data::Columns(table) => {
+                let whole = table.names.len() == names.len();
+                Ok((self.open_record(whole.then_some(names))?, whole))
+            }
         }
     }
 
@@ -452,20 +456,27 @@ impl AnalysisRequest {
     /// The record of a path or a table, with the derived channels; `names` replace the
     /// file's.
     pub fn open_record(&self, names: Option<&Vec<String>>) -> Result<Box<dyn RecordSource>> {
-        let fs = self.welch.fs;
-        let (record, describe): (Box<dyn RecordSource>, Option<(&Path, OpenOptions)>) = match &self
-            .data
-        {
+        let (record, options) = self.open_plain(names)?;
+        self.with_derived(record, options)
+    }
+
+    /// The record of a path (with the options it was opened with) or a table, without the
+    /// derived channels; `names` replace the file's.
+    fn open_plain(
+        &self,
+        names: Option<&Vec<String>>,
+    ) -> Result<(Box<dyn RecordSource>, Option<OpenOptions>)> {
+        Ok(match &self.data {
             Data::Path(path) => {
                 let mut options = self.open.clone();
-                options.read.fs = fs;
+                options.read.fs = self.welch.fs;
                 // Non-finite samples reach the estimator only when it leaves them out.
                 options.read.allow_non_finite = self.welch.non_finite == NonFinite::DropSegments;
                 if self.names.is_some() {
                     options.names = names.cloned();
                 }
                 let record = miso_records::open(path, &options)?;
-                (record, Some((path.as_path(), options)))
+                (record, Some(options))
             }
             Data::Columns(table) => {
                 let mut source =
@@ -476,22 +487,41 @@ impl AnalysisRequest {
                 }
                 (Box::new(source), None)
             }
-        };
+        })
+    }
+
+    /// `record` (opened with `options`, for a path) with the derived channels.
+    fn with_derived(
+        &self,
+        record: Box<dyn RecordSource>,
+        options: Option<OpenOptions>,
+    ) -> Result<Box<dyn RecordSource>> {
         if self.derive.is_empty() {
             return Ok(record);
         }
         // Derived channels that differentiate or integrate need the rate before the first
         // row: the given one, the stated one, or a time column's, read in a first pass.
-        let rate = match fs.or_else(|| record.stated_rate().map(|(rate, _)| rate)) {
+        let rate = match self
+            .welch
+            .fs
+            .or_else(|| record.stated_rate().map(|(rate, _)| rate))
+        {
             Some(rate) => Some(rate),
-            None if record.time_column().is_some() => match (&self.data, describe) {
-                (Data::Path(path), Some((_, options))) if !Source::new(path).is_stdin() => {
+            None if record.time_column().is_some() => match (&self.data, options) {
+                (Data::Path(path), Some(options)) if !Source::new(path).is_stdin() => {
+                    // The time column is read through once for its rate, then the
+                    // record read from its start (renamed as it was).
+                    let names = record.info().names;
                     drop(record);
                     let rate = miso_records::describe(path, &options)?
                         .channels
                         .first()
                         .and_then(|c| c.sample_rate_hz);
-                    return self.derived(miso_records::open(path, &options)?, rate);
+                    let mut record = miso_records::open(path, &options)?;
+                    if record.info().names != names {
+                        record.rename(&names)?;
+                    }
+                    return self.derived(record, rate);
                 }
                 (Data::Columns(table), _) => Some(table_rate(table)?),
                 _ => None,
@@ -647,9 +677,14 @@ fn state_differs(
 }
 
 /// The state in `path`, if the file is one (it starts with the state signature); `None` for
-/// anything else (a recording), and for standard input.
+/// anything else (a recording), for standard input and for a pipe.
 pub fn read_state(path: &Path) -> Result<Option<StateFile>> {
     if path == Path::new("-") {
+        return Ok(None);
+    }
+    // A state file is a regular file; the first bytes of a pipe, read to tell, would be
+    // taken from the record.
+    if !std::fs::metadata(path).is_ok_and(|m| m.is_file()) {
         return Ok(None);
     }
     let mut start = [0u8; 8];

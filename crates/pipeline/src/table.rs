@@ -160,6 +160,18 @@ impl RecordSource for TableSource {
         self.table.time
     }
 
+    fn rename(&mut self, names: &[String]) -> miso_records::Result<()> {
+        if names.len() != self.names.len() {
+            return Err(self.source.error(miso_records::ErrorKind::NameCount {
+                given: names.len() as u32,
+                found: self.names.len() as u32,
+                columns: Vec::new(),
+            }));
+        }
+        self.names = names.to_vec();
+        Ok(())
+    }
+
     fn stated_rate(&self) -> Option<(f64, String)> {
         self.table
             .stated_rate

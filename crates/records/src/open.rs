@@ -86,28 +86,7 @@ pub fn describe(path: &Path, options: &OpenOptions) -> Result<crate::FileInfo> {
     }
     if format == Format::Wav {
         // The header says everything: the samples are not read.
-        let wav = crate::wav::WavStream::open(path, options)?;
-        let info = RecordSource::info(&wav);
-        let rate = Some(f64::from(wav.rate_hz()));
-        let data_type = wav.sample_type().name();
-        let channels = info
-            .names
-            .iter()
-            .map(|name| crate::ChannelInfo {
-                group: String::new(),
-                name: name.clone(),
-                unit: String::new(),
-                sample_rate_hz: rate,
-                samples: Some(wav.declared_frames()),
-                data_type: data_type.clone(),
-            })
-            .collect();
-        return Ok(crate::FileInfo {
-            path: path.to_path_buf(),
-            format: format.name().to_ascii_uppercase(),
-            channels,
-            metadata: Vec::new(),
-        });
+        return Ok(open(path, options)?.file_info());
     }
     let mut record = open(path, options)?;
     let time = record.time_column();

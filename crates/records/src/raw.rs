@@ -98,6 +98,10 @@ impl RecordSource for RawStream {
         }
     }
 
+    fn rename(&mut self, names: &[String]) -> Result<()> {
+        crate::source::rename_in(&self.source, &mut self.names, names, Vec::new())
+    }
+
     fn next_batch(&mut self) -> Result<Option<&[Piece]>> {
         if self.done {
             return Ok(None);

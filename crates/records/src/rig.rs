@@ -492,6 +492,15 @@ impl RecordSource for RigSource {
             .collect()
     }
 
+    fn rename(&mut self, names: &[String]) -> Result<()> {
+        crate::source::rename_in(&self.source, &mut self.names, names, Vec::new())
+    }
+
+    /// The file's info as the reader read it at the open (the file's own channel names).
+    fn file_info(&self) -> crate::FileInfo {
+        self.recording.info().clone()
+    }
+
     fn units(&self) -> Vec<String> {
         let channels = &self.recording.info().channels;
         channels

@@ -13,7 +13,7 @@
 use crate::batch::{Piece, RecordInfo, Source};
 use crate::csv::{CsvOptions, CsvStream};
 use crate::error::{ErrorKind, ReadError, ReadOption, Result};
-use crate::recording::ReadOptions;
+use crate::recording::{ChannelInfo, FileInfo, ReadOptions};
 use std::path::Path;
 
 /// Frames handed out per batch by the binary readers.
@@ -228,7 +228,7 @@ impl OpenOptions {
 }
 
 /// The names given: non-empty and all different.
-fn check_names(path: &Path, names: &[String]) -> Result<()> {
+pub(crate) fn check_names(path: &Path, names: &[String]) -> Result<()> {
     let refuse = |kind: ErrorKind| Err(ReadError::file(path, kind));
     for (index, name) in names.iter().enumerate() {
         if name.trim().is_empty() {
@@ -354,6 +354,101 @@ pub trait RecordSource: Send {
     fn shapes(&self) -> Vec<ChannelShape> {
         Vec::new()
     }
+
+    /// What the opened file says of itself before its samples are read: each data channel
+    /// (the time column apart) with its unit, rate and length where known, and the file's
+    /// metadata. The rig formats give their whole [`FileInfo`] (group, stored type, the
+    /// file's own metadata) as read at the open, so that nothing needs the file opened a
+    /// second time; by default it is made of [`info`](Self::info), [`units`](Self::units),
+    /// [`shapes`](Self::shapes), [`stated_rate`](Self::stated_rate) and
+    /// [`notes`](Self::notes), with an empty format name.
+    ///
+    /// ```
+    /// use miso_records::{open, OpenOptions, RecordSource};
+    /// let path = std::env::temp_dir().join("file_info_example.csv");
+    /// std::fs::write(&path, "time_s,x_m\n0,1\n0.01,2\n0.02,3\n").unwrap();
+    /// let record = open(&path, &OpenOptions::default()).unwrap();
+    /// let info = record.file_info();
+    /// assert_eq!(info.format, "CSV");
+    /// assert_eq!(info.channels.len(), 1); // the time column apart
+    /// assert_eq!(info.channels[0].name, "x_m");
+    /// ```
+    fn file_info(&self) -> FileInfo {
+        listed_info(
+            &self.info(),
+            self.time_column(),
+            &self.units(),
+            &self.shapes(),
+            self.stated_rate().map(|(rate, _)| rate),
+            self.notes(),
+        )
+    }
+
+    /// Replace the channel names (before the first batch) with `names`, one for each of
+    /// `info().names`, non-empty and all different: what [`OpenOptions::names`] does at the
+    /// open, for a caller that learns from the opened record whether the names fit it.
+    /// Refused ([`ErrorKind::Unsupported`]) by sources whose names are not the file's own
+    /// (derived channels).
+    fn rename(&mut self, _names: &[String]) -> Result<()> {
+        Err(self.info().source.error(ErrorKind::Unsupported(
+            "renaming the channels of this record".to_string(),
+        )))
+    }
+}
+
+/// A [`FileInfo`] made of what a [`RecordSource`] tells: every column but the time column,
+/// with `units` and `shapes` where given (in column order), else the record's `rate`.
+pub(crate) fn listed_info(
+    info: &RecordInfo,
+    time: Option<usize>,
+    units: &[String],
+    shapes: &[ChannelShape],
+    rate: Option<f64>,
+    metadata: Vec<(String, String)>,
+) -> FileInfo {
+    let channels = info
+        .names
+        .iter()
+        .enumerate()
+        .filter(|&(c, _)| Some(c) != time)
+        .map(|(c, name)| {
+            let shape = shapes.get(c).copied().unwrap_or_default();
+            ChannelInfo {
+                group: String::new(),
+                name: name.clone(),
+                unit: units.get(c).cloned().unwrap_or_default(),
+                sample_rate_hz: shape.rate_hz.or(rate),
+                samples: shape.samples,
+                data_type: String::new(),
+            }
+        })
+        .collect();
+    FileInfo {
+        path: info.source.path().to_path_buf(),
+        format: String::new(),
+        channels,
+        metadata,
+    }
+}
+
+/// Replace `current` with `names` (as [`RecordSource::rename`] says), `columns` listed in
+/// the error when the counts differ.
+pub(crate) fn rename_in(
+    source: &Source,
+    current: &mut Vec<String>,
+    names: &[String],
+    columns: Vec<String>,
+) -> Result<()> {
+    check_names(source.path(), names)?;
+    if names.len() != current.len() {
+        return Err(source.error(ErrorKind::NameCount {
+            given: names.len() as u32,
+            found: current.len() as u32,
+            columns,
+        }));
+    }
+    *current = names.to_vec();
+    Ok(())
 }
 
 impl RecordSource for CsvStream {
@@ -383,6 +478,27 @@ impl RecordSource for CsvStream {
 
     fn notes(&self) -> Vec<(String, String)> {
         CsvStream::notes(self).to_vec()
+    }
+
+    fn rename(&mut self, names: &[String]) -> Result<()> {
+        check_names(CsvStream::info(self).source.path(), names)?;
+        CsvStream::rename(self, names)
+    }
+
+    fn file_info(&self) -> FileInfo {
+        let mut info = listed_info(
+            &CsvStream::info(self),
+            CsvStream::time_column(self),
+            CsvStream::units(self),
+            &[],
+            CsvStream::stated_rate(self).map(|(rate, _)| rate),
+            CsvStream::notes(self).to_vec(),
+        );
+        info.format = "CSV".to_string();
+        for channel in &mut info.channels {
+            channel.data_type = "text".to_string();
+        }
+        info
     }
 
     fn missing_rate(&self) -> ReadError {

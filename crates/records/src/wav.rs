@@ -427,6 +427,34 @@ impl RecordSource for WavStream {
         }
     }
 
+    fn rename(&mut self, names: &[String]) -> Result<()> {
+        crate::source::rename_in(&self.source, &mut self.names, names, Vec::new())
+    }
+
+    /// The header says everything: every channel at the header's rate and frame count.
+    fn file_info(&self) -> crate::FileInfo {
+        let rate = Some(f64::from(self.rate_hz()));
+        let data_type = self.sample_type().name();
+        let channels = self
+            .names
+            .iter()
+            .map(|name| crate::ChannelInfo {
+                group: String::new(),
+                name: name.clone(),
+                unit: String::new(),
+                sample_rate_hz: rate,
+                samples: Some(self.declared_frames()),
+                data_type: data_type.clone(),
+            })
+            .collect();
+        crate::FileInfo {
+            path: self.source.path().to_path_buf(),
+            format: "WAV".to_string(),
+            channels,
+            metadata: Vec::new(),
+        }
+    }
+
     fn next_batch(&mut self) -> Result<Option<&[Piece]>> {
         let left = self.header.frames - self.frames;
         if left == 0 {
