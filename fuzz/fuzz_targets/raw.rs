@@ -1,8 +1,8 @@
 //! Raw interleaved samples: the first byte chooses the layout, the rest is the file.
 //!
 //! First byte: bit 0 picks `f32` (0) or `f64` (1); bits 1–7 are the channel count (0–127;
-//! 0 must be refused). The file is opened through `miso_records::open` with `--fs` given and
-//! read to the end.
+//! 0 must be refused). The rest is read from memory through `miso_records::read` (as
+//! `miso_records::open` reads a file) with `--fs` given, to the end.
 #![no_main]
 
 use libfuzzer_sys::fuzz_target;
@@ -26,6 +26,5 @@ fuzz_target!(|bytes: &[u8]| {
         },
         ..OpenOptions::default()
     };
-    let path = miso_fuzz::scratch_file(file, format.name());
-    miso_fuzz::open_and_drain(&path, format, options);
+    miso_fuzz::read_and_drain("fuzz.raw", file, format, options);
 });

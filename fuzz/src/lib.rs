@@ -121,6 +121,19 @@ pub fn open_and_drain(path: &Path, format: Format, options: OpenOptions) {
     }
 }
 
+/// `bytes` as a file of `format` named `name`, read from memory through
+/// [`miso_records::read`] (no scratch file) to its end.
+pub fn read_and_drain(name: &str, bytes: &[u8], format: Format, options: OpenOptions) {
+    let options = OpenOptions {
+        format: Some(format),
+        ..options
+    };
+    let input = std::io::Cursor::new(bytes.to_vec());
+    if let Ok(mut source) = miso_records::read(Path::new(name), input, &options) {
+        drain_source(source.as_mut());
+    }
+}
+
 /// Read every channel of `recording` block by block until its end or its first error.
 pub fn drain_recording(recording: &mut dyn Recording) {
     let channels: Vec<usize> = (0..recording.info().channels.len()).collect();

@@ -30,23 +30,7 @@ pub fn open(path: &Path, options: &OpenOptions) -> Result<Box<dyn RecordSource>>
         }
         Format::Wav => Box::new(crate::wav::WavStream::open(path, options)?),
         Format::F32 | Format::F64 => {
-            let Some(channels) = options.channels else {
-                return Err(source.error(ErrorKind::NeedsChannels {
-                    format: format.name(),
-                }));
-            };
-            if channels == 0 {
-                return Err(source.error(ErrorKind::TooSmall {
-                    option: ReadOption::Channels,
-                    min: 1,
-                }));
-            }
-            if options.read.fs.is_none() {
-                return Err(source.error(ErrorKind::NoRate(
-                    "raw samples carry no sampling rate".to_string(),
-                )));
-            }
-            let width = if format == Format::F32 { 4 } else { 8 };
+            let (width, channels) = raw_layout(&source, format, options)?;
             Box::new(crate::raw::RawStream::open(path, width, channels, options)?)
         }
         Format::Tdms | Format::Mdf4 | Format::Uff | Format::Mat => {
@@ -56,9 +40,47 @@ pub fn open(path: &Path, options: &OpenOptions) -> Result<Box<dyn RecordSource>>
     })
 }
 
-/// A rig-format record (TDMS, MDF 4, UFF) read from `input` rather than a path (bytes in
-/// memory through `std::io::Cursor`), named `name` in errors and its info: [`open`] with
-/// the same options, for the formats [`read_recording`](crate::read_recording) reads.
+/// The sample width and channel count of a raw file: the channels must be given (at least
+/// one) and so must the rate.
+fn raw_layout(source: &Source, format: Format, options: &OpenOptions) -> Result<(usize, usize)> {
+    let Some(channels) = options.channels else {
+        return Err(source.error(ErrorKind::NeedsChannels {
+            format: format.name(),
+        }));
+    };
+    if channels == 0 {
+        return Err(source.error(ErrorKind::TooSmall {
+            option: ReadOption::Channels,
+            min: 1,
+        }));
+    }
+    if options.read.fs.is_none() {
+        return Err(source.error(ErrorKind::NoRate(
+            "raw samples carry no sampling rate".to_string(),
+        )));
+    }
+    let width = if format == Format::F32 { 4 } else { 8 };
+    Ok((width, channels))
+}
+
+/// A record read from `input` rather than a path (bytes in memory through
+/// `std::io::Cursor`, a file already open), named `name` in errors and its info: [`open`]
+/// with the same options, byte for byte, for WAV, raw samples, TDMS, MDF 4 and UFF (a
+/// MATLAB file and CSV are read from a path, [`ErrorKind::Unsupported`]).
+///
+/// ```
+/// use miso_records::{read, Format, OpenOptions, ReadOptions};
+/// let samples: Vec<u8> = [1.0f32, 2.0, 3.0, 4.0].iter().flat_map(|v| v.to_le_bytes()).collect();
+/// let options = OpenOptions {
+///     format: Some(Format::F32),
+///     channels: Some(2),
+///     read: ReadOptions { fs: Some(10.0), ..ReadOptions::default() },
+///     ..OpenOptions::default()
+/// };
+/// let mut record = read("bytes.f32".as_ref(), std::io::Cursor::new(samples), &options).unwrap();
+/// let batch = record.next_batch().unwrap().unwrap();
+/// assert_eq!(batch[0].columns, vec![vec![1.0, 3.0], vec![2.0, 4.0]]);
+/// ```
 pub fn read(
     name: &Path,
     input: impl Read + Seek + Send + 'static,
@@ -66,8 +88,36 @@ pub fn read(
 ) -> Result<Box<dyn RecordSource>> {
     let format = options.format_of(name)?;
     options.check_applicable(name, format)?;
-    let recording = crate::rig::read_recording(name, input, format, &options.read)?;
-    Ok(Box::new(crate::rig::RigSource::new(recording, options)?))
+    let source = Source::new(name);
+    Ok(match format {
+        Format::Wav | Format::F32 | Format::F64 => {
+            let mut input: crate::binary::Input = Box::new(input);
+            let size = crate::binary::input_len(name, &mut *input)?;
+            let reader: Box<dyn Read + Send> = Box::new(input);
+            if format == Format::Wav {
+                Box::new(crate::wav::WavStream::from_reader(
+                    source,
+                    reader,
+                    Some(size),
+                    options,
+                )?)
+            } else {
+                let (width, channels) = raw_layout(&source, format, options)?;
+                Box::new(crate::raw::RawStream::from_reader(
+                    source,
+                    reader,
+                    Some(size),
+                    width,
+                    channels,
+                    options,
+                )?)
+            }
+        }
+        _ => {
+            let recording = crate::rig::read_recording(name, input, format, &options.read)?;
+            Box::new(crate::rig::RigSource::new(recording, options)?)
+        }
+    })
 }
 
 /// What `path` holds, without analysing it: every channel with group, name, unit, rate,

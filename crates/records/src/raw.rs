@@ -44,8 +44,27 @@ impl RawStream {
                 max: MAX_CHANNELS,
             }));
         }
-        let frame = width * channels;
         let (reader, size) = source.open_reader()?;
+        Self::from_reader(source, reader, size, width, channels, options)
+    }
+
+    /// The raw samples in `reader` (`size` bytes where known), named by `source` in errors:
+    /// [`open`](Self::open) of bytes that are not a file.
+    pub(crate) fn from_reader(
+        source: Source,
+        reader: Box<dyn Read + Send>,
+        size: Option<u64>,
+        width: usize,
+        channels: usize,
+        options: &OpenOptions,
+    ) -> Result<Self> {
+        if channels > MAX_CHANNELS {
+            return Err(source.error(ErrorKind::TooManyChannels {
+                channels,
+                max: MAX_CHANNELS,
+            }));
+        }
+        let frame = width * channels;
         if let Some(size) = size {
             if size == 0 {
                 return Err(source.invalid("the file is empty (0 bytes)"));

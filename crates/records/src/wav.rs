@@ -274,6 +274,17 @@ impl WavStream {
     pub fn open(path: &Path, options: &OpenOptions) -> Result<Self> {
         let source = Source::new(path);
         let (reader, size) = source.open_reader()?;
+        Self::from_reader(source, reader, size, options)
+    }
+
+    /// The WAV file in `reader` (`size` bytes where known), named by `source` in errors:
+    /// [`open`](Self::open) of bytes that are not a file.
+    pub(crate) fn from_reader(
+        source: Source,
+        reader: Box<dyn Read + Send>,
+        size: Option<u64>,
+        options: &OpenOptions,
+    ) -> Result<Self> {
         let mut reader: Box<dyn Read + Send> =
             Box::new(std::io::BufReader::with_capacity(1 << 16, reader));
         if size == Some(0) {
