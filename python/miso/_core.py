@@ -45,60 +45,12 @@ def spectral_matrix(
     return _miso.spectral_matrix(x, float(fs), welch)
 
 
-def _key_index(source, names, key):
-    """A column given by name, by 0-based position (int) or, as on the command line, by a
-    1-based number in a string."""
+def _channel_key(key):
+    """A channel as the library takes it: an int (a 0-based position) or a str (a name,
+    or a 1-based number)."""
     if isinstance(key, (int, np.integer)) and not isinstance(key, bool):
-        if 0 <= key < len(names):
-            return int(key)
-        raise ChannelError(
-            f"{source}: column index {key} does not exist: the data has {len(names)} "
-            f"columns ({', '.join(names)})"
-        )
-    key = str(key)
-    if key in names:
-        return names.index(key)
-    if key.strip().isdigit():
-        number = int(key)
-        if 1 <= number <= len(names):
-            return number - 1
-        raise ChannelError(
-            f"{source}: column {number} does not exist: the file has {len(names)} "
-            f"columns ({', '.join(names)})"
-        )
-    raise ChannelError(f"{source}: unknown column '{key}' (columns: {', '.join(names)})")
-
-
-def _coherence_columns(source, names, time, inputs, output):
-    """The command line's choice of inputs and output, for in-memory columns."""
-    data = [c for c in range(len(names)) if c != time]
-    if output is not None:
-        out = _key_index(source, names, output)
-    elif data:
-        out = data[-1]
-    else:
-        raise ChannelError(f"{source}: no data column besides the time column")
-    if inputs is not None:
-        if isinstance(inputs, (str, int, np.integer)):
-            inputs = [inputs]
-        ins = [_key_index(source, names, key) for key in inputs]
-    else:
-        ins = [c for c in data if c != out]
-    if not ins:
-        raise ChannelError(
-            f"{source}: no input columns: the file needs at least one column besides the output"
-        )
-    for column in ins + [out]:
-        if column == time and (inputs is not None or output is not None):
-            raise ChannelError(
-                f"{source}: column '{names[column]}' is the time column and cannot be analysed"
-            )
-    for position, column in enumerate(ins):
-        if column == out or column in ins[:position]:
-            raise ChannelError(
-                f"{source}: column '{names[column]}' is used twice among the inputs and the output"
-            )
-    return ins, out
+        return int(key)
+    return str(key)
 
 
 def _float_column(source, name, values):
@@ -494,7 +446,14 @@ class Accumulator:
         labels = self._labels(names)
         _options.parse_band(band, float("inf"))
         source = "<accumulator>"
-        ins, out = _coherence_columns(source, labels, None, inputs, output)
+        if isinstance(inputs, (str, int, np.integer)):
+            inputs = [inputs]
+        ins, out = self._raw.choose(
+            labels,
+            None if inputs is None else [_channel_key(k) for k in inputs],
+            None if output is None else _channel_key(output),
+            source,
+        )
         analysis = self._raw.analyse(ins, out, [labels[c] for c in ins], float(level))
         return CoherenceResult(analysis, [labels[c] for c in ins], labels[out], source, band)
 

@@ -46,6 +46,13 @@ class Accumulator:
     def to_bytes(self) -> bytes: ...
     @staticmethod
     def from_bytes(data: bytes) -> "Accumulator": ...
+    def choose(
+        self,
+        names: Sequence[str],
+        inputs: Optional[Sequence[Union[int, str]]] = None,
+        output: Optional[Union[int, str]] = None,
+        source: str = "<accumulator>",
+    ) -> Tuple[List[int], int]: ...
     def analyse(
         self,
         inputs: Sequence[int],

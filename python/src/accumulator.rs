@@ -3,16 +3,25 @@
 use crate::analysis;
 use crate::args::WelchArgs;
 use crate::error::{detached, fail, Res};
+use miso_pipeline::ChannelKey;
 use miso_spectral::{WelchAccumulator, WelchState};
 use numpy::{PyArray1, PyReadonlyArray2, PyUntypedArrayMethods};
 use pyo3::prelude::*;
-use pyo3::types::{PyBytes, PyDict};
+use pyo3::types::{PyBool, PyBytes, PyDict, PyInt};
 
 /// Streaming Welch sums of a fixed number of channels (the Python class `miso.Accumulator`
 /// wraps it with names and conveniences).
 #[pyclass(module = "miso._miso", name = "Accumulator")]
 pub struct Accumulator {
     pub inner: WelchAccumulator,
+}
+
+/// A channel as Python names it: an int is a 0-based position, anything else its text.
+fn channel_key(key: &Bound<'_, PyAny>) -> PyResult<ChannelKey> {
+    if key.is_instance_of::<PyInt>() && !key.is_instance_of::<PyBool>() {
+        return Ok(ChannelKey::Position(key.extract()?));
+    }
+    Ok(ChannelKey::Key(key.str()?.to_string()))
 }
 
 /// A copy of `accumulator` that finishes, merges and continues to the same bits.
@@ -117,6 +126,32 @@ impl Accumulator {
         let inner = &self.inner;
         let matrix = detached(py, move || Ok(duplicate(inner)?.finish()?))?;
         analysis::matrix_arrays(py, matrix)
+    }
+
+    /// The inputs and the output (channel indices) that `inputs` and `output` name among
+    /// the channels `names` (each an int, a 0-based position, or a str, a name or a 1-based
+    /// number; `None`: the defaults), by the pipeline's rule, the command line's.
+    #[pyo3(signature = (names, inputs=None, output=None, source="<accumulator>"))]
+    fn choose(
+        &self,
+        names: Vec<String>,
+        inputs: Option<Vec<Bound<'_, PyAny>>>,
+        output: Option<Bound<'_, PyAny>>,
+        source: &str,
+    ) -> PyResult<(Vec<usize>, usize)> {
+        let inputs = inputs
+            .map(|keys| keys.iter().map(channel_key).collect::<PyResult<Vec<_>>>())
+            .transpose()?;
+        let output = output.as_ref().map(channel_key).transpose()?;
+        Ok(
+            miso_pipeline::coherence_of_channels(
+                source,
+                &names,
+                inputs.as_deref(),
+                output.as_ref(),
+            )
+            .map_err(crate::error::Fail::from)?,
+        )
     }
 
     /// Condition `inputs` and `output` (channel indices) of what was pushed so far; `names`

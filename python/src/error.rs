@@ -269,7 +269,10 @@ impl From<PipelineError> for Fail {
                 channel: Some(name.clone()),
                 ..Fail::new(Class::Channel, err.to_string()).at(file)
             },
-            P::NoDataColumn { ref file } | P::NoInputs { ref file } | P::NoColumns { ref file } => {
+            P::NoDataColumn { ref file }
+            | P::NoInputs { ref file }
+            | P::NoColumns { ref file }
+            | P::NoSuchPosition { ref file, .. } => {
                 Fail::new(Class::Channel, err.to_string()).at(file)
             }
         }

@@ -94,6 +94,57 @@ def test_coherence_of_an_accumulator_is_the_in_memory_analysis():
     assert by_index.inputs == ["a", "b"]
 
 
+@pytest.mark.parametrize(
+    "keys",
+    [
+        {},
+        {"output": "a"},
+        {"inputs": "y", "output": 0},
+        {"inputs": ["3", 0], "output": "b"},
+        {"inputs": [np.int64(2)], "output": "1"},
+    ],
+)
+def test_an_accumulator_chooses_its_channels_as_the_in_memory_analysis_does(keys):
+    # The same keys given to the analysis of the same columns in memory (the pipeline's
+    # request, as the command line's) choose the same channels.
+    names = ["a", "b", "y"]
+    acc = fed(500)
+    acc.names = names
+    got = acc.coherence(level=0.9, **keys)
+    want = miso.coherence(X, fs=100.0, names=names, level=0.9, **keys, **OPTIONS)
+    assert got.inputs == want.inputs
+    assert got.output == want.output
+    # The accumulator conditions its whole matrix, the analysis streams the chosen channels
+    # in their order: the same estimate to rounding.
+    got, want = got.to_pandas(), want.to_pandas()
+    assert list(got.columns) == list(want.columns)
+    np.testing.assert_allclose(got.to_numpy(), want.to_numpy(), rtol=1e-12, atol=1e-300)
+
+
+def test_an_accumulator_refuses_the_channels_the_command_line_refuses():
+    acc = fed(500)
+    acc.names = ["a", "b", "y"]
+    with pytest.raises(
+        miso.ChannelError,
+        match=r"^<accumulator>: column index 3 does not exist: the data has 3 columns \(a, b, y\)$",
+    ):
+        acc.coherence([3])
+    with pytest.raises(miso.ChannelError, match="column index -1 does not exist"):
+        acc.coherence(output=-1)
+    with pytest.raises(miso.ChannelError, match=r"^<accumulator>: unknown column 'z' \(columns: a, b, y\)$"):
+        acc.coherence(["z"])
+    with pytest.raises(
+        miso.ChannelError,
+        match="^<accumulator>: column 'a' is used twice among the inputs and the output$",
+    ):
+        acc.coherence(["a", 0], "y")
+    with pytest.raises(miso.ChannelError, match="column 'y' is used twice"):
+        acc.coherence(["y"])
+    one = miso.Accumulator(100.0, 1, **OPTIONS)
+    with pytest.raises(miso.ChannelError, match="^<accumulator>: no input columns"):
+        one.coherence()
+
+
 def test_accumulator_errors():
     with pytest.raises(miso.MisoError, match="^at least one channel is needed$"):
         miso.Accumulator(1.0, 0)

@@ -62,6 +62,8 @@ def test_read_a_rig_file_with_units():
     recording = miso.read(DATA / "rig" / "tdms" / "rig.tdms")
     assert "response_m" in recording.names
     assert len(recording.units) == len(recording.names)
+    # The units nptdms wrote (tests/data/rig/common.py's UNITS), from the one open.
+    assert recording.units == ["N", "m", "rad", "N m", "m"]
     assert recording.fs > 0
     twin = read_csv(DATA / "rig" / "tdms" / "rig.csv")
     for name in recording.names:

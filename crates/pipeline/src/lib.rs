@@ -95,6 +95,16 @@ pub enum PipelineError {
         /// The column's name.
         name: String,
     },
+    /// A channel given by a 0-based position past the last channel (or before the first).
+    #[error("{file}: column index {index} does not exist: the data has {} columns ({})", names.len(), names.join(", "))]
+    NoSuchPosition {
+        /// The record.
+        file: String,
+        /// The position given.
+        index: i64,
+        /// The channels there are.
+        names: Vec<String>,
+    },
     /// A channel named twice among the inputs and the outputs.
     #[error("{file}: column '{name}' is used twice among the inputs and the output")]
     UsedTwice {
@@ -252,6 +262,82 @@ fn coherence_among(
         }
     }
     Ok((inputs, outputs))
+}
+
+/// A channel as a front end names it: by its 0-based position, or by a key as the command
+/// line takes it (a name, or a 1-based number in the text).
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub enum ChannelKey {
+    /// The 0-based position among the channels (a negative one does not exist).
+    Position(i64),
+    /// A name, or a 1-based number ([`miso_records::resolve_column`]).
+    Key(String),
+}
+
+/// The inputs and the output among the channels `names` of data named `source` that has no
+/// time column (an accumulator's channels, say), by the rule of [`coherence_channels`] (the
+/// command line's): `output: None` is the last channel, `inputs: None` every other channel
+/// in order; no channel twice.
+///
+/// ```
+/// use miso_pipeline::{coherence_of_channels, ChannelKey};
+/// let names: Vec<String> = ["a", "b", "y"].map(String::from).to_vec();
+/// assert_eq!(coherence_of_channels("<data>", &names, None, None).unwrap(), (vec![0, 1], 2));
+/// let inputs = [ChannelKey::Key("y".into())];
+/// let output = ChannelKey::Position(0);
+/// assert_eq!(
+///     coherence_of_channels("<data>", &names, Some(&inputs), Some(&output)).unwrap(),
+///     (vec![2], 0)
+/// );
+/// ```
+pub fn coherence_of_channels(
+    source: &str,
+    names: &[String],
+    inputs: Option<&[ChannelKey]>,
+    output: Option<&ChannelKey>,
+) -> Result<(Vec<usize>, usize)> {
+    let header = RecordInfo {
+        source: miso_records::Source::new(std::path::Path::new(source)),
+        names: names.to_vec(),
+        rows: 0,
+    };
+    let position = |key: &ChannelKey| -> Result<usize> {
+        match key {
+            ChannelKey::Position(index) => usize::try_from(*index)
+                .ok()
+                .filter(|&c| c < names.len())
+                .ok_or_else(|| PipelineError::NoSuchPosition {
+                    file: source.to_string(),
+                    index: *index,
+                    names: names.to_vec(),
+                }),
+            ChannelKey::Key(key) => Ok(header.column(key)?),
+        }
+    };
+    // Keys are resolved here, in the order the rule resolves them (the output first), and
+    // handed on as their 1-based numbers.
+    let output = output.map(&position).transpose()?;
+    let inputs = inputs
+        .map(|keys| keys.iter().map(&position).collect::<Result<Vec<_>>>())
+        .transpose()?;
+    let numbers = |columns: Vec<usize>| -> Vec<String> {
+        columns.iter().map(|c| (c + 1).to_string()).collect()
+    };
+    let outputs = output.map(|c| numbers(vec![c]));
+    let inputs = inputs.map(numbers);
+    let data: Vec<usize> = (0..names.len()).collect();
+    let by_number = |key: &str| -> miso_records::Result<usize> {
+        Ok(key.parse::<usize>().expect("a number made above") - 1)
+    };
+    let (inputs, outputs) = coherence_among(
+        &header,
+        None,
+        &data,
+        &by_number,
+        inputs.as_deref(),
+        outputs.as_deref(),
+    )?;
+    Ok((inputs, outputs[0]))
 }
 
 /// The channels `keys` names among those of `header` (every data column when `None`), each

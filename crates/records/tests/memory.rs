@@ -155,6 +155,13 @@ fn wav_and_raw_bytes_read_as_the_file_does() {
     // The readable ones were read (the others refused alike, each with its message).
     assert_eq!(
         read,
-        ["a.f32", "a.f64", "nan.f64", "scipy_f64.wav", "scipy_i16.wav", "sf_f32_ext.wav"]
+        [
+            "a.f32",
+            "a.f64",
+            "nan.f64",
+            "scipy_f64.wav",
+            "scipy_i16.wav",
+            "sf_f32_ext.wav"
+        ]
     );
 }
