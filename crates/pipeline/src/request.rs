@@ -40,7 +40,7 @@
 //! ```
 
 use crate::defaults::DefaultChoice;
-use crate::table::{table_rate, TableError, TableSource};
+use crate::table::{table_rate, table_source, TableError};
 use crate::{PipelineError, Selected};
 use miso_records::{OpenOptions, ReadError, RecordInfo, RecordSource, Source};
 use miso_spectral::state_file::StateFile;
@@ -258,6 +258,7 @@ pub enum RequestError {
 impl From<TableError> for RequestError {
     fn from(error: TableError) -> Self {
         match error {
+            TableError::Read(error) => error.into(),
             TableError::ColumnLength {
                 source_name,
                 name,
@@ -480,10 +481,10 @@ impl AnalysisRequest {
             }
             Data::Columns(table) => {
                 let mut source =
-                    TableSource::new(Arc::clone(table), self.welch.non_finite == NonFinite::Error)
+                    table_source(Arc::clone(table), self.welch.non_finite == NonFinite::Error)
                         .map_err(RequestError::from)?;
                 if let Some(names) = names {
-                    source.names = names.clone();
+                    source.rename(names)?;
                 }
                 (Box::new(source), None)
             }

@@ -1,7 +1,7 @@
 //! In-memory columns ([`Table`]) handed out as batches of rows, as a file's reader hands out
 //! its own.
 
-use miso_records::{Piece, ReadError, RecordInfo, RecordSource, Source};
+use miso_records::{MemorySource, ReadError, RecordInfo, Source};
 use std::path::Path;
 use std::sync::Arc;
 
@@ -42,8 +42,10 @@ impl Table {
 }
 
 /// Why in-memory columns cannot be streamed.
-#[derive(Debug, Clone, PartialEq)]
+#[derive(Debug)]
 pub enum TableError {
+    /// What the in-memory source refuses (names that are not one per column).
+    Read(ReadError),
     /// Columns of different lengths.
     ColumnLength {
         /// The data.
@@ -78,109 +80,53 @@ pub(crate) fn table_rate(table: &Table) -> Result<f64, ReadError> {
     clock.finish()
 }
 
-/// Rows per batch of a table.
-const TABLE_BATCH: usize = 65536;
+/// A shared [`Table`]'s columns, as a [`MemorySource`] holds them (nothing copied).
+pub(crate) struct TableColumns(Arc<Table>);
 
-/// A [`Table`] handed out as batches of rows, as a file's reader does.
-pub(crate) struct TableSource {
+impl AsRef<[Vec<f64>]> for TableColumns {
+    fn as_ref(&self) -> &[Vec<f64>] {
+        &self.0.columns
+    }
+}
+
+/// A [`Table`] handed out as batches of rows, as a file's reader does: a [`MemorySource`]
+/// of the shared table's columns. With `finite_only`, a non-finite sample is refused here
+/// (with its column and row), else it is left to the estimator's policy.
+pub(crate) fn table_source(
     table: Arc<Table>,
-    pub(crate) names: Vec<String>,
-    source: Source,
-    rows: usize,
-    at: usize,
-    piece: [Piece; 1],
-}
-
-impl TableSource {
-    /// The table's batches; with `finite_only`, a non-finite sample is refused here (with its
-    /// column and row), else it is left to the estimator's policy.
-    pub(crate) fn new(table: Arc<Table>, finite_only: bool) -> Result<Self, TableError> {
-        let rows = table.columns.first().map_or(0, Vec::len);
-        for (name, column) in table.names.iter().zip(&table.columns) {
-            if column.len() != rows {
-                return Err(TableError::ColumnLength {
-                    source_name: table.source.clone(),
-                    name: name.clone(),
-                    rows: column.len(),
-                    expected: rows,
-                });
-            }
-            let data_column = Some(name) != table.time.map(|t| &table.names[t]);
-            if !finite_only && data_column {
-                continue;
-            }
-            if let Some((row, &value)) = column.iter().enumerate().find(|(_, v)| !v.is_finite()) {
-                return Err(TableError::NotFinite {
-                    source_name: table.source.clone(),
-                    name: name.clone(),
-                    row,
-                    value,
-                });
-            }
+    finite_only: bool,
+) -> Result<MemorySource<TableColumns>, TableError> {
+    let rows = table.columns.first().map_or(0, Vec::len);
+    for (name, column) in table.names.iter().zip(&table.columns) {
+        if column.len() != rows {
+            return Err(TableError::ColumnLength {
+                source_name: table.source.clone(),
+                name: name.clone(),
+                rows: column.len(),
+                expected: rows,
+            });
         }
-        Ok(TableSource {
-            source: Source::new(Path::new(&table.source)),
-            names: table.names.clone(),
-            table,
-            rows,
-            at: 0,
-            piece: [Piece::default()],
-        })
-    }
-}
-
-impl RecordSource for TableSource {
-    fn info(&self) -> RecordInfo {
-        RecordInfo {
-            source: self.source.clone(),
-            names: self.names.clone(),
-            rows: self.at,
+        let data_column = Some(name) != table.time.map(|t| &table.names[t]);
+        if !finite_only && data_column {
+            continue;
+        }
+        if let Some((row, &value)) = column.iter().enumerate().find(|(_, v)| !v.is_finite()) {
+            return Err(TableError::NotFinite {
+                source_name: table.source.clone(),
+                name: name.clone(),
+                row,
+                value,
+            });
         }
     }
-
-    fn next_batch(&mut self) -> miso_records::Result<Option<&[Piece]>> {
-        if self.at >= self.rows {
-            if self.rows == 0 {
-                return Err(self.source.error(miso_records::ErrorKind::Empty));
-            }
-            return Ok(None);
-        }
-        let end = (self.at + TABLE_BATCH).min(self.rows);
-        let piece = &mut self.piece[0];
-        piece.clear(self.table.columns.len());
-        for (column, values) in piece.columns.iter_mut().zip(&self.table.columns) {
-            column.extend_from_slice(&values[self.at..end]);
-        }
-        piece.lines.extend(self.at as u64..end as u64);
-        self.at = end;
-        Ok(Some(&self.piece))
-    }
-
-    fn time_column(&self) -> Option<usize> {
-        self.table.time
-    }
-
-    fn rename(&mut self, names: &[String]) -> miso_records::Result<()> {
-        if names.len() != self.names.len() {
-            return Err(self.source.error(miso_records::ErrorKind::NameCount {
-                given: names.len() as u32,
-                found: self.names.len() as u32,
-                columns: Vec::new(),
-            }));
-        }
-        self.names = names.to_vec();
-        Ok(())
-    }
-
-    fn stated_rate(&self) -> Option<(f64, String)> {
-        self.table
-            .stated_rate
-            .map(|rate| (rate, "the recording's rate".to_string()))
-    }
-
-    fn missing_rate(&self) -> ReadError {
-        self.source.error(miso_records::ErrorKind::NoRate(
-            "no time column (time_s, time or t) to tell the sampling rate".to_string(),
-        ))
-    }
+    let names = table.names.clone();
+    let source = table.source.clone();
+    let (time, rate) = (table.time, table.stated_rate);
+    let record = MemorySource::new(&source, names, TableColumns(table))
+        .map_err(TableError::Read)?
+        .with_time_column(time);
+    Ok(match rate {
+        Some(rate) => record.with_stated_rate(rate, "the recording's rate"),
+        None => record,
+    })
 }

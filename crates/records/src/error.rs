@@ -132,6 +132,15 @@ pub enum ErrorKind {
     Corrupt(String),
     /// Valid for the format, but not something this reader handles (and never guesses at).
     Unsupported(String),
+    /// Columns in memory of different lengths.
+    ColumnLength {
+        /// The column.
+        name: Box<str>,
+        /// Its rows.
+        rows: u64,
+        /// The first column's rows.
+        expected: u64,
+    },
     /// A sample is NaN or infinite.
     NotFinite {
         /// The value read.
@@ -385,6 +394,11 @@ impl ErrorKind {
         match self {
             ErrorKind::Io(err) => err.to_string(),
             ErrorKind::Empty => "the file holds no data".to_string(),
+            ErrorKind::ColumnLength {
+                name,
+                rows,
+                expected,
+            } => format!("column '{name}' has {rows} rows, the first column {expected}"),
             ErrorKind::BadMagic { format, expected } => {
                 format!("no {format} signature ({expected}) at the start of the file")
             }

@@ -22,6 +22,7 @@ pub mod derive;
 mod error;
 mod mat;
 mod mdf4;
+mod memory;
 mod open;
 mod raw;
 mod recording;
@@ -40,6 +41,7 @@ pub use error::{
     file_label, ChannelRef, ErrorKind, Misalignment, Neutral, OptionWords, Position, ReadError,
     ReadOption, Result,
 };
+pub use memory::MemorySource;
 pub use open::{describe, open, read};
 pub use recording::{ChannelInfo, FileInfo, ReadOptions, Recording};
 pub use rig::{open_recording, read_recording};

@@ -165,3 +165,87 @@ fn wav_and_raw_bytes_read_as_the_file_does() {
         ]
     );
 }
+
+#[test]
+fn columns_in_memory_stream_as_the_same_columns_in_a_csv_file() {
+    use miso_records::{ErrorKind, MemorySource, RecordSource};
+    let rows = 70_000; // more than one batch
+    let names: Vec<String> = ["time_s", "a_m", "b_n"].map(String::from).to_vec();
+    let columns: Vec<Vec<f64>> = vec![
+        (0..rows).map(|k| k as f64 / 8.0).collect(),
+        (0..rows).map(|k| (k as f64 * 0.1).sin()).collect(),
+        (0..rows).map(|k| (k % 13) as f64 - 6.5).collect(),
+    ];
+    let dir = tempfile::tempdir().unwrap();
+    let path = dir.path().join("same.csv");
+    let mut text = names.join(",") + "\n";
+    for k in 0..rows {
+        // Debug gives each f64's shortest round-trip text: the CSV holds the same values.
+        let row: Vec<String> = columns.iter().map(|c| format!("{:?}", c[k])).collect();
+        text.push_str(&(row.join(",") + "\n"));
+    }
+    std::fs::write(&path, text).unwrap();
+    let mut file = miso_records::open(&path, &OpenOptions::default()).unwrap();
+    let mut memory = MemorySource::new("<data>", names.clone(), columns.clone()).unwrap();
+    assert_eq!(memory.time_column(), Some(0));
+    assert_eq!(file.time_column(), memory.time_column());
+    let gather = |record: &mut dyn RecordSource| {
+        let mut all = vec![Vec::new(); 3];
+        while let Some(pieces) = record.next_batch().unwrap() {
+            for piece in pieces {
+                for (column, values) in all.iter_mut().zip(&piece.columns) {
+                    column.extend_from_slice(values);
+                }
+            }
+        }
+        all
+    };
+    let from_file = gather(&mut *file);
+    assert_eq!(from_file, columns);
+    assert_eq!(gather(&mut memory), from_file);
+    assert_eq!(memory.info().rows, rows);
+    assert_eq!(memory.info().names, file.info().names);
+    // Renamed, at a stated rate, with no time column.
+    let mut renamed = MemorySource::new("<data>", names.clone(), columns.clone())
+        .unwrap()
+        .with_time_column(None)
+        .with_rate(8.0);
+    let new: Vec<String> = ["t0", "x", "y"].map(String::from).to_vec();
+    renamed.rename(&new).unwrap();
+    assert_eq!(renamed.info().names, new);
+    assert_eq!(renamed.time_column(), None);
+    assert_eq!(renamed.file_info().channels.len(), 3);
+    assert_eq!(renamed.file_info().channels[2].sample_rate_hz, Some(8.0));
+    let err = renamed.rename(&new[..2]).unwrap_err();
+    assert!(
+        matches!(
+            err.kind,
+            ErrorKind::NameCount {
+                given: 2,
+                found: 3,
+                ..
+            }
+        ),
+        "{err}"
+    );
+    // Refused: names not one per column, columns of different lengths, no rows.
+    let err = MemorySource::new("<data>", names[..2].to_vec(), columns.clone())
+        .err()
+        .unwrap();
+    assert!(matches!(err.kind, ErrorKind::NameCount { .. }), "{err}");
+    let mut short = columns.clone();
+    short[2].pop();
+    let err = MemorySource::new("<data>", names.clone(), short)
+        .err()
+        .unwrap();
+    assert_eq!(
+        err.to_string(),
+        format!(
+            "<data>: column 'b_n' has {} rows, the first column {rows}",
+            rows - 1
+        )
+    );
+    let mut empty = MemorySource::new("<data>", names, vec![Vec::new(); 3]).unwrap();
+    let err = empty.next_batch().err().unwrap();
+    assert!(matches!(err.kind, ErrorKind::Empty), "{err}");
+}

@@ -1,0 +1,151 @@
+//! Columns already in memory as a [`RecordSource`]: [`MemorySource`].
+
+use crate::batch::{Piece, RecordInfo, Source};
+use crate::error::{ErrorKind, ReadError, Result};
+use crate::source::{rename_in, RecordSource};
+use std::path::Path;
+
+/// Rows per batch of columns in memory.
+const MEMORY_BATCH: usize = 1 << 16;
+
+/// Named columns of `f64` in memory (a data frame's, a dict's, a recording read earlier)
+/// handed out in batches of rows, as a file's reader hands out its own: the record of an
+/// analysis of data that is not a file.
+///
+/// The rate is the time column's (found by name, `time_s`, `time` or `t`, as for a CSV
+/// file, and checked uniform by the analysis) or the one [stated](Self::with_rate). `C` is
+/// anything that holds the columns (`Vec<Vec<f64>>`, or a shared table), so nothing is
+/// copied but one batch at a time.
+///
+/// ```
+/// use miso_records::{MemorySource, RecordSource};
+/// let columns = vec![vec![1.0, 2.0, 3.0], vec![0.5, 0.25, 0.125]];
+/// let mut record = MemorySource::new("<data>", vec!["a_m".into(), "b_n".into()], columns)
+///     .unwrap()
+///     .with_rate(100.0);
+/// assert_eq!(record.stated_rate().unwrap().0, 100.0);
+/// let batch = record.next_batch().unwrap().unwrap();
+/// assert_eq!(batch[0].columns[1], [0.5, 0.25, 0.125]);
+/// assert!(record.next_batch().unwrap().is_none());
+/// ```
+pub struct MemorySource<C = Vec<Vec<f64>>> {
+    columns: C,
+    names: Vec<String>,
+    source: Source,
+    time: Option<usize>,
+    rate: Option<(f64, String)>,
+    rows: usize,
+    at: usize,
+    piece: [Piece; 1],
+}
+
+impl<C: AsRef<[Vec<f64>]> + Send> MemorySource<C> {
+    /// `columns`, one per name, every one as long as the first, named `source` in errors
+    /// (`<DataFrame>`, `<dict>`): [`ErrorKind::NameCount`] for names that are not one per
+    /// column, [`ErrorKind::ColumnLength`] for a column whose length differs.
+    pub fn new(source: &str, names: Vec<String>, columns: C) -> Result<Self> {
+        let source = Source::new(Path::new(source));
+        let held = columns.as_ref();
+        if held.len() != names.len() {
+            return Err(source.error(ErrorKind::NameCount {
+                given: names.len() as u32,
+                found: held.len() as u32,
+                columns: Vec::new(),
+            }));
+        }
+        let rows = held.first().map_or(0, Vec::len);
+        if let Some((name, column)) = names.iter().zip(held).find(|(_, c)| c.len() != rows) {
+            return Err(source.error(ErrorKind::ColumnLength {
+                name: name.as_str().into(),
+                rows: column.len() as u64,
+                expected: rows as u64,
+            }));
+        }
+        let time = RecordInfo {
+            source: source.clone(),
+            names: names.clone(),
+            rows: 0,
+        }
+        .time_column();
+        Ok(MemorySource {
+            columns,
+            names,
+            source,
+            time,
+            rate: None,
+            rows,
+            at: 0,
+            piece: [Piece::default()],
+        })
+    }
+
+    /// The same columns with the time column `time` (an index into the names) instead of
+    /// the one found by name; `None`: no time column.
+    pub fn with_time_column(mut self, time: Option<usize>) -> Self {
+        self.time = time.filter(|&c| c < self.names.len());
+        self
+    }
+
+    /// The same columns at the stated rate `fs` (Hz), as a file's header states one.
+    pub fn with_rate(self, fs: f64) -> Self {
+        self.with_stated_rate(fs, "the stated rate")
+    }
+
+    /// [`with_rate`](Self::with_rate), saying what states it ("the recording's rate").
+    pub fn with_stated_rate(mut self, fs: f64, what: &str) -> Self {
+        self.rate = Some((fs, what.to_string()));
+        self
+    }
+
+    /// The columns held.
+    pub fn columns(&self) -> &[Vec<f64>] {
+        self.columns.as_ref()
+    }
+}
+
+impl<C: AsRef<[Vec<f64>]> + Send> RecordSource for MemorySource<C> {
+    fn info(&self) -> RecordInfo {
+        RecordInfo {
+            source: self.source.clone(),
+            names: self.names.clone(),
+            rows: self.at,
+        }
+    }
+
+    fn next_batch(&mut self) -> Result<Option<&[Piece]>> {
+        if self.at >= self.rows {
+            if self.rows == 0 {
+                return Err(self.source.error(ErrorKind::Empty));
+            }
+            return Ok(None);
+        }
+        let end = (self.at + MEMORY_BATCH).min(self.rows);
+        let piece = &mut self.piece[0];
+        let columns = self.columns.as_ref();
+        piece.clear(columns.len());
+        for (column, values) in piece.columns.iter_mut().zip(columns) {
+            column.extend_from_slice(&values[self.at..end]);
+        }
+        piece.lines.extend(self.at as u64..end as u64);
+        self.at = end;
+        Ok(Some(&self.piece))
+    }
+
+    fn time_column(&self) -> Option<usize> {
+        self.time
+    }
+
+    fn stated_rate(&self) -> Option<(f64, String)> {
+        self.rate.clone()
+    }
+
+    fn missing_rate(&self) -> ReadError {
+        self.source.error(ErrorKind::NoRate(
+            "no time column (time_s, time or t) to tell the sampling rate".to_string(),
+        ))
+    }
+
+    fn rename(&mut self, names: &[String]) -> Result<()> {
+        rename_in(&self.source, &mut self.names, names, Vec::new())
+    }
+}
