@@ -9,9 +9,11 @@
 //!
 //! Two interfaces: [`Recording`] is what a rig-format reader implements (channel metadata
 //! and blocks of samples per channel); [`RecordSource`] is what every format offers the
-//! analysis (batches of rows, column by column), with [`open`] choosing the reader.
-//! [`derive::Derived`] wraps any of them with channels computed from the others
-//! (`v=diff(x)`, `x_cube=x^3`) while the record streams.
+//! analysis (batches of rows, column by column, and the file's info through
+//! [`RecordSource::file_info`], so that no file is opened twice), with [`open`] choosing the
+//! reader for a path, [`read`] for bytes (`Read + Seek`), and [`MemorySource`] for columns
+//! already in memory. [`derive::Derived`] wraps any of them with channels computed from the
+//! others (`v=diff(x)`, `x_cube=x^3`) while the record streams.
 
 #![deny(missing_docs)]
 
