@@ -9,9 +9,11 @@
 //!
 //! Two interfaces: [`Recording`] is what a rig-format reader implements (channel metadata
 //! and blocks of samples per channel); [`RecordSource`] is what every format offers the
-//! analysis (batches of rows, column by column), with [`open`] choosing the reader.
-//! [`derive::Derived`] wraps any of them with channels computed from the others
-//! (`v=diff(x)`, `x_cube=x^3`) while the record streams.
+//! analysis (batches of rows, column by column, and the file's info through
+//! [`RecordSource::file_info`], so that no file is opened twice), with [`open`] choosing the
+//! reader for a path, [`read`] for bytes (`Read + Seek`), and [`MemorySource`] for columns
+//! already in memory. [`derive::Derived`] wraps any of them with channels computed from the
+//! others (`v=diff(x)`, `x_cube=x^3`) while the record streams.
 
 #![deny(missing_docs)]
 
@@ -22,6 +24,7 @@ pub mod derive;
 mod error;
 mod mat;
 mod mdf4;
+mod memory;
 mod open;
 mod raw;
 mod recording;
@@ -40,6 +43,7 @@ pub use error::{
     file_label, ChannelRef, ErrorKind, Misalignment, Neutral, OptionWords, Position, ReadError,
     ReadOption, Result,
 };
+pub use memory::MemorySource;
 pub use open::{describe, open, read};
 pub use recording::{ChannelInfo, FileInfo, ReadOptions, Recording};
 pub use rig::{open_recording, read_recording};

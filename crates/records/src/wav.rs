@@ -274,6 +274,17 @@ impl WavStream {
     pub fn open(path: &Path, options: &OpenOptions) -> Result<Self> {
         let source = Source::new(path);
         let (reader, size) = source.open_reader()?;
+        Self::from_reader(source, reader, size, options)
+    }
+
+    /// The WAV file in `reader` (`size` bytes where known), named by `source` in errors:
+    /// [`open`](Self::open) of bytes that are not a file.
+    pub(crate) fn from_reader(
+        source: Source,
+        reader: Box<dyn Read + Send>,
+        size: Option<u64>,
+        options: &OpenOptions,
+    ) -> Result<Self> {
         let mut reader: Box<dyn Read + Send> =
             Box::new(std::io::BufReader::with_capacity(1 << 16, reader));
         if size == Some(0) {
@@ -424,6 +435,34 @@ impl RecordSource for WavStream {
             source: self.source.clone(),
             names: self.names.clone(),
             rows: self.frames as usize,
+        }
+    }
+
+    fn rename(&mut self, names: &[String]) -> Result<()> {
+        crate::source::rename_in(&self.source, &mut self.names, names, Vec::new())
+    }
+
+    /// The header says everything: every channel at the header's rate and frame count.
+    fn file_info(&self) -> crate::FileInfo {
+        let rate = Some(f64::from(self.rate_hz()));
+        let data_type = self.sample_type().name();
+        let channels = self
+            .names
+            .iter()
+            .map(|name| crate::ChannelInfo {
+                group: String::new(),
+                name: name.clone(),
+                unit: String::new(),
+                sample_rate_hz: rate,
+                samples: Some(self.declared_frames()),
+                data_type: data_type.clone(),
+            })
+            .collect();
+        crate::FileInfo {
+            path: self.source.path().to_path_buf(),
+            format: "WAV".to_string(),
+            channels,
+            metadata: Vec::new(),
         }
     }
 

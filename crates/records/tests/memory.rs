@@ -85,3 +85,167 @@ fn a_record_from_bytes_is_the_record_from_the_file() {
         "{err}"
     );
 }
+
+/// Every batch of `record` in Debug form (each f64 in its shortest round-trip text: equal
+/// text, equal bits), or the first error's message.
+fn batches(record: &mut dyn miso_records::RecordSource) -> Result<Vec<String>, String> {
+    let mut all = Vec::new();
+    while let Some(batch) = record.next_batch().map_err(|e| e.to_string())? {
+        all.push(format!("{batch:?}"));
+    }
+    Ok(all)
+}
+
+#[test]
+fn wav_and_raw_bytes_read_as_the_file_does() {
+    let dir = tempfile::tempdir().unwrap();
+    let samples: Vec<f64> = (0..3000).map(|k| (k as f64 * 0.37).sin()).collect();
+    let f32_bytes: Vec<u8> = samples
+        .iter()
+        .flat_map(|&v| (v as f32).to_le_bytes())
+        .collect();
+    let f64_bytes: Vec<u8> = samples.iter().flat_map(|&v| v.to_le_bytes()).collect();
+    let mut cut = f64_bytes.clone();
+    cut.truncate(cut.len() - 5);
+    let mut not_finite = f64_bytes.clone();
+    not_finite[8 * 1001..8 * 1002].copy_from_slice(&f64::NAN.to_le_bytes());
+    let raw = |format, channels| OpenOptions {
+        format: Some(format),
+        channels: Some(channels),
+        read: ReadOptions {
+            fs: Some(500.0),
+            ..ReadOptions::default()
+        },
+        ..OpenOptions::default()
+    };
+    let mut cases: Vec<(String, Vec<u8>, OpenOptions)> = vec![
+        ("a.f32".into(), f32_bytes, raw(Format::F32, 3)),
+        ("a.f64".into(), f64_bytes.clone(), raw(Format::F64, 2)),
+        ("wrong_count.f64".into(), f64_bytes, raw(Format::F64, 7)),
+        ("cut.f64".into(), cut, raw(Format::F64, 2)),
+        ("nan.f64".into(), not_finite, raw(Format::F64, 2)),
+        ("empty.f64".into(), Vec::new(), raw(Format::F64, 2)),
+    ];
+    for name in ["scipy_f64.wav", "scipy_i16.wav", "sf_f32_ext.wav"] {
+        let bytes = std::fs::read(rig_fixture("wav", name)).unwrap();
+        cases.push((name.into(), bytes.clone(), OpenOptions::default()));
+        let mut short = bytes;
+        short.truncate(short.len() / 2);
+        cases.push((format!("short_{name}"), short, OpenOptions::default()));
+    }
+    let mut read = Vec::new();
+    for (name, bytes, options) in cases {
+        let path = dir.path().join(&name);
+        std::fs::write(&path, &bytes).unwrap();
+        let from_file = miso_records::open(&path, &options);
+        let from_bytes = miso_records::read(&path, Cursor::new(bytes), &options);
+        match (from_file, from_bytes) {
+            (Ok(mut file), Ok(mut memory)) => {
+                assert_eq!(file.file_info(), memory.file_info(), "{name}");
+                assert_eq!(batches(&mut *file), batches(&mut *memory), "{name}");
+                assert_eq!(file.warnings(), memory.warnings(), "{name}");
+                read.push(name);
+            }
+            (Err(file), Err(memory)) => {
+                assert_eq!(file.to_string(), memory.to_string(), "{name}")
+            }
+            (file, memory) => panic!("{name}: {:?} vs {:?}", file.is_ok(), memory.is_ok()),
+        }
+    }
+    // The readable ones were read (the others refused alike, each with its message).
+    assert_eq!(
+        read,
+        [
+            "a.f32",
+            "a.f64",
+            "nan.f64",
+            "scipy_f64.wav",
+            "scipy_i16.wav",
+            "sf_f32_ext.wav"
+        ]
+    );
+}
+
+#[test]
+fn columns_in_memory_stream_as_the_same_columns_in_a_csv_file() {
+    use miso_records::{ErrorKind, MemorySource, RecordSource};
+    let rows = 70_000; // more than one batch
+    let names: Vec<String> = ["time_s", "a_m", "b_n"].map(String::from).to_vec();
+    let columns: Vec<Vec<f64>> = vec![
+        (0..rows).map(|k| k as f64 / 8.0).collect(),
+        (0..rows).map(|k| (k as f64 * 0.1).sin()).collect(),
+        (0..rows).map(|k| (k % 13) as f64 - 6.5).collect(),
+    ];
+    let dir = tempfile::tempdir().unwrap();
+    let path = dir.path().join("same.csv");
+    let mut text = names.join(",") + "\n";
+    for k in 0..rows {
+        // Debug gives each f64's shortest round-trip text: the CSV holds the same values.
+        let row: Vec<String> = columns.iter().map(|c| format!("{:?}", c[k])).collect();
+        text.push_str(&(row.join(",") + "\n"));
+    }
+    std::fs::write(&path, text).unwrap();
+    let mut file = miso_records::open(&path, &OpenOptions::default()).unwrap();
+    let mut memory = MemorySource::new("<data>", names.clone(), columns.clone()).unwrap();
+    assert_eq!(memory.time_column(), Some(0));
+    assert_eq!(file.time_column(), memory.time_column());
+    let gather = |record: &mut dyn RecordSource| {
+        let mut all = vec![Vec::new(); 3];
+        while let Some(pieces) = record.next_batch().unwrap() {
+            for piece in pieces {
+                for (column, values) in all.iter_mut().zip(&piece.columns) {
+                    column.extend_from_slice(values);
+                }
+            }
+        }
+        all
+    };
+    let from_file = gather(&mut *file);
+    assert_eq!(from_file, columns);
+    assert_eq!(gather(&mut memory), from_file);
+    assert_eq!(memory.info().rows, rows);
+    assert_eq!(memory.info().names, file.info().names);
+    // Renamed, at a stated rate, with no time column.
+    let mut renamed = MemorySource::new("<data>", names.clone(), columns.clone())
+        .unwrap()
+        .with_time_column(None)
+        .with_rate(8.0);
+    let new: Vec<String> = ["t0", "x", "y"].map(String::from).to_vec();
+    renamed.rename(&new).unwrap();
+    assert_eq!(renamed.info().names, new);
+    assert_eq!(renamed.time_column(), None);
+    assert_eq!(renamed.file_info().channels.len(), 3);
+    assert_eq!(renamed.file_info().channels[2].sample_rate_hz, Some(8.0));
+    let err = renamed.rename(&new[..2]).unwrap_err();
+    assert!(
+        matches!(
+            err.kind,
+            ErrorKind::NameCount {
+                given: 2,
+                found: 3,
+                ..
+            }
+        ),
+        "{err}"
+    );
+    // Refused: names not one per column, columns of different lengths, no rows.
+    let err = MemorySource::new("<data>", names[..2].to_vec(), columns.clone())
+        .err()
+        .unwrap();
+    assert!(matches!(err.kind, ErrorKind::NameCount { .. }), "{err}");
+    let mut short = columns.clone();
+    short[2].pop();
+    let err = MemorySource::new("<data>", names.clone(), short)
+        .err()
+        .unwrap();
+    assert_eq!(
+        err.to_string(),
+        format!(
+            "<data>: column 'b_n' has {} rows, the first column {rows}",
+            rows - 1
+        )
+    );
+    let mut empty = MemorySource::new("<data>", names, vec![Vec::new(); 3]).unwrap();
+    let err = empty.next_batch().err().unwrap();
+    assert!(matches!(err.kind, ErrorKind::Empty), "{err}");
+}
