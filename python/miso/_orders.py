@@ -4,6 +4,7 @@ as pandas DataFrames with the command line's CSV columns."""
 
 from __future__ import annotations
 
+import math
 import operator
 from typing import Any, Dict, List, Optional, Sequence, Tuple, Union
 
@@ -52,20 +53,47 @@ def _speed(
     if (rpm is None) == (tacho is None):
         raise _miso.OptionError("give the speed: rpm='CH', or tacho='CH' with pulses_per_rev=N")
     if rpm is not None:
+        if pulses_per_rev is not None:
+            raise _option_error(
+                "pulses_per_rev", "pulses_per_rev is for a tacho (tacho=), not a speed channel (rpm=)"
+            )
         if tacho_level is not None:
-            raise _miso.OptionError("tacho_level is for a tacho, not a speed channel (rpm=)")
+            raise _option_error(
+                "tacho_level", "tacho_level is for a tacho (tacho=), not a speed channel (rpm=)"
+            )
         return (_path_key(rpm), None, None)
     pulses = 1 if pulses_per_rev is None else operator.index(pulses_per_rev)
     if pulses < 1:
-        raise _miso.OptionError(f"pulses_per_rev must be at least 1, got {pulses_per_rev}")
+        raise _option_error("pulses_per_rev", f"pulses_per_rev must be at least 1, got {pulses_per_rev}")
+    if tacho_level is not None and not math.isfinite(float(tacho_level)):
+        raise _option_error("tacho_level", f"tacho_level must be a finite number, got {tacho_level}")
     return (_path_key(tacho), pulses, None if tacho_level is None else float(tacho_level))
 
 
-def _range(rpm_range: Optional[Sequence[float]]) -> Optional[Tuple[float, float]]:
+def _option_error(option: str, message: str) -> Exception:
+    """An :class:`miso.OptionError` about the keyword ``option``."""
+    error = _miso.OptionError(message)
+    error.option = option
+    return error
+
+
+def _bins(rpm_step: Any, rpm_range: Optional[Sequence[float]]) -> Tuple[float, Optional[Tuple[float, float]]]:
+    """``rpm_step`` and ``rpm_range`` checked (as the extension checks them), before the data
+    is touched."""
+    step = float(rpm_step)
+    if not (math.isfinite(step) and step > 0):
+        raise _option_error("rpm_step", f"rpm_step must be a positive number of rpm, got {step}")
     if rpm_range is None:
-        return None
-    lo, hi = rpm_range
-    return (float(lo), float(hi))
+        return step, None
+    try:
+        lo, hi = (float(v) for v in rpm_range)
+    except (TypeError, ValueError):
+        raise _option_error(
+            "rpm_range", f"rpm_range expects (lo, hi) in rpm with lo <= hi, got {rpm_range!r}"
+        ) from None
+    if not (math.isfinite(lo) and math.isfinite(hi) and lo <= hi):
+        raise _option_error("rpm_range", f"rpm_range expects (lo, hi) in rpm with lo <= hi, got ({lo}, {hi})")
+    return step, (lo, hi)
 
 
 def _data(data: Any, fs: Optional[float], read_options: Dict[str, Any], function: str) -> Tuple[Any, ...]:
@@ -137,16 +165,23 @@ def rpm_map(
         nperseg, overlap, noverlap, nfft, window, detrend, scaling, symmetric_window,
     )
     speed = _speed(rpm, tacho, pulses_per_rev, tacho_level)
+    step, bins = _bins(rpm_step, rpm_range)
+    confidence = float(level)
+    if not 0 < confidence < 1:
+        raise _option_error("level", f"level must be between 0 and 1, got {confidence}")
     if domain not in ("time", "order"):
-        raise _miso.OptionError(f"domain must be 'time' or 'order', got {domain!r}")
+        raise _option_error("domain", f"domain must be 'time' or 'order', got {domain!r}")
     spr = operator.index(samples_per_rev) if domain == "order" else None
+    if spr is not None and spr < 4:
+        raise _option_error("samples_per_rev", f"samples_per_rev must be at least 4, got {spr}")
     ins = [_path_key(k) for k in ([inputs] if isinstance(inputs, (str, int)) else inputs)]
+    derived = _options.derive_pairs(derive)
     if names is not None:
         read_options["names"] = names
+    # The keywords are checked above, before the data is converted (a DataFrame copied).
     raw = _data(data, fs, read_options, "rpm_map")
     _, columns = _miso.rpm_map(
-        raw, welch, ins, _path_key(output), speed, float(rpm_step), _range(rpm_range), spr,
-        float(level), derive=_options.derive_pairs(derive),
+        raw, welch, ins, _path_key(output), speed, step, bins, spr, confidence, derive=derived,
     )
     return _frame(columns)
 
@@ -190,13 +225,28 @@ def orders(
     speed = _speed(rpm, tacho, pulses_per_rev, tacho_level)
     keys = [_path_key(k) for k in ([columns] if isinstance(columns, (str, int)) else columns)]
     ks = [float(k) for k in orders]
+    step, bins = _bins(rpm_step, rpm_range)
+    spr = operator.index(samples_per_rev)
+    if not 4 <= spr <= 1 << 16:
+        raise _option_error("samples_per_rev", f"samples_per_rev must be 4 to 65536, got {spr}")
+    blocks = operator.index(revolutions)
+    if not 1 <= blocks <= 1 << 16:
+        raise _option_error("revolutions", f"revolutions must be 1 to 65536, got {blocks}")
+    bad = [k for k in ks if not (math.isfinite(k) and k >= 0)]
+    if bad:
+        raise _option_error("orders", f"orders must be non-negative numbers, got {bad[0]}")
+    if not ks and not spectrum:
+        raise _option_error("orders", "orders: give at least one order (or spectrum=True)")
+    if str(amplitude).strip().lower() not in ("rms", "peak"):
+        raise _option_error("amplitude", f"amplitude must be 'rms' or 'peak', got {str(amplitude)!r}")
     welch = _options.welch_args(4096, 0.5, None, None, "hann", "constant", "density", False)
+    derived = _options.derive_pairs(derive)
     if names is not None:
         read_options["names"] = names
+    # The keywords are checked above, before the data is converted (a DataFrame copied).
     raw = _data(data, fs, read_options, "orders")
     _, table = _miso.orders(
-        raw, welch, keys, speed, ks, float(rpm_step), _range(rpm_range), str(amplitude),
-        operator.index(samples_per_rev), operator.index(revolutions), bool(spectrum),
-        derive=_options.derive_pairs(derive),
+        raw, welch, keys, speed, ks, step, bins, str(amplitude), spr, blocks, bool(spectrum),
+        derive=derived,
     )
     return _frame(table)

@@ -232,3 +232,53 @@ def test_bad_keywords_and_speeds_raise_their_classes(run_up):
         miso.orders(path, **dict(cuts, orders=[40], samples_per_rev=16))
     with pytest.raises(miso.DataError, match="speed channel 'x1'"):
         miso.orders(path, **dict(cuts, rpm="x1"))
+
+
+def test_pulses_per_rev_with_a_speed_channel_is_an_option_error(run_up):
+    path, _ = run_up
+    base = dict(inputs=["x1"], output="y", rpm="rpm_rpm", rpm_step=100, nperseg=256)
+    for call, keywords in [(miso.rpm_map, base),
+                           (miso.orders, dict(columns="y", orders=[2], rpm="rpm_rpm"))]:
+        for extra, option in [(dict(pulses_per_rev=2), "pulses_per_rev"),
+                              (dict(pulses_per_rev=1), "pulses_per_rev"),
+                              (dict(tacho_level=2.5), "tacho_level")]:
+            with pytest.raises(miso.OptionError) as error:
+                call(path, **dict(keywords, **extra))
+            assert error.value.option == option
+            assert option in str(error.value) and "rpm=" in str(error.value), str(error.value)
+
+
+def test_keywords_are_checked_before_a_dataframe_is_converted():
+    # Converting this frame fails (a text column): a bad keyword must be named first.
+    frame = pd.DataFrame({"x1": ["a", "b"] * 50, "y": np.ones(100), "rpm_rpm": np.ones(100),
+                          "tacho_v": np.ones(100)})
+    base = dict(inputs=["x1"], output="y", rpm="rpm_rpm", rpm_step=100)
+    for bad, option in [
+        (dict(rpm_step=0), "rpm_step"),
+        (dict(rpm_range=(2000, 1000)), "rpm_range"),
+        (dict(level=1.5), "level"),
+        (dict(domain="order", samples_per_rev=2), "samples_per_rev"),
+        (dict(domain="angle"), "domain"),
+        (dict(pulses_per_rev=1), "pulses_per_rev"),
+        (dict(rpm=None, tacho="tacho_v", pulses_per_rev=0), "pulses_per_rev"),
+        (dict(rpm=None, tacho="tacho_v", pulses_per_rev=1, tacho_level=float("inf")), "tacho_level"),
+    ]:
+        with pytest.raises(miso.OptionError) as error:
+            miso.rpm_map(frame, fs=FS, **dict(base, **bad))
+        assert error.value.option == option, (bad, str(error.value))
+    cuts = dict(columns="x1", orders=[2], rpm="rpm_rpm")
+    for bad, option in [
+        (dict(amplitude="rmsx"), "amplitude"),
+        (dict(orders=[-1.0]), "orders"),
+        (dict(orders=[]), "orders"),
+        (dict(revolutions=0), "revolutions"),
+        (dict(samples_per_rev=3), "samples_per_rev"),
+        (dict(rpm_step=-50), "rpm_step"),
+        (dict(pulses_per_rev=2), "pulses_per_rev"),
+    ]:
+        with pytest.raises(miso.OptionError) as error:
+            miso.orders(frame, fs=FS, **dict(cuts, **bad))
+        assert error.value.option == option, (bad, str(error.value))
+    # With good keywords the frame's own fault is what is reported.
+    with pytest.raises(miso.DataError, match="not numeric"):
+        miso.rpm_map(frame, fs=FS, **base)
