@@ -157,7 +157,8 @@ def rpm_map(
     ``derive``, ``names`` and ``read_options`` are those of :func:`miso.coherence`; a path
     is streamed in the time domain (memory does not grow with the record).
 
-    A bad keyword is an :class:`miso.OptionError`, a missing channel a
+    A bad keyword is an :class:`miso.OptionError` (``pulses_per_rev`` or ``tacho_level``
+    with ``rpm`` is one), raised before the data is converted; a missing channel a
     :class:`miso.ChannelError`, a constant tacho or a non-finite sample a
     :class:`miso.DataError`.
     """

@@ -3,7 +3,7 @@
 use crate::flags::input::{self, InputOptions};
 use crate::flags::speed::{check_rpm_step, parse_rpm_range, SpeedOptions};
 use crate::flags::welch::WelchOptions;
-use crate::render::output::{push_float, write_atomically};
+use crate::render::output::write_atomically;
 use anyhow::{bail, Result};
 use clap::{Args, ValueEnum};
 use miso_orders::RpmMapRequest;
@@ -207,25 +207,59 @@ pub fn run(args: RpmMapArgs) -> Result<()> {
     crate::render::sink::summary(to_stdout, &summary(&args, &result))
 }
 
-/// The map as CSV, one row per (bin, frequency), columns [`RpmMapResult::columns`].
+/// The map as CSV, one row per (bin, frequency), columns [`RpmMapResult::columns`]: the
+/// values of [`RpmMapResult::row`], the segments last (as a float, `9.0`).
+///
+/// Formatted column by column in blocks of rows of one bin, on all threads, and written in
+/// order ([`crate::render::report::write_blocks`]): the bytes do not depend on the thread
+/// count.
 pub fn write_map_csv(result: &RpmMapResult, out: &mut dyn Write) -> Result<()> {
+    use std::borrow::Cow;
+    const ROWS_PER_BLOCK: usize = 64;
     let header = result.columns();
     writeln!(out, "{}", header.join(","))?;
-    let mut line = String::new();
-    let mut values = Vec::with_capacity(header.len());
-    for r in 0..result.rows() {
-        let segments = result.row(r, &mut values);
-        values.push(segments as f64);
-        line.clear();
-        for &value in &values {
-            push_float(&mut line, value);
-            line.push(',');
-        }
-        line.pop();
-        line.push('\n');
-        out.write_all(line.as_bytes())?;
-    }
-    Ok(())
+    let lines = result.frequencies.len();
+    let q = result.inputs.len();
+    let missing = vec![f64::NAN; lines];
+    // Each bin's columns, in the order of `RpmMapResult::row`.
+    let bins: Vec<Vec<miso_spectral::table::Column<'_>>> = result
+        .bins
+        .iter()
+        .map(|bin| {
+            let mut columns: Vec<Cow<'_, [f64]>> = vec![
+                Cow::Owned(vec![bin.rpm; lines]),
+                Cow::Borrowed(&result.frequencies),
+                Cow::Borrowed(&bin.averages),
+            ];
+            match &bin.result {
+                Some((miso, reliability)) => {
+                    columns.push(Cow::Borrowed(&miso.output_psd));
+                    columns.extend(miso.ordinary.iter().map(|v| Cow::Borrowed(&v[..])));
+                    columns.extend(miso.partial.iter().map(|v| Cow::Borrowed(&v[..])));
+                    columns.push(Cow::Borrowed(&miso.multiple));
+                    columns.push(Cow::Borrowed(&reliability.ordinary_significance));
+                    columns.extend(
+                        reliability
+                            .partial_significance
+                            .iter()
+                            .map(|v| Cow::Borrowed(&v[..])),
+                    );
+                    columns.push(Cow::Borrowed(&reliability.multiple_significance));
+                }
+                None => columns.extend((0..2 * q + 2 + q + 2).map(|_| Cow::Borrowed(&missing[..]))),
+            }
+            columns.push(Cow::Owned(vec![bin.segments as f64; lines]));
+            columns
+                .into_iter()
+                .map(|values| (String::new(), values))
+                .collect()
+        })
+        .collect();
+    let per_bin = lines.div_ceil(ROWS_PER_BLOCK);
+    crate::render::report::write_blocks(out, bins.len() * per_bin, |block, text| {
+        let (bin, start) = (block / per_bin, block % per_bin * ROWS_PER_BLOCK);
+        text.format(&bins[bin], start..(start + ROWS_PER_BLOCK).min(lines));
+    })
 }
 
 /// How the colour maps of an rpm map are drawn.

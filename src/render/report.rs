@@ -40,7 +40,7 @@ const SLOT: usize = 32;
 
 /// The CSV text of a block of rows, in a buffer that is kept from block to block.
 #[derive(Default)]
-struct BlockText {
+pub struct BlockText {
     /// The rows, `,`-separated, each ending in a line end, in `text[..end]`; the rest is
     /// room to copy whole slots into, kept (not truncated) so that it is not zeroed again.
     text: Vec<u8>,
@@ -87,7 +87,7 @@ impl BlockText {
     /// (significance levels, averages and the autospectrum errors are constant over the
     /// interior bins) is copied rather than formatted again. Each value's slot is copied whole, a fixed-size
     /// move, and the write position then advances by the value's length.
-    fn format(
+    pub fn format(
         &mut self,
         columns: &[miso_spectral::table::Column<'_>],
         rows: std::ops::Range<usize>,
@@ -162,20 +162,30 @@ pub fn write_csv(
     reliability: &Reliability,
     out: &mut dyn Write,
 ) -> Result<()> {
-    use rayon::prelude::*;
     const ROWS_PER_BLOCK: usize = 64;
     let columns = csv_columns(analysis, reliability);
     let header: Vec<&str> = columns.iter().map(|(name, _)| name.as_str()).collect();
     writeln!(out, "{}", header.join(","))?;
     let rows = analysis.miso.frequencies.len();
-    let format_block = |block: usize, text: &mut BlockText| {
+    write_blocks(out, rows.div_ceil(ROWS_PER_BLOCK), |block, text| {
         let start = block * ROWS_PER_BLOCK;
         text.format(&columns, start..(start + ROWS_PER_BLOCK).min(rows));
-    };
-    // Blocks of rows are formatted in parallel a group at a time, into buffers that are
-    // used again, by one formatting thread; this thread writes each group while the next
-    // one is formatted. The hand-over waits for both sides, so two groups are in memory.
-    let blocks = rows.div_ceil(ROWS_PER_BLOCK);
+    })
+}
+
+/// Write `blocks` blocks of CSV rows in order, block `b` formatted by `format_block(b,
+/// text)` (with [`BlockText::format`]).
+///
+/// Blocks are formatted in parallel a group at a time, into buffers that are used again,
+/// by one formatting thread; this thread writes each group while the next one is
+/// formatted. The hand-over waits for both sides, so two groups are in memory. The bytes
+/// do not depend on the thread count.
+pub fn write_blocks(
+    out: &mut dyn Write,
+    blocks: usize,
+    format_block: impl Fn(usize, &mut BlockText) + Sync,
+) -> Result<()> {
+    use rayon::prelude::*;
     let group = 2 * rayon::current_num_threads().max(1);
     std::thread::scope(|scope| -> Result<()> {
         let (formatted, to_write) = std::sync::mpsc::sync_channel::<Vec<BlockText>>(0);

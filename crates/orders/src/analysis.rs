@@ -43,8 +43,12 @@ pub fn analyse_map(
     output: usize,
     level: f64,
 ) -> Result<Vec<BinAnalysis>> {
-    map.bins
-        .iter()
+    use rayon::prelude::*;
+    // The bins on every thread (each analysis is short); collected in order, so the first
+    // bin's error is the one returned, whatever the thread count.
+    let analysed: Vec<Result<BinAnalysis>> = map
+        .bins
+        .par_iter()
         .map(|bin| {
             let n_d = equivalent_averages(
                 &settings.window,
@@ -68,5 +72,6 @@ pub fn analyse_map(
                 result,
             })
         })
-        .collect()
+        .collect();
+    analysed.into_iter().collect()
 }

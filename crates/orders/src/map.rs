@@ -165,6 +165,9 @@ pub struct MapStream<'w> {
     samples: usize,
     /// The stretch being accumulated: its bin and sums.
     open: Option<(i64, WelchAccumulator)>,
+    /// The accumulator of the last stretch closed, emptied: the next stretch's, so that its
+    /// transforms and buffers are made once per map rather than once per stretch.
+    spare: Option<WelchAccumulator>,
     /// Finished stretches merged per bin, with the bin's segment count.
     bins: BTreeMap<i64, (Option<WelchAccumulator>, usize)>,
     segment_rpm: Vec<f64>,
@@ -198,6 +201,7 @@ impl<'w> MapStream<'w> {
             start: 0,
             samples: 0,
             open: None,
+            spare: None,
             bins: BTreeMap::new(),
             segment_rpm: Vec::new(),
             seen: None,
@@ -282,8 +286,11 @@ impl<'w> MapStream<'w> {
                 let accumulator = match &mut self.open {
                     Some((_, accumulator)) if continues => accumulator,
                     open => {
-                        *open = Some((bin, self.welch.accumulator(self.channels)?));
-                        &mut open.as_mut().expect("just opened").1
+                        let fresh = match self.spare.take() {
+                            Some(spare) => spare,
+                            None => self.welch.accumulator(self.channels)?,
+                        };
+                        &mut open.insert((bin, fresh)).1
                     }
                 };
                 accumulator.push_channels(&pieces)?;
@@ -303,9 +310,9 @@ impl<'w> MapStream<'w> {
         Ok(())
     }
 
-    /// Merge the open stretch into its bin.
+    /// Merge the open stretch into its bin, and keep its emptied accumulator for the next.
     fn close(&mut self) -> Result<()> {
-        if let Some((bin, stretch)) = self.open.take() {
+        if let Some((bin, mut stretch)) = self.open.take() {
             let slot = &mut self.bins.entry(bin).or_insert((None, 0)).0;
             // A bin keeps an accumulator that is only merged into: it holds its sums, not the
             // sample and transform buffers of a stream, which go with the stretch.
@@ -313,7 +320,9 @@ impl<'w> MapStream<'w> {
                 Some(sums) => sums,
                 empty => empty.insert(self.welch.accumulator(self.channels)?),
             };
-            sums.merge(stretch)?;
+            // Bit for bit `sums.merge(stretch)`.
+            stretch.drain_into(sums)?;
+            self.spare = Some(stretch);
         }
         Ok(())
     }

@@ -5,9 +5,11 @@
 //! - [`RpmMapJob::run`]: each Welch segment to the rpm bin of its mean speed, then the MISO
 //!   analysis of `spectral coherence` per bin ([`miso_orders::analysis::analyse_map`]). In
 //!   the time domain a path (not standard input) or a table is streamed: segments go to
-//!   their bins as they arrive, so memory does not grow with the record; a tacho first takes
-//!   passes over the tacho alone (two without a level: its range, then its crossings). The
-//!   order domain reads the record whole (it resamples the whole record).
+//!   their bins as they arrive, so memory does not grow with the record. With a tacho the
+//!   channels and the tacho are read once and held (up to 2^25 samples) until the tacho's
+//!   speed is known, then binned; a longer record is read three times (the tacho's range,
+//!   its crossings, then the data), holding nothing. The order domain reads the record
+//!   whole (it resamples the whole record).
 //! - [`OrdersJob::run`]: the record read whole, resampled to constant angle increments and
 //!   cut into order cuts or order spectra per rpm bin ([`miso_orders::order_cuts`]).
 //!
@@ -51,7 +53,7 @@ use crate::request::{AnalysisRequest, RequestError, WelchRequest};
 use crate::{PassError, PipelineError};
 use miso_orders::analysis::{analyse_map, BinAnalysis};
 use miso_orders::map::MapStream;
-use miso_orders::tacho::{Crossings, TachoRange};
+use miso_orders::tacho::{Crossings, SpeedCursor, TachoRange};
 use miso_orders::{
     angle_resample, order_cuts, OrderCuts, OrderError, OrderRequest, RpmMapRequest, Speed,
 };
@@ -386,69 +388,115 @@ impl RpmMapJob {
 
     /// The map of a time-domain record streamed.
     fn stream(&self, opener: &AnalysisRequest) -> Result<RpmMapResult> {
+        self.stream_holding(opener, HELD_SAMPLES)
+    }
+
+    /// [`stream`](Self::stream), a tacho's single read holding at most `budget` samples.
+    ///
+    /// A speed channel: one pass, each segment to its bin as it arrives. A tacho: the speed
+    /// at a sample depends on crossings after it, on the crossing level (by default from the
+    /// tacho's extremes over the whole record) and on the sampling rate (from a time column,
+    /// known only at the end), so one pass reads the channels and the tacho and holds them,
+    /// then bins them once the tacho's speed is known. A record of more than `budget`
+    /// samples (all its channels together) is not held: the pass then only finds the
+    /// tacho's range, and two more follow (the crossings, then the data), so memory does
+    /// not grow with the record. Both give the same map, bit for bit.
+    fn stream_holding(&self, opener: &AnalysisRequest, budget: usize) -> Result<RpmMapResult> {
         let q = self.inputs.len();
-        // The tacho's speed curve, from passes over the tacho alone.
-        let curve = match self.speed.speed {
-            Speed::Rpm => None,
-            Speed::Tacho {
-                pulses_per_rev,
-                level,
-            } => {
-                let tacho_key = [self.speed.key.clone()];
-                let level = match level {
-                    Some(level) => level,
-                    None => {
-                        let mut range = TachoRange::new();
-                        let found = pass(opener, &tacho_key, |c, _| range.push(c[0]))?;
-                        range
-                            .level(None)
-                            .map_err(|error| self.speed.fault(&found.source, error))?
-                    }
-                };
-                let mut crossings = Crossings::new(level);
-                let mut range = TachoRange::new();
-                let found = pass(opener, &tacho_key, |c, _| {
-                    range.push(c[0]);
-                    crossings.push(c[0]);
-                })?;
-                let fault = |error| self.speed.fault(&found.source, error);
-                range.check_finite().map_err(fault)?;
-                let curve = crossings.speed(found.fs, pulses_per_rev).map_err(fault)?;
-                Some((curve, found.fs))
-            }
-        };
         let mut keys = self.inputs.clone();
         keys.push(self.output.clone());
-        if curve.is_none() {
-            keys.push(self.speed.key.clone());
-        }
-        let mut config = self.record.welch.config();
-        if let Some(rate) = curve.as_ref().map(|c| c.1).or(self.record.welch.fs) {
-            config = config.sample_rate(rate);
-        }
-        let welch = plan(config)?;
-        let mut stream = MapStream::new(&welch, q + 1, &self.bins).map_err(RunupError::Bins)?;
-        let mut cursor = curve.as_ref().map(|c| c.0.cursor());
-        let mut rpm = Vec::new();
-        let mut failed: Option<OrderError> = None;
-        let done = pass(opener, &keys, |c, first| {
-            if failed.is_some() {
-                return;
+        keys.push(self.speed.key.clone());
+        let Speed::Tacho {
+            pulses_per_rev,
+            level,
+        } = self.speed.speed
+        else {
+            let mut config = self.record.welch.config();
+            if let Some(rate) = self.record.welch.fs {
+                config = config.sample_rate(rate);
             }
-            let speed: &[f64] = match cursor.as_mut() {
-                Some(cursor) => {
-                    rpm.clear();
-                    rpm.extend((0..c[0].len()).map(|n| cursor.at((first + n) as f64)));
-                    &rpm
-                }
-                None => c[q + 1],
+            let welch = plan(config)?;
+            let mut feed = Feed::new(&welch, q, &self.bins, None)?;
+            let done = pass(opener, &keys, |c, first| feed.push(c, first))?;
+            return self.finish(feed, done, &welch);
+        };
+        // One read of every channel and the tacho; the channels held while they fit.
+        let mut range = TachoRange::new();
+        let mut held = Some(vec![Vec::<f64>::new(); q + 2]);
+        let mut count = 0usize;
+        let found = pass(opener, &keys, |c, _| {
+            range.push(c[q + 1]);
+            let Some(columns) = held.as_mut() else {
+                return;
             };
-            if let Err(error) = stream.push(&c[..=q], speed) {
-                failed = Some(error);
+            let len = c[0].len();
+            let fits = count
+                .checked_add(len * (q + 2))
+                .is_some_and(|total| total <= budget)
+                && columns
+                    .iter_mut()
+                    .all(|column| column.try_reserve(len).is_ok());
+            if fits {
+                for (column, data) in columns.iter_mut().zip(c) {
+                    column.extend_from_slice(data);
+                }
+                count += len * (q + 2);
+            } else {
+                held = None;
             }
         })?;
+        let fault = |error| self.speed.fault(&found.source, error);
+        let level = match level {
+            Some(level) => {
+                range.check_finite().map_err(fault)?;
+                level
+            }
+            None => range.level(None).map_err(fault)?,
+        };
+        let mut crossings = Crossings::new(level);
+        let held = match held {
+            Some(columns) => {
+                crossings.push(&columns[q + 1]);
+                Some(columns)
+            }
+            None => {
+                // Too long to hold: the crossings from a pass over the tacho alone.
+                let tacho_key = [self.speed.key.clone()];
+                pass(opener, &tacho_key, |c, _| crossings.push(c[0]))?;
+                None
+            }
+        };
+        let curve = crossings.speed(found.fs, pulses_per_rev).map_err(fault)?;
+        let welch = plan(self.record.welch.config().sample_rate(found.fs))?;
+        let mut feed = Feed::new(&welch, q, &self.bins, Some(curve.cursor()))?;
+        let done = match held {
+            Some(columns) => {
+                const PIECE: usize = 1 << 16;
+                for first in (0..found.rows).step_by(PIECE) {
+                    let end = (first + PIECE).min(found.rows);
+                    let piece: Vec<&[f64]> = columns.iter().map(|c| &c[first..end]).collect();
+                    feed.push(&piece, first);
+                }
+                found
+            }
+            None => {
+                keys.pop();
+                pass(opener, &keys, |c, first| feed.push(c, first))?
+            }
+        };
+        self.finish(feed, done, &welch)
+    }
+
+    /// The map of what `feed` was given by the pass `done`.
+    fn finish(
+        &self,
+        feed: Feed<'_, '_>,
+        done: Pass,
+        welch: &miso_spectral::Welch,
+    ) -> Result<RpmMapResult> {
+        let q = self.inputs.len();
         let source = done.source.clone();
-        if let Some(error) = failed {
+        if let Some(error) = feed.failed {
             // A speed channel's fault is the speed's; the others the record's.
             return Err(match error {
                 OrderError::NonFinite { .. } | OrderError::NonPositiveSpeed { .. } => {
@@ -461,7 +509,8 @@ impl RpmMapJob {
             .settings()
             .check_length(done.rows, 0)
             .map_err(|error| PipelineError::spectral(&source, error))?;
-        let map = stream
+        let map = feed
+            .stream
             .finish(Some(done.fs))
             .map_err(|error| order_error(&source, error))?;
         let inputs: Vec<usize> = (0..q).collect();
@@ -470,6 +519,58 @@ impl RpmMapJob {
         let bins = analyse_map(&map, &settings, &inputs, q, self.level)
             .map_err(|error| order_error(&source, error))?;
         Ok(self.result(source, &done.names, settings.frequencies(), bins))
+    }
+}
+
+/// Samples (all channels together) a tacho's single read holds: 2^25, 256 MiB; a longer
+/// record is read three times instead ([`RpmMapJob`]'s `stream_holding`).
+const HELD_SAMPLES: usize = 1 << 25;
+
+/// The segments of a streamed map going to their bins: channels `0..=q` of each piece, the
+/// speed from channel `q + 1` or, for a tacho, from its speed curve.
+struct Feed<'w, 'c> {
+    q: usize,
+    stream: MapStream<'w>,
+    cursor: Option<SpeedCursor<'c>>,
+    rpm: Vec<f64>,
+    /// The first error; what follows is not binned.
+    failed: Option<OrderError>,
+}
+
+impl<'w, 'c> Feed<'w, 'c> {
+    fn new(
+        welch: &'w miso_spectral::Welch,
+        q: usize,
+        bins: &RpmMapRequest,
+        cursor: Option<SpeedCursor<'c>>,
+    ) -> Result<Self> {
+        Ok(Feed {
+            q,
+            stream: MapStream::new(welch, q + 1, bins).map_err(RunupError::Bins)?,
+            cursor,
+            rpm: Vec::new(),
+            failed: None,
+        })
+    }
+
+    /// The piece `c` of the record, its first row `first`.
+    fn push(&mut self, c: &[&[f64]], first: usize) {
+        if self.failed.is_some() {
+            return;
+        }
+        let q = self.q;
+        let speed: &[f64] = match self.cursor.as_mut() {
+            Some(cursor) => {
+                self.rpm.clear();
+                self.rpm
+                    .extend((0..c[0].len()).map(|n| cursor.at((first + n) as f64)));
+                &self.rpm
+            }
+            None => c[q + 1],
+        };
+        if let Err(error) = self.stream.push(&c[..=q], speed) {
+            self.failed = Some(error);
+        }
     }
 }
 
@@ -591,5 +692,151 @@ impl OrdersJob {
             filter_hz: domain.filter_hz,
             cuts,
         })
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::request::{Data, Table};
+    use std::sync::Arc;
+
+    const FS: f64 = 1000.0;
+    const ROWS: usize = 20_000;
+
+    /// A run-up 900 → 2400 rpm over 20 s at 1 kHz: two inputs, an output, the true speed and
+    /// a once-per-revolution tacho (5 V for a fifth of each revolution).
+    fn run_up() -> Vec<(String, Vec<f64>)> {
+        let mut state = 12345u64;
+        let mut noise = move || {
+            state = state
+                .wrapping_mul(6364136223846793005)
+                .wrapping_add(1442695040888963407);
+            (state >> 11) as f64 / (1u64 << 53) as f64 - 0.5
+        };
+        let (mut x1, mut x2, mut y, mut rpm, mut tacho) = (vec![], vec![], vec![], vec![], vec![]);
+        let mut revs = 0.0;
+        for n in 0..ROWS {
+            let speed = 900.0 + 1500.0 * n as f64 / (ROWS - 1) as f64;
+            let a = noise();
+            let b = 0.5 * a + noise();
+            x1.push(a);
+            x2.push(b);
+            y.push(a + 0.5 * b + 0.1 * noise() + 0.3 * (4.0 * std::f64::consts::PI * revs).sin());
+            rpm.push(speed);
+            tacho.push(if revs % 1.0 < 0.2 { 5.0 } else { 0.0 });
+            revs += speed / 60.0 / FS;
+        }
+        let time = (0..ROWS).map(|n| n as f64 / FS).collect();
+        [
+            ("time_s", time),
+            ("x1", x1),
+            ("x2", x2),
+            ("y", y),
+            ("rpm", rpm),
+            ("tacho_v", tacho),
+        ]
+        .into_iter()
+        .map(|(name, column)| (name.to_string(), column))
+        .collect()
+    }
+
+    fn job(columns: &[(String, Vec<f64>)], speed: SpeedChannel, fs: Option<f64>) -> RpmMapJob {
+        let names = columns.iter().map(|c| c.0.clone()).collect();
+        let data = columns.iter().map(|c| c.1.clone()).collect();
+        let table = Arc::new(Table::new("<memory>", names, data));
+        RpmMapJob {
+            record: AnalysisRequest {
+                welch: WelchRequest {
+                    fs,
+                    nperseg: Some(256),
+                    ..WelchRequest::default()
+                },
+                ..AnalysisRequest::new(Data::Columns(table))
+            },
+            inputs: vec!["x1".into(), "x2".into()],
+            output: "y".into(),
+            speed,
+            bins: RpmMapRequest {
+                rpm_step: 100.0,
+                range: None,
+            },
+            domain: MapDomain::Time,
+            level: 0.95,
+        }
+    }
+
+    fn tacho(level: Option<f64>) -> SpeedChannel {
+        SpeedChannel {
+            key: "tacho_v".into(),
+            speed: Speed::Tacho {
+                pulses_per_rev: 1,
+                level,
+            },
+        }
+    }
+
+    /// Every row of the two maps the same bits (and the same segments).
+    fn assert_same(a: &RpmMapResult, b: &RpmMapResult, what: &str) {
+        assert_eq!(a.rows(), b.rows(), "{what}");
+        assert_eq!(a.columns(), b.columns(), "{what}");
+        let (mut ra, mut rb) = (Vec::new(), Vec::new());
+        for r in 0..a.rows() {
+            assert_eq!(a.row(r, &mut ra), b.row(r, &mut rb), "{what}: row {r}");
+            let (ba, bb): (Vec<u64>, Vec<u64>) = (
+                ra.iter().map(|v| v.to_bits()).collect(),
+                rb.iter().map(|v| v.to_bits()).collect(),
+            );
+            assert_eq!(ba, bb, "{what}: row {r}");
+        }
+    }
+
+    fn map(job: &RpmMapJob, budget: usize) -> RpmMapResult {
+        job.stream_holding(&opener(&job.record), budget).unwrap()
+    }
+
+    #[test]
+    fn the_tacho_route_is_the_speed_channel_route_with_the_tachos_speed() {
+        // No time column, the rate given: the tacho's speed as `tacho_rpm` computes it is
+        // the speed channel of the other route.
+        let mut columns = run_up();
+        columns.remove(0);
+        let speed = miso_orders::tacho_rpm(&columns[4].1, FS, 1, None).unwrap();
+        let held = map(&job(&columns, tacho(None), Some(FS)), HELD_SAMPLES);
+        // Enough bins, most analysed: the comparison is not of empty maps.
+        assert!(held.bins.len() >= 14, "{}", held.bins.len());
+        assert!(held.bins.iter().filter(|b| b.result.is_some()).count() >= 14);
+        let total: usize = held.bins.iter().map(|b| b.segments).sum();
+        assert_eq!(total, (ROWS - 256) / 128 + 1);
+        columns[3].1 = speed;
+        let rpm = SpeedChannel {
+            key: "rpm".into(),
+            speed: Speed::Rpm,
+        };
+        let from_rpm = map(&job(&columns, rpm, Some(FS)), HELD_SAMPLES);
+        assert_same(&held, &from_rpm, "tacho against its speed as a channel");
+        // Not held (too long for the budget): read three times, the same map.
+        let passes = map(&job(&columns, tacho(None), Some(FS)), 0);
+        assert_same(&held, &passes, "held against three passes");
+        // The level given, halfway as found; and the whole-record route.
+        let given = map(&job(&columns, tacho(Some(2.5)), Some(FS)), HELD_SAMPLES);
+        assert_same(&held, &given, "level given");
+        let whole = job(&columns, tacho(None), Some(FS));
+        let whole = whole.load(&opener(&whole.record)).unwrap();
+        assert_same(&held, &whole, "whole record");
+    }
+
+    #[test]
+    fn a_rate_from_the_time_column_gives_the_same_map_held_or_not() {
+        let columns = run_up();
+        let job = job(&columns, tacho(None), None);
+        let held = map(&job, HELD_SAMPLES);
+        assert!(held.bins.len() >= 14);
+        assert_same(&held, &map(&job, 100_000), "a budget met halfway");
+        assert_same(
+            &held,
+            &job.load(&opener(&job.record)).unwrap(),
+            "whole record",
+        );
     }
 }

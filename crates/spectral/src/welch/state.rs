@@ -726,6 +726,54 @@ impl WelchAccumulator {
         Ok(())
     }
 
+    /// [`merge`](Self::merge) this accumulator's estimate into `target`, then empty this one
+    /// for another record, keeping its buffers (the samples held, the segment transforms, the
+    /// panel): `target` gets, bit for bit, what `target.merge(self)` gives, and `self` then
+    /// accumulates as a fresh [`Welch::accumulator`] would, without allocating or zeroing
+    /// its transform buffers again.
+    ///
+    /// ```
+    /// use miso_spectral::WelchConfig;
+    /// let welch = WelchConfig::new(1000.0, 64).build().unwrap();
+    /// let x: Vec<f64> = (0..1000).map(|n| ((n * 37) % 11) as f64).collect();
+    /// let (mut total, mut part) = (welch.accumulator(1).unwrap(), welch.accumulator(1).unwrap());
+    /// part.push_channels(&[&x[..500]]).unwrap();
+    /// part.drain_into(&mut total).unwrap();
+    /// assert_eq!(part.segments(), 0);
+    /// part.push_channels(&[&x[500..]]).unwrap();
+    /// part.drain_into(&mut total).unwrap();
+    /// let mut fresh = welch.accumulator(1).unwrap();
+    /// fresh.push_channels(&[&x[..500]]).unwrap();
+    /// let mut second = welch.accumulator(1).unwrap();
+    /// second.push_channels(&[&x[500..]]).unwrap();
+    /// fresh.merge(second).unwrap();
+    /// assert_eq!(total.finish().unwrap().matrix(3), fresh.finish().unwrap().matrix(3));
+    /// ```
+    pub fn drain_into(&mut self, target: &mut WelchAccumulator) -> Result<(), SpectralError> {
+        target.check_mergeable(self)?;
+        self.close_record()?;
+        target.close_record()?;
+        let (Some(segments), Some(samples)) = (
+            target.segments.checked_add(self.segments),
+            target.samples.checked_add(self.samples),
+        ) else {
+            return Err(super::overflow("merged counts", "segments or samples"));
+        };
+        for (theirs, ours) in target.sums.iter_mut().zip(&mut self.sums) {
+            *theirs += *ours;
+            *ours = Complex64::new(0.0, 0.0);
+        }
+        target.segments = segments;
+        target.samples = samples;
+        target.dropped_segments += self.dropped_segments;
+        target.first_dropped = target.first_dropped.or(self.first_dropped);
+        self.segments = 0;
+        self.samples = 0;
+        self.dropped_segments = 0;
+        self.first_dropped = None;
+        Ok(())
+    }
+
     /// Sum the open record's whole segments, drop its remaining samples, and start a new one.
     pub(super) fn close_record(&mut self) -> Result<(), SpectralError> {
         self.drain_segments(true)?;
