@@ -472,8 +472,9 @@ impl RpmMapJob {
         let done = match held {
             Some(columns) => {
                 const PIECE: usize = 1 << 16;
-                for first in (0..found.rows).step_by(PIECE) {
-                    let end = (first + PIECE).min(found.rows);
+                let rows = columns[0].len();
+                for first in (0..rows).step_by(PIECE) {
+                    let end = (first + PIECE).min(rows);
                     let piece: Vec<&[f64]> = columns.iter().map(|c| &c[first..end]).collect();
                     feed.push(&piece, first);
                 }
