@@ -19,6 +19,17 @@ ROWS = 8000
 ORDER2_AMPLITUDE = 0.3
 
 
+
+# Keyword values `miso.orders` refuses, with the keyword each error names.
+BAD_ORDERS_KEYWORDS = [
+    (dict(amplitude="rmsx"), "amplitude"),
+    (dict(orders=[-1.0]), "orders"),
+    (dict(orders=[]), "orders"),
+    (dict(revolutions=0), "revolutions"),
+    (dict(samples_per_rev=3), "samples_per_rev"),
+    (dict(rpm_step=-50), "rpm_step"),
+]
+
 def _run_up(rows=ROWS, start=900.0, end=2400.0, seed=3):
     t = np.arange(rows) / FS
     rpm = start + (end - start) * t / t[-1]
@@ -217,14 +228,7 @@ def test_bad_keywords_and_speeds_raise_their_classes(run_up):
     assert error.value.sample == 0
 
     cuts = dict(columns="y", orders=[2], rpm="rpm_rpm")
-    for bad, option in [
-        (dict(amplitude="rmsx"), "amplitude"),
-        (dict(orders=[-1.0]), "orders"),
-        (dict(orders=[]), "orders"),
-        (dict(revolutions=0), "revolutions"),
-        (dict(samples_per_rev=3), "samples_per_rev"),
-        (dict(rpm_step=-50), "rpm_step"),
-    ]:
+    for bad, option in BAD_ORDERS_KEYWORDS:
         with pytest.raises(miso.OptionError) as error:
             miso.orders(path, **dict(cuts, **bad))
         assert error.value.option == option, (bad, error.value.option)
@@ -267,15 +271,7 @@ def test_keywords_are_checked_before_a_dataframe_is_converted():
             miso.rpm_map(frame, fs=FS, **dict(base, **bad))
         assert error.value.option == option, (bad, str(error.value))
     cuts = dict(columns="x1", orders=[2], rpm="rpm_rpm")
-    for bad, option in [
-        (dict(amplitude="rmsx"), "amplitude"),
-        (dict(orders=[-1.0]), "orders"),
-        (dict(orders=[]), "orders"),
-        (dict(revolutions=0), "revolutions"),
-        (dict(samples_per_rev=3), "samples_per_rev"),
-        (dict(rpm_step=-50), "rpm_step"),
-        (dict(pulses_per_rev=2), "pulses_per_rev"),
-    ]:
+    for bad, option in BAD_ORDERS_KEYWORDS + [(dict(pulses_per_rev=2), "pulses_per_rev")]:
         with pytest.raises(miso.OptionError) as error:
             miso.orders(frame, fs=FS, **dict(cuts, **bad))
         assert error.value.option == option, (bad, str(error.value))

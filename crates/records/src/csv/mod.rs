@@ -1530,13 +1530,7 @@ mod simd {
         let index = ALIGN[len - 1][point];
         // SAFETY: `index` is 16 readable bytes; the load has no alignment requirement.
         let index = unsafe { _mm_loadu_si128(index.as_ptr().cast()) };
-        let aligned = _mm_shuffle_epi8(values, index);
-        let pairs = _mm_maddubs_epi16(aligned, _mm_set1_epi16(0x010a));
-        let quads = _mm_madd_epi16(pairs, _mm_set1_epi32(0x0001_0064));
-        let octets = _mm_madd_epi16(_mm_packus_epi32(quads, quads), _mm_set1_epi32(0x0001_2710));
-        let high = _mm_cvtsi128_si32(octets) as u32;
-        let low = _mm_extract_epi32::<1>(octets) as u32;
-        let significand = u64::from(high) * 100_000_000 + u64::from(low);
+        let significand = sixteen_digits(_mm_shuffle_epi8(values, index));
         let value = significand as f64 / EXACT_POWERS[fraction_digits];
         Some(if negative { -value } else { value })
     }
@@ -1556,8 +1550,8 @@ mod simd {
     /// doubles are written (`-0.004965368265851146`, `1.2345678901234567e-05`): an optional
     /// sign, 1 to 19 digits with at most one point among them (at most 16 before it), then
     /// optionally `e` or `E`, an optional sign and 1 to 4 digits; at most 32 bytes after the
-    /// sign, and at least 64 bytes of `text` before `end`. `None` for anything else (which the general scanner
-    /// then reads, or refuses).
+    /// sign, and at least 64 bytes of `text` before `end`. `None` for anything else (which
+    /// the general scanner then reads, or refuses).
     ///
     /// The 32 bytes that end at `end` are classified at once (digit, point, exponent
     /// letter) into bit masks, the field in their top `len` bits. Each digit run (before
@@ -1695,8 +1689,16 @@ mod simd {
         // Lanes `16 − count` and above are the run's digits; those below become zeros.
         let lanes = _mm_setr_epi8(0, 1, 2, 3, 4, 5, 6, 7, 8, 9, 10, 11, 12, 13, 14, 15);
         let keep = _mm_cmpgt_epi8(lanes, _mm_set1_epi8(15 - count as i8));
-        let aligned = _mm_and_si128(values, keep);
-        let pairs = _mm_maddubs_epi16(aligned, _mm_set1_epi16(0x010a));
+        sixteen_digits(_mm_and_si128(values, keep))
+    }
+
+    /// The 16-digit number whose digits (values 0 to 9, the most significant first) are the
+    /// bytes of `digits`: pairs, then fours, then eights combined by multiply-adds, and the
+    /// two eights joined.
+    #[target_feature(enable = "sse4.1,popcnt")]
+    #[inline]
+    fn sixteen_digits(digits: __m128i) -> u64 {
+        let pairs = _mm_maddubs_epi16(digits, _mm_set1_epi16(0x010a));
         let quads = _mm_madd_epi16(pairs, _mm_set1_epi32(0x0001_0064));
         let octets = _mm_madd_epi16(_mm_packus_epi32(quads, quads), _mm_set1_epi32(0x0001_2710));
         let high = _mm_cvtsi128_si32(octets) as u32;
