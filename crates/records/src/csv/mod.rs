@@ -1404,9 +1404,11 @@ fn fast_row<const SIMD: bool>(
     let numbers = ends.len() - usize::from(trailing_delimiter);
     for (c, &end) in ends[..numbers].iter().enumerate() {
         let end = end as usize;
+        // The byte that must close the field: chosen, not branched on (a branch on the
+        // column in a short loop of columns was mispredicted).
+        let closing = if c < last { delimiter } else { b'\n' };
         let closes = match text.get(end) {
-            Some(&b) if c < last => b == delimiter,
-            Some(&b) => b == b'\n',
+            Some(&b) => b == closing,
             None => c == last,
         };
         #[cfg(target_arch = "x86_64")]
@@ -1530,7 +1532,8 @@ mod simd {
         let index = ALIGN[len - 1][point];
         // SAFETY: `index` is 16 readable bytes; the load has no alignment requirement.
         let index = unsafe { _mm_loadu_si128(index.as_ptr().cast()) };
-        let significand = sixteen_digits(_mm_shuffle_epi8(values, index));
+        // SAFETY: the CPU has SSE4.1, this function's feature.
+        let significand = unsafe { sixteen_digits(_mm_shuffle_epi8(values, index)) };
         let value = significand as f64 / EXACT_POWERS[fraction_digits];
         Some(if negative { -value } else { value })
     }
@@ -1619,14 +1622,21 @@ mod simd {
         if integer_digits > 16 {
             return None;
         }
-        // SAFETY: both runs end within `text[base..end]` and `base ≥ 32`, so the 16 bytes
-        // before each run's end, and the 16 before those, are in `text`.
-        let (integer, fraction) = unsafe {
+        // Each run read from the 16 bytes that end where it ends; the fraction's digits
+        // above its lower 16 from the 16 bytes before those, without a branch on the count
+        // (16, 17 and 18 fraction digits are equally common in such files).
+        let fraction_end = base + mantissa_end;
+        // SAFETY: the CPU has SSE4.1 (this function's feature); both runs end within
+        // `text[base..end]` and `base ≥ 32`, so the 16 bytes before each run's end, and the
+        // 16 before those, are in `text`.
+        let (integer, upper, lower) = unsafe {
             (
                 sixteen(text, base + point, integer_digits),
-                run(text, base + mantissa_end, fraction_digits),
+                sixteen(text, fraction_end - 16, fraction_digits.saturating_sub(16)),
+                sixteen(text, fraction_end, fraction_digits.min(16)),
             )
         };
+        let fraction = upper * POWERS[16] + lower;
         let significand = integer * POWERS[fraction_digits] + fraction;
         // Always Eisel–Lemire: whether a significand of 16 or 17 digits is above 2^53 (where
         // Clinger's path would not apply) is a coin toss no branch predictor gets right.
@@ -1658,52 +1668,47 @@ mod simd {
         Some(if negative { -value } else { value })
     }
 
-    /// The value of the `count` (at most 19) decimal digits that end just before
-    /// `text[end]`: the lower 16 and the ones above them read alike, without a branch on
-    /// the count (16, 17 and 18 fraction digits are equally common in such files).
-    ///
-    /// # Safety
-    /// The CPU has SSE4.1; `32 ≤ end ≤ text.len()`.
-    #[target_feature(enable = "sse4.1,popcnt")]
-    #[inline]
-    unsafe fn run(text: &[u8], end: usize, count: usize) -> u64 {
-        // SAFETY: as the caller promises, `end − 16 ≥ 16`.
-        let upper = unsafe { sixteen(text, end - 16, count.saturating_sub(16)) };
-        // SAFETY: as the caller promises.
-        upper * POWERS[16] + unsafe { sixteen(text, end, count.min(16)) }
-    }
-
     /// The value of the `count` (at most 16) decimal digits that end just before
     /// `text[end]`.
     ///
+    /// Always inlined into its callers, which have SSE4.1, rather than compiled for the
+    /// feature itself: a function of its own was not inlined into the large row parser.
+    ///
     /// # Safety
     /// The CPU has SSE4.1; `16 ≤ end ≤ text.len()`.
-    #[target_feature(enable = "sse4.1,popcnt")]
-    #[inline]
+    #[inline(always)]
     unsafe fn sixteen(text: &[u8], end: usize, count: usize) -> u64 {
         debug_assert!(16 <= end && end <= text.len() && count <= 16);
-        // SAFETY: `text[end − 16..end]` is in bounds (the caller's promise); the load has
-        // no alignment requirement.
-        let bytes = unsafe { _mm_loadu_si128(text.as_ptr().add(end - 16).cast()) };
-        let values = _mm_sub_epi8(bytes, _mm_set1_epi8(b'0' as i8));
-        // Lanes `16 − count` and above are the run's digits; those below become zeros.
-        let lanes = _mm_setr_epi8(0, 1, 2, 3, 4, 5, 6, 7, 8, 9, 10, 11, 12, 13, 14, 15);
-        let keep = _mm_cmpgt_epi8(lanes, _mm_set1_epi8(15 - count as i8));
-        sixteen_digits(_mm_and_si128(values, keep))
+        // SAFETY: the CPU has SSE4.1, as the caller promises; `text[end − 16..end]` is in
+        // bounds (the caller's promise too), and the load has no alignment requirement.
+        unsafe {
+            let bytes = _mm_loadu_si128(text.as_ptr().add(end - 16).cast());
+            let values = _mm_sub_epi8(bytes, _mm_set1_epi8(b'0' as i8));
+            // Lanes `16 − count` and above are the run's digits; those below become zeros.
+            let lanes = _mm_setr_epi8(0, 1, 2, 3, 4, 5, 6, 7, 8, 9, 10, 11, 12, 13, 14, 15);
+            let keep = _mm_cmpgt_epi8(lanes, _mm_set1_epi8(15 - count as i8));
+            sixteen_digits(_mm_and_si128(values, keep))
+        }
     }
 
     /// The 16-digit number whose digits (values 0 to 9, the most significant first) are the
     /// bytes of `digits`: pairs, then fours, then eights combined by multiply-adds, and the
     /// two eights joined.
-    #[target_feature(enable = "sse4.1,popcnt")]
-    #[inline]
-    fn sixteen_digits(digits: __m128i) -> u64 {
-        let pairs = _mm_maddubs_epi16(digits, _mm_set1_epi16(0x010a));
-        let quads = _mm_madd_epi16(pairs, _mm_set1_epi32(0x0001_0064));
-        let octets = _mm_madd_epi16(_mm_packus_epi32(quads, quads), _mm_set1_epi32(0x0001_2710));
-        let high = _mm_cvtsi128_si32(octets) as u32;
-        let low = _mm_extract_epi32::<1>(octets) as u32;
-        u64::from(high) * 100_000_000 + u64::from(low)
+    ///
+    /// # Safety
+    /// The CPU has SSE4.1 (inlined, as [`sixteen`] is, into callers that have it).
+    #[inline(always)]
+    unsafe fn sixteen_digits(digits: __m128i) -> u64 {
+        // SAFETY: the CPU has SSSE3 and SSE4.1, as the caller promises.
+        unsafe {
+            let pairs = _mm_maddubs_epi16(digits, _mm_set1_epi16(0x010a));
+            let quads = _mm_madd_epi16(pairs, _mm_set1_epi32(0x0001_0064));
+            let packed = _mm_packus_epi32(quads, quads);
+            let octets = _mm_madd_epi16(packed, _mm_set1_epi32(0x0001_2710));
+            let high = _mm_cvtsi128_si32(octets) as u32;
+            let low = _mm_extract_epi32::<1>(octets) as u32;
+            u64::from(high) * 100_000_000 + u64::from(low)
+        }
     }
 }
 
