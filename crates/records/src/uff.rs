@@ -57,7 +57,7 @@
 //!
 //! # Memory
 //!
-//! [`open`] reads the file once, line by line (seeking over binary data), to index the
+//! Opening reads the file once, line by line (seeking over binary data), to index the
 //! records: where each channel's data starts, how many values it holds and how they are
 //! stored; it checks that every text value reads as a number and that each record holds the
 //! values record 7 declares. No sample is kept. [`Recording::next_block`] then reads, for each selected

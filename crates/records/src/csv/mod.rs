@@ -782,7 +782,9 @@ impl CsvStream {
         }
     }
 
-    /// The column that gives the sampling times, if any (see [`find_time`](Self::find_time)).
+    /// The column that gives the sampling times, if any: a column named `time_s`, `time` or
+    /// `t` (in any case; `time` and `t` in `s` or without a unit), or `time_ms`, `t_ms`, or
+    /// `time` / `t` in `ms`.
     pub fn time_column(&self) -> Option<usize> {
         self.time.map(|(c, _)| c)
     }
