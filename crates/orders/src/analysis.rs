@@ -1,7 +1,7 @@
 //! The MISO analysis of each bin of an rpm map.
 
 use crate::{Result, RpmMap};
-use miso_spectral::stats::{averages_per_bin, equivalent_averages, Reliability};
+use miso_spectral::stats::{averages_per_bin, Reliability};
 use miso_spectral::{Miso, WelchSettings};
 
 /// The analysis of one rpm bin.
@@ -50,12 +50,7 @@ pub fn analyse_map(
         .bins
         .par_iter()
         .map(|bin| {
-            let n_d = equivalent_averages(
-                &settings.window,
-                settings.nperseg,
-                settings.noverlap,
-                bin.segments,
-            );
+            let n_d = settings.equivalent_averages(bin.segments);
             let averages = averages_per_bin(settings, n_d);
             let result = match &bin.matrix {
                 Some(matrix) if bin.segments > inputs.len() => {

@@ -69,7 +69,7 @@
 //! ```
 
 pub use crate::miso::DEGENERATE_RELATIVE;
-use crate::stats::{equivalent_averages, frf_magnitude_random_error, inverse_normal_cdf};
+use crate::stats::{frf_magnitude_random_error, inverse_normal_cdf};
 use crate::{SpectralError, SpectralMatrix};
 use num_complex::Complex64;
 
@@ -202,12 +202,7 @@ impl Frf {
             });
         }
         let settings = matrix.settings();
-        let n_d = equivalent_averages(
-            &settings.window,
-            settings.nperseg,
-            settings.noverlap,
-            matrix.segments(),
-        );
+        let n_d = settings.equivalent_averages(matrix.segments());
         let nyquist = settings.nfft.is_multiple_of(2).then_some(settings.nfft / 2);
         let z = inverse_normal_cdf(0.5 + 0.5 * level);
         let bins = matrix.bins();

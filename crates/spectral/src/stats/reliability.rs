@@ -3,7 +3,7 @@
 use super::{
     autospectrum_random_error, averages_per_bin, bias_corrected_coherence,
     bias_corrected_multiple_coherence, coherence_random_error, coherence_significance,
-    coherent_output_random_error, equivalent_averages, fisher_interval_inputs, fisher_limits,
+    coherent_output_random_error, fisher_interval_inputs, fisher_limits,
     frf_magnitude_random_error, frf_phase_random_error, multiple_coherence_random_error,
     multiple_coherence_significance, probability, single_input_shifts, two_sided_quantile,
 };
@@ -28,7 +28,7 @@ pub struct Reliability {
     pub alpha: f64,
     /// Number of averaged segments `n_s`.
     pub segments: usize,
-    /// Welch's equivalent independent averages `n_d` ([`equivalent_averages`]) of a
+    /// Welch's equivalent independent averages `n_d` ([`equivalent_averages`](super::equivalent_averages)) of a
     /// complex-valued bin.
     pub equivalent_averages: f64,
     /// `n_d` per bin: `n_d/2` at DC and at Nyquist (even `nfft`), which are real-valued bins
@@ -130,12 +130,7 @@ impl Reliability {
         }
         let alpha = 1.0 - level;
         let q = miso.inputs();
-        let n_d = equivalent_averages(
-            &settings.window,
-            settings.nperseg,
-            settings.noverlap,
-            miso.segments,
-        );
+        let n_d = settings.equivalent_averages(miso.segments);
         let averages_per_bin = averages_per_bin(settings, n_d);
         let n = &averages_per_bin;
         // Everything below depends on the level only through this quantile, and on the bin

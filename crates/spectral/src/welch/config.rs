@@ -282,6 +282,17 @@ impl WelchSettings {
         self.nfft / 2 + 1
     }
 
+    /// Welch's equivalent independent averages `n_d` of `segments` segments taken with these
+    /// settings: [`crate::stats::equivalent_averages`] of this window, length and overlap.
+    ///
+    /// ```
+    /// let welch = miso_spectral::WelchConfig::new(1.0, 64).noverlap(0).build().unwrap();
+    /// assert_eq!(welch.settings().equivalent_averages(10), 10.0);
+    /// ```
+    pub fn equivalent_averages(&self, segments: usize) -> f64 {
+        crate::stats::equivalent_averages(&self.window, self.nperseg, self.noverlap, segments)
+    }
+
     /// Segments that fit in `samples`: `⌊(n − noverlap)/step⌋`, or 0 when `n < nperseg`.
     pub fn segments_in(&self, samples: usize) -> usize {
         if samples < self.nperseg {
