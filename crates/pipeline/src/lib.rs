@@ -214,33 +214,35 @@ pub fn coherence_channels(
     outputs: Option<&[String]>,
 ) -> Result<(Vec<usize>, Vec<usize>)> {
     let data = data_columns(header, time);
-    coherence_among(header, time, &data, column, inputs, outputs)
+    coherence_among(header, time, &data, &by_key(column), inputs, outputs)
 }
 
-/// [`coherence_channels`] with the defaults taken among `data` (column indices).
-fn coherence_among(
+/// A resolver of [`coherence_among`] from one of text keys (trimmed first).
+fn by_key(
+    column: &dyn Fn(&str) -> miso_records::Result<usize>,
+) -> impl Fn(&String) -> Result<usize> + '_ {
+    move |key| Ok(column(key.trim())?)
+}
+
+/// [`coherence_channels`] with the defaults taken among `data` (column indices), each key
+/// (of whatever kind the front end names channels by) resolved by `column`.
+fn coherence_among<K>(
     header: &RecordInfo,
     time: Option<usize>,
     data: &[usize],
-    column: &dyn Fn(&str) -> miso_records::Result<usize>,
-    inputs: Option<&[String]>,
-    outputs: Option<&[String]>,
+    column: &dyn Fn(&K) -> Result<usize>,
+    inputs: Option<&[K]>,
+    outputs: Option<&[K]>,
 ) -> Result<(Vec<usize>, Vec<usize>)> {
     let file = header.source.to_string();
     let outputs: Vec<usize> = match outputs {
-        Some(keys) => keys
-            .iter()
-            .map(|key| column(key.trim()))
-            .collect::<miso_records::Result<_>>()?,
+        Some(keys) => keys.iter().map(column).collect::<Result<_>>()?,
         None => vec![*data
             .last()
             .ok_or_else(|| PipelineError::NoDataColumn { file: file.clone() })?],
     };
     let inputs: Vec<usize> = match inputs {
-        Some(keys) => keys
-            .iter()
-            .map(|key| column(key.trim()))
-            .collect::<miso_records::Result<_>>()?,
+        Some(keys) => keys.iter().map(column).collect::<Result<_>>()?,
         None => data
             .iter()
             .copied()
@@ -314,28 +316,14 @@ pub fn coherence_of_channels(
             ChannelKey::Key(key) => Ok(header.column(key)?),
         }
     };
-    // Keys are resolved here, in the order the rule resolves them (the output first), and
-    // handed on as their 1-based numbers.
-    let output = output.map(&position).transpose()?;
-    let inputs = inputs
-        .map(|keys| keys.iter().map(&position).collect::<Result<Vec<_>>>())
-        .transpose()?;
-    let numbers = |columns: Vec<usize>| -> Vec<String> {
-        columns.iter().map(|c| (c + 1).to_string()).collect()
-    };
-    let outputs = output.map(|c| numbers(vec![c]));
-    let inputs = inputs.map(numbers);
     let data: Vec<usize> = (0..names.len()).collect();
-    let by_number = |key: &str| -> miso_records::Result<usize> {
-        Ok(key.parse::<usize>().expect("a number made above") - 1)
-    };
     let (inputs, outputs) = coherence_among(
         &header,
         None,
         &data,
-        &by_number,
-        inputs.as_deref(),
-        outputs.as_deref(),
+        &position,
+        inputs,
+        output.map(std::slice::from_ref),
     )?;
     Ok((inputs, outputs[0]))
 }
@@ -713,7 +701,7 @@ pub fn stream_coherence(
         &header,
         time,
         &data,
-        &|key| record.column(key),
+        &by_key(&|key| record.column(key)),
         inputs,
         outputs,
     )
