@@ -13,10 +13,15 @@ fn root() -> &'static Path {
     Path::new(env!("CARGO_MANIFEST_DIR"))
 }
 
-/// Every `.rs` file under `dir`.
+/// Every `.rs` file under `dir`, test modules left out: a `tests.rs` or a `tests/` folder
+/// inside `src` is compiled only for the tests, as a trailing `#[cfg(test)]` module is.
 fn sources(dir: &Path, found: &mut Vec<PathBuf>) {
     for entry in std::fs::read_dir(dir).unwrap() {
         let path = entry.unwrap().path();
+        let test_module = path.file_stem().is_some_and(|stem| stem == "tests");
+        if test_module {
+            continue;
+        }
         if path.is_dir() {
             sources(&path, found);
         } else if path.extension().is_some_and(|e| e == "rs") {

@@ -6,8 +6,8 @@
 #![no_main]
 
 use libfuzzer_sys::fuzz_target;
-use miso_records::{CsvOptions, CsvStream};
 use miso_records::derive::Derived;
+use miso_records::{CsvOptions, CsvStream};
 use miso_records::{RecordSource, Source};
 use std::path::Path;
 

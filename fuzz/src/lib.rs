@@ -1,15 +1,14 @@
-//! What the fuzz targets share: a scratch file for the readers that open a path, and reading
-//! a record to its end.
+//! What the fuzz targets share: reading a record from the bytes in memory to its end, and an
+//! allocator with a bound.
 //!
 //! A reader may fail on any input (every failure is a `ReadError`); what it must not do is
 //! panic, abort, hang or allocate without bound. The helpers here therefore ignore errors
 //! and check only what every batch promises (one column per name, each as long as the
 //! batch's rows or empty).
 
-use miso_records::{Format, OpenOptions, ReadOptions, RecordSource, Recording};
+use miso_records::{Format, OpenOptions, ReadOptions, RecordSource};
 use std::alloc::{GlobalAlloc, Layout, System};
-use std::path::{Path, PathBuf};
-use std::sync::OnceLock;
+use std::path::Path;
 
 /// The largest single allocation a target may make: 512 MB.
 ///
@@ -58,27 +57,6 @@ static ALLOCATOR: Bounded = Bounded;
 /// The sampling rate given to readers whose file may state none.
 pub const FS: f64 = 1000.0;
 
-/// Write `bytes` to this process's scratch file (in `/dev/shm` where it exists, so that the
-/// input never touches a disk) and return its path. The same file is overwritten for every
-/// input; the name carries the process id so that parallel fuzzers (`-jobs`, `-fork`) do not
-/// share it.
-pub fn scratch_file(bytes: &[u8], extension: &str) -> PathBuf {
-    static DIR: OnceLock<PathBuf> = OnceLock::new();
-    let dir = DIR.get_or_init(|| {
-        let base = if Path::new("/dev/shm").is_dir() {
-            PathBuf::from("/dev/shm")
-        } else {
-            std::env::temp_dir()
-        };
-        let dir = base.join(format!("miso-fuzz-{}", std::process::id()));
-        std::fs::create_dir_all(&dir).expect("cannot make the scratch directory");
-        dir
-    });
-    let path = dir.join(format!("input.{extension}"));
-    std::fs::write(&path, bytes).expect("cannot write the scratch file");
-    path
-}
-
 /// Read `source` batch by batch until its end or its first error, checking each batch's
 /// shape. Returns the rows read.
 pub fn drain_source(source: &mut dyn RecordSource) -> usize {
@@ -109,20 +87,8 @@ pub fn drain_source(source: &mut dyn RecordSource) -> usize {
     rows
 }
 
-/// Open `path` as `format` through [`miso_records::open`] (the way the `spectral` binary reads
-/// files) and read it to its end.
-pub fn open_and_drain(path: &Path, format: Format, options: OpenOptions) {
-    let options = OpenOptions {
-        format: Some(format),
-        ..options
-    };
-    if let Ok(mut source) = miso_records::open(path, &options) {
-        drain_source(source.as_mut());
-    }
-}
-
 /// `bytes` as a file of `format` named `name`, read from memory through
-/// [`miso_records::read`] (no scratch file) to its end.
+/// [`miso_records::read`] to its end.
 pub fn read_and_drain(name: &str, bytes: &[u8], format: Format, options: OpenOptions) {
     let options = OpenOptions {
         format: Some(format),
@@ -134,26 +100,30 @@ pub fn read_and_drain(name: &str, bytes: &[u8], format: Format, options: OpenOpt
     }
 }
 
-/// Read every channel of `recording` block by block until its end or its first error.
-pub fn drain_recording(recording: &mut dyn Recording) {
-    let channels: Vec<usize> = (0..recording.info().channels.len()).collect();
-    let mut out = vec![Vec::new(); channels.len()];
-    while let Ok(true) = recording.next_block(&channels, &mut out) {
-        // Keep memory constant, as a consumer would.
-        for samples in &mut out {
-            samples.clear();
+/// Most channels of one file the lenient read takes one by one.
+const LENIENT_CHANNELS: usize = 16;
+
+/// Read each channel of the record `open` gives on its own (opened afresh for each, so
+/// that channels of any rate are read), up to [`LENIENT_CHANNELS`] of them, to the end.
+fn drain_each_channel(open: impl Fn() -> miso_records::Result<Box<dyn RecordSource>>) {
+    let Ok(first) = open() else { return };
+    let _ = first.file_info();
+    let channels = first.info().names.len();
+    drop(first);
+    for channel in 0..channels.min(LENIENT_CHANNELS) {
+        if let Ok(mut source) = open() {
+            if source.select(&[channel]).is_ok() {
+                drain_source(source.as_mut());
+            }
         }
     }
-    let _ = recording.warnings();
 }
 
-/// A rig-format target: `bytes` as a file of `format`, read twice to the end:
-/// through [`miso_records::open`] (as the binary reads it: every channel selected, which must
-/// share one rate, whole files only), and through the format's own reader with
-/// `allow_truncated` (every channel, whatever its rate, a cut final block dropped). TDMS,
-/// MDF 4 and UFF are read from the bytes in memory ([`miso_records::read`],
-/// [`miso_records::read_recording`]); MATLAB files, read from a path only, from a scratch
-/// file.
+/// A rig-format target: `bytes` as a file of `format`, read from memory
+/// ([`miso_records::read`]) to the end: as the binary reads it (every channel selected,
+/// which must share one rate, whole files only), and leniently (`allow_truncated`,
+/// non-finite samples kept: a cut final block dropped), each channel on its own, whatever
+/// its rate.
 pub fn rig_target(bytes: &[u8], format: Format) {
     let strict = ReadOptions {
         fs: Some(FS),
@@ -165,30 +135,23 @@ pub fn rig_target(bytes: &[u8], format: Format) {
         allow_truncated: true,
         allow_non_finite: true,
     };
-    let options = OpenOptions {
-        format: Some(format),
-        read: strict,
-        ..OpenOptions::default()
-    };
     let name = Path::new(match format {
         Format::Tdms => "fuzz.tdms",
         Format::Mdf4 => "fuzz.mf4",
+        Format::Mat => "fuzz.mat",
         _ => "fuzz.uff",
     });
-    let recording = if format == Format::Mat {
-        let path = scratch_file(bytes, format.name());
-        open_and_drain(&path, format, options);
-        miso_records::open_recording(&path, format, &lenient)
-    } else {
-        let input = std::io::Cursor::new(bytes.to_vec());
-        if let Ok(mut source) = miso_records::read(name, input, &options) {
-            drain_source(source.as_mut());
-        }
-        let input = std::io::Cursor::new(bytes.to_vec());
-        miso_records::read_recording(name, input, format, &lenient)
+    let options = |read| OpenOptions {
+        format: Some(format),
+        read,
+        ..OpenOptions::default()
     };
-    if let Ok(mut recording) = recording {
-        let _ = recording.info().clone();
-        drain_recording(recording.as_mut());
+    let read = |read: ReadOptions| {
+        let input = std::io::Cursor::new(bytes.to_vec());
+        miso_records::read(name, input, &options(read))
+    };
+    if let Ok(mut source) = read(strict) {
+        drain_source(source.as_mut());
     }
+    drain_each_channel(|| read(lenient.clone()));
 }

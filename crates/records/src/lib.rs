@@ -7,13 +7,15 @@
 //! Nothing here knows about command-line flags; the `spectral` binary turns its flags into
 //! these option structs and renders the errors.
 //!
-//! Two interfaces: [`Recording`] is what a rig-format reader implements (channel metadata
-//! and blocks of samples per channel); [`RecordSource`] is what every format offers the
-//! analysis (batches of rows, column by column, and the file's info through
-//! [`RecordSource::file_info`], so that no file is opened twice), with [`open`] choosing the
-//! reader for a path, [`read`] for bytes (`Read + Seek`), and [`MemorySource`] for columns
-//! already in memory. [`derive::Derived`] wraps any of them with channels computed from the
-//! others (`v=diff(x)`, `x_cube=x^3`) while the record streams.
+//! One reader interface: [`RecordSource`] is what every format offers the analysis (the
+//! file's info through [`RecordSource::file_info`], then batches of rows, column by column,
+//! so that no file is opened twice), with [`open`] choosing the reader for a path, [`read`]
+//! the same reader for any `Read + Seek` input (bytes in memory, a file already open), and
+//! [`MemorySource`] for columns already in memory. [`derive::Derived`] wraps any of them with
+//! channels computed from the others (`v=diff(x)`, `x_cube=x^3`) while the record streams.
+//! Inside the crate, each rig-format reader yields its channels block by block, each at its
+//! own rate and length; one adapter turns that into rows of one rate (named channels,
+//! resampling, alignment of channels that start at different times).
 
 #![deny(missing_docs)]
 
@@ -32,6 +34,8 @@ pub mod resample;
 mod rig;
 mod source;
 mod tdms;
+#[cfg(test)]
+mod tests;
 pub mod uff;
 mod wav;
 
@@ -45,7 +49,12 @@ pub use error::{
 };
 pub use memory::MemorySource;
 pub use open::{describe, open, read};
-pub use recording::{ChannelInfo, FileInfo, ReadOptions, Recording};
-pub use rig::{open_recording, read_recording};
+pub use recording::{ChannelInfo, FileInfo, ReadOptions};
 pub use source::{ChannelShape, Format, OpenOptions, RecordSource, StartTimes};
 pub use wav::WavStream;
+
+// The rig readers' tests name the per-channel interface at the crate root.
+#[cfg(test)]
+use recording::Recording;
+#[cfg(test)]
+use rig::{open_recording, read_recording};

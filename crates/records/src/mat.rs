@@ -85,7 +85,6 @@ mod zlib;
 use crate::error::{ChannelRef, ErrorKind, Position, ReadError, Result};
 use crate::recording::{ChannelInfo, FileInfo, ReadOptions, Recording};
 use std::collections::HashMap;
-use std::fs::File;
 use std::io::Read;
 use std::path::Path;
 use zlib::{Input, ZStream};
@@ -103,16 +102,21 @@ const V73_TEXT: &[u8] = b"MATLAB 7.3 MAT-file";
 
 /// Open a MATLAB `.mat` file (level 5 or v7.3) and read its variables' headers.
 pub fn open(path: &Path, options: &ReadOptions) -> Result<Reader> {
-    let file = File::open(path).map_err(|e| ReadError::io(path, None, e))?;
-    let len = file
-        .metadata()
-        .map_err(|e| ReadError::io(path, None, e))?
-        .len();
+    open_from(path, crate::binary::open_file(path)?, options)
+}
+
+/// [`open`] over `input` (a file, bytes in memory), named `path` in errors.
+pub fn open_from(
+    path: &Path,
+    mut input: crate::binary::Input,
+    options: &ReadOptions,
+) -> Result<Reader> {
+    let len = crate::binary::input_len(path, &mut *input)?;
     if len == 0 {
         return Err(ReadError::file(path, ErrorKind::Empty));
     }
     let mut header = [0u8; 128];
-    let got = (&file)
+    let got = (&mut input)
         .take(128)
         .read(&mut header)
         .map_err(|e| ReadError::io(path, Some(0), e))?;
@@ -146,7 +150,7 @@ pub fn open(path: &Path, options: &ReadOptions) -> Result<Reader> {
     let text = String::from_utf8_lossy(&header[..116])
         .trim_end_matches([' ', '\0'])
         .to_string();
-    let mut input = Input::new(file, len, path);
+    let mut input = Input::new(input, len, path);
     let mut parsed = if version == "MAT v5" {
         let big_endian = match &header[126..128] {
             b"IM" => false,

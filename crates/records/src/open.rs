@@ -21,13 +21,7 @@ pub fn open(path: &Path, options: &OpenOptions) -> Result<Box<dyn RecordSource>>
         ))));
     }
     Ok(match format {
-        Format::Csv => {
-            let mut stream = CsvStream::open_with(path, options.csv())?;
-            if let Some(names) = &options.names {
-                stream.rename(names)?;
-            }
-            Box::new(stream)
-        }
+        Format::Csv => named_csv(CsvStream::open_with(path, options.csv())?, options)?,
         Format::Wav => Box::new(crate::wav::WavStream::open(path, options)?),
         Format::F32 | Format::F64 => {
             let (width, channels) = raw_layout(&source, format, options)?;
@@ -38,6 +32,14 @@ pub fn open(path: &Path, options: &OpenOptions) -> Result<Box<dyn RecordSource>>
             Box::new(crate::rig::RigSource::new(recording, options)?)
         }
     })
+}
+
+/// A CSV stream with the names `options` give, if any.
+fn named_csv(mut stream: CsvStream, options: &OpenOptions) -> Result<Box<dyn RecordSource>> {
+    if let Some(names) = &options.names {
+        stream.rename(names)?;
+    }
+    Ok(Box::new(stream))
 }
 
 /// The sample width and channel count of a raw file: the channels must be given (at least
@@ -65,8 +67,8 @@ fn raw_layout(source: &Source, format: Format, options: &OpenOptions) -> Result<
 
 /// A record read from `input` rather than a path (bytes in memory through
 /// `std::io::Cursor`, a file already open), named `name` in errors and its info: [`open`]
-/// with the same options, byte for byte, for WAV, raw samples, TDMS, MDF 4 and UFF (a
-/// MATLAB file and CSV are read from a path, [`ErrorKind::Unsupported`]).
+/// with the same options, byte for byte, for every format (the format from `options` or
+/// from `name`'s extension, as for a path).
 ///
 /// ```
 /// use miso_records::{read, Format, OpenOptions, ReadOptions};
@@ -90,6 +92,10 @@ pub fn read(
     options.check_applicable(name, format)?;
     let source = Source::new(name);
     Ok(match format {
+        Format::Csv => named_csv(
+            CsvStream::from_reader_with(source, Box::new(input), options.csv())?,
+            options,
+        )?,
         Format::Wav | Format::F32 | Format::F64 => {
             let mut input: crate::binary::Input = Box::new(input);
             let size = crate::binary::input_len(name, &mut *input)?;

@@ -21,7 +21,7 @@
 
 use crate::batch::{Piece, RecordInfo, Source};
 use crate::binary::Input;
-use crate::error::{ErrorKind, Misalignment, ReadError, Result};
+use crate::error::{ErrorKind, Misalignment, Result};
 use crate::recording::{ReadOptions, Recording};
 use crate::resample::Resampler;
 use crate::source::{Format, OpenOptions, RecordSource, StartTimes, BATCH_FRAMES};
@@ -47,8 +47,7 @@ pub fn open_recording(
 
 /// A rig-format recording read from `input` (bytes in memory through `std::io::Cursor`, a
 /// file already open), named `name` in errors and in its [`FileInfo`](crate::FileInfo): the
-/// same reader as [`open_recording`], byte for byte. TDMS, MDF 4 and UFF; a MATLAB file is
-/// read from a path only ([`ErrorKind::Unsupported`]).
+/// same reader as [`open_recording`], byte for byte.
 pub fn read_recording(
     name: &Path,
     input: impl Read + Seek + Send + 'static,
@@ -60,14 +59,9 @@ pub fn read_recording(
         Format::Tdms => Box::new(crate::tdms::open_from(name, input, options)?),
         Format::Mdf4 => Box::new(crate::mdf4::open_from(name, input, options)?),
         Format::Uff => Box::new(crate::uff::open_from(name, input, options)?),
-        Format::Mat | Format::Csv | Format::Wav | Format::F32 | Format::F64 => {
-            return Err(ReadError::file(
-                name,
-                ErrorKind::Unsupported(format!(
-                    "reading a {} file from memory (it is read from a path)",
-                    format.name()
-                )),
-            ))
+        Format::Mat => Box::new(crate::mat::open_from(name, input, options)?),
+        Format::Csv | Format::Wav | Format::F32 | Format::F64 => {
+            unreachable!("{} is not a rig format", format.name())
         }
     })
 }

@@ -67,7 +67,8 @@ impl Format {
         }
     }
 
-    /// Whether the format is one of the rig formats read through [`crate::Recording`].
+    /// Whether the format is one of the rig formats (TDMS, MDF 4, UFF 58, MATLAB): channels
+    /// with their own metadata, read block by block, rather than rows.
     pub fn is_rig(self) -> bool {
         matches!(
             self,

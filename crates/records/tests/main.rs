@@ -1,15 +1,10 @@
-//! The integration tests of this package, one test binary: one module per subject.
+//! The integration tests of this package, one test binary: one module per subject. The rig
+//! readers' own tests (per channel, below the crate's surface) are unit tests, in `src/tests/`.
 
 mod common;
 
-mod align;
 mod csv;
 
 mod derive;
-mod mat;
-mod mdf4;
-mod memory;
 mod resample;
-mod tdms;
-mod uff;
 mod wav;

@@ -6,9 +6,10 @@ use super::{scalar_text, Chunks, Cut, Num, Scan, Storage, Var, MAX_CHUNK_BYTES};
 use crate::error::{ErrorKind, Position, ReadError, Result};
 use hdf5_pure::{Datatype, DatatypeByteOrder, Layout};
 use std::collections::HashMap;
-use std::io::BufReader;
+use std::io::{BufReader, Read, Seek, SeekFrom};
 use std::panic::{catch_unwind, AssertUnwindSafe};
 use std::path::Path;
+use std::sync::{Arc, Mutex, PoisonError};
 
 /// A MATLAB class that gives channels.
 fn numeric_class(class: &str) -> Option<Num> {
@@ -71,9 +72,23 @@ fn stored_num(dt: &Datatype) -> Option<(Num, bool)> {
 pub(super) fn scan(input: &mut Input) -> Result<Scan> {
     let path = input.path().to_path_buf();
     let len = input.len;
-    match catch_unwind(AssertUnwindSafe(|| scan_inner(&path, len))) {
-        Ok(result) => result,
-        Err(_) => Err(ReadError::corrupt(
+    // The parser wants a handle it owns for as long as it reads: it borrows the input's for
+    // the scan, which gives it back (the values are read later through the same handle).
+    let placeholder: crate::binary::Input = Box::new(std::io::Cursor::new(Vec::new()));
+    let shared = Shared(Arc::new(Mutex::new(std::mem::replace(
+        input.handle(),
+        BufReader::new(placeholder),
+    ))));
+    let scanned = catch_unwind(AssertUnwindSafe(|| scan_inner(&path, len, shared.clone())));
+    let handle = Arc::try_unwrap(shared.0)
+        .ok()
+        .map(|lock| lock.into_inner().unwrap_or_else(PoisonError::into_inner));
+    match (scanned, handle) {
+        (Ok(result), Some(handle)) => {
+            *input.handle() = handle;
+            result
+        }
+        _ => Err(ReadError::corrupt(
             &path,
             0,
             "the HDF5 structure could not be parsed (the HDF5 parser failed)",
@@ -81,11 +96,32 @@ pub(super) fn scan(input: &mut Input) -> Result<Scan> {
     }
 }
 
-fn scan_inner(path: &Path, len: u64) -> Result<Scan> {
+/// The input's handle, lent to the HDF5 parser for the scan.
+#[derive(Clone)]
+struct Shared(Arc<Mutex<BufReader<crate::binary::Input>>>);
+
+impl Shared {
+    fn lock(&self) -> std::sync::MutexGuard<'_, BufReader<crate::binary::Input>> {
+        self.0.lock().unwrap_or_else(PoisonError::into_inner)
+    }
+}
+
+impl Read for Shared {
+    fn read(&mut self, buf: &mut [u8]) -> std::io::Result<usize> {
+        self.lock().read(buf)
+    }
+}
+
+impl Seek for Shared {
+    fn seek(&mut self, to: SeekFrom) -> std::io::Result<u64> {
+        self.lock().seek(to)
+    }
+}
+
+fn scan_inner(path: &Path, len: u64, handle: Shared) -> Result<Scan> {
     let h5err =
         |what: &str, e: hdf5_pure::Error| ReadError::corrupt(path, 0, format!("HDF5 {what}: {e}"));
-    let file = std::fs::File::open(path).map_err(|e| ReadError::io(path, None, e))?;
-    let source = hdf5_pure::ReadSeekSource::new(BufReader::new(file))
+    let source = hdf5_pure::ReadSeekSource::new(handle)
         .map_err(|e| ReadError::corrupt(path, 0, format!("HDF5: {e}")))?;
     let h5 = hdf5_pure::File::from_source(source).map_err(|e| h5err("superblock", e))?;
     let root = h5.root();

@@ -2,16 +2,15 @@
 
 use crate::error::{ErrorKind, Position, ReadError, Result};
 use flate2::{Decompress, FlushDecompress, Status};
-use std::fs::File;
 use std::io::{BufReader, Read, Seek, SeekFrom};
 use std::path::{Path, PathBuf};
 
 /// Compressed bytes read from the file at once by one decoder.
 const INPUT_CHUNK: usize = 16 * 1024;
 
-/// The open file: positioned reads through one buffered handle.
+/// The open input (a file, bytes): positioned reads through one buffered handle.
 pub(crate) struct Input {
-    reader: BufReader<File>,
+    reader: BufReader<crate::binary::Input>,
     /// Where the handle is (`u64::MAX` after a failed read: seek next time).
     pos: u64,
     /// The file's length in bytes.
@@ -20,9 +19,9 @@ pub(crate) struct Input {
 }
 
 impl Input {
-    pub(crate) fn new(file: File, len: u64, path: &Path) -> Self {
+    pub(crate) fn new(input: crate::binary::Input, len: u64, path: &Path) -> Self {
         Input {
-            reader: BufReader::new(file),
+            reader: BufReader::new(input),
             pos: u64::MAX,
             len,
             path: path.to_path_buf(),
@@ -31,6 +30,13 @@ impl Input {
 
     pub(crate) fn path(&self) -> &Path {
         &self.path
+    }
+
+    /// The handle itself, for a parser that reads it on its own (the HDF5 structure of a
+    /// v7.3 file): positioned reads seek afresh afterwards.
+    pub(crate) fn handle(&mut self) -> &mut BufReader<crate::binary::Input> {
+        self.pos = u64::MAX;
+        &mut self.reader
     }
 
     /// Fill `buf` from byte `at`.

@@ -2,29 +2,29 @@
 //! CSV twins, the corrupt fixtures, and small files written here for the cases pyuff does
 //! not write (big-endian f32 58b, touching numbers, uneven abscissa, FRF only).
 
-use miso_records::uff::BLOCK_VALUES;
-use miso_records::{ErrorKind, Position, ReadError, ReadOptions, Recording};
+use crate::uff::BLOCK_VALUES;
+use crate::{ErrorKind, Position, ReadError, ReadOptions, Recording};
 use std::path::{Path, PathBuf};
 
-/// The UFF reader as users reach it: through [`miso_records::open_recording`].
+/// The UFF reader as users reach it: through [`crate::open_recording`].
 mod reader {
-    use miso_records::{Format, ReadOptions, Recording, Result};
+    use crate::{Format, ReadOptions, Recording, Result};
     use std::path::Path;
 
     pub type Reader = Box<dyn Recording>;
 
     pub fn open(path: &Path, options: &ReadOptions) -> Result<Reader> {
-        miso_records::open_recording(path, Format::Uff, options)
+        crate::open_recording(path, Format::Uff, options)
     }
 }
 
 fn fixture(name: &str) -> PathBuf {
-    crate::common::rig_fixture("uff", name)
+    super::common::rig_fixture("uff", name)
 }
 
 /// Names and columns of a CSV twin (time_s left out).
 fn twin(name: &str) -> (Vec<String>, Vec<Vec<f64>>) {
-    crate::common::read_twin(&fixture(name))
+    super::common::read_twin(&fixture(name))
 }
 
 /// Every sample of `channels`, through next_block.

@@ -4,9 +4,9 @@
 //! the offset on request; the phase of the cross-spectrum after alignment against the
 //! delay's.
 
-use crate::common::rig_fixture;
-use miso_records::resample::Resampler;
-use miso_records::{ErrorKind, Format, OpenOptions, ReadOptions, Recording, StartTimes};
+use super::common::rig_fixture;
+use crate::resample::Resampler;
+use crate::{ErrorKind, Format, OpenOptions, ReadOptions, Recording, StartTimes};
 use std::f64::consts::PI;
 use std::path::Path;
 
@@ -14,10 +14,10 @@ const FS: f64 = 1000.0;
 /// Samples per channel in both fixtures.
 const N: usize = 1024;
 
-/// Every sample of `columns` of `path`, through [`miso_records::open`] with `options`; also
+/// Every sample of `columns` of `path`, through [`crate::open`] with `options`; also
 /// the warnings.
 fn read(path: &Path, options: &OpenOptions, columns: &[usize]) -> (Vec<Vec<f64>>, Vec<String>) {
-    let mut record = miso_records::open(path, options).unwrap();
+    let mut record = crate::open(path, options).unwrap();
     record.select(columns).unwrap();
     let mut out = vec![Vec::new(); columns.len()];
     while let Some(batch) = record.next_batch().unwrap() {
@@ -83,8 +83,7 @@ fn assert_delayed(reference: &[f64], aligned: &[f64], delay_s: f64) {
 #[test]
 fn mdf4_groups_that_start_apart_are_aligned_onto_the_first_groups_grid() {
     let path = rig_fixture("mdf4", "offsets.mf4");
-    let mut file =
-        miso_records::open_recording(&path, Format::Mdf4, &ReadOptions::default()).unwrap();
+    let mut file = crate::open_recording(&path, Format::Mdf4, &ReadOptions::default()).unwrap();
     let x = raw(&mut file, 0);
     assert_eq!(x.len(), N);
     let (got, warnings) = read(&path, &OpenOptions::default(), &[0, 1, 2]);
@@ -146,11 +145,11 @@ fn mdf4_groups_that_start_apart_are_refused_when_asked() {
         start_times: StartTimes::Refuse,
         ..OpenOptions::default()
     };
-    let mut record = miso_records::open(&path, &options).unwrap();
+    let mut record = crate::open(&path, &options).unwrap();
     record.select(&[0, 1]).unwrap();
     assert!(record.next_batch().unwrap().is_some());
     assert!(record.warnings().is_empty());
-    let mut record = miso_records::open(&path, &options).unwrap();
+    let mut record = crate::open(&path, &options).unwrap();
     let err = record.select(&[0, 2]).unwrap_err();
     assert!(matches!(err.kind, ErrorKind::Misaligned(_)), "{err}");
     assert!(
@@ -164,8 +163,7 @@ fn mdf4_groups_that_start_apart_are_refused_when_asked() {
 #[test]
 fn tdms_channels_with_their_own_start_times() {
     let path = rig_fixture("tdms", "offsets.tdms");
-    let mut file =
-        miso_records::open_recording(&path, Format::Tdms, &ReadOptions::default()).unwrap();
+    let mut file = crate::open_recording(&path, Format::Tdms, &ReadOptions::default()).unwrap();
     let starts: Vec<f64> = (0..4).map(|c| file.start_time_s(c).unwrap()).collect();
     // nptdms's wf_start_offset (b, c) and wf_start_time 280 us later (d).
     let want = [0.0, 0.05e-3, 0.28e-3, 0.28e-3];
@@ -188,7 +186,7 @@ fn tdms_channels_with_their_own_start_times() {
         start_times: StartTimes::Refuse,
         ..OpenOptions::default()
     };
-    let mut record = miso_records::open(&path, &options).unwrap();
+    let mut record = crate::open(&path, &options).unwrap();
     let err = record.select(&[0, 3]).unwrap_err();
     assert!(
         err.to_string().contains("channel 'd' starts 0.00028"),

@@ -1,17 +1,17 @@
 //! The MDF 4 reader against the asammdf fixtures in tests/data/rig/mdf4 and their CSV twins.
 
-use miso_records::{ErrorKind, Position, ReadError, ReadOptions, Recording};
+use crate::{ErrorKind, Position, ReadError, ReadOptions, Recording};
 use std::path::{Path, PathBuf};
 
-/// The MDF 4 reader as users reach it: through [`miso_records::open_recording`].
+/// The MDF 4 reader as users reach it: through [`crate::open_recording`].
 mod reader {
-    use miso_records::{Format, ReadOptions, Recording, Result};
+    use crate::{Format, ReadOptions, Recording, Result};
     use std::path::Path;
 
     pub type Reader = Box<dyn Recording>;
 
     pub fn open(path: &Path, options: &ReadOptions) -> Result<Reader> {
-        miso_records::open_recording(path, Format::Mdf4, options)
+        crate::open_recording(path, Format::Mdf4, options)
     }
 }
 
@@ -697,8 +697,8 @@ fn table_conversions_equal_asammdf_and_text_ones_say_why_they_are_skipped() {
 
 #[test]
 fn a_skipped_channel_asked_for_is_refused_with_its_reason() {
-    let options = miso_records::OpenOptions::default();
-    let record = miso_records::open(&fixture("conversions.mf4"), &options).unwrap();
+    let options = crate::OpenOptions::default();
+    let record = crate::open(&fixture("conversions.mf4"), &options).unwrap();
     for key in ["state", "conv/state"] {
         let err = record.column(key).unwrap_err();
         assert!(

@@ -1,8 +1,8 @@
 //! The seeking readers over bytes in memory: the same info, the same samples bit for bit and
 //! the same errors as over the file.
 
-use crate::common::rig_fixture;
-use miso_records::{Format, OpenOptions, ReadOptions, Recording};
+use super::common::rig_fixture;
+use crate::{Format, OpenOptions, ReadOptions, Recording};
 use std::io::Cursor;
 
 /// Every sample of every channel, block by block, or the first error's message.
@@ -33,13 +33,23 @@ fn bytes_read_as_the_file_does() {
         ("uff", "rig_ascii.uff", Format::Uff),
         ("uff", "rig_binary.uff", Format::Uff),
         ("uff", "not_a_number.uff", Format::Uff),
+        ("mat", "rig_v5.mat", Format::Mat),
+        ("mat", "rig_v5_compressed.mat", Format::Mat),
+        ("mat", "rig_single_be.mat", Format::Mat),
+        ("mat", "rig_v73.mat", Format::Mat),
+        ("mat", "rig_v73_matrix.mat", Format::Mat),
+        ("mat", "rate_v73_locale.mat", Format::Mat),
+        ("mat", "truncated_v5_compressed.mat", Format::Mat),
+        ("mat", "truncated_v73.mat", Format::Mat),
+        ("mat", "broken_zlib.mat", Format::Mat),
+        ("mat", "bad_header.mat", Format::Mat),
     ];
     for (dir, name, format) in files {
         let path = rig_fixture(dir, name);
         let bytes = std::fs::read(&path).unwrap();
         let options = ReadOptions::default();
-        let from_file = miso_records::open_recording(&path, format, &options);
-        let from_bytes = miso_records::read_recording(&path, Cursor::new(bytes), format, &options);
+        let from_file = crate::open_recording(&path, format, &options);
+        let from_bytes = crate::read_recording(&path, Cursor::new(bytes), format, &options);
         match (from_file, from_bytes) {
             (Ok(mut file), Ok(mut bytes)) => {
                 assert_eq!(file.info(), bytes.info(), "{name}");
@@ -56,9 +66,9 @@ fn bytes_read_as_the_file_does() {
 fn a_record_from_bytes_is_the_record_from_the_file() {
     let path = rig_fixture("mdf4", "offsets.mf4");
     let options = OpenOptions::default();
-    let mut file = miso_records::open(&path, &options).unwrap();
+    let mut file = crate::open(&path, &options).unwrap();
     let bytes = std::fs::read(&path).unwrap();
-    let mut memory = miso_records::read(&path, Cursor::new(bytes), &options).unwrap();
+    let mut memory = crate::read(&path, Cursor::new(bytes), &options).unwrap();
     assert_eq!(file.info().names, memory.info().names);
     loop {
         // Debug shows every f64 in its shortest round-trip form: equal text, equal bits.
@@ -70,25 +80,11 @@ fn a_record_from_bytes_is_the_record_from_the_file() {
         }
     }
     assert_eq!(file.warnings(), memory.warnings());
-    // A MATLAB file is read from its path only.
-    let mat = rig_fixture("mat", "nan.mat");
-    let err = miso_records::read_recording(
-        &mat,
-        Cursor::new(Vec::new()),
-        Format::Mat,
-        &ReadOptions::default(),
-    )
-    .err()
-    .unwrap();
-    assert!(
-        err.to_string().contains("not supported: reading a"),
-        "{err}"
-    );
 }
 
 /// Every batch of `record` in Debug form (each f64 in its shortest round-trip text: equal
 /// text, equal bits), or the first error's message.
-fn batches(record: &mut dyn miso_records::RecordSource) -> Result<Vec<String>, String> {
+fn batches(record: &mut dyn crate::RecordSource) -> Result<Vec<String>, String> {
     let mut all = Vec::new();
     while let Some(batch) = record.next_batch().map_err(|e| e.to_string())? {
         all.push(format!("{batch:?}"));
@@ -97,7 +93,7 @@ fn batches(record: &mut dyn miso_records::RecordSource) -> Result<Vec<String>, S
 }
 
 #[test]
-fn wav_and_raw_bytes_read_as_the_file_does() {
+fn wav_raw_and_csv_bytes_read_as_the_file_does() {
     let dir = tempfile::tempdir().unwrap();
     let samples: Vec<f64> = (0..3000).map(|k| (k as f64 * 0.37).sin()).collect();
     let f32_bytes: Vec<u8> = samples
@@ -133,12 +129,24 @@ fn wav_and_raw_bytes_read_as_the_file_does() {
         short.truncate(short.len() / 2);
         cases.push((format!("short_{name}"), short, OpenOptions::default()));
     }
+    let csv = |text: &str| text.as_bytes().to_vec();
+    let csv_cases = [
+        ("plain.csv", csv("x,y\n1,2\n3,4.5\n-6e-3,7\n")),
+        ("timed.csv", csv("time_s,x\n0,1\n0.01,2\n0.02,3\n")),
+        ("units.csv", csv("x,y\nV,N\n1,2\n3,4\n")),
+        ("comma.csv", csv("x;y\n1,5;2\n3;-0,25\n")),
+        ("bad.csv", csv("x,y\n1,2\n3,oops\n")),
+        ("header_only.csv", csv("x,y\n")),
+    ];
+    for (name, bytes) in csv_cases {
+        cases.push((name.into(), bytes, OpenOptions::default()));
+    }
     let mut read = Vec::new();
     for (name, bytes, options) in cases {
         let path = dir.path().join(&name);
         std::fs::write(&path, &bytes).unwrap();
-        let from_file = miso_records::open(&path, &options);
-        let from_bytes = miso_records::read(&path, Cursor::new(bytes), &options);
+        let from_file = crate::open(&path, &options);
+        let from_bytes = crate::read(&path, Cursor::new(bytes), &options);
         match (from_file, from_bytes) {
             (Ok(mut file), Ok(mut memory)) => {
                 assert_eq!(file.file_info(), memory.file_info(), "{name}");
@@ -152,7 +160,8 @@ fn wav_and_raw_bytes_read_as_the_file_does() {
             (file, memory) => panic!("{name}: {:?} vs {:?}", file.is_ok(), memory.is_ok()),
         }
     }
-    // The readable ones were read (the others refused alike, each with its message).
+    // The readable ones were opened (the others refused alike, each with its message; a
+    // bad value or a header without rows fails at its batch, alike too).
     assert_eq!(
         read,
         [
@@ -161,14 +170,20 @@ fn wav_and_raw_bytes_read_as_the_file_does() {
             "nan.f64",
             "scipy_f64.wav",
             "scipy_i16.wav",
-            "sf_f32_ext.wav"
+            "sf_f32_ext.wav",
+            "plain.csv",
+            "timed.csv",
+            "units.csv",
+            "comma.csv",
+            "bad.csv",
+            "header_only.csv"
         ]
     );
 }
 
 #[test]
 fn columns_in_memory_stream_as_the_same_columns_in_a_csv_file() {
-    use miso_records::{ErrorKind, MemorySource, RecordSource};
+    use crate::{ErrorKind, MemorySource, RecordSource};
     let rows = 70_000; // more than one batch
     let names: Vec<String> = ["time_s", "a_m", "b_n"].map(String::from).to_vec();
     let columns: Vec<Vec<f64>> = vec![
@@ -185,7 +200,7 @@ fn columns_in_memory_stream_as_the_same_columns_in_a_csv_file() {
         text.push_str(&(row.join(",") + "\n"));
     }
     std::fs::write(&path, text).unwrap();
-    let mut file = miso_records::open(&path, &OpenOptions::default()).unwrap();
+    let mut file = crate::open(&path, &OpenOptions::default()).unwrap();
     let mut memory = MemorySource::new("<data>", names.clone(), columns.clone()).unwrap();
     assert_eq!(memory.time_column(), Some(0));
     assert_eq!(file.time_column(), memory.time_column());

@@ -1,28 +1,28 @@
 //! The MATLAB reader against files written by scipy.io.savemat and h5py
 //! (tests/data/rig/generate_mat.py), and their CSV twins.
 
-use miso_records::{ErrorKind, Position, ReadError, ReadOptions, Recording};
+use crate::{ErrorKind, Position, ReadError, ReadOptions, Recording};
 use std::path::{Path, PathBuf};
 
-/// The MATLAB reader as users reach it: through [`miso_records::open_recording`].
+/// The MATLAB reader as users reach it: through [`crate::open_recording`].
 mod reader {
-    use miso_records::{Format, ReadOptions, Recording, Result};
+    use crate::{Format, ReadOptions, Recording, Result};
     use std::path::Path;
 
     pub type Reader = Box<dyn Recording>;
 
     pub fn open(path: &Path, options: &ReadOptions) -> Result<Reader> {
-        miso_records::open_recording(path, Format::Mat, options)
+        crate::open_recording(path, Format::Mat, options)
     }
 }
 
 fn fixture(name: &str) -> PathBuf {
-    crate::common::rig_fixture("mat", name)
+    super::common::rig_fixture("mat", name)
 }
 
 /// Header names (without time_s) and columns of a CSV twin.
 fn twin(name: &str) -> (Vec<String>, Vec<Vec<f64>>) {
-    crate::common::read_twin(&fixture(name))
+    super::common::read_twin(&fixture(name))
 }
 
 fn open(name: &str) -> reader::Reader {

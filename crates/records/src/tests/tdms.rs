@@ -1,29 +1,29 @@
 //! The TDMS reader against the fixtures in tests/data/rig/tdms (written by nptdms, or built
 //! byte by byte and checked with nptdms, see generate_tdms.py) and against files built here.
 
-use miso_records::{ErrorKind, ReadError, ReadOptions, Recording};
+use crate::{ErrorKind, ReadError, ReadOptions, Recording};
 use std::path::{Path, PathBuf};
 use std::sync::atomic::{AtomicUsize, Ordering};
 
-/// The TDMS reader as users reach it: through [`miso_records::open_recording`].
+/// The TDMS reader as users reach it: through [`crate::open_recording`].
 mod reader {
-    use miso_records::{Format, ReadOptions, Recording, Result};
+    use crate::{Format, ReadOptions, Recording, Result};
     use std::path::Path;
 
     pub type Reader = Box<dyn Recording>;
 
     pub fn open(path: &Path, options: &ReadOptions) -> Result<Reader> {
-        miso_records::open_recording(path, Format::Tdms, options)
+        crate::open_recording(path, Format::Tdms, options)
     }
 }
 
 fn fixture(name: &str) -> PathBuf {
-    crate::common::rig_fixture("tdms", name)
+    super::common::rig_fixture("tdms", name)
 }
 
 /// The CSV twin: column names (without time_s) and columns.
 fn csv(name: &str) -> (Vec<String>, Vec<Vec<f64>>) {
-    crate::common::read_twin(&fixture(name))
+    super::common::read_twin(&fixture(name))
 }
 
 fn open(path: &Path) -> reader::Reader {
