@@ -59,8 +59,51 @@ pub enum Data {
     /// A recording in any format the reader library opens (`-` is CSV on standard input),
     /// or a state file of `spectral accumulate`, told apart by its first bytes.
     Path(PathBuf),
+    /// A file's bytes in memory, what [`Data::Path`] reads from a path: a recording in any
+    /// format, or a state file. `name` names it in errors and, where the open options give
+    /// no format, tells the format by its extension, as a path's does.
+    Bytes {
+        /// The file's name.
+        name: PathBuf,
+        /// Its contents.
+        bytes: Arc<[u8]>,
+    },
     /// Columns already in memory.
     Columns(Arc<Table>),
+}
+
+impl Data {
+    /// The file's path or name; `None` for columns.
+    pub fn file_name(&self) -> Option<&Path> {
+        match self {
+            Data::Path(path) => Some(path),
+            Data::Bytes { name, .. } => Some(name),
+            Data::Columns(_) => None,
+        }
+    }
+
+    /// The file of a path ([`miso_records::open`]) or of bytes ([`miso_records::read`], the
+    /// same reader) opened as `options` say; `None` for columns.
+    pub fn open_file(
+        &self,
+        options: &OpenOptions,
+    ) -> Option<miso_records::Result<Box<dyn RecordSource>>> {
+        match self {
+            Data::Path(path) => Some(miso_records::open(path, options)),
+            Data::Bytes { name, bytes } => Some(miso_records::read(
+                name,
+                std::io::Cursor::new(Arc::clone(bytes)),
+                options,
+            )),
+            Data::Columns(_) => None,
+        }
+    }
+
+    /// Whether the data is standard input (`-`), read once from its start: nothing can be
+    /// read from it twice.
+    fn is_stdin(&self) -> bool {
+        matches!(self, Data::Path(path) if Source::new(path).is_stdin())
+    }
 }
 
 pub use crate::table::Table;
@@ -383,11 +426,16 @@ impl AnalysisRequest {
     /// settings: any setting given must be the state's); a recording or a table is streamed
     /// in constant memory beyond the table itself, with the rate rules of [`crate::stream`].
     pub fn estimate(&self) -> Result<Estimate> {
-        if let Data::Path(path) = &self.data {
-            if let Some(state) = read_state(path)? {
-                let estimate = self.state_estimate(path, state)?;
-                return self.name_chosen(estimate, false);
+        let state = match &self.data {
+            Data::Path(path) => read_state(path)?.map(|state| (path.as_path(), state)),
+            Data::Bytes { name, bytes } => {
+                state_in_bytes(name, bytes)?.map(|state| (name.as_path(), state))
             }
+            Data::Columns(_) => None,
+        };
+        if let Some((path, state)) = state {
+            let estimate = self.state_estimate(path, state)?;
+            return self.name_chosen(estimate, false);
         }
         let (mut record, given) = self.open_named()?;
         let estimate = self.stream_estimate(&mut *record)?;
@@ -403,10 +451,10 @@ impl AnalysisRequest {
             return Ok((self.open_record(None)?, false));
         };
         match &self.data {
-            Data::Path(path) if !self.keyed() || Source::new(path).is_stdin() => {
+            Data::Path(_) | Data::Bytes { .. } if !self.keyed() || self.data.is_stdin() => {
                 Ok((self.open_record(Some(names))?, true))
             }
-            Data::Path(_) => {
+            Data::Path(_) | Data::Bytes { .. } => {
                 let (mut record, options) = self.open_plain(None)?;
                 let whole = record.info().names.len() == names.len();
                 if whole {
@@ -468,7 +516,7 @@ impl AnalysisRequest {
         names: Option<&Vec<String>>,
     ) -> Result<(Box<dyn RecordSource>, Option<OpenOptions>)> {
         Ok(match &self.data {
-            Data::Path(path) => {
+            Data::Path(_) | Data::Bytes { .. } => {
                 let mut options = self.open.clone();
                 options.read.fs = self.welch.fs;
                 // Non-finite samples reach the estimator only when it leaves them out.
@@ -476,7 +524,7 @@ impl AnalysisRequest {
                 if self.names.is_some() {
                     options.names = names.cloned();
                 }
-                let record = miso_records::open(path, &options)?;
+                let record = self.open_file(&options)?;
                 (record, Some(options))
             }
             Data::Columns(table) => {
@@ -491,7 +539,15 @@ impl AnalysisRequest {
         })
     }
 
-    /// `record` (opened with `options`, for a path) with the derived channels.
+    /// The file of [`Data::Path`] or [`Data::Bytes`] opened with `options`.
+    fn open_file(&self, options: &OpenOptions) -> Result<Box<dyn RecordSource>> {
+        match self.data.open_file(options) {
+            Some(record) => Ok(record?),
+            None => unreachable!("columns are not a file"),
+        }
+    }
+
+    /// `record` (opened with `options`, for a file) with the derived channels.
     fn with_derived(
         &self,
         record: Box<dyn RecordSource>,
@@ -509,16 +565,14 @@ impl AnalysisRequest {
         {
             Some(rate) => Some(rate),
             None if record.time_column().is_some() => match (&self.data, options) {
-                (Data::Path(path), Some(options)) if !Source::new(path).is_stdin() => {
+                (Data::Path(_) | Data::Bytes { .. }, Some(options)) if !self.data.is_stdin() => {
                     // The time column is read through once for its rate, then the
                     // record read from its start (renamed as it was).
                     let names = record.info().names;
+                    let mut record = record;
+                    let rate = miso_records::time_column_rate(&mut *record)?;
                     drop(record);
-                    let rate = miso_records::describe(path, &options)?
-                        .channels
-                        .first()
-                        .and_then(|c| c.sample_rate_hz);
-                    let mut record = miso_records::open(path, &options)?;
+                    let mut record = self.open_file(&options)?;
                     if record.info().names != names {
                         record.rename(&names)?;
                     }
@@ -705,6 +759,17 @@ pub fn read_state(path: &Path) -> Result<Option<StateFile>> {
     Ok(Some(state))
 }
 
+/// The state file `bytes` hold, named `name` in errors; `None` where they are not one.
+fn state_in_bytes(name: &Path, bytes: &[u8]) -> Result<Option<StateFile>> {
+    if !bytes.get(..8).is_some_and(StateFile::is_state_file) {
+        return Ok(None);
+    }
+    let file = Source::new(name).to_string();
+    let state =
+        StateFile::from_bytes(bytes).map_err(|error| RequestError::CorruptState { file, error })?;
+    Ok(Some(state))
+}
+
 /// Welch sums of the chosen channels, still open (to merge with another record's).
 pub struct Estimate {
     /// Source, the names of the accumulator's channels, and the rows read.
@@ -870,3 +935,109 @@ impl Finished {
 }
 
 pub use crate::summary::{Band, BandError, BandReason};
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn fixture(relative: &str) -> PathBuf {
+        Path::new(env!("CARGO_MANIFEST_DIR"))
+            .join("../../tests/data")
+            .join(relative)
+    }
+
+    /// The request's matrix and the names of its channels, in Debug form (every f64 in its
+    /// shortest round-trip text: equal text, equal bits), or the error's message.
+    fn analysed(request: &AnalysisRequest) -> std::result::Result<String, String> {
+        let finished = request
+            .estimate()
+            .and_then(Estimate::finish)
+            .map_err(|e| e.to_string())?;
+        Ok(format!("{:?} {:?}", finished.names(), finished.matrix))
+    }
+
+    fn from_bytes(request: &AnalysisRequest) -> AnalysisRequest {
+        let Data::Path(path) = &request.data else {
+            unreachable!("the requests here read a path")
+        };
+        AnalysisRequest {
+            data: Data::Bytes {
+                name: path.clone(),
+                bytes: std::fs::read(path).unwrap().into(),
+            },
+            ..request.clone()
+        }
+    }
+
+    #[test]
+    fn a_file_in_memory_is_analysed_as_the_file_is() {
+        let csv = fixture("rig/mat/rig.csv");
+        let welch = WelchRequest {
+            nperseg: Some(256),
+            ..WelchRequest::default()
+        };
+        let coherence = AnalysisRequest {
+            choice: Choice::Coherence {
+                inputs: Some(vec!["engine_n".into(), "v".into()]),
+                outputs: Some(vec!["response_m".into()]),
+            },
+            // A derivative needs the rate before the first row: the time column is read
+            // through once for it, from the bytes as from the file.
+            derive: vec!["v=diff(road_m)".into()],
+            welch: welch.clone(),
+            ..AnalysisRequest::new(Data::Path(csv.clone()))
+        };
+        let mat = AnalysisRequest {
+            welch: welch.clone(),
+            ..AnalysisRequest::new(Data::Path(fixture("rig/mat/rig_v73.mat")))
+        };
+        let unknown = AnalysisRequest {
+            choice: Choice::Spectra {
+                columns: Some(vec!["nothing".into()]),
+            },
+            welch,
+            ..AnalysisRequest::new(Data::Path(csv))
+        };
+        for request in [coherence, mat] {
+            let file = analysed(&request).unwrap();
+            assert_eq!(file, analysed(&from_bytes(&request)).unwrap());
+        }
+        let refused = analysed(&from_bytes(&unknown)).unwrap_err();
+        assert_eq!(analysed(&unknown).unwrap_err(), refused);
+        assert!(refused.contains("rig.csv"), "{refused}");
+    }
+
+    #[test]
+    fn a_state_file_in_memory_gives_its_sums() {
+        let request = AnalysisRequest {
+            welch: WelchRequest {
+                nperseg: Some(128),
+                ..WelchRequest::default()
+            },
+            ..AnalysisRequest::new(Data::Path(fixture("rig/mat/rig.csv")))
+        };
+        let estimate = request.estimate().unwrap();
+        let names: Vec<String> = estimate.names().iter().map(|n| n.to_string()).collect();
+        let state = estimate.accumulator.state();
+        let records = vec!["rig.csv".to_string()];
+        let bytes = StateFile {
+            names,
+            records,
+            state,
+        }
+        .to_bytes();
+        let from_state = AnalysisRequest::new(Data::Bytes {
+            name: "sums.state".into(),
+            bytes: bytes.clone().into(),
+        });
+        assert_eq!(analysed(&from_state).unwrap(), analysed(&request).unwrap());
+        let mut cut = bytes;
+        cut.truncate(cut.len() / 2);
+        let corrupt = AnalysisRequest::new(Data::Bytes {
+            name: "cut.state".into(),
+            bytes: cut.into(),
+        });
+        let err = analysed(&corrupt).unwrap_err();
+        assert!(err.contains("cut.state"), "{err}");
+    }
+}

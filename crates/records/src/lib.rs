@@ -48,7 +48,7 @@ pub use error::{
     ReadOption, Result,
 };
 pub use memory::MemorySource;
-pub use open::{describe, open, read};
+pub use open::{describe, open, read, time_column_rate};
 pub use recording::{ChannelInfo, FileInfo, ReadOptions};
 pub use source::{ChannelShape, Format, OpenOptions, RecordSource, StartTimes};
 pub use wav::WavStream;

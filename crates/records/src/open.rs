@@ -146,18 +146,11 @@ pub fn describe(path: &Path, options: &OpenOptions) -> Result<crate::FileInfo> {
     }
     let mut record = open(path, options)?;
     let time = record.time_column();
-    let header = record.info();
-    let mut clock =
-        time.map(|c| crate::UniformTime::new(header.source.clone(), header.names[c].clone(), c));
-    while let Some(pieces) = record.next_batch()? {
-        for piece in pieces {
-            if let (Some(clock), Some(c)) = (clock.as_mut(), time) {
-                clock.push_rows(&piece.columns[c], &piece.lines)?;
-            }
-        }
-    }
-    let rate = match &clock {
-        Some(clock) => Some(clock.finish()?),
+    let from_time = time_column_rate(&mut *record)?;
+    // Read through to the end where no time column was (the rows are counted).
+    while record.next_batch()?.is_some() {}
+    let rate = match from_time {
+        Some(rate) => Some(rate),
         None => record
             .stated_rate()
             .map(|(rate, _)| rate)
@@ -190,4 +183,23 @@ pub fn describe(path: &Path, options: &OpenOptions) -> Result<crate::FileInfo> {
         channels,
         metadata: record.notes(),
     })
+}
+
+/// The sampling rate of `record`'s time column (`None` without one), read through to the
+/// end in constant memory and checked as [`UniformTime`](crate::UniformTime) checks it;
+/// what a reader needs before its first row where nothing states the rate (a derived
+/// channel that differentiates). The record is left at its end.
+pub fn time_column_rate(record: &mut dyn RecordSource) -> Result<Option<f64>> {
+    let Some(time) = record.time_column() else {
+        return Ok(None);
+    };
+    let header = record.info();
+    let mut clock =
+        crate::UniformTime::new(header.source.clone(), header.names[time].clone(), time);
+    while let Some(pieces) = record.next_batch()? {
+        for piece in pieces {
+            clock.push_rows(&piece.columns[time], &piece.lines)?;
+        }
+    }
+    Ok(Some(clock.finish()?))
 }
