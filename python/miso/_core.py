@@ -102,16 +102,18 @@ def _table(data, names):
                 f"{array.shape[1]} columns"
             )
     if array.flags.f_contiguous:
-        columns = [array[:, c] for c in range(array.shape[1])]  # contiguous views
+        columns: Any = [array[:, c] for c in range(array.shape[1])]  # contiguous views
     else:
-        columns = _miso.columns(np.ascontiguousarray(array))
+        # Row-major frames: split into the table's columns in Rust, in one copy.
+        columns = np.ascontiguousarray(array)
     return source, labels, columns, None
 
 
 class FileSource(NamedTuple):
-    """A path, with the reading options as the extension takes them."""
+    """A file, as the extension takes it (a path, or ``(name, bytes)`` of a file object),
+    with the reading options."""
 
-    path: str
+    path: Union[str, Tuple[str, bytes]]
     read: Dict[str, Any]
 
 
@@ -137,7 +139,8 @@ def _source(
     if _options.is_path(data):
         if names is not None:
             read_options["names"] = names
-        return FileSource(os.fsdecode(data), _options.read_args(fs, read_options, function))
+        read = _options.read_args(fs, read_options, function)
+        return FileSource(_options.file_arg(data), read)
     if read_options:
         raise TypeError(
             f"{function}() got reading option(s) {', '.join(sorted(read_options))} "
@@ -171,7 +174,9 @@ def coherence(
 
     What ``spectral coherence`` computes, with its defaults and checks.
 
-    ``data`` is a path (str or PathLike) to any file the command line reads, a pandas
+    ``data`` is a path (str or PathLike) to any file the command line reads, an open
+    binary file object holding one (``io.BytesIO``, ``open(path, "rb")``: read from where
+    it is to its end, its format from ``format`` or its ``name``'s extension, else CSV), a pandas
     DataFrame (column names are channel names), a dict of 1-D arrays, a 2-D array of shape
     ``(n_samples, n_channels)`` with ``names=``, or a :class:`Recording`. A column named
     ``time_s``, ``time`` or ``t`` is the time column: it gives ``fs`` (uniform to 0.1 %) and
@@ -320,7 +325,7 @@ def read(path: Any, fs: Optional[float] = None, **options: Any) -> Recording:
     :func:`coherence` reads; same reading options). The samples are held in memory, so
     this suits files that fit in it; :func:`coherence` on the path streams instead."""
     args = _options.read_args(fs, options, "read")
-    return Recording(_miso.read_file(os.fsdecode(path), args))
+    return Recording(_miso.read_file(_options.file_arg(path), args))
 
 
 class Accumulator:

@@ -8,7 +8,11 @@ import numpy as np
 import numpy.typing as npt
 
 _Path = Union[str, "PathLike[str]"]
+# A file: a path, or (name, bytes) of a file in memory.
+_File = Union[_Path, Tuple[str, bytes]]
 _Floats = npt.NDArray[np.float64]
+# In-memory samples: one 1-D array per column, or a C-ordered (rows, channels) array.
+_Columns = Union[Sequence[_Floats], _Floats]
 
 STATE_MAGIC: bytes
 STATE_FORMAT_VERSION: int
@@ -73,9 +77,8 @@ class Accumulator:
 def spectral_matrix(
     x: npt.NDArray[np.float64], fs: float, welch: Dict[str, Any]
 ) -> Tuple[_Floats, npt.NDArray[np.complex128]]: ...
-def columns(x: npt.NDArray[np.float64]) -> List[_Floats]: ...
 def analyse_table(
-    columns: Sequence[_Floats],
+    columns: _Columns,
     names: Sequence[str],
     source: str,
     fs: Optional[float],
@@ -87,7 +90,7 @@ def analyse_table(
     stated_fs: Optional[float] = None,
 ) -> Tuple[List[str], Dict[str, Any], List[str]]: ...
 def stream_coherence(
-    path: _Path,
+    file: _File,
     read: Dict[str, Any],
     welch: Dict[str, Any],
     inputs: Optional[Sequence[str]] = None,
@@ -97,14 +100,14 @@ def stream_coherence(
     derive: Sequence[Tuple[str, str]] = (),
 ) -> Tuple[Dict[str, Any], Any]: ...
 def stream_columns(
-    path: _Path,
+    file: _File,
     read: Dict[str, Any],
     welch: Dict[str, Any],
     columns: Optional[Sequence[str]] = None,
     threads: Optional[int] = None,
     derive: Sequence[Tuple[str, str]] = (),
 ) -> Tuple[Dict[str, Any], bytes]: ...
-def read_file(path: _Path, read: Dict[str, Any]) -> Dict[str, Any]: ...
+def read_file(file: _File, read: Dict[str, Any]) -> Dict[str, Any]: ...
 
 class FrfEstimate:
     @property
@@ -123,7 +126,7 @@ class FrfEstimate:
     ) -> bytes: ...
 
 def frf_file(
-    path: _Path,
+    file: _File,
     read: Dict[str, Any],
     welch: Dict[str, Any],
     inputs: Sequence[str],
@@ -133,7 +136,7 @@ def frf_file(
     derive: Sequence[Tuple[str, str]] = (),
 ) -> FrfEstimate: ...
 def frf_table(
-    columns: Sequence[_Floats],
+    columns: _Columns,
     names: Sequence[str],
     source: str,
     fs: Optional[float],

@@ -115,7 +115,30 @@ def read_args(fs, options, function):
 
 
 def is_path(data):
-    return isinstance(data, (str, bytes, os.PathLike))
+    """Whether ``data`` is a file: a path (str, bytes or PathLike) or a file object."""
+    return isinstance(data, (str, bytes, os.PathLike)) or is_file_object(data)
+
+
+def is_file_object(data):
+    """Whether ``data`` is an open file object (``io.BytesIO``, ``open(path, "rb")``...)."""
+    return callable(getattr(data, "read", None)) and not isinstance(data, type)
+
+
+def file_arg(data):
+    """What the extension's file argument takes: a path as ``str``, or for a file object
+    ``(name, bytes)``: what it reads from where it is to its end (text as UTF-8), named by
+    its ``name`` where it has one (the format then told by the extension, as for a path),
+    else ``<bytes>``."""
+    if not is_file_object(data):
+        return os.fsdecode(data)
+    content = data.read()
+    if isinstance(content, str):
+        content = content.encode("utf-8")
+    elif not isinstance(content, bytes):
+        content = bytes(content)
+    name = getattr(data, "name", None)
+    name = os.fsdecode(name) if isinstance(name, (str, bytes, os.PathLike)) else "<bytes>"
+    return (name, content)
 
 
 def parse_band(band, fs):

@@ -2,10 +2,11 @@
 //! key), turned into the crates' plans and option structs as the command line does.
 
 use crate::error::{fail, Context, Res};
-use miso_pipeline::request::WelchRequest;
+use miso_pipeline::request::{Data, WelchRequest};
 use miso_records::{Format, OpenOptions, ReadOptions};
 use miso_spectral::{Detrend, NonFinite, Scaling, Welch, WelchConfig, Window};
 use pyo3::prelude::*;
+use pyo3::types::PyBytes;
 
 /// Welch options: `--nperseg`, `--overlap`/`--noverlap`, `--nfft`, `--window`,
 /// `--symmetric-window`, `--detrend`, `--scaling`.
@@ -187,4 +188,21 @@ pub fn definitions(derive: &[(String, String)]) -> Vec<String> {
             false => miso_records::derive::definition(name, expression),
         })
         .collect()
+}
+
+/// A file from Python: a path (`str`, `os.PathLike`), or `(name, bytes)`, a file's bytes in
+/// memory (what a binary file object, `io.BytesIO` or `open(…, "rb")`, reads), named `name`
+/// in errors and told by its extension where no format is given.
+pub struct FileArg(pub Data);
+
+impl<'a, 'py> FromPyObject<'a, 'py> for FileArg {
+    type Error = PyErr;
+
+    fn extract(obj: Borrowed<'a, 'py, PyAny>) -> PyResult<Self> {
+        if let Ok((name, bytes)) = obj.extract::<(std::path::PathBuf, Bound<'py, PyBytes>)>() {
+            let bytes = bytes.as_bytes().into();
+            return Ok(FileArg(Data::Bytes { name, bytes }));
+        }
+        Ok(FileArg(Data::Path(obj.extract()?)))
+    }
 }

@@ -2,16 +2,16 @@
 //! columns, handed to Python as a class whose table and UFF datasets the pipeline library
 //! writes.
 
-use crate::args::{definitions, ReadArgs, WelchArgs};
+use crate::args::{definitions, FileArg, ReadArgs, WelchArgs};
 use crate::error::{detached, fail, request_error, Res};
-use crate::memory::{column_slices, table_data};
+use crate::memory::{column_slices, table_data, ColumnsArg};
 use crate::stream::file_request;
 use miso_pipeline::frf::{column_names, row, write_uff, UffOptions, PARTS};
 use miso_pipeline::request::{AnalysisRequest, Choice};
 use miso_pipeline::FrfRecord;
 use miso_records::uff::Dof;
 use miso_spectral::Estimator;
-use numpy::{PyArray1, PyReadonlyArray1};
+use numpy::PyArray1;
 use pyo3::prelude::*;
 use pyo3::types::PyBytes;
 
@@ -55,11 +55,11 @@ fn estimate(
 
 /// `spectral frf FILE --inputs … --outputs …`.
 #[pyfunction]
-#[pyo3(signature = (path, read, welch, inputs, outputs, estimator_name, level, derive=Vec::new()))]
+#[pyo3(signature = (file, read, welch, inputs, outputs, estimator_name, level, derive=Vec::new()))]
 #[allow(clippy::too_many_arguments)]
 pub fn frf_file(
     py: Python<'_>,
-    path: std::path::PathBuf,
+    file: FileArg,
     read: ReadArgs,
     welch: WelchArgs,
     inputs: Vec<String>,
@@ -71,7 +71,7 @@ pub fn frf_file(
     let estimator = estimator(&estimator_name)?;
     let result = detached(py, || {
         let choice = Choice::Spectra { columns: None };
-        let request = file_request(path, &read, &welch, definitions(&derive), choice)?;
+        let request = file_request(file, &read, &welch, definitions(&derive), choice)?;
         let estimate = estimate(&request, &inputs, &outputs, estimator, level)?;
         Ok(FrfEstimate { estimate })
     })?;
@@ -85,7 +85,7 @@ pub fn frf_file(
 #[allow(clippy::too_many_arguments)]
 pub fn frf_table<'py>(
     py: Python<'py>,
-    columns: Vec<PyReadonlyArray1<'py, f64>>,
+    columns: ColumnsArg<'py>,
     names: Vec<String>,
     source: String,
     fs: Option<f64>,

@@ -136,7 +136,6 @@ fn _miso(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_class::<accumulator::Accumulator>()?;
     m.add_function(wrap_pyfunction!(memory::spectral_matrix, m)?)?;
     m.add_function(wrap_pyfunction!(memory::analyse_table, m)?)?;
-    m.add_function(wrap_pyfunction!(memory::columns, m)?)?;
     m.add_function(wrap_pyfunction!(stream::stream_coherence, m)?)?;
     m.add_function(wrap_pyfunction!(stream::stream_columns, m)?)?;
     m.add_function(wrap_pyfunction!(stream::read_file, m)?)?;

@@ -80,53 +80,67 @@ fn deinterleave(data: &[f64], channels: usize) -> Vec<Vec<f64>> {
     columns
 }
 
-/// The columns of a row-major `(rows, channels)` array, as float64 arrays.
-#[pyfunction]
-pub fn columns<'py>(
-    py: Python<'py>,
-    x: PyReadonlyArray2<'py, f64>,
-) -> PyResult<Vec<Bound<'py, PyArray1<f64>>>> {
-    let channels = x.shape()[1];
-    let data = x
-        .as_slice()
-        .ok()
-        .filter(|_| x.is_c_contiguous())
-        .ok_or_else(|| fail("columns: the array is not C-contiguous"))?;
-    let columns = if channels == 0 {
-        Vec::new()
-    } else {
-        py.detach(|| deinterleave(data, channels))
-    };
-    Ok(columns
-        .into_iter()
-        .map(|c| PyArray1::from_vec(py, c))
-        .collect())
+/// In-memory samples as Python hands them over: one 1-D float64 array per column (a
+/// DataFrame's or a dict's columns, the column views of a column-major array), or a
+/// row-major 2-D array of shape `(rows, channels)`, split into columns once, in parallel, as
+/// the table is built.
+#[derive(FromPyObject)]
+pub enum ColumnsArg<'py> {
+    /// A C-contiguous `(rows, channels)` array.
+    Frames(PyReadonlyArray2<'py, f64>),
+    /// One array per column.
+    Columns(Vec<PyReadonlyArray1<'py, f64>>),
 }
 
-/// The arrays of in-memory columns as slices, one name each.
-pub fn column_slices<'a>(
-    columns: &'a [PyReadonlyArray1<'_, f64>],
-    names: &[String],
-) -> Res<Vec<&'a [f64]>> {
-    let slices: Vec<&[f64]> = columns
-        .iter()
-        .map(|c| c.as_slice().map_err(|e| fail(e.to_string())))
-        .collect::<Res<_>>()?;
-    if names.len() != slices.len() {
+/// The samples of a [`ColumnsArg`], borrowed (to be read with the interpreter released).
+pub enum Samples<'a> {
+    /// One slice per column.
+    Columns(Vec<&'a [f64]>),
+    /// Row-major frames of `channels` samples.
+    Frames { data: &'a [f64], channels: usize },
+}
+
+/// The samples of `columns`, checked against `names` (one name per column).
+pub fn column_slices<'a>(columns: &'a ColumnsArg<'_>, names: &[String]) -> Res<Samples<'a>> {
+    let (samples, count) = match columns {
+        ColumnsArg::Frames(x) => {
+            let channels = x.shape()[1];
+            let data = x
+                .as_slice()
+                .ok()
+                .filter(|_| x.is_c_contiguous())
+                .ok_or_else(|| fail("the array of samples is not C-contiguous"))?;
+            (Samples::Frames { data, channels }, channels)
+        }
+        ColumnsArg::Columns(columns) => {
+            let slices: Vec<&[f64]> = columns
+                .iter()
+                .map(|c| c.as_slice().map_err(|e| fail(e.to_string())))
+                .collect::<Res<_>>()?;
+            let count = slices.len();
+            (Samples::Columns(slices), count)
+        }
+    };
+    if names.len() != count {
         return Err(fail("names must name every column"));
     }
-    Ok(slices)
+    Ok(samples)
 }
 
-/// In-memory columns as a request's data: `stated_fs` is the rate of a recording read
+/// In-memory samples as a request's data: `stated_fs` is the rate of a recording read
 /// earlier, used where the columns have no time column.
 pub fn table_data(
-    slices: &[&[f64]],
+    samples: &Samples<'_>,
     names: Vec<String>,
     source: String,
     stated_fs: Option<f64>,
 ) -> Data {
-    let mut table = Table::new(source, names, slices.iter().map(|c| c.to_vec()).collect());
+    let columns = match samples {
+        Samples::Columns(slices) => slices.iter().map(|c| c.to_vec()).collect(),
+        Samples::Frames { channels: 0, .. } => Vec::new(),
+        Samples::Frames { data, channels } => deinterleave(data, *channels),
+    };
+    let mut table = Table::new(source, names, columns);
     if table.time.is_none() {
         table.stated_rate = stated_fs;
     }
@@ -144,7 +158,7 @@ pub fn table_data(
 #[allow(clippy::too_many_arguments)]
 pub fn analyse_table<'py>(
     py: Python<'py>,
-    columns: Vec<PyReadonlyArray1<'py, f64>>,
+    columns: ColumnsArg<'py>,
     names: Vec<String>,
     source: String,
     fs: Option<f64>,

@@ -2,9 +2,9 @@
 //! --tacho`), the rpm map (`spectral rpm-map`) and order tracking (`spectral orders`) of a
 //! file or of in-memory columns, computed by [`miso_pipeline::runup`].
 
-use crate::args::{definitions, ReadArgs, WelchArgs};
+use crate::args::{definitions, FileArg, ReadArgs, WelchArgs};
 use crate::error::{detached, request_error, Class, Fail, Res};
-use crate::memory::{column_slices, table_data};
+use crate::memory::{column_slices, table_data, ColumnsArg};
 use crate::stream::file_request;
 use miso_orders::{Amplitude, OrderError, OrderRequest, RpmMapRequest, Speed};
 use miso_pipeline::request::{AnalysisRequest, Choice, Data};
@@ -163,7 +163,7 @@ fn bins(rpm_step: f64, rpm_range: Option<(f64, f64)>) -> Res<RpmMapRequest> {
     })
 }
 
-/// The data of a run-up: `("file", path, read)` or `("table", columns, names, source, fs,
+/// The data of a run-up: `("file", path or (name, bytes), read)` or `("table", columns, names, source, fs,
 /// stated_fs)`, as the request's record with the Welch settings `welch`.
 fn record_request(
     data: &Bound<'_, PyAny>,
@@ -173,13 +173,12 @@ fn record_request(
     let fail = |e: PyErr| Fail::new(Class::Option, e.to_string());
     let kind: String = data.get_item(0).and_then(|k| k.extract()).map_err(fail)?;
     if kind == "file" {
-        let path: std::path::PathBuf = data.get_item(1).and_then(|k| k.extract()).map_err(fail)?;
+        let file: FileArg = data.get_item(1).and_then(|k| k.extract()).map_err(fail)?;
         let read: ReadArgs = data.get_item(2).and_then(|k| k.extract()).map_err(fail)?;
         let choice = Choice::Spectra { columns: None };
-        return file_request(path, &read, welch, definitions(derive), choice);
+        return file_request(file, &read, welch, definitions(derive), choice);
     }
-    let columns: Vec<PyReadonlyArray1<'_, f64>> =
-        data.get_item(1).and_then(|k| k.extract()).map_err(fail)?;
+    let columns: ColumnsArg<'_> = data.get_item(1).and_then(|k| k.extract()).map_err(fail)?;
     let names: Vec<String> = data.get_item(2).and_then(|k| k.extract()).map_err(fail)?;
     let source: String = data.get_item(3).and_then(|k| k.extract()).map_err(fail)?;
     let fs: Option<f64> = data.get_item(4).and_then(|k| k.extract()).map_err(fail)?;

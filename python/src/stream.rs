@@ -3,9 +3,9 @@
 //! whole into memory.
 
 use crate::analysis;
-use crate::args::{definitions, ReadArgs, WelchArgs};
+use crate::args::{definitions, FileArg, ReadArgs, WelchArgs};
 use crate::error::{detached, fail, request_error, Res};
-use miso_pipeline::request::{AnalysisRequest, Choice, Data, Estimate};
+use miso_pipeline::request::{AnalysisRequest, Choice, Estimate};
 use miso_records::UniformTime;
 use numpy::PyArray1;
 use pyo3::prelude::*;
@@ -88,14 +88,14 @@ fn in_pool<T: Send>(threads: Option<usize>, work: impl FnOnce() -> Res<T> + Send
 
 /// The analysis request of a file (a recording or a state of `spectral accumulate`).
 pub fn file_request(
-    path: std::path::PathBuf,
+    file: FileArg,
     read: &ReadArgs,
     welch: &WelchArgs,
     derive: Vec<String>,
     choice: Choice,
 ) -> Res<AnalysisRequest> {
     Ok(AnalysisRequest {
-        data: Data::Path(path),
+        data: file.0,
         open: read.open_options()?,
         derive,
         choice,
@@ -112,11 +112,11 @@ pub fn file_request(
 /// `info` has the source, the names (inputs then output), the rows, the reader's warnings
 /// and the channels left out of the default choice.
 #[pyfunction]
-#[pyo3(signature = (path, read, welch, inputs=None, output=None, level=None, threads=None, derive=Vec::new()))]
+#[pyo3(signature = (file, read, welch, inputs=None, output=None, level=None, threads=None, derive=Vec::new()))]
 #[allow(clippy::too_many_arguments)]
 pub fn stream_coherence<'py>(
     py: Python<'py>,
-    path: std::path::PathBuf,
+    file: FileArg,
     read: ReadArgs,
     welch: WelchArgs,
     inputs: Option<Vec<String>>,
@@ -138,7 +138,7 @@ pub fn stream_coherence<'py>(
                 inputs,
                 outputs: output.map(|key| vec![key]),
             };
-            let request = file_request(path, &read, &welch, definitions(&derive), choice)?;
+            let request = file_request(file, &read, &welch, definitions(&derive), choice)?;
             let estimate = request.estimate().map_err(request_error)?;
             let info = Info::of(&estimate);
             let outcome = match level {
@@ -161,10 +161,10 @@ pub fn stream_coherence<'py>(
 /// `spectral spectra FILE [--columns …]` up to the sums: `(info, closed state bytes)`; `threads`
 /// as [`in_pool`], `derive` as [`stream_coherence`].
 #[pyfunction]
-#[pyo3(signature = (path, read, welch, columns=None, threads=None, derive=Vec::new()))]
+#[pyo3(signature = (file, read, welch, columns=None, threads=None, derive=Vec::new()))]
 pub fn stream_columns<'py>(
     py: Python<'py>,
-    path: std::path::PathBuf,
+    file: FileArg,
     read: ReadArgs,
     welch: WelchArgs,
     columns: Option<Vec<String>>,
@@ -174,7 +174,7 @@ pub fn stream_columns<'py>(
     let (info, bytes) = detached(py, || {
         in_pool(threads, || {
             let request = file_request(
-                path,
+                file,
                 &read,
                 &welch,
                 definitions(&derive),
@@ -192,7 +192,7 @@ pub fn stream_columns<'py>(
 #[pyfunction]
 pub fn read_file<'py>(
     py: Python<'py>,
-    path: std::path::PathBuf,
+    file: FileArg,
     read: ReadArgs,
 ) -> PyResult<Bound<'py, PyDict>> {
     struct Read {
@@ -207,8 +207,12 @@ pub fn read_file<'py>(
     }
     let read = detached(py, || {
         let options = read.open_options()?;
-        let format = options.format_of(&path)?;
-        let mut record = miso_records::open(&path, &options)?;
+        let name = file.0.file_name().expect("a file argument names a file");
+        let format = options.format_of(name)?;
+        let mut record = file
+            .0
+            .open_file(&options)
+            .expect("a file argument is a file")?;
         let fs = read.checked_fs()?;
         let header = record.info();
         let source = header.source.to_string();

@@ -71,3 +71,69 @@ def test_state_file_refuses_other_settings_and_derived_channels(cli, tmp_path):
     # The state's own settings are accepted when given.
     assert miso.coherence(state, nperseg=256).segments > 0
     assert miso.coherence(state).fs == 500.0
+
+
+RIG = DATA / "rig"
+
+
+def test_a_file_object_is_read_as_its_file(cli):
+    """A file's bytes in memory (``io.BytesIO``, an open binary file) give what its path
+    gives, the format told by the object's name or by ``format=``."""
+    import io
+
+    want = cli.coherence(
+        SMALL, "--nperseg", "256", "--derive", "v=diff(road_m)", "--inputs", "engine_n,v",
+        "--output", "response_m",
+    )
+    options = dict(
+        nperseg=256, derive={"v": "diff(road_m)"}, inputs=["engine_n", "v"],
+        output="response_m",
+    )
+    unnamed = miso.coherence(io.BytesIO(SMALL.read_bytes()), **options)
+    assert unnamed.source == "<bytes>"
+    assert_same_frame(unnamed.to_pandas(), want)
+    with open(SMALL, "rb") as handle:
+        opened = miso.coherence(handle, **options)
+    assert opened.source == str(SMALL)
+    assert_same_frame(opened.to_pandas(), want)
+    # A rig format: by format=, and by the name's extension.
+    mat = RIG / "mat" / "rig_v73.mat"
+    want_mat = cli.coherence(mat, "--nperseg", "256")
+    got_mat = miso.coherence(io.BytesIO(mat.read_bytes()), nperseg=256, format="mat")
+    assert_same_frame(got_mat.to_pandas(), want_mat)
+    with open(mat, "rb") as handle:
+        assert_same_frame(miso.coherence(handle, nperseg=256).to_pandas(), want_mat)
+    # miso.read and the FRFs take one too.
+    tdms = RIG / "tdms" / "rig.tdms"
+    from_path = miso.read(tdms)
+    from_bytes = miso.read(io.BytesIO(tdms.read_bytes()), format="tdms")
+    assert from_bytes.names == from_path.names and from_bytes.units == from_path.units
+    assert len(from_bytes) == len(from_path) > 0
+    for name in from_path.names:
+        assert from_bytes.column(name).tobytes() == from_path.column(name).tobytes()
+    frf = dict(inputs=["engine_n"], outputs=["response_m"], nperseg=256)
+    assert_same_frame(
+        miso.frf(io.BytesIO(SMALL.read_bytes()), **frf).to_pandas(),
+        miso.frf(SMALL, **frf).to_pandas(),
+    )
+
+
+def test_a_state_file_object_and_bad_bytes(cli, tmp_path):
+    import io
+
+    state = tmp_path / "small.state"
+    assert cli.run("accumulate", SMALL, "--nperseg", "256", "-o", state).returncode == 0
+    from_path = miso.coherence(state, inputs=["road_m", "engine_n"])
+    with open(state, "rb") as handle:
+        from_object = miso.coherence(handle, inputs=["road_m", "engine_n"])
+    assert_same_frame(from_object.to_pandas(), from_path.to_pandas())
+    # Bad bytes are refused as the same bad file is, naming the object.
+    bad = io.BytesIO(b"x,y\n1,2\n3,oops\n")
+    with pytest.raises(miso.FormatError, match=r"^<bytes>:3:2 \(column 'y'\)") as refused:
+        miso.coherence(bad, fs=10.0, nperseg=2)
+    assert refused.value.path == "<bytes>"
+    bad_file = tmp_path / "bad.csv"
+    bad_file.write_bytes(b"x,y\n1,2\n3,oops\n")
+    with pytest.raises(miso.FormatError) as same:
+        miso.coherence(bad_file, fs=10.0, nperseg=2)
+    assert str(same.value).replace(str(bad_file), "<bytes>") == str(refused.value)
