@@ -232,19 +232,14 @@ pub fn write_map_csv(result: &RpmMapResult, out: &mut dyn Write) -> Result<()> {
                 Cow::Borrowed(&bin.averages),
             ];
             match &bin.result {
-                Some((miso, reliability)) => {
+                Some((miso, significance)) => {
                     columns.push(Cow::Borrowed(&miso.output_psd));
                     columns.extend(miso.ordinary.iter().map(|v| Cow::Borrowed(&v[..])));
                     columns.extend(miso.partial.iter().map(|v| Cow::Borrowed(&v[..])));
                     columns.push(Cow::Borrowed(&miso.multiple));
-                    columns.push(Cow::Borrowed(&reliability.ordinary_significance));
-                    columns.extend(
-                        reliability
-                            .partial_significance
-                            .iter()
-                            .map(|v| Cow::Borrowed(&v[..])),
-                    );
-                    columns.push(Cow::Borrowed(&reliability.multiple_significance));
+                    columns.push(Cow::Borrowed(&significance.ordinary));
+                    columns.extend(significance.partial.iter().map(|v| Cow::Borrowed(&v[..])));
+                    columns.push(Cow::Borrowed(&significance.multiple));
                 }
                 None => columns.extend((0..2 * q + 2 + q + 2).map(|_| Cow::Borrowed(&missing[..]))),
             }

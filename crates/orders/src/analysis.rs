@@ -1,7 +1,7 @@
 //! The MISO analysis of each bin of an rpm map.
 
 use crate::{Result, RpmMap};
-use miso_spectral::stats::{averages_per_bin, Reliability};
+use miso_spectral::stats::{averages_per_bin, Significance};
 use miso_spectral::{Miso, WelchSettings};
 
 /// The analysis of one rpm bin.
@@ -12,17 +12,18 @@ pub struct BinAnalysis {
     /// Welch segments in the bin.
     pub segments: usize,
     /// `n_d` of each frequency bin (`n_d/2` at DC and Nyquist), as
-    /// [`Reliability::averages_per_bin`].
+    /// [`miso_spectral::stats::Reliability::averages_per_bin`].
     pub averages: Vec<f64>,
-    /// The analysis and its reliability; `None` when the bin holds fewer segments than
-    /// conditioning on the inputs needs (`q + 1`).
-    pub result: Option<(Miso, Reliability)>,
+    /// The analysis and its significance levels; `None` when the bin holds fewer segments
+    /// than conditioning on the inputs needs (`q + 1`).
+    pub result: Option<(Miso, Significance)>,
 }
 
 /// The ordinary, partial and multiple coherence of channel `output` with the channels
-/// `inputs` (in conditioning order) in every bin of `map`, with the reliability at `level`
-/// ([`Miso::analyse`], [`Reliability::compute`]: exactly what a stationary record's analysis
-/// computes from its one matrix).
+/// `inputs` (in conditioning order) in every bin of `map`, with the significance levels at
+/// `level` ([`Miso::analyse`], [`Significance::compute`]: exactly what a stationary record's
+/// analysis computes from its one matrix; the map does not carry the intervals and random
+/// errors of [`miso_spectral::stats::Reliability`]).
 ///
 /// ```
 /// use miso_orders::{analysis::analyse_map, rpm_map, RpmMapRequest};
@@ -55,8 +56,13 @@ pub fn analyse_map(
             let result = match &bin.matrix {
                 Some(matrix) if bin.segments > inputs.len() => {
                     let miso = Miso::analyse(matrix, inputs, output)?;
-                    let reliability = Reliability::compute(&miso, matrix.settings(), level)?;
-                    Some((miso, reliability))
+                    let significance = Significance::compute(
+                        matrix.settings(),
+                        matrix.segments(),
+                        inputs.len(),
+                        level,
+                    )?;
+                    Some((miso, significance))
                 }
                 _ => None,
             };

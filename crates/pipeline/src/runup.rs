@@ -230,14 +230,14 @@ impl RpmMapResult {
         values.clear();
         values.extend([bin.rpm, self.frequencies[k], bin.averages[k]]);
         match &bin.result {
-            Some((miso, reliability)) => {
+            Some((miso, significance)) => {
                 values.push(miso.output_psd[k]);
                 values.extend(miso.ordinary.iter().map(|v| v[k]));
                 values.extend(miso.partial.iter().map(|v| v[k]));
                 values.push(miso.multiple[k]);
-                values.push(reliability.ordinary_significance[k]);
-                values.extend(reliability.partial_significance.iter().map(|v| v[k]));
-                values.push(reliability.multiple_significance[k]);
+                values.push(significance.ordinary[k]);
+                values.extend(significance.partial.iter().map(|v| v[k]));
+                values.push(significance.multiple[k]);
             }
             None => values.extend(std::iter::repeat_n(f64::NAN, 2 * q + 2 + q + 2)),
         }

@@ -63,7 +63,7 @@
 use std::f64::consts::{PI, SQRT_2};
 
 mod reliability;
-pub use reliability::Reliability;
+pub use reliability::{Reliability, Significance};
 
 // ---------------------------------------------------------------------------------------------
 // Normal distribution

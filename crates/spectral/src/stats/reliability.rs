@@ -86,6 +86,85 @@ pub struct Reliability {
     pub multiple_bias_corrected: Vec<f64>,
 }
 
+/// `f(n_d)` at the interior bins and `f(n_d / 2)` at DC and Nyquist: a statistic that
+/// depends on the bin only through its `n_b` (`n` as [`averages_per_bin`]).
+fn per_averages(n: &[f64], n_d: f64, f: &dyn Fn(f64) -> f64) -> Vec<f64> {
+    let (interior, edge) = (f(n_d), f(0.5 * n_d));
+    n.iter()
+        .map(|&m| if m == n_d { interior } else { edge })
+        .collect()
+}
+
+/// The significance levels of a `q`-input analysis per bin, the part of [`Reliability`]
+/// that depends on the averages alone (not on the estimates): the values a coherence must
+/// exceed to differ from zero with false-alarm probability `alpha = 1 − level`, for the
+/// ordinary coherence ([`coherence_significance`], `k = 0`), the ordered partial coherence
+/// of each input (`k = i`), the partial coherence on all other inputs (`k = q − 1`) and the
+/// multiple coherence ([`multiple_coherence_significance`]). What an rpm map writes beside
+/// its coherences, per rpm bin, without the intervals and errors it does not.
+///
+/// ```
+/// use miso_spectral::stats::{Reliability, Significance};
+/// use miso_spectral::{Miso, WelchConfig};
+/// let x: Vec<f64> = (0..4096).map(|n| ((n * 7919) % 1000) as f64).collect();
+/// let y: Vec<f64> = x.iter().enumerate().map(|(n, v)| v + (n % 7) as f64).collect();
+/// let welch = WelchConfig::new(100.0, 256).build().unwrap();
+/// let g = welch.spectral_matrix(&[&x, &y]).unwrap();
+/// let reliability = Reliability::compute(&Miso::analyse(&g, &[0], 1).unwrap(), g.settings(), 0.95).unwrap();
+/// let significance = Significance::compute(g.settings(), g.segments(), 1, 0.95).unwrap();
+/// assert_eq!(significance.ordinary, reliability.ordinary_significance);
+/// assert_eq!(significance.multiple, reliability.multiple_significance);
+/// ```
+#[derive(Debug, Clone, PartialEq)]
+pub struct Significance {
+    /// False-alarm probability, `1 − level`.
+    pub alpha: f64,
+    /// Of the ordinary coherence, per bin.
+    pub ordinary: Vec<f64>,
+    /// Of the ordered partial coherence of each input, `[input][bin]`.
+    pub partial: Vec<Vec<f64>>,
+    /// Of the partial coherence on all other inputs, per bin.
+    pub partial_all_others: Vec<f64>,
+    /// Of the multiple coherence, per bin.
+    pub multiple: Vec<f64>,
+}
+
+impl Significance {
+    /// The significance levels of a `q`-input analysis of `segments` segments estimated
+    /// with `settings`, at confidence `level` ([`SpectralError::Probability`] when
+    /// `level ∉ (0, 1)`).
+    pub fn compute(
+        settings: &WelchSettings,
+        segments: usize,
+        q: usize,
+        level: f64,
+    ) -> Result<Significance, SpectralError> {
+        if !probability(level) {
+            return Err(SpectralError::Probability {
+                what: "confidence level",
+                value: level,
+            });
+        }
+        let n_d = settings.equivalent_averages(segments);
+        let n = averages_per_bin(settings, n_d);
+        Ok(Self::of_averages(&n, n_d, q, 1.0 - level))
+    }
+
+    /// The levels at `alpha` for the per-bin averages `n` of interior value `n_d`.
+    fn of_averages(n: &[f64], n_d: f64, q: usize, alpha: f64) -> Significance {
+        let at = |f: &dyn Fn(f64) -> f64| per_averages(n, n_d, f);
+        Significance {
+            alpha,
+            ordinary: at(&|m| coherence_significance(m, 0, alpha)),
+            partial: (0..q)
+                .map(|i| at(&|m| coherence_significance(m, i, alpha)))
+                .collect(),
+            partial_all_others: at(&|m| coherence_significance(m, q.saturating_sub(1), alpha)),
+            multiple: at(&|m| multiple_coherence_significance(m, q, alpha)),
+        }
+    }
+}
+
 impl Reliability {
     /// Reliability of `miso`, estimated with `settings`, at confidence `level`; the
     /// significance levels use `alpha = 1 − level`.
@@ -136,12 +215,13 @@ impl Reliability {
         // Everything below depends on the level only through this quantile, and on the bin
         // only through its estimate and n_d, which takes two values (interior, DC/Nyquist).
         let quantile = two_sided_quantile(level);
-        let per_averages = |f: &dyn Fn(f64) -> f64| -> Vec<f64> {
-            let (interior, edge) = (f(n_d), f(0.5 * n_d));
-            n.iter()
-                .map(|&m| if m == n_d { interior } else { edge })
-                .collect()
-        };
+        let Significance {
+            ordinary: ordinary_significance,
+            partial: partial_significance,
+            partial_all_others: partial_all_others_significance,
+            multiple: multiple_significance,
+            ..
+        } = Significance::of_averages(n, n_d, q, alpha);
         // Per input and bin, over the bins in parallel (each value on its own, so the result
         // does not depend on the thread count).
         let per_input = |f: &(dyn Fn(usize, usize) -> f64 + Sync)| -> Vec<Vec<f64>> {
@@ -168,14 +248,10 @@ impl Reliability {
             partial_all_others_hi,
             multiple_lo,
             multiple_hi,
-            ordinary_significance: per_averages(&|m| coherence_significance(m, 0, alpha)),
-            partial_significance: (0..q)
-                .map(|i| per_averages(&|m| coherence_significance(m, i, alpha)))
-                .collect(),
-            partial_all_others_significance: per_averages(&|m| {
-                coherence_significance(m, q - 1, alpha)
-            }),
-            multiple_significance: per_averages(&|m| multiple_coherence_significance(m, q, alpha)),
+            ordinary_significance,
+            partial_significance,
+            partial_all_others_significance,
+            multiple_significance,
             ordinary_error: per_input(&|i, b| coherence_random_error(miso.ordinary[i][b], n[b], 0)),
             partial_error: per_input(&|i, b| coherence_random_error(miso.partial[i][b], n[b], i)),
             multiple_error: (0..bins)
