@@ -1,5 +1,6 @@
-//! The numbers of the cells: the common decimal shapes read exactly as `str::parse`
-//! reads them, without it; anything else left to it.
+//! The numbers of the cells, exactly as `str::parse::<f64>` reads them: the common decimal
+//! shapes by one scan of their digits (Clinger's fast path, else Eisel–Lemire), anything
+//! else by `str::parse` itself.
 
 use super::eisel_lemire::eisel_lemire;
 
