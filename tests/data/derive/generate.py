@@ -1,4 +1,4 @@
-"""Reference values for the derived channels (crates/records/src/derive.rs).
+"""Reference values for the derived channels (crates/records/src/derive/).
 
 Writes, next to this script:
 
