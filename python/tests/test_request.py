@@ -137,3 +137,21 @@ def test_a_state_file_object_and_bad_bytes(cli, tmp_path):
     with pytest.raises(miso.FormatError) as same:
         miso.coherence(bad_file, fs=10.0, nperseg=2)
     assert str(same.value).replace(str(bad_file), "<bytes>") == str(refused.value)
+
+
+def test_run_ups_from_a_file_object(cli, tmp_path):
+    import io
+
+    run = tmp_path / "run.csv"
+    made = cli.run("simulate", "--run-up", "800:1600", "--steps", "100000", "-o", run)
+    assert made.returncode == 0, made.stderr
+    orders = dict(columns=["heat_flux_w"], orders=[2], tacho="tacho_v", pulses_per_rev=1)
+    from_path = miso.orders(run, **orders)
+    assert len(from_path) > 0
+    assert from_path.equals(miso.orders(io.BytesIO(run.read_bytes()), **orders))
+    rpm_map = dict(
+        inputs=["frame_z_m"], output="heat_flux_w", rpm_step=100, rpm="engine_speed_rpm",
+        nperseg=1024,
+    )
+    with open(run, "rb") as handle:
+        assert miso.rpm_map(handle, **rpm_map).equals(miso.rpm_map(run, **rpm_map))
