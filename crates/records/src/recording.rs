@@ -92,7 +92,7 @@ pub trait Recording: Send {
     }
 }
 
-/// A boxed recording is a recording (what [`crate::open_recording`] hands out).
+/// A boxed recording is a recording (what [`crate::rig::open_recording`] hands out).
 impl<R: Recording + ?Sized> Recording for Box<R> {
     fn info(&self) -> &FileInfo {
         (**self).info()

@@ -4,7 +4,7 @@
 use crate::{ErrorKind, Position, ReadError, ReadOptions, Recording};
 use std::path::{Path, PathBuf};
 
-/// The MATLAB reader as users reach it: through [`crate::open_recording`].
+/// The MATLAB reader as the crate opens it: through [`crate::rig::open_recording`].
 mod reader {
     use crate::{Format, ReadOptions, Recording, Result};
     use std::path::Path;

@@ -3,7 +3,7 @@
 use crate::{ErrorKind, Position, ReadError, ReadOptions, Recording};
 use std::path::{Path, PathBuf};
 
-/// The MDF 4 reader as users reach it: through [`crate::open_recording`].
+/// The MDF 4 reader as the crate opens it: through [`crate::rig::open_recording`].
 mod reader {
     use crate::{Format, ReadOptions, Recording, Result};
     use std::path::Path;

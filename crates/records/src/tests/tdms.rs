@@ -5,7 +5,7 @@ use crate::{ErrorKind, ReadError, ReadOptions, Recording};
 use std::path::{Path, PathBuf};
 use std::sync::atomic::{AtomicUsize, Ordering};
 
-/// The TDMS reader as users reach it: through [`crate::open_recording`].
+/// The TDMS reader as the crate opens it: through [`crate::rig::open_recording`].
 mod reader {
     use crate::{Format, ReadOptions, Recording, Result};
     use std::path::Path;

@@ -6,7 +6,7 @@ use crate::uff::BLOCK_VALUES;
 use crate::{ErrorKind, Position, ReadError, ReadOptions, Recording};
 use std::path::{Path, PathBuf};
 
-/// The UFF reader as users reach it: through [`crate::open_recording`].
+/// The UFF reader as the crate opens it: through [`crate::rig::open_recording`].
 mod reader {
     use crate::{Format, ReadOptions, Recording, Result};
     use std::path::Path;
