@@ -40,10 +40,11 @@
 //!
 //! - A dataset 58 that is not a real time response (another function type, such as an FRF
 //!   or a spectrum; complex ordinates; an unknown ordinate type; 58b data not in IEEE 754)
-//!   is skipped: it is not listed, and [`Recording::warnings`] names it. A file in which no
+//!   is skipped: it is not listed, and the record's warnings
+//!   ([`RecordSource::warnings`](crate::RecordSource::warnings)) name it. A file in which no
 //!   dataset 58 is left is refused ([`ErrorKind::Unsupported`]).
 //! - A time response with uneven abscissa spacing is listed, without a sample rate, and
-//!   refused with [`ErrorKind::NonUniform`] when [`Recording::next_block`] selects it.
+//!   refused with [`ErrorKind::NonUniform`] when a read selects it.
 //! - A record whose data holds fewer (or more) values than record 7 declares, a 58b byte
 //!   count that contradicts record 7, or data not followed by the closing `    -1` line:
 //!   [`ErrorKind::Corrupt`] (a file that simply ends after the last values is complete).
@@ -60,7 +61,7 @@
 //! Opening reads the file once, line by line (seeking over binary data), to index the
 //! records: where each channel's data starts, how many values it holds and how they are
 //! stored; it checks that every text value reads as a number and that each record holds the
-//! values record 7 declares. No sample is kept. [`Recording::next_block`] then reads, for each selected
+//! values record 7 declares. No sample is kept. Each block of the read then takes, for each selected
 //! channel in turn, up to [`BLOCK_VALUES`] values (text: whole lines, so a block may hold up
 //! to a line more) from that channel's own position in the file.
 
@@ -81,7 +82,7 @@ use crate::recording::{ChannelInfo, FileInfo, ReadOptions, Recording};
 use std::io::{self, BufRead, BufReader, Read, Seek, SeekFrom};
 use std::path::{Path, PathBuf};
 
-/// Values one [`Recording::next_block`] call reads of a channel (a text block ends at the
+/// Values one block of the read takes of a channel (a text block ends at the
 /// end of the line that reaches this count).
 pub const BLOCK_VALUES: usize = 65536;
 

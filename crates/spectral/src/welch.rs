@@ -228,7 +228,7 @@ const PANEL_MIN: usize = 32;
 ///
 /// The sums are formed panel by panel: the spectra of `k` consecutive segments of a record
 /// (the panel; the last one of a record may hold fewer) are multiplied into the totals as one
-/// rank-`k` update per bin (see [`products`]). With `k = p/4` the panel (`k·p` spectra) is a
+/// rank-`k` update per bin (the crate's `products` module). With `k = p/4` the panel (`k·p` spectra) is a
 /// quarter of the totals (`p²` per bin); at least 32 segments per pass keep the pass over the
 /// totals, which is memory-bound, rare against the arithmetic. The panels are fixed by the
 /// segment index within the record and the channel count alone, so the result is bit for bit

@@ -34,7 +34,7 @@ pub struct Reliability {
     /// `n_d` per bin: `n_d/2` at DC and at Nyquist (even `nfft`), which are real-valued bins
     /// (one real degree of freedom per segment), `n_d` elsewhere.
     pub averages_per_bin: Vec<f64>,
-    /// Lower confidence limit of the ordinary coherence ([`coherence_interval`], `k = 0`).
+    /// Lower confidence limit of the ordinary coherence ([`coherence_interval`](super::coherence_interval), `k = 0`).
     pub ordinary_lo: Vec<Vec<f64>>,
     /// Upper confidence limit of the ordinary coherence.
     pub ordinary_hi: Vec<Vec<f64>>,
@@ -46,7 +46,7 @@ pub struct Reliability {
     pub partial_all_others_lo: Vec<Vec<f64>>,
     /// Upper confidence limit of the partial coherence on all other inputs.
     pub partial_all_others_hi: Vec<Vec<f64>>,
-    /// Lower confidence limit of the multiple coherence ([`multiple_coherence_interval`]).
+    /// Lower confidence limit of the multiple coherence ([`multiple_coherence_interval`](super::multiple_coherence_interval)).
     pub multiple_lo: Vec<f64>,
     /// Upper confidence limit of the multiple coherence.
     pub multiple_hi: Vec<f64>,
