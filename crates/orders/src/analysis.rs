@@ -21,7 +21,7 @@ pub struct BinAnalysis {
 
 /// The ordinary, partial and multiple coherence of channel `output` with the channels
 /// `inputs` (in conditioning order) in every bin of `map`, with the significance levels at
-/// `level` ([`Miso::analyse`], [`Significance::compute`]: exactly what a stationary record's
+/// `level` ([`Miso::analyse`], [`Significance::at_averages`]: exactly what a stationary record's
 /// analysis computes from its one matrix; the map does not carry the intervals and random
 /// errors of [`miso_spectral::stats::Reliability`]).
 ///
@@ -56,12 +56,8 @@ pub fn analyse_map(
             let result = match &bin.matrix {
                 Some(matrix) if bin.segments > inputs.len() => {
                     let miso = Miso::analyse(matrix, inputs, output)?;
-                    let significance = Significance::compute(
-                        matrix.settings(),
-                        matrix.segments(),
-                        inputs.len(),
-                        level,
-                    )?;
+                    let significance =
+                        Significance::at_averages(&averages, n_d, inputs.len(), level)?;
                     Some((miso, significance))
                 }
                 _ => None,

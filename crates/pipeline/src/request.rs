@@ -550,7 +550,7 @@ impl AnalysisRequest {
     /// `record` (opened with `options`, for a file) with the derived channels.
     fn with_derived(
         &self,
-        record: Box<dyn RecordSource>,
+        mut record: Box<dyn RecordSource>,
         options: Option<OpenOptions>,
     ) -> Result<Box<dyn RecordSource>> {
         if self.derive.is_empty() {
@@ -569,7 +569,6 @@ impl AnalysisRequest {
                     // The time column is read through once for its rate, then the
                     // record read from its start (renamed as it was).
                     let names = record.info().names;
-                    let mut record = record;
                     let rate = miso_records::time_column_rate(&mut *record)?;
                     drop(record);
                     let mut record = self.open_file(&options)?;
@@ -749,14 +748,11 @@ pub fn read_state(path: &Path) -> Result<Option<StateFile>> {
     if file.read_exact(&mut start).is_err() || !StateFile::is_state_file(&start) {
         return Ok(None);
     }
-    let name = Source::new(path).to_string();
     let bytes = std::fs::read(path).map_err(|error| RequestError::StateIo {
-        file: name.clone(),
+        file: Source::new(path).to_string(),
         error,
     })?;
-    let state = StateFile::from_bytes(&bytes)
-        .map_err(|error| RequestError::CorruptState { file: name, error })?;
-    Ok(Some(state))
+    Ok(Some(parse_state(path, &bytes)?))
 }
 
 /// The state file `bytes` hold, named `name` in errors; `None` where they are not one.
@@ -764,10 +760,15 @@ fn state_in_bytes(name: &Path, bytes: &[u8]) -> Result<Option<StateFile>> {
     if !bytes.get(..8).is_some_and(StateFile::is_state_file) {
         return Ok(None);
     }
-    let file = Source::new(name).to_string();
-    let state =
-        StateFile::from_bytes(bytes).map_err(|error| RequestError::CorruptState { file, error })?;
-    Ok(Some(state))
+    Ok(Some(parse_state(name, bytes)?))
+}
+
+/// The state file of `bytes`, which start with its signature, named `name` in errors.
+fn parse_state(name: &Path, bytes: &[u8]) -> Result<StateFile> {
+    StateFile::from_bytes(bytes).map_err(|error| RequestError::CorruptState {
+        file: Source::new(name).to_string(),
+        error,
+    })
 }
 
 /// Welch sums of the chosen channels, still open (to merge with another record's).

@@ -95,6 +95,18 @@ fn per_averages(n: &[f64], n_d: f64, f: &dyn Fn(f64) -> f64) -> Vec<f64> {
         .collect()
 }
 
+/// [`SpectralError::Probability`] unless the confidence `level` lies in (0, 1).
+fn check_level(level: f64) -> Result<(), SpectralError> {
+    if probability(level) {
+        Ok(())
+    } else {
+        Err(SpectralError::Probability {
+            what: "confidence level",
+            value: level,
+        })
+    }
+}
+
 /// The significance levels of a `q`-input analysis per bin, the part of [`Reliability`]
 /// that depends on the averages alone (not on the estimates): the values a coherence must
 /// exceed to differ from zero with false-alarm probability `alpha = 1 − level`, for the
@@ -139,15 +151,20 @@ impl Significance {
         q: usize,
         level: f64,
     ) -> Result<Significance, SpectralError> {
-        if !probability(level) {
-            return Err(SpectralError::Probability {
-                what: "confidence level",
-                value: level,
-            });
-        }
         let n_d = settings.equivalent_averages(segments);
-        let n = averages_per_bin(settings, n_d);
-        Ok(Self::of_averages(&n, n_d, q, 1.0 - level))
+        Self::at_averages(&averages_per_bin(settings, n_d), n_d, q, level)
+    }
+
+    /// [`compute`](Self::compute) for averages already known: `averages` per bin (as
+    /// [`averages_per_bin`]) of interior value `n_d`.
+    pub fn at_averages(
+        averages: &[f64],
+        n_d: f64,
+        q: usize,
+        level: f64,
+    ) -> Result<Significance, SpectralError> {
+        check_level(level)?;
+        Ok(Self::of_averages(averages, n_d, q, 1.0 - level))
     }
 
     /// The levels at `alpha` for the per-bin averages `n` of interior value `n_d`.
@@ -194,12 +211,7 @@ impl Reliability {
         settings: &WelchSettings,
         level: f64,
     ) -> Result<Reliability, SpectralError> {
-        if !probability(level) {
-            return Err(SpectralError::Probability {
-                what: "confidence level",
-                value: level,
-            });
-        }
+        check_level(level)?;
         let bins = miso.frequencies.len();
         if settings.bins() != bins {
             return Err(SpectralError::SettingsMismatch {
