@@ -2,6 +2,7 @@
 
 use crate::{positive, OrderError, Result};
 use miso_spectral::{SpectralMatrix, Welch, WelchAccumulator};
+use rayon::prelude::*;
 use std::collections::BTreeMap;
 
 /// The most rpm bins a map may have.
@@ -338,27 +339,37 @@ impl<'w> MapStream<'w> {
             });
         };
         let (first, count) = bin_range(&[lo, hi], self.request_range, self.step)?;
-        let mut bins = Vec::with_capacity(count);
-        for k in 0..count {
-            let b = first + k as i64;
-            let (accumulator, segments) = self.bins.remove(&b).unwrap_or((None, 0));
-            let matrix = match accumulator {
-                Some(mut accumulator) => {
-                    if let Some(fs) = fs {
-                        accumulator.set_sample_rate(fs)?;
+        let sums: Vec<(i64, Option<WelchAccumulator>, usize)> = (0..count)
+            .map(|k| {
+                let b = first + k as i64;
+                let (accumulator, segments) = self.bins.remove(&b).unwrap_or((None, 0));
+                (b, accumulator, segments)
+            })
+            .collect();
+        // Each bin's matrix on whichever thread is free; collected in order, so the first
+        // bin's error is the one returned.
+        let step = self.step;
+        let bins: Vec<Result<RpmBin>> = sums
+            .into_par_iter()
+            .map(|(b, accumulator, segments)| {
+                let matrix = match accumulator {
+                    Some(mut accumulator) => {
+                        if let Some(fs) = fs {
+                            accumulator.set_sample_rate(fs)?;
+                        }
+                        Some(accumulator.finish()?)
                     }
-                    Some(accumulator.finish()?)
-                }
-                None => None,
-            };
-            bins.push(RpmBin {
-                rpm: b as f64 * self.step,
-                segments,
-                matrix,
-            });
-        }
+                    None => None,
+                };
+                Ok(RpmBin {
+                    rpm: b as f64 * step,
+                    segments,
+                    matrix,
+                })
+            })
+            .collect();
         Ok(RpmMap {
-            bins,
+            bins: bins.into_iter().collect::<Result<_>>()?,
             segment_rpm: self.segment_rpm,
         })
     }

@@ -380,7 +380,7 @@ impl RpmMapJob {
         let map = miso_orders::rpm_map(&welch, &channels, &rpm, &self.bins)
             .map_err(|error| order_error(&source, error))?;
         let inputs: Vec<usize> = (0..q).collect();
-        let bins = analyse_map(&map, welch.settings(), &inputs, q, self.level)
+        let bins = analyse_map(map, welch.settings(), &inputs, q, self.level)
             .map_err(|error| order_error(&source, error))?;
         let frequencies = welch.settings().frequencies();
         Ok(self.result(source, &loaded.names, frequencies, bins))
@@ -517,7 +517,7 @@ impl RpmMapJob {
         let inputs: Vec<usize> = (0..q).collect();
         let mut settings = welch.settings().clone();
         settings.fs = done.fs;
-        let bins = analyse_map(&map, &settings, &inputs, q, self.level)
+        let bins = analyse_map(map, &settings, &inputs, q, self.level)
             .map_err(|error| order_error(&source, error))?;
         Ok(self.result(source, &done.names, settings.frequencies(), bins))
     }

@@ -83,7 +83,7 @@ pub mod window;
 pub use cpu::simd_level;
 pub use error::SpectralError;
 pub use frf::{Estimator, Frf, FrfWarnings};
-pub use miso::{Miso, MisoWarnings, DEGENERATE_RELATIVE, NO_POWER_RELATIVE};
+pub use miso::{Extent, Miso, MisoWarnings, DEGENERATE_RELATIVE, NO_POWER_RELATIVE};
 pub use ndarray;
 pub use num_complex::Complex64;
 pub use principal::{

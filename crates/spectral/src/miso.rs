@@ -143,9 +143,25 @@ impl MisoWarnings {
     }
 }
 
+/// How much of [`Miso`] an analysis computes ([`Miso::analyse_with`]).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum Extent {
+    /// Every field.
+    #[default]
+    Full,
+    /// The decomposition of the output only: `output_psd`, `ordinary`, `partial`,
+    /// `multiple`, `coherent_output_psd`, `noise_psd` and the warnings. The order-free
+    /// partial coherences (and the inverse behind them), the conditioned autospectra and the
+    /// conditioned FRFs are left empty (no vector per input). The values computed are the
+    /// same bits as [`Extent::Full`]'s, and so are the warnings but `rounded_to_one`, which
+    /// does not count the order-free coherences not computed.
+    Decomposition,
+}
+
 /// Everything the ordered conditioning gives, per input and per bin.
 ///
 /// Vectors indexed `[input][bin]` follow the conditioning order given to [`Miso::analyse`].
+/// An analysis of [`Extent::Decomposition`] leaves the fields marked *full only* empty.
 #[derive(Debug, Clone)]
 pub struct Miso {
     /// Bin frequencies, Hz.
@@ -162,15 +178,16 @@ pub struct Miso {
     pub ordinary: Vec<Vec<f64>>,
     /// Ordered partial coherence `γ²_iy·(i−1)!`.
     pub partial: Vec<Vec<f64>>,
-    /// Partial coherence of each input conditioned on all other inputs (inverse route).
+    /// Partial coherence of each input conditioned on all other inputs (inverse route); full
+    /// only.
     pub partial_all_others: Vec<Vec<f64>>,
     /// Multiple coherence `γ²_y:x`.
     pub multiple: Vec<f64>,
-    /// Conditioned input autospectra `G_ii·(i−1)!`.
+    /// Conditioned input autospectra `G_ii·(i−1)!`; full only.
     pub conditioned_input_psd: Vec<Vec<f64>>,
-    /// Output autospectrum conditioned on the inputs before `i`, `G_yy·(i−1)!`.
+    /// Output autospectrum conditioned on the inputs before `i`, `G_yy·(i−1)!`; full only.
     pub conditioned_output_psd: Vec<Vec<f64>>,
-    /// Conditioned optimum FRFs `L_iy` (output units per input unit).
+    /// Conditioned optimum FRFs `L_iy` (output units per input unit); full only.
     pub conditioned_frf: Vec<Vec<Complex64>>,
     /// Coherent output spectra `|L_iy|²·G_ii·(i−1)!`.
     pub coherent_output_psd: Vec<Vec<f64>>,
@@ -219,20 +236,37 @@ impl Miso {
         inputs: &[usize],
         output: usize,
     ) -> Result<Miso, SpectralError> {
-        check_selection(matrix, inputs, output)?;
-        Ok(Miso::analyse_checked(matrix, inputs, output))
+        Miso::analyse_with(matrix, inputs, output, Extent::Full)
     }
 
-    /// [`Miso::analyse`] of checked arguments, by the blocked faer factorisation.
+    /// [`Miso::analyse`], computing what `extent` asks: [`Extent::Decomposition`] skips the
+    /// inverse and the vectors an rpm map does not show, with the same bits in the rest.
+    pub fn analyse_with(
+        matrix: &SpectralMatrix,
+        inputs: &[usize],
+        output: usize,
+        extent: Extent,
+    ) -> Result<Miso, SpectralError> {
+        check_selection(matrix, inputs, output)?;
+        Ok(Miso::analyse_checked(matrix, inputs, output, extent))
+    }
+
+    /// [`Miso::analyse_with`] of checked arguments, by the blocked faer factorisation.
     ///
     /// Bins are independent: fixed ranges of them are conditioned in parallel, each straight
     /// into its part of the full-length vectors. Each bin's arithmetic is the same whatever
     /// the thread count, and the counts of the warnings are sums.
-    fn analyse_checked(matrix: &SpectralMatrix, inputs: &[usize], output: usize) -> Miso {
+    fn analyse_checked(
+        matrix: &SpectralMatrix,
+        inputs: &[usize],
+        output: usize,
+        extent: Extent,
+    ) -> Miso {
         let n = inputs.len() + 1;
         let order: Vec<usize> = inputs.iter().copied().chain([output]).collect();
         let floors = no_power_floors(matrix, &order);
-        let mut result = Miso::empty(matrix, inputs, output);
+        let order_free = extent == Extent::Full;
+        let mut result = Miso::empty(matrix, inputs, output, extent);
         let warnings = result
             .tasks()
             .into_par_iter()
@@ -243,7 +277,7 @@ impl Miso {
                     let m = matrix.matrix(task.first_bin + local);
                     bin.load(m, matrix.channels(), &order);
                     factor.load(m, matrix.channels(), &order);
-                    factor.condition(&mut bin, &floors);
+                    factor.condition(&mut bin, &floors, order_free);
                     task.fill(local, &bin, &floors);
                 }
                 task.warnings
@@ -265,7 +299,7 @@ impl Miso {
         let n = inputs.len() + 1;
         let order: Vec<usize> = inputs.iter().copied().chain([output]).collect();
         let floors = no_power_floors(matrix, &order);
-        let mut result = Miso::empty(matrix, inputs, output);
+        let mut result = Miso::empty(matrix, inputs, output, Extent::Full);
         let warnings = result
             .tasks()
             .into_iter()
@@ -286,10 +320,15 @@ impl Miso {
         result
     }
 
-    /// A result for the bins of `matrix`, to be filled in.
-    fn empty(matrix: &SpectralMatrix, inputs: &[usize], output: usize) -> Miso {
+    /// A result for the bins of `matrix`, to be filled in (the vectors `extent` leaves out
+    /// empty).
+    fn empty(matrix: &SpectralMatrix, inputs: &[usize], output: usize, extent: Extent) -> Miso {
         let (q, bins) = (inputs.len(), matrix.bins());
         let per_input = || vec![vec![0.0; bins]; q];
+        let full = |make: &dyn Fn() -> Vec<Vec<f64>>| match extent {
+            Extent::Full => make(),
+            Extent::Decomposition => Vec::new(),
+        };
         Miso {
             frequencies: matrix.frequencies().to_vec(),
             input_channels: inputs.to_vec(),
@@ -298,11 +337,14 @@ impl Miso {
             output_psd: vec![0.0; bins],
             ordinary: per_input(),
             partial: per_input(),
-            partial_all_others: per_input(),
+            partial_all_others: full(&per_input),
             multiple: vec![0.0; bins],
-            conditioned_input_psd: per_input(),
-            conditioned_output_psd: per_input(),
-            conditioned_frf: vec![vec![Complex64::new(0.0, 0.0); bins]; q],
+            conditioned_input_psd: full(&per_input),
+            conditioned_output_psd: full(&per_input),
+            conditioned_frf: match extent {
+                Extent::Full => vec![vec![Complex64::new(0.0, 0.0); bins]; q],
+                Extent::Decomposition => Vec::new(),
+            },
             coherent_output_psd: per_input(),
             noise_psd: vec![0.0; bins],
             warnings: MisoWarnings::none(q),
@@ -402,22 +444,29 @@ impl Task<'_> {
                 f64::NAN
             };
         }
+        // The vectors of a full analysis only are empty in a decomposition.
+        fn put<T>(parts: &mut [&mut [T]], r: usize, k: usize, value: T) {
+            if let Some(part) = parts.get_mut(r) {
+                part[k] = value;
+            }
+        }
         for r in 0..q {
             let pivot = bin.pivot[r];
             let remaining_output = bin.remaining_output[r];
-            self.conditioned_input_psd[r][k] = pivot;
-            self.conditioned_output_psd[r][k] = remaining_output;
+            put(&mut self.conditioned_input_psd, r, k, pivot);
+            put(&mut self.conditioned_output_psd, r, k, remaining_output);
             if bin.role[r] != Role::Used {
                 if bin.role[r] == Role::Dependent {
                     self.warnings.degenerate_input_bins[r] += 1;
                 }
                 self.partial[r][k] = f64::NAN;
-                self.conditioned_frf[r][k] = Complex64::new(f64::NAN, f64::NAN);
+                let undefined = Complex64::new(f64::NAN, f64::NAN);
+                put(&mut self.conditioned_frf, r, k, undefined);
                 self.coherent_output_psd[r][k] = 0.0;
                 continue;
             }
             let cross = bin.cross[r];
-            self.conditioned_frf[r][k] = cross / pivot;
+            put(&mut self.conditioned_frf, r, k, cross / pivot);
             self.coherent_output_psd[r][k] = cross.norm_sqr() / pivot;
             if quiet_output || output_at_round_off(remaining_output, output_psd, floors[q]) {
                 self.partial[r][k] = f64::NAN;
@@ -439,13 +488,15 @@ impl Task<'_> {
             self.multiple[k] = 1.0 - noise / output_psd;
         }
         if bin.inverted {
-            for i in 0..q {
-                self.partial_all_others[i][k] = self.warnings.round_coherence(bin.all_others[i]);
+            for (i, &value) in bin.all_others.iter().enumerate() {
+                if let Some(part) = self.partial_all_others.get_mut(i) {
+                    part[k] = self.warnings.round_coherence(value);
+                }
             }
         } else {
             self.warnings.singular_bins += 1;
-            for i in 0..q {
-                self.partial_all_others[i][k] = f64::NAN;
+            for part in &mut self.partial_all_others {
+                part[k] = f64::NAN;
             }
         }
     }
@@ -454,14 +505,17 @@ impl Task<'_> {
 /// `NO_POWER_RELATIVE` times each channel of `order`'s largest autospectrum over the bins.
 fn no_power_floors(matrix: &SpectralMatrix, order: &[usize]) -> Vec<f64> {
     let p = matrix.channels();
-    order
-        .iter()
-        .map(|&c| {
-            let peak = (0..matrix.bins())
-                .map(|k| matrix.matrix(k)[c * p + c].re)
-                .fold(0.0, f64::max);
-            NO_POWER_RELATIVE * peak
-        })
+    // One pass over the bins, every channel's diagonal read from each bin's matrix.
+    let mut peaks = vec![0.0_f64; order.len()];
+    for k in 0..matrix.bins() {
+        let m = matrix.matrix(k);
+        for (peak, &c) in peaks.iter_mut().zip(order) {
+            *peak = peak.max(m[c * p + c].re);
+        }
+    }
+    peaks
+        .into_iter()
+        .map(|peak| NO_POWER_RELATIVE * peak)
         .collect()
 }
 
@@ -593,9 +647,9 @@ impl Factor {
     }
 
     /// Eliminate the inputs in order (blocked, the [`Role`] of each decided when it is
-    /// reached) into `bin`, then, when every pivot is used, the order-free partial
-    /// coherences from `M = L⁻¹`.
-    fn condition(&mut self, bin: &mut BinResult, floors: &[f64]) {
+    /// reached) into `bin`, then, with `order_free` and when every pivot is used, the
+    /// order-free partial coherences from `M = L⁻¹`.
+    fn condition(&mut self, bin: &mut BinResult, floors: &[f64], order_free: bool) {
         let n = self.n;
         let q = n - 1;
         let zero = Complex64::new(0.0, 0.0);
@@ -666,21 +720,41 @@ impl Factor {
         }
         bin.noise = remaining;
         bin.inverted = !singular && bin.output_regular(floors);
-        if !bin.inverted {
+        if !bin.inverted || !order_free {
             return;
         }
         self.inverse_pivot[q] = 1.0 / remaining;
-        invert_unit_lower_triangular(
-            MatMut::from_column_major_slice_mut(&mut self.m, n, n),
-            MatRef::from_column_major_slice(&self.l, n, n),
-            Par::Seq,
-        );
+        if n <= BLOCK {
+            self.invert_one_block();
+        } else {
+            invert_unit_lower_triangular(
+                MatMut::from_column_major_slice_mut(&mut self.m, n, n),
+                MatRef::from_column_major_slice(&self.l, n, n),
+                Par::Seq,
+            );
+        }
         for i in 0..q {
             let mut g_ii = self.inverse_pivot[i];
             for k in i + 1..n {
                 g_ii += self.m[k + i * n].norm_sqr() * self.inverse_pivot[k];
             }
             bin.all_others[i] = self.m[q + i * n].norm_sqr() * self.inverse_pivot[q] / g_ii;
+        }
+    }
+
+    /// The strict lower triangle of `M = L⁻¹` of a matrix of one block of columns, by
+    /// forward substitution, column by column: `M_ij = −Σ_{j ≤ k < i} L_ik·M_kj`
+    /// (`M_jj = 1`). At these sizes a library call costs more than the arithmetic.
+    fn invert_one_block(&mut self) {
+        let n = self.n;
+        for j in 0..n {
+            for i in j + 1..n {
+                let mut sum = self.l[i + j * n];
+                for k in j + 1..i {
+                    sum += self.l[i + k * n] * self.m[k + j * n];
+                }
+                self.m[i + j * n] = -sum;
+            }
         }
     }
 }
@@ -995,9 +1069,50 @@ mod tests {
     /// The factorisation against one bin at a time, on `g`.
     fn check(g: &SpectralMatrix, inputs: &[usize], output: usize, what: &str) -> MisoWarnings {
         let reference = Miso::analyse_per_bin(g, inputs, output);
-        let factored = Miso::analyse_checked(g, inputs, output);
+        let factored = Miso::analyse_checked(g, inputs, output, Extent::Full);
         assert_close(g, &factored, &reference, what);
+        assert_decomposition_is_part_of(&factored, g, inputs, output, what);
         reference.warnings
+    }
+
+    /// The decomposition of `g` has `full`'s bits in the fields it computes and leaves the
+    /// others empty.
+    fn assert_decomposition_is_part_of(
+        full: &Miso,
+        g: &SpectralMatrix,
+        inputs: &[usize],
+        output: usize,
+        what: &str,
+    ) {
+        let part = Miso::analyse_checked(g, inputs, output, Extent::Decomposition);
+        let bits = |v: &[Vec<f64>]| -> Vec<Vec<u64>> {
+            v.iter()
+                .map(|c| c.iter().map(|x| x.to_bits()).collect())
+                .collect()
+        };
+        let one = |v: &[f64]| bits(&[v.to_vec()]);
+        assert_eq!(one(&part.output_psd), one(&full.output_psd), "{what}");
+        assert_eq!(one(&part.multiple), one(&full.multiple), "{what}");
+        assert_eq!(one(&part.noise_psd), one(&full.noise_psd), "{what}");
+        assert_eq!(bits(&part.ordinary), bits(&full.ordinary), "{what}");
+        assert_eq!(bits(&part.partial), bits(&full.partial), "{what}");
+        assert_eq!(
+            bits(&part.coherent_output_psd),
+            bits(&full.coherent_output_psd),
+            "{what}"
+        );
+        // The order-free coherences rounded to 1 are not counted when not computed.
+        let rounded = full.warnings.rounded_to_one;
+        assert!(part.warnings.rounded_to_one <= rounded, "{what}");
+        let counted = MisoWarnings {
+            rounded_to_one: rounded,
+            ..part.warnings.clone()
+        };
+        assert_eq!(counted, full.warnings, "{what}");
+        assert!(part.partial_all_others.is_empty(), "{what}");
+        assert!(part.conditioned_input_psd.is_empty(), "{what}");
+        assert!(part.conditioned_output_psd.is_empty(), "{what}");
+        assert!(part.conditioned_frf.is_empty(), "{what}");
     }
 
     #[test]
@@ -1123,7 +1238,7 @@ mod tests {
                 b.load(&m, n, &order);
                 let mut factor = Factor::new(n);
                 factor.load(&m, n, &order);
-                factor.condition(&mut a, &floors);
+                factor.condition(&mut a, &floors, true);
                 let mut scratch = BinScratch::new(n);
                 scratch.load(&m, n, &order);
                 scratch.condition(&mut b, &floors);

@@ -135,7 +135,7 @@ pub(super) fn run_up(params: &Params, seed: u64, steps: u64, welch: &Welch) -> R
     };
     let map = rpm_map(welch, &channels, &rpm, &request).context("run-up")?;
     let inputs: Vec<usize> = (0..INPUTS.len()).collect();
-    let bins = analyse_map(&map, settings, &inputs, INPUTS.len(), 0.95).context("run-up")?;
+    let bins = analyse_map(map, settings, &inputs, INPUTS.len(), 0.95).context("run-up")?;
     let frequencies = settings.frequencies();
     let shares = bins
         .iter()
