@@ -123,9 +123,75 @@ pub fn rpm_map(
     positive("the rpm step", request.rpm_step)?;
     crate::check_rpm(rpm)?;
     crate::check_channels(channels, rpm.len())?;
-    let mut stream = MapStream::new(welch, channels.len(), request)?;
-    stream.push(channels, rpm)?;
-    stream.finish(None)
+    let settings = welch.settings();
+    let (n, hop) = (settings.nperseg, settings.step());
+    let segments = settings.segments_in(rpm.len());
+    if segments == 0 {
+        return Err(OrderError::TooShort {
+            needed: n,
+            got: rpm.len(),
+        });
+    }
+    // Each segment's mean speed and bin, as `MapStream` finds them.
+    let segment_rpm: Vec<f64> = (0..segments)
+        .map(|s| rpm[s * hop..s * hop + n].iter().sum::<f64>() / n as f64)
+        .collect();
+    let segment_bins: Vec<i64> = segment_rpm
+        .iter()
+        .map(|&mean| rpm_bin(mean, request.rpm_step))
+        .collect();
+    let (first, count) = bin_range(&segment_bins, request.range, request.rpm_step)?;
+    // The stretches of each bin of the range, in segment order: runs of consecutive
+    // segments in one bin.
+    let mut stretches: Vec<Vec<std::ops::Range<usize>>> = vec![Vec::new(); count];
+    let mut s0 = 0;
+    for s in 1..=segments {
+        if s == segments || segment_bins[s] != segment_bins[s0] {
+            let k = segment_bins[s0] - first;
+            if (0..count as i64).contains(&k) {
+                stretches[k as usize].push(s0..s);
+            }
+            s0 = s;
+        }
+    }
+    // The bins on every thread; in each, its stretches summed one by one and merged in
+    // order, as `MapStream` sums them: the same bits.
+    let p = channels.len();
+    let bins: Vec<Result<RpmBin>> = stretches
+        .into_par_iter()
+        .enumerate()
+        .map_init(
+            || None::<WelchAccumulator>,
+            |spare, (k, runs)| {
+                let segments: usize = runs.iter().map(|r| r.len()).sum();
+                let mut sums: Option<WelchAccumulator> = None;
+                for run in runs {
+                    let stretch = match spare.take() {
+                        Some(stretch) => spare.insert(stretch),
+                        None => spare.insert(welch.accumulator(p)?),
+                    };
+                    let samples = run.start * hop..(run.end - 1) * hop + n;
+                    let pieces: Vec<&[f64]> =
+                        channels.iter().map(|c| &c[samples.clone()]).collect();
+                    stretch.push_channels(&pieces)?;
+                    let total = match &mut sums {
+                        Some(total) => total,
+                        empty => empty.insert(welch.accumulator(p)?),
+                    };
+                    stretch.drain_into(total)?;
+                }
+                Ok(RpmBin {
+                    rpm: (first + k as i64) as f64 * request.rpm_step,
+                    segments,
+                    matrix: sums.map(WelchAccumulator::finish).transpose()?,
+                })
+            },
+        )
+        .collect();
+    Ok(RpmMap {
+        bins: bins.into_iter().collect::<Result<_>>()?,
+        segment_rpm,
+    })
 }
 
 /// [`rpm_map`] of a record that arrives in pieces: each Welch segment goes to its bin as

@@ -198,3 +198,67 @@ fn rpm_map_splits_a_sweep_by_segment_speed() {
     let total: usize = map.bins.iter().map(|b| b.segments).sum();
     assert_eq!(total, welch.settings().segments_in(n));
 }
+
+#[test]
+fn the_whole_record_map_on_all_threads_is_the_streamed_map_bit_for_bit() {
+    // A speed that rises, falls and rises again, so that bins get several stretches (and
+    // stretches longer than a panel of 32 segments where the speed dwells), with a range
+    // that cuts some bins off; the stream is fed in uneven pieces.
+    use miso_orders::map::MapStream;
+    let welch = WelchConfig::new(1000.0, 64).build().unwrap();
+    let n = 40_000;
+    let rpm: Vec<f64> = (0..n)
+        .map(|k| {
+            let t = k as f64 / n as f64;
+            if t < 0.3 {
+                1000.0
+            } else {
+                1500.0 + 600.0 * (6.0 * t).sin()
+            }
+        })
+        .collect();
+    let x: Vec<f64> = (0..n).map(|k| ((k * 7919) % 1013) as f64 - 500.0).collect();
+    let y: Vec<f64> = (0..n)
+        .map(|k| 0.3 * x[k] + (0.01 * k as f64).cos())
+        .collect();
+    for range in [None, Some((1100.0, 1800.0))] {
+        let request = RpmMapRequest {
+            rpm_step: 100.0,
+            range,
+        };
+        let whole = rpm_map(&welch, &[&x, &y], &rpm, &request).unwrap();
+        let mut stream = MapStream::new(&welch, 2, &request).unwrap();
+        let mut start = 0;
+        for length in [1, 700, 13, 5000].iter().cycle() {
+            let end = (start + length).min(n);
+            stream
+                .push(&[&x[start..end], &y[start..end]], &rpm[start..end])
+                .unwrap();
+            start = end;
+            if start == n {
+                break;
+            }
+        }
+        let streamed = stream.finish(None).unwrap();
+        assert_eq!(whole.segment_rpm, streamed.segment_rpm);
+        assert_eq!(whole.bins.len(), streamed.bins.len());
+        let mut several = 0;
+        for (a, b) in whole.bins.iter().zip(&streamed.bins) {
+            assert_eq!((a.rpm, a.segments), (b.rpm, b.segments));
+            several += usize::from(a.segments > 40);
+            match (&a.matrix, &b.matrix) {
+                (Some(ma), Some(mb)) => {
+                    // Debug prints the shortest text that reads back to the same bits.
+                    for k in 0..ma.bins() {
+                        let (ta, tb) =
+                            (format!("{:?}", ma.matrix(k)), format!("{:?}", mb.matrix(k)));
+                        assert_eq!(ta, tb, "{} rpm", a.rpm);
+                    }
+                }
+                (None, None) => {}
+                _ => panic!("{} rpm: a matrix on one side only", a.rpm),
+            }
+        }
+        assert!(several > 0, "no bin with more than a panel of segments");
+    }
+}

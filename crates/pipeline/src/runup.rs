@@ -468,24 +468,40 @@ impl RpmMapJob {
         };
         let curve = crossings.speed(found.fs, pulses_per_rev).map_err(fault)?;
         let welch = plan(self.record.welch.config().sample_rate(found.fs))?;
-        let mut feed = Feed::new(&welch, q, &self.bins, Some(curve.cursor()))?;
-        let done = match held {
-            Some(columns) => {
-                const PIECE: usize = 1 << 16;
-                let rows = columns[0].len();
-                for first in (0..rows).step_by(PIECE) {
-                    let end = (first + PIECE).min(rows);
-                    let piece: Vec<&[f64]> = columns.iter().map(|c| &c[first..end]).collect();
-                    feed.push(&piece, first);
-                }
-                found
-            }
-            None => {
-                keys.pop();
-                pass(opener, &keys, |c, first| feed.push(c, first))?
-            }
+        let Some(columns) = held else {
+            let mut feed = Feed::new(&welch, q, &self.bins, Some(curve.cursor()))?;
+            keys.pop();
+            let done = pass(opener, &keys, |c, first| feed.push(c, first))?;
+            return self.finish(feed, done, &welch);
         };
-        self.finish(feed, done, &welch)
+        // Held: the speed at every sample, then the map of the record in memory, its bins on
+        // all threads (the same bits as streaming it).
+        let mut cursor = curve.cursor();
+        let rpm: Vec<f64> = (0..columns[0].len()).map(|n| cursor.at(n as f64)).collect();
+        self.check_rows(&found, &welch)?;
+        let channels: Vec<&[f64]> = columns[..=q].iter().map(Vec::as_slice).collect();
+        let map = miso_orders::rpm_map(&welch, &channels, &rpm, &self.bins)
+            .map_err(|error| self.map_error(&found.source, error))?;
+        self.analysed(map, found, &welch)
+    }
+
+    /// A map's error: a speed channel's fault is the speed's, the others the record's.
+    fn map_error(&self, source: &str, error: OrderError) -> RunupError {
+        match error {
+            OrderError::NonFinite { .. } | OrderError::NonPositiveSpeed { .. } => {
+                self.speed.fault(source, error)
+            }
+            other => order_error(source, other),
+        }
+    }
+
+    /// The record of the pass `done` is long enough for one segment of `welch`.
+    fn check_rows(&self, done: &Pass, welch: &miso_spectral::Welch) -> Result<()> {
+        welch
+            .settings()
+            .check_length(done.rows, 0)
+            .map_err(|error| PipelineError::spectral(&done.source, error))?;
+        Ok(())
     }
 
     /// The map of what `feed` was given by the pass `done`.
@@ -495,31 +511,32 @@ impl RpmMapJob {
         done: Pass,
         welch: &miso_spectral::Welch,
     ) -> Result<RpmMapResult> {
-        let q = self.inputs.len();
-        let source = done.source.clone();
         if let Some(error) = feed.failed {
-            // A speed channel's fault is the speed's; the others the record's.
-            return Err(match error {
-                OrderError::NonFinite { .. } | OrderError::NonPositiveSpeed { .. } => {
-                    self.speed.fault(&source, error)
-                }
-                other => order_error(&source, other),
-            });
+            return Err(self.map_error(&done.source, error));
         }
-        welch
-            .settings()
-            .check_length(done.rows, 0)
-            .map_err(|error| PipelineError::spectral(&source, error))?;
+        self.check_rows(&done, welch)?;
         let map = feed
             .stream
             .finish(Some(done.fs))
-            .map_err(|error| order_error(&source, error))?;
+            .map_err(|error| order_error(&done.source, error))?;
+        self.analysed(map, done, welch)
+    }
+
+    /// The analysis of every bin of `map`, a map of the pass `done` by `welch`'s plan at the
+    /// pass's rate.
+    fn analysed(
+        &self,
+        map: miso_orders::RpmMap,
+        done: Pass,
+        welch: &miso_spectral::Welch,
+    ) -> Result<RpmMapResult> {
+        let q = self.inputs.len();
         let inputs: Vec<usize> = (0..q).collect();
         let mut settings = welch.settings().clone();
         settings.fs = done.fs;
         let bins = analyse_map(map, &settings, &inputs, q, self.level)
-            .map_err(|error| order_error(&source, error))?;
-        Ok(self.result(source, &done.names, settings.frequencies(), bins))
+            .map_err(|error| order_error(&done.source, error))?;
+        Ok(self.result(done.source, &done.names, settings.frequencies(), bins))
     }
 }
 

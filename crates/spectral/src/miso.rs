@@ -1063,7 +1063,26 @@ mod tests {
                 close(x.im * pivot, z.im * pivot, scale, &w);
             }
         }
-        assert_eq!(a.warnings, b.warnings, "{what}");
+        // A coherence that is 1 to round-off may exceed 1 by one route and not by the
+        // other: the counts of those rounded may differ by at most the number of such values.
+        let near_one = |m: &Miso| -> usize {
+            let vectors = m
+                .ordinary
+                .iter()
+                .chain(&m.partial)
+                .chain(&m.partial_all_others);
+            vectors
+                .flatten()
+                .filter(|v| (**v - 1.0).abs() <= 1e-10)
+                .count()
+        };
+        let (ra, rb) = (a.warnings.rounded_to_one, b.warnings.rounded_to_one);
+        assert!(ra.abs_diff(rb) <= near_one(a).max(near_one(b)), "{what}");
+        let same_rounding = MisoWarnings {
+            rounded_to_one: rb,
+            ..a.warnings.clone()
+        };
+        assert_eq!(same_rounding, b.warnings, "{what}");
     }
 
     /// The factorisation against one bin at a time, on `g`.

@@ -7,7 +7,8 @@
 //! ```
 //!
 //! of the bin's totals, through faer's triangular matrix product (BLAS-3; multiplications
-//! may be fused with additions). Only the lower triangle `i ≥ j` of each `p × p` total is
+//! may be fused with additions), or as plain dot products for a panel of fewer than 16
+//! segments (a record's last panel), where the call costs more than the arithmetic. Only the lower triangle `i ≥ j` of each `p × p` total is
 //! kept and read; the upper one follows from `G_ji = conj(G_ij)` (faer may use the strict
 //! upper triangle as scratch for small blocks; nothing reads it).
 //!
@@ -15,7 +16,7 @@
 //! (`panel[(f·p + c)·k + s]`), the totals per bin the `p × p` matrix `G_f`
 //! (`totals[f·p² + i + j·p]`, lower triangle).
 //!
-//! Exactness: each bin's update is one sequential faer call (no threads inside a bin) whose
+//! Exactness: each bin's update is one sequential computation (no threads inside a bin) whose
 //! order of operations depends only on the shape and on this CPU's instruction set, and the
 //! panels are added in segment order. On one machine the totals are therefore the same bits
 //! whatever the number of threads; across instruction sets or faer versions they agree to
@@ -34,6 +35,10 @@ pub(crate) fn add_bin(totals: &mut [Complex64], panel: &[Complex64], count: usiz
     if count == 0 {
         return;
     }
+    if count < DIRECT_BELOW {
+        add_bin_direct(totals, panel, count, k);
+        return;
+    }
     let x = MatRef::from_column_major_slice_with_stride(&panel[..(p - 1) * k + count], count, p, k);
     let g = MatMut::from_column_major_slice_mut(totals, p, p);
     matmul_with_conj(
@@ -49,6 +54,30 @@ pub(crate) fn add_bin(totals: &mut [Complex64], panel: &[Complex64], count: usiz
         Complex64::new(1.0, 0.0),
         Par::Seq,
     );
+}
+
+/// Panels of fewer segments than this (the last, partial panel of a record: an rpm map's
+/// stretches are mostly such) are added by [`add_bin_direct`]: at these depths the library
+/// call's set-up costs more than the arithmetic (p = 6, 9 segments: 365 ns against 208 ns
+/// per bin on the 2-vCPU AVX2 machine of docs/performance.md).
+const DIRECT_BELOW: usize = 16;
+
+/// [`add_bin`] as plain dot products, `G_ij += Σ_s conj(X_si)·X_sj` for `i ≥ j`, the
+/// segments summed in order: the same bits whatever the thread count.
+fn add_bin_direct(totals: &mut [Complex64], panel: &[Complex64], count: usize, k: usize) {
+    let p = panel.len() / k;
+    for j in 0..p {
+        let xj = &panel[j * k..j * k + count];
+        for i in j..p {
+            let xi = &panel[i * k..i * k + count];
+            let (mut re, mut im) = (0.0, 0.0);
+            for (a, b) in xi.iter().zip(xj) {
+                re += a.re * b.re + a.im * b.im;
+                im += a.re * b.im - a.im * b.re;
+            }
+            totals[i + j * p] += Complex64::new(re, im);
+        }
+    }
 }
 
 /// The widest instruction set of this CPU (reported; faer picks its kernels by it).
@@ -84,15 +113,19 @@ impl Isa {
 mod tests {
     use super::*;
 
-    /// The faer update agrees with the direct sum `Σ_s conj(X_is)·X_js`, formed here in
-    /// plain scalar arithmetic, to round-off relative to the diagonal, for full and partial
-    /// panels, added twice to the same totals (as consecutive panels are).
+    /// The update (faer's, or the direct one of shallow panels) agrees with the direct sum
+    /// `Σ_s conj(X_is)·X_js`, formed here in plain scalar complex arithmetic, to round-off
+    /// relative to the diagonal, for full and partial panels on both sides of
+    /// `DIRECT_BELOW`, added twice to the same totals (as consecutive panels are).
     #[test]
     fn the_panel_update_is_the_direct_sum_to_round_off() {
         let mut random = miso_testkit::Lcg::new(0x9e37_79b9_7f4a_7c15);
         for (p, k, count) in [
             (1, 32, 32),
             (3, 32, 7),
+            (6, 32, 9),
+            (6, 32, 15),
+            (6, 32, 16),
             (5, 32, 32),
             (17, 40, 33),
             (64, 32, 32),
