@@ -177,6 +177,7 @@ pub(crate) fn positive(what: &'static str, value: f64) -> Result<()> {
 
 /// Check every channel is as long as the speed and finite.
 pub(crate) fn check_channels(channels: &[&[f64]], len: usize) -> Result<()> {
+    use rayon::prelude::*;
     for (channel, data) in channels.iter().enumerate() {
         if data.len() != len {
             return Err(OrderError::Length {
@@ -185,7 +186,14 @@ pub(crate) fn check_channels(channels: &[&[f64]], len: usize) -> Result<()> {
                 got: data.len(),
             });
         }
-        if let Some(sample) = data.iter().position(|v| !v.is_finite()) {
+    }
+    // The channels on every thread; the first channel's error is the one returned.
+    let first_bad: Vec<Option<usize>> = channels
+        .par_iter()
+        .map(|data| data.iter().position(|v| !v.is_finite()))
+        .collect();
+    for (channel, (bad, data)) in first_bad.into_iter().zip(channels).enumerate() {
+        if let Some(sample) = bad {
             return Err(OrderError::NonFiniteData {
                 channel,
                 sample,

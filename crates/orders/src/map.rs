@@ -134,6 +134,7 @@ pub fn rpm_map(
     }
     // Each segment's mean speed and bin, as `MapStream` finds them.
     let segment_rpm: Vec<f64> = (0..segments)
+        .into_par_iter()
         .map(|s| rpm[s * hop..s * hop + n].iter().sum::<f64>() / n as f64)
         .collect();
     let segment_bins: Vec<i64> = segment_rpm
@@ -155,21 +156,26 @@ pub fn rpm_map(
         }
     }
     // The bins on every thread; in each, its stretches summed one by one and merged in
-    // order, as `MapStream` sums them: the same bits.
+    // order, as `MapStream` sums them: the same bits. A stretch's accumulator (its panel and
+    // transforms) is made once per thread at most and handed from bin to bin.
     let p = channels.len();
+    let spares = std::sync::Mutex::new(Vec::<WelchAccumulator>::new());
     let bins: Vec<Result<RpmBin>> = stretches
         .into_par_iter()
         .enumerate()
-        .map_init(
-            || None::<WelchAccumulator>,
-            |spare, (k, runs)| {
-                let segments: usize = runs.iter().map(|r| r.len()).sum();
-                let mut sums: Option<WelchAccumulator> = None;
+        .map(|(k, runs)| {
+            let segments: usize = runs.iter().map(|r| r.len()).sum();
+            let mut sums: Option<WelchAccumulator> = None;
+            if !runs.is_empty() {
+                let spare = spares
+                    .lock()
+                    .unwrap_or_else(std::sync::PoisonError::into_inner)
+                    .pop();
+                let mut stretch = match spare {
+                    Some(stretch) => stretch,
+                    None => welch.accumulator(p)?,
+                };
                 for run in runs {
-                    let stretch = match spare.take() {
-                        Some(stretch) => spare.insert(stretch),
-                        None => spare.insert(welch.accumulator(p)?),
-                    };
                     let samples = run.start * hop..(run.end - 1) * hop + n;
                     let pieces: Vec<&[f64]> =
                         channels.iter().map(|c| &c[samples.clone()]).collect();
@@ -180,13 +186,17 @@ pub fn rpm_map(
                     };
                     stretch.drain_into(total)?;
                 }
-                Ok(RpmBin {
-                    rpm: (first + k as i64) as f64 * request.rpm_step,
-                    segments,
-                    matrix: sums.map(WelchAccumulator::finish).transpose()?,
-                })
-            },
-        )
+                spares
+                    .lock()
+                    .unwrap_or_else(std::sync::PoisonError::into_inner)
+                    .push(stretch);
+            }
+            Ok(RpmBin {
+                rpm: (first + k as i64) as f64 * request.rpm_step,
+                segments,
+                matrix: sums.map(WelchAccumulator::finish).transpose()?,
+            })
+        })
         .collect();
     Ok(RpmMap {
         bins: bins.into_iter().collect::<Result<_>>()?,

@@ -38,8 +38,7 @@ pub fn tacho_rpm(x: &[f64], fs: f64, pulses_per_rev: u32, level: Option<f64>) ->
     let mut crossings = Crossings::new(level);
     crossings.push(x);
     let curve = crossings.speed(fs, pulses_per_rev)?;
-    let mut cursor = curve.cursor();
-    Ok((0..x.len()).map(|n| cursor.at(n as f64)).collect())
+    Ok(curve.samples(x.len()))
 }
 
 /// The range of a tacho pushed in pieces and its first non-finite sample: what the
@@ -219,6 +218,24 @@ impl SpeedCurve {
             points: &self.points,
             k: 0,
         }
+    }
+
+    /// The speed at the samples `0 .. len`, rpm: [`SpeedCursor::at`] of each, in pieces on
+    /// all threads (a cursor's value at a position does not depend on where it started).
+    pub fn samples(&self, len: usize) -> Vec<f64> {
+        use rayon::prelude::*;
+        const PIECE: usize = 1 << 16;
+        let mut rpm = vec![0.0; len];
+        rpm.par_chunks_mut(PIECE)
+            .enumerate()
+            .for_each(|(piece, values)| {
+                let mut cursor = self.cursor();
+                let first = piece * PIECE;
+                for (n, value) in values.iter_mut().enumerate() {
+                    *value = cursor.at((first + n) as f64);
+                }
+            });
+        rpm
     }
 }
 

@@ -476,8 +476,7 @@ impl RpmMapJob {
         };
         // Held: the speed at every sample, then the map of the record in memory, its bins on
         // all threads (the same bits as streaming it).
-        let mut cursor = curve.cursor();
-        let rpm: Vec<f64> = (0..columns[0].len()).map(|n| cursor.at(n as f64)).collect();
+        let rpm = curve.samples(columns[0].len());
         self.check_rows(&found, &welch)?;
         let channels: Vec<&[f64]> = columns[..=q].iter().map(Vec::as_slice).collect();
         let map = miso_orders::rpm_map(&welch, &channels, &rpm, &self.bins)
