@@ -7,8 +7,8 @@
 //! ```
 //!
 //! of the bin's totals, through faer's triangular matrix product (BLAS-3; multiplications
-//! may be fused with additions), or as plain dot products for a panel of fewer than 16
-//! segments (a record's last panel), where the call costs more than the arithmetic. Only the lower triangle `i ≥ j` of each `p × p` total is
+//! may be fused with additions), or as plain dot products for a shallow panel of few
+//! channels (a record's last panel), where the call costs more than the arithmetic. Only the lower triangle `i ≥ j` of each `p × p` total is
 //! kept and read; the upper one follows from `G_ji = conj(G_ij)` (faer may use the strict
 //! upper triangle as scratch for small blocks; nothing reads it).
 //!
@@ -35,7 +35,7 @@ pub(crate) fn add_bin(totals: &mut [Complex64], panel: &[Complex64], count: usiz
     if count == 0 {
         return;
     }
-    if count < DIRECT_BELOW {
+    if p * count <= DIRECT_MAX {
         add_bin_direct(totals, panel, count, k);
         return;
     }
@@ -56,11 +56,13 @@ pub(crate) fn add_bin(totals: &mut [Complex64], panel: &[Complex64], count: usiz
     );
 }
 
-/// Panels of fewer segments than this (the last, partial panel of a record: an rpm map's
-/// stretches are mostly such) are added by [`add_bin_direct`]: at these depths the library
-/// call's set-up costs more than the arithmetic (p = 6, 9 segments: 365 ns against 208 ns
-/// per bin on the 2-vCPU AVX2 machine of docs/performance.md).
-const DIRECT_BELOW: usize = 16;
+/// Shallow panels of few channels, `p·count` at most this (the last, partial panel of a
+/// record of a few channels: an rpm map's stretches are mostly such), are added by
+/// [`add_bin_direct`]: there the library call's set-up costs more than the arithmetic. The
+/// bound is where the two took the same time per bin on the 2-vCPU AVX2 machine of
+/// docs/performance.md (p = 6: 222 against 394 ns at 9 segments, 429 against 423 at 16;
+/// p = 12: 1102 against 671 ns at 12 segments).
+const DIRECT_MAX: usize = 96;
 
 /// [`add_bin`] as plain dot products, `G_ij += Σ_s conj(X_si)·X_sj` for `i ≥ j`, the
 /// segments summed in order: the same bits whatever the thread count.
@@ -116,7 +118,7 @@ mod tests {
     /// The update (faer's, or the direct one of shallow panels) agrees with the direct sum
     /// `Σ_s conj(X_is)·X_js`, formed here in plain scalar complex arithmetic, to round-off
     /// relative to the diagonal, for full and partial panels on both sides of
-    /// `DIRECT_BELOW`, added twice to the same totals (as consecutive panels are).
+    /// `DIRECT_MAX`, added twice to the same totals (as consecutive panels are).
     #[test]
     fn the_panel_update_is_the_direct_sum_to_round_off() {
         let mut random = miso_testkit::Lcg::new(0x9e37_79b9_7f4a_7c15);
@@ -124,8 +126,10 @@ mod tests {
             (1, 32, 32),
             (3, 32, 7),
             (6, 32, 9),
-            (6, 32, 15),
             (6, 32, 16),
+            (6, 32, 17),
+            (17, 32, 5),
+            (12, 32, 9),
             (5, 32, 32),
             (17, 40, 33),
             (64, 32, 32),
