@@ -1,6 +1,6 @@
 //! The MISO analysis of each bin of an rpm map.
 
-use crate::{Result, RpmMap};
+use crate::{Result, RpmBin, RpmMap};
 use miso_spectral::stats::{averages_per_bin, Significance};
 use miso_spectral::{Extent, Miso, WelchSettings};
 
@@ -52,25 +52,34 @@ pub fn analyse_map(
     let analysed: Vec<Result<BinAnalysis>> = map
         .bins
         .into_par_iter()
-        .map(|bin| {
-            let n_d = settings.equivalent_averages(bin.segments);
-            let averages = averages_per_bin(settings, n_d);
-            let result = match &bin.matrix {
-                Some(matrix) if bin.segments > inputs.len() => {
-                    let miso = Miso::analyse_with(matrix, inputs, output, Extent::Decomposition)?;
-                    let significance =
-                        Significance::at_averages(&averages, n_d, inputs.len(), level)?;
-                    Some((miso, significance))
-                }
-                _ => None,
-            };
-            Ok(BinAnalysis {
-                rpm: bin.rpm,
-                segments: bin.segments,
-                averages,
-                result,
-            })
-        })
+        .map(|bin| analyse_bin(bin, settings, inputs, output, level))
         .collect();
     analysed.into_iter().collect()
+}
+
+/// The analysis of one bin of a map, as [`analyse_map`] makes it (for
+/// [`crate::map::rpm_map_each`]); the bin's matrix is freed.
+pub fn analyse_bin(
+    bin: RpmBin,
+    settings: &WelchSettings,
+    inputs: &[usize],
+    output: usize,
+    level: f64,
+) -> Result<BinAnalysis> {
+    let n_d = settings.equivalent_averages(bin.segments);
+    let averages = averages_per_bin(settings, n_d);
+    let result = match &bin.matrix {
+        Some(matrix) if bin.segments > inputs.len() => {
+            let miso = Miso::analyse_with(matrix, inputs, output, Extent::Decomposition)?;
+            let significance = Significance::at_averages(&averages, n_d, inputs.len(), level)?;
+            Some((miso, significance))
+        }
+        _ => None,
+    };
+    Ok(BinAnalysis {
+        rpm: bin.rpm,
+        segments: bin.segments,
+        averages,
+        result,
+    })
 }

@@ -29,11 +29,12 @@ pub struct RpmBin {
     pub matrix: Option<SpectralMatrix>,
 }
 
-/// An rpm map: the bins in increasing speed.
+/// An rpm map: the bins in increasing speed ([`RpmBin`]s, or what [`rpm_map_each`] made of
+/// each).
 #[derive(Debug, Clone)]
-pub struct RpmMap {
+pub struct RpmMap<B = RpmBin> {
     /// The bins, lowest first, every bin of the range (with or without segments).
-    pub bins: Vec<RpmBin>,
+    pub bins: Vec<B>,
     /// The mean speed of each Welch segment of the record, rpm, in segment order.
     pub segment_rpm: Vec<f64>,
 }
@@ -120,6 +121,31 @@ pub fn rpm_map(
     rpm: &[f64],
     request: &RpmMapRequest,
 ) -> Result<RpmMap> {
+    rpm_map_each(welch, channels, rpm, request, Ok)
+}
+
+/// [`rpm_map`], each bin handed to `each` on the thread that made its matrix, as soon as it
+/// is made: an analysis there reads the matrix while it is in cache, and the memory it
+/// frees is what the thread's next bin takes. The bins are collected in order; the first
+/// bin's error is the one returned.
+///
+/// ```
+/// use miso_orders::{map::rpm_map_each, RpmMapRequest};
+/// use miso_spectral::WelchConfig;
+/// let welch = WelchConfig::new(1000.0, 256).build().unwrap();
+/// let x: Vec<f64> = (0..4096).map(|n| (0.3 * n as f64).sin() + (n % 7) as f64).collect();
+/// let rpm: Vec<f64> = (0..4096).map(|n| 1000.0 + 1000.0 * n as f64 / 4095.0).collect();
+/// let request = RpmMapRequest { rpm_step: 500.0, range: None };
+/// let counts = rpm_map_each(&welch, &[&x], &rpm, &request, |bin| Ok(bin.segments)).unwrap();
+/// assert_eq!(counts.bins.iter().sum::<usize>(), welch.settings().segments_in(4096));
+/// ```
+pub fn rpm_map_each<B: Send>(
+    welch: &Welch,
+    channels: &[&[f64]],
+    rpm: &[f64],
+    request: &RpmMapRequest,
+    each: impl Fn(RpmBin) -> Result<B> + Sync,
+) -> Result<RpmMap<B>> {
     positive("the rpm step", request.rpm_step)?;
     crate::check_rpm(rpm)?;
     crate::check_channels(channels, rpm.len())?;
@@ -160,7 +186,7 @@ pub fn rpm_map(
     // transforms) is made once per thread at most and handed from bin to bin.
     let p = channels.len();
     let spares = std::sync::Mutex::new(Vec::<WelchAccumulator>::new());
-    let bins: Vec<Result<RpmBin>> = stretches
+    let bins: Vec<Result<B>> = stretches
         .into_par_iter()
         .enumerate()
         .map(|(k, runs)| {
@@ -191,7 +217,7 @@ pub fn rpm_map(
                     .unwrap_or_else(std::sync::PoisonError::into_inner)
                     .push(stretch);
             }
-            Ok(RpmBin {
+            each(RpmBin {
                 rpm: (first + k as i64) as f64 * request.rpm_step,
                 segments,
                 matrix: sums.map(WelchAccumulator::finish).transpose()?,

@@ -51,7 +51,7 @@
 
 use crate::request::{AnalysisRequest, RequestError, WelchRequest};
 use crate::{PassError, PipelineError};
-use miso_orders::analysis::{analyse_map, BinAnalysis};
+use miso_orders::analysis::{analyse_bin, analyse_map, BinAnalysis};
 use miso_orders::map::MapStream;
 use miso_orders::tacho::{Crossings, SpeedCursor, TachoRange};
 use miso_orders::{
@@ -479,9 +479,13 @@ impl RpmMapJob {
         let rpm = curve.samples(columns[0].len());
         self.check_rows(&found, &welch)?;
         let channels: Vec<&[f64]> = columns[..=q].iter().map(Vec::as_slice).collect();
-        let map = miso_orders::rpm_map(&welch, &channels, &rpm, &self.bins)
+        let inputs: Vec<usize> = (0..q).collect();
+        let settings = welch.settings();
+        let analyse = |bin| analyse_bin(bin, settings, &inputs, q, self.level);
+        let map = miso_orders::map::rpm_map_each(&welch, &channels, &rpm, &self.bins, analyse)
             .map_err(|error| self.map_error(&found.source, error))?;
-        self.analysed(map, found, &welch)
+        let frequencies = settings.frequencies();
+        Ok(self.result(found.source, &found.names, frequencies, map.bins))
     }
 
     /// A map's error: a speed channel's fault is the speed's, the others the record's.
