@@ -206,11 +206,11 @@ pub fn rpm_map_each<B: Send>(
                     let pieces: Vec<&[f64]> =
                         channels.iter().map(|c| &c[samples.clone()]).collect();
                     stretch.push_channels(&pieces)?;
-                    let total = match &mut sums {
-                        Some(total) => total,
-                        empty => empty.insert(welch.accumulator(p)?),
-                    };
-                    stretch.drain_into(total)?;
+                    // As `MapStream` merges: the first stretch's sums moved, later ones added.
+                    match &mut sums {
+                        Some(total) => stretch.drain_into(total)?,
+                        empty => *empty = Some(stretch.take()?),
+                    }
                 }
                 spares
                     .lock()
@@ -418,13 +418,13 @@ impl<'w> MapStream<'w> {
         if let Some((bin, mut stretch)) = self.open.take() {
             let slot = &mut self.bins.entry(bin).or_insert((None, 0)).0;
             // A bin keeps an accumulator that is only merged into: it holds its sums, not the
-            // sample and transform buffers of a stream, which go with the stretch.
-            let sums = match slot {
-                Some(sums) => sums,
-                empty => empty.insert(self.welch.accumulator(self.channels)?),
-            };
-            // Bit for bit `sums.merge(stretch)`.
-            stretch.drain_into(sums)?;
+            // sample and transform buffers of a stream, which go with the stretch. Its first
+            // stretch's sums are moved into it; later ones are added, bit for bit
+            // `sums.merge(stretch)`.
+            match slot {
+                Some(sums) => stretch.drain_into(sums)?,
+                empty => *empty = Some(stretch.take()?),
+            }
             self.spare = Some(stretch);
         }
         Ok(())

@@ -774,6 +774,55 @@ impl WelchAccumulator {
         Ok(())
     }
 
+    /// Move this accumulator's estimate into a new accumulator and leave this one empty, its
+    /// transforms and buffers kept for the next record: what [`drain_into`](Self::drain_into)
+    /// an empty accumulator would give, without the empty accumulator's additions (the sums
+    /// are moved, so a sum of `-0.0` stays `-0.0`). The new accumulator holds the sums and
+    /// counts only, to be merged into or finished.
+    ///
+    /// ```
+    /// use miso_spectral::WelchConfig;
+    /// let welch = WelchConfig::new(1000.0, 64).build().unwrap();
+    /// let x: Vec<f64> = (0..1000).map(|n| ((n * 37) % 11) as f64).collect();
+    /// let mut part = welch.accumulator(1).unwrap();
+    /// part.push_channels(&[&x[..500]]).unwrap();
+    /// let mut total = part.take().unwrap();
+    /// assert_eq!(part.segments(), 0);
+    /// part.push_channels(&[&x[500..]]).unwrap();
+    /// part.drain_into(&mut total).unwrap();
+    /// let mut fresh = welch.accumulator(1).unwrap();
+    /// fresh.push_channels(&[&x[..500]]).unwrap();
+    /// let mut second = welch.accumulator(1).unwrap();
+    /// second.push_channels(&[&x[500..]]).unwrap();
+    /// fresh.merge(second).unwrap();
+    /// assert_eq!(total.finish().unwrap().matrix(3), fresh.finish().unwrap().matrix(3));
+    /// ```
+    pub fn take(&mut self) -> Result<WelchAccumulator, SpectralError> {
+        self.close_record()?;
+        let emptied = super::memory::written_zeros("Welch sums", self.sums.len())?;
+        let sums = std::mem::replace(&mut self.sums, emptied);
+        let taken = WelchAccumulator {
+            plan: self.plan.clone(),
+            channels: self.channels,
+            pending: vec![Vec::new(); self.channels],
+            transforms: Vec::new(),
+            panel: Vec::new(),
+            sums,
+            segments: self.segments,
+            samples: self.samples,
+            record_segments: 0,
+            record_samples: 0,
+            discard: 0,
+            dropped_segments: self.dropped_segments,
+            first_dropped: self.first_dropped,
+        };
+        self.segments = 0;
+        self.samples = 0;
+        self.dropped_segments = 0;
+        self.first_dropped = None;
+        Ok(taken)
+    }
+
     /// Sum the open record's whole segments, drop its remaining samples, and start a new one.
     pub(super) fn close_record(&mut self) -> Result<(), SpectralError> {
         self.drain_segments(true)?;
