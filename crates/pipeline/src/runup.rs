@@ -377,13 +377,29 @@ impl RpmMapJob {
             }
         };
         let welch = plan(config)?;
-        let map = miso_orders::rpm_map(&welch, &channels, &rpm, &self.bins)
-            .map_err(|error| order_error(&source, error))?;
-        let inputs: Vec<usize> = (0..q).collect();
-        let bins = analyse_map(map, welch.settings(), &inputs, q, self.level)
-            .map_err(|error| order_error(&source, error))?;
+        let bins =
+            self.map_in_memory(&welch, &channels, &rpm, |error| order_error(&source, error))?;
         let frequencies = welch.settings().frequencies();
         Ok(self.result(source, &loaded.names, frequencies, bins))
+    }
+
+    /// The analysed bins of `channels` held in memory at the speed `rpm` (rpm per sample),
+    /// each bin summed and analysed on the thread that takes it
+    /// ([`miso_orders::map::rpm_map_each`]); `fault` names the map's errors.
+    fn map_in_memory(
+        &self,
+        welch: &miso_spectral::Welch,
+        channels: &[&[f64]],
+        rpm: &[f64],
+        fault: impl Fn(OrderError) -> RunupError,
+    ) -> Result<Vec<BinAnalysis>> {
+        let q = self.inputs.len();
+        let inputs: Vec<usize> = (0..q).collect();
+        let settings = welch.settings();
+        let analyse = |bin| analyse_bin(bin, settings, &inputs, q, self.level);
+        let map = miso_orders::map::rpm_map_each(welch, channels, rpm, &self.bins, analyse)
+            .map_err(fault)?;
+        Ok(map.bins)
     }
 
     /// The map of a time-domain record streamed.
@@ -479,13 +495,11 @@ impl RpmMapJob {
         let rpm = curve.samples(columns[0].len());
         self.check_rows(&found, &welch)?;
         let channels: Vec<&[f64]> = columns[..=q].iter().map(Vec::as_slice).collect();
-        let inputs: Vec<usize> = (0..q).collect();
-        let settings = welch.settings();
-        let analyse = |bin| analyse_bin(bin, settings, &inputs, q, self.level);
-        let map = miso_orders::map::rpm_map_each(&welch, &channels, &rpm, &self.bins, analyse)
-            .map_err(|error| self.map_error(&found.source, error))?;
-        let frequencies = settings.frequencies();
-        Ok(self.result(found.source, &found.names, frequencies, map.bins))
+        let bins = self.map_in_memory(&welch, &channels, &rpm, |error| {
+            self.map_error(&found.source, error)
+        })?;
+        let frequencies = welch.settings().frequencies();
+        Ok(self.result(found.source, &found.names, frequencies, bins))
     }
 
     /// A map's error: a speed channel's fault is the speed's, the others the record's.
@@ -522,17 +536,6 @@ impl RpmMapJob {
             .stream
             .finish(Some(done.fs))
             .map_err(|error| order_error(&done.source, error))?;
-        self.analysed(map, done, welch)
-    }
-
-    /// The analysis of every bin of `map`, a map of the pass `done` by `welch`'s plan at the
-    /// pass's rate.
-    fn analysed(
-        &self,
-        map: miso_orders::RpmMap,
-        done: Pass,
-        welch: &miso_spectral::Welch,
-    ) -> Result<RpmMapResult> {
         let q = self.inputs.len();
         let inputs: Vec<usize> = (0..q).collect();
         let mut settings = welch.settings().clone();

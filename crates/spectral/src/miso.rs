@@ -325,10 +325,13 @@ impl Miso {
     fn empty(matrix: &SpectralMatrix, inputs: &[usize], output: usize, extent: Extent) -> Miso {
         let (q, bins) = (inputs.len(), matrix.bins());
         let per_input = || vec![vec![0.0; bins]; q];
-        let full = |make: &dyn Fn() -> Vec<Vec<f64>>| match extent {
-            Extent::Full => make(),
-            Extent::Decomposition => Vec::new(),
-        };
+        // The vectors of a full analysis only: empty in a decomposition.
+        fn full_only<T>(extent: Extent, make: impl FnOnce() -> Vec<T>) -> Vec<T> {
+            match extent {
+                Extent::Full => make(),
+                Extent::Decomposition => Vec::new(),
+            }
+        }
         Miso {
             frequencies: matrix.frequencies().to_vec(),
             input_channels: inputs.to_vec(),
@@ -337,14 +340,11 @@ impl Miso {
             output_psd: vec![0.0; bins],
             ordinary: per_input(),
             partial: per_input(),
-            partial_all_others: full(&per_input),
+            partial_all_others: full_only(extent, per_input),
             multiple: vec![0.0; bins],
-            conditioned_input_psd: full(&per_input),
-            conditioned_output_psd: full(&per_input),
-            conditioned_frf: match extent {
-                Extent::Full => vec![vec![Complex64::new(0.0, 0.0); bins]; q],
-                Extent::Decomposition => Vec::new(),
-            },
+            conditioned_input_psd: full_only(extent, per_input),
+            conditioned_output_psd: full_only(extent, per_input),
+            conditioned_frf: full_only(extent, || vec![vec![Complex64::new(0.0, 0.0); bins]; q]),
             coherent_output_psd: per_input(),
             noise_psd: vec![0.0; bins],
             warnings: MisoWarnings::none(q),

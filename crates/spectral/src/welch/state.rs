@@ -767,10 +767,7 @@ impl WelchAccumulator {
         target.samples = samples;
         target.dropped_segments += self.dropped_segments;
         target.first_dropped = target.first_dropped.or(self.first_dropped);
-        self.segments = 0;
-        self.samples = 0;
-        self.dropped_segments = 0;
-        self.first_dropped = None;
+        self.forget_counts();
         Ok(())
     }
 
@@ -816,11 +813,16 @@ impl WelchAccumulator {
             dropped_segments: self.dropped_segments,
             first_dropped: self.first_dropped,
         };
+        self.forget_counts();
+        Ok(taken)
+    }
+
+    /// Zero the counts of what was summed, once the sums have gone to another accumulator.
+    fn forget_counts(&mut self) {
         self.segments = 0;
         self.samples = 0;
         self.dropped_segments = 0;
         self.first_dropped = None;
-        Ok(taken)
     }
 
     /// Sum the open record's whole segments, drop its remaining samples, and start a new one.
