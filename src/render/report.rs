@@ -186,7 +186,10 @@ pub fn write_blocks(
     format_block: impl Fn(usize, &mut BlockText) + Sync,
 ) -> Result<()> {
     use rayon::prelude::*;
-    let group = 2 * rayon::current_num_threads().max(1);
+    // Groups of 16 blocks a thread: with 2 a thread (a few tens of microseconds of work),
+    // the threads waited on the hand-overs for much of a large output (an rpm map's), and
+    // the whole map took about 2 % longer on the 2-core machine of docs/performance.md.
+    let group = 16 * rayon::current_num_threads().max(1);
     std::thread::scope(|scope| -> Result<()> {
         let (formatted, to_write) = std::sync::mpsc::sync_channel::<Vec<BlockText>>(0);
         let (written, returned) = std::sync::mpsc::channel::<Vec<BlockText>>();

@@ -12,8 +12,8 @@
 //! kept and read; the upper one follows from `G_ji = conj(G_ij)` (faer may use the strict
 //! upper triangle as scratch for small blocks; nothing reads it).
 //!
-//! Layout, both column-major, bin-major: the panel holds per bin the `k × p` matrix `X_f`
-//! (`panel[(f·p + c)·k + s]`), the totals per bin the `p × p` matrix `G_f`
+//! Layout, both column-major, bin-major: a panel of `count ≤ k` segments holds per bin the
+//! `count × p` matrix `X_f` (`panel[(f·p + c)·count + s]`, packed whatever `count`), the totals per bin the `p × p` matrix `G_f`
 //! (`totals[f·p² + i + j·p]`, lower triangle).
 //!
 //! Exactness: each bin's update is one sequential computation (no threads inside a bin) whose
@@ -27,19 +27,19 @@ use faer::{Accum, Conj, MatMut, MatRef, Par};
 use num_complex::Complex64;
 
 /// Add one bin's panel product to its totals: `G += X_fᴴ·X_f` (lower triangle), `X_f` the
-/// first `count` of the `k` segment rows of the `k × p` column-major `panel`, `G` the
-/// `p × p` column-major `totals`.
-pub(crate) fn add_bin(totals: &mut [Complex64], panel: &[Complex64], count: usize, k: usize) {
-    let p = panel.len() / k;
-    debug_assert!(count <= k && totals.len() == p * p && panel.len() == p * k);
+/// `count × p` column-major `panel` (`count` segments), `G` the `p × p` column-major
+/// `totals`.
+pub(crate) fn add_bin(totals: &mut [Complex64], panel: &[Complex64], count: usize) {
     if count == 0 {
         return;
     }
+    let p = panel.len() / count;
+    debug_assert!(totals.len() == p * p && panel.len() == p * count);
     if p * count <= DIRECT_MAX {
-        add_bin_direct(totals, panel, count, k);
+        add_bin_direct(totals, panel, count);
         return;
     }
-    let x = MatRef::from_column_major_slice_with_stride(&panel[..(p - 1) * k + count], count, p, k);
+    let x = MatRef::from_column_major_slice(panel, count, p);
     let g = MatMut::from_column_major_slice_mut(totals, p, p);
     matmul_with_conj(
         g,
@@ -66,12 +66,12 @@ const DIRECT_MAX: usize = 96;
 
 /// [`add_bin`] as plain dot products, `G_ij += Σ_s conj(X_si)·X_sj` for `i ≥ j`, the
 /// segments summed in order: the same bits whatever the thread count.
-fn add_bin_direct(totals: &mut [Complex64], panel: &[Complex64], count: usize, k: usize) {
-    let p = panel.len() / k;
+fn add_bin_direct(totals: &mut [Complex64], panel: &[Complex64], count: usize) {
+    let p = panel.len() / count;
     for j in 0..p {
-        let xj = &panel[j * k..j * k + count];
+        let xj = &panel[j * count..(j + 1) * count];
         for i in j..p {
-            let xi = &panel[i * k..i * k + count];
+            let xi = &panel[i * count..(i + 1) * count];
             let (mut re, mut im) = (0.0, 0.0);
             for (a, b) in xi.iter().zip(xj) {
                 re += a.re * b.re + a.im * b.im;
@@ -117,25 +117,26 @@ mod tests {
 
     /// The update (faer's, or the direct one of shallow panels) agrees with the direct sum
     /// `Σ_s conj(X_is)·X_js`, formed here in plain scalar complex arithmetic, to round-off
-    /// relative to the diagonal, for full and partial panels on both sides of
-    /// `DIRECT_MAX`, added twice to the same totals (as consecutive panels are).
+    /// relative to the diagonal, for whole panels and partial ones (of fewer segments than
+    /// `k = 32`) on both sides of `DIRECT_MAX`, added twice to the same totals (as
+    /// consecutive panels are).
     #[test]
     fn the_panel_update_is_the_direct_sum_to_round_off() {
         let mut random = miso_testkit::Lcg::new(0x9e37_79b9_7f4a_7c15);
-        for (p, k, count) in [
-            (1, 32, 32),
-            (3, 32, 7),
-            (6, 32, 9),
-            (6, 32, 16),
-            (6, 32, 17),
-            (17, 32, 5),
-            (12, 32, 9),
-            (5, 32, 32),
-            (17, 40, 33),
-            (64, 32, 32),
+        for (p, count) in [
+            (1, 32),
+            (3, 7),
+            (6, 9),
+            (6, 16),
+            (6, 17),
+            (17, 5),
+            (12, 9),
+            (5, 32),
+            (17, 33),
+            (64, 32),
         ] {
             let panel: Vec<Complex64> = random
-                .centred_vec(2 * p * k)
+                .centred_vec(2 * p * count)
                 .chunks_exact(2)
                 .map(|v| Complex64::new(v[0], v[1]))
                 .collect();
@@ -146,9 +147,9 @@ mod tests {
                     totals[i + j * p] = Complex64::new(0.0, 0.0);
                 }
             }
-            add_bin(&mut totals, &panel, count, k);
-            add_bin(&mut totals, &panel, count, k);
-            let x = |s: usize, c: usize| panel[c * k + s];
+            add_bin(&mut totals, &panel, count);
+            add_bin(&mut totals, &panel, count);
+            let x = |s: usize, c: usize| panel[c * count + s];
             let mut diagonal = vec![0.0; p];
             for (c, d) in diagonal.iter_mut().enumerate() {
                 *d = 2.0 * (0..count).map(|s| x(s, c).norm_sqr()).sum::<f64>();

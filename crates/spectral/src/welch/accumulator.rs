@@ -32,9 +32,11 @@ pub struct WelchAccumulator {
     pub(super) pending: Vec<Vec<f64>>,
     /// One segment transform per thread, made on first use.
     pub(super) transforms: Vec<Mutex<Slot>>,
-    /// The spectra of one panel, bin-major: per bin the `k × p` column-major matrix of the
-    /// panel's segments (see [`products`]). Made by [`fresh_zeros`] when the first segment is
-    /// complete.
+    /// The spectra of one panel, bin-major: per bin the `count × p` column-major matrix of
+    /// the panel's `count ≤ k` segments (see [`products`]), packed at the front, so that a
+    /// record's last, partial panel is as compact as a whole one (an rpm map's stretches
+    /// are mostly such panels; spread over a whole panel's room they took a new page for
+    /// almost every bin). Made by [`fresh_zeros`] when the first segment is complete.
     pub(super) panel: Vec<Complex64>,
     /// Per bin, the lower triangle of the `p × p` column-major sums `Σ conj(X_i)·X_j` (see
     /// [`products`]): of every record merged in, then of the open one.
@@ -399,9 +401,9 @@ impl WelchAccumulator {
                     transform.run(segment, spectrum);
                 }
                 for f in 0..bins {
-                    let at = (f * p + c) * k + s0;
+                    let at = (f * p + c) * count + s0;
                     for s in 0..members {
-                        // SAFETY: `at + s < (f·p + c + 1)·k ≤ bins·p·k`, the panel's length;
+                        // SAFETY: `at + s < (f·p + c + 1)·count ≤ bins·p·k`, the panel's length;
                         // entry `(f, c, s0 + s)` belongs to this job alone, and nothing else
                         // reads or writes the panel until the jobs are done.
                         unsafe { *panel.get().add(at + s) = group[s * bins + f] };
@@ -410,16 +412,16 @@ impl WelchAccumulator {
             });
             // The products, by bins, which idle threads may take: each bin's totals get the
             // panel's rank-`count` update (see [`products`]).
-            let bins_per_task = (1 << 14) / (p * p * k).max(1) + 1;
+            let bins_per_task = (1 << 14) / (p * p * count).max(1) + 1;
             self.sums
                 .par_chunks_mut(p * p * bins_per_task)
-                .zip(self.panel.par_chunks(p * k * bins_per_task))
+                .zip(self.panel[..bins * p * count].par_chunks(p * count * bins_per_task))
                 .for_each(|(totals, panel)| {
                     for (g, x) in totals
                         .chunks_exact_mut(p * p)
-                        .zip(panel.chunks_exact(p * k))
+                        .zip(panel.chunks_exact(p * count))
                     {
-                        products::add_bin(g, x, count, k);
+                        products::add_bin(g, x, count);
                     }
                 });
         }
