@@ -92,18 +92,20 @@ const POWERS: [u64; 20] = {
 };
 
 /// The number that is exactly `text[start..end]`, for the shape in which full-precision
-/// doubles are written (`-0.004965368265851146`, `1.2345678901234567e-05`): an optional
-/// sign, 1 to 19 digits with at most one point among them (at most 16 before it), then
-/// optionally `e` or `E`, an optional sign and 1 to 4 digits; at most 32 bytes after the
-/// sign, and at least 64 bytes of `text` before `end`. `None` for anything else (which
-/// the general scanner then reads, or refuses).
+/// doubles are written (`-0.004965368265851146`, `1.2345678901234567e-05`,
+/// `0.00030000000000000003`): an optional sign, digits with at most one point among them
+/// (at most 16 before it), at most 19 of them after the leading zeros, then optionally `e`
+/// or `E`, an optional sign and 1 to 4 digits; at most 32 bytes after the sign, and at
+/// least 64 bytes of `text` before `end`. `None` for anything else (which the general
+/// scanner then reads, or refuses).
 ///
 /// The 32 bytes that end at `end` are classified at once (digit, point, exponent
 /// letter) into bit masks, the field in their top `len` bits. Each digit run (before
 /// and after the point) is then read from the 16 bytes that end where it ends, the
 /// bytes before the run masked to zero (leading zeros), and combined three
-/// multiply-add steps at a time as [`field`] does; a run of 17 to 19 digits is two
-/// such reads. With at most 19 digits the significand is exact in a `u64`, and
+/// multiply-add steps at a time as [`field`] does; a run of 17 to 32 digits is two
+/// such reads. With at most 19 digits after the leading zeros the significand is exact
+/// in a `u64`, and
 /// [`eisel_lemire`] rounds it as the standard parser does (or declines).
 #[target_feature(enable = "sse4.1,popcnt")]
 #[inline]
@@ -149,10 +151,18 @@ pub(super) fn long_field(text: &[u8], start: usize, end: usize) -> Option<f64> {
         (lane, exponent_at(text, base + lane + 1, end)?)
     };
     let mantissa = field & ((1u64 << mantissa_end) - 1) as u32;
-    let count = (digits & mantissa).count_ones() as usize;
+    let mantissa_digits = digits & mantissa;
+    let count = mantissa_digits.count_ones() as usize;
+    // The digits from the first that is not zero (a time stamp such as
+    // `0.00030000000000000003` has 21 digits, 17 of them significant).
+    let zeros = mask_of(low, b'0') | mask_of(high, b'0') << 16;
+    let first_significant = (mantissa_digits & !zeros).trailing_zeros();
+    let significant =
+        (mantissa_digits & u32::MAX.checked_shl(first_significant).unwrap_or(0)).count_ones();
     if (digits | points) & mantissa != mantissa
         || points & mantissa & (points & mantissa).wrapping_sub(1) != 0
-        || count.wrapping_sub(1) >= 19
+        || count == 0
+        || significant > 19
     {
         return None;
     }
@@ -177,8 +187,10 @@ pub(super) fn long_field(text: &[u8], start: usize, end: usize) -> Option<f64> {
             sixteen(text, fraction_end, fraction_digits.min(16)),
         )
     };
+    // At most 19 significant digits: with 19 or more fraction digits the integer part is
+    // zero, and the fraction's leading digits are zeros.
     let fraction = upper * POWERS[16] + lower;
-    let significand = integer * POWERS[fraction_digits] + fraction;
+    let significand = integer * POWERS[fraction_digits.min(19)] + fraction;
     // Always Eisel–Lemire: whether a significand of 16 or 17 digits is above 2^53 (where
     // Clinger's path would not apply) is a coin toss no branch predictor gets right.
     // Where it declines (an exact short decimal can sit on its undecided edge), the

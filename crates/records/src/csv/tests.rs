@@ -302,8 +302,17 @@ fn sse41_fields_of_every_length_and_point_position() {
 const LONG_FIELD_PREFIX: &str =
     "0.25,1e3,-7\n0.25,1e3,-7\n0.25,1e3,-7\n0.25,1e3,-7\n0.25,1e3,-7\n0.2\n";
 
-/// Every shape the long-field reader takes (sign, 1 to 19 digits, the point anywhere or
-/// nowhere, with and without an exponent, up to 32 bytes) is read, and read as
+/// Whether the digits of `body` (digits and at most one point) fit the long-field reader:
+/// 1 to 19 digits after the leading zeros, however many those are.
+#[cfg(target_arch = "x86_64")]
+fn long_field_takes(body: &str) -> bool {
+    let digits = body.chars().filter(char::is_ascii_digit);
+    let significant = digits.clone().skip_while(|&c| c == '0').count();
+    digits.count() >= 1 && significant <= 19
+}
+
+/// Every shape the long-field reader takes (sign, 1 to 19 digits after any leading zeros,
+/// the point anywhere or nowhere, with and without an exponent, up to 32 bytes) is read, and read as
 /// `str::parse` reads it; anything else is declined.
 #[cfg(target_arch = "x86_64")]
 #[test]
@@ -333,15 +342,22 @@ fn sse41_long_fields_of_every_shape() {
                         let got =
                             unsafe { simd::long_field(text.as_bytes(), start, start + case.len()) };
                         let standard = case.parse::<f64>().ok();
-                        let digits = len - usize::from(point.is_some());
                         let bytes = len + exponent.len();
                         let integer_digits = point.unwrap_or(len);
-                        if bytes <= 32 && (1..=19).contains(&digits) && integer_digits <= 16 {
+                        if bytes <= 32 && long_field_takes(&body) && integer_digits <= 16 {
                             // The decimal taken apart here, and rounded by the
                             // method the reader uses, which declines the products it
                             // cannot decide (tested against `str::parse` on its own).
-                            let mantissa: String =
-                                body.chars().filter(char::is_ascii_digit).collect();
+                            let mantissa: String = body
+                                .chars()
+                                .filter(char::is_ascii_digit)
+                                .skip_while(|&c| c == '0')
+                                .collect();
+                            let mantissa = if mantissa.is_empty() {
+                                "0".into()
+                            } else {
+                                mantissa
+                            };
                             let fraction = point.map_or(0, |p| len - 1 - p) as i32;
                             let power = exponent
                                 .get(1..)
@@ -365,6 +381,42 @@ fn sse41_long_fields_of_every_shape() {
         }
     }
     assert!(read > 10_000, "{read} shapes read");
+    // Leading zeros, as in the time stamps of a sampled record (`0.00030000000000000003`):
+    // read when at most 19 digits follow them, whatever the field's digit count.
+    let (mut leading, mut in_shape) = (0, 0);
+    for sign in ["", "-"] {
+        for zeros in 0..=30usize {
+            for significant in 1..=21usize {
+                for exponent in ["", "e-05"] {
+                    let digits: String = (0..significant)
+                        .map(|i| char::from(b'1' + (i * 7 % 9) as u8))
+                        .collect();
+                    let body = format!("0.{}{digits}", "0".repeat(zeros));
+                    let case = format!("{sign}{body}{exponent}");
+                    let text = format!("{LONG_FIELD_PREFIX}{case},7,\n");
+                    let start = LONG_FIELD_PREFIX.len();
+                    // SAFETY: the CPU has SSE4.1 and POPCNT.
+                    let got =
+                        unsafe { simd::long_field(text.as_bytes(), start, start + case.len()) };
+                    let standard = case.parse::<f64>().expect("a number");
+                    if body.len() + exponent.len() > 32 || significant > 19 {
+                        assert_eq!(got, None, "{case}");
+                    } else {
+                        in_shape += 1;
+                        if let Some(got) = got {
+                            assert_eq!(got.to_bits(), standard.to_bits(), "{case}");
+                            leading += 1;
+                        }
+                    }
+                }
+            }
+        }
+    }
+    // Eisel–Lemire declines only the rare undecided products.
+    assert!(
+        leading * 100 >= in_shape * 99 && in_shape > 500,
+        "{leading} of {in_shape} fields with leading zeros read"
+    );
     // Not numbers, or not in the reader's shape: declined, whatever `str::parse` says.
     for case in [
         ".",
