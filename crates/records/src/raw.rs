@@ -82,8 +82,11 @@ impl RawStream {
             }
         }
         let names = options.channel_names(&source, channels)?;
-        // About 16 MB of bytes per batch at most, and at least one frame.
-        let batch_frames = BATCH_FRAMES.min((1 << 24) / frame).max(1);
+        // About 1 MB of bytes per batch at most, and at least one frame: the batches in
+        // flight between the reading thread and the estimator (about three) are then reused
+        // early, where batches of 16 MB each took fresh pages for most of a file of tens of
+        // megabytes.
+        let batch_frames = BATCH_FRAMES.min((1 << 20) / frame).max(1);
         Ok(RawStream {
             finite_only: !options.read.allow_non_finite,
             source,
