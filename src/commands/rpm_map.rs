@@ -251,10 +251,17 @@ pub fn write_map_csv(result: &RpmMapResult, out: &mut dyn Write) -> Result<()> {
         })
         .collect();
     let per_bin = lines.div_ceil(ROWS_PER_BLOCK);
-    crate::render::report::write_blocks(out, bins.len() * per_bin, |block, text| {
-        let (bin, start) = (block / per_bin, block % per_bin * ROWS_PER_BLOCK);
-        text.format(&bins[bin], start..(start + ROWS_PER_BLOCK).min(lines));
-    })
+    let width = bins.first().map_or(0, Vec::len);
+    let values_per_block = ROWS_PER_BLOCK * width;
+    crate::render::report::write_blocks(
+        out,
+        bins.len() * per_bin,
+        values_per_block,
+        |block, text| {
+            let (bin, start) = (block / per_bin, block % per_bin * ROWS_PER_BLOCK);
+            text.format(&bins[bin], start..(start + ROWS_PER_BLOCK).min(lines));
+        },
+    )
 }
 
 /// How the colour maps of an rpm map are drawn.

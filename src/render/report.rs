@@ -167,11 +167,23 @@ pub fn write_csv(
     let header: Vec<&str> = columns.iter().map(|(name, _)| name.as_str()).collect();
     writeln!(out, "{}", header.join(","))?;
     let rows = analysis.miso.frequencies.len();
-    write_blocks(out, rows.div_ceil(ROWS_PER_BLOCK), |block, text| {
-        let start = block * ROWS_PER_BLOCK;
-        text.format(&columns, start..(start + ROWS_PER_BLOCK).min(rows));
-    })
+    write_blocks(
+        out,
+        rows.div_ceil(ROWS_PER_BLOCK),
+        ROWS_PER_BLOCK * columns.len(),
+        |block, text| {
+            let start = block * ROWS_PER_BLOCK;
+            text.format(&columns, start..(start + ROWS_PER_BLOCK).min(rows));
+        },
+    )
 }
+
+/// Values formatted a thread per group in [`write_blocks`]: 16 blocks of an rpm map's 64 rows
+/// of 20 columns. With groups of 2 blocks a thread (a few tens of microseconds of work) the
+/// threads waited on the hand-overs for much of a large output (the map took about 2 %
+/// longer on the 2-core machine of docs/performance.md); many more than this take fresh
+/// pages for buffers of megabytes when the rows are wide (a coherence table of 16 inputs).
+const GROUP_VALUES: usize = 16 * 64 * 20;
 
 /// Write `blocks` blocks of CSV rows in order, block `b` formatted by `format_block(b,
 /// text)` (with [`BlockText::format`]).
@@ -180,16 +192,18 @@ pub fn write_csv(
 /// by one formatting thread; this thread writes each group while the next one is
 /// formatted. The hand-over waits for both sides, so two groups are in memory. The bytes
 /// do not depend on the thread count.
+///
+/// A group holds about [`GROUP_VALUES`] values a thread (`values_per_block`: the values of
+/// a block), from 2 to 16 blocks a thread.
 pub fn write_blocks(
     out: &mut dyn Write,
     blocks: usize,
+    values_per_block: usize,
     format_block: impl Fn(usize, &mut BlockText) + Sync,
 ) -> Result<()> {
     use rayon::prelude::*;
-    // Groups of 16 blocks a thread: with 2 a thread (a few tens of microseconds of work),
-    // the threads waited on the hand-overs for much of a large output (an rpm map's), and
-    // the whole map took about 2 % longer on the 2-core machine of docs/performance.md.
-    let group = 16 * rayon::current_num_threads().max(1);
+    let per_thread = (GROUP_VALUES / values_per_block.max(1)).clamp(2, 16);
+    let group = per_thread * rayon::current_num_threads().max(1);
     std::thread::scope(|scope| -> Result<()> {
         let (formatted, to_write) = std::sync::mpsc::sync_channel::<Vec<BlockText>>(0);
         let (written, returned) = std::sync::mpsc::channel::<Vec<BlockText>>();

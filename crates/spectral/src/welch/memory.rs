@@ -37,8 +37,41 @@ pub(super) fn try_zeroed<T: bytemuck::Zeroable>(
     let bytes = n
         .checked_mul(std::mem::size_of::<T>())
         .ok_or_else(|| overflow(what, &format!("{n} values")))?;
-    bytemuck::try_zeroed_vec(n).map_err(|()| SpectralError::OutOfMemory { what, bytes })
+    let mut values =
+        bytemuck::try_zeroed_vec(n).map_err(|()| SpectralError::OutOfMemory { what, bytes })?;
+    if bytes >= HUGE_PAGES_FROM {
+        advise_huge_pages(&mut values);
+    }
+    Ok(values)
 }
+
+/// Buffers of at least this many bytes (the sums and the panel of many channels) ask for
+/// huge pages.
+const HUGE_PAGES_FROM: usize = 8 << 20;
+
+/// Ask the kernel to back the whole 2 MiB pages inside `values` with transparent huge pages
+/// (`madvise(MADV_HUGEPAGE)`, as numpy does for its large arrays), where the kernel allows it
+/// on request: one page fault for 2 MiB rather than 512 for 4 KiB pages. The values are
+/// unchanged; elsewhere, or where the kernel refuses, nothing happens.
+#[cfg(target_os = "linux")]
+fn advise_huge_pages<T>(values: &mut [T]) {
+    const HUGE: usize = 2 << 20;
+    let start = values.as_mut_ptr() as usize;
+    let end = start + std::mem::size_of_val(values);
+    let (first, last) = (start.next_multiple_of(HUGE), end / HUGE * HUGE);
+    if last > first {
+        // SAFETY: `first..last` lies within the allocation of `values`, which this function
+        // borrows mutably; the advice changes how its pages are backed, not their contents,
+        // and its result (refused where huge pages are off) needs no handling.
+        unsafe {
+            libc::madvise(first as *mut libc::c_void, last - first, libc::MADV_HUGEPAGE);
+        }
+    }
+}
+
+/// Without Linux's transparent huge pages: nothing to ask for.
+#[cfg(not(target_os = "linux"))]
+fn advise_huge_pages<T>(_values: &mut [T]) {}
 
 /// Room for `additional` more values in `values`, or [`SpectralError::OutOfMemory`].
 pub(super) fn try_grow<T>(
