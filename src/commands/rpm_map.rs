@@ -214,40 +214,24 @@ pub fn run(args: RpmMapArgs) -> Result<()> {
 /// order ([`crate::render::report::write_blocks`]): the bytes do not depend on the thread
 /// count.
 pub fn write_map_csv(result: &RpmMapResult, out: &mut dyn Write) -> Result<()> {
+    use miso_pipeline::runup::BinColumn;
     use std::borrow::Cow;
     const ROWS_PER_BLOCK: usize = 64;
     let header = result.columns();
     writeln!(out, "{}", header.join(","))?;
     let lines = result.frequencies.len();
-    let q = result.inputs.len();
-    let missing = vec![f64::NAN; lines];
-    // Each bin's columns, in the order of `RpmMapResult::row`.
-    let bins: Vec<Vec<miso_spectral::table::Column<'_>>> = result
-        .bins
-        .iter()
-        .map(|bin| {
-            let mut columns: Vec<Cow<'_, [f64]>> = vec![
-                Cow::Owned(vec![bin.rpm; lines]),
-                Cow::Borrowed(&result.frequencies),
-                Cow::Borrowed(&bin.averages),
-            ];
-            match &bin.result {
-                Some((miso, significance)) => {
-                    columns.push(Cow::Borrowed(&miso.output_psd));
-                    columns.extend(miso.ordinary.iter().map(|v| Cow::Borrowed(&v[..])));
-                    columns.extend(miso.partial.iter().map(|v| Cow::Borrowed(&v[..])));
-                    columns.push(Cow::Borrowed(&miso.multiple));
-                    columns.push(Cow::Borrowed(&significance.ordinary));
-                    columns.extend(significance.partial.iter().map(|v| Cow::Borrowed(&v[..])));
-                    columns.push(Cow::Borrowed(&significance.multiple));
-                }
-                None => columns.extend((0..2 * q + 2 + q + 2).map(|_| Cow::Borrowed(&missing[..]))),
-            }
-            columns.push(Cow::Owned(vec![bin.segments as f64; lines]));
+    // Each bin's columns, in the order of `RpmMapResult::columns`.
+    let bins: Vec<Vec<miso_spectral::table::Column<'_>>> = (0..result.bins.len())
+        .map(|b| {
+            let mut columns = Vec::with_capacity(header.len());
+            result.each_bin_column(b, |column| {
+                let values = match column {
+                    BinColumn::Each(values) => Cow::Borrowed(values),
+                    BinColumn::All(value) => Cow::Owned(vec![value; lines]),
+                };
+                columns.push((String::new(), values));
+            });
             columns
-                .into_iter()
-                .map(|values| (String::new(), values))
-                .collect()
         })
         .collect();
     let per_bin = lines.div_ceil(ROWS_PER_BLOCK);

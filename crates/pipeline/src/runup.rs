@@ -224,24 +224,56 @@ impl RpmMapResult {
     /// column but the last, NaN past `averages` for a bin without an analysis; returns the
     /// last column, the bin's segments.
     pub fn row(&self, r: usize, values: &mut Vec<f64>) -> usize {
-        let bin = &self.bins[r / self.frequencies.len()];
-        let k = r % self.frequencies.len();
-        let q = self.inputs.len();
+        let (b, k) = (r / self.frequencies.len(), r % self.frequencies.len());
         values.clear();
-        values.extend([bin.rpm, self.frequencies[k], bin.averages[k]]);
+        self.each_bin_column(b, |column| values.push(column.at(k)));
+        values.pop();
+        self.bins[b].segments
+    }
+
+    /// The columns of bin `b`, in the order of [`columns`](Self::columns), the segments
+    /// last: `each` is called once per column.
+    pub fn each_bin_column<'a>(&'a self, b: usize, mut each: impl FnMut(BinColumn<'a>)) {
+        let bin = &self.bins[b];
+        let q = self.inputs.len();
+        each(BinColumn::All(bin.rpm));
+        each(BinColumn::Each(&self.frequencies));
+        each(BinColumn::Each(&bin.averages));
         match &bin.result {
             Some((miso, significance)) => {
-                values.push(miso.output_psd[k]);
-                values.extend(miso.ordinary.iter().map(|v| v[k]));
-                values.extend(miso.partial.iter().map(|v| v[k]));
-                values.push(miso.multiple[k]);
-                values.push(significance.ordinary[k]);
-                values.extend(significance.partial.iter().map(|v| v[k]));
-                values.push(significance.multiple[k]);
+                each(BinColumn::Each(&miso.output_psd));
+                miso.ordinary.iter().for_each(|v| each(BinColumn::Each(v)));
+                miso.partial.iter().for_each(|v| each(BinColumn::Each(v)));
+                each(BinColumn::Each(&miso.multiple));
+                each(BinColumn::Each(&significance.ordinary));
+                significance
+                    .partial
+                    .iter()
+                    .for_each(|v| each(BinColumn::Each(v)));
+                each(BinColumn::Each(&significance.multiple));
             }
-            None => values.extend(std::iter::repeat_n(f64::NAN, 2 * q + 2 + q + 2)),
+            None => (0..2 * q + 2 + q + 2).for_each(|_| each(BinColumn::All(f64::NAN))),
         }
-        bin.segments
+        each(BinColumn::All(bin.segments as f64));
+    }
+}
+
+/// One column of a bin of an rpm map ([`RpmMapResult::each_bin_column`]).
+#[derive(Debug, Clone, Copy)]
+pub enum BinColumn<'a> {
+    /// A value per frequency.
+    Each(&'a [f64]),
+    /// One value for every frequency (the bin's rpm, its segments, NaN without an analysis).
+    All(f64),
+}
+
+impl BinColumn<'_> {
+    /// The value at frequency `k`.
+    pub fn at(&self, k: usize) -> f64 {
+        match self {
+            BinColumn::Each(values) => values[k],
+            BinColumn::All(value) => *value,
+        }
     }
 }
 

@@ -64,7 +64,11 @@ fn advise_huge_pages<T>(values: &mut [T]) {
         // borrows mutably; the advice changes how its pages are backed, not their contents,
         // and its result (refused where huge pages are off) needs no handling.
         unsafe {
-            libc::madvise(first as *mut libc::c_void, last - first, libc::MADV_HUGEPAGE);
+            libc::madvise(
+                first as *mut libc::c_void,
+                last - first,
+                libc::MADV_HUGEPAGE,
+            );
         }
     }
 }
