@@ -220,6 +220,7 @@ pub fn write_map_csv(result: &RpmMapResult, out: &mut dyn Write) -> Result<()> {
     let header = result.columns();
     writeln!(out, "{}", header.join(","))?;
     let lines = result.frequencies.len();
+    let missing = vec![f64::NAN; lines];
     // Each bin's columns, in the order of `RpmMapResult::columns`.
     let bins: Vec<Vec<miso_spectral::table::Column<'_>>> = (0..result.bins.len())
         .map(|b| {
@@ -228,6 +229,7 @@ pub fn write_map_csv(result: &RpmMapResult, out: &mut dyn Write) -> Result<()> {
                 let values = match column {
                     BinColumn::Each(values) => Cow::Borrowed(values),
                     BinColumn::All(value) => Cow::Owned(vec![value; lines]),
+                    BinColumn::Missing => Cow::Borrowed(&missing[..]),
                 };
                 columns.push((String::new(), values));
             });
@@ -235,8 +237,7 @@ pub fn write_map_csv(result: &RpmMapResult, out: &mut dyn Write) -> Result<()> {
         })
         .collect();
     let per_bin = lines.div_ceil(ROWS_PER_BLOCK);
-    let width = bins.first().map_or(0, Vec::len);
-    let values_per_block = ROWS_PER_BLOCK * width;
+    let values_per_block = ROWS_PER_BLOCK * header.len();
     crate::render::report::write_blocks(
         out,
         bins.len() * per_bin,

@@ -252,7 +252,7 @@ impl RpmMapResult {
                     .for_each(|v| each(BinColumn::Each(v)));
                 each(BinColumn::Each(&significance.multiple));
             }
-            None => (0..2 * q + 2 + q + 2).for_each(|_| each(BinColumn::All(f64::NAN))),
+            None => (0..2 * q + 2 + q + 2).for_each(|_| each(BinColumn::Missing)),
         }
         each(BinColumn::All(bin.segments as f64));
     }
@@ -263,8 +263,10 @@ impl RpmMapResult {
 pub enum BinColumn<'a> {
     /// A value per frequency.
     Each(&'a [f64]),
-    /// One value for every frequency (the bin's rpm, its segments, NaN without an analysis).
+    /// One value for every frequency (the bin's rpm, its segments).
     All(f64),
+    /// NaN at every frequency: a column of the analysis, in a bin without one.
+    Missing,
 }
 
 impl BinColumn<'_> {
@@ -273,6 +275,7 @@ impl BinColumn<'_> {
         match self {
             BinColumn::Each(values) => values[k],
             BinColumn::All(value) => *value,
+            BinColumn::Missing => f64::NAN,
         }
     }
 }

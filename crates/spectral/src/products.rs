@@ -8,13 +8,14 @@
 //!
 //! of the bin's totals, through faer's triangular matrix product (BLAS-3; multiplications
 //! may be fused with additions), or as plain dot products for a shallow panel of few
-//! channels (a record's last panel), where the call costs more than the arithmetic. Only the lower triangle `i ≥ j` of each `p × p` total is
-//! kept and read; the upper one follows from `G_ji = conj(G_ij)` (faer may use the strict
-//! upper triangle as scratch for small blocks; nothing reads it).
+//! channels (a record's last panel), where the call costs more than the arithmetic. Only
+//! the lower triangle `i ≥ j` of each `p × p` total is kept and read; the upper one follows
+//! from `G_ji = conj(G_ij)` (faer may use the strict upper triangle as scratch for small
+//! blocks; nothing reads it).
 //!
 //! Layout, both column-major, bin-major: a panel of `count ≤ k` segments holds per bin the
-//! `count × p` matrix `X_f` (`panel[(f·p + c)·count + s]`, packed whatever `count`), the totals per bin the `p × p` matrix `G_f`
-//! (`totals[f·p² + i + j·p]`, lower triangle).
+//! `count × p` matrix `X_f` (`panel[(f·p + c)·count + s]`, packed whatever `count`), the
+//! totals per bin the `p × p` matrix `G_f` (`totals[f·p² + i + j·p]`, lower triangle).
 //!
 //! Exactness: each bin's update is one sequential computation (no threads inside a bin) whose
 //! order of operations depends only on the shape and on this CPU's instruction set, and the

@@ -312,8 +312,8 @@ fn long_field_takes(body: &str) -> bool {
 }
 
 /// Every shape the long-field reader takes (sign, 1 to 19 digits after any leading zeros,
-/// the point anywhere or nowhere, with and without an exponent, up to 32 bytes) is read, and read as
-/// `str::parse` reads it; anything else is declined.
+/// the point anywhere or nowhere, with and without an exponent, up to 32 bytes) is read,
+/// and read as `str::parse` reads it; anything else is declined.
 #[cfg(target_arch = "x86_64")]
 #[test]
 fn sse41_long_fields_of_every_shape() {
