@@ -47,6 +47,13 @@ pub(super) fn parse_piece(
     piece: &mut Piece,
 ) -> std::result::Result<(), (u64, RowError)> {
     #[cfg(target_arch = "x86_64")]
+    if std::arch::is_x86_feature_detected!("avx2") && std::arch::is_x86_feature_detected!("popcnt")
+    {
+        // SAFETY: the CPU has AVX2 (and so SSE4.1) and POPCNT, the features the function is
+        // compiled for.
+        return unsafe { parse_piece_avx2(text, layout, piece) };
+    }
+    #[cfg(target_arch = "x86_64")]
     if std::arch::is_x86_feature_detected!("sse4.1")
         && std::arch::is_x86_feature_detected!("popcnt")
     {
@@ -54,23 +61,47 @@ pub(super) fn parse_piece(
         // compiled for.
         return unsafe { parse_piece_sse41(text, layout, piece) };
     }
-    parse_piece_with::<false>(text, layout, piece)
+    parse_piece_with::<PORTABLE>(text, layout, piece)
 }
 
-/// [`parse_piece`] with the numbers of fast rows read by [`simd::field`].
+/// The instruction sets a row parser may use: none beyond the baseline.
+pub(super) const PORTABLE: u8 = 0;
+/// SSE4.1 and POPCNT: [`simd::field`] and [`simd::long_field`].
+pub(super) const SSE41: u8 = 1;
+/// AVX2 as well: [`simd::unit_field`] first for long fields.
+pub(super) const AVX2: u8 = 2;
+
+/// [`parse_piece`] with the numbers of fast rows read by [`simd::field`] and
+/// [`simd::long_field`].
+///
+/// # Safety
+/// The CPU has SSE4.1 and POPCNT.
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "sse4.1,popcnt")]
-fn parse_piece_sse41(
+pub(super) fn parse_piece_sse41(
     text: &[u8],
     layout: Layout,
     piece: &mut Piece,
 ) -> std::result::Result<(), (u64, RowError)> {
-    parse_piece_with::<true>(text, layout, piece)
+    parse_piece_with::<SSE41>(text, layout, piece)
 }
 
-/// The body of [`parse_piece`]; `SIMD` only where the CPU has SSE4.1.
+/// [`parse_piece`] with long fields read by [`simd::unit_field`] where they have its
+/// shape.
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2,popcnt")]
+fn parse_piece_avx2(
+    text: &[u8],
+    layout: Layout,
+    piece: &mut Piece,
+) -> std::result::Result<(), (u64, RowError)> {
+    parse_piece_with::<AVX2>(text, layout, piece)
+}
+
+/// The body of [`parse_piece`]; `LEVEL` ([`PORTABLE`], [`SSE41`] or [`AVX2`]) only as high
+/// as the CPU allows.
 #[inline(always)]
-pub(super) fn parse_piece_with<const SIMD: bool>(
+pub(super) fn parse_piece_with<const LEVEL: u8>(
     text: &[u8],
     layout: Layout,
     piece: &mut Piece,
@@ -99,7 +130,7 @@ pub(super) fn parse_piece_with<const SIMD: bool>(
         columns,
         rows: 0,
     };
-    let outcome = parse_rows::<SIMD>(text, layout, &marks[..count], &mut rows, &mut lines);
+    let outcome = parse_rows::<LEVEL>(text, layout, &marks[..count], &mut rows, &mut lines);
     let kept = rows.rows * columns;
     let mut values: Vec<Vec<f64>> = Vec::with_capacity(columns);
     values.append(&mut piece.columns);
@@ -154,7 +185,7 @@ impl RowMajor<'_> {
 
 /// The rows of `text` (field ends at `marks`) into `values` and `lines`; the number of lines.
 #[inline(always)]
-fn parse_rows<const SIMD: bool>(
+fn parse_rows<const LEVEL: u8>(
     text: &[u8],
     layout: Layout,
     marks: &[u32],
@@ -177,7 +208,7 @@ fn parse_rows<const SIMD: bool>(
         if first != b'\n' && first != b'\r' && Some(first) != comment {
             if let Some(ends) = marks.get(mark..mark + columns) {
                 let row = values.next();
-                if fast_row::<SIMD>(text, row_start, ends, delimiter, trailing_delimiter, row) {
+                if fast_row::<LEVEL>(text, row_start, ends, delimiter, trailing_delimiter, row) {
                     values.keep();
                     lines.push(line);
                     line += 1;
@@ -241,10 +272,11 @@ fn parse_rows<const SIMD: bool>(
 /// of a row do not wait for one another, where a left-to-right scan makes every number wait
 /// for the end of the one before it.
 ///
-/// With `SIMD` (only where the CPU has SSE4.1), a field of at most 16 bytes is read by
-/// [`simd::field`] first, a longer one by [`simd::long_field`].
+/// With `LEVEL` [`SSE41`] or above (only where the CPU has it), a field of at most 16 bytes
+/// is read by [`simd::field`] first, a longer one by [`simd::long_field`], or at [`AVX2`] by
+/// [`simd::unit_field`] where it has that shape.
 #[inline(always)]
-fn fast_row<const SIMD: bool>(
+fn fast_row<const LEVEL: u8>(
     text: &[u8],
     start: usize,
     ends: &[u32],
@@ -265,12 +297,15 @@ fn fast_row<const SIMD: bool>(
             None => c == last,
         };
         #[cfg(target_arch = "x86_64")]
-        if SIMD && closes {
-            // SAFETY: `SIMD` is only set on the path taken where the CPU has SSE4.1 and
-            // POPCNT.
+        if LEVEL >= SSE41 && closes {
+            // SAFETY: `LEVEL` is only `SSE41` on a path taken where the CPU has SSE4.1 and
+            // POPCNT, and `AVX2` where it has AVX2 as well.
             let value = unsafe {
                 if end - field_start <= 16 {
                     simd::field(text, field_start, end)
+                } else if LEVEL == AVX2 {
+                    simd::unit_field(text, field_start, end)
+                        .or_else(|| simd::long_field(text, field_start, end))
                 } else {
                     simd::long_field(text, field_start, end)
                 }

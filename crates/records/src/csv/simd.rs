@@ -1,4 +1,5 @@
-//! Numbers read with SSE4.1, sixteen bytes at a time.
+//! Numbers read with SSE4.1, sixteen bytes at a time, and the most common shape of a
+//! full-precision double with AVX2, thirty-two at a time.
 
 use super::eisel_lemire::eisel_lemire;
 use super::number::{split_sign, EXACT_POWERS};
@@ -196,6 +197,68 @@ pub(super) fn long_field(text: &[u8], start: usize, end: usize) -> Option<f64> {
     // Where it declines (an exact short decimal can sit on its undecided edge), the
     // general scanner reads the field again.
     eisel_lemire(significand, exponent - fraction_digits as i32, negative)
+}
+
+/// The number that is exactly `text[start..end]` in the shape that most full-precision
+/// doubles below ten in magnitude take (`1.3493524620271575`, `-0.004965368265851146`): an
+/// optional sign, one digit, a point and 1 to 18 digits (19 after a zero), and at least 32
+/// bytes of `text` before `end`; `None` for anything else, which [`long_field`] then reads
+/// or declines.
+///
+/// ```text
+/// significand = d · 10^f + (the f digits after the point),   value = significand · 10^−f
+/// ```
+///
+/// One 32-byte load ending at `end` holds the fraction's digits in its top `f` lanes: they
+/// are checked to be digits, the lanes below are masked to zero, and the 32 lanes combined
+/// as [`sixteen_digits`] combines 16, one 16-digit number per half. The significand has at
+/// most 19 digits, exact in a `u64`; [`eisel_lemire`] rounds it as the standard parser
+/// does (or declines). No classification of points and exponent letters, and one digit
+/// conversion instead of [`long_field`]'s three.
+#[target_feature(enable = "avx2,popcnt")]
+#[inline]
+pub(super) fn unit_field(text: &[u8], start: usize, end: usize) -> Option<f64> {
+    let (negative, start) = split_sign(text, start)?;
+    let fraction_digits = end.checked_sub(start + 2)?;
+    if fraction_digits.wrapping_sub(1) >= 19 || end < 32 || end > text.len() {
+        return None;
+    }
+    // `start + 2 ≤ end ≤ text.len()`.
+    let integer = text[start].wrapping_sub(b'0');
+    if integer > 9 || text[start + 1] != b'.' || (fraction_digits == 19 && integer != 0) {
+        return None;
+    }
+    // SAFETY: `32 ≤ end ≤ text.len()`: the load is in bounds; it has no alignment
+    // requirement.
+    let bytes = unsafe { _mm256_loadu_si256(text.as_ptr().add(end - 32).cast()) };
+    let values = _mm256_sub_epi8(bytes, _mm256_set1_epi8(b'0' as i8));
+    let digit_lanes = _mm256_cmpeq_epi8(_mm256_min_epu8(values, _mm256_set1_epi8(9)), values);
+    // The fraction's lanes: the top `fraction_digits` (1 to 19) of 32.
+    let fraction = u32::MAX << (32 - fraction_digits);
+    if _mm256_movemask_epi8(digit_lanes) as u32 & fraction != fraction {
+        return None;
+    }
+    let lanes = _mm256_setr_epi8(
+        0, 1, 2, 3, 4, 5, 6, 7, 8, 9, 10, 11, 12, 13, 14, 15, 16, 17, 18, 19, 20, 21, 22, 23, 24,
+        25, 26, 27, 28, 29, 30, 31,
+    );
+    let keep = _mm256_cmpgt_epi8(lanes, _mm256_set1_epi8(31 - fraction_digits as i8));
+    let digits = _mm256_and_si256(values, keep);
+    // Pairs, fours and eights within each 16-byte half, as in `sixteen_digits`.
+    let pairs = _mm256_maddubs_epi16(digits, _mm256_set1_epi16(0x010a));
+    let quads = _mm256_madd_epi16(pairs, _mm256_set1_epi32(0x0001_0064));
+    let packed = _mm256_packus_epi32(quads, quads);
+    let octets = _mm256_madd_epi16(packed, _mm256_set1_epi32(0x0001_2710));
+    let joined = |half: __m128i| {
+        let high = _mm_cvtsi128_si32(half) as u32;
+        let low = _mm_extract_epi32::<1>(half) as u32;
+        u64::from(high) * 100_000_000 + u64::from(low)
+    };
+    // The upper half holds at most 3 digits, the lower the last 16.
+    let upper = joined(_mm256_castsi256_si128(octets));
+    let lower = joined(_mm256_extracti128_si256::<1>(octets));
+    let significand = u64::from(integer) * POWERS[fraction_digits] + upper * POWERS[16] + lower;
+    eisel_lemire(significand, -(fraction_digits as i32), negative)
 }
 
 /// The exponent written at `text[start..end]`: an optional sign and 1 to 4 digits.

@@ -64,7 +64,11 @@ fn fast_parser_agrees_with_the_standard_one_bit_for_bit() {
     let sse41 = std::arch::is_x86_feature_detected!("sse4.1")
         && std::arch::is_x86_feature_detected!("popcnt");
     #[cfg(target_arch = "x86_64")]
-    let (mut taken_simd, mut taken_long) = (0, 0);
+    let avx2 = sse41
+        && std::arch::is_x86_feature_detected!("avx2")
+        && std::arch::is_x86_feature_detected!("popcnt");
+    #[cfg(target_arch = "x86_64")]
+    let (mut taken_simd, mut taken_long, mut taken_unit) = (0, 0, 0);
     for case in &cases {
         let fast = parse_fast(case.as_bytes());
         let standard = case.parse::<f64>().ok();
@@ -90,6 +94,14 @@ fn fast_parser_agrees_with_the_standard_one_bit_for_bit() {
                 assert_eq!(Some(long.to_bits()), standard.map(f64::to_bits), "{case}");
                 taken_long += 1;
             }
+            if avx2 {
+                // SAFETY: the CPU has AVX2 and POPCNT.
+                let unit = unsafe { simd::unit_field(text.as_bytes(), start, start + case.len()) };
+                if let Some(unit) = unit {
+                    assert_eq!(Some(unit.to_bits()), standard.map(f64::to_bits), "{case}");
+                    taken_unit += 1;
+                }
+            }
         }
     }
     #[cfg(target_arch = "x86_64")]
@@ -101,6 +113,14 @@ fn fast_parser_agrees_with_the_standard_one_bit_for_bit() {
         assert!(
             taken_long > cases.len() / 2,
             "long-field path took {taken_long}"
+        );
+    }
+    // A fifth of the cases are `d.ddd…` with up to 18 digits after the point.
+    #[cfg(target_arch = "x86_64")]
+    if avx2 {
+        assert!(
+            taken_unit > cases.len() / 8,
+            "unit-field path took {taken_unit}"
         );
     }
     // The fast path must be the common path, not a parser that declines everything.
@@ -447,6 +467,104 @@ fn sse41_long_fields_of_every_shape() {
     assert_eq!(got, None);
 }
 
+/// Every field of the AVX2 unit-field reader's shape (sign, one digit, a point, 1 to 18
+/// digits, or 19 after a zero) is read as `str::parse` reads it, or declined where
+/// Eisel–Lemire cannot decide; every field out of it is declined: other digit counts,
+/// a second point, an exponent, any other byte in any place, too near the text's start.
+#[cfg(target_arch = "x86_64")]
+#[test]
+fn avx2_unit_fields_of_every_shape() {
+    if !(std::arch::is_x86_feature_detected!("avx2")
+        && std::arch::is_x86_feature_detected!("popcnt"))
+    {
+        return;
+    }
+    let read = |case: &str| {
+        let text = format!("{LONG_FIELD_PREFIX}{case},98765432109876543,\n");
+        let start = LONG_FIELD_PREFIX.len();
+        // SAFETY: the CPU has AVX2 and POPCNT.
+        unsafe { simd::unit_field(text.as_bytes(), start, start + case.len()) }
+    };
+    let (mut read_count, mut in_shape) = (0, 0);
+    for sign in ["", "-", "+"] {
+        for integer in 0..=9u32 {
+            for fraction_digits in 0..=22usize {
+                for seed in 0..4u32 {
+                    let fraction: String = (0..fraction_digits)
+                        .map(|i| {
+                            let digit = match seed {
+                                0 => 9,
+                                1 => 0,
+                                _ => (i as u32 * 7 + seed * 3 + integer) % 10,
+                            };
+                            char::from(b'0' + digit as u8)
+                        })
+                        .collect();
+                    let case = format!("{sign}{integer}.{fraction}");
+                    let got = read(&case);
+                    let fits = (1..=18).contains(&fraction_digits)
+                        || (fraction_digits == 19 && integer == 0);
+                    if !fits {
+                        assert_eq!(got, None, "{case}");
+                        continue;
+                    }
+                    // Digits as a float formatter writes them (a run of zeros or nines,
+                    // or one digit, is an exact short decimal such as `6.5`, which
+                    // Eisel–Lemire may leave undecided: the short-field reader takes
+                    // those in a file).
+                    let mixed = seed >= 2 && fraction_digits >= 2;
+                    in_shape += usize::from(mixed);
+                    let significand: u64 = format!("{integer}{fraction}").parse().unwrap();
+                    let rounded = eisel_lemire(significand, -(fraction_digits as i32), sign == "-");
+                    assert_eq!(got.map(f64::to_bits), rounded.map(f64::to_bits), "{case}");
+                    if let Some(got) = got {
+                        let standard: f64 = case.parse().unwrap();
+                        assert_eq!(got.to_bits(), standard.to_bits(), "{case}");
+                        read_count += usize::from(mixed);
+                    }
+                    // Any byte of the field but the sign replaced by one that is not a
+                    // digit (a second point, an exponent letter, a space, a quote, a
+                    // delimiter) takes the field out of the shape.
+                    let body = case.len() - sign.len();
+                    for place in 0..body {
+                        for other in [b'.', b'e', b' ', b'"', b';', b'/', b':'] {
+                            let mut bytes = case.clone().into_bytes();
+                            let at = sign.len() + place;
+                            if bytes[at] == other {
+                                continue;
+                            }
+                            bytes[at] = other;
+                            let changed = String::from_utf8(bytes).unwrap();
+                            assert_eq!(read(&changed), None, "{changed}");
+                        }
+                    }
+                }
+            }
+        }
+    }
+    assert!(
+        read_count * 100 >= in_shape * 99 && in_shape > 500,
+        "{read_count} of {in_shape} read"
+    );
+    for case in [
+        "",
+        "-",
+        "1",
+        "12.5",
+        "1.5e-7",
+        "-1.2345678901234567e-05",
+        "--1.5",
+        ".5",
+    ] {
+        assert_eq!(read(case), None, "{case}");
+    }
+    // Too close to the start of the text for the 32-byte load.
+    let case = "0.3323193207834672";
+    // SAFETY: the CPU has AVX2 and POPCNT.
+    let got = unsafe { simd::unit_field(case.as_bytes(), 0, case.len()) };
+    assert_eq!(got, None);
+}
+
 #[test]
 fn digit_runs_of_every_length_and_any_stop_byte() {
     for count in 0..=8 {
@@ -519,6 +637,9 @@ fn stretches_parse_like_a_plain_line_by_line_reader() {
         "\r",
         ".5,0,-0",
         "1.5e-7,2E+3,123456789012.345",
+        "0.33231932078346726,-1.3394327521524954,-0.004965368265851146",
+        "1.2105524836393655,-0.0012345678901234567,9.999999999999998",
+        "0.3540396841506309,1.3493524620271575e-05,-0.28397617240829426\r",
     ];
     let layout = Layout {
         columns: 3,
@@ -540,11 +661,27 @@ fn stretches_parse_like_a_plain_line_by_line_reader() {
         expected_lines.push(number as u64);
     }
     let mut piece = Piece::default();
-    // The plain path, and whatever `parse_piece` picks on this CPU.
-    let parsers: [StretchParser; 2] = [parse_piece_with::<false>, parse_piece];
+    // The plain path, the SSE4.1 path where the CPU has it, and whatever `parse_piece`
+    // picks on this CPU (AVX2 where it has that).
+    let mut parsers: Vec<StretchParser> =
+        vec![parse_piece_with::<{ super::rows::PORTABLE }>, parse_piece];
+    #[cfg(target_arch = "x86_64")]
+    if std::arch::is_x86_feature_detected!("sse4.1")
+        && std::arch::is_x86_feature_detected!("popcnt")
+    {
+        fn sse41(
+            text: &[u8],
+            layout: Layout,
+            piece: &mut Piece,
+        ) -> std::result::Result<(), (u64, RowError)> {
+            // SAFETY: only chosen where the CPU has SSE4.1 and POPCNT.
+            unsafe { super::rows::parse_piece_sse41(text, layout, piece) }
+        }
+        parsers.push(sse41);
+    }
     for (final_line_end, parse) in [true, false]
         .into_iter()
-        .flat_map(|end| parsers.map(|p| (end, p)))
+        .flat_map(|end| parsers.iter().map(move |&p| (end, p)))
     {
         let mut text = lines.join("\n");
         if final_line_end {
