@@ -37,9 +37,9 @@ pub enum Class {
     Internal,
 }
 
-/// A failure: the one-line message, its class and where it is.
+/// What is known of a failure: the one-line message, its class and where it is.
 #[derive(Debug, Clone)]
-pub struct Fail {
+pub struct Failure {
     /// The message `file: position: what`.
     pub message: String,
     /// Which exception.
@@ -60,12 +60,31 @@ pub struct Fail {
     pub option: Option<&'static str>,
 }
 
+/// A failure, boxed: a `Result` that may carry one stays the size of its value (the error
+/// is made once per call, on the way out to Python; the success path moves the value
+/// through every layer).
+#[derive(Debug, Clone)]
+pub struct Fail(Box<Failure>);
+
+impl std::ops::Deref for Fail {
+    type Target = Failure;
+    fn deref(&self) -> &Failure {
+        &self.0
+    }
+}
+
+impl std::ops::DerefMut for Fail {
+    fn deref_mut(&mut self) -> &mut Failure {
+        &mut self.0
+    }
+}
+
 pub type Res<T> = Result<T, Fail>;
 
 impl Fail {
     /// A failure of `class` with `message` and nothing else known.
     pub fn new(class: Class, message: impl Into<String>) -> Self {
-        Fail {
+        Fail(Box::new(Failure {
             message: message.into(),
             class,
             path: None,
@@ -75,7 +94,7 @@ impl Fail {
             channel: None,
             sample: None,
             option: None,
-        }
+        }))
     }
 
     /// This failure about `path`.
@@ -88,6 +107,30 @@ impl Fail {
     pub fn context_of(self, path: &str) -> Self {
         let message = format!("{path}: {}", self.message);
         self.at(path).reworded(message)
+    }
+
+    /// This failure with `option` as the keyword argument to look at.
+    pub fn with_option(mut self, option: Option<&'static str>) -> Self {
+        self.option = option;
+        self
+    }
+
+    /// This failure about the channel (or column) `channel`.
+    pub fn with_channel(mut self, channel: Option<String>) -> Self {
+        self.channel = channel;
+        self
+    }
+
+    /// This failure at the 1-based line `line` of a text.
+    pub fn with_line(mut self, line: Option<u64>) -> Self {
+        self.line = line;
+        self
+    }
+
+    /// This failure at the 0-based sample `sample` of its channel.
+    pub fn with_sample(mut self, sample: Option<u64>) -> Self {
+        self.sample = sample;
+        self
     }
 
     /// This failure with its message replaced by `message`.
@@ -237,38 +280,33 @@ impl From<PipelineError> for Fail {
                 Class::Option,
                 format!("invalid spectral parameters: {error}"),
             ),
-            P::InvalidRate(rate) => Fail {
-                option: Some("fs"),
-                ..Fail::new(
-                    Class::Option,
-                    format!("fs must be a positive number of Hz, got {rate}"),
-                )
-            },
+            P::InvalidRate(rate) => Fail::new(
+                Class::Option,
+                format!("fs must be a positive number of Hz, got {rate}"),
+            )
+            .with_option(Some("fs")),
             P::RateDisagrees {
                 file,
                 given,
                 measured,
                 what,
-            } => Fail {
-                option: Some("fs"),
-                ..Fail::new(
-                    Class::Option,
-                    format!("{file}: fs={given} Hz disagrees with {what} ({measured} Hz)"),
-                )
-                .at(file)
-            },
-            P::ListedTwice { file, name } => Fail {
-                channel: Some(name.clone()),
-                ..Fail::new(
-                    Class::Channel,
-                    format!("{file}: column '{name}' is listed twice in columns="),
-                )
-                .at(file)
-            },
-            P::TimeColumn { ref file, ref name } | P::UsedTwice { ref file, ref name } => Fail {
-                channel: Some(name.clone()),
-                ..Fail::new(Class::Channel, err.to_string()).at(file)
-            },
+            } => Fail::new(
+                Class::Option,
+                format!("{file}: fs={given} Hz disagrees with {what} ({measured} Hz)"),
+            )
+            .at(file)
+            .with_option(Some("fs")),
+            P::ListedTwice { file, name } => Fail::new(
+                Class::Channel,
+                format!("{file}: column '{name}' is listed twice in columns="),
+            )
+            .at(file)
+            .with_channel(Some(name.clone())),
+            P::TimeColumn { ref file, ref name } | P::UsedTwice { ref file, ref name } => {
+                Fail::new(Class::Channel, err.to_string())
+                    .at(file)
+                    .with_channel(Some(name.clone()))
+            }
             P::NoDataColumn { ref file }
             | P::NoInputs { ref file }
             | P::NoColumns { ref file }
@@ -284,22 +322,16 @@ pub fn request_error(err: RequestError) -> Fail {
     use RequestError as R;
     match err {
         R::Pipeline(error) => error.into(),
-        R::Derive { source_name, error } => Fail {
-            option: Some("derive"),
-            ..Fail::new(
+        R::Derive { source_name, error } => Fail::new(
                 Class::Option,
                 format!("{source_name}: derive: {}", error.message(&Keywords)),
             )
-            .at(&source_name)
-        },
-        R::DerivedFromState { file } => Fail {
-            option: Some("derive"),
-            ..Fail::new(
+            .at(&source_name).with_option(Some("derive")),
+        R::DerivedFromState { file } => Fail::new(
                 Class::Option,
                 format!("{file}: a state holds finished Welch sums: derived channels must be given when the files are accumulated"),
             )
-            .at(&file)
-        },
+            .at(&file).with_option(Some("derive")),
         R::CorruptState { ref file, .. } => Fail::new(Class::Format, err.to_string()).at(file),
         R::StateIo { ref file, ref error } => Fail::new(
             Class::File {
@@ -314,61 +346,41 @@ pub fn request_error(err: RequestError) -> Fail {
                 .iter()
                 .map(|d| format!("{}={} (the state's is {})", d.setting, d.given, d.state))
                 .collect();
-            Fail {
-                option,
-                ..Fail::new(
+            Fail::new(
                     Class::Option,
                     format!(
                         "{file}: the state's Welch sums were made with other settings: {}; leave these options out",
                         differs.join(", ")
                     ),
                 )
-                .at(&file)
-            }
+                .at(&file).with_option(option)
         }
         R::ColumnLength {
             ref source_name,
             ref name,
             ..
-        } => Fail {
-            channel: Some(name.clone()),
-            ..Fail::new(Class::Data, err.to_string()).at(source_name)
-        },
+        } => Fail::new(Class::Data, err.to_string()).at(source_name).with_channel(Some(name.clone())),
         R::NotFinite {
             ref source_name,
             ref name,
             row,
             ..
-        } => Fail {
-            channel: Some(name.clone()),
-            line: Some(row as u64),
-            sample: Some(row as u64),
-            ..Fail::new(Class::Data, err.to_string()).at(source_name)
-        },
+        } => Fail::new(Class::Data, err.to_string()).at(source_name).with_channel(Some(name.clone())).with_line(Some(row as u64)).with_sample(Some(row as u64)),
         R::Spectral { file, error } => {
             Fail::new(spectral_class(&error), format!("{file}: {error}")).at(file)
         }
-        R::Level(error) => Fail {
-            option: Some("level"),
-            ..Fail::new(Class::Option, format!("level: {error}"))
-        },
+        R::Level(error) => Fail::new(Class::Option, format!("level: {error}")).with_option(Some("level")),
         R::NamesCount {
             file,
             given,
             chosen,
-        } => Fail {
-            option: Some("names"),
-            ..Fail::new(
+        } => Fail::new(
                 Class::Option,
                 format!("{file}: names gives {given} names for {chosen} chosen channels: give one name per chosen channel, or per channel of the file"),
             )
-            .at(&file)
-        },
-        R::NamedTwice { ref file, ref name } => Fail {
-            channel: Some(name.clone()),
-            ..Fail::new(Class::Channel, format!("{file}: two chosen channels are named '{name}' (see names=, rename=)"))
-            .at(file)
-        },
+            .at(&file).with_option(Some("names")),
+        R::NamedTwice { ref file, ref name } => Fail::new(Class::Channel, format!("{file}: two chosen channels are named '{name}' (see names=, rename=)"))
+            .at(file).with_channel(Some(name.clone())),
     }
 }
 

@@ -48,10 +48,7 @@ fn order_fail(err: OrderError) -> Fail {
         }
         _ => None,
     };
-    Fail {
-        sample,
-        ..Fail::new(class, format!("tacho: {err}"))
-    }
+    Fail::new(class, format!("tacho: {err}")).with_sample(sample)
 }
 
 /// Speed in rpm at every sample of the tacho `x` sampled at `fs` Hz with `pulses_per_rev`
@@ -71,13 +68,11 @@ pub fn tacho_rpm<'py>(
         .map_err(|e| Fail::new(Class::Option, e.to_string()))?;
     let rpm = detached(py, || {
         if !(fs.is_finite() && fs > 0.0) {
-            return Err(Fail {
-                option: Some("fs"),
-                ..Fail::new(
-                    Class::Option,
-                    format!("fs must be a positive number of Hz, got {fs}"),
-                )
-            });
+            return Err(Fail::new(
+                Class::Option,
+                format!("fs must be a positive number of Hz, got {fs}"),
+            )
+            .with_option(Some("fs")));
         }
         miso_orders::tacho_rpm(samples, fs, pulses_per_rev, level).map_err(order_fail)
     })?;
@@ -90,26 +85,24 @@ fn runup_fail(err: RunupError) -> Fail {
     match err {
         RunupError::Request(error) => request_error(error),
         RunupError::Pipeline(error) => error.into(),
-        RunupError::Speed { file, speed, error } => Fail {
-            sample: order_sample(&error),
-            ..Fail::new(order_class(&error), format!("{file}: {speed}: {error}")).at(&file)
-        },
-        RunupError::Order { file, error } => Fail {
-            sample: order_sample(&error),
-            ..Fail::new(order_class(&error), format!("{file}: {error}")).at(&file)
-        },
-        RunupError::Bins(error) => Fail {
-            option: Some("rpm_step"),
-            ..Fail::new(Class::Option, error.to_string())
-        },
+        RunupError::Speed { file, speed, error } => {
+            Fail::new(order_class(&error), format!("{file}: {speed}: {error}"))
+                .at(&file)
+                .with_sample(order_sample(&error))
+        }
+        RunupError::Order { file, error } => {
+            Fail::new(order_class(&error), format!("{file}: {error}"))
+                .at(&file)
+                .with_sample(order_sample(&error))
+        }
+        RunupError::Bins(error) => {
+            Fail::new(Class::Option, error.to_string()).with_option(Some("rpm_step"))
+        }
     }
 }
 
 fn option_fail(option: &'static str, message: String) -> Fail {
-    Fail {
-        option: Some(option),
-        ..Fail::new(Class::Option, message)
-    }
+    Fail::new(Class::Option, message).with_option(Some(option))
 }
 
 /// The speed keywords: `(key, pulses_per_rev, tacho_level)`, pulses `None` for a speed
