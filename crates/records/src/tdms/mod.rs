@@ -92,8 +92,10 @@ const DAQMX_INDEXES: [u32; 5] = [
     0x6912_0000,
     0x6913_0000,
 ];
-/// Bytes read at once: a channel's run of a chunk, or rows of an interleaved chunk.
-const BLOCK_BYTES: usize = 1 << 20;
+/// Bytes read at once: a channel's run of a chunk, or rows of an interleaved chunk. A
+/// batch's frames of a channel of doubles: the first batch is handed on after one block
+/// of each channel, and a batch takes a block's samples whole (none left to move up).
+const BLOCK_BYTES: usize = crate::source::BATCH_FRAMES * 8;
 const DAQMX_MESSAGE: &str = "DAQmx raw data (NI does not document its layout; export the \
                              recording from NI software as plain TDMS)";
 
