@@ -254,10 +254,19 @@ impl RigSource {
     }
 
     /// Move whole rows (as many as every selected channel has) into `piece`.
+    ///
+    /// Where a channel's pending samples are exactly the rows, their storage becomes the
+    /// piece's column and the column's (emptied, from a used batch) is pending's: no copy,
+    /// and the buffers go round without fresh memory.
     fn emit_into(&mut self, rows: usize, piece: &mut Piece) {
         piece.clear(self.names.len());
         for (&c, pending) in self.selected.iter().zip(&mut self.pending) {
-            piece.columns[c].extend(pending.drain(..rows));
+            let column = &mut piece.columns[c];
+            if pending.len() == rows && column.is_empty() {
+                std::mem::swap(column, pending);
+            } else {
+                column.extend(pending.drain(..rows));
+            }
         }
         piece.lines.extend(self.rows..self.rows + rows as u64);
         self.rows += rows as u64;

@@ -438,6 +438,19 @@ pub(super) fn decode(
 ) {
     macro_rules! run {
         ($t:ty, $w:expr) => {{
+            // A channel's own run of values (not interleaved): chunks of a constant width,
+            // a loop the compiler turns into vector loads.
+            if stride == $w && offset == 0 {
+                let values = bytes
+                    .chunks_exact($w)
+                    .map(|value| <[u8; $w]>::try_from(value).expect("chunks of the width"));
+                if big_endian {
+                    out.extend(values.map(|a| <$t>::from_be_bytes(a) as f64));
+                } else {
+                    out.extend(values.map(|a| <$t>::from_le_bytes(a) as f64));
+                }
+                return;
+            }
             let values = bytes.chunks_exact(stride).map(|row| {
                 let mut a = [0u8; $w];
                 a.copy_from_slice(&row[offset..offset + $w]);
