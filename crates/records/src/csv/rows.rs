@@ -67,8 +67,10 @@ pub(super) fn parse_piece(
 /// The instruction sets a row parser may use: none beyond the baseline.
 pub(super) const PORTABLE: u8 = 0;
 /// SSE4.1 and POPCNT: [`simd::field`] and [`simd::long_field`].
+#[cfg_attr(not(target_arch = "x86_64"), allow(dead_code))]
 pub(super) const SSE41: u8 = 1;
 /// AVX2 as well: [`simd::unit_field`] first for long fields.
+#[cfg_attr(not(target_arch = "x86_64"), allow(dead_code))]
 pub(super) const AVX2: u8 = 2;
 
 /// [`parse_piece`] with the numbers of fast rows read by [`simd::field`] and
