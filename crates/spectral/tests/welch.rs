@@ -196,6 +196,35 @@ fn streaming_in_any_chunk_size_is_bit_identical_to_one_shot() {
     assert_bit_identical(&accumulator.finish().unwrap(), &one_shot);
 }
 
+/// Across panels: a stream transforms the groups of segments of a panel as they arrive and
+/// multiplies the panel once it is whole; any chunking (one sample, less than a group of
+/// segments, a panel and a bit, the whole record), and any thread count, gives the bits of
+/// the one-shot estimate.
+#[test]
+fn streaming_across_panels_in_any_chunk_size_is_bit_identical_to_one_shot() {
+    let data = three_channels(6000, 5);
+    let channels: Vec<&[f64]> = data.iter().map(|c| c.as_slice()).collect();
+    let nperseg = 64;
+    let welch = WelchConfig::new(10.0, nperseg).build().unwrap();
+    // 186 segments: five whole panels of 32 and a partial one.
+    assert_eq!(welch.settings().segments_in(6000), 186);
+    let one_shot = welch.spectral_matrix(&channels).unwrap();
+    for threads in [1, 2, 3] {
+        let pool = rayon::ThreadPoolBuilder::new()
+            .num_threads(threads)
+            .build()
+            .unwrap();
+        for size in [1, 5, 31, 32, 33, 255, 256, 257, 1057, 6000] {
+            let streamed = pool.install(|| streamed(&welch, &data, &mut || size));
+            assert_bit_identical(&streamed, &one_shot);
+        }
+        let mut rng = Rng::new(threads as u64);
+        let streamed =
+            pool.install(|| streamed(&welch, &data, &mut || (rng.uniform() * 700.0) as usize));
+        assert_bit_identical(&streamed, &one_shot);
+    }
+}
+
 #[test]
 fn parseval_boxcar_density_integrates_to_the_segment_variance() {
     let mut rng = Rng::new(4);
