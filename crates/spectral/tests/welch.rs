@@ -196,10 +196,10 @@ fn streaming_in_any_chunk_size_is_bit_identical_to_one_shot() {
     assert_bit_identical(&accumulator.finish().unwrap(), &one_shot);
 }
 
-/// Across panels: a stream transforms the groups of segments of a panel as they arrive and
-/// multiplies the panel once it is whole; any chunking (one sample, less than a group of
-/// segments, a panel and a bit, the whole record), and any thread count, gives the bits of
-/// the one-shot estimate.
+/// Across panels: a stream holds back its samples until a panel of segments is whole and
+/// packs a record's last, partial panel to its own count; any chunking (one sample, less
+/// than a group of segments, a panel and a bit, the whole record), and any thread count,
+/// gives the bits of the one-shot estimate.
 #[test]
 fn streaming_across_panels_in_any_chunk_size_is_bit_identical_to_one_shot() {
     let data = three_channels(6000, 5);

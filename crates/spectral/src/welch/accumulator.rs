@@ -48,13 +48,6 @@ pub struct WelchAccumulator {
     /// Segments summed of the open record (the one `push_*` adds to); the panels are
     /// numbered from its start.
     pub(super) record_segments: usize,
-    /// Leading segments of `pending` (a multiple of [`GROUP`], below a whole panel) whose
-    /// spectra are already in `panel`, laid out for a whole panel: transformed while the
-    /// rest of the panel's samples are on their way, so that the threads are not idle
-    /// while a reader delivers the first panel. Their samples stay in `pending`; anything
-    /// but a whole panel's products starts the panel again from its samples, with the same
-    /// bits.
-    pub(super) transformed: usize,
     /// Samples per channel received of the open record.
     pub(super) record_samples: usize,
     /// Samples still to drop before the next record starts (after a non-finite sample).
@@ -92,7 +85,6 @@ impl WelchAccumulator {
             segments: 0,
             samples: 0,
             record_segments: 0,
-            transformed: 0,
             record_samples: 0,
             discard: 0,
             dropped_segments: 0,
@@ -329,65 +321,30 @@ impl WelchAccumulator {
 
     /// Transform the segments held in `pending` and keep the samples later segments need.
     ///
-    /// Unless `all`, only whole panels are multiplied into the sums; the whole groups of
-    /// segments of a panel not yet complete are transformed into the panel ahead
-    /// ([`transformed`](Self::transformed)).
+    /// Unless `all`, only whole panels are transformed.
     pub(super) fn drain_segments(&mut self, all: bool) -> Result<(), SpectralError> {
         let settings = self.plan.settings.clone();
         let available = settings.segments_in(self.pending[0].len());
-        let k = self.panel_len();
-        let (segments, done) = if all {
-            // A record's last panel may be partial, packed to its own count: its spectra
-            // are made again.
-            (available, 0)
+        let segments = if all {
+            available
         } else {
-            ((available / k) * k, self.transformed)
+            let k = self.panel_len();
+            (available / k) * k
         };
-        self.transformed = 0;
-        if segments > 0 {
-            let pending = std::mem::take(&mut self.pending);
-            let run = {
-                let data: Vec<&[f64]> = pending.iter().map(Vec::as_slice).collect();
-                // `push_*` checked the samples already.
-                self.run_segments_after(&data, segments, false, done)
-            };
-            self.pending = pending;
-            run?;
-            let consumed = segments * settings.step();
-            for p in &mut self.pending {
-                p.drain(..consumed.min(p.len()));
-            }
+        if segments == 0 {
+            return Ok(());
         }
-        if !all {
-            // The whole groups of the open panel that are in, beyond those transformed
-            // already (none once a panel was multiplied above).
-            let start = if segments > 0 { 0 } else { done };
-            let ready = settings.segments_in(self.pending[0].len()) / GROUP * GROUP;
-            if ready > start {
-                debug_assert!(ready < k);
-                self.prepare_transforms()?;
-                let data: Vec<&[f64]> = self.pending.iter().map(Vec::as_slice).collect();
-                let panel = PanelPtr(self.panel.as_mut_ptr());
-                let finite = AtomicBool::new(true);
-                transform_panel(
-                    &self.transforms,
-                    &settings,
-                    panel,
-                    &data,
-                    PanelPart {
-                        first: 0,
-                        from: start,
-                        to: ready,
-                        count: k,
-                        segments: ready,
-                    },
-                    false,
-                    &finite,
-                );
-                self.transformed = ready;
-            } else {
-                self.transformed = start;
-            }
+        let pending = std::mem::take(&mut self.pending);
+        let run = {
+            let data: Vec<&[f64]> = pending.iter().map(Vec::as_slice).collect();
+            // `push_*` checked the samples already.
+            self.run_segments(&data, segments, false)
+        };
+        self.pending = pending;
+        run?;
+        let consumed = segments * settings.step();
+        for p in &mut self.pending {
+            p.drain(..consumed.min(p.len()));
         }
         Ok(())
     }
@@ -403,50 +360,56 @@ impl WelchAccumulator {
         segments: usize,
         check: bool,
     ) -> Result<bool, SpectralError> {
-        self.run_segments_after(data, segments, check, 0)
-    }
-
-    /// [`run_segments`](Self::run_segments) with the spectra of the first panel's first
-    /// `done` segments already in the panel (see [`transformed`](Self::transformed)).
-    fn run_segments_after(
-        &mut self,
-        data: &[&[f64]],
-        segments: usize,
-        check: bool,
-        done: usize,
-    ) -> Result<bool, SpectralError> {
         if segments == 0 {
             return Ok(true);
         }
         let finite = AtomicBool::new(true);
         self.prepare_transforms()?;
         let settings = &*self.plan.settings;
-        let bins = settings.bins();
+        let (bins, n, step) = (settings.bins(), settings.nperseg, settings.step());
         let p = self.channels;
         let k = self.panel_len();
         // Every call but the last of a record starts on a whole panel.
         debug_assert!(self.record_segments.is_multiple_of(k));
-        debug_assert!(done.is_multiple_of(GROUP) && (done == 0 || segments >= k));
+        let transforms = &self.transforms;
         for first in (0..segments).step_by(k) {
             let count = k.min(segments - first);
-            let from = if first == 0 { done } else { 0 };
+            let groups = count.div_ceil(GROUP);
             let panel = PanelPtr(self.panel.as_mut_ptr());
-            let part = PanelPart {
-                first,
-                from,
-                to: count,
-                count,
-                segments,
-            };
-            transform_panel(
-                &self.transforms,
-                settings,
-                panel,
-                data,
-                part,
-                check,
-                &finite,
-            );
+            // The transforms of the panel, one job per (channel, group of segments), taken by
+            // whichever thread is free; each thread uses the transform and buffers of its own
+            // slot, so the lock is never contended.
+            (0..p * groups).into_par_iter().for_each(|job| {
+                let slot = rayon::current_thread_index().unwrap_or(0) % transforms.len();
+                let mut slot = transforms[slot]
+                    .lock()
+                    .unwrap_or_else(std::sync::PoisonError::into_inner);
+                let Slot { transform, group } = &mut *slot;
+                let (c, g) = (job / groups, job % groups);
+                let s0 = g * GROUP;
+                let members = GROUP.min(count - s0);
+                for (s, spectrum) in group.chunks_exact_mut(bins).take(members).enumerate() {
+                    let index = first + s0 + s;
+                    let segment = &data[c][index * step..index * step + n];
+                    // Each segment checks only the samples up to where the next one starts
+                    // (the last one checks all of its own): every sample once, whatever the
+                    // overlap.
+                    let own = if index + 1 == segments { n } else { step };
+                    if check && !all_finite(&segment[..own]) {
+                        finite.store(false, Ordering::Relaxed);
+                    }
+                    transform.run(segment, spectrum);
+                }
+                for f in 0..bins {
+                    let at = (f * p + c) * count + s0;
+                    for s in 0..members {
+                        // SAFETY: `at + s < (f·p + c + 1)·count ≤ bins·p·k`, the panel's length;
+                        // entry `(f, c, s0 + s)` belongs to this job alone, and nothing else
+                        // reads or writes the panel until the jobs are done.
+                        unsafe { *panel.get().add(at + s) = group[s * bins + f] };
+                    }
+                }
+            });
             // The products, by bins, which idle threads may take: each bin's totals get the
             // panel's rank-`count` update (see [`products`]).
             let bins_per_task = (1 << 14) / (p * p * count).max(1) + 1;
@@ -513,72 +476,4 @@ impl WelchAccumulator {
             settings,
         })
     }
-}
-
-/// Which segments of a panel [`transform_panel`] transforms: those of the panel's `from ..
-/// to` (`from` a multiple of [`GROUP`]), the panel starting at segment `first` of the data
-/// and laid out for `count` segments, in a run of `segments` (whose last checks all its
-/// samples).
-struct PanelPart {
-    first: usize,
-    from: usize,
-    to: usize,
-    count: usize,
-    segments: usize,
-}
-
-/// Transform a panel's segments `part.from .. part.to` into `panel` (per bin the
-/// `count × p` column-major matrix), one job per (channel, group of segments), taken by
-/// whichever thread is free; each thread uses the transform and buffers of its own slot, so
-/// the lock is never contended. With `check`, clears `finite` where a sample is not.
-fn transform_panel(
-    transforms: &[Mutex<Slot>],
-    settings: &WelchSettings,
-    panel: PanelPtr,
-    data: &[&[f64]],
-    part: PanelPart,
-    check: bool,
-    finite: &AtomicBool,
-) {
-    let (bins, n, step) = (settings.bins(), settings.nperseg, settings.step());
-    let p = data.len();
-    let PanelPart {
-        first,
-        from,
-        to,
-        count,
-        segments,
-    } = part;
-    debug_assert!(from.is_multiple_of(GROUP) && from <= to && to <= count);
-    let groups = (to - from).div_ceil(GROUP);
-    (0..p * groups).into_par_iter().for_each(|job| {
-        let slot = rayon::current_thread_index().unwrap_or(0) % transforms.len();
-        let mut slot = transforms[slot]
-            .lock()
-            .unwrap_or_else(std::sync::PoisonError::into_inner);
-        let Slot { transform, group } = &mut *slot;
-        let (c, g) = (job / groups, job % groups);
-        let s0 = from + g * GROUP;
-        let members = GROUP.min(to - s0);
-        for (s, spectrum) in group.chunks_exact_mut(bins).take(members).enumerate() {
-            let index = first + s0 + s;
-            let segment = &data[c][index * step..index * step + n];
-            // Each segment checks only the samples up to where the next one starts (the
-            // last one checks all of its own): every sample once, whatever the overlap.
-            let own = if index + 1 == segments { n } else { step };
-            if check && !all_finite(&segment[..own]) {
-                finite.store(false, Ordering::Relaxed);
-            }
-            transform.run(segment, spectrum);
-        }
-        for f in 0..bins {
-            let at = (f * p + c) * count + s0;
-            for s in 0..members {
-                // SAFETY: `at + s < (f·p + c + 1)·count ≤ bins·p·k`, the panel's length;
-                // entry `(f, c, s0 + s)` belongs to this job alone, and nothing else reads
-                // or writes the panel until the jobs are done.
-                unsafe { *panel.get().add(at + s) = group[s * bins + f] };
-            }
-        }
-    });
 }

@@ -808,7 +808,6 @@ impl WelchAccumulator {
             segments: self.segments,
             samples: self.samples,
             record_segments: 0,
-            transformed: 0,
             record_samples: 0,
             discard: 0,
             dropped_segments: self.dropped_segments,
