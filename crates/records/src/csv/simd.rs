@@ -210,11 +210,11 @@ pub(super) fn long_field(text: &[u8], start: usize, end: usize) -> Option<f64> {
 /// ```
 ///
 /// One 32-byte load ending at `end` holds the fraction's digits in its top `f` lanes: they
-/// are checked to be digits, the lanes below are masked to zero, and the 32 lanes combined
-/// as [`sixteen_digits`] combines 16, one 16-digit number per half. The significand has at
-/// most 19 digits, exact in a `u64`; [`eisel_lemire`] rounds it as the standard parser
-/// does (or declines). No classification of points and exponent letters, and one digit
-/// conversion instead of [`long_field`]'s three.
+/// are checked to be digits, the lanes below are masked to zero, and each 16-byte half is
+/// combined by [`sixteen_digits`]. The significand has at most 19 digits, exact in a
+/// `u64`; [`eisel_lemire`] rounds it as the standard parser does (or declines). No
+/// classification of points, exponent letters and leading zeros, and one load and two
+/// halves to convert instead of [`long_field`]'s two loads and three runs.
 #[target_feature(enable = "avx2,popcnt")]
 #[inline]
 pub(super) fn unit_field(text: &[u8], start: usize, end: usize) -> Option<f64> {
@@ -244,19 +244,14 @@ pub(super) fn unit_field(text: &[u8], start: usize, end: usize) -> Option<f64> {
     );
     let keep = _mm256_cmpgt_epi8(lanes, _mm256_set1_epi8(31 - fraction_digits as i8));
     let digits = _mm256_and_si256(values, keep);
-    // Pairs, fours and eights within each 16-byte half, as in `sixteen_digits`.
-    let pairs = _mm256_maddubs_epi16(digits, _mm256_set1_epi16(0x010a));
-    let quads = _mm256_madd_epi16(pairs, _mm256_set1_epi32(0x0001_0064));
-    let packed = _mm256_packus_epi32(quads, quads);
-    let octets = _mm256_madd_epi16(packed, _mm256_set1_epi32(0x0001_2710));
-    let joined = |half: __m128i| {
-        let high = _mm_cvtsi128_si32(half) as u32;
-        let low = _mm_extract_epi32::<1>(half) as u32;
-        u64::from(high) * 100_000_000 + u64::from(low)
+    // SAFETY: the CPU has AVX2, and so SSE4.1, this function's feature. The upper half
+    // holds at most 3 digits, the lower the last 16.
+    let (upper, lower) = unsafe {
+        (
+            sixteen_digits(_mm256_castsi256_si128(digits)),
+            sixteen_digits(_mm256_extracti128_si256::<1>(digits)),
+        )
     };
-    // The upper half holds at most 3 digits, the lower the last 16.
-    let upper = joined(_mm256_castsi256_si128(octets));
-    let lower = joined(_mm256_extracti128_si256::<1>(octets));
     let significand = u64::from(integer) * POWERS[fraction_digits] + upper * POWERS[16] + lower;
     eisel_lemire(significand, -(fraction_digits as i32), negative)
 }

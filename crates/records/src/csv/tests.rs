@@ -64,9 +64,7 @@ fn fast_parser_agrees_with_the_standard_one_bit_for_bit() {
     let sse41 = std::arch::is_x86_feature_detected!("sse4.1")
         && std::arch::is_x86_feature_detected!("popcnt");
     #[cfg(target_arch = "x86_64")]
-    let avx2 = sse41
-        && std::arch::is_x86_feature_detected!("avx2")
-        && std::arch::is_x86_feature_detected!("popcnt");
+    let avx2 = sse41 && std::arch::is_x86_feature_detected!("avx2");
     #[cfg(target_arch = "x86_64")]
     let (mut taken_simd, mut taken_long, mut taken_unit) = (0, 0, 0);
     for case in &cases {
