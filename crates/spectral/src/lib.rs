@@ -66,6 +66,7 @@
 //! ```
 #![deny(missing_docs)]
 
+mod axpy;
 mod cpu;
 pub mod eigen;
 mod error;

@@ -60,6 +60,7 @@ use faer::linalg::matmul::triangular::{matmul_with_conj, BlockStructure};
 use faer::linalg::triangular_inverse::invert_unit_lower_triangular;
 use faer::{Accum, Conj, MatMut, MatRef, Par};
 
+use crate::axpy::Axpy;
 use crate::{SpectralError, SpectralMatrix};
 use num_complex::Complex64;
 use rayon::prelude::*;
@@ -620,6 +621,8 @@ struct Factor {
     w: Vec<Complex64>,
     /// `1 / d_k`.
     inverse_pivot: Vec<f64>,
+    /// The inner loop of the elimination within a block, on this CPU's path.
+    axpy: Axpy,
 }
 
 impl Factor {
@@ -632,16 +635,22 @@ impl Factor {
             m: vec![zero; n * n],
             w: vec![zero; n * BLOCK],
             inverse_pivot: vec![0.0; n],
+            axpy: Axpy::detect(),
         }
     }
 
     /// Copy the lower triangle of the sub-matrix of `order` (inputs, then output) out of a
-    /// `p × p` row-major bin matrix: `A(a, b) = G_{order[a], order[b]}`.
+    /// `p × p` row-major bin matrix: `A(a, b) = G_{order[a], order[b]}`, read as
+    /// `conj(G_{order[b], order[a]})` (the matrix is Hermitian, its two triangles conjugate
+    /// to the bit), so that a column of `A` comes from a row of the matrix.
     fn load(&mut self, matrix: &[Complex64], p: usize, order: &[usize]) {
         let n = self.n;
         for (b, &j) in order.iter().enumerate() {
-            for (a, &i) in order.iter().enumerate().skip(b) {
-                self.a[a + b * n] = matrix[i * p + j];
+            let row = &matrix[j * p..(j + 1) * p];
+            let column = &mut self.a[b * n..(b + 1) * n];
+            column[b] = row[j];
+            for (a, &i) in order.iter().enumerate().skip(b + 1) {
+                column[a] = row[i].conj();
             }
         }
     }
@@ -690,9 +699,7 @@ impl Factor {
                 for j in r + 1..r1 {
                     let factor = self.l[j + r * n].conj();
                     let target = &mut right[(j - r - 1) * n..(j - r) * n];
-                    for i in j..n {
-                        target[i] -= column[i] * factor;
-                    }
+                    self.axpy.sub_scaled(&mut target[j..], &column[j..], factor);
                 }
             }
             if r1 < n {
