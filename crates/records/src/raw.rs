@@ -158,28 +158,41 @@ impl RecordSource for RawStream {
             column.reserve(frames);
         }
         let first = self.frames;
-        let mut bad = None;
-        for (n, samples) in self.bytes[..got].chunks_exact(frame).enumerate() {
-            for (c, (sample, column)) in samples
-                .chunks_exact(self.width)
-                .zip(&mut piece.columns)
-                .enumerate()
-            {
-                let value = match *sample {
-                    [a, b, c, d] => f64::from(f32::from_le_bytes([a, b, c, d])),
-                    _ => f64::from_le_bytes(sample.try_into().expect("8 bytes")),
-                };
-                if self.finite_only && !value.is_finite() && bad.is_none() {
-                    bad = Some((first + n as u64, c, value));
-                }
-                column.push(value);
+        // Channel by channel, each a strided pass over the batch's frames (which stay in
+        // cache): the columns grow by an iterator of known length, without a check per
+        // sample.
+        let frames_bytes = &self.bytes[..got];
+        for (c, column) in piece.columns.iter_mut().enumerate() {
+            let at = c * self.width;
+            if self.width == 4 {
+                column.extend(frames_bytes.chunks_exact(frame).map(|samples| {
+                    let bytes: [u8; 4] = samples[at..at + 4].try_into().expect("4 bytes");
+                    f64::from(f32::from_le_bytes(bytes))
+                }));
+            } else {
+                column.extend(frames_bytes.chunks_exact(frame).map(|samples| {
+                    f64::from_le_bytes(samples[at..at + 8].try_into().expect("8 bytes"))
+                }));
             }
         }
-        if let Some((frame, channel, value)) = bad {
-            return Err(self.source.error_at(
-                self.position(frame, channel),
-                ErrorKind::NotFinite { value },
-            ));
+        if self.finite_only {
+            // The first sample that is not finite in file order: the earliest frame, and in
+            // it the first channel.
+            let bad = piece
+                .columns
+                .iter()
+                .enumerate()
+                .filter_map(|(c, column)| {
+                    let n = column.iter().position(|value| !value.is_finite())?;
+                    Some((n, c, column[n]))
+                })
+                .min_by_key(|&(n, c, _)| (n, c));
+            if let Some((n, channel, value)) = bad {
+                return Err(self.source.error_at(
+                    self.position(first + n as u64, channel),
+                    ErrorKind::NotFinite { value },
+                ));
+            }
         }
         piece.lines.extend(first..first + frames as u64);
         self.frames += frames as u64;
