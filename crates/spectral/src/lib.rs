@@ -66,11 +66,11 @@
 //! ```
 #![deny(missing_docs)]
 
-mod axpy;
 mod cpu;
 pub mod eigen;
 mod error;
 pub mod frf;
+mod kernels;
 mod miso;
 pub mod order;
 mod principal;

@@ -60,7 +60,7 @@ use faer::linalg::matmul::triangular::{matmul_with_conj, BlockStructure};
 use faer::linalg::triangular_inverse::invert_unit_lower_triangular;
 use faer::{Accum, Conj, MatMut, MatRef, Par};
 
-use crate::axpy::Axpy;
+use crate::kernels::Kernels;
 use crate::{SpectralError, SpectralMatrix};
 use num_complex::Complex64;
 use rayon::prelude::*;
@@ -622,7 +622,7 @@ struct Factor {
     /// `1 / d_k`.
     inverse_pivot: Vec<f64>,
     /// The inner loop of the elimination within a block, on this CPU's path.
-    axpy: Axpy,
+    kernels: Kernels,
 }
 
 impl Factor {
@@ -635,7 +635,7 @@ impl Factor {
             m: vec![zero; n * n],
             w: vec![zero; n * BLOCK],
             inverse_pivot: vec![0.0; n],
-            axpy: Axpy::detect(),
+            kernels: Kernels::detect(),
         }
     }
 
@@ -699,7 +699,8 @@ impl Factor {
                 for j in r + 1..r1 {
                     let factor = self.l[j + r * n].conj();
                     let target = &mut right[(j - r - 1) * n..(j - r) * n];
-                    self.axpy.sub_scaled(&mut target[j..], &column[j..], factor);
+                    self.kernels
+                        .sub_scaled(&mut target[j..], &column[j..], factor);
                 }
             }
             if r1 < n {

@@ -23,6 +23,7 @@
 //! whatever the number of threads; across instruction sets or faer versions they agree to
 //! round-off.
 
+use crate::kernels::Kernels;
 use faer::linalg::matmul::triangular::{matmul_with_conj, BlockStructure};
 use faer::{Accum, Conj, MatMut, MatRef, Par};
 use num_complex::Complex64;
@@ -30,16 +31,27 @@ use num_complex::Complex64;
 /// Add one bin's panel product to its totals: `G += X_fᴴ·X_f` (lower triangle), `X_f` the
 /// `count × p` column-major `panel` (`count` segments), `G` the `p × p` column-major
 /// `totals`.
-pub(crate) fn add_bin(totals: &mut [Complex64], panel: &[Complex64], count: usize) {
+pub(crate) fn add_bin(
+    kernels: Kernels,
+    totals: &mut [Complex64],
+    panel: &[Complex64],
+    count: usize,
+) {
     if count == 0 {
         return;
     }
     let p = panel.len() / count;
     debug_assert!(totals.len() == p * p && panel.len() == p * count);
-    if p * count <= DIRECT_MAX {
-        add_bin_direct(totals, panel, count);
+    if direct(kernels, p, count) {
+        add_bin_direct(kernels, totals, panel, count);
         return;
     }
+    add_bin_faer(totals, panel, count);
+}
+
+/// [`add_bin`] through faer's triangular matrix product.
+fn add_bin_faer(totals: &mut [Complex64], panel: &[Complex64], count: usize) {
+    let p = panel.len() / count;
     let x = MatRef::from_column_major_slice(panel, count, p);
     let g = MatMut::from_column_major_slice_mut(totals, p, p);
     matmul_with_conj(
@@ -57,28 +69,39 @@ pub(crate) fn add_bin(totals: &mut [Complex64], panel: &[Complex64], count: usiz
     );
 }
 
-/// Shallow panels of few channels, `p·count` at most this (the last, partial panel of a
-/// record of a few channels: an rpm map's stretches are mostly such), are added by
-/// [`add_bin_direct`]: there the library call's set-up costs more than the arithmetic. The
-/// bound is where the two took the same time per bin on the 2-vCPU AVX2 machine of
-/// docs/performance.md (p = 6: 222 against 394 ns at 9 segments, 429 against 423 at 16;
-/// p = 12: 1102 against 671 ns at 12 segments).
+/// Whether a bin's panel of `p` channels and `count` segments is added by
+/// [`add_bin_direct`] rather than by faer: for shallow panels of few channels (a record's
+/// last panel, most of an rpm map's stretches, the few channels of a rig recording), where
+/// the library call's set-up and packing cost more than the arithmetic.
+///
+/// On the portable path, `p·count ≤ 96`: where the two took the same time per bin on the
+/// 2-vCPU AVX2 machine of docs/performance.md (p = 6: 222 against 394 ns at 9 segments, 429
+/// against 423 at 16; p = 12: 1102 against 671 ns at 12 segments). With the vector dot
+/// products, by channels whatever the depth, from times per bin on the AVX-512 machine of
+/// docs/performance.md (`p·count` from 16 to 512, 8 to 32 segments): AVX-512F up to 10
+/// channels (p = 10, 32 segments: 440 against 512 ns; p = 12: 648 against 562), AVX2 up to 6
+/// (p = 6: 286 against 406 ns; p = 8 about even, p = 12: 1063 against 674).
+fn direct(kernels: Kernels, p: usize, count: usize) -> bool {
+    match kernels.lanes() {
+        1 => p * count <= DIRECT_MAX,
+        2 => p <= 6,
+        _ => p <= 10,
+    }
+}
+
+/// The portable path's bound on `p·count` for [`add_bin_direct`] (see [`direct`]).
 const DIRECT_MAX: usize = 96;
 
-/// [`add_bin`] as plain dot products, `G_ij += Σ_s conj(X_si)·X_sj` for `i ≥ j`, the
-/// segments summed in order: the same bits whatever the thread count.
-fn add_bin_direct(totals: &mut [Complex64], panel: &[Complex64], count: usize) {
+/// [`add_bin`] as dot products, `G_ij += Σ_s conj(X_si)·X_sj` for `i ≥ j`, each by
+/// [`Kernels::conj_dot`] (the segments summed in a fixed order): the same bits whatever the
+/// thread count.
+fn add_bin_direct(kernels: Kernels, totals: &mut [Complex64], panel: &[Complex64], count: usize) {
     let p = panel.len() / count;
     for j in 0..p {
         let xj = &panel[j * count..(j + 1) * count];
         for i in j..p {
             let xi = &panel[i * count..(i + 1) * count];
-            let (mut re, mut im) = (0.0, 0.0);
-            for (a, b) in xi.iter().zip(xj) {
-                re += a.re * b.re + a.im * b.im;
-                im += a.re * b.im - a.im * b.re;
-            }
-            totals[i + j * p] += Complex64::new(re, im);
+            totals[i + j * p] += kernels.conj_dot(xi, xj);
         }
     }
 }
@@ -119,12 +142,12 @@ mod tests {
     /// The update (faer's, or the direct one of shallow panels) agrees with the direct sum
     /// `Σ_s conj(X_is)·X_js`, formed here in plain scalar complex arithmetic, to round-off
     /// relative to the diagonal, for whole panels and partial ones (of fewer segments than
-    /// `k = 32`) on both sides of `DIRECT_MAX`, added twice to the same totals (as
+    /// `k = 32`) on both sides of each path's bound (see [`direct`]), on every path of this CPU, added twice to the same totals (as
     /// consecutive panels are).
     #[test]
     fn the_panel_update_is_the_direct_sum_to_round_off() {
         let mut random = miso_testkit::Lcg::new(0x9e37_79b9_7f4a_7c15);
-        for (p, count) in [
+        let shapes = [
             (1, 32),
             (3, 7),
             (6, 9),
@@ -134,8 +157,14 @@ mod tests {
             (12, 9),
             (5, 32),
             (17, 33),
+            (8, 32),
+            (10, 32),
             (64, 32),
-        ] {
+        ];
+        let cases = Kernels::available()
+            .into_iter()
+            .flat_map(|kernels| shapes.map(|shape| (kernels, shape)));
+        for (kernels, (p, count)) in cases {
             let panel: Vec<Complex64> = random
                 .centred_vec(2 * p * count)
                 .chunks_exact(2)
@@ -148,8 +177,8 @@ mod tests {
                     totals[i + j * p] = Complex64::new(0.0, 0.0);
                 }
             }
-            add_bin(&mut totals, &panel, count);
-            add_bin(&mut totals, &panel, count);
+            add_bin(kernels, &mut totals, &panel, count);
+            add_bin(kernels, &mut totals, &panel, count);
             let x = |s: usize, c: usize| panel[c * count + s];
             let mut diagonal = vec![0.0; p];
             for (c, d) in diagonal.iter_mut().enumerate() {
@@ -171,7 +200,7 @@ mod tests {
                     let scale = (diagonal[i] * diagonal[j]).sqrt();
                     assert!(
                         (got - want).norm() <= 1e-12 * scale,
-                        "p = {p}, count = {count}, ({i}, {j}): {got} vs {want}"
+                        "{kernels:?}, p = {p}, count = {count}, ({i}, {j}): {got} vs {want}"
                     );
                 }
             }

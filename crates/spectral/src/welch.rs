@@ -15,6 +15,7 @@
 //! (Random Data, 4th ed., eq. 11.101 with 11.102). Segments that do not fill `nperseg` are
 //! dropped, as scipy does. One real FFT per channel per segment serves all `p²` entries.
 
+use crate::kernels::Kernels;
 use crate::products;
 use crate::{SpectralError, Symmetry, Window};
 use num_complex::Complex64;

@@ -413,6 +413,7 @@ impl WelchAccumulator {
             // The products, by bins, which idle threads may take: each bin's totals get the
             // panel's rank-`count` update (see [`products`]).
             let bins_per_task = (1 << 14) / (p * p * count).max(1) + 1;
+            let kernels = Kernels::detect();
             self.sums
                 .par_chunks_mut(p * p * bins_per_task)
                 .zip(self.panel[..bins * p * count].par_chunks(p * count * bins_per_task))
@@ -421,7 +422,7 @@ impl WelchAccumulator {
                         .chunks_exact_mut(p * p)
                         .zip(panel.chunks_exact(p * count))
                     {
-                        products::add_bin(g, x, count);
+                        products::add_bin(kernels, g, x, count);
                     }
                 });
         }
