@@ -120,15 +120,22 @@ impl<C: AsRef<[Vec<f64>]> + Send> RecordSource for MemorySource<C> {
             return Ok(None);
         }
         let end = (self.at + MEMORY_BATCH).min(self.rows);
-        let piece = &mut self.piece[0];
-        let columns = self.columns.as_ref();
-        piece.clear(columns.len());
-        for (column, values) in piece.columns.iter_mut().zip(columns) {
-            column.extend_from_slice(&values[self.at..end]);
-        }
-        piece.lines.extend(self.at as u64..end as u64);
+        fill(&mut self.piece[0], self.columns.as_ref(), self.at..end);
         self.at = end;
         Ok(Some(&self.piece))
+    }
+
+    /// The next batch straight into `spare`'s first piece, without the copy of the
+    /// default (the batch is already a copy of the columns).
+    fn next_owned_batch(&mut self, mut spare: Vec<Piece>) -> Result<Option<Vec<Piece>>> {
+        if self.at >= self.rows {
+            return self.next_batch().map(|_| None);
+        }
+        let end = (self.at + MEMORY_BATCH).min(self.rows);
+        spare.resize_with(1, Piece::default);
+        fill(&mut spare[0], self.columns.as_ref(), self.at..end);
+        self.at = end;
+        Ok(Some(spare))
     }
 
     fn time_column(&self) -> Option<usize> {
@@ -148,4 +155,13 @@ impl<C: AsRef<[Vec<f64>]> + Send> RecordSource for MemorySource<C> {
     fn rename(&mut self, names: &[String]) -> Result<()> {
         rename_in(&self.source, &mut self.names, names, Vec::new())
     }
+}
+
+/// Make `piece` the rows `rows` of `columns`.
+fn fill(piece: &mut Piece, columns: &[Vec<f64>], rows: std::ops::Range<usize>) {
+    piece.clear(columns.len());
+    for (column, values) in piece.columns.iter_mut().zip(columns) {
+        column.extend_from_slice(&values[rows.clone()]);
+    }
+    piece.lines.extend(rows.start as u64..rows.end as u64);
 }
