@@ -101,6 +101,20 @@ impl<C: AsRef<[Vec<f64>]> + Send> MemorySource<C> {
     pub fn columns(&self) -> &[Vec<f64>] {
         self.columns.as_ref()
     }
+
+    /// The rows of the next batch, moving past them; `None` after the last
+    /// ([`ErrorKind::Empty`] for a table without rows).
+    fn next_rows(&mut self) -> Result<Option<std::ops::Range<usize>>> {
+        if self.at >= self.rows {
+            if self.rows == 0 {
+                return Err(self.source.error(ErrorKind::Empty));
+            }
+            return Ok(None);
+        }
+        let rows = self.at..(self.at + MEMORY_BATCH).min(self.rows);
+        self.at = rows.end;
+        Ok(Some(rows))
+    }
 }
 
 impl<C: AsRef<[Vec<f64>]> + Send> RecordSource for MemorySource<C> {
@@ -113,28 +127,21 @@ impl<C: AsRef<[Vec<f64>]> + Send> RecordSource for MemorySource<C> {
     }
 
     fn next_batch(&mut self) -> Result<Option<&[Piece]>> {
-        if self.at >= self.rows {
-            if self.rows == 0 {
-                return Err(self.source.error(ErrorKind::Empty));
-            }
+        let Some(rows) = self.next_rows()? else {
             return Ok(None);
-        }
-        let end = (self.at + MEMORY_BATCH).min(self.rows);
-        fill(&mut self.piece[0], self.columns.as_ref(), self.at..end);
-        self.at = end;
+        };
+        fill(&mut self.piece[0], self.columns.as_ref(), rows);
         Ok(Some(&self.piece))
     }
 
     /// The next batch straight into `spare`'s first piece, without the copy of the
     /// default (the batch is already a copy of the columns).
     fn next_owned_batch(&mut self, mut spare: Vec<Piece>) -> Result<Option<Vec<Piece>>> {
-        if self.at >= self.rows {
-            return self.next_batch().map(|_| None);
-        }
-        let end = (self.at + MEMORY_BATCH).min(self.rows);
+        let Some(rows) = self.next_rows()? else {
+            return Ok(None);
+        };
         spare.resize_with(1, Piece::default);
-        fill(&mut spare[0], self.columns.as_ref(), self.at..end);
-        self.at = end;
+        fill(&mut spare[0], self.columns.as_ref(), rows);
         Ok(Some(spare))
     }
 

@@ -1,19 +1,16 @@
-//! Which instruction set the product stage of the Welch sums runs with on this CPU.
+//! Which instruction set the per-bin arithmetic of the Welch sums and the conditioning runs
+//! with on this CPU.
 
-use crate::products::Isa;
+use crate::kernels::Kernels;
 
-/// The instruction set the cross-spectral products use on this CPU, as they detect it at run
-/// time: `"avx512f"`, `"avx2"` or `"portable"` (plain Rust, whatever the target).
+/// The instruction set the cross-spectral products and the conditioning use on this CPU
+/// (their own vector kernels; faer picks its kernels by the same features), as they detect
+/// it at run time: `"avx512f"`, `"avx2"` (with FMA) or `"portable"` (plain Rust, whatever
+/// the target).
 ///
 /// ```
 /// assert!(["avx512f", "avx2", "portable"].contains(&miso_spectral::simd_level()));
 /// ```
 pub fn simd_level() -> &'static str {
-    match Isa::detect() {
-        Isa::Portable => "portable",
-        #[cfg(target_arch = "x86_64")]
-        Isa::Avx2 => "avx2",
-        #[cfg(target_arch = "x86_64")]
-        Isa::Avx512 => "avx512f",
-    }
+    Kernels::detect().name()
 }

@@ -22,8 +22,9 @@ pub(crate) struct Kernels {
     path: Path,
 }
 
-/// Which code runs the kernels. Only [`Kernels::detect`] chooses a vector path, after
-/// checking that the CPU has its instruction set.
+/// Which code runs the kernels. Only [`Kernels::detect`] (and, for the tests,
+/// `Kernels::available`) chooses a vector path, after checking that the CPU has its
+/// instruction set ([`Path::supported`]).
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 enum Path {
     Portable,
@@ -33,21 +34,32 @@ enum Path {
     Avx512,
 }
 
+impl Path {
+    /// The vector paths, widest first.
+    #[cfg(target_arch = "x86_64")]
+    const VECTOR: [Path; 2] = [Path::Avx512, Path::Avx2Fma];
+
+    /// Whether this CPU has the instruction set of the path.
+    fn supported(self) -> bool {
+        match self {
+            Path::Portable => true,
+            #[cfg(target_arch = "x86_64")]
+            Path::Avx2Fma => {
+                std::arch::is_x86_feature_detected!("avx2")
+                    && std::arch::is_x86_feature_detected!("fma")
+            }
+            #[cfg(target_arch = "x86_64")]
+            Path::Avx512 => std::arch::is_x86_feature_detected!("avx512f"),
+        }
+    }
+}
+
 impl Kernels {
     /// The widest path this CPU has.
     pub(crate) fn detect() -> Kernels {
         #[cfg(target_arch = "x86_64")]
-        {
-            if std::arch::is_x86_feature_detected!("avx512f") {
-                return Kernels { path: Path::Avx512 };
-            }
-            if std::arch::is_x86_feature_detected!("avx2")
-                && std::arch::is_x86_feature_detected!("fma")
-            {
-                return Kernels {
-                    path: Path::Avx2Fma,
-                };
-            }
+        if let Some(path) = Path::VECTOR.into_iter().find(|path| path.supported()) {
+            return Kernels { path };
         }
         Kernels::portable()
     }
@@ -70,23 +82,29 @@ impl Kernels {
         }
     }
 
+    /// The instruction set of the path: `"avx512f"`, `"avx2"` or `"portable"`.
+    pub(crate) fn name(self) -> &'static str {
+        match self.path {
+            Path::Portable => "portable",
+            #[cfg(target_arch = "x86_64")]
+            Path::Avx2Fma => "avx2",
+            #[cfg(target_arch = "x86_64")]
+            Path::Avx512 => "avx512f",
+        }
+    }
+
     /// The paths this CPU has, narrowest first (for the tests).
     #[cfg(test)]
     pub(crate) fn available() -> Vec<Kernels> {
         let mut paths = vec![Kernels::portable()];
         #[cfg(target_arch = "x86_64")]
-        {
-            if std::arch::is_x86_feature_detected!("avx2")
-                && std::arch::is_x86_feature_detected!("fma")
-            {
-                paths.push(Kernels {
-                    path: Path::Avx2Fma,
-                });
-            }
-            if std::arch::is_x86_feature_detected!("avx512f") {
-                paths.push(Kernels { path: Path::Avx512 });
-            }
-        }
+        paths.extend(
+            Path::VECTOR
+                .into_iter()
+                .rev()
+                .filter(|path| path.supported())
+                .map(|path| Kernels { path }),
+        );
         paths
     }
 

@@ -106,35 +106,6 @@ fn add_bin_direct(kernels: Kernels, totals: &mut [Complex64], panel: &[Complex64
     }
 }
 
-/// The widest instruction set of this CPU (reported; faer picks its kernels by it).
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
-pub(crate) enum Isa {
-    /// Plain Rust, whatever the target.
-    Portable,
-    /// AVX2 (checked at run time).
-    #[cfg(target_arch = "x86_64")]
-    Avx2,
-    /// AVX-512F (checked at run time).
-    #[cfg(target_arch = "x86_64")]
-    Avx512,
-}
-
-impl Isa {
-    /// The widest instruction set this CPU has.
-    pub(crate) fn detect() -> Isa {
-        #[cfg(target_arch = "x86_64")]
-        {
-            if std::arch::is_x86_feature_detected!("avx512f") {
-                return Isa::Avx512;
-            }
-            if std::arch::is_x86_feature_detected!("avx2") {
-                return Isa::Avx2;
-            }
-        }
-        Isa::Portable
-    }
-}
-
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -142,8 +113,8 @@ mod tests {
     /// The update (faer's, or the direct one of shallow panels) agrees with the direct sum
     /// `Σ_s conj(X_is)·X_js`, formed here in plain scalar complex arithmetic, to round-off
     /// relative to the diagonal, for whole panels and partial ones (of fewer segments than
-    /// `k = 32`) on both sides of each path's bound (see [`direct`]), on every path of this CPU, added twice to the same totals (as
-    /// consecutive panels are).
+    /// `k = 32`) on both sides of each path's bound (see [`direct`]), on every path of this
+    /// CPU, added twice to the same totals (as consecutive panels are).
     #[test]
     fn the_panel_update_is_the_direct_sum_to_round_off() {
         let mut random = miso_testkit::Lcg::new(0x9e37_79b9_7f4a_7c15);

@@ -23,7 +23,7 @@ pub(super) fn write_table(report: &Report, out: &mut dyn Write) -> Result<()> {
     writeln!(out, "cpu:      {}", report.cpu)?;
     writeln!(
         out,
-        "simd:     {} (the cross-spectral products)",
+        "simd:     {} (the cross-spectral products and the conditioning)",
         report.simd
     )?;
     writeln!(
