@@ -28,8 +28,16 @@ fn fields(line: &str) -> Vec<String> {
 /// multiplies with adds; NaN equals NaN.
 fn assert_round_off(ours: &str, theirs: &str, what: &str) {
     let (a, b): (f64, f64) = (ours.parse().unwrap(), theirs.parse().unwrap());
-    let close = (a.is_nan() && b.is_nan()) || (a - b).abs() <= 1e-12 * a.abs().max(b.abs());
-    assert!(close, "{what}: {ours} against {theirs}");
+    assert_round_off_of(ours, theirs, a.abs().max(b.abs()), what);
+}
+
+/// Two printed values equal to round-off relative to `scale`: for the parts of the output's
+/// spectrum (noise, coherent outputs), the output's own spectrum in the bin, the diagonal
+/// entry they are differences of; NaN equals NaN.
+fn assert_round_off_of(ours: &str, theirs: &str, scale: f64, what: &str) {
+    let (a, b): (f64, f64) = (ours.parse().unwrap(), theirs.parse().unwrap());
+    let close = (a.is_nan() && b.is_nan()) || (a - b).abs() <= 1e-12 * scale;
+    assert!(close, "{what}: {ours} against {theirs} (scale {scale})");
 }
 
 fn rows(path: &Path) -> Vec<HashMap<String, String>> {
@@ -517,13 +525,20 @@ fn sources_equal_the_coherence_command_on_the_simulated_record() {
                 &format!("{derivative} at {} Hz", a["frequency_hz"]),
             );
             if derivative == "diff" {
-                for key in ["frequency_hz", "output_psd", "noise_psd"] {
+                for key in ["frequency_hz", "output_psd"] {
                     assert_round_off(
                         &a[key],
                         &b[key],
                         &format!("{key} at {} Hz", a["frequency_hz"]),
                     );
                 }
+                let output_psd = number(a, "output_psd");
+                assert_round_off_of(
+                    &a["noise_psd"],
+                    &b["noise_psd"],
+                    output_psd,
+                    &format!("noise_psd at {} Hz", a["frequency_hz"]),
+                );
                 for name in [
                     "frame_z_rate_sq",
                     "frame_roll_rate_sq",
@@ -532,9 +547,10 @@ fn sources_equal_the_coherence_command_on_the_simulated_record() {
                     "engine_torque_nm",
                 ] {
                     let key = format!("coherent_output_psd_{name}");
-                    assert_round_off(
+                    assert_round_off_of(
                         &a[&key],
                         &b[&key],
+                        output_psd,
                         &format!("{key} at {} Hz", a["frequency_hz"]),
                     );
                 }

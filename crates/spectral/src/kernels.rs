@@ -2,17 +2,18 @@
 //! once per CPU:
 //!
 //! ```text
-//! sub_scaled:  y_i −= a·x_i                 (the conditioning's elimination within a block)
-//! conj_dot:    Σ_s conj(x_s)·y_s            (the products of a shallow panel)
+//! sub_scaled:     y_i −= a·x_i              (the conditioning's elimination within a block)
+//! conj_mul_sum:   z_f += Σ_s conj(x_s,f)·y_s,f   (the products of few channels, bins side by side)
 //! ```
 //!
-//! Both run on vectors too short (at most the number of channels, or of a panel's segments)
-//! for a library call to pay. The portable path is plain complex arithmetic in index order;
-//! on x86-64 CPUs with FMA the vector paths (AVX2: two values per step, AVX-512F: four) fuse
-//! each multiplication with its addition and sum a dot product in lanes, so their results
-//! differ from the portable one by round-off. A path is chosen by [`Kernels::detect`] and
-//! then used for every bin, so that on one machine the results are the same bits whatever
-//! the thread count.
+//! Both run on vectors too short (at most the number of channels, or a stripe of bins) for
+//! a library call to pay. The portable path is plain complex arithmetic; on x86-64 CPUs with
+//! FMA the vector paths (AVX2: two values per step, AVX-512F: four) fuse each multiplication
+//! with its addition, so their results differ from the portable one by round-off. Every
+//! value is computed on its own, by the same operations in the same order whether it falls
+//! in a vector step or in the remainder: where a slice starts or ends does not change a
+//! value's bits. A path is chosen by [`Kernels::detect`] and then used for every bin, so that
+//! on one machine the results are the same bits whatever the thread count.
 
 use num_complex::Complex64;
 
@@ -129,32 +130,48 @@ impl Kernels {
         }
     }
 
-    /// `Σ_s conj(x_s)·y_s` over `s < x.len()`; `y` is at least as long as `x`.
+    /// `z_f += Σ_s conj(x_s,f)·y_s,f` for `f < z.len()`, the terms added to `z_f` one after
+    /// the other for `s = 0, 1, …, count − 1`, where row `s` of `x` and of `y` starts at
+    /// `s·stride` (`x_s,f = x[s·stride + f]`); both hold `count` rows of `z.len()` values.
     ///
     /// ```text
-    /// Re = Σ Re x·Re y + Im x·Im y,   Im = Σ Re x·Im y − Im x·Re y
+    /// Re z += Re x·Re y + Im x·Im y,   Im z += Re x·Im y − Im x·Re y
     /// ```
     ///
-    /// The portable path sums in index order; the vector paths sum lanes and then the
-    /// lanes' totals in a fixed order.
+    /// The portable path adds each term's two products to the value in that order; the
+    /// vector paths fuse them (`Re z`, then `+ Re x·Re y`, then `+ Im x·Im y`, each a fused
+    /// multiply-add), the remainder as the vector steps. A value's sum stays in a register
+    /// through all the rows.
     #[inline]
-    pub(crate) fn conj_dot(self, x: &[Complex64], y: &[Complex64]) -> Complex64 {
-        let y = &y[..x.len()];
+    pub(crate) fn conj_mul_sum(
+        self,
+        z: &mut [Complex64],
+        (x, y): (&[Complex64], &[Complex64]),
+        stride: usize,
+        count: usize,
+    ) {
+        if count == 0 {
+            return;
+        }
+        let reach = (count - 1) * stride + z.len();
+        assert!(x.len() >= reach && y.len() >= reach && stride >= z.len());
         match self.path {
             Path::Portable => {
-                let (mut re, mut im) = (0.0, 0.0);
-                for (a, b) in x.iter().zip(y) {
-                    re += a.re * b.re + a.im * b.im;
-                    im += a.re * b.im - a.im * b.re;
+                for s in 0..count {
+                    let rows = (&x[s * stride..], &y[s * stride..]);
+                    for ((z, a), b) in z.iter_mut().zip(rows.0).zip(rows.1) {
+                        z.re += a.re * b.re + a.im * b.im;
+                        z.im += a.re * b.im - a.im * b.re;
+                    }
                 }
-                Complex64::new(re, im)
             }
-            // SAFETY: as for `sub_scaled`; `x` and `y` have the same length.
+            // SAFETY: as for `sub_scaled`; `x` and `y` hold `count` rows of `z.len()`
+            // values, `stride` apart (checked above).
             #[cfg(target_arch = "x86_64")]
-            Path::Avx2Fma => unsafe { x86::conj_dot_avx2(x, y) },
-            // SAFETY: as for `sub_scaled`; `x` and `y` have the same length.
+            Path::Avx2Fma => unsafe { x86::conj_mul_sum_avx2(z, x, y, stride, count) },
+            // SAFETY: as for the AVX2 path.
             #[cfg(target_arch = "x86_64")]
-            Path::Avx512 => unsafe { x86::conj_dot_avx512(x, y) },
+            Path::Avx512 => unsafe { x86::conj_mul_sum_avx512(z, x, y, stride, count) },
         }
     }
 }
@@ -243,142 +260,165 @@ mod x86 {
         }
     }
 
-    /// The lanes of a dot product's two accumulators as `(Re, Im)`: `p` holds `Re x·Re y`
-    /// and `Im x·Im y` lane by lane, `q` `Re x·Im y` and `Im x·Re y`.
+    /// One term of [`super::Kernels::conj_mul_sum`] on one value, fused as the vector lanes
+    /// are: `Re z + Re x·Re y + Im x·Im y` and `Im z + Re x·Im y − Im x·Re y`, each a chain of
+    /// two fused multiply-adds.
     #[inline(always)]
-    fn lanes_avx2(p: __m256d, q: __m256d) -> Complex64 {
-        let mut p_lanes = [0.0; 4];
-        let mut q_lanes = [0.0; 4];
-        // SAFETY: stores of four doubles into arrays of four; inlined into functions with
-        // AVX2.
+    fn one_conj(z: &mut Complex64, x: Complex64, y: Complex64) {
+        z.re = x.im.mul_add(y.im, x.re.mul_add(y.re, z.re));
+        z.im = (-x.im).mul_add(y.re, x.re.mul_add(y.im, z.im));
+    }
+
+    /// One term on two values (AVX2): with `x = (xr, xi)`, `t = z + (xr, xr)·y`, then
+    /// `t + (xi, −xi)·swap(y)`.
+    #[inline(always)]
+    fn term_avx2(z: __m256d, x: __m256d, y: __m256d) -> __m256d {
+        // SAFETY: inlined into functions compiled for AVX2 and FMA.
         unsafe {
-            _mm256_storeu_pd(p_lanes.as_mut_ptr(), p);
-            _mm256_storeu_pd(q_lanes.as_mut_ptr(), q);
+            let sign = _mm256_setr_pd(0.0, -0.0, 0.0, -0.0);
+            let t = _mm256_fmadd_pd(_mm256_movedup_pd(x), y, z);
+            let imag = _mm256_xor_pd(_mm256_permute_pd::<0b1111>(x), sign);
+            _mm256_fmadd_pd(imag, _mm256_permute_pd::<0b0101>(y), t)
         }
-        Complex64::new(
-            (p_lanes[0] + p_lanes[1]) + (p_lanes[2] + p_lanes[3]),
-            (q_lanes[0] - q_lanes[1]) + (q_lanes[2] - q_lanes[3]),
-        )
     }
 
-    /// [`super::Kernels::conj_dot`] two values per 256-bit step in two pairs of
-    /// accumulators: `p += x·y` and `q += x·swap(y)` lane by lane, then `Re = Σ p`,
-    /// `Im = Σ` of `q`'s even lanes `−` its odd ones; an odd last value fused on its own.
+    /// [`super::Kernels::conj_mul_sum`] eight values at a time in four 256-bit sums (four
+    /// chains of fused multiply-adds in flight), then two at a time, then one by
+    /// [`one_conj`], the same operations.
     ///
     /// # Safety
-    /// The CPU has AVX2 and FMA; `x.len() == y.len()`.
+    /// The CPU has AVX2 and FMA; `x` and `y` hold `count ≥ 1` rows of `z.len()` values,
+    /// `stride ≥ z.len()` apart.
     #[target_feature(enable = "avx2,fma")]
-    pub(super) unsafe fn conj_dot_avx2(x: &[Complex64], y: &[Complex64]) -> Complex64 {
-        debug_assert_eq!(x.len(), y.len());
-        let n = x.len();
-        let xp = x.as_ptr() as *const f64;
-        let yp = y.as_ptr() as *const f64;
-        let (mut p0, mut q0) = (_mm256_setzero_pd(), _mm256_setzero_pd());
-        let (mut p1, mut q1) = (_mm256_setzero_pd(), _mm256_setzero_pd());
-        let mut k = 0;
-        while k + 4 <= n {
-            // SAFETY: values `k .. k + 4 ≤ n` of both slices, eight doubles from `2k`;
-            // unaligned loads.
+    pub(super) unsafe fn conj_mul_sum_avx2(
+        z: &mut [Complex64],
+        x: &[Complex64],
+        y: &[Complex64],
+        stride: usize,
+        count: usize,
+    ) {
+        let n = z.len();
+        debug_assert!(x.len().min(y.len()) >= (count - 1) * stride + n);
+        let zp = z.as_mut_ptr() as *mut f64;
+        let (xp, yp) = (x.as_ptr() as *const f64, y.as_ptr() as *const f64);
+        let mut f = 0;
+        while f + 8 <= n {
+            // SAFETY: values `f .. f + 8 ≤ n` of `z`, and of every row `s < count` of `x` and
+            // `y` (`s·stride + f + 8 ≤ (count − 1)·stride + n`), as doubles from
+            // `2·(s·stride + f)` (`Complex64` is two `f64`s, `repr(C)`); unaligned loads and
+            // stores.
             unsafe {
-                let (a0, b0) = (
-                    _mm256_loadu_pd(xp.add(2 * k)),
-                    _mm256_loadu_pd(yp.add(2 * k)),
-                );
-                let (a1, b1) = (
-                    _mm256_loadu_pd(xp.add(2 * k + 4)),
-                    _mm256_loadu_pd(yp.add(2 * k + 4)),
-                );
-                p0 = _mm256_fmadd_pd(a0, b0, p0);
-                q0 = _mm256_fmadd_pd(a0, _mm256_permute_pd::<0b0101>(b0), q0);
-                p1 = _mm256_fmadd_pd(a1, b1, p1);
-                q1 = _mm256_fmadd_pd(a1, _mm256_permute_pd::<0b0101>(b1), q1);
+                let mut sums = [0, 4, 8, 12].map(|d| _mm256_loadu_pd(zp.add(2 * f + d)));
+                for s in 0..count {
+                    let at = 2 * (s * stride + f);
+                    for (d, sum) in [0, 4, 8, 12].into_iter().zip(&mut sums) {
+                        let (xv, yv) = (xp.add(at + d), yp.add(at + d));
+                        *sum = term_avx2(*sum, _mm256_loadu_pd(xv), _mm256_loadu_pd(yv));
+                    }
+                }
+                for (d, sum) in [0, 4, 8, 12].into_iter().zip(sums) {
+                    _mm256_storeu_pd(zp.add(2 * f + d), sum);
+                }
             }
-            k += 4;
+            f += 8;
         }
-        if k + 2 <= n {
-            // SAFETY: values `k, k + 1 < n` of both slices.
+        while f + 2 <= n {
+            // SAFETY: as above, values `f .. f + 2 ≤ n`.
             unsafe {
-                let (a0, b0) = (
-                    _mm256_loadu_pd(xp.add(2 * k)),
-                    _mm256_loadu_pd(yp.add(2 * k)),
-                );
-                p0 = _mm256_fmadd_pd(a0, b0, p0);
-                q0 = _mm256_fmadd_pd(a0, _mm256_permute_pd::<0b0101>(b0), q0);
+                let mut sum = _mm256_loadu_pd(zp.add(2 * f));
+                for s in 0..count {
+                    let at = 2 * (s * stride + f);
+                    sum = term_avx2(
+                        sum,
+                        _mm256_loadu_pd(xp.add(at)),
+                        _mm256_loadu_pd(yp.add(at)),
+                    );
+                }
+                _mm256_storeu_pd(zp.add(2 * f), sum);
             }
-            k += 2;
+            f += 2;
         }
-        let mut sum = lanes_avx2(_mm256_add_pd(p0, p1), _mm256_add_pd(q0, q1));
-        if k < n {
-            let (a, b) = (x[k], y[k]);
-            sum.re = a.re.mul_add(b.re, a.im.mul_add(b.im, sum.re));
-            sum.im = a.re.mul_add(b.im, (-a.im).mul_add(b.re, sum.im));
+        if f < n {
+            for s in 0..count {
+                one_conj(&mut z[f], x[s * stride + f], y[s * stride + f]);
+            }
         }
-        sum
     }
 
-    /// [`super::Kernels::conj_dot`] four values per 512-bit step, as the AVX2 path, the last
-    /// one to three values under a mask (its other lanes zero).
+    /// One term on four values (AVX-512F), as [`term_avx2`] (the sign flipped as bits:
+    /// AVX-512F has no floating-point exclusive or).
+    #[inline(always)]
+    fn term_avx512(z: __m512d, x: __m512d, y: __m512d) -> __m512d {
+        // SAFETY: inlined into functions compiled for AVX-512F.
+        unsafe {
+            let sign = _mm512_setr_epi64(0, i64::MIN, 0, i64::MIN, 0, i64::MIN, 0, i64::MIN);
+            let t = _mm512_fmadd_pd(_mm512_movedup_pd(x), y, z);
+            let imag = _mm512_castsi512_pd(_mm512_xor_si512(
+                _mm512_castpd_si512(_mm512_permute_pd::<0b1111_1111>(x)),
+                sign,
+            ));
+            _mm512_fmadd_pd(imag, _mm512_permute_pd::<0b0101_0101>(y), t)
+        }
+    }
+
+    /// [`super::Kernels::conj_mul_sum`] sixteen values at a time in four 512-bit sums, then
+    /// four at a time, the last one to three values under a mask.
     ///
     /// # Safety
-    /// The CPU has AVX-512F; `x.len() == y.len()`.
+    /// The CPU has AVX-512F; `x` and `y` hold `count ≥ 1` rows of `z.len()` values,
+    /// `stride ≥ z.len()` apart.
     #[target_feature(enable = "avx512f")]
-    pub(super) unsafe fn conj_dot_avx512(x: &[Complex64], y: &[Complex64]) -> Complex64 {
-        debug_assert_eq!(x.len(), y.len());
-        let n = x.len();
-        let xp = x.as_ptr() as *const f64;
-        let yp = y.as_ptr() as *const f64;
-        let (mut p0, mut q0) = (_mm512_setzero_pd(), _mm512_setzero_pd());
-        let (mut p1, mut q1) = (_mm512_setzero_pd(), _mm512_setzero_pd());
-        let mut k = 0;
-        while k + 8 <= n {
-            // SAFETY: values `k .. k + 8 ≤ n` of both slices, sixteen doubles from `2k`;
-            // unaligned loads.
+    pub(super) unsafe fn conj_mul_sum_avx512(
+        z: &mut [Complex64],
+        x: &[Complex64],
+        y: &[Complex64],
+        stride: usize,
+        count: usize,
+    ) {
+        let n = z.len();
+        debug_assert!(x.len().min(y.len()) >= (count - 1) * stride + n);
+        let zp = z.as_mut_ptr() as *mut f64;
+        let (xp, yp) = (x.as_ptr() as *const f64, y.as_ptr() as *const f64);
+        let mut f = 0;
+        while f + 16 <= n {
+            // SAFETY: values `f .. f + 16 ≤ n` of `z`, and of every row `s < count` of `x` and
+            // `y` (`s·stride + f + 16 ≤ (count − 1)·stride + n`), as doubles from
+            // `2·(s·stride + f)`; unaligned loads and stores.
             unsafe {
-                let (a0, b0) = (
-                    _mm512_loadu_pd(xp.add(2 * k)),
-                    _mm512_loadu_pd(yp.add(2 * k)),
-                );
-                let (a1, b1) = (
-                    _mm512_loadu_pd(xp.add(2 * k + 8)),
-                    _mm512_loadu_pd(yp.add(2 * k + 8)),
-                );
-                p0 = _mm512_fmadd_pd(a0, b0, p0);
-                q0 = _mm512_fmadd_pd(a0, _mm512_permute_pd::<0b0101_0101>(b0), q0);
-                p1 = _mm512_fmadd_pd(a1, b1, p1);
-                q1 = _mm512_fmadd_pd(a1, _mm512_permute_pd::<0b0101_0101>(b1), q1);
+                let mut sums = [0, 8, 16, 24].map(|d| _mm512_loadu_pd(zp.add(2 * f + d)));
+                for s in 0..count {
+                    let at = 2 * (s * stride + f);
+                    for (d, sum) in [0, 8, 16, 24].into_iter().zip(&mut sums) {
+                        let (xv, yv) = (xp.add(at + d), yp.add(at + d));
+                        *sum = term_avx512(*sum, _mm512_loadu_pd(xv), _mm512_loadu_pd(yv));
+                    }
+                }
+                for (d, sum) in [0, 8, 16, 24].into_iter().zip(sums) {
+                    _mm512_storeu_pd(zp.add(2 * f + d), sum);
+                }
             }
-            k += 8;
+            f += 16;
         }
-        if k + 4 <= n {
-            // SAFETY: values `k .. k + 4 ≤ n` of both slices.
+        while f < n {
+            // Four values, or the last one to three under a mask (two doubles each; the
+            // masked-off lanes are neither read nor written).
+            let mask: __mmask8 = if f + 4 <= n {
+                0xff
+            } else {
+                (1u8 << (2 * (n - f))) - 1
+            };
+            // SAFETY: as above, the doubles the mask enables, of values `f .. min(f + 4, n)`.
             unsafe {
-                let (a0, b0) = (
-                    _mm512_loadu_pd(xp.add(2 * k)),
-                    _mm512_loadu_pd(yp.add(2 * k)),
-                );
-                p0 = _mm512_fmadd_pd(a0, b0, p0);
-                q0 = _mm512_fmadd_pd(a0, _mm512_permute_pd::<0b0101_0101>(b0), q0);
+                let mut sum = _mm512_maskz_loadu_pd(mask, zp.add(2 * f));
+                for s in 0..count {
+                    let at = 2 * (s * stride + f);
+                    let xv = _mm512_maskz_loadu_pd(mask, xp.add(at));
+                    sum = term_avx512(sum, xv, _mm512_maskz_loadu_pd(mask, yp.add(at)));
+                }
+                _mm512_mask_storeu_pd(zp.add(2 * f), mask, sum);
             }
-            k += 4;
+            f += 4;
         }
-        if k < n {
-            let mask: __mmask8 = (1u8 << (2 * (n - k))) - 1;
-            // SAFETY: the mask enables only the doubles of values `k .. n`, inside both
-            // slices; masked-off lanes are not read and load as zeros.
-            unsafe {
-                let a = _mm512_maskz_loadu_pd(mask, xp.add(2 * k));
-                let b = _mm512_maskz_loadu_pd(mask, yp.add(2 * k));
-                p1 = _mm512_fmadd_pd(a, b, p1);
-                q1 = _mm512_fmadd_pd(a, _mm512_permute_pd::<0b0101_0101>(b), q1);
-            }
-        }
-        let p = _mm512_add_pd(p0, p1);
-        let q = _mm512_add_pd(q0, q1);
-        let sign = _mm512_setr_pd(1.0, -1.0, 1.0, -1.0, 1.0, -1.0, 1.0, -1.0);
-        Complex64::new(
-            _mm512_reduce_add_pd(p),
-            _mm512_reduce_add_pd(_mm512_mul_pd(q, sign)),
-        )
     }
 }
 
@@ -427,37 +467,67 @@ mod tests {
         }
     }
 
-    /// Every path's conjugated dot product agrees with the plain sum, formed here in index
-    /// order, to round-off relative to `Σ |x_s|·|y_s|`, for every length from 0 to 40 (every
-    /// remainder of the vector steps) and unaligned starts; the portable path is that sum
-    /// to the bit.
+    /// Every path's `z += Σ_s conj(x_s)·y_s` agrees with plain complex arithmetic, formed here
+    /// directly row after row, to round-off relative to the terms' size, for every length
+    /// from 0 to 19 (every remainder of the vector steps), 1 to 3 rows and unaligned starts;
+    /// the portable path is that arithmetic to the bit; a value's bits do not depend on where
+    /// the slice starts (in a vector step or in the remainder); the values past the end are
+    /// untouched.
     #[test]
-    fn every_dot_product_is_the_plain_sum_to_round_off() {
+    fn every_conjugate_product_sum_is_plain_complex_arithmetic_to_round_off() {
         let mut random = miso_testkit::Lcg::new(0x0dd_ba11_cafe_f00d);
+        let complex = |values: Vec<f64>| -> Vec<Complex64> {
+            values
+                .chunks_exact(2)
+                .map(|v| Complex64::new(v[0], v[1]))
+                .collect()
+        };
+        let stride = 23;
         for kernels in Kernels::available() {
-            for len in 0..41 {
-                for offset in 0..2 {
-                    let values = random.centred_vec(4 * (len + offset));
-                    let complex: Vec<Complex64> = values
-                        .chunks_exact(2)
-                        .map(|v| Complex64::new(v[0], v[1]))
-                        .collect();
-                    let (xs, ys) = complex.split_at(len + offset);
-                    let (x, y) = (&xs[offset..], &ys[offset..]);
-                    let got = kernels.conj_dot(x, y);
-                    let (mut re, mut im, mut size) = (0.0, 0.0, 0.0);
-                    for (a, b) in x.iter().zip(y) {
-                        re += a.re * b.re + a.im * b.im;
-                        im += a.re * b.im - a.im * b.re;
-                        size += a.norm() * b.norm();
-                    }
-                    let want = Complex64::new(re, im);
-                    assert!(
-                        (got - want).norm() <= 8.0 * f64::EPSILON * size.max(f64::MIN_POSITIVE),
-                        "{kernels:?}, length {len}, offset {offset}: {got} vs {want}"
-                    );
-                    if kernels == Kernels::portable() {
-                        assert_eq!(got, want, "length {len}");
+            for count in 1..4 {
+                let (x, y, z0) = (
+                    complex(random.centred_vec(2 * count * stride)),
+                    complex(random.centred_vec(2 * count * stride)),
+                    complex(random.centred_vec(2 * stride)),
+                );
+                // Every value's result as the only value of a slice (the remainder).
+                let mut alone = z0.clone();
+                for f in 0..stride {
+                    let rows = (&x[f..], &y[f..]);
+                    kernels.conj_mul_sum(&mut alone[f..f + 1], rows, stride, count);
+                }
+                for len in 0..20 {
+                    for offset in 0..2 {
+                        let mut z = z0.clone();
+                        let range = offset..offset + len;
+                        let rows = (&x[offset..], &y[offset..]);
+                        kernels.conj_mul_sum(&mut z[range.clone()], rows, stride, count);
+                        for f in range.clone() {
+                            let (mut want, mut size) = (z0[f], z0[f].norm());
+                            for s in 0..count {
+                                let (a, b) = (x[s * stride + f], y[s * stride + f]);
+                                want.re += a.re * b.re + a.im * b.im;
+                                want.im += a.re * b.im - a.im * b.re;
+                                size += a.norm() * b.norm();
+                            }
+                            assert!(
+                                (z[f] - want).norm() <= 8.0 * f64::EPSILON * size,
+                                "{kernels:?}, {count} rows, length {len}, offset {offset}, value {f}"
+                            );
+                            if kernels == Kernels::portable() {
+                                assert_eq!(z[f], want, "{count} rows, length {len}, value {f}");
+                            }
+                            assert_eq!(
+                                z[f], alone[f],
+                                "{kernels:?}: value {f} depends on the slice"
+                            );
+                        }
+                        assert_eq!(
+                            &z[range.end..],
+                            &z0[range.end..],
+                            "{kernels:?}: past the end"
+                        );
+                        assert_eq!(&z[..offset], &z0[..offset], "{kernels:?}: before the start");
                     }
                 }
             }

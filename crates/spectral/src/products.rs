@@ -7,15 +7,18 @@
 //! ```
 //!
 //! of the bin's totals, through faer's triangular matrix product (BLAS-3; multiplications
-//! may be fused with additions), or as plain dot products for a shallow panel of few
-//! channels (a record's last panel), where the call costs more than the arithmetic. Only
-//! the lower triangle `i ≥ j` of each `p × p` total is kept and read; the upper one follows
-//! from `G_ji = conj(G_ij)` (faer may use the strict upper triangle as scratch for small
-//! blocks; nothing reads it).
+//! may be fused with additions), or, for few channels (see [`direct`]), as products of whole
+//! spectra taken a stripe of bins at a time, where faer's call and packing per bin cost more
+//! than the arithmetic. Only the lower triangle `i ≥ j` of each `p × p` total is kept and
+//! read; the upper one follows from `G_ji = conj(G_ij)` (faer may use the strict upper
+//! triangle as scratch for small blocks; nothing reads it).
 //!
-//! Layout, both column-major, bin-major: a panel of `count ≤ k` segments holds per bin the
-//! `count × p` matrix `X_f` (`panel[(f·p + c)·count + s]`, packed whatever `count`), the
-//! totals per bin the `p × p` matrix `G_f` (`totals[f·p² + i + j·p]`, lower triangle).
+//! Layout of the totals: per bin the `p × p` column-major matrix `G_f`
+//! (`totals[f·p² + i + j·p]`, lower triangle). Of a panel of `count ≤ k` segments, for faer
+//! bin-major: per bin the `count × p` column-major matrix `X_f`
+//! (`panel[(f·p + c)·count + s]`, packed whatever `count`); for the direct products
+//! channel-major, each segment's spectrum whole, as the transform writes it
+//! (`panel[(c·count + s)·bins + f]`), so that nothing is transposed.
 //!
 //! Exactness: each bin's update is one sequential computation (no threads inside a bin) whose
 //! order of operations depends only on the shape and on this CPU's instruction set, and the
@@ -28,30 +31,15 @@ use faer::linalg::matmul::triangular::{matmul_with_conj, BlockStructure};
 use faer::{Accum, Conj, MatMut, MatRef, Par};
 use num_complex::Complex64;
 
-/// Add one bin's panel product to its totals: `G += X_fᴴ·X_f` (lower triangle), `X_f` the
-/// `count × p` column-major `panel` (`count` segments), `G` the `p × p` column-major
-/// `totals`.
-pub(crate) fn add_bin(
-    kernels: Kernels,
-    totals: &mut [Complex64],
-    panel: &[Complex64],
-    count: usize,
-) {
+/// Add one bin's panel product to its totals through faer's triangular matrix product:
+/// `G += X_fᴴ·X_f` (lower triangle), `X_f` the `count × p` column-major `panel` (`count`
+/// segments of a bin-major panel), `G` the `p × p` column-major `totals`.
+pub(crate) fn add_bin(totals: &mut [Complex64], panel: &[Complex64], count: usize) {
     if count == 0 {
         return;
     }
     let p = panel.len() / count;
     debug_assert!(totals.len() == p * p && panel.len() == p * count);
-    if direct(kernels, p, count) {
-        add_bin_direct(kernels, totals, panel, count);
-        return;
-    }
-    add_bin_faer(totals, panel, count);
-}
-
-/// [`add_bin`] through faer's triangular matrix product.
-fn add_bin_faer(totals: &mut [Complex64], panel: &[Complex64], count: usize) {
-    let p = panel.len() / count;
     let x = MatRef::from_column_major_slice(panel, count, p);
     let g = MatMut::from_column_major_slice_mut(totals, p, p);
     matmul_with_conj(
@@ -69,10 +57,11 @@ fn add_bin_faer(totals: &mut [Complex64], panel: &[Complex64], count: usize) {
     );
 }
 
-/// Whether a bin's panel of `p` channels and `count` segments is added by
-/// [`add_bin_direct`] rather than by faer: for shallow panels of few channels (a record's
-/// last panel, most of an rpm map's stretches, the few channels of a rig recording), where
-/// the library call's set-up and packing cost more than the arithmetic.
+/// Whether a panel of `p` channels and `count` segments is laid out channel-major and added
+/// by [`add_stripe`] rather than bin-major by faer ([`add_bin`]): for few channels (the few
+/// channels of a rig recording, a record's last panel, most of an rpm map's stretches),
+/// where the library call's set-up and packing per bin, and the transposition into the
+/// bin-major panel, cost more than the arithmetic.
 ///
 /// On the portable path, `p·count ≤ 96`: where the two took the same time per bin on the
 /// 2-vCPU AVX2 machine of docs/performance.md (p = 6: 222 against 394 ns at 9 segments, 429
@@ -81,7 +70,7 @@ fn add_bin_faer(totals: &mut [Complex64], panel: &[Complex64], count: usize) {
 /// docs/performance.md (`p·count` from 16 to 512, 8 to 32 segments): AVX-512F up to 10
 /// channels (p = 10, 32 segments: 440 against 512 ns; p = 12: 648 against 562), AVX2 up to 6
 /// (p = 6: 286 against 406 ns; p = 8 about even, p = 12: 1063 against 674).
-fn direct(kernels: Kernels, p: usize, count: usize) -> bool {
+pub(crate) fn direct(kernels: Kernels, p: usize, count: usize) -> bool {
     match kernels.lanes() {
         1 => p * count <= DIRECT_MAX,
         2 => p <= 6,
@@ -89,19 +78,60 @@ fn direct(kernels: Kernels, p: usize, count: usize) -> bool {
     }
 }
 
-/// The portable path's bound on `p·count` for [`add_bin_direct`] (see [`direct`]).
+/// The portable path's bound on `p·count` for [`add_stripe`] (see [`direct`]).
 const DIRECT_MAX: usize = 96;
 
-/// [`add_bin`] as dot products, `G_ij += Σ_s conj(X_si)·X_sj` for `i ≥ j`, each by
-/// [`Kernels::conj_dot`] (the segments summed in a fixed order): the same bits whatever the
-/// thread count.
-fn add_bin_direct(kernels: Kernels, totals: &mut [Complex64], panel: &[Complex64], count: usize) {
-    let p = panel.len() / count;
+/// Bins per stripe of [`add_stripe`] for `p` channels: the stripe's sums of all pairs
+/// (`p(p + 1)/2 · width` values of 16 bytes) take about 16 KB, half a core's L1 data cache,
+/// and whole 64-byte lines; at least 16 bins.
+pub(crate) fn stripe_width(p: usize) -> usize {
+    let pairs = p * (p + 1) / 2;
+    ((1024 / pairs.max(1)) / 8 * 8).max(16)
+}
+
+/// Add the products of a channel-major panel of `p` channels and `count` segments
+/// (`panel[(c·count + s)·bins + f]`, see the module's layout) to the totals of the stripe of bins `first .. first + w`
+/// (`totals[(f − first)·p² + i + j·p]`, `w = totals.len() / p²`):
+///
+/// ```text
+/// S_ij(f) = Σ_s conj(X_i,s(f))·X_j,s(f)   (s = 0, 1, …, count − 1 in turn),   G_ij(f) += S_ij(f)
+/// ```
+///
+/// each pair's `S` over the stripe by [`Kernels::conj_mul_sum`], in `scratch`. A bin's sum is the same sequence of operations whatever the stripe it falls in,
+/// so the totals are the same bits however the bins are shared out.
+pub(crate) fn add_stripe(
+    kernels: Kernels,
+    totals: &mut [Complex64],
+    panel: &[Complex64],
+    (p, count): (usize, usize),
+    first: usize,
+    scratch: &mut Vec<Complex64>,
+) {
+    if count == 0 || p == 0 {
+        return;
+    }
+    let width = totals.len() / (p * p);
+    let bins = panel.len() / (p * count);
+    debug_assert!(first + width <= bins);
+    let pairs = p * (p + 1) / 2;
+    scratch.clear();
+    scratch.resize(pairs * width, Complex64::new(0.0, 0.0));
+    // Channel `c`'s rows (its segments), from bin `first`.
+    let rows = |c: usize| &panel[c * count * bins + first..(c + 1) * count * bins];
+    let mut sums = scratch.chunks_exact_mut(width);
     for j in 0..p {
-        let xj = &panel[j * count..(j + 1) * count];
         for i in j..p {
-            let xi = &panel[i * count..(i + 1) * count];
-            totals[i + j * p] += kernels.conj_dot(xi, xj);
+            let sum = sums.next().expect("a sum per pair");
+            kernels.conj_mul_sum(sum, (rows(i), rows(j)), bins, count);
+        }
+    }
+    let mut sums = scratch.chunks_exact(width);
+    for j in 0..p {
+        for i in j..p {
+            let sum = sums.next().expect("a sum per pair");
+            for (g, s) in totals.chunks_exact_mut(p * p).zip(sum) {
+                g[i + j * p] += *s;
+            }
         }
     }
 }
@@ -110,11 +140,13 @@ fn add_bin_direct(kernels: Kernels, totals: &mut [Complex64], panel: &[Complex64
 mod tests {
     use super::*;
 
-    /// The update (faer's, or the direct one of shallow panels) agrees with the direct sum
-    /// `Σ_s conj(X_is)·X_js`, formed here in plain scalar complex arithmetic, to round-off
-    /// relative to the diagonal, for whole panels and partial ones (of fewer segments than
-    /// `k = 32`) on both sides of each path's bound (see [`direct`]), on every path of this
-    /// CPU, added twice to the same totals (as consecutive panels are).
+    /// Both updates, faer's on the bin-major panel and the direct one on the channel-major
+    /// panel (stripes of bins), agree with the direct sum `Σ_s conj(X_is)·X_js`, formed here
+    /// in plain scalar complex arithmetic, to round-off relative to the diagonal, for whole
+    /// panels and partial ones (of fewer segments than `k = 32`) on both sides of each path's
+    /// bound (see [`direct`]), on every path of this CPU, added twice to the same totals (as
+    /// consecutive panels are). The direct update gives the same bits whatever the stripes
+    /// the bins are cut into.
     #[test]
     fn the_panel_update_is_the_direct_sum_to_round_off() {
         let mut random = miso_testkit::Lcg::new(0x9e37_79b9_7f4a_7c15);
@@ -132,47 +164,82 @@ mod tests {
             (10, 32),
             (64, 32),
         ];
+        let bins = 37;
         let cases = Kernels::available()
             .into_iter()
             .flat_map(|kernels| shapes.map(|shape| (kernels, shape)));
         for (kernels, (p, count)) in cases {
-            let panel: Vec<Complex64> = random
-                .centred_vec(2 * p * count)
+            // Channel-major: `(c·count + s)·bins + f`.
+            let spectra: Vec<Complex64> = random
+                .centred_vec(2 * p * count * bins)
                 .chunks_exact(2)
                 .map(|v| Complex64::new(v[0], v[1]))
                 .collect();
-            let sentinel = Complex64::new(7.0, -3.0);
-            let mut totals = vec![sentinel; p * p];
-            for j in 0..p {
-                for i in j..p {
-                    totals[i + j * p] = Complex64::new(0.0, 0.0);
+            let x = |f: usize, s: usize, c: usize| spectra[(c * count + s) * bins + f];
+            let mut bin_major = vec![Complex64::new(0.0, 0.0); spectra.len()];
+            for f in 0..bins {
+                for c in 0..p {
+                    for s in 0..count {
+                        bin_major[(f * p + c) * count + s] = x(f, s, c);
+                    }
                 }
             }
-            add_bin(kernels, &mut totals, &panel, count);
-            add_bin(kernels, &mut totals, &panel, count);
-            let x = |s: usize, c: usize| panel[c * count + s];
-            let mut diagonal = vec![0.0; p];
-            for (c, d) in diagonal.iter_mut().enumerate() {
-                *d = 2.0 * (0..count).map(|s| x(s, c).norm_sqr()).sum::<f64>();
+            let sentinel = Complex64::new(7.0, -3.0);
+            let mut zeros = vec![sentinel; p * p * bins];
+            for g in zeros.chunks_exact_mut(p * p) {
+                for j in 0..p {
+                    for i in j..p {
+                        g[i + j * p] = Complex64::new(0.0, 0.0);
+                    }
+                }
             }
-            for j in 0..p {
-                for i in 0..p {
-                    if i < j {
-                        // The strict upper triangle is scratch (faer may use it for small
-                        // blocks); nothing reads it.
-                        continue;
+            let mut faer = zeros.clone();
+            for (g, panel) in faer
+                .chunks_exact_mut(p * p)
+                .zip(bin_major.chunks_exact(p * count))
+            {
+                add_bin(g, panel, count);
+                add_bin(g, panel, count);
+            }
+            let mut stripes = Vec::new();
+            for width in [stripe_width(p), 5, bins] {
+                let mut totals = zeros.clone();
+                let mut scratch = Vec::new();
+                for _ in 0..2 {
+                    for (stripe, g) in totals.chunks_mut(p * p * width).enumerate() {
+                        let first = stripe * width;
+                        add_stripe(kernels, g, &spectra, (p, count), first, &mut scratch);
                     }
-                    let got = totals[i + j * p];
-                    let mut want = Complex64::new(0.0, 0.0);
-                    for s in 0..count {
-                        want += x(s, i).conj() * x(s, j);
+                }
+                stripes.push(totals);
+            }
+            assert!(
+                stripes.iter().all(|totals| *totals == stripes[0]),
+                "{kernels:?}, p = {p}, count = {count}: the stripes change the bits"
+            );
+            for f in 0..bins {
+                let diagonal: Vec<f64> = (0..p)
+                    .map(|c| 2.0 * (0..count).map(|s| x(f, s, c).norm_sqr()).sum::<f64>())
+                    .collect();
+                for j in 0..p {
+                    // The strict upper triangle is scratch (faer may use it for small
+                    // blocks); nothing reads it.
+                    for i in j..p {
+                        let mut want = Complex64::new(0.0, 0.0);
+                        for s in 0..count {
+                            want += x(f, s, i).conj() * x(f, s, j);
+                        }
+                        want *= 2.0;
+                        let scale = (diagonal[i] * diagonal[j]).sqrt();
+                        for (route, totals) in [("faer", &faer), ("direct", &stripes[0])] {
+                            let got = totals[f * p * p + i + j * p];
+                            assert!(
+                                (got - want).norm() <= 1e-12 * scale,
+                                "{route}, {kernels:?}, p = {p}, count = {count}, bin {f}, \
+                                 ({i}, {j}): {got} vs {want}"
+                            );
+                        }
                     }
-                    want *= 2.0;
-                    let scale = (diagonal[i] * diagonal[j]).sqrt();
-                    assert!(
-                        (got - want).norm() <= 1e-12 * scale,
-                        "{kernels:?}, p = {p}, count = {count}, ({i}, {j}): {got} vs {want}"
-                    );
                 }
             }
         }

@@ -225,27 +225,43 @@ const PENDING_ROOM: usize = 1 << 20;
 /// The fewest segments per panel (see [`panel_segments`]).
 const PANEL_MIN: usize = 32;
 
-/// Segments per panel of an accumulator of `channels` channels: `k = max(32, ⌊p/4⌋)`.
+/// Segments per panel of an accumulator of `channels` channels: `k = 8` up to 6 channels,
+/// `k = max(32, ⌊p/4⌋)` above.
 ///
 /// The sums are formed panel by panel: the spectra of `k` consecutive segments of a record
 /// (the panel; the last one of a record may hold fewer) are multiplied into the totals as one
-/// rank-`k` update per bin (the crate's `products` module). With `k = p/4` the panel (`k·p` spectra) is a
-/// quarter of the totals (`p²` per bin); at least 32 segments per pass keep the pass over the
-/// totals, which is memory-bound, rare against the arithmetic. The panels are fixed by the
-/// segment index within the record and the channel count alone, so the result is bit for bit
-/// the same whatever the number of threads or the chunking of a stream.
+/// rank-`k` update per bin (the crate's `products` module). With `k = p/4` the panel (`k·p`
+/// spectra) is a quarter of the totals (`p²` per bin); at least 32 segments per pass keep the
+/// pass over the totals, which is memory-bound, rare against the arithmetic. Few channels
+/// take the direct products, whose sums stay in registers through a panel's segments: there
+/// a shallow panel (8 segments of 4097 bins and 6 channels are 3 MB) is still in the caches
+/// when the products read it, and the stream starts transforming after 8 segments instead of
+/// 32. The panels are fixed by the segment index within the record and the channel count
+/// alone, so the result is bit for bit the same whatever the number of threads or the
+/// chunking of a stream.
 ///
 /// ```
-/// assert_eq!(miso_spectral::panel_segments(5), 32);
+/// assert_eq!(miso_spectral::panel_segments(5), 8);
+/// assert_eq!(miso_spectral::panel_segments(7), 32);
 /// assert_eq!(miso_spectral::panel_segments(256), 64);
 /// ```
 pub fn panel_segments(channels: usize) -> usize {
+    if channels <= FEW_CHANNELS {
+        return FEW_PANEL;
+    }
     (channels / 4).max(PANEL_MIN)
 }
 
+/// Up to this many channels, panels of [`FEW_PANEL`] segments.
+const FEW_CHANNELS: usize = 6;
+
+/// Segments per panel of few channels.
+const FEW_PANEL: usize = 8;
+
 /// Segments per transform job: one job transforms `GROUP` consecutive segments of one
-/// channel and writes them into the panel, whose bin-major rows then take whole cache lines.
-const GROUP: usize = 8;
+/// channel and writes them into the panel (a bin-major panel's rows then take whole cache
+/// lines); a panel of 8 segments of 5 channels is then 10 jobs, enough for two threads.
+const GROUP: usize = 4;
 
 /// A raw view of the panel for the transform jobs, which write disjoint entries of it.
 #[derive(Clone, Copy)]
@@ -305,7 +321,9 @@ mod tests {
 
     #[test]
     fn the_panel_is_a_quarter_of_the_totals_from_128_channels() {
-        assert_eq!(panel_segments(1), 32);
+        assert_eq!(panel_segments(1), 8);
+        assert_eq!(panel_segments(6), 8);
+        assert_eq!(panel_segments(7), 32);
         assert_eq!(panel_segments(64), 32);
         for p in [128, 256, 1000] {
             // k·p spectra per bin against p² totals.

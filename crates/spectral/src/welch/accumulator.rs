@@ -10,7 +10,7 @@ use super::*;
 /// number of threads. Memory is `O(channels × nperseg)` plus the `bins × channels²` sums,
 /// whatever the record's length.
 ///
-/// Segments are transformed and multiplied in fixed panels of `k = max(32, ⌊p/4⌋)`
+/// Segments are transformed and multiplied in fixed panels of `k` ([`panel_segments`])
 /// consecutive segments of a record, on the [rayon] thread pool (its size, e.g.
 /// `RAYON_NUM_THREADS`, sets the parallelism, not the result): the transforms of a panel are
 /// shared out by channel and group of segments, its products by bins. A stream therefore
@@ -32,11 +32,13 @@ pub struct WelchAccumulator {
     pub(super) pending: Vec<Vec<f64>>,
     /// One segment transform per thread, made on first use.
     pub(super) transforms: Vec<Mutex<Slot>>,
-    /// The spectra of one panel, bin-major: per bin the `count × p` column-major matrix of
-    /// the panel's `count ≤ k` segments (see [`products`]), packed at the front, so that a
-    /// record's last, partial panel is as compact as a whole one (an rpm map's stretches
-    /// are mostly such panels; spread over a whole panel's room they took a new page for
-    /// almost every bin). Made by [`fresh_zeros`] when the first segment is complete.
+    /// The spectra of one panel of `count ≤ k` segments: bin-major (per bin the `count × p`
+    /// column-major matrix of the panel's segments) for faer, channel-major (each segment's
+    /// spectrum whole) for the direct products of few channels (see [`products`]); packed at
+    /// the front either way, so that a record's last, partial panel is as compact as a whole
+    /// one (an rpm map's stretches are mostly such panels; spread over a whole panel's room
+    /// they took a new page for almost every bin). Made by [`fresh_zeros`] when the first
+    /// segment is complete.
     pub(super) panel: Vec<Complex64>,
     /// Per bin, the lower triangle of the `p × p` column-major sums `Σ conj(X_i)·X_j` (see
     /// [`products`]): of every record merged in, then of the open one.
@@ -379,6 +381,11 @@ impl WelchAccumulator {
             // The transforms of the panel, one job per (channel, group of segments), taken by
             // whichever thread is free; each thread uses the transform and buffers of its own
             // slot, so the lock is never contended.
+            // Few channels: the spectra go straight into a channel-major panel, and the
+            // products take whole stripes of bins (see [`products`]); otherwise bin-major,
+            // for faer.
+            let kernels = Kernels::detect();
+            let direct = products::direct(kernels, p, count);
             (0..p * groups).into_par_iter().for_each(|job| {
                 let slot = rayon::current_thread_index().unwrap_or(0) % transforms.len();
                 let mut slot = transforms[slot]
@@ -388,7 +395,7 @@ impl WelchAccumulator {
                 let (c, g) = (job / groups, job % groups);
                 let s0 = g * GROUP;
                 let members = GROUP.min(count - s0);
-                for (s, spectrum) in group.chunks_exact_mut(bins).take(members).enumerate() {
+                for s in 0..members {
                     let index = first + s0 + s;
                     let segment = &data[c][index * step..index * step + n];
                     // Each segment checks only the samples up to where the next one starts
@@ -398,7 +405,24 @@ impl WelchAccumulator {
                     if check && !all_finite(&segment[..own]) {
                         finite.store(false, Ordering::Relaxed);
                     }
-                    transform.run(segment, spectrum);
+                    if direct {
+                        // SAFETY: `(c·count + s0 + s + 1)·bins ≤ p·count·bins ≤ bins·p·k`,
+                        // the panel's length; the spectrum of `(c, s0 + s)` belongs to this
+                        // job alone, and nothing else reads or writes the panel until the
+                        // jobs are done.
+                        let spectrum = unsafe {
+                            std::slice::from_raw_parts_mut(
+                                panel.get().add((c * count + s0 + s) * bins),
+                                bins,
+                            )
+                        };
+                        transform.run(segment, spectrum);
+                    } else {
+                        transform.run(segment, &mut group[s * bins..(s + 1) * bins]);
+                    }
+                }
+                if direct {
+                    return;
                 }
                 for f in 0..bins {
                     let at = (f * p + c) * count + s0;
@@ -410,21 +434,33 @@ impl WelchAccumulator {
                     }
                 }
             });
-            // The products, by bins, which idle threads may take: each bin's totals get the
-            // panel's rank-`count` update (see [`products`]).
-            let bins_per_task = (1 << 14) / (p * p * count).max(1) + 1;
-            let kernels = Kernels::detect();
-            self.sums
-                .par_chunks_mut(p * p * bins_per_task)
-                .zip(self.panel[..bins * p * count].par_chunks(p * count * bins_per_task))
-                .for_each(|(totals, panel)| {
-                    for (g, x) in totals
-                        .chunks_exact_mut(p * p)
-                        .zip(panel.chunks_exact(p * count))
-                    {
-                        products::add_bin(kernels, g, x, count);
-                    }
-                });
+            let spectra = &self.panel[..bins * p * count];
+            if direct {
+                // The products, by stripes of bins, which idle threads may take.
+                let width = products::stripe_width(p);
+                self.sums
+                    .par_chunks_mut(p * p * width)
+                    .enumerate()
+                    .for_each_init(Vec::new, |scratch, (stripe, totals)| {
+                        let first = stripe * width;
+                        products::add_stripe(kernels, totals, spectra, (p, count), first, scratch);
+                    });
+            } else {
+                // The products, by bins, which idle threads may take: each bin's totals get
+                // the panel's rank-`count` update (see [`products`]).
+                let bins_per_task = (1 << 14) / (p * p * count).max(1) + 1;
+                self.sums
+                    .par_chunks_mut(p * p * bins_per_task)
+                    .zip(spectra.par_chunks(p * count * bins_per_task))
+                    .for_each(|(totals, panel)| {
+                        for (g, x) in totals
+                            .chunks_exact_mut(p * p)
+                            .zip(panel.chunks_exact(p * count))
+                        {
+                            products::add_bin(g, x, count);
+                        }
+                    });
+            }
         }
         self.segments += segments;
         self.record_segments += segments;
