@@ -3,7 +3,7 @@
 //!
 //! ```text
 //! sub_scaled:     y_i −= a·x_i              (the conditioning's elimination within a block)
-//! conj_mul_sum:   z_f += Σ_s conj(x_s,f)·y_s,f   (the products of few channels, bins side by side)
+//! conj_mul_sum:   z_f += Σ_s conj(x_s,f)·y_s,f  (the products of few channels, bins side by side)
 //! ```
 //!
 //! Both run on vectors too short (at most the number of channels, or a stripe of bins) for
@@ -130,9 +130,10 @@ impl Kernels {
         }
     }
 
-    /// `z_f += Σ_s conj(x_s,f)·y_s,f` for `f < z.len()`, the terms added to `z_f` one after
-    /// the other for `s = 0, 1, …, count − 1`, where row `s` of `x` and of `y` starts at
-    /// `s·stride` (`x_s,f = x[s·stride + f]`); both hold `count` rows of `z.len()` values.
+    /// `z_f += Σ_s conj(x_s,f)·y_s,f` for `f < len`, the terms added to `z_f` one after the
+    /// other for `s = 0, 1, …, count − 1`; `z_f = z[f·z_stride]` (`z = (values, z_stride)`),
+    /// and row `s` of `x` and of `y` starts at `s·row_stride` (`x_s,f = x[s·row_stride + f]`;
+    /// `rows = (row_stride, count)`).
     ///
     /// ```text
     /// Re z += Re x·Re y + Im x·Im y,   Im z += Re x·Im y − Im x·Re y
@@ -145,33 +146,40 @@ impl Kernels {
     #[inline]
     pub(crate) fn conj_mul_sum(
         self,
-        z: &mut [Complex64],
+        (z, z_stride): (&mut [Complex64], usize),
+        len: usize,
         (x, y): (&[Complex64], &[Complex64]),
-        stride: usize,
-        count: usize,
+        (row_stride, count): (usize, usize),
     ) {
-        if count == 0 {
+        if count == 0 || len == 0 {
             return;
         }
-        let reach = (count - 1) * stride + z.len();
-        assert!(x.len() >= reach && y.len() >= reach && stride >= z.len());
+        let reach = (count - 1) * row_stride + len;
+        assert!(x.len() >= reach && y.len() >= reach && row_stride >= len);
+        assert!(z_stride >= 1 && z.len() > (len - 1) * z_stride);
         match self.path {
             Path::Portable => {
                 for s in 0..count {
-                    let rows = (&x[s * stride..], &y[s * stride..]);
-                    for ((z, a), b) in z.iter_mut().zip(rows.0).zip(rows.1) {
+                    let rows = (&x[s * row_stride..][..len], &y[s * row_stride..]);
+                    for (f, (a, b)) in rows.0.iter().zip(rows.1).enumerate() {
+                        let z = &mut z[f * z_stride];
                         z.re += a.re * b.re + a.im * b.im;
                         z.im += a.re * b.im - a.im * b.re;
                     }
                 }
             }
-            // SAFETY: as for `sub_scaled`; `x` and `y` hold `count` rows of `z.len()`
-            // values, `stride` apart (checked above).
+            // SAFETY: as for `sub_scaled`; `x` and `y` hold `count` rows of `len` values,
+            // `row_stride ≥ len` apart, and `z` the `len` values `z_stride` apart (checked
+            // above).
             #[cfg(target_arch = "x86_64")]
-            Path::Avx2Fma => unsafe { x86::conj_mul_sum_avx2(z, x, y, stride, count) },
+            Path::Avx2Fma => unsafe {
+                x86::conj_mul_sum_avx2((z, z_stride), len, (x, y), (row_stride, count))
+            },
             // SAFETY: as for the AVX2 path.
             #[cfg(target_arch = "x86_64")]
-            Path::Avx512 => unsafe { x86::conj_mul_sum_avx512(z, x, y, stride, count) },
+            Path::Avx512 => unsafe {
+                x86::conj_mul_sum_avx512((z, z_stride), len, (x, y), (row_stride, count))
+            },
         }
     }
 }
@@ -269,6 +277,23 @@ mod x86 {
         z.im = (-x.im).mul_add(y.re, x.re.mul_add(y.im, z.im));
     }
 
+    /// The values of `z` from `f` on that the vector steps have not taken, by [`one_conj`]
+    /// (the same operations).
+    #[inline(always)]
+    fn remainder(
+        (z, z_stride): (&mut [Complex64], usize),
+        (f, len): (usize, usize),
+        (x, y): (&[Complex64], &[Complex64]),
+        (row_stride, count): (usize, usize),
+    ) {
+        for f in f..len {
+            for s in 0..count {
+                let at = s * row_stride + f;
+                one_conj(&mut z[f * z_stride], x[at], y[at]);
+            }
+        }
+    }
+
     /// One term on two values (AVX2): with `x = (xr, xi)`, `t = z + (xr, xr)·y`, then
     /// `t + (xi, −xi)·swap(y)`.
     #[inline(always)]
@@ -282,67 +307,90 @@ mod x86 {
         }
     }
 
-    /// [`super::Kernels::conj_mul_sum`] eight values at a time in four 256-bit sums (four
-    /// chains of fused multiply-adds in flight), then two at a time, then one by
-    /// [`one_conj`], the same operations.
+    /// Values `f` and `f + 1` of `z`, `z_stride` values apart, as one 256-bit vector.
     ///
     /// # Safety
-    /// The CPU has AVX2 and FMA; `x` and `y` hold `count ≥ 1` rows of `z.len()` values,
-    /// `stride ≥ z.len()` apart.
+    /// The CPU has AVX2; `(f + 1)·z_stride < z.len()` (of the slice at `z`).
+    #[inline(always)]
+    unsafe fn load_pair(z: *const f64, f: usize, z_stride: usize) -> __m256d {
+        // SAFETY: the caller's promise; unaligned loads.
+        unsafe {
+            _mm256_set_m128d(
+                _mm_loadu_pd(z.add(2 * (f + 1) * z_stride)),
+                _mm_loadu_pd(z.add(2 * f * z_stride)),
+            )
+        }
+    }
+
+    /// Store `v` as values `f` and `f + 1` of `z`, as [`load_pair`] loads them.
+    ///
+    /// # Safety
+    /// As for [`load_pair`].
+    #[inline(always)]
+    unsafe fn store_pair(z: *mut f64, f: usize, z_stride: usize, v: __m256d) {
+        // SAFETY: the caller's promise; unaligned stores.
+        unsafe {
+            _mm_storeu_pd(z.add(2 * f * z_stride), _mm256_castpd256_pd128(v));
+            _mm_storeu_pd(z.add(2 * (f + 1) * z_stride), _mm256_extractf128_pd::<1>(v));
+        }
+    }
+
+    /// [`super::Kernels::conj_mul_sum`] eight values at a time in four 256-bit sums (four
+    /// chains of fused multiply-adds in flight), then two at a time, then one by one
+    /// ([`remainder`]).
+    ///
+    /// # Safety
+    /// The CPU has AVX2 and FMA; `x` and `y` hold `count ≥ 1` rows of `len ≥ 1` values,
+    /// `row_stride ≥ len` apart; `(len − 1)·z_stride < z.len()`.
     #[target_feature(enable = "avx2,fma")]
     pub(super) unsafe fn conj_mul_sum_avx2(
-        z: &mut [Complex64],
-        x: &[Complex64],
-        y: &[Complex64],
-        stride: usize,
-        count: usize,
+        (z, z_stride): (&mut [Complex64], usize),
+        len: usize,
+        (x, y): (&[Complex64], &[Complex64]),
+        (row_stride, count): (usize, usize),
     ) {
-        let n = z.len();
-        debug_assert!(x.len().min(y.len()) >= (count - 1) * stride + n);
+        debug_assert!(x.len().min(y.len()) >= (count - 1) * row_stride + len);
+        debug_assert!(z.len() > (len - 1) * z_stride);
         let zp = z.as_mut_ptr() as *mut f64;
         let (xp, yp) = (x.as_ptr() as *const f64, y.as_ptr() as *const f64);
         let mut f = 0;
-        while f + 8 <= n {
-            // SAFETY: values `f .. f + 8 ≤ n` of `z`, and of every row `s < count` of `x` and
-            // `y` (`s·stride + f + 8 ≤ (count − 1)·stride + n`), as doubles from
-            // `2·(s·stride + f)` (`Complex64` is two `f64`s, `repr(C)`); unaligned loads and
-            // stores.
+        while f + 8 <= len {
+            // SAFETY: values `f .. f + 8 ≤ len` of `z` (`(f + 7)·z_stride < z.len()`) and of
+            // every row `s < count` of `x` and `y` (`s·row_stride + f + 8 ≤ (count − 1)·
+            // row_stride + len`), as doubles (`Complex64` is two `f64`s, `repr(C)`);
+            // unaligned loads and stores.
             unsafe {
-                let mut sums = [0, 4, 8, 12].map(|d| _mm256_loadu_pd(zp.add(2 * f + d)));
+                let mut sums = [0, 2, 4, 6].map(|d| load_pair(zp, f + d, z_stride));
                 for s in 0..count {
-                    let at = 2 * (s * stride + f);
+                    let at = 2 * (s * row_stride + f);
                     for (d, sum) in [0, 4, 8, 12].into_iter().zip(&mut sums) {
                         let (xv, yv) = (xp.add(at + d), yp.add(at + d));
                         *sum = term_avx2(*sum, _mm256_loadu_pd(xv), _mm256_loadu_pd(yv));
                     }
                 }
-                for (d, sum) in [0, 4, 8, 12].into_iter().zip(sums) {
-                    _mm256_storeu_pd(zp.add(2 * f + d), sum);
+                for (d, sum) in [0, 2, 4, 6].into_iter().zip(sums) {
+                    store_pair(zp, f + d, z_stride, sum);
                 }
             }
             f += 8;
         }
-        while f + 2 <= n {
-            // SAFETY: as above, values `f .. f + 2 ≤ n`.
+        while f + 2 <= len {
+            // SAFETY: as above, values `f .. f + 2 ≤ len`.
             unsafe {
-                let mut sum = _mm256_loadu_pd(zp.add(2 * f));
+                let mut sum = load_pair(zp, f, z_stride);
                 for s in 0..count {
-                    let at = 2 * (s * stride + f);
+                    let at = 2 * (s * row_stride + f);
                     sum = term_avx2(
                         sum,
                         _mm256_loadu_pd(xp.add(at)),
                         _mm256_loadu_pd(yp.add(at)),
                     );
                 }
-                _mm256_storeu_pd(zp.add(2 * f), sum);
+                store_pair(zp, f, z_stride, sum);
             }
             f += 2;
         }
-        if f < n {
-            for s in 0..count {
-                one_conj(&mut z[f], x[s * stride + f], y[s * stride + f]);
-            }
-        }
+        remainder((z, z_stride), (f, len), (x, y), (row_stride, count));
     }
 
     /// One term on four values (AVX-512F), as [`term_avx2`] (the sign flipped as bits:
@@ -362,63 +410,66 @@ mod x86 {
     }
 
     /// [`super::Kernels::conj_mul_sum`] sixteen values at a time in four 512-bit sums, then
-    /// four at a time, the last one to three values under a mask.
+    /// four at a time, then one by one ([`remainder`]); the values of `z` gathered and
+    /// scattered two at a time as the AVX2 path does.
     ///
     /// # Safety
-    /// The CPU has AVX-512F; `x` and `y` hold `count ≥ 1` rows of `z.len()` values,
-    /// `stride ≥ z.len()` apart.
+    /// The CPU has AVX-512F; otherwise as for the AVX2 path.
     #[target_feature(enable = "avx512f")]
     pub(super) unsafe fn conj_mul_sum_avx512(
-        z: &mut [Complex64],
-        x: &[Complex64],
-        y: &[Complex64],
-        stride: usize,
-        count: usize,
+        (z, z_stride): (&mut [Complex64], usize),
+        len: usize,
+        (x, y): (&[Complex64], &[Complex64]),
+        (row_stride, count): (usize, usize),
     ) {
-        let n = z.len();
-        debug_assert!(x.len().min(y.len()) >= (count - 1) * stride + n);
+        debug_assert!(x.len().min(y.len()) >= (count - 1) * row_stride + len);
+        debug_assert!(z.len() > (len - 1) * z_stride);
         let zp = z.as_mut_ptr() as *mut f64;
         let (xp, yp) = (x.as_ptr() as *const f64, y.as_ptr() as *const f64);
+        // Values `f .. f + 4` of `z`, and back.
+        // SAFETY: the blocks below call it with `(f + 3)·z_stride < z.len()`.
+        let load = |f: usize| unsafe {
+            let low = _mm512_castpd256_pd512(load_pair(zp, f, z_stride));
+            _mm512_insertf64x4::<1>(low, load_pair(zp, f + 2, z_stride))
+        };
+        // SAFETY: as for `load`.
+        let store = |f: usize, v: __m512d| unsafe {
+            store_pair(zp, f, z_stride, _mm512_castpd512_pd256(v));
+            store_pair(zp, f + 2, z_stride, _mm512_extractf64x4_pd::<1>(v));
+        };
         let mut f = 0;
-        while f + 16 <= n {
-            // SAFETY: values `f .. f + 16 ≤ n` of `z`, and of every row `s < count` of `x` and
-            // `y` (`s·stride + f + 16 ≤ (count − 1)·stride + n`), as doubles from
-            // `2·(s·stride + f)`; unaligned loads and stores.
+        while f + 16 <= len {
+            // SAFETY: values `f .. f + 16 ≤ len` of `z` and of every row `s < count` of `x`
+            // and `y`, as in the AVX2 path; unaligned loads.
             unsafe {
-                let mut sums = [0, 8, 16, 24].map(|d| _mm512_loadu_pd(zp.add(2 * f + d)));
+                let mut sums = [0, 4, 8, 12].map(|d| load(f + d));
                 for s in 0..count {
-                    let at = 2 * (s * stride + f);
+                    let at = 2 * (s * row_stride + f);
                     for (d, sum) in [0, 8, 16, 24].into_iter().zip(&mut sums) {
                         let (xv, yv) = (xp.add(at + d), yp.add(at + d));
                         *sum = term_avx512(*sum, _mm512_loadu_pd(xv), _mm512_loadu_pd(yv));
                     }
                 }
-                for (d, sum) in [0, 8, 16, 24].into_iter().zip(sums) {
-                    _mm512_storeu_pd(zp.add(2 * f + d), sum);
+                for (d, sum) in [0, 4, 8, 12].into_iter().zip(sums) {
+                    store(f + d, sum);
                 }
             }
             f += 16;
         }
-        while f < n {
-            // Four values, or the last one to three under a mask (two doubles each; the
-            // masked-off lanes are neither read nor written).
-            let mask: __mmask8 = if f + 4 <= n {
-                0xff
-            } else {
-                (1u8 << (2 * (n - f))) - 1
-            };
-            // SAFETY: as above, the doubles the mask enables, of values `f .. min(f + 4, n)`.
+        while f + 4 <= len {
+            // SAFETY: as above, values `f .. f + 4 ≤ len`.
             unsafe {
-                let mut sum = _mm512_maskz_loadu_pd(mask, zp.add(2 * f));
+                let mut sum = load(f);
                 for s in 0..count {
-                    let at = 2 * (s * stride + f);
-                    let xv = _mm512_maskz_loadu_pd(mask, xp.add(at));
-                    sum = term_avx512(sum, xv, _mm512_maskz_loadu_pd(mask, yp.add(at)));
+                    let at = 2 * (s * row_stride + f);
+                    let xv = _mm512_loadu_pd(xp.add(at));
+                    sum = term_avx512(sum, xv, _mm512_loadu_pd(yp.add(at)));
                 }
-                _mm512_mask_storeu_pd(zp.add(2 * f), mask, sum);
+                store(f, sum);
             }
             f += 4;
         }
+        remainder((z, z_stride), (f, len), (x, y), (row_stride, count));
     }
 }
 
@@ -469,10 +520,10 @@ mod tests {
 
     /// Every path's `z += Σ_s conj(x_s)·y_s` agrees with plain complex arithmetic, formed here
     /// directly row after row, to round-off relative to the terms' size, for every length
-    /// from 0 to 19 (every remainder of the vector steps), 1 to 3 rows and unaligned starts;
-    /// the portable path is that arithmetic to the bit; a value's bits do not depend on where
-    /// the slice starts (in a vector step or in the remainder); the values past the end are
-    /// untouched.
+    /// from 0 to 19 (every remainder of the vector steps), 1 to 3 rows, unaligned starts and
+    /// sums side by side or three values apart; the portable path is that arithmetic to the
+    /// bit; a value's bits do not depend on where the slice starts (in a vector step or in
+    /// the remainder); the values between and past the sums are untouched.
     #[test]
     fn every_conjugate_product_sum_is_plain_complex_arithmetic_to_round_off() {
         let mut random = miso_testkit::Lcg::new(0x0dd_ba11_cafe_f00d);
@@ -482,52 +533,57 @@ mod tests {
                 .map(|v| Complex64::new(v[0], v[1]))
                 .collect()
         };
-        let stride = 23;
-        for kernels in Kernels::available() {
+        let row_stride = 23;
+        for (kernels, z_stride) in Kernels::available()
+            .into_iter()
+            .flat_map(|kernels| [(kernels, 1), (kernels, 3)])
+        {
             for count in 1..4 {
                 let (x, y, z0) = (
-                    complex(random.centred_vec(2 * count * stride)),
-                    complex(random.centred_vec(2 * count * stride)),
-                    complex(random.centred_vec(2 * stride)),
+                    complex(random.centred_vec(2 * count * row_stride)),
+                    complex(random.centred_vec(2 * count * row_stride)),
+                    complex(random.centred_vec(2 * row_stride * z_stride)),
                 );
+                let rows = (row_stride, count);
                 // Every value's result as the only value of a slice (the remainder).
                 let mut alone = z0.clone();
-                for f in 0..stride {
-                    let rows = (&x[f..], &y[f..]);
-                    kernels.conj_mul_sum(&mut alone[f..f + 1], rows, stride, count);
+                for f in 0..row_stride {
+                    let z = (&mut alone[f * z_stride..], z_stride);
+                    kernels.conj_mul_sum(z, 1, (&x[f..], &y[f..]), rows);
                 }
                 for len in 0..20 {
                     for offset in 0..2 {
                         let mut z = z0.clone();
-                        let range = offset..offset + len;
-                        let rows = (&x[offset..], &y[offset..]);
-                        kernels.conj_mul_sum(&mut z[range.clone()], rows, stride, count);
-                        for f in range.clone() {
-                            let (mut want, mut size) = (z0[f], z0[f].norm());
+                        let at = |f: usize| (offset + f) * z_stride;
+                        let sums = (&mut z[at(0)..], z_stride);
+                        kernels.conj_mul_sum(sums, len, (&x[offset..], &y[offset..]), rows);
+                        for (index, value) in z.iter().enumerate() {
+                            let f = index / z_stride;
+                            let summed =
+                                index % z_stride == 0 && (offset..offset + len).contains(&f);
+                            if !summed {
+                                assert_eq!(*value, z0[index], "{kernels:?}: value {index} changed");
+                                continue;
+                            }
+                            let (mut want, mut size) = (z0[index], z0[index].norm());
                             for s in 0..count {
-                                let (a, b) = (x[s * stride + f], y[s * stride + f]);
+                                let (a, b) = (x[s * row_stride + f], y[s * row_stride + f]);
                                 want.re += a.re * b.re + a.im * b.im;
                                 want.im += a.re * b.im - a.im * b.re;
                                 size += a.norm() * b.norm();
                             }
                             assert!(
-                                (z[f] - want).norm() <= 8.0 * f64::EPSILON * size,
+                                (*value - want).norm() <= 8.0 * f64::EPSILON * size,
                                 "{kernels:?}, {count} rows, length {len}, offset {offset}, value {f}"
                             );
                             if kernels == Kernels::portable() {
-                                assert_eq!(z[f], want, "{count} rows, length {len}, value {f}");
+                                assert_eq!(*value, want, "{count} rows, length {len}, value {f}");
                             }
                             assert_eq!(
-                                z[f], alone[f],
+                                *value, alone[index],
                                 "{kernels:?}: value {f} depends on the slice"
                             );
                         }
-                        assert_eq!(
-                            &z[range.end..],
-                            &z0[range.end..],
-                            "{kernels:?}: past the end"
-                        );
-                        assert_eq!(&z[..offset], &z0[..offset], "{kernels:?}: before the start");
                     }
                 }
             }

@@ -81,31 +81,32 @@ pub(crate) fn direct(kernels: Kernels, p: usize, count: usize) -> bool {
 /// The portable path's bound on `p·count` for [`add_stripe`] (see [`direct`]).
 const DIRECT_MAX: usize = 96;
 
-/// Bins per stripe of [`add_stripe`] for `p` channels: the stripe's sums of all pairs
-/// (`p(p + 1)/2 · width` values of 16 bytes) take about 16 KB, half a core's L1 data cache,
-/// and whole 64-byte lines; at least 16 bins.
-pub(crate) fn stripe_width(p: usize) -> usize {
-    let pairs = p * (p + 1) / 2;
-    ((1024 / pairs.max(1)) / 8 * 8).max(16)
+/// Bins per stripe of [`add_stripe`] for a panel of `p` channels and `count` segments: the
+/// stripe's spectra (`p·count·width` values of 16 bytes) take about 32 KB, a core's L1 data
+/// cache, and whole 64-byte lines; 16 to 512 bins.
+pub(crate) fn stripe_width(p: usize, count: usize) -> usize {
+    ((2048 / (p * count).max(1)) / 8 * 8).clamp(16, 512)
 }
 
 /// Add the products of a channel-major panel of `p` channels and `count` segments
-/// (`panel[(c·count + s)·bins + f]`, see the module's layout) to the totals of the stripe of bins `first .. first + w`
-/// (`totals[(f − first)·p² + i + j·p]`, `w = totals.len() / p²`):
+/// (`panel[(c·count + s)·bins + f]`, see the module's layout) to the totals of the stripe of
+/// bins `first .. first + w` (`totals[(f − first)·p² + i + j·p]`, `w = totals.len() / p²`):
 ///
 /// ```text
-/// S_ij(f) = Σ_s conj(X_i,s(f))·X_j,s(f)   (s = 0, 1, …, count − 1 in turn),   G_ij(f) += S_ij(f)
+/// G_ij(f) += conj(X_i,s(f))·X_j,s(f)   for s = 0, 1, …, count − 1 in turn
 /// ```
 ///
-/// each pair's `S` over the stripe by [`Kernels::conj_mul_sum`], in `scratch`. A bin's sum is the same sequence of operations whatever the stripe it falls in,
-/// so the totals are the same bits however the bins are shared out.
+/// each pair's totals over the stripe by [`Kernels::conj_mul_sum`], the running sum of a bin
+/// kept in a register through the panel's segments. A bin's total is the same sequence of
+/// operations whatever the stripe it falls in and wherever the panels of a record begin and
+/// end (the terms are added in segment order, one by one), so the totals are the same bits
+/// however the bins are shared out.
 pub(crate) fn add_stripe(
     kernels: Kernels,
     totals: &mut [Complex64],
     panel: &[Complex64],
     (p, count): (usize, usize),
     first: usize,
-    scratch: &mut Vec<Complex64>,
 ) {
     if count == 0 || p == 0 {
         return;
@@ -113,25 +114,12 @@ pub(crate) fn add_stripe(
     let width = totals.len() / (p * p);
     let bins = panel.len() / (p * count);
     debug_assert!(first + width <= bins);
-    let pairs = p * (p + 1) / 2;
-    scratch.clear();
-    scratch.resize(pairs * width, Complex64::new(0.0, 0.0));
     // Channel `c`'s rows (its segments), from bin `first`.
     let rows = |c: usize| &panel[c * count * bins + first..(c + 1) * count * bins];
-    let mut sums = scratch.chunks_exact_mut(width);
     for j in 0..p {
         for i in j..p {
-            let sum = sums.next().expect("a sum per pair");
-            kernels.conj_mul_sum(sum, (rows(i), rows(j)), bins, count);
-        }
-    }
-    let mut sums = scratch.chunks_exact(width);
-    for j in 0..p {
-        for i in j..p {
-            let sum = sums.next().expect("a sum per pair");
-            for (g, s) in totals.chunks_exact_mut(p * p).zip(sum) {
-                g[i + j * p] += *s;
-            }
+            let sums = (&mut totals[i + j * p..], p * p);
+            kernels.conj_mul_sum(sums, width, (rows(i), rows(j)), (bins, count));
         }
     }
 }
@@ -202,13 +190,11 @@ mod tests {
                 add_bin(g, panel, count);
             }
             let mut stripes = Vec::new();
-            for width in [stripe_width(p), 5, bins] {
+            for width in [stripe_width(p, count), 5, bins] {
                 let mut totals = zeros.clone();
-                let mut scratch = Vec::new();
                 for _ in 0..2 {
                     for (stripe, g) in totals.chunks_mut(p * p * width).enumerate() {
-                        let first = stripe * width;
-                        add_stripe(kernels, g, &spectra, (p, count), first, &mut scratch);
+                        add_stripe(kernels, g, &spectra, (p, count), stripe * width);
                     }
                 }
                 stripes.push(totals);

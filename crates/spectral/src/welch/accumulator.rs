@@ -437,13 +437,13 @@ impl WelchAccumulator {
             let spectra = &self.panel[..bins * p * count];
             if direct {
                 // The products, by stripes of bins, which idle threads may take.
-                let width = products::stripe_width(p);
+                let width = products::stripe_width(p, count);
                 self.sums
                     .par_chunks_mut(p * p * width)
                     .enumerate()
-                    .for_each_init(Vec::new, |scratch, (stripe, totals)| {
+                    .for_each(|(stripe, totals)| {
                         let first = stripe * width;
-                        products::add_stripe(kernels, totals, spectra, (p, count), first, scratch);
+                        products::add_stripe(kernels, totals, spectra, (p, count), first);
                     });
             } else {
                 // The products, by bins, which idle threads may take: each bin's totals get
