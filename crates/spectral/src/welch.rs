@@ -259,9 +259,12 @@ const FEW_CHANNELS: usize = 6;
 const FEW_PANEL: usize = 8;
 
 /// Segments per transform job: one job transforms `GROUP` consecutive segments of one
-/// channel and writes them into the panel (a bin-major panel's rows then take whole cache
-/// lines); a panel of 8 segments of 5 channels is then 10 jobs, enough for two threads.
-const GROUP: usize = 4;
+/// channel and writes them into the panel, whose bin-major rows then take whole cache lines.
+const GROUP: usize = 8;
+
+/// Segments per transform job of a channel-major panel (few channels), which has no rows to
+/// fill: a panel of 8 segments of 5 channels is then 10 jobs, enough for two threads.
+const DIRECT_GROUP: usize = 4;
 
 /// A raw view of the panel for the transform jobs, which write disjoint entries of it.
 #[derive(Clone, Copy)]

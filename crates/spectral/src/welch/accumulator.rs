@@ -376,16 +376,17 @@ impl WelchAccumulator {
         let transforms = &self.transforms;
         for first in (0..segments).step_by(k) {
             let count = k.min(segments - first);
-            let groups = count.div_ceil(GROUP);
-            let panel = PanelPtr(self.panel.as_mut_ptr());
-            // The transforms of the panel, one job per (channel, group of segments), taken by
-            // whichever thread is free; each thread uses the transform and buffers of its own
-            // slot, so the lock is never contended.
             // Few channels: the spectra go straight into a channel-major panel, and the
             // products take whole stripes of bins (see [`products`]); otherwise bin-major,
             // for faer.
             let kernels = Kernels::detect();
             let direct = products::direct(kernels, p, count);
+            let group_len = if direct { DIRECT_GROUP } else { GROUP };
+            let groups = count.div_ceil(group_len);
+            let panel = PanelPtr(self.panel.as_mut_ptr());
+            // The transforms of the panel, one job per (channel, group of segments), taken by
+            // whichever thread is free; each thread uses the transform and buffers of its own
+            // slot, so the lock is never contended.
             (0..p * groups).into_par_iter().for_each(|job| {
                 let slot = rayon::current_thread_index().unwrap_or(0) % transforms.len();
                 let mut slot = transforms[slot]
@@ -393,8 +394,8 @@ impl WelchAccumulator {
                     .unwrap_or_else(std::sync::PoisonError::into_inner);
                 let Slot { transform, group } = &mut *slot;
                 let (c, g) = (job / groups, job % groups);
-                let s0 = g * GROUP;
-                let members = GROUP.min(count - s0);
+                let s0 = g * group_len;
+                let members = group_len.min(count - s0);
                 for s in 0..members {
                     let index = first + s0 + s;
                     let segment = &data[c][index * step..index * step + n];
