@@ -168,18 +168,28 @@ impl Kernels {
                     }
                 }
             }
-            // SAFETY: as for `sub_scaled`; `x` and `y` hold `count` rows of `len` values,
-            // `row_stride ≥ len` apart, and `z` the `len` values `z_stride` apart (checked
-            // above).
             #[cfg(target_arch = "x86_64")]
-            Path::Avx2Fma => unsafe {
-                x86::conj_mul_sum_avx2((z, z_stride), len, (x, y), (row_stride, count))
-            },
-            // SAFETY: as for the AVX2 path.
-            #[cfg(target_arch = "x86_64")]
-            Path::Avx512 => unsafe {
-                x86::conj_mul_sum_avx512((z, z_stride), len, (x, y), (row_stride, count))
-            },
+            vector => {
+                let sums = x86::Sums {
+                    z,
+                    z_stride,
+                    len,
+                    x,
+                    y,
+                    row_stride,
+                    count,
+                };
+                // SAFETY: as for `sub_scaled` (the path's instruction set); `x` and `y` hold
+                // `count` rows of `len` values, `row_stride ≥ len` apart, and `z` the `len`
+                // values `z_stride` apart (checked above).
+                unsafe {
+                    if vector == Path::Avx512 {
+                        x86::conj_mul_sum_avx512(sums)
+                    } else {
+                        x86::conj_mul_sum_avx2(sums)
+                    }
+                }
+            }
         }
     }
 }
@@ -277,19 +287,39 @@ mod x86 {
         z.im = (-x.im).mul_add(y.re, x.re.mul_add(y.im, z.im));
     }
 
-    /// The values of `z` from `f` on that the vector steps have not taken, by [`one_conj`]
-    /// (the same operations).
-    #[inline(always)]
-    fn remainder(
-        (z, z_stride): (&mut [Complex64], usize),
-        (f, len): (usize, usize),
-        (x, y): (&[Complex64], &[Complex64]),
-        (row_stride, count): (usize, usize),
-    ) {
-        for f in f..len {
-            for s in 0..count {
-                let at = s * row_stride + f;
-                one_conj(&mut z[f * z_stride], x[at], y[at]);
+    /// The operands of [`super::Kernels::conj_mul_sum`] on a vector path: `len` sums
+    /// `z[f·z_stride]`, and `count` rows of `x` and `y`, `row_stride` values apart.
+    pub(super) struct Sums<'a> {
+        pub(super) z: &'a mut [Complex64],
+        pub(super) z_stride: usize,
+        pub(super) len: usize,
+        pub(super) x: &'a [Complex64],
+        pub(super) y: &'a [Complex64],
+        pub(super) row_stride: usize,
+        pub(super) count: usize,
+    }
+
+    impl Sums<'_> {
+        /// The sums and the rows as pointers to their doubles (`Complex64` is two `f64`s,
+        /// `repr(C)`).
+        fn pointers(&mut self) -> (*mut f64, *const f64, *const f64) {
+            let z = self.z.as_mut_ptr() as *mut f64;
+            (
+                z,
+                self.x.as_ptr() as *const f64,
+                self.y.as_ptr() as *const f64,
+            )
+        }
+
+        /// The sums from `f` on that the vector steps have not taken, by [`one_conj`] (the
+        /// same operations).
+        #[inline(always)]
+        fn remainder(self, f: usize) {
+            for f in f..self.len {
+                for s in 0..self.count {
+                    let at = s * self.row_stride + f;
+                    one_conj(&mut self.z[f * self.z_stride], self.x[at], self.y[at]);
+                }
             }
         }
     }
@@ -343,16 +373,10 @@ mod x86 {
     /// The CPU has AVX2 and FMA; `x` and `y` hold `count ≥ 1` rows of `len ≥ 1` values,
     /// `row_stride ≥ len` apart; `(len − 1)·z_stride < z.len()`.
     #[target_feature(enable = "avx2,fma")]
-    pub(super) unsafe fn conj_mul_sum_avx2(
-        (z, z_stride): (&mut [Complex64], usize),
-        len: usize,
-        (x, y): (&[Complex64], &[Complex64]),
-        (row_stride, count): (usize, usize),
-    ) {
-        debug_assert!(x.len().min(y.len()) >= (count - 1) * row_stride + len);
-        debug_assert!(z.len() > (len - 1) * z_stride);
-        let zp = z.as_mut_ptr() as *mut f64;
-        let (xp, yp) = (x.as_ptr() as *const f64, y.as_ptr() as *const f64);
+    pub(super) unsafe fn conj_mul_sum_avx2(mut sums: Sums<'_>) {
+        let (zp, xp, yp) = sums.pointers();
+        let (len, z_stride, row_stride, count) =
+            (sums.len, sums.z_stride, sums.row_stride, sums.count);
         let mut f = 0;
         while f + 8 <= len {
             // SAFETY: values `f .. f + 8 ≤ len` of `z` (`(f + 7)·z_stride < z.len()`) and of
@@ -390,7 +414,7 @@ mod x86 {
             }
             f += 2;
         }
-        remainder((z, z_stride), (f, len), (x, y), (row_stride, count));
+        sums.remainder(f);
     }
 
     /// One term on four values (AVX-512F), as [`term_avx2`] (the sign flipped as bits:
@@ -416,16 +440,10 @@ mod x86 {
     /// # Safety
     /// The CPU has AVX-512F; otherwise as for the AVX2 path.
     #[target_feature(enable = "avx512f")]
-    pub(super) unsafe fn conj_mul_sum_avx512(
-        (z, z_stride): (&mut [Complex64], usize),
-        len: usize,
-        (x, y): (&[Complex64], &[Complex64]),
-        (row_stride, count): (usize, usize),
-    ) {
-        debug_assert!(x.len().min(y.len()) >= (count - 1) * row_stride + len);
-        debug_assert!(z.len() > (len - 1) * z_stride);
-        let zp = z.as_mut_ptr() as *mut f64;
-        let (xp, yp) = (x.as_ptr() as *const f64, y.as_ptr() as *const f64);
+    pub(super) unsafe fn conj_mul_sum_avx512(mut sums: Sums<'_>) {
+        let (zp, xp, yp) = sums.pointers();
+        let (len, z_stride) = (sums.len, sums.z_stride);
+        let (row_stride, count) = (sums.row_stride, sums.count);
         // Values `f .. f + 4` of `z`, and back.
         // SAFETY: the blocks below call it with `(f + 3)·z_stride < z.len()`.
         let load = |f: usize| unsafe {
@@ -469,7 +487,7 @@ mod x86 {
             }
             f += 4;
         }
-        remainder((z, z_stride), (f, len), (x, y), (row_stride, count));
+        sums.remainder(f);
     }
 }
 
