@@ -367,7 +367,7 @@ mod x86 {
 
     /// [`super::Kernels::conj_mul_sum`] eight values at a time in four 256-bit sums (four
     /// chains of fused multiply-adds in flight), then two at a time, then one by one
-    /// ([`remainder`]).
+    /// ([`Sums::remainder`]).
     ///
     /// # Safety
     /// The CPU has AVX2 and FMA; `x` and `y` hold `count ≥ 1` rows of `len ≥ 1` values,
@@ -384,15 +384,15 @@ mod x86 {
             // row_stride + len`), as doubles (`Complex64` is two `f64`s, `repr(C)`);
             // unaligned loads and stores.
             unsafe {
-                let mut sums = [0, 2, 4, 6].map(|d| load_pair(zp, f + d, z_stride));
+                let mut running = [0, 2, 4, 6].map(|d| load_pair(zp, f + d, z_stride));
                 for s in 0..count {
                     let at = 2 * (s * row_stride + f);
-                    for (d, sum) in [0, 4, 8, 12].into_iter().zip(&mut sums) {
+                    for (d, sum) in [0, 4, 8, 12].into_iter().zip(&mut running) {
                         let (xv, yv) = (xp.add(at + d), yp.add(at + d));
                         *sum = term_avx2(*sum, _mm256_loadu_pd(xv), _mm256_loadu_pd(yv));
                     }
                 }
-                for (d, sum) in [0, 2, 4, 6].into_iter().zip(sums) {
+                for (d, sum) in [0, 2, 4, 6].into_iter().zip(running) {
                     store_pair(zp, f + d, z_stride, sum);
                 }
             }
@@ -434,7 +434,7 @@ mod x86 {
     }
 
     /// [`super::Kernels::conj_mul_sum`] sixteen values at a time in four 512-bit sums, then
-    /// four at a time, then one by one ([`remainder`]); the values of `z` gathered and
+    /// four at a time, then one by one ([`Sums::remainder`]); the values of `z` gathered and
     /// scattered two at a time as the AVX2 path does.
     ///
     /// # Safety
@@ -460,15 +460,15 @@ mod x86 {
             // SAFETY: values `f .. f + 16 ≤ len` of `z` and of every row `s < count` of `x`
             // and `y`, as in the AVX2 path; unaligned loads.
             unsafe {
-                let mut sums = [0, 4, 8, 12].map(|d| load(f + d));
+                let mut running = [0, 4, 8, 12].map(|d| load(f + d));
                 for s in 0..count {
                     let at = 2 * (s * row_stride + f);
-                    for (d, sum) in [0, 8, 16, 24].into_iter().zip(&mut sums) {
+                    for (d, sum) in [0, 8, 16, 24].into_iter().zip(&mut running) {
                         let (xv, yv) = (xp.add(at + d), yp.add(at + d));
                         *sum = term_avx512(*sum, _mm512_loadu_pd(xv), _mm512_loadu_pd(yv));
                     }
                 }
-                for (d, sum) in [0, 4, 8, 12].into_iter().zip(sums) {
+                for (d, sum) in [0, 4, 8, 12].into_iter().zip(running) {
                     store(f + d, sum);
                 }
             }
