@@ -65,15 +65,17 @@ pub(crate) fn add_bin(totals: &mut [Complex64], panel: &[Complex64], count: usiz
 ///
 /// On the portable path, `p·count ≤ 96`: where the two took the same time per bin on the
 /// 2-vCPU AVX2 machine of docs/performance.md (p = 6: 222 against 394 ns at 9 segments, 429
-/// against 423 at 16; p = 12: 1102 against 671 ns at 12 segments). With the vector dot
-/// products, by channels whatever the depth, from times per bin on the AVX-512 machine of
-/// docs/performance.md (`p·count` from 16 to 512, 8 to 32 segments): AVX-512F up to 10
-/// channels (p = 10, 32 segments: 440 against 512 ns; p = 12: 648 against 562), AVX2 up to 6
-/// (p = 6: 286 against 406 ns; p = 8 about even, p = 12: 1063 against 674).
+/// against 423 at 16; p = 12: 1102 against 671 ns at 12 segments). With AVX-512F up to 10
+/// channels, from times per bin of the earlier dot-product kernel on the AVX-512 machine of
+/// docs/performance.md (p = 10, 32 segments: 440 against 512 ns; p = 12: 648 against 562).
+/// With AVX2 + FMA up to 12, from whole runs of `spectral coherence` on raw f64 (262144
+/// samples, nperseg 4096, panels of 32 segments) with this stripe kernel against faer's
+/// route on the AVX2 machine: 0.92 of the wall time at p = 8, 0.97 at 10, 0.98 at 12, 1.00
+/// at 16.
 pub(crate) fn direct(kernels: Kernels, p: usize, count: usize) -> bool {
     match kernels.lanes() {
         1 => p * count <= DIRECT_MAX,
-        2 => p <= 6,
+        2 => p <= 12,
         _ => p <= 10,
     }
 }
