@@ -13,14 +13,25 @@ use super::number::eight_bytes;
 /// again for every stretch.
 pub(super) fn find_marks(text: &[u8], delimiter: u8, marks: &mut Vec<u32>) -> usize {
     #[cfg(target_arch = "x86_64")]
-    let wide = std::arch::is_x86_feature_detected!("avx2")
-        && std::arch::is_x86_feature_detected!("popcnt");
+    let wide = has_avx2_bit_ops();
     #[cfg(not(target_arch = "x86_64"))]
     let wide = false;
     find_marks_with(text, delimiter, marks, wide)
 }
 
-/// [`find_marks`], with AVX2 only when `avx2` (which must then be available).
+/// Whether the CPU has AVX2, POPCNT, BMI1, BMI2 and LZCNT (the CPUs with AVX2 in use have
+/// the other four): the features of the widest paths of the field and row readers.
+#[cfg(target_arch = "x86_64")]
+pub(super) fn has_avx2_bit_ops() -> bool {
+    std::arch::is_x86_feature_detected!("avx2")
+        && std::arch::is_x86_feature_detected!("popcnt")
+        && std::arch::is_x86_feature_detected!("bmi1")
+        && std::arch::is_x86_feature_detected!("bmi2")
+        && std::arch::is_x86_feature_detected!("lzcnt")
+}
+
+/// [`find_marks`], with AVX2 only when `avx2` (then the CPU must have what
+/// [`has_avx2_bit_ops`] asks for).
 #[cfg_attr(not(target_arch = "x86_64"), allow(unused_variables, unused_mut))]
 pub(super) fn find_marks_with(
     text: &[u8],
@@ -32,7 +43,8 @@ pub(super) fn find_marks_with(
     let mut done = 0;
     #[cfg(target_arch = "x86_64")]
     if avx2 {
-        // SAFETY: the CPU has AVX2 and POPCNT, the features the function is compiled for.
+        // SAFETY: `avx2` is only true where the CPU has AVX2, POPCNT, BMI1, BMI2 and LZCNT
+        // (see `has_avx2_bit_ops`), the features the function is compiled for.
         done = unsafe { find_marks_avx2(text, delimiter, marks, &mut count) };
     }
     for (index, chunk) in text[done..].chunks(8).enumerate() {
@@ -55,7 +67,7 @@ pub(super) fn find_marks_with(
 /// Find the marks of the whole 32-byte blocks of `text` (see [`find_marks`]); returns the
 /// bytes done.
 #[cfg(target_arch = "x86_64")]
-#[target_feature(enable = "avx2,popcnt")]
+#[target_feature(enable = "avx2,popcnt,bmi1,bmi2,lzcnt")]
 fn find_marks_avx2(text: &[u8], delimiter: u8, marks: &mut Vec<u32>, count: &mut usize) -> usize {
     use std::arch::x86_64::*;
     let delimiters = _mm256_set1_epi8(delimiter as i8);

@@ -47,10 +47,9 @@ pub(super) fn parse_piece(
     piece: &mut Piece,
 ) -> std::result::Result<(), (u64, RowError)> {
     #[cfg(target_arch = "x86_64")]
-    if std::arch::is_x86_feature_detected!("avx2") && std::arch::is_x86_feature_detected!("popcnt")
-    {
-        // SAFETY: the CPU has AVX2 (and so SSE4.1) and POPCNT, the features the function is
-        // compiled for.
+    if super::marks::has_avx2_bit_ops() {
+        // SAFETY: the CPU has AVX2 (and so SSE4.1), POPCNT, BMI1, BMI2 and LZCNT, the features
+        // the function is compiled for.
         return unsafe { parse_piece_avx2(text, layout, piece) };
     }
     #[cfg(target_arch = "x86_64")]
@@ -69,7 +68,8 @@ pub(super) const PORTABLE: u8 = 0;
 /// SSE4.1 and POPCNT: [`simd::field`] and [`simd::long_field`].
 #[cfg_attr(not(target_arch = "x86_64"), allow(dead_code))]
 pub(super) const SSE41: u8 = 1;
-/// AVX2 as well: [`simd::unit_field`] first for long fields.
+/// AVX2, BMI1, BMI2 and LZCNT as well: [`simd::unit_field`] first for long fields, and
+/// the shifts and leading-zero counts of the number reader in one instruction each.
 #[cfg_attr(not(target_arch = "x86_64"), allow(dead_code))]
 pub(super) const AVX2: u8 = 2;
 
@@ -91,7 +91,7 @@ pub(super) fn parse_piece_sse41(
 /// [`parse_piece`] with long fields read by [`simd::unit_field`] where they have its
 /// shape.
 #[cfg(target_arch = "x86_64")]
-#[target_feature(enable = "avx2,popcnt")]
+#[target_feature(enable = "avx2,popcnt,bmi1,bmi2,lzcnt")]
 fn parse_piece_avx2(
     text: &[u8],
     layout: Layout,
