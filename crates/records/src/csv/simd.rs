@@ -228,33 +228,39 @@ pub(super) fn unit_field(text: &[u8], start: usize, end: usize) -> Option<f64> {
     if integer > 9 || text[start + 1] != b'.' || (fraction_digits == 19 && integer != 0) {
         return None;
     }
-    // SAFETY: `32 ≤ end ≤ text.len()`: the load is in bounds; it has no alignment
+    // SAFETY: `32 ≤ end ≤ text.len()`: the load is in bounds, and `fraction_digits ≤ 19`,
+    // so `TOP_LANES[fraction_digits..fraction_digits + 32]` is too; loads have no alignment
     // requirement.
-    let bytes = unsafe { _mm256_loadu_si256(text.as_ptr().add(end - 32).cast()) };
-    let values = _mm256_sub_epi8(bytes, _mm256_set1_epi8(b'0' as i8));
-    let digit_lanes = _mm256_cmpeq_epi8(_mm256_min_epu8(values, _mm256_set1_epi8(9)), values);
-    // The fraction's lanes: the top `fraction_digits` (1 to 19) of 32.
-    let fraction = u32::MAX << (32 - fraction_digits);
-    if _mm256_movemask_epi8(digit_lanes) as u32 & fraction != fraction {
-        return None;
-    }
-    let lanes = _mm256_setr_epi8(
-        0, 1, 2, 3, 4, 5, 6, 7, 8, 9, 10, 11, 12, 13, 14, 15, 16, 17, 18, 19, 20, 21, 22, 23, 24,
-        25, 26, 27, 28, 29, 30, 31,
-    );
-    let keep = _mm256_cmpgt_epi8(lanes, _mm256_set1_epi8(31 - fraction_digits as i8));
-    let digits = _mm256_and_si256(values, keep);
-    // SAFETY: the CPU has AVX2, and so SSE4.1, this function's feature. The upper half
-    // holds at most 3 digits, the lower the last 16.
-    let (upper, lower) = unsafe {
+    let (bytes, fraction) = unsafe {
         (
-            sixteen_digits(_mm256_castsi256_si128(digits)),
-            sixteen_digits(_mm256_extracti128_si256::<1>(digits)),
+            _mm256_loadu_si256(text.as_ptr().add(end - 32).cast()),
+            _mm256_loadu_si256(TOP_LANES.as_ptr().add(fraction_digits).cast()),
         )
     };
+    let values = _mm256_sub_epi8(bytes, _mm256_set1_epi8(b'0' as i8));
+    let digit_lanes = _mm256_cmpeq_epi8(_mm256_min_epu8(values, _mm256_set1_epi8(9)), values);
+    // Every lane of the fraction (the top `fraction_digits`, 1 to 19, of 32) a digit.
+    if _mm256_testc_si256(digit_lanes, fraction) == 0 {
+        return None;
+    }
+    // SAFETY: the CPU has AVX2, this function's feature. The upper half holds at most 3
+    // digits, the lower the last 16.
+    let (upper, lower) = unsafe { two_sixteen_digits(_mm256_and_si256(values, fraction)) };
     let significand = u64::from(integer) * POWERS[fraction_digits] + upper * POWERS[16] + lower;
     eisel_lemire(significand, -(fraction_digits as i32), negative)
 }
+
+/// 32 zero bytes, then 32 bytes of ones: the 32 bytes from `TOP_LANES[n]` select the top
+/// `n` lanes of a 32-byte register.
+static TOP_LANES: [u8; 64] = {
+    let mut table = [0u8; 64];
+    let mut i = 32;
+    while i < 64 {
+        table[i] = 0xff;
+        i += 1;
+    }
+    table
+};
 
 /// The exponent written at `text[start..end]`: an optional sign and 1 to 4 digits.
 #[inline(always)]
@@ -299,6 +305,30 @@ unsafe fn sixteen(text: &[u8], end: usize, count: usize) -> u64 {
         let lanes = _mm_setr_epi8(0, 1, 2, 3, 4, 5, 6, 7, 8, 9, 10, 11, 12, 13, 14, 15);
         let keep = _mm_cmpgt_epi8(lanes, _mm_set1_epi8(15 - count as i8));
         sixteen_digits(_mm_and_si128(values, keep))
+    }
+}
+
+/// [`sixteen_digits`] of each 16-byte half of `digits` (the first 16 bytes' number, then the
+/// last 16 bytes'), both halves combined in the same instructions.
+///
+/// # Safety
+/// The CPU has AVX2 (inlined, as [`sixteen`] is, into callers that have it).
+#[inline(always)]
+unsafe fn two_sixteen_digits(digits: __m256i) -> (u64, u64) {
+    // SAFETY: the CPU has AVX2, as the caller promises.
+    unsafe {
+        let pairs = _mm256_maddubs_epi16(digits, _mm256_set1_epi16(0x010a));
+        let quads = _mm256_madd_epi16(pairs, _mm256_set1_epi32(0x0001_0064));
+        let packed = _mm256_packus_epi32(quads, quads);
+        let octets = _mm256_madd_epi16(packed, _mm256_set1_epi32(0x0001_2710));
+        let low_half = _mm256_castsi256_si128(octets);
+        let high_half = _mm256_extracti128_si256::<1>(octets);
+        let join = |half: __m128i| {
+            let high = _mm_cvtsi128_si32(half) as u32;
+            let low = _mm_extract_epi32::<1>(half) as u32;
+            u64::from(high) * 100_000_000 + u64::from(low)
+        };
+        (join(low_half), join(high_half))
     }
 }
 
