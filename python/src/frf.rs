@@ -6,7 +6,7 @@ use crate::args::{definitions, FileArg, ReadArgs, WelchArgs};
 use crate::error::{detached, fail, request_error, Res};
 use crate::memory::{column_slices, table_data, ColumnsArg};
 use crate::stream::file_request;
-use miso_pipeline::frf::{column_names, row, write_uff, UffOptions, PARTS};
+use miso_pipeline::frf::{columns, write_uff, UffOptions, PARTS};
 use miso_pipeline::request::{AnalysisRequest, Choice};
 use miso_pipeline::FrfRecord;
 use miso_records::uff::Dof;
@@ -147,27 +147,10 @@ impl FrfEstimate {
 
     /// `[(name, array)]`: `frequency_hz`, then the CSV's columns in its order.
     fn columns<'py>(&self, py: Python<'py>) -> Vec<(String, Bound<'py, PyArray1<f64>>)> {
-        let names = column_names(&self.estimate.input_names, &self.estimate.output_names);
-        let bins = self.estimate.frf.frequencies.len();
-        let mut table = vec![Vec::with_capacity(bins); names.len()];
-        let mut values = Vec::with_capacity(names.len());
-        for k in 0..bins {
-            row(&self.estimate, k, &mut values);
-            for (column, &value) in table.iter_mut().zip(&values) {
-                column.push(value);
-            }
-        }
-        let mut out = vec![(
-            "frequency_hz".to_string(),
-            PyArray1::from_slice(py, &self.estimate.frf.frequencies),
-        )];
-        out.extend(
-            names
-                .into_iter()
-                .zip(table)
-                .map(|(name, column)| (name, PyArray1::from_vec(py, column))),
-        );
-        out
+        columns(&self.estimate)
+            .into_iter()
+            .map(|(name, values)| (name, PyArray1::from_vec(py, values.into_owned())))
+            .collect()
     }
 
     /// The parts of each FRF's columns, in order.

@@ -4,10 +4,11 @@
 
 use crate::flags::input::{self, InputOptions};
 use crate::flags::welch::WelchOptions;
-use crate::render::output::{push_float, write_atomically};
+use crate::render::output::write_atomically;
+use crate::render::report::write_table;
 use anyhow::{bail, Result};
 use clap::{Args, ValueEnum};
-use miso_pipeline::frf::{self as frf_table, column_names, write_uff, UffOptions};
+use miso_pipeline::frf::{self as frf_table, write_uff, UffOptions};
 use miso_pipeline::FrfRecord;
 use miso_records::uff::Dof;
 use miso_spectral::Estimator;
@@ -188,26 +189,7 @@ pub fn is_uff(path: &Path) -> bool {
 
 /// The CSV of `estimate`.
 pub fn write_csv(estimate: &FrfRecord, out: &mut dyn Write) -> Result<()> {
-    let mut line = String::from("frequency_hz");
-    for name in column_names(&estimate.input_names, &estimate.output_names) {
-        line.push(',');
-        line.push_str(&name);
-    }
-    line.push('\n');
-    out.write_all(line.as_bytes())?;
-    let mut values = Vec::new();
-    for (k, &f) in estimate.frf.frequencies.iter().enumerate() {
-        line.clear();
-        push_float(&mut line, f);
-        frf_table::row(estimate, k, &mut values);
-        for &value in &values {
-            line.push(',');
-            push_float(&mut line, value);
-        }
-        line.push('\n');
-        out.write_all(line.as_bytes())?;
-    }
-    Ok(())
+    write_table(&frf_table::columns(estimate), out)
 }
 
 /// What the run did, with the bins where something was undefined.

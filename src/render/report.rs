@@ -162,18 +162,26 @@ pub fn write_csv(
     reliability: &Reliability,
     out: &mut dyn Write,
 ) -> Result<()> {
+    write_table(&csv_columns(analysis, reliability), out)
+}
+
+/// A table of equally long columns as CSV: a header row of the names, then one row per
+/// value, formatted in blocks of rows on all threads (see [`write_blocks`]).
+pub fn write_table(
+    columns: &[miso_spectral::table::Column<'_>],
+    out: &mut dyn Write,
+) -> Result<()> {
     const ROWS_PER_BLOCK: usize = 64;
-    let columns = csv_columns(analysis, reliability);
     let header: Vec<&str> = columns.iter().map(|(name, _)| name.as_str()).collect();
     writeln!(out, "{}", header.join(","))?;
-    let rows = analysis.miso.frequencies.len();
+    let rows = columns.first().map_or(0, |(_, values)| values.len());
     write_blocks(
         out,
         rows.div_ceil(ROWS_PER_BLOCK),
         ROWS_PER_BLOCK * columns.len(),
         |block, text| {
             let start = block * ROWS_PER_BLOCK;
-            text.format(&columns, start..(start + ROWS_PER_BLOCK).min(rows));
+            text.format(columns, start..(start + ROWS_PER_BLOCK).min(rows));
         },
     )
 }

@@ -3,6 +3,8 @@
 
 use crate::FrfRecord;
 use miso_records::uff::{write_function, Dof, Function, Ordinates};
+use miso_spectral::table::Column;
+use std::borrow::Cow;
 use std::io::{self, Write};
 
 /// The parts of each FRF's columns, `<Y>/<X>_<part>`, in order.
@@ -30,26 +32,36 @@ pub fn column_names(input_names: &[String], output_names: &[String]) -> Vec<Stri
     names
 }
 
-/// One bin's row of the table, after `frequency_hz`, in [`column_names`]' order.
-pub fn row(estimate: &FrfRecord, k: usize, values: &mut Vec<f64>) {
+/// The table by columns: `frequency_hz`, then [`column_names`]' columns in their order, one
+/// value per bin.
+pub fn columns(estimate: &FrfRecord) -> Vec<Column<'_>> {
     let frf = &estimate.frf;
-    values.clear();
+    let mut columns: Vec<Column<'_>> = vec![(
+        "frequency_hz".to_string(),
+        Cow::Borrowed(frf.frequencies.as_slice()),
+    )];
+    let mut names = column_names(&estimate.input_names, &estimate.output_names).into_iter();
+    let mut push = |values: Vec<f64>| {
+        let name = names.next().expect("a name for every column");
+        columns.push((name, Cow::Owned(values)));
+    };
     for j in 0..frf.outputs() {
         for i in 0..frf.inputs() {
-            let h = frf.h[j][i][k];
-            values.extend([
-                h.re,
-                h.im,
-                h.norm(),
-                h.arg(),
-                frf.magnitude_random_error[j][i][k],
-                frf.phase_sd_rad[j][i][k],
-                frf.magnitude_lower[j][i][k],
-                frf.magnitude_upper[j][i][k],
-            ]);
+            let h = &frf.h[j][i];
+            push(h.iter().map(|h| h.re).collect());
+            push(h.iter().map(|h| h.im).collect());
+            push(h.iter().map(|h| h.norm()).collect());
+            push(h.iter().map(|h| h.arg()).collect());
+            push(frf.magnitude_random_error[j][i].clone());
+            push(frf.phase_sd_rad[j][i].clone());
+            push(frf.magnitude_lower[j][i].clone());
+            push(frf.magnitude_upper[j][i].clone());
         }
     }
-    values.extend(frf.coherence.iter().map(|c| c[k]));
+    for coherence in &frf.coherence {
+        push(coherence.clone());
+    }
+    columns
 }
 
 /// How the UFF is written.
