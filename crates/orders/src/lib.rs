@@ -190,7 +190,7 @@ pub(crate) fn check_channels(channels: &[&[f64]], len: usize) -> Result<()> {
     // The channels on every thread; the first channel's error is the one returned.
     let first_bad: Vec<Option<usize>> = channels
         .par_iter()
-        .map(|data| data.iter().position(|v| !v.is_finite()))
+        .map(|data| miso_spectral::first_non_finite(data))
         .collect();
     for (channel, (bad, data)) in first_bad.into_iter().zip(channels).enumerate() {
         if let Some(sample) = bad {

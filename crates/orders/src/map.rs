@@ -329,7 +329,7 @@ impl<'w> MapStream<'w> {
                     got: data.len(),
                 });
             }
-            if let Some(n) = data.iter().position(|v| !v.is_finite()) {
+            if let Some(n) = miso_spectral::first_non_finite(data) {
                 return Err(OrderError::NonFiniteData {
                     channel,
                     sample: self.samples + n,

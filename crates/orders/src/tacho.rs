@@ -81,7 +81,7 @@ impl TachoRange {
     /// The next samples of the tacho.
     pub fn push(&mut self, piece: &[f64]) {
         if self.non_finite.is_none() {
-            if let Some(n) = piece.iter().position(|v| !v.is_finite()) {
+            if let Some(n) = miso_spectral::first_non_finite(piece) {
                 self.non_finite = Some(OrderError::NonFinite {
                     sample: self.samples + n,
                     value: piece[n],

@@ -110,12 +110,12 @@ pub(crate) fn table_source(
         if !finite_only && data_column {
             continue;
         }
-        if let Some((row, &value)) = column.iter().enumerate().find(|(_, v)| !v.is_finite()) {
+        if let Some(row) = miso_spectral::first_non_finite(column) {
             return Err(TableError::NotFinite {
                 source_name: table.source.clone(),
                 name: name.clone(),
                 row,
-                value,
+                value: column[row],
             });
         }
     }

@@ -146,19 +146,44 @@ impl Welch {
 
 /// Whether every value is finite: branch-free over blocks, so that it vectorises.
 fn all_finite(data: &[f64]) -> bool {
-    data.chunks(64)
-        .all(|block| block.iter().fold(true, |ok, v| ok & v.is_finite()))
+    data.chunks(64).all(block_finite)
+}
+
+/// Whether every value of `block` is finite, without a branch per value.
+fn block_finite(block: &[f64]) -> bool {
+    block.iter().fold(true, |ok, v| ok & v.is_finite())
+}
+
+/// The index of the first value of `data` that is not finite (NaN or ±∞), if any.
+///
+/// Blocks of 64 values are checked without a branch per value (the check vectorises), and
+/// only the block that holds one is searched value by value: several times faster than
+/// `data.iter().position(|v| !v.is_finite())` on finite data.
+///
+/// ```
+/// use miso_spectral::first_non_finite;
+/// let mut data = vec![0.5; 1000];
+/// assert_eq!(first_non_finite(&data), None);
+/// data[700] = f64::NAN;
+/// data[900] = f64::INFINITY;
+/// assert_eq!(first_non_finite(&data), Some(700));
+/// ```
+pub fn first_non_finite(data: &[f64]) -> Option<usize> {
+    data.chunks(64).enumerate().find_map(|(b, block)| {
+        if block_finite(block) {
+            return None;
+        }
+        block
+            .iter()
+            .position(|v| !v.is_finite())
+            .map(|i| 64 * b + i)
+    })
 }
 
 fn check_finite(channel: usize, offset: usize, data: &[f64]) -> Result<(), SpectralError> {
-    // The position only once something is off.
-    if all_finite(data) {
+    let Some(i) = first_non_finite(data) else {
         return Ok(());
-    }
-    let i = data
-        .iter()
-        .position(|v| !v.is_finite())
-        .expect("a non-finite value was seen");
+    };
     Err(SpectralError::NonFinite {
         channel,
         sample: offset + i,
@@ -286,6 +311,30 @@ unsafe impl Sync for PanelPtr {}
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn first_non_finite_agrees_with_a_search_value_by_value() {
+        let naive = |data: &[f64]| data.iter().position(|v| !v.is_finite());
+        for len in [0, 1, 63, 64, 65, 200, 1000] {
+            let finite: Vec<f64> = (0..len).map(|i| (i as f64).sin() * 1e300).collect();
+            assert_eq!(first_non_finite(&finite), None, "len {len}");
+            for bad in [f64::NAN, f64::INFINITY, f64::NEG_INFINITY] {
+                for at in [0, 1, 62, 63, 64, 127, 128, 500, 999] {
+                    if at >= len {
+                        continue;
+                    }
+                    let mut data = finite.clone();
+                    data[at] = bad;
+                    // A second one later: the first is the answer.
+                    if at + 70 < len {
+                        data[at + 70] = f64::NAN;
+                    }
+                    assert_eq!(first_non_finite(&data), naive(&data), "len {len}, at {at}");
+                    assert_eq!(first_non_finite(&data), Some(at));
+                }
+            }
+        }
+    }
 
     #[test]
     fn record_buffers_wait_for_the_first_whole_segment() {

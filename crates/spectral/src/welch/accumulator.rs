@@ -232,10 +232,7 @@ impl WelchAccumulator {
                 .enumerate()
                 .filter_map(|(c, data)| {
                     let run = &data[at..];
-                    if all_finite(run) {
-                        return None;
-                    }
-                    run.iter().position(|v| !v.is_finite()).map(|i| (at + i, c))
+                    first_non_finite(run).map(|i| (at + i, c))
                 })
                 .min();
             let end = bad.map_or(len, |(row, _)| row);
@@ -304,7 +301,7 @@ impl WelchAccumulator {
             let chunk: Vec<&[f64]> = columns.iter().map(Vec::as_slice).collect();
             return self.push_dropping(&chunk);
         }
-        if let Some(i) = frames.iter().position(|v| !v.is_finite()) {
+        if let Some(i) = first_non_finite(frames) {
             return Err(SpectralError::NonFinite {
                 channel: i % self.channels,
                 sample: self.record_samples + i / self.channels,
