@@ -157,8 +157,7 @@ fn block_finite(block: &[f64]) -> bool {
 /// The index of the first value of `data` that is not finite (NaN or ±∞), if any.
 ///
 /// Blocks of 64 values are checked without a branch per value (the check vectorises), and
-/// only the block that holds one is searched value by value: several times faster than
-/// `data.iter().position(|v| !v.is_finite())` on finite data.
+/// only the block that holds one is searched value by value.
 ///
 /// ```
 /// use miso_spectral::first_non_finite;

@@ -19,8 +19,9 @@ pub(super) fn find_marks(text: &[u8], delimiter: u8, marks: &mut Vec<u32>) -> us
     find_marks_with(text, delimiter, marks, wide)
 }
 
-/// Whether the CPU has AVX2, POPCNT, BMI1, BMI2 and LZCNT (the CPUs with AVX2 in use have
-/// the other four): the features of the widest paths of the field and row readers.
+/// Whether the CPU has AVX2, POPCNT, BMI1, BMI2 and LZCNT (Intel's since Haswell and AMD's
+/// since Excavator have all five): the features of the widest paths of the field and row
+/// readers.
 #[cfg(target_arch = "x86_64")]
 pub(super) fn has_avx2_bit_ops() -> bool {
     std::arch::is_x86_feature_detected!("avx2")
