@@ -77,9 +77,9 @@ Per size N (FFT length = Welch nperseg, 50 % overlap), with P = --channels chann
 threads: fft = one realfft forward transform on one thread, in GFLOP/s with 2.5·N·log2(N) \
 flops per transform (the benchFFT convention); segment = detrend, window and transform of K \
 segments of every channel on the pool (K = the accumulator's panel, 8 segments up to 6 \
-channels, max(32, P/4) above; GFLOP/s, same count); welch = one accumulator push of K segments' worth of samples (their \
-transforms and cross-spectral products), in million samples per second over all channels; \
-products = per run, welch minus segment, per segment of all channels (ns), and as \
+channels, max(32, P/4) above; GFLOP/s, same count); welch = one accumulator push of K \
+segments' worth of samples (their transforms and cross-spectral products), in million \
+samples per second over all channels; products = per run, welch minus segment, per segment of all channels (ns), and as \
 products_rate in GFLOP/s of useful work (8 flops per bin, channel pair i ≤ j and segment); \
 peak = faer's complex matrix product at the products' own shape (per bin, P×P += (K×P)ᴴ·(K×P), \
 8·P²·K flops, bins shared out over the same threads), in the same runs; products/peak = the \

@@ -285,9 +285,9 @@ impl WelchAccumulator {
                 channels: self.channels,
             });
         }
-        if self.plan.non_finite == NonFinite::DropSegments
-            && (self.discard > 0 || !all_finite(frames))
-        {
+        // One search serves both policies.
+        let bad = first_non_finite(frames);
+        if self.plan.non_finite == NonFinite::DropSegments && (self.discard > 0 || bad.is_some()) {
             let columns: Vec<Vec<f64>> = (0..self.channels)
                 .map(|c| {
                     frames
@@ -301,7 +301,7 @@ impl WelchAccumulator {
             let chunk: Vec<&[f64]> = columns.iter().map(Vec::as_slice).collect();
             return self.push_dropping(&chunk);
         }
-        if let Some(i) = first_non_finite(frames) {
+        if let Some(i) = bad {
             return Err(SpectralError::NonFinite {
                 channel: i % self.channels,
                 sample: self.record_samples + i / self.channels,
