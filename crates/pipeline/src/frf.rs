@@ -33,17 +33,17 @@ pub fn column_names(input_names: &[String], output_names: &[String]) -> Vec<Stri
 }
 
 /// The table by columns: `frequency_hz`, then [`column_names`]' columns in their order, one
-/// value per bin.
-pub fn columns(estimate: &FrfRecord) -> Vec<Column<'_>> {
+/// value per bin; the columns the estimate holds are borrowed, the FRFs' parts computed.
+pub fn columns<'a>(estimate: &'a FrfRecord) -> Vec<Column<'a>> {
     let frf = &estimate.frf;
-    let mut columns: Vec<Column<'_>> = vec![(
+    let mut columns: Vec<Column<'a>> = vec![(
         "frequency_hz".to_string(),
         Cow::Borrowed(frf.frequencies.as_slice()),
     )];
     let mut names = column_names(&estimate.input_names, &estimate.output_names).into_iter();
-    let mut push = |values: Vec<f64>| {
+    let mut push = |values: Cow<'a, [f64]>| {
         let name = names.next().expect("a name for every column");
-        columns.push((name, Cow::Owned(values)));
+        columns.push((name, values));
     };
     for j in 0..frf.outputs() {
         for i in 0..frf.inputs() {
@@ -52,14 +52,14 @@ pub fn columns(estimate: &FrfRecord) -> Vec<Column<'_>> {
             push(h.iter().map(|h| h.im).collect());
             push(h.iter().map(|h| h.norm()).collect());
             push(h.iter().map(|h| h.arg()).collect());
-            push(frf.magnitude_random_error[j][i].clone());
-            push(frf.phase_sd_rad[j][i].clone());
-            push(frf.magnitude_lower[j][i].clone());
-            push(frf.magnitude_upper[j][i].clone());
+            push(Cow::Borrowed(&frf.magnitude_random_error[j][i]));
+            push(Cow::Borrowed(&frf.phase_sd_rad[j][i]));
+            push(Cow::Borrowed(&frf.magnitude_lower[j][i]));
+            push(Cow::Borrowed(&frf.magnitude_upper[j][i]));
         }
     }
     for coherence in &frf.coherence {
-        push(coherence.clone());
+        push(Cow::Borrowed(coherence));
     }
     columns
 }
