@@ -478,7 +478,9 @@ impl<E> From<ReadError> for PassError<E> {
 /// rate known before the first batch (given or stated; a time column's is known only at
 /// the end, in [`Passed::fs`]).
 ///
-/// Reading and parsing the next batch (on its own thread) overlaps the work on this one.
+/// Columns the source holds in memory already ([`RecordSource::take_held_columns`]) are fed
+/// in place, in stretches of [`HELD_ROWS`] rows, on this thread. Otherwise reading and
+/// parsing the next batch (on its own thread) overlaps the work on this one.
 /// Batches arrive in file order, so the first error in the file is still the one reported;
 /// one batch waits in the channel at most, so memory stays bounded. Used batches go back
 /// to the reader, which parses the next one into their storage: fresh multi-megabyte
@@ -502,6 +504,52 @@ pub fn pass<S, E>(
     let mut state = start(fs.or(stated.as_ref().map(|s| s.0))).map_err(PassError::Consumer)?;
     let mut clock =
         time.map(|c| UniformTime::new(header.source.clone(), header.names[c].clone(), c));
+    if let Some(columns) = record.take_held_columns() {
+        // Already in memory: fed in place, stretch by stretch, on this thread.
+        let total = columns.first().map_or(0, Vec::len);
+        let mut lines = Vec::new();
+        for start in (0..total).step_by(HELD_ROWS) {
+            let end = (start + HELD_ROWS).min(total);
+            if let (Some(clock), Some(c)) = (clock.as_mut(), time) {
+                lines.clear();
+                lines.extend(start as u64..end as u64);
+                clock.push_rows(&columns[c][start..end], &lines)?;
+            }
+            let channels: Vec<&[f64]> = order.iter().map(|&c| &columns[c][start..end]).collect();
+            each(&mut state, &channels, start).map_err(PassError::Consumer)?;
+        }
+    } else {
+        pass_batches(record, order, (clock.as_mut(), time), &mut state, &mut each)?;
+    }
+    let warnings = record.warnings();
+    let measured = match (&clock, stated) {
+        (Some(clock), _) => {
+            let name = &header.names[time.expect("a clock has a time column")];
+            Some((clock.finish()?, format!("the time column '{name}'")))
+        }
+        (None, stated) => stated,
+    };
+    let fs = final_rate(record, fs, measured)?;
+    let passed = Passed {
+        record: record.info(),
+        fs,
+        warnings,
+    };
+    Ok((state, passed))
+}
+
+/// Rows per stretch of the columns held in memory that [`pass`] hands to its consumer.
+const HELD_ROWS: usize = 1 << 18;
+
+/// [`pass`]'s batches, read and parsed on a thread of their own, handed to `each` in file
+/// order (the time column, if any, checked by `clock` first).
+fn pass_batches<S, E>(
+    record: &mut dyn RecordSource,
+    order: &[usize],
+    (mut clock, time): (Option<&mut UniformTime>, Option<usize>),
+    state: &mut S,
+    each: &mut impl FnMut(&mut S, &[&[f64]], usize) -> std::result::Result<(), E>,
+) -> std::result::Result<(), PassError<E>> {
     let mut rows = 0;
     std::thread::scope(|scope| -> std::result::Result<(), PassError<E>> {
         let (sender, batches) =
@@ -524,35 +572,20 @@ pub fn pass<S, E>(
         for batch in batches {
             let batch = batch?;
             for piece in &batch {
-                if let (Some(clock), Some(c)) = (clock.as_mut(), time) {
+                if let (Some(clock), Some(c)) = (clock.as_deref_mut(), time) {
                     clock.push_rows(&piece.columns[c], &piece.lines)?;
                 }
                 let channels: Vec<&[f64]> =
                     order.iter().map(|&c| piece.columns[c].as_slice()).collect();
                 let length = channels.first().map_or(0, |c| c.len());
-                each(&mut state, &channels, rows).map_err(PassError::Consumer)?;
+                each(state, &channels, rows).map_err(PassError::Consumer)?;
                 rows += length;
             }
             // The reader may have finished already; then the batch is simply dropped.
             let _ = recycle.send(batch);
         }
         Ok(())
-    })?;
-    let warnings = record.warnings();
-    let measured = match (&clock, stated) {
-        (Some(clock), _) => {
-            let name = &header.names[time.expect("a clock has a time column")];
-            Some((clock.finish()?, format!("the time column '{name}'")))
-        }
-        (None, stated) => stated,
-    };
-    let fs = final_rate(record, fs, measured)?;
-    let passed = Passed {
-        record: record.info(),
-        fs,
-        warnings,
-    };
-    Ok((state, passed))
+    })
 }
 
 /// Stream channels `order` (column indices, in that order) of `record` through the plan

@@ -970,6 +970,59 @@ mod tests {
         }
     }
 
+    /// The columns of `path`, read whole.
+    fn columns_of(path: &Path) -> (Vec<String>, Vec<Vec<f64>>) {
+        let mut record = miso_records::open(path, &Default::default()).unwrap();
+        let names = record.info().names;
+        let mut columns = vec![Vec::new(); names.len()];
+        while let Some(batch) = record.next_batch().unwrap() {
+            for piece in batch {
+                for (column, part) in columns.iter_mut().zip(&piece.columns) {
+                    column.extend_from_slice(part);
+                }
+            }
+        }
+        (names, columns)
+    }
+
+    /// Columns in memory are fed to the estimator in place (no batches, no reading thread),
+    /// in stretches that complete several panels each: the same bits as the same samples
+    /// read from their file, and a time column checked as the file's is (its rate; a step
+    /// that is off, reported at its row).
+    #[test]
+    fn a_table_is_analysed_as_the_file_of_its_samples() {
+        let csv = fixture("rig/mat/rig.csv");
+        let welch = WelchRequest {
+            nperseg: Some(64),
+            ..WelchRequest::default()
+        };
+        let request = |data| AnalysisRequest {
+            choice: Choice::Coherence {
+                inputs: None,
+                outputs: Some(vec!["response_m".into()]),
+            },
+            welch: welch.clone(),
+            ..AnalysisRequest::new(data)
+        };
+        let (names, mut columns) = columns_of(&csv);
+        let table = |columns: &Vec<Vec<f64>>| {
+            Data::Columns(Arc::new(Table::new(
+                "<memory>",
+                names.clone(),
+                columns.clone(),
+            )))
+        };
+        // 4096 rows: 127 segments of 64, three whole panels of 32 and a partial one.
+        let file = analysed(&request(Data::Path(csv))).unwrap();
+        assert_eq!(file, analysed(&request(table(&columns))).unwrap());
+        columns[0][3000] += 0.5;
+        let refused = analysed(&request(table(&columns))).unwrap_err();
+        assert!(
+            refused.contains("<memory>:3000:1 (column 'time_s')"),
+            "{refused}"
+        );
+    }
+
     #[test]
     fn a_file_in_memory_is_analysed_as_the_file_is() {
         let csv = fixture("rig/mat/rig.csv");

@@ -2,6 +2,7 @@
 //! its own.
 
 use miso_records::{MemorySource, ReadError, RecordInfo, Source};
+use rayon::prelude::*;
 use std::path::Path;
 use std::sync::Arc;
 
@@ -106,18 +107,30 @@ pub(crate) fn table_source(
                 expected: rows,
             });
         }
-        let data_column = Some(name) != table.time.map(|t| &table.names[t]);
-        if !finite_only && data_column {
-            continue;
-        }
-        if let Some(row) = miso_spectral::first_non_finite(column) {
-            return Err(TableError::NotFinite {
-                source_name: table.source.clone(),
-                name: name.clone(),
-                row,
-                value: column[row],
-            });
-        }
+    }
+    // The columns searched side by side (a table of millions of rows takes milliseconds per
+    // column); the first bad sample of the first column that has one is reported, as a
+    // search column by column would.
+    let bad = table
+        .names
+        .par_iter()
+        .zip(&table.columns)
+        .map(|(name, column)| {
+            let data_column = Some(name) != table.time.map(|t| &table.names[t]);
+            if !finite_only && data_column {
+                return None;
+            }
+            miso_spectral::first_non_finite(column).map(|row| (name, row, column[row]))
+        })
+        .find_first(Option::is_some)
+        .flatten();
+    if let Some((name, row, value)) = bad {
+        return Err(TableError::NotFinite {
+            source_name: table.source.clone(),
+            name: name.clone(),
+            row,
+            value,
+        });
     }
     let names = table.names.clone();
     let source = table.source.clone();

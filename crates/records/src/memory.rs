@@ -145,6 +145,14 @@ impl<C: AsRef<[Vec<f64>]> + Send> RecordSource for MemorySource<C> {
         Ok(Some(spare))
     }
 
+    fn take_held_columns(&mut self) -> Option<&[Vec<f64>]> {
+        if self.at > 0 || self.rows == 0 {
+            return None;
+        }
+        self.at = self.rows;
+        Some(self.columns.as_ref())
+    }
+
     fn time_column(&self) -> Option<usize> {
         self.time
     }

@@ -315,6 +315,14 @@ pub trait RecordSource: Send {
         Ok(Some(spare))
     }
 
+    /// Every column, whole, where the source holds them in memory already and nothing has
+    /// been read yet (a table of columns), counted as read: a consumer on the same thread
+    /// can then use them in place, without batches, a reading thread or a copy. `None` (the
+    /// default) for a source that reads, or whose columns are empty: those go by batches.
+    fn take_held_columns(&mut self) -> Option<&[Vec<f64>]> {
+        None
+    }
+
     /// The column that gives the sampling times (a CSV's `time_s`, `time` or `t`), if any.
     fn time_column(&self) -> Option<usize> {
         None

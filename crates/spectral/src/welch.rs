@@ -131,7 +131,7 @@ impl Welch {
             _ => (segments - 1) * self.settings.step() + self.settings.nperseg,
         };
         let mut accumulator = self.accumulator(channels.len())?;
-        let clean = accumulator.run_segments(channels, segments, true)?
+        let clean = accumulator.run_segments(channels, &[], segments, true)?
             && channels.iter().all(|data| all_finite(&data[covered..]));
         if !clean {
             for (channel, data) in channels.iter().enumerate() {

@@ -114,6 +114,7 @@ impl WelchAccumulator {
                 self.transforms.push(Mutex::new(Slot {
                     transform: self.plan.try_segment_transform()?,
                     group: fresh_zeros("group spectra", GROUP * bins)?,
+                    bridge: try_zeroed("segment samples", self.plan.settings.nperseg)?,
                 }));
             }
         }
@@ -203,15 +204,52 @@ impl WelchAccumulator {
     }
 
     /// Add finite samples of every channel (equal lengths, checked).
+    ///
+    /// Where the samples held and those of `chunk` complete whole panels, the panels are
+    /// transformed straight from both (see [`run_segments`](Self::run_segments)), and only
+    /// the samples later segments need are kept: the push itself is not copied. The panels
+    /// are the ones the samples would make held all together, so the sums are the same bits.
     pub(super) fn push_finite(&mut self, chunk: &[&[f64]]) -> Result<(), SpectralError> {
         let len = chunk[0].len();
-        self.prepare_push(len)?;
+        let held = self.pending[0].len();
+        let step = self.plan.settings.step();
+        let k = self.panel_len();
+        let whole = self.plan.settings.segments_in(held + len) / k * k;
+        if whole == 0 {
+            self.prepare_push(len)?;
+            for (pending, data) in self.pending.iter_mut().zip(chunk) {
+                pending.extend_from_slice(data);
+            }
+            self.samples += len;
+            self.record_samples += len;
+            return Ok(());
+        }
+        let consumed = whole * step;
+        let kept = held + len - consumed;
+        for pending in &mut self.pending {
+            try_grow("pending samples", pending, kept.saturating_sub(held))?;
+        }
+        self.prepare_transforms()?;
+        let pending = std::mem::take(&mut self.pending);
+        let run = {
+            let head: Vec<&[f64]> = pending.iter().map(Vec::as_slice).collect();
+            // `push_*` checked the samples already.
+            self.run_segments(&head, chunk, whole, false)
+        };
+        self.pending = pending;
+        run?;
         for (pending, data) in self.pending.iter_mut().zip(chunk) {
-            pending.extend_from_slice(data);
+            if consumed >= held {
+                pending.clear();
+                pending.extend_from_slice(&data[consumed - held..]);
+            } else {
+                pending.drain(..consumed);
+                pending.extend_from_slice(data);
+            }
         }
         self.samples += len;
         self.record_samples += len;
-        self.drain_segments(false)
+        Ok(())
     }
 
     /// [`NonFinite::DropSegments`]: push the finite runs of `chunk`, cutting the record at
@@ -337,7 +375,7 @@ impl WelchAccumulator {
         let run = {
             let data: Vec<&[f64]> = pending.iter().map(Vec::as_slice).collect();
             // `push_*` checked the samples already.
-            self.run_segments(&data, segments, false)
+            self.run_segments(&data, &[], segments, false)
         };
         self.pending = pending;
         run?;
@@ -348,14 +386,18 @@ impl WelchAccumulator {
         Ok(())
     }
 
-    /// Transform segments `0 .. segments` of `data` (segment `s` starts at `s·step`) and add
-    /// them to the sums, panel by panel. Every panel but the last must be whole.
+    /// Transform segments `0 .. segments` of the samples `head` then `tail` of each channel,
+    /// taken as one sequence (segment `s` starts at `s·step`; `tail` may be empty, `&[]`,
+    /// when `head` holds them all), and add them to the sums, panel by panel. Every panel but
+    /// the last must be whole. A segment that begins in `head` and ends in `tail` is copied
+    /// into its thread's slot first; every other one is read where it is.
     ///
     /// With `check`, also tells whether every sample of the segments is finite (`false` when
     /// any is not; the sums are then of no use).
     pub(super) fn run_segments(
         &mut self,
-        data: &[&[f64]],
+        head: &[&[f64]],
+        tail: &[&[f64]],
         segments: usize,
         check: bool,
     ) -> Result<bool, SpectralError> {
@@ -389,13 +431,28 @@ impl WelchAccumulator {
                 let mut slot = transforms[slot]
                     .lock()
                     .unwrap_or_else(std::sync::PoisonError::into_inner);
-                let Slot { transform, group } = &mut *slot;
+                let Slot {
+                    transform,
+                    group,
+                    bridge,
+                } = &mut *slot;
                 let (c, g) = (job / groups, job % groups);
                 let s0 = g * group_len;
                 let members = group_len.min(count - s0);
+                let held = head[c];
                 for s in 0..members {
                     let index = first + s0 + s;
-                    let segment = &data[c][index * step..index * step + n];
+                    let start = index * step;
+                    let segment = if start + n <= held.len() {
+                        &held[start..start + n]
+                    } else if start >= held.len() {
+                        &tail[c][start - held.len()..start - held.len() + n]
+                    } else {
+                        bridge.clear();
+                        bridge.extend_from_slice(&held[start..]);
+                        bridge.extend_from_slice(&tail[c][..start + n - held.len()]);
+                        &bridge[..]
+                    };
                     // Each segment checks only the samples up to where the next one starts
                     // (the last one checks all of its own): every sample once, whatever the
                     // overlap.

@@ -2,10 +2,12 @@
 
 use super::*;
 
-/// A thread's segment transform and the spectra of one group of segments.
+/// A thread's segment transform, the spectra of one group of segments, and room for one
+/// segment whose samples begin in those held and end in those pushed.
 pub(super) struct Slot {
     pub(super) transform: SegmentTransform,
     pub(super) group: Vec<Complex64>,
+    pub(super) bridge: Vec<f64>,
 }
 
 /// Precomputed tables for linear detrending (empty for the other detrends, which need none).
