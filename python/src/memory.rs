@@ -4,11 +4,10 @@
 use crate::analysis;
 use crate::args::{definitions, WelchArgs};
 use crate::error::{detached, fail, request_error, Res};
-use miso_pipeline::request::{AnalysisRequest, Choice, Data, Table};
+use miso_pipeline::request::{columns_of_frames, AnalysisRequest, Choice, Data, Table};
 use numpy::{PyArray1, PyReadonlyArray1, PyReadonlyArray2, PyUntypedArrayMethods};
 use pyo3::prelude::*;
 use pyo3::types::PyDict;
-use rayon::prelude::*;
 use std::sync::Arc;
 
 /// `(frequencies, G)` of the columns of `x`, shape `(samples, channels)`: `G[k, i, j]` is
@@ -42,42 +41,12 @@ pub fn spectral_matrix<'py>(
         } else if column_major {
             data.chunks_exact(rows).collect()
         } else {
-            transposed = deinterleave(data, channels);
+            transposed = columns_of_frames(data, channels);
             transposed.iter().map(Vec::as_slice).collect()
         };
         Ok(plan.spectral_matrix(&columns)?)
     })?;
     analysis::matrix_arrays(py, matrix)
-}
-
-/// The columns of row-major `(rows, channels)` samples, copied in parallel by blocks of rows.
-fn deinterleave(data: &[f64], channels: usize) -> Vec<Vec<f64>> {
-    const ROWS: usize = 4096;
-    let rows = data.len() / channels;
-    let mut columns: Vec<Vec<f64>> = (0..channels).map(|_| vec![0.0; rows]).collect();
-    // Per block of rows, the part of every column it fills.
-    let mut blocks: Vec<Vec<&mut [f64]>> = (0..rows.div_ceil(ROWS)).map(|_| Vec::new()).collect();
-    for column in &mut columns {
-        for (block, part) in blocks.iter_mut().zip(column.chunks_mut(ROWS)) {
-            block.push(part);
-        }
-    }
-    blocks
-        .into_par_iter()
-        .enumerate()
-        .for_each(|(b, mut parts)| {
-            let frames = &data[b * ROWS * channels..];
-            for (r, frame) in frames
-                .chunks_exact(channels)
-                .take(parts[0].len())
-                .enumerate()
-            {
-                for (part, &value) in parts.iter_mut().zip(frame) {
-                    part[r] = value;
-                }
-            }
-        });
-    columns
 }
 
 /// In-memory samples as Python hands them over: one 1-D float64 array per column (a
@@ -138,7 +107,7 @@ pub fn table_data(
     let columns = match samples {
         Samples::Columns(slices) => slices.iter().map(|c| c.to_vec()).collect(),
         Samples::Frames { channels: 0, .. } => Vec::new(),
-        Samples::Frames { data, channels } => deinterleave(data, *channels),
+        Samples::Frames { data, channels } => columns_of_frames(data, *channels),
     };
     let mut table = Table::new(source, names, columns);
     if table.time.is_none() {

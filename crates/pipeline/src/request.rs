@@ -106,7 +106,7 @@ impl Data {
     }
 }
 
-pub use crate::table::Table;
+pub use crate::table::{columns_of_frames, Table};
 
 /// Which channels are analysed. Keys are names or 1-based indices (see
 /// [`miso_records::resolve_column`]).

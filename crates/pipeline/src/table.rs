@@ -3,6 +3,7 @@
 
 use miso_records::{MemorySource, ReadError, RecordInfo, Source};
 use rayon::prelude::*;
+use std::mem::MaybeUninit;
 use std::path::Path;
 use std::sync::Arc;
 
@@ -79,6 +80,63 @@ pub(crate) fn table_rate(table: &Table) -> Result<f64, ReadError> {
     let lines: Vec<u64> = (0..table.columns[time].len() as u64).collect();
     clock.push_rows(&table.columns[time], &lines)?;
     clock.finish()
+}
+
+/// The columns of row-major frames of `channels` samples each (`frames[r·channels + c]` is
+/// row `r` of column `c`), as a numpy array of shape `(rows, channels)` in C order holds
+/// them; a partial last frame is left out.
+///
+/// ```text
+/// columns[c][r] = frames[r·channels + c]
+/// ```
+///
+/// Copied in parallel by blocks of rows, into columns that are not zeroed first (a memset of
+/// every column on one thread took as long as the copy on two).
+///
+/// ```
+/// use miso_pipeline::request::columns_of_frames;
+/// let columns = columns_of_frames(&[1.0, 10.0, 2.0, 20.0, 3.0, 30.0], 2);
+/// assert_eq!(columns, [vec![1.0, 2.0, 3.0], vec![10.0, 20.0, 30.0]]);
+/// ```
+pub fn columns_of_frames(frames: &[f64], channels: usize) -> Vec<Vec<f64>> {
+    const ROWS: usize = 4096;
+    if channels == 0 {
+        return Vec::new();
+    }
+    let rows = frames.len() / channels;
+    let mut columns: Vec<Vec<f64>> = (0..channels).map(|_| Vec::with_capacity(rows)).collect();
+    // Per block of rows, the part of every column it fills.
+    let mut blocks: Vec<Vec<&mut [MaybeUninit<f64>]>> =
+        (0..rows.div_ceil(ROWS)).map(|_| Vec::new()).collect();
+    for column in &mut columns {
+        let places = &mut column.spare_capacity_mut()[..rows];
+        for (block, part) in blocks.iter_mut().zip(places.chunks_mut(ROWS)) {
+            block.push(part);
+        }
+    }
+    blocks
+        .into_par_iter()
+        .enumerate()
+        .for_each(|(b, mut parts)| {
+            let block = &frames[b * ROWS * channels..];
+            for (r, frame) in block
+                .chunks_exact(channels)
+                .take(parts[0].len())
+                .enumerate()
+            {
+                for (part, &value) in parts.iter_mut().zip(frame) {
+                    part[r].write(value);
+                }
+            }
+        });
+    for column in &mut columns {
+        // SAFETY: the blocks cover rows `0..rows` of every column (`chunks_mut` of the
+        // first `rows` places), and each block wrote every place of its parts: its
+        // `parts[0].len()` frames, all present (`rows · channels ≤ frames.len()`), one
+        // value per column each.
+        unsafe { column.set_len(rows) };
+    }
+    columns
 }
 
 /// A shared [`Table`]'s columns, as a [`MemorySource`] holds them (nothing copied).

@@ -190,6 +190,29 @@ fn check_finite(channel: usize, offset: usize, data: &[f64]) -> Result<(), Spect
     })
 }
 
+/// [`check_finite`] of every channel of `chunk` (its samples from `offset` on), in channel
+/// order: the first channel that holds a non-finite sample is the one reported. The channels
+/// of a chunk of at least [`PARALLEL_CHECK`] samples are searched side by side.
+fn check_channels(chunk: &[&[f64]], offset: usize) -> Result<(), SpectralError> {
+    let samples = chunk.len() * chunk.first().map_or(0, |c| c.len());
+    if samples < PARALLEL_CHECK {
+        return chunk
+            .iter()
+            .enumerate()
+            .try_for_each(|(channel, data)| check_finite(channel, offset, data));
+    }
+    chunk
+        .par_iter()
+        .enumerate()
+        .map(|(channel, data)| check_finite(channel, offset, data))
+        .find_first(Result::is_err)
+        .unwrap_or(Ok(()))
+}
+
+/// Samples in a chunk from which [`check_channels`] searches its channels side by side (a
+/// megabyte and more: a few hundred microseconds of searching per thread).
+const PARALLEL_CHECK: usize = 1 << 17;
+
 /// `Σ (x − offset)·c` in eight interleaved partial sums, combined pairwise (`c = 1` when
 /// `c` is `None`).
 ///

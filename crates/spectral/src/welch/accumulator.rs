@@ -193,9 +193,9 @@ impl WelchAccumulator {
                     got: data.len(),
                 });
             }
-            if self.plan.non_finite == NonFinite::Error {
-                check_finite(channel, self.record_samples, data)?;
-            }
+        }
+        if self.plan.non_finite == NonFinite::Error {
+            check_channels(chunk, self.record_samples)?;
         }
         if self.plan.non_finite == NonFinite::DropSegments {
             return self.push_dropping(chunk);
