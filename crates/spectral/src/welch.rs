@@ -209,9 +209,12 @@ fn check_channels(chunk: &[&[f64]], offset: usize) -> Result<(), SpectralError> 
         .unwrap_or(Ok(()))
 }
 
-/// Samples in a chunk from which [`check_channels`] searches its channels side by side (a
-/// megabyte and more: a few hundred microseconds of searching per thread).
-const PARALLEL_CHECK: usize = 1 << 17;
+/// Samples in a chunk from which [`check_channels`] searches its channels side by side:
+/// 8 MB and more (a large push of data in memory). A reader's batch of a megabyte is
+/// searched on the calling thread: waking the pool for it cost more than the search
+/// (`spectral coherence` on raw f64 of 16 channels, batches of 2^17 samples: 1.06 of the
+/// wall time searched side by side).
+const PARALLEL_CHECK: usize = 1 << 20;
 
 /// `Σ (x − offset)·c` in eight interleaved partial sums, combined pairwise (`c = 1` when
 /// `c` is `None`).

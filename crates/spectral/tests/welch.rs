@@ -418,12 +418,12 @@ proptest! {
 
 /// A push refuses its first non-finite sample in channel order (the first channel that
 /// holds one, even when a later channel's is earlier in time), at its index in the stream,
-/// for small pushes searched channel by channel and large ones (from 2^17 samples) whose
+/// for small pushes searched channel by channel and large ones (from 2^20 samples) whose
 /// channels are searched side by side; a clean push before it counts in the index.
 #[test]
 fn a_push_refuses_the_first_non_finite_sample_in_channel_order() {
     let welch = WelchConfig::new(1.0, 64).build().unwrap();
-    for len in [100, 50_000] {
+    for len in [100, 300_000] {
         let clean = vec![0.25; len];
         let mut early = clean.clone();
         early[3] = f64::NAN;
