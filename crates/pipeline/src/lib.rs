@@ -522,13 +522,7 @@ pub fn pass<S, E>(
         pass_batches(record, order, (clock.as_mut(), time), &mut state, &mut each)?;
     }
     let warnings = record.warnings();
-    let measured = match (&clock, stated) {
-        (Some(clock), _) => {
-            let name = &header.names[time.expect("a clock has a time column")];
-            Some((clock.finish()?, format!("the time column '{name}'")))
-        }
-        (None, stated) => stated,
-    };
+    let measured = measured_rate((clock.as_ref(), time), &header, stated)?;
     let fs = final_rate(record, fs, measured)?;
     let passed = Passed {
         record: record.info(),
@@ -536,6 +530,22 @@ pub fn pass<S, E>(
         warnings,
     };
     Ok((state, passed))
+}
+
+/// The rate a record's time column measured once all of it was read (`clock`, with what
+/// tells it), or else the one the record `stated`.
+fn measured_rate(
+    (clock, time): (Option<&UniformTime>, Option<usize>),
+    header: &RecordInfo,
+    stated: Option<(f64, String)>,
+) -> std::result::Result<Option<(f64, String)>, ReadError> {
+    Ok(match clock {
+        Some(clock) => {
+            let name = &header.names[time.expect("a clock has a time column")];
+            Some((clock.finish()?, format!("the time column '{name}'")))
+        }
+        None => stated,
+    })
 }
 
 /// Rows per stretch of the columns held in memory that [`pass`] hands to its consumer.
@@ -943,13 +953,7 @@ pub fn load(record: &mut dyn RecordSource, keys: &[String], fs: Option<f64>) -> 
     }
     let warnings = record.warnings();
     let info = record.info();
-    let measured = match (&clock, stated) {
-        (Some(clock), _) => {
-            let name = &header.names[time.expect("a clock has a time column")];
-            Some((clock.finish()?, format!("the time column '{name}'")))
-        }
-        (None, stated) => stated,
-    };
+    let measured = measured_rate((clock.as_ref(), time), &header, stated)?;
     let fs = final_rate(record, fs, measured)?;
     let names = columns.iter().map(|&c| header.names[c].clone()).collect();
     Ok(Loaded {
