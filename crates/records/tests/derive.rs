@@ -279,6 +279,8 @@ fn end_and_start_rules() {
                 "l=lag(a, 2)",
                 "l9=lag(a, 9)",
                 "s=sign(a - 9)",
+                // Far longer than the record: nothing is reserved for it.
+                "lhuge=lag(a, 800000000003)",
             ],
             2.0,
             sizes,
@@ -289,6 +291,7 @@ fn end_and_start_rules() {
         assert_eq!(got[3], [1.0, 1.0, 1.0, 4.0, 9.0]);
         assert_eq!(got[4], [1.0; 5]);
         assert_eq!(got[5], [-1.0, -1.0, 0.0, 1.0, 1.0]);
+        assert_eq!(got[6], [1.0; 5]);
     }
     // One sample: no difference exists, so diff and gradient give 0.
     let got = derive_values(

@@ -132,7 +132,9 @@ impl Node {
                 inner: child(e),
                 k: *k,
                 first: None,
-                history: VecDeque::with_capacity(k + 1),
+                // Grown as samples arrive, up to `k + 1`: a lag longer than the record holds
+                // the record's samples, never room for `k` reserved from the option alone.
+                history: VecDeque::new(),
                 scratch: Vec::new(),
             },
         }
