@@ -215,29 +215,20 @@ impl WelchAccumulator {
         let step = self.plan.settings.step();
         let k = self.panel_len();
         let whole = self.plan.settings.segments_in(held + len) / k * k;
-        if whole == 0 {
-            self.prepare_push(len)?;
-            for (pending, data) in self.pending.iter_mut().zip(chunk) {
-                pending.extend_from_slice(data);
-            }
-            self.samples += len;
-            self.record_samples += len;
-            return Ok(());
-        }
         let consumed = whole * step;
         let kept = held + len - consumed;
-        for pending in &mut self.pending {
-            try_grow("pending samples", pending, kept.saturating_sub(held))?;
+        self.prepare_push(kept.saturating_sub(held))?;
+        if whole > 0 {
+            self.prepare_transforms()?;
+            let pending = std::mem::take(&mut self.pending);
+            let run = {
+                let head: Vec<&[f64]> = pending.iter().map(Vec::as_slice).collect();
+                // `push_*` checked the samples already.
+                self.run_segments(&head, chunk, whole, false)
+            };
+            self.pending = pending;
+            run?;
         }
-        self.prepare_transforms()?;
-        let pending = std::mem::take(&mut self.pending);
-        let run = {
-            let head: Vec<&[f64]> = pending.iter().map(Vec::as_slice).collect();
-            // `push_*` checked the samples already.
-            self.run_segments(&head, chunk, whole, false)
-        };
-        self.pending = pending;
-        run?;
         for (pending, data) in self.pending.iter_mut().zip(chunk) {
             if consumed >= held {
                 pending.clear();
