@@ -103,7 +103,7 @@ pub fn frf_table<'py>(
         let request = AnalysisRequest {
             derive: definitions(&derive),
             welch: welch.request(fs)?,
-            ..AnalysisRequest::new(table_data(&slices, names, source, stated_fs))
+            ..AnalysisRequest::new(table_data(slices, names, source, stated_fs))
         };
         let estimate = estimate(&request, &inputs, &outputs, estimator, level)?;
         Ok(FrfEstimate { estimate })

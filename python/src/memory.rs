@@ -4,8 +4,8 @@
 use crate::analysis;
 use crate::args::{definitions, WelchArgs};
 use crate::error::{detached, fail, request_error, Res};
-use miso_pipeline::request::{columns_of_frames, AnalysisRequest, Choice, Data, Table};
-use numpy::{PyArray1, PyReadonlyArray1, PyReadonlyArray2, PyUntypedArrayMethods};
+use miso_pipeline::request::{AnalysisRequest, Choice, Data, SharedFrames, Table};
+use numpy::{PyArray1, PyArray2, PyReadonlyArray1, PyReadonlyArray2, PyUntypedArrayMethods};
 use pyo3::prelude::*;
 use pyo3::types::PyDict;
 use std::sync::Arc;
@@ -21,7 +21,8 @@ pub fn spectral_matrix<'py>(
 ) -> PyResult<(Bound<'py, PyArray1<f64>>, Bound<'py, PyAny>)> {
     let [rows, channels] = [x.shape()[0], x.shape()[1]];
     let copy;
-    // Column-major data is used in place; anything else is copied into columns.
+    // Column-major and row-major data are used in place; anything else is copied into
+    // columns.
     let (data, column_major) = match x.as_slice() {
         Ok(data) => (data, x.is_fortran_contiguous()),
         Err(_) => {
@@ -35,14 +36,17 @@ pub fn spectral_matrix<'py>(
     };
     let matrix = detached(py, move || {
         let plan = welch.plan(fs)?;
-        let transposed: Vec<Vec<f64>>;
+        if rows > 0 && channels > 0 && !column_major {
+            // Row-major frames, read in place.
+            let mut accumulator = plan.accumulator(channels)?;
+            let all: Vec<usize> = (0..channels).collect();
+            accumulator.push_frames(data, channels, &all)?;
+            return Ok(accumulator.finish()?);
+        }
         let columns: Vec<&[f64]> = if rows == 0 {
             vec![&[]; channels]
-        } else if column_major {
-            data.chunks_exact(rows).collect()
         } else {
-            transposed = columns_of_frames(data, channels);
-            transposed.iter().map(Vec::as_slice).collect()
+            data.chunks_exact(rows).collect()
         };
         Ok(plan.spectral_matrix(&columns)?)
     })?;
@@ -51,8 +55,7 @@ pub fn spectral_matrix<'py>(
 
 /// In-memory samples as Python hands them over: one 1-D float64 array per column (a
 /// DataFrame's or a dict's columns, the column views of a column-major array), or a
-/// row-major 2-D array of shape `(rows, channels)`, split into columns once, in parallel, as
-/// the table is built.
+/// row-major 2-D array of shape `(rows, channels)`, which the analysis reads in place.
 #[derive(FromPyObject)]
 pub enum ColumnsArg<'py> {
     /// A C-contiguous `(rows, channels)` array.
@@ -65,8 +68,37 @@ pub enum ColumnsArg<'py> {
 pub enum Samples<'a> {
     /// One slice per column.
     Columns(Vec<&'a [f64]>),
-    /// Row-major frames of `channels` samples.
-    Frames { data: &'a [f64], channels: usize },
+    /// Row-major frames of `channels` samples, and the array that holds them.
+    Frames {
+        data: &'a [f64],
+        channels: usize,
+        array: Py<PyArray2<f64>>,
+    },
+}
+
+/// The samples of a C-contiguous float64 array, shared with a table that reads them in
+/// place: the array is kept alive as long as they are.
+struct ArrayFrames {
+    _array: Py<PyArray2<f64>>,
+    data: *const f64,
+    len: usize,
+}
+
+// SAFETY: `data` points into the buffer of the array `_array` keeps alive; the table only
+// reads it, as the slices of the arrays borrowed read-only for the call are read by the
+// analysis with the interpreter released.
+unsafe impl Send for ArrayFrames {}
+// SAFETY: as for `Send`: shared references only read the buffer.
+unsafe impl Sync for ArrayFrames {}
+
+impl AsRef<[f64]> for ArrayFrames {
+    fn as_ref(&self) -> &[f64] {
+        // SAFETY: `data` and `len` are the pointer and length of the C-contiguous slice of
+        // the array `_array` holds (taken by `column_slices` from its read-only borrow), and
+        // the reference keeps the array, and so its buffer, alive and unresized (numpy
+        // refuses to resize an array that is referenced).
+        unsafe { std::slice::from_raw_parts(self.data, self.len) }
+    }
 }
 
 /// The samples of `columns`, checked against `names` (one name per column).
@@ -79,7 +111,13 @@ pub fn column_slices<'a>(columns: &'a ColumnsArg<'_>, names: &[String]) -> Res<S
                 .ok()
                 .filter(|_| x.is_c_contiguous())
                 .ok_or_else(|| fail("the array of samples is not C-contiguous"))?;
-            (Samples::Frames { data, channels }, channels)
+            let array = x.as_unbound().clone_ref(x.py());
+            let frames = Samples::Frames {
+                data,
+                channels,
+                array,
+            };
+            (frames, channels)
         }
         ColumnsArg::Columns(columns) => {
             let slices: Vec<&[f64]> = columns
@@ -99,17 +137,29 @@ pub fn column_slices<'a>(columns: &'a ColumnsArg<'_>, names: &[String]) -> Res<S
 /// In-memory samples as a request's data: `stated_fs` is the rate of a recording read
 /// earlier, used where the columns have no time column.
 pub fn table_data(
-    samples: &Samples<'_>,
+    samples: Samples<'_>,
     names: Vec<String>,
     source: String,
     stated_fs: Option<f64>,
 ) -> Data {
-    let columns = match samples {
-        Samples::Columns(slices) => slices.iter().map(|c| c.to_vec()).collect(),
-        Samples::Frames { channels: 0, .. } => Vec::new(),
-        Samples::Frames { data, channels } => columns_of_frames(data, *channels),
+    let mut table = match samples {
+        Samples::Columns(slices) => {
+            Table::new(source, names, slices.iter().map(|c| c.to_vec()).collect())
+        }
+        Samples::Frames { channels: 0, .. } => Table::new(source, names, Vec::new()),
+        Samples::Frames {
+            data,
+            channels,
+            array,
+        } => {
+            let frames = ArrayFrames {
+                _array: array,
+                data: data.as_ptr(),
+                len: data.len(),
+            };
+            Table::of_frames(source, names, SharedFrames(Arc::new(frames)), channels)
+        }
     };
-    let mut table = Table::new(source, names, columns);
     if table.time.is_none() {
         table.stated_rate = stated_fs;
     }
@@ -142,7 +192,7 @@ pub fn analyse_table<'py>(
     let (chosen, analysed) = detached(py, || {
         analysis::check_level(level)?;
         let request = AnalysisRequest {
-            data: table_data(&slices, names, source, stated_fs),
+            data: table_data(slices, names, source, stated_fs),
             open: Default::default(),
             derive: definitions(&derive),
             choice: Choice::Coherence {

@@ -177,7 +177,7 @@ fn record_request(
     let fs: Option<f64> = data.get_item(4).and_then(|k| k.extract()).map_err(fail)?;
     let stated_fs: Option<f64> = data.get_item(5).and_then(|k| k.extract()).map_err(fail)?;
     let slices = column_slices(&columns, &names)?;
-    let data: Data = table_data(&slices, names, source, stated_fs);
+    let data: Data = table_data(slices, names, source, stated_fs);
     Ok(AnalysisRequest {
         derive: definitions(derive),
         welch: welch.request(fs)?,

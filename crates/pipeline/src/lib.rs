@@ -34,7 +34,7 @@ pub mod summary;
 mod table;
 
 use defaults::DefaultChoice;
-use miso_records::{ChannelShape, Piece, ReadError, RecordInfo, RecordSource, UniformTime};
+use miso_records::{ChannelShape, Held, Piece, ReadError, RecordInfo, RecordSource, UniformTime};
 use miso_spectral::{SpectralError, Welch, WelchAccumulator, WelchConfig};
 
 /// Why a recording could not be brought to Welch sums.
@@ -478,9 +478,11 @@ impl<E> From<ReadError> for PassError<E> {
 /// rate known before the first batch (given or stated; a time column's is known only at
 /// the end, in [`Passed::fs`]).
 ///
-/// Columns the source holds in memory already ([`RecordSource::take_held_columns`]) are fed
-/// in place, in stretches of [`HELD_ROWS`] rows, on this thread. Otherwise reading and
-/// parsing the next batch (on its own thread) overlaps the work on this one.
+/// Columns the source holds in memory already ([`RecordSource::take_held`]) are fed in
+/// place, in stretches of [`HELD_ROWS`] rows, on this thread (frames of a C-ordered array are
+/// split into columns stretch by stretch; [`pass_rows`] hands them over as they are).
+/// Otherwise reading and parsing the next batch (on its own thread) overlaps the work on
+/// this one.
 /// Batches arrive in file order, so the first error in the file is still the one reported;
 /// one batch waits in the channel at most, so memory stays bounded. Used batches go back
 /// to the reader, which parses the next one into their storage: fresh multi-megabyte
@@ -491,6 +493,57 @@ pub fn pass<S, E>(
     fs: Option<f64>,
     start: impl FnOnce(Option<f64>) -> std::result::Result<S, E>,
     mut each: impl FnMut(&mut S, &[&[f64]], usize) -> std::result::Result<(), E>,
+) -> std::result::Result<(S, Passed), PassError<E>> {
+    let mut split = Vec::new();
+    pass_rows(record, order, fs, start, |state, rows, first| match rows {
+        Rows::Columns(channels) => each(state, channels, first),
+        Rows::Frames {
+            frames,
+            width,
+            columns,
+        } => {
+            let total = frames.len() / width;
+            for start in (0..total).step_by(HELD_ROWS) {
+                let end = (start + HELD_ROWS).min(total);
+                let held = Held::Frames { frames, width };
+                split.resize_with(columns.len(), Vec::new);
+                for (&c, column) in columns.iter().zip(&mut split) {
+                    column.clear();
+                    held.extend_column(c, start..end, column);
+                }
+                let channels: Vec<&[f64]> = split.iter().map(Vec::as_slice).collect();
+                each(state, &channels, first + start)?;
+            }
+            Ok(())
+        }
+    })
+}
+
+/// Rows of the chosen channels as [`pass_rows`] hands them to its consumer.
+#[derive(Debug, Clone, Copy)]
+pub enum Rows<'a> {
+    /// One slice per channel of the order.
+    Columns(&'a [&'a [f64]]),
+    /// Row-major frames of `width` samples (a C-ordered array's rows, all of them): channel
+    /// `c` of the order is sample `columns[c]` of each frame.
+    Frames {
+        /// The samples, frame by frame.
+        frames: &'a [f64],
+        /// Samples per frame.
+        width: usize,
+        /// The column of each channel.
+        columns: &'a [usize],
+    },
+}
+
+/// [`pass`], with the rows of frames held in memory handed over whole, in place, as
+/// [`Rows::Frames`] (everything else as [`Rows::Columns`]).
+pub fn pass_rows<S, E>(
+    record: &mut dyn RecordSource,
+    order: &[usize],
+    fs: Option<f64>,
+    start: impl FnOnce(Option<f64>) -> std::result::Result<S, E>,
+    mut each: impl FnMut(&mut S, Rows<'_>, usize) -> std::result::Result<(), E>,
 ) -> std::result::Result<(S, Passed), PassError<E>> {
     record.select(order)?;
     check_rate(fs, record)?;
@@ -504,22 +557,44 @@ pub fn pass<S, E>(
     let mut state = start(fs.or(stated.as_ref().map(|s| s.0))).map_err(PassError::Consumer)?;
     let mut clock =
         time.map(|c| UniformTime::new(header.source.clone(), header.names[c].clone(), c));
-    if let Some(columns) = record.take_held_columns() {
-        // Already in memory: fed in place, stretch by stretch, on this thread.
-        let total = columns.first().map_or(0, Vec::len);
-        let mut lines = Vec::new();
-        for start in (0..total).step_by(HELD_ROWS) {
-            let end = (start + HELD_ROWS).min(total);
-            if let (Some(clock), Some(c)) = (clock.as_mut(), time) {
-                lines.clear();
-                lines.extend(start as u64..end as u64);
-                clock.push_rows(&columns[c][start..end], &lines)?;
+    match record.take_held() {
+        // Already in memory: fed in place, on this thread.
+        Some(Held::Columns(columns)) => {
+            let total = columns.first().map_or(0, Vec::len);
+            let mut lines = Vec::new();
+            for start in (0..total).step_by(HELD_ROWS) {
+                let end = (start + HELD_ROWS).min(total);
+                if let (Some(clock), Some(c)) = (clock.as_mut(), time) {
+                    lines.clear();
+                    lines.extend(start as u64..end as u64);
+                    clock.push_rows(&columns[c][start..end], &lines)?;
+                }
+                let channels: Vec<&[f64]> =
+                    order.iter().map(|&c| &columns[c][start..end]).collect();
+                each(&mut state, Rows::Columns(&channels), start).map_err(PassError::Consumer)?;
             }
-            let channels: Vec<&[f64]> = order.iter().map(|&c| &columns[c][start..end]).collect();
-            each(&mut state, &channels, start).map_err(PassError::Consumer)?;
         }
-    } else {
-        pass_batches(record, order, (clock.as_mut(), time), &mut state, &mut each)?;
+        Some(held @ Held::Frames { frames, width }) => {
+            if let (Some(clock), Some(c)) = (clock.as_mut(), time) {
+                let mut times = Vec::new();
+                held.extend_column(c, 0..held.rows(), &mut times);
+                let lines: Vec<u64> = (0..times.len() as u64).collect();
+                clock.push_rows(&times, &lines)?;
+            }
+            let frames = &frames[..held.rows() * width];
+            let rows = Rows::Frames {
+                frames,
+                width,
+                columns: order,
+            };
+            each(&mut state, rows, 0).map_err(PassError::Consumer)?;
+        }
+        None => {
+            let mut each = |state: &mut S, channels: &[&[f64]], first| {
+                each(state, Rows::Columns(channels), first)
+            };
+            pass_batches(record, order, (clock.as_mut(), time), &mut state, &mut each)?;
+        }
     }
     let warnings = record.warnings();
     let measured = measured_rate((clock.as_ref(), time), &header, stated)?;
@@ -624,13 +699,19 @@ pub fn stream(
             .map_err(|error| PipelineError::spectral(&file, error))?;
         Ok((welch, accumulator))
     };
-    let push = |(_, accumulator): &mut (Welch, WelchAccumulator), channels: &[&[f64]], _| {
-        accumulator
-            .push_channels(channels)
-            .map_err(|error| PipelineError::spectral(&file, error))
+    let push = |(_, accumulator): &mut (Welch, WelchAccumulator), rows: Rows<'_>, _| {
+        match rows {
+            Rows::Columns(channels) => accumulator.push_channels(channels),
+            Rows::Frames {
+                frames,
+                width,
+                columns,
+            } => accumulator.push_frames(frames, width, columns),
+        }
+        .map_err(|error| PipelineError::spectral(&file, error))
     };
     let ((welch, mut accumulator), passed) =
-        pass(record, order, fs, start, push).map_err(|error| match error {
+        pass_rows(record, order, fs, start, push).map_err(|error| match error {
             PassError::Pipeline(error) | PassError::Consumer(error) => error,
         })?;
     let Passed {

@@ -106,7 +106,7 @@ impl Data {
     }
 }
 
-pub use crate::table::{columns_of_frames, Table};
+pub use crate::table::{SharedFrames, Table, TableSamples};
 
 /// Which channels are analysed. Keys are names or 1-based indices (see
 /// [`miso_records::resolve_column`]).
@@ -1021,6 +1021,59 @@ mod tests {
             refused.contains("<memory>:3000:1 (column 'time_s')"),
             "{refused}"
         );
+    }
+
+    /// The rows of a C-ordered array (a table of frames, read in place) are analysed as the
+    /// table of their columns: the same bits with the inputs chosen out of order, with a
+    /// derived channel (which reads the frames in batches), and the same errors, for a bad
+    /// time step and for a non-finite sample.
+    #[test]
+    fn a_table_of_frames_is_analysed_as_its_columns() {
+        let csv = fixture("rig/mat/rig.csv");
+        let (names, mut columns) = columns_of(&csv);
+        let welch = WelchRequest {
+            nperseg: Some(64),
+            ..WelchRequest::default()
+        };
+        let request = |data, derive: &[&str]| AnalysisRequest {
+            choice: Choice::Coherence {
+                inputs: Some(vec![names[3].clone(), names[1].clone()]),
+                outputs: Some(vec!["response_m".into()]),
+            },
+            derive: derive.iter().map(|d| d.to_string()).collect(),
+            welch: welch.clone(),
+            ..AnalysisRequest::new(data)
+        };
+        let tables = |columns: &Vec<Vec<f64>>| {
+            let rows = columns[0].len();
+            let frames: Vec<f64> = (0..rows)
+                .flat_map(|r| columns.iter().map(move |c| c[r]))
+                .collect();
+            let shared = SharedFrames(Arc::new(frames));
+            let of_frames = Table::of_frames("<memory>", names.clone(), shared, columns.len());
+            assert_eq!(of_frames.time, Some(0));
+            let of_columns = Table::new("<memory>", names.clone(), columns.clone());
+            [of_columns, of_frames].map(|table| Data::Columns(Arc::new(table)))
+        };
+        for derive in [&[][..], &["v=diff(road_m)"][..]] {
+            let [by_columns, by_frames] = tables(&columns);
+            let expected = analysed(&request(by_columns, derive)).unwrap();
+            assert_eq!(analysed(&request(by_frames, derive)).unwrap(), expected);
+        }
+        columns[0][3000] += 0.5;
+        let [by_columns, by_frames] = tables(&columns);
+        let refused = analysed(&request(by_frames, &[])).unwrap_err();
+        assert_eq!(refused, analysed(&request(by_columns, &[])).unwrap_err());
+        assert!(
+            refused.contains("<memory>:3000:1 (column 'time_s')"),
+            "{refused}"
+        );
+        columns[0][3000] -= 0.5;
+        columns[3][2000] = f64::NAN;
+        let [by_columns, by_frames] = tables(&columns);
+        let refused = analysed(&request(by_frames, &[])).unwrap_err();
+        assert_eq!(refused, analysed(&request(by_columns, &[])).unwrap_err());
+        assert!(refused.contains("2000"), "{refused}");
     }
 
     #[test]

@@ -1,21 +1,21 @@
 //! In-memory columns ([`Table`]) handed out as batches of rows, as a file's reader hands out
 //! its own.
 
-use miso_records::{MemorySource, ReadError, RecordInfo, Source};
+use miso_records::{Frames, Held, HeldSamples, MemorySource, ReadError, RecordInfo, Source};
 use rayon::prelude::*;
-use std::mem::MaybeUninit;
 use std::path::Path;
 use std::sync::Arc;
 
-/// Columns in memory, as a data frame holds them: every column the same length.
+/// Columns in memory, as a data frame holds them (every column the same length), or as the
+/// rows of a C-ordered array.
 #[derive(Debug, Clone)]
 pub struct Table {
     /// How errors name the data (`<DataFrame>`, `<dict>`).
     pub source: String,
     /// One name per column.
     pub names: Vec<String>,
-    /// The samples, column by column.
-    pub columns: Vec<Vec<f64>>,
+    /// The samples, column by column or frame by frame.
+    pub samples: TableSamples,
     /// The column of sampling times (uniform to 0.1 %), if any: by default the first of
     /// `time_s`, `time`, `t` among the names, as for a CSV file.
     pub time: Option<usize>,
@@ -23,10 +23,61 @@ pub struct Table {
     pub stated_rate: Option<f64>,
 }
 
+/// The samples of a [`Table`].
+#[derive(Debug, Clone)]
+pub enum TableSamples {
+    /// One vector per column.
+    Columns(Vec<Vec<f64>>),
+    /// Row-major frames, one sample per column each, read where their owner keeps them.
+    Frames(Frames<SharedFrames>),
+}
+
+/// Row-major samples whose owner (a numpy array) shares them with the table, read in place.
+#[derive(Clone)]
+pub struct SharedFrames(pub Arc<dyn AsRef<[f64]> + Send + Sync>);
+
+impl AsRef<[f64]> for SharedFrames {
+    fn as_ref(&self) -> &[f64] {
+        (*self.0).as_ref()
+    }
+}
+
+impl std::fmt::Debug for SharedFrames {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        write!(f, "SharedFrames({} samples)", self.as_ref().len())
+    }
+}
+
+impl HeldSamples for TableSamples {
+    fn held(&self) -> Held<'_> {
+        match self {
+            TableSamples::Columns(columns) => columns.held(),
+            TableSamples::Frames(frames) => frames.held(),
+        }
+    }
+}
+
 impl Table {
     /// Columns `columns` named `names`, the time column found by name.
     pub fn new(source: impl Into<String>, names: Vec<String>, columns: Vec<Vec<f64>>) -> Self {
-        let source = source.into();
+        Self::of(source.into(), names, TableSamples::Columns(columns))
+    }
+
+    /// The frames of `width` samples of `frames` (`frames[r·width + c]` is row `r` of the
+    /// column named `names[c]`; a partial last frame is left out), read in place: the
+    /// layout of a C-ordered `(rows, width)` array.
+    pub fn of_frames(
+        source: impl Into<String>,
+        names: Vec<String>,
+        frames: SharedFrames,
+        width: usize,
+    ) -> Self {
+        let frames = TableSamples::Frames(Frames { frames, width });
+        Self::of(source.into(), names, frames)
+    }
+
+    /// `samples` named `names`, the time column found by name.
+    fn of(source: String, names: Vec<String>, samples: TableSamples) -> Self {
         let time = RecordInfo {
             source: Source::new(Path::new(&source)),
             names: names.clone(),
@@ -36,7 +87,7 @@ impl Table {
         Table {
             source,
             names,
-            columns,
+            samples,
             time,
             stated_rate: None,
         }
@@ -77,74 +128,20 @@ pub(crate) fn table_rate(table: &Table) -> Result<f64, ReadError> {
     let time = table.time.expect("a table with a time column");
     let source = Source::new(Path::new(&table.source));
     let mut clock = miso_records::UniformTime::new(source, table.names[time].clone(), time);
-    let lines: Vec<u64> = (0..table.columns[time].len() as u64).collect();
-    clock.push_rows(&table.columns[time], &lines)?;
+    let held = table.samples.held();
+    let mut times = Vec::new();
+    held.extend_column(time, 0..held.rows(), &mut times);
+    let lines: Vec<u64> = (0..times.len() as u64).collect();
+    clock.push_rows(&times, &lines)?;
     clock.finish()
 }
 
-/// The columns of row-major frames of `channels` samples each (`frames[r·channels + c]` is
-/// row `r` of column `c`), as a numpy array of shape `(rows, channels)` in C order holds
-/// them; a partial last frame is left out.
-///
-/// ```text
-/// columns[c][r] = frames[r·channels + c]
-/// ```
-///
-/// Copied in parallel by blocks of rows, into columns that are not zeroed first (a memset of
-/// every column on one thread took as long as the copy on two).
-///
-/// ```
-/// use miso_pipeline::request::columns_of_frames;
-/// let columns = columns_of_frames(&[1.0, 10.0, 2.0, 20.0, 3.0, 30.0], 2);
-/// assert_eq!(columns, [vec![1.0, 2.0, 3.0], vec![10.0, 20.0, 30.0]]);
-/// ```
-pub fn columns_of_frames(frames: &[f64], channels: usize) -> Vec<Vec<f64>> {
-    const ROWS: usize = 4096;
-    if channels == 0 {
-        return Vec::new();
-    }
-    let rows = frames.len() / channels;
-    let mut columns: Vec<Vec<f64>> = (0..channels).map(|_| Vec::with_capacity(rows)).collect();
-    // Per block of rows, the part of every column it fills.
-    let mut blocks: Vec<Vec<&mut [MaybeUninit<f64>]>> =
-        (0..rows.div_ceil(ROWS)).map(|_| Vec::new()).collect();
-    for column in &mut columns {
-        let places = &mut column.spare_capacity_mut()[..rows];
-        for (block, part) in blocks.iter_mut().zip(places.chunks_mut(ROWS)) {
-            block.push(part);
-        }
-    }
-    blocks
-        .into_par_iter()
-        .enumerate()
-        .for_each(|(b, mut parts)| {
-            let block = &frames[b * ROWS * channels..];
-            for (r, frame) in block
-                .chunks_exact(channels)
-                .take(parts[0].len())
-                .enumerate()
-            {
-                for (part, &value) in parts.iter_mut().zip(frame) {
-                    part[r].write(value);
-                }
-            }
-        });
-    for column in &mut columns {
-        // SAFETY: the blocks cover rows `0..rows` of every column (`chunks_mut` of the
-        // first `rows` places), and each block wrote every place of its parts: its
-        // `parts[0].len()` frames, all present (`rows · channels ≤ frames.len()`), one
-        // value per column each.
-        unsafe { column.set_len(rows) };
-    }
-    columns
-}
-
-/// A shared [`Table`]'s columns, as a [`MemorySource`] holds them (nothing copied).
+/// A shared [`Table`]'s samples, as a [`MemorySource`] holds them (nothing copied).
 pub(crate) struct TableColumns(Arc<Table>);
 
-impl AsRef<[Vec<f64>]> for TableColumns {
-    fn as_ref(&self) -> &[Vec<f64>] {
-        &self.0.columns
+impl HeldSamples for TableColumns {
+    fn held(&self) -> Held<'_> {
+        self.0.samples.held()
     }
 }
 
@@ -155,30 +152,37 @@ pub(crate) fn table_source(
     table: Arc<Table>,
     finite_only: bool,
 ) -> Result<MemorySource<TableColumns>, TableError> {
-    let rows = table.columns.first().map_or(0, Vec::len);
-    for (name, column) in table.names.iter().zip(&table.columns) {
-        if column.len() != rows {
-            return Err(TableError::ColumnLength {
-                source_name: table.source.clone(),
-                name: name.clone(),
-                rows: column.len(),
-                expected: rows,
-            });
+    if let TableSamples::Columns(columns) = &table.samples {
+        let rows = columns.first().map_or(0, Vec::len);
+        for (name, column) in table.names.iter().zip(columns) {
+            if column.len() != rows {
+                return Err(TableError::ColumnLength {
+                    source_name: table.source.clone(),
+                    name: name.clone(),
+                    rows: column.len(),
+                    expected: rows,
+                });
+            }
         }
     }
     // The columns searched side by side (a table of millions of rows takes milliseconds per
     // column); the first bad sample of the first column that has one is reported, as a
     // search column by column would.
+    let held = table.samples.held();
+    let clean = match held {
+        Held::Frames { frames, .. } => finite_only && miso_spectral::all_finite_parallel(frames),
+        Held::Columns(_) => false,
+    };
     let bad = table
         .names
         .par_iter()
-        .zip(&table.columns)
-        .map(|(name, column)| {
+        .enumerate()
+        .map(|(c, name)| {
             let data_column = Some(name) != table.time.map(|t| &table.names[t]);
-            if !finite_only && data_column {
+            if clean || !finite_only && data_column || c >= held.width() {
                 return None;
             }
-            miso_spectral::first_non_finite(column).map(|row| (name, row, column[row]))
+            first_non_finite_of(held, c).map(|(row, value)| (name, row, value))
         })
         .find_first(Option::is_some)
         .flatten();
@@ -200,4 +204,20 @@ pub(crate) fn table_source(
         Some(rate) => record.with_stated_rate(rate, "the recording's rate"),
         None => record,
     })
+}
+
+/// The row and value of the first non-finite sample of column `c` of `held`, if any.
+fn first_non_finite_of(held: Held<'_>, c: usize) -> Option<(usize, f64)> {
+    match held {
+        Held::Columns(columns) => {
+            miso_spectral::first_non_finite(&columns[c]).map(|row| (row, columns[c][row]))
+        }
+        Held::Frames { frames, width } => frames
+            .iter()
+            .skip(c)
+            .step_by(width)
+            .copied()
+            .enumerate()
+            .find(|(_, value)| !value.is_finite()),
+    }
 }

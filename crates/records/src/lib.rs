@@ -47,7 +47,7 @@ pub use error::{
     file_label, ChannelRef, ErrorKind, Misalignment, Neutral, OptionWords, Position, ReadError,
     ReadOption, Result,
 };
-pub use memory::MemorySource;
+pub use memory::{Frames, Held, HeldSamples, MemorySource};
 pub use open::{describe, open, read, time_column_rate};
 pub use recording::{ChannelInfo, FileInfo, ReadOptions};
 pub use source::{ChannelShape, Format, OpenOptions, RecordSource, StartTimes};

@@ -1,4 +1,5 @@
-//! Columns already in memory as a [`RecordSource`]: [`MemorySource`].
+//! Samples already in memory as a [`RecordSource`]: [`MemorySource`], of columns or of
+//! row-major frames ([`Held`]).
 
 use crate::batch::{Piece, RecordInfo, Source};
 use crate::error::{ErrorKind, ReadError, Result};
@@ -8,14 +9,99 @@ use std::path::Path;
 /// Rows per batch of columns in memory.
 const MEMORY_BATCH: usize = 1 << 16;
 
-/// Named columns of `f64` in memory (a data frame's, a dict's, a recording read earlier)
-/// handed out in batches of rows, as a file's reader hands out its own: the record of an
-/// analysis of data that is not a file.
+/// Samples in memory, in the layout of whatever holds them.
+#[derive(Debug, Clone, Copy)]
+pub enum Held<'a> {
+    /// One slice per column (a data frame's columns, a dict's values).
+    Columns(&'a [Vec<f64>]),
+    /// Row-major frames of `width` samples, as a C-ordered `(rows, width)` array holds them:
+    /// `frames[r·width + c]` is row `r` of column `c` (a partial last frame is left out).
+    Frames {
+        /// The samples, frame by frame.
+        frames: &'a [f64],
+        /// Samples per frame: the number of columns.
+        width: usize,
+    },
+}
+
+impl Held<'_> {
+    /// Columns held.
+    pub fn width(&self) -> usize {
+        match *self {
+            Held::Columns(columns) => columns.len(),
+            Held::Frames { width, .. } => width,
+        }
+    }
+
+    /// Rows of the first column (none without columns).
+    pub fn rows(&self) -> usize {
+        if self.width() == 0 {
+            0
+        } else {
+            self.rows_of(0)
+        }
+    }
+
+    /// Rows of column `c`.
+    fn rows_of(&self, c: usize) -> usize {
+        match *self {
+            Held::Columns(columns) => columns[c].len(),
+            Held::Frames { frames, width } => frames.len() / width,
+        }
+    }
+
+    /// Append rows `rows` of column `c` to `out`.
+    pub fn extend_column(&self, c: usize, rows: std::ops::Range<usize>, out: &mut Vec<f64>) {
+        match *self {
+            Held::Columns(columns) => out.extend_from_slice(&columns[c][rows]),
+            Held::Frames { frames, width } => {
+                let block = &frames[rows.start * width..rows.end * width];
+                out.extend(block.iter().skip(c).step_by(width));
+            }
+        }
+    }
+}
+
+/// What holds the samples of a [`MemorySource`]: columns (`Vec<Vec<f64>>`) or row-major
+/// frames ([`Frames`]), or a shared table of either.
+pub trait HeldSamples: Send {
+    /// The samples, in their layout.
+    fn held(&self) -> Held<'_>;
+}
+
+impl HeldSamples for Vec<Vec<f64>> {
+    fn held(&self) -> Held<'_> {
+        Held::Columns(self)
+    }
+}
+
+/// Row-major frames of `width` samples held by `F` (a `Vec<f64>`, or a buffer shared with
+/// another owner), as [`MemorySource`] reads them.
+#[derive(Debug, Clone)]
+pub struct Frames<F> {
+    /// The samples, frame by frame.
+    pub frames: F,
+    /// Samples per frame.
+    pub width: usize,
+}
+
+impl<F: AsRef<[f64]> + Send> HeldSamples for Frames<F> {
+    fn held(&self) -> Held<'_> {
+        Held::Frames {
+            frames: self.frames.as_ref(),
+            width: self.width,
+        }
+    }
+}
+
+/// Named columns of `f64` in memory (a data frame's, a dict's, a recording read earlier, the
+/// columns of a C-ordered array) handed out in batches of rows, as a file's reader hands out
+/// its own: the record of an analysis of data that is not a file.
 ///
 /// The rate is the time column's (found by name, `time_s`, `time` or `t`, as for a CSV
 /// file, and checked uniform by the analysis) or the one [stated](Self::with_rate). `C` is
-/// anything that holds the columns (`Vec<Vec<f64>>`, or a shared table), so nothing is
-/// copied but one batch at a time.
+/// anything that holds the samples ([`HeldSamples`]: `Vec<Vec<f64>>`, [`Frames`], or a
+/// shared table), so nothing is copied but one batch at a time.
 ///
 /// ```
 /// use miso_records::{MemorySource, RecordSource};
@@ -27,6 +113,12 @@ const MEMORY_BATCH: usize = 1 << 16;
 /// let batch = record.next_batch().unwrap().unwrap();
 /// assert_eq!(batch[0].columns[1], [0.5, 0.25, 0.125]);
 /// assert!(record.next_batch().unwrap().is_none());
+///
+/// // The same columns as the rows of a C-ordered array.
+/// use miso_records::Frames;
+/// let frames = Frames { frames: vec![1.0, 0.5, 2.0, 0.25, 3.0, 0.125], width: 2 };
+/// let mut record = MemorySource::new("<array>", vec!["a_m".into(), "b_n".into()], frames).unwrap();
+/// assert_eq!(record.next_batch().unwrap().unwrap()[0].columns[1], [0.5, 0.25, 0.125]);
 /// ```
 pub struct MemorySource<C = Vec<Vec<f64>>> {
     columns: C,
@@ -39,25 +131,29 @@ pub struct MemorySource<C = Vec<Vec<f64>>> {
     piece: [Piece; 1],
 }
 
-impl<C: AsRef<[Vec<f64>]> + Send> MemorySource<C> {
+impl<C: HeldSamples> MemorySource<C> {
     /// `columns`, one per name, every one as long as the first, named `source` in errors
     /// (`<DataFrame>`, `<dict>`): [`ErrorKind::NameCount`] for names that are not one per
     /// column, [`ErrorKind::ColumnLength`] for a column whose length differs.
     pub fn new(source: &str, names: Vec<String>, columns: C) -> Result<Self> {
         let source = Source::new(Path::new(source));
-        let held = columns.as_ref();
-        if held.len() != names.len() {
+        let held = columns.held();
+        if held.width() != names.len() {
             return Err(source.error(ErrorKind::NameCount {
                 given: names.len() as u32,
-                found: held.len() as u32,
+                found: held.width() as u32,
                 columns: Vec::new(),
             }));
         }
-        let rows = held.first().map_or(0, Vec::len);
-        if let Some((name, column)) = names.iter().zip(held).find(|(_, c)| c.len() != rows) {
+        let rows = held.rows();
+        if let Some((name, c)) = names
+            .iter()
+            .zip(0..)
+            .find(|&(_, c)| held.rows_of(c) != rows)
+        {
             return Err(source.error(ErrorKind::ColumnLength {
                 name: name.as_str().into(),
-                rows: column.len() as u64,
+                rows: held.rows_of(c) as u64,
                 expected: rows as u64,
             }));
         }
@@ -97,9 +193,9 @@ impl<C: AsRef<[Vec<f64>]> + Send> MemorySource<C> {
         self
     }
 
-    /// The columns held.
-    pub fn columns(&self) -> &[Vec<f64>] {
-        self.columns.as_ref()
+    /// The samples held.
+    pub fn held(&self) -> Held<'_> {
+        self.columns.held()
     }
 
     /// The rows of the next batch, moving past them; `None` after the last
@@ -117,7 +213,7 @@ impl<C: AsRef<[Vec<f64>]> + Send> MemorySource<C> {
     }
 }
 
-impl<C: AsRef<[Vec<f64>]> + Send> RecordSource for MemorySource<C> {
+impl<C: HeldSamples> RecordSource for MemorySource<C> {
     fn info(&self) -> RecordInfo {
         RecordInfo {
             source: self.source.clone(),
@@ -130,7 +226,7 @@ impl<C: AsRef<[Vec<f64>]> + Send> RecordSource for MemorySource<C> {
         let Some(rows) = self.next_rows()? else {
             return Ok(None);
         };
-        fill(&mut self.piece[0], self.columns.as_ref(), rows);
+        fill(&mut self.piece[0], self.columns.held(), rows);
         Ok(Some(&self.piece))
     }
 
@@ -141,16 +237,16 @@ impl<C: AsRef<[Vec<f64>]> + Send> RecordSource for MemorySource<C> {
             return Ok(None);
         };
         spare.resize_with(1, Piece::default);
-        fill(&mut spare[0], self.columns.as_ref(), rows);
+        fill(&mut spare[0], self.columns.held(), rows);
         Ok(Some(spare))
     }
 
-    fn take_held_columns(&mut self) -> Option<&[Vec<f64>]> {
+    fn take_held(&mut self) -> Option<Held<'_>> {
         if self.at > 0 || self.rows == 0 {
             return None;
         }
         self.at = self.rows;
-        Some(self.columns.as_ref())
+        Some(self.columns.held())
     }
 
     fn time_column(&self) -> Option<usize> {
@@ -172,11 +268,11 @@ impl<C: AsRef<[Vec<f64>]> + Send> RecordSource for MemorySource<C> {
     }
 }
 
-/// Make `piece` the rows `rows` of `columns`.
-fn fill(piece: &mut Piece, columns: &[Vec<f64>], rows: std::ops::Range<usize>) {
-    piece.clear(columns.len());
-    for (column, values) in piece.columns.iter_mut().zip(columns) {
-        column.extend_from_slice(&values[rows.clone()]);
+/// Make `piece` the rows `rows` of the samples `held`.
+fn fill(piece: &mut Piece, held: Held<'_>, rows: std::ops::Range<usize>) {
+    piece.clear(held.width());
+    for (c, column) in piece.columns.iter_mut().enumerate() {
+        held.extend_column(c, rows.clone(), column);
     }
     piece.lines.extend(rows.start as u64..rows.end as u64);
 }

@@ -315,11 +315,12 @@ pub trait RecordSource: Send {
         Ok(Some(spare))
     }
 
-    /// Every column, whole, where the source holds them in memory already and nothing has
-    /// been read yet (a table of columns), counted as read: a consumer on the same thread
-    /// can then use them in place, without batches, a reading thread or a copy. `None` (the
-    /// default) for a source that reads, or whose columns are empty: those go by batches.
-    fn take_held_columns(&mut self) -> Option<&[Vec<f64>]> {
+    /// Every sample, whole, where the source holds them in memory already and nothing has
+    /// been read yet (a table of columns, the frames of an array), counted as read: a
+    /// consumer on the same thread can then use them in place, without batches, a reading
+    /// thread or a copy. `None` (the default) for a source that reads, or whose columns are
+    /// empty: those go by batches.
+    fn take_held(&mut self) -> Option<crate::memory::Held<'_>> {
         None
     }
 

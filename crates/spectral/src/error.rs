@@ -85,6 +85,19 @@ pub enum SpectralError {
         /// Channels per frame.
         channels: usize,
     },
+    /// Frames whose columns do not give one per channel: the columns chosen are not one per
+    /// channel of the accumulator, or one lies outside the frame.
+    #[error(
+        "columns {columns:?} of frames of {width} samples do not give the {channels} channels"
+    )]
+    FrameColumns {
+        /// The column of each channel.
+        columns: Vec<usize>,
+        /// Samples per frame.
+        width: usize,
+        /// Channels of the accumulator.
+        channels: usize,
+    },
     /// Fewer samples than one segment.
     #[error("not enough samples: one segment needs {needed}, got {got}")]
     NotEnoughSamples {

@@ -21,6 +21,7 @@ use crate::{SpectralError, Symmetry, Window};
 use num_complex::Complex64;
 use rayon::prelude::*;
 use realfft::{RealFftPlanner, RealToComplex};
+use std::mem::MaybeUninit;
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::{Arc, Mutex};
 
@@ -209,6 +210,119 @@ fn check_channels(chunk: &[&[f64]], offset: usize) -> Result<(), SpectralError> 
         .unwrap_or(Ok(()))
 }
 
+/// [`check_channels`] of the channels of row-major frames of `width` samples, channel `c`
+/// being sample `columns[c]` of each frame (every column below `width`).
+fn check_frames(
+    frames: &[f64],
+    width: usize,
+    columns: &[usize],
+    offset: usize,
+) -> Result<(), SpectralError> {
+    // The frames searched whole first, as they lie in memory (a search column by column
+    // reads every cache line once per column); only frames that hold something not finite
+    // are searched column by column for the sample to report.
+    if all_finite_parallel(frames) {
+        return Ok(());
+    }
+    let check = |(channel, &column): (usize, &usize)| {
+        let samples = frames.iter().skip(column).step_by(width);
+        match samples.copied().enumerate().find(|(_, v)| !v.is_finite()) {
+            None => Ok(()),
+            Some((i, value)) => Err(SpectralError::NonFinite {
+                channel,
+                sample: offset + i,
+                value,
+            }),
+        }
+    };
+    if frames.len() / width * columns.len() < PARALLEL_CHECK {
+        return columns.iter().enumerate().try_for_each(check);
+    }
+    columns
+        .par_iter()
+        .enumerate()
+        .map(check)
+        .find_first(Result::is_err)
+        .unwrap_or(Ok(()))
+}
+
+/// Whether every sample of `data` is finite, the blocks of a large slice (at least
+/// [`PARALLEL_CHECK`] samples) searched side by side.
+///
+/// ```
+/// use miso_spectral::all_finite_parallel;
+/// let mut data = vec![1.0; 5000];
+/// assert!(all_finite_parallel(&data));
+/// data[4321] = f64::NAN;
+/// assert!(!all_finite_parallel(&data));
+/// ```
+pub fn all_finite_parallel(data: &[f64]) -> bool {
+    if data.len() < PARALLEL_CHECK {
+        return all_finite(data);
+    }
+    data.par_chunks(PARALLEL_CHECK / 4).all(all_finite)
+}
+
+/// The columns `columns` of row-major frames of `width` samples (`frames[r·width + c]` is
+/// row `r` of column `c`; a partial last frame is left out):
+///
+/// ```text
+/// out[k][r] = frames[r·width + columns[k]]
+/// ```
+///
+/// Copied in parallel by blocks of rows (each block read once, whatever the number of
+/// columns), into columns that are not zeroed first (a memset of every column on one
+/// thread took as long as the copy on two).
+///
+/// ```
+/// use miso_spectral::columns_of_frames;
+/// let frames = [1.0, 10.0, 100.0, 2.0, 20.0, 200.0];
+/// assert_eq!(columns_of_frames(&frames, 3, &[2, 0]), [vec![100.0, 200.0], vec![1.0, 2.0]]);
+/// ```
+///
+/// # Panics
+/// If a column is not below `width`.
+pub fn columns_of_frames(frames: &[f64], width: usize, columns: &[usize]) -> Vec<Vec<f64>> {
+    const ROWS: usize = 4096;
+    assert!(
+        columns.iter().all(|&c| c < width),
+        "columns beyond the frame"
+    );
+    if columns.is_empty() {
+        return Vec::new();
+    }
+    let rows = frames.len() / width;
+    let mut out: Vec<Vec<f64>> = columns.iter().map(|_| Vec::with_capacity(rows)).collect();
+    // Per block of rows, the part of every column it fills.
+    let mut blocks: Vec<Vec<&mut [MaybeUninit<f64>]>> =
+        (0..rows.div_ceil(ROWS)).map(|_| Vec::new()).collect();
+    for column in &mut out {
+        let places = &mut column.spare_capacity_mut()[..rows];
+        for (block, part) in blocks.iter_mut().zip(places.chunks_mut(ROWS)) {
+            block.push(part);
+        }
+    }
+    blocks
+        .into_par_iter()
+        .enumerate()
+        .for_each(|(b, mut parts)| {
+            let block = &frames[b * ROWS * width..];
+            for (r, frame) in block.chunks_exact(width).take(parts[0].len()).enumerate() {
+                for (part, &c) in parts.iter_mut().zip(columns) {
+                    part[r].write(frame[c]);
+                }
+            }
+        });
+    for column in &mut out {
+        // SAFETY: the blocks cover rows `0..rows` of every column (`chunks_mut` of the
+        // first `rows` places), and each block wrote every place of its parts: its
+        // `parts[0].len()` frames, all present (`rows · width ≤ frames.len()`), one value
+        // per column each.
+        unsafe { column.set_len(rows) };
+    }
+    out
+}
+
 /// Samples in a chunk from which [`check_channels`] searches its channels side by side:
 /// 8 MB and more (a large push of data in memory). A reader's batch of a megabyte is
 /// searched on the calling thread: waking the pool for it cost more than the search
@@ -315,6 +429,27 @@ const GROUP: usize = 8;
 /// Segments per transform job of a channel-major panel (few channels), which has no rows to
 /// fill: a panel of 8 segments of 5 channels is then 10 jobs, enough for two threads.
 const DIRECT_GROUP: usize = 4;
+
+/// The most samples (channels × `nperseg`, 2 MB) a transform job gathers from frames in
+/// place, all channels of a segment at once, into its slot; frames of larger segments go
+/// through columns.
+const FRAME_GATHER_MAX: usize = 1 << 18;
+
+/// How the samples of the segments a panel transforms are laid out.
+#[derive(Clone, Copy)]
+enum Held<'a> {
+    /// `head[c]` then `tail[c]`, taken as one sequence, are channel `c`'s.
+    Columns {
+        head: &'a [&'a [f64]],
+        tail: &'a [&'a [f64]],
+    },
+    /// Row-major frames of `width` samples; channel `c` is sample `columns[c]` of each.
+    Frames {
+        frames: &'a [f64],
+        width: usize,
+        columns: &'a [usize],
+    },
+}
 
 /// A raw view of the panel for the transform jobs, which write disjoint entries of it.
 #[derive(Clone, Copy)]

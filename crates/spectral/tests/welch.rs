@@ -225,6 +225,91 @@ fn streaming_across_panels_in_any_chunk_size_is_bit_identical_to_one_shot() {
     }
 }
 
+/// Frames read in place ([`push_frames`](miso_spectral::WelchAccumulator::push_frames)):
+/// any subset and order of a C-ordered array's columns, pushed whole or in chunks (a later
+/// chunk meeting held samples), on 1–3 threads, give the bits of the one-shot estimate of
+/// those columns, on the direct products of few channels and on faer's; a non-finite
+/// sample is reported as the columns report it.
+#[test]
+fn frames_read_in_place_give_the_bits_of_their_columns() {
+    let (rows, width) = (3000, 16);
+    let mut rng = Rng::new(21);
+    let frames: Vec<f64> = rng.white(rows * width);
+    let column = |k: usize| -> Vec<f64> { frames.iter().skip(k).step_by(width).copied().collect() };
+    let welch = WelchConfig::new(10.0, 32).build().unwrap();
+    // 186 segments: panels of 8 (3 channels) and of 32 (14 channels), and a partial one.
+    assert_eq!(welch.settings().segments_in(rows), 186);
+    let few = vec![15, 2, 7];
+    let many: Vec<usize> = (1..15).rev().collect();
+    for order in [few, many] {
+        let columns: Vec<Vec<f64>> = order.iter().map(|&k| column(k)).collect();
+        let slices: Vec<&[f64]> = columns.iter().map(Vec::as_slice).collect();
+        let one_shot = welch.spectral_matrix(&slices).unwrap();
+        for threads in [1, 2, 3] {
+            let pool = rayon::ThreadPoolBuilder::new()
+                .num_threads(threads)
+                .build()
+                .unwrap();
+            for rows_per_push in [rows, 1000, 37] {
+                let estimate = pool.install(|| {
+                    let mut accumulator = welch.accumulator(order.len()).unwrap();
+                    for chunk in frames.chunks(rows_per_push * width) {
+                        accumulator.push_frames(chunk, width, &order).unwrap();
+                    }
+                    accumulator.finish().unwrap()
+                });
+                assert_bit_identical(&estimate, &one_shot);
+            }
+        }
+        // The first non-finite sample of the first channel that has one, in the order given.
+        let mut bad = frames.clone();
+        bad[2500 * width + order[2]] = f64::NAN;
+        bad[2000 * width + order[1]] = f64::INFINITY;
+        bad[2900 * width + order[0]] = f64::NEG_INFINITY;
+        let mut by_frames = welch.accumulator(order.len()).unwrap();
+        let mut by_columns = welch.accumulator(order.len()).unwrap();
+        by_frames
+            .push_frames(&bad[..1000 * width], width, &order)
+            .unwrap();
+        let split: Vec<Vec<f64>> = order
+            .iter()
+            .map(|&k| bad.iter().skip(k).step_by(width).copied().collect())
+            .collect();
+        let head: Vec<&[f64]> = split.iter().map(|c| &c[..1000]).collect();
+        let tail: Vec<&[f64]> = split.iter().map(|c| &c[1000..]).collect();
+        by_columns.push_channels(&head).unwrap();
+        let error = by_frames
+            .push_frames(&bad[1000 * width..], width, &order)
+            .unwrap_err();
+        assert_eq!(
+            error.to_string(),
+            by_columns.push_channels(&tail).unwrap_err().to_string()
+        );
+        assert!(matches!(
+            error,
+            SpectralError::NonFinite { channel: 0, sample: 2900, value } if value == f64::NEG_INFINITY
+        ));
+    }
+    let mut accumulator = welch.accumulator(2).unwrap();
+    for (columns, width) in [(vec![0, 16], 16), (vec![0], 16), (vec![0, 1], 0)] {
+        assert!(matches!(
+            accumulator
+                .push_frames(&frames, width, &columns)
+                .unwrap_err(),
+            SpectralError::FrameColumns { .. }
+        ));
+    }
+    assert!(matches!(
+        accumulator
+            .push_frames(&frames[..33], 16, &[0, 1])
+            .unwrap_err(),
+        SpectralError::PartialFrame {
+            len: 33,
+            channels: 16
+        }
+    ));
+}
+
 #[test]
 fn parseval_boxcar_density_integrates_to_the_segment_variance() {
     let mut rng = Rng::new(4);

@@ -183,7 +183,7 @@ fn wav_raw_and_csv_bytes_read_as_the_file_does() {
 
 #[test]
 fn columns_in_memory_stream_as_the_same_columns_in_a_csv_file() {
-    use crate::{ErrorKind, MemorySource, RecordSource};
+    use crate::{ErrorKind, Frames, MemorySource, RecordSource};
     let rows = 70_000; // more than one batch
     let names: Vec<String> = ["time_s", "a_m", "b_n"].map(String::from).to_vec();
     let columns: Vec<Vec<f64>> = vec![
@@ -218,6 +218,28 @@ fn columns_in_memory_stream_as_the_same_columns_in_a_csv_file() {
     let from_file = gather(&mut *file);
     assert_eq!(from_file, columns);
     assert_eq!(gather(&mut memory), from_file);
+    // The same columns as the rows of a C-ordered array, in batches and whole.
+    let frames: Vec<f64> = (0..rows)
+        .flat_map(|k| columns.iter().map(move |c| c[k]))
+        .collect();
+    let width = names.len();
+    let held = Frames { frames, width };
+    let mut of_frames = MemorySource::new("<array>", names.clone(), held.clone()).unwrap();
+    assert_eq!(of_frames.time_column(), Some(0));
+    assert_eq!(gather(&mut of_frames), from_file);
+    let mut whole = MemorySource::new("<array>", names.clone(), held).unwrap();
+    match whole.take_held() {
+        Some(crate::Held::Frames { frames, width: 3 }) => {
+            assert_eq!(frames.len(), 3 * rows);
+            assert_eq!(frames[3 * 69_999 + 1], columns[1][69_999]);
+        }
+        other => panic!("not the frames held: {other:?}"),
+    }
+    assert!(whole.take_held().is_none(), "taken once");
+    assert!(
+        whole.next_batch().unwrap().is_none(),
+        "taken whole, counted as read"
+    );
     assert_eq!(memory.info().rows, rows);
     assert_eq!(memory.info().names, file.info().names);
     // Renamed, at a stated rate, with no time column.

@@ -306,6 +306,93 @@ impl WelchAccumulator {
         self.first_dropped
     }
 
+    /// Add whole frames of `width` interleaved samples, of which channel `c` is sample
+    /// `columns[c]` (`frames[n·width + columns[c]]` is sample `n` of channel `c`): the rows of
+    /// a C-ordered `(rows, width)` array, read where they are.
+    ///
+    /// The same as [`push_channels`](Self::push_channels) of the columns `columns`, bit for
+    /// bit, and with the same errors: under [`NonFinite::Error`] the first channel (in the
+    /// order of `columns`) that holds a non-finite sample is reported, at its first. Whole
+    /// panels are transformed straight from the frames (each segment gathered into its
+    /// thread's slot); only the samples later segments need are copied.
+    ///
+    /// ```
+    /// use miso_spectral::WelchConfig;
+    /// let welch = WelchConfig::new(100.0, 8).build().unwrap();
+    /// // Three columns a, b, c; the accumulator takes c then a.
+    /// let frames: Vec<f64> = (0..96).map(|i| ((i * 7 % 11) as f64).sin()).collect();
+    /// let column = |k: usize| -> Vec<f64> { frames.iter().skip(k).step_by(3).copied().collect() };
+    /// let mut by_frames = welch.accumulator(2).unwrap();
+    /// by_frames.push_frames(&frames, 3, &[2, 0]).unwrap();
+    /// let mut by_columns = welch.accumulator(2).unwrap();
+    /// by_columns.push_channels(&[&column(2), &column(0)]).unwrap();
+    /// let (a, b) = (by_frames.finish().unwrap(), by_columns.finish().unwrap());
+    /// assert!((0..a.bins()).all(|k| a.matrix(k) == b.matrix(k)));
+    /// ```
+    pub fn push_frames(
+        &mut self,
+        frames: &[f64],
+        width: usize,
+        columns: &[usize],
+    ) -> Result<(), SpectralError> {
+        if width == 0 || columns.len() != self.channels || columns.iter().any(|&c| c >= width) {
+            return Err(SpectralError::FrameColumns {
+                columns: columns.to_vec(),
+                width,
+                channels: self.channels,
+            });
+        }
+        if !frames.len().is_multiple_of(width) {
+            return Err(SpectralError::PartialFrame {
+                len: frames.len(),
+                channels: width,
+            });
+        }
+        let rows = frames.len() / width;
+        if rows == 0 {
+            return Ok(());
+        }
+        if self.plan.non_finite == NonFinite::Error {
+            check_frames(frames, width, columns, self.record_samples)?;
+        }
+        let held = self.pending[0].len();
+        let direct = products::direct(Kernels::detect(), self.channels, self.panel_len());
+        let gathered = self.channels * self.plan.settings.nperseg <= FRAME_GATHER_MAX;
+        if self.plan.non_finite == NonFinite::DropSegments || held > 0 || !direct || !gathered {
+            // Samples held from an earlier push, a record to cut at non-finite samples, or
+            // many channels (whose frames a transform job per channel would read once per
+            // channel): through the columns.
+            let split = columns_of_frames(frames, width, columns);
+            let chunk: Vec<&[f64]> = split.iter().map(Vec::as_slice).collect();
+            return match self.plan.non_finite {
+                NonFinite::DropSegments => self.push_dropping(&chunk),
+                NonFinite::Error => self.push_finite(&chunk),
+            };
+        }
+        let step = self.plan.settings.step();
+        let k = self.panel_len();
+        let whole = self.plan.settings.segments_in(rows) / k * k;
+        let consumed = whole * step;
+        self.prepare_push(rows - consumed)?;
+        if whole > 0 {
+            self.prepare_transforms()?;
+            let held = Held::Frames {
+                frames,
+                width,
+                columns,
+            };
+            // Checked above.
+            self.run_held(held, whole, false)?;
+        }
+        for (c, pending) in self.pending.iter_mut().enumerate() {
+            let rest = &frames[consumed * width..];
+            pending.extend(rest.iter().skip(columns[c]).step_by(width));
+        }
+        self.samples += rows;
+        self.record_samples += rows;
+        Ok(())
+    }
+
     /// Add whole frames of interleaved samples (`frames[n·channels + c]` is channel `c`).
     pub fn push_interleaved(&mut self, frames: &[f64]) -> Result<(), SpectralError> {
         if !frames.len().is_multiple_of(self.channels) {
@@ -392,6 +479,20 @@ impl WelchAccumulator {
         segments: usize,
         check: bool,
     ) -> Result<bool, SpectralError> {
+        self.run_held(Held::Columns { head, tail }, segments, check)
+    }
+
+    /// [`run_segments`](Self::run_segments) of samples laid out as `held` says: the
+    /// segments of row-major frames (few channels, the direct products only) are gathered
+    /// into their thread's slot, every channel of a segment in one pass over its frames, and
+    /// transformed from there, so that they are the same values, and give the same bits, as
+    /// the same samples held in columns.
+    pub(super) fn run_held(
+        &mut self,
+        held: Held<'_>,
+        segments: usize,
+        check: bool,
+    ) -> Result<bool, SpectralError> {
         if segments == 0 {
             return Ok(true);
         }
@@ -416,8 +517,16 @@ impl WelchAccumulator {
             let panel = PanelPtr(self.panel.as_mut_ptr());
             // The transforms of the panel, one job per (channel, group of segments), taken by
             // whichever thread is free; each thread uses the transform and buffers of its own
-            // slot, so the lock is never contended.
-            (0..p * groups).into_par_iter().for_each(|job| {
+            // slot, so the lock is never contended. Frames go one job per segment, every
+            // channel in turn: the frames a segment spans are read from memory once, and its
+            // channels gathered from the cache.
+            let by_segment = matches!(held, Held::Frames { .. });
+            debug_assert!(
+                direct || !by_segment,
+                "frames in place on the direct route only"
+            );
+            let jobs = if by_segment { count } else { p * groups };
+            (0..jobs).into_par_iter().for_each(|job| {
                 let slot = rayon::current_thread_index().unwrap_or(0) % transforms.len();
                 let mut slot = transforms[slot]
                     .lock()
@@ -427,21 +536,59 @@ impl WelchAccumulator {
                     group,
                     bridge,
                 } = &mut *slot;
+                if let Held::Frames {
+                    frames,
+                    width,
+                    columns,
+                } = held
+                {
+                    // Every channel of the segment gathered in one pass over its frames.
+                    let index = first + job;
+                    let start = index * step;
+                    bridge.resize(p * n, 0.0);
+                    let rows = frames[start * width..(start + n) * width].chunks_exact(width);
+                    for (i, frame) in rows.enumerate() {
+                        for (c, &column) in columns.iter().enumerate() {
+                            bridge[c * n + i] = frame[column];
+                        }
+                    }
+                    let own = if index + 1 == segments { n } else { step };
+                    for (c, segment) in bridge.chunks_exact(n).enumerate() {
+                        if check && !all_finite(&segment[..own]) {
+                            finite.store(false, Ordering::Relaxed);
+                        }
+                        // SAFETY: `(c·count + job + 1)·bins ≤ p·count·bins ≤ bins·p·k`, the
+                        // panel's length; the spectrum of `(c, job)` belongs to this job
+                        // alone, and nothing else reads or writes the panel until the jobs
+                        // are done.
+                        let spectrum = unsafe {
+                            std::slice::from_raw_parts_mut(
+                                panel.get().add((c * count + job) * bins),
+                                bins,
+                            )
+                        };
+                        transform.run(segment, spectrum);
+                    }
+                    return;
+                }
                 let (c, g) = (job / groups, job % groups);
                 let s0 = g * group_len;
                 let members = group_len.min(count - s0);
-                let held = head[c];
                 for s in 0..members {
                     let index = first + s0 + s;
                     let start = index * step;
-                    let segment = if start + n <= held.len() {
-                        &held[start..start + n]
-                    } else if start >= held.len() {
-                        &tail[c][start - held.len()..start - held.len() + n]
+                    let Held::Columns { head, tail } = held else {
+                        unreachable!("frames go one job per segment, on the direct route")
+                    };
+                    let head = head[c];
+                    let segment = if start + n <= head.len() {
+                        &head[start..start + n]
+                    } else if start >= head.len() {
+                        &tail[c][start - head.len()..start - head.len() + n]
                     } else {
                         bridge.clear();
-                        bridge.extend_from_slice(&held[start..]);
-                        bridge.extend_from_slice(&tail[c][..start + n - held.len()]);
+                        bridge.extend_from_slice(&head[start..]);
+                        bridge.extend_from_slice(&tail[c][..start + n - head.len()]);
                         &bridge[..]
                     };
                     // Each segment checks only the samples up to where the next one starts
