@@ -542,14 +542,16 @@ impl WelchAccumulator {
                     columns,
                 } = held
                 {
-                    // Every channel of the segment gathered in one pass over its frames.
+                    // Every channel of the segment gathered from its frames, channel by
+                    // channel: the first pass brings the segment's frames into the cache, the
+                    // others read them there.
                     let index = first + job;
                     let start = index * step;
                     bridge.resize(p * n, 0.0);
                     let rows = frames[start * width..(start + n) * width].chunks_exact(width);
-                    for (i, frame) in rows.enumerate() {
-                        for (c, &column) in columns.iter().enumerate() {
-                            bridge[c * n + i] = frame[column];
+                    for (out, &column) in bridge.chunks_exact_mut(n).zip(columns) {
+                        for (value, frame) in out.iter_mut().zip(rows.clone()) {
+                            *value = frame[column];
                         }
                     }
                     let own = if index + 1 == segments { n } else { step };
