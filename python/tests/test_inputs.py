@@ -26,6 +26,27 @@ def test_dataframe_dict_array_agree():
     assert default_names.inputs == ["ch1", "ch2", "ch3"]
 
 
+def test_a_c_ordered_array_with_non_finite_samples_is_its_columns():
+    # A C-ordered array is read in place; with a NaN its error, and under
+    # non_finite="drop-segments" its result, are those of the same samples as columns.
+    x = correlated(6000, channels=3, seed=11)
+    x[2500, 1] = np.nan
+    names = ["a", "b", "y"]
+    columns = {n: x[:, i].copy() for i, n in enumerate(names)}
+    messages = []
+    for data in (x, columns):
+        with pytest.raises(miso.DataError, match="row 2500") as refused:
+            miso.coherence(data, fs=100.0, nperseg=256, names=names)
+        messages.append(str(refused.value))
+    assert messages[0].startswith("<array>: ") and messages[1].startswith("<dict>: ")
+    assert messages[0].removeprefix("<array>") == messages[1].removeprefix("<dict>")
+    options = dict(fs=100.0, nperseg=256, non_finite="drop-segments")
+    from_array = miso.coherence(x, names=names, **options)
+    from_columns = miso.coherence(columns, **options)
+    assert from_array.segments == from_columns.segments < (6000 - 256) // 128 + 1
+    assert_same_frame(from_array.to_pandas(), from_columns.to_pandas())
+
+
 def test_a_time_column_gives_fs_as_in_a_csv_file():
     frame = read_csv(SMALL)
     got = miso.coherence(frame, nperseg=256)
