@@ -4,7 +4,7 @@
 
 #![allow(clippy::needless_range_loop)] // index loops read as the matrix formulas
 
-use crate::common::{add, fir, matrix_of, scaled, Rng};
+use crate::common::{add, fir, in_pool, matrix_of, scaled, Rng};
 use miso_spectral::eigen::hermitian_eigen;
 use miso_spectral::{principal_bin, Complex64, InputScaling, Miso, Principal, SpectralError};
 
@@ -367,11 +367,9 @@ fn results_are_bit_identical_for_1_and_3_threads() {
     let data = correlated_system(4, 20_000, &mut rng);
     let g = matrix_of(100.0, &data, 256);
     let run = |threads: usize, scaling: InputScaling| {
-        rayon::ThreadPoolBuilder::new()
-            .num_threads(threads)
-            .build()
-            .unwrap()
-            .install(|| Principal::analyse_scaled(&g, &[0, 1, 2, 3], 4, scaling).unwrap())
+        in_pool(threads, || {
+            Principal::analyse_scaled(&g, &[0, 1, 2, 3], 4, scaling).unwrap()
+        })
     };
     for scaling in [InputScaling::Raw, InputScaling::Normalised] {
         let (one, three) = (run(1, scaling), run(3, scaling));

@@ -3,7 +3,7 @@
 //! mismatched settings and corrupt input.
 #![allow(clippy::needless_range_loop)] // the shared helpers' index loops read as the formulas
 
-use crate::common::Rng;
+use crate::common::{in_pool, Rng};
 use miso_spectral::{
     Detrend, Scaling, SpectralError, SpectralMatrix, Symmetry, Welch, WelchAccumulator,
     WelchConfig, WelchState, Window, STATE_FORMAT_VERSION,
@@ -19,14 +19,6 @@ fn record(channels: usize, len: usize, seed: u64) -> Vec<Vec<f64>> {
                 .collect()
         })
         .collect()
-}
-
-fn in_pool<T: Send>(threads: usize, f: impl FnOnce() -> T + Send) -> T {
-    rayon::ThreadPoolBuilder::new()
-        .num_threads(threads)
-        .build()
-        .unwrap()
-        .install(f)
 }
 
 /// Push `data[.., from..to]` in chunks of `chunk`.

@@ -3,6 +3,7 @@
 
 use miso_spectral::{Detrend, Miso, SpectralMatrix, WelchConfig};
 
+use crate::common::in_pool;
 use miso_testkit::noise;
 
 fn assert_bit_identical(a: &SpectralMatrix, b: &SpectralMatrix, what: &str) {
@@ -14,14 +15,6 @@ fn assert_bit_identical(a: &SpectralMatrix, b: &SpectralMatrix, what: &str) {
             assert_eq!(x.im.to_bits(), y.im.to_bits(), "{what}: bin {k}");
         }
     }
-}
-
-fn in_pool<T: Send>(threads: usize, f: impl FnOnce() -> T + Send) -> T {
-    rayon::ThreadPoolBuilder::new()
-        .num_threads(threads)
-        .build()
-        .unwrap()
-        .install(f)
 }
 
 #[test]

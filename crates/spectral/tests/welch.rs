@@ -3,7 +3,7 @@
 
 #![allow(clippy::needless_range_loop)] // index loops read as the matrix formulas
 
-use crate::common::Rng;
+use crate::common::{in_pool, Rng};
 use miso_spectral::{
     Complex64, Detrend, Scaling, SpectralError, SpectralMatrix, WelchConfig, Window,
 };
@@ -210,17 +210,13 @@ fn streaming_across_panels_in_any_chunk_size_is_bit_identical_to_one_shot() {
     assert_eq!(welch.settings().segments_in(6000), 186);
     let one_shot = welch.spectral_matrix(&channels).unwrap();
     for threads in [1, 2, 3] {
-        let pool = rayon::ThreadPoolBuilder::new()
-            .num_threads(threads)
-            .build()
-            .unwrap();
         for size in [1, 5, 31, 32, 33, 255, 256, 257, 1057, 6000] {
-            let streamed = pool.install(|| streamed(&welch, &data, &mut || size));
+            let streamed = in_pool(threads, || streamed(&welch, &data, &mut || size));
             assert_bit_identical(&streamed, &one_shot);
         }
         let mut rng = Rng::new(threads as u64);
-        let streamed =
-            pool.install(|| streamed(&welch, &data, &mut || (rng.uniform() * 700.0) as usize));
+        let mut size = || (rng.uniform() * 700.0) as usize;
+        let streamed = in_pool(threads, || streamed(&welch, &data, &mut size));
         assert_bit_identical(&streamed, &one_shot);
     }
 }
@@ -246,12 +242,8 @@ fn frames_read_in_place_give_the_bits_of_their_columns() {
         let slices: Vec<&[f64]> = columns.iter().map(Vec::as_slice).collect();
         let one_shot = welch.spectral_matrix(&slices).unwrap();
         for threads in [1, 2, 3] {
-            let pool = rayon::ThreadPoolBuilder::new()
-                .num_threads(threads)
-                .build()
-                .unwrap();
             for rows_per_push in [rows, 1000, 37] {
-                let estimate = pool.install(|| {
+                let estimate = in_pool(threads, || {
                     let mut accumulator = welch.accumulator(order.len()).unwrap();
                     for chunk in frames.chunks(rows_per_push * width) {
                         accumulator.push_frames(chunk, width, &order).unwrap();

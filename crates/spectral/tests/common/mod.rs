@@ -90,3 +90,12 @@ pub fn determinant(m: &[Vec<Complex64>]) -> Complex64 {
             .sum(),
     }
 }
+
+/// `f` run on a pool of its own of `threads` threads.
+pub fn in_pool<T: Send>(threads: usize, f: impl FnOnce() -> T + Send) -> T {
+    rayon::ThreadPoolBuilder::new()
+        .num_threads(threads)
+        .build()
+        .unwrap()
+        .install(f)
+}
