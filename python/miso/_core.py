@@ -104,7 +104,8 @@ def _table(data, names):
     if array.flags.f_contiguous:
         columns: Any = [array[:, c] for c in range(array.shape[1])]  # contiguous views
     else:
-        # Row-major frames: split into the table's columns in Rust, in one copy.
+        # Row-major frames, read in place by the analysis (any other layout copied into
+        # C order first).
         columns = np.ascontiguousarray(array)
     return source, labels, columns, None
 
