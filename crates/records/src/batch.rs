@@ -1,7 +1,8 @@
 //! What every reader hands out, and the checks shared by all of them: where the data came
 //! from ([`Source`]), the record's names and row count ([`RecordInfo`]), rows column by
-//! column ([`Piece`]), the choice of a column by name ([`resolve_column`]) and the check of
-//! a time column ([`UniformTime`]).
+//! column ([`Piece`]), or every sample whole where a source holds them in memory already
+//! ([`Held`]), the choice of a column by name ([`resolve_column`]) and the check of a time
+//! column ([`UniformTime`]).
 
 use crate::error::{ChannelRef, ErrorKind, Position, ReadError, Result};
 use std::fmt;
@@ -319,5 +320,58 @@ impl Piece {
         }
         self.lines.clear();
         self.newlines = 0;
+    }
+}
+
+/// Samples in memory, in the layout of whatever holds them.
+#[derive(Debug, Clone, Copy)]
+pub enum Held<'a> {
+    /// One slice per column (a data frame's columns, a dict's values).
+    Columns(&'a [Vec<f64>]),
+    /// Row-major frames of `width` samples, as a C-ordered `(rows, width)` array holds them:
+    /// `frames[r·width + c]` is row `r` of column `c` (a partial last frame is left out).
+    Frames {
+        /// The samples, frame by frame.
+        frames: &'a [f64],
+        /// Samples per frame: the number of columns.
+        width: usize,
+    },
+}
+
+impl Held<'_> {
+    /// Columns held.
+    pub fn width(&self) -> usize {
+        match *self {
+            Held::Columns(columns) => columns.len(),
+            Held::Frames { width, .. } => width,
+        }
+    }
+
+    /// Rows of the first column (none without columns).
+    pub fn rows(&self) -> usize {
+        if self.width() == 0 {
+            0
+        } else {
+            self.rows_of(0)
+        }
+    }
+
+    /// Rows of column `c`.
+    pub(crate) fn rows_of(&self, c: usize) -> usize {
+        match *self {
+            Held::Columns(columns) => columns[c].len(),
+            Held::Frames { frames, width } => frames.len() / width,
+        }
+    }
+
+    /// Append rows `rows` of column `c` to `out`.
+    pub fn extend_column(&self, c: usize, rows: std::ops::Range<usize>, out: &mut Vec<f64>) {
+        match *self {
+            Held::Columns(columns) => out.extend_from_slice(&columns[c][rows]),
+            Held::Frames { frames, width } => {
+                let block = &frames[rows.start * width..rows.end * width];
+                out.extend(block.iter().skip(c).step_by(width));
+            }
+        }
     }
 }

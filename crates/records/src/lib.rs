@@ -41,13 +41,13 @@ mod wav;
 
 // The surface: everything a user names is here, at one path. The three public modules are
 // subjects of their own (derived channels, the resampler, UFF function files).
-pub use batch::{resolve_column, Piece, RecordInfo, Source, UniformTime, TIME_COLUMNS};
+pub use batch::{resolve_column, Held, Piece, RecordInfo, Source, UniformTime, TIME_COLUMNS};
 pub use csv::{parse_comment, parse_decimal, parse_delimiter, CsvOptions, CsvStream};
 pub use error::{
     file_label, ChannelRef, ErrorKind, Misalignment, Neutral, OptionWords, Position, ReadError,
     ReadOption, Result,
 };
-pub use memory::{Frames, Held, HeldSamples, MemorySource};
+pub use memory::{Frames, HeldSamples, MemorySource};
 pub use open::{describe, open, read, time_column_rate};
 pub use recording::{ChannelInfo, FileInfo, ReadOptions};
 pub use source::{ChannelShape, Format, OpenOptions, RecordSource, StartTimes};

@@ -10,7 +10,7 @@
 //! them); binary errors name the file, the frame or sample (0-based, the sample index as
 //! numpy counts it), the byte offset where known, and the channel (1-based, with its name).
 
-use crate::batch::{Piece, RecordInfo, Source};
+use crate::batch::{Held, Piece, RecordInfo, Source};
 use crate::csv::{CsvOptions, CsvStream};
 use crate::error::{ErrorKind, ReadError, ReadOption, Result};
 use crate::recording::{ChannelInfo, FileInfo, ReadOptions};
@@ -320,7 +320,7 @@ pub trait RecordSource: Send {
     /// consumer on the same thread can then use them in place, without batches, a reading
     /// thread or a copy. `None` (the default) for a source that reads, or whose columns are
     /// empty: those go by batches.
-    fn take_held(&mut self) -> Option<crate::memory::Held<'_>> {
+    fn take_held(&mut self) -> Option<Held<'_>> {
         None
     }
 
