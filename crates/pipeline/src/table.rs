@@ -212,12 +212,8 @@ fn first_non_finite_of(held: Held<'_>, c: usize) -> Option<(usize, f64)> {
         Held::Columns(columns) => {
             miso_spectral::first_non_finite(&columns[c]).map(|row| (row, columns[c][row]))
         }
-        Held::Frames { frames, width } => frames
-            .iter()
-            .skip(c)
-            .step_by(width)
-            .copied()
-            .enumerate()
-            .find(|(_, value)| !value.is_finite()),
+        Held::Frames { frames, width } => {
+            miso_spectral::first_non_finite_in_frames(frames, width, c)
+        }
     }
 }

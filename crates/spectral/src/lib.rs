@@ -92,9 +92,9 @@ pub use principal::{
     EIGEN_DEGENERATE_RELATIVE,
 };
 pub use welch::{
-    all_finite_parallel, columns_of_frames, first_non_finite, panel_segments, require_averages,
-    Detrend, NonFinite, Scaling, SegmentTransform, SpectralMatrix, Welch, WelchAccumulator,
-    WelchConfig, WelchSettings, WelchState, MAX_FFT_LEN, SAMPLE_RATE_TOLERANCE,
-    STATE_FORMAT_VERSION, STATE_MAGIC,
+    all_finite_parallel, columns_of_frames, first_non_finite, first_non_finite_in_frames,
+    panel_segments, require_averages, Detrend, NonFinite, Scaling, SegmentTransform,
+    SpectralMatrix, Welch, WelchAccumulator, WelchConfig, WelchSettings, WelchState, MAX_FFT_LEN,
+    SAMPLE_RATE_TOLERANCE, STATE_FORMAT_VERSION, STATE_MAGIC,
 };
 pub use window::{Symmetry, Window};

@@ -180,6 +180,25 @@ pub fn first_non_finite(data: &[f64]) -> Option<usize> {
     })
 }
 
+/// The row and value of the first non-finite sample of column `column` of row-major frames
+/// of `width` samples (`frames[r·width + column]` is row `r`), if any.
+///
+/// ```
+/// use miso_spectral::first_non_finite_in_frames;
+/// let frames = [1.0, f64::NAN, 2.0, 3.0, f64::INFINITY, 4.0];
+/// assert_eq!(first_non_finite_in_frames(&frames, 2, 0), Some((2, f64::INFINITY)));
+/// assert!(first_non_finite_in_frames(&frames, 2, 1).is_some_and(|(row, _)| row == 0));
+/// assert_eq!(first_non_finite_in_frames(&frames[2..], 2, 1), None);
+/// ```
+pub fn first_non_finite_in_frames(
+    frames: &[f64],
+    width: usize,
+    column: usize,
+) -> Option<(usize, f64)> {
+    let samples = frames.iter().skip(column).step_by(width).copied();
+    samples.enumerate().find(|(_, v)| !v.is_finite())
+}
+
 fn check_finite(channel: usize, offset: usize, data: &[f64]) -> Result<(), SpectralError> {
     let Some(i) = first_non_finite(data) else {
         return Ok(());
@@ -224,16 +243,15 @@ fn check_frames(
     if all_finite_parallel(frames) {
         return Ok(());
     }
-    let check = |(channel, &column): (usize, &usize)| {
-        let samples = frames.iter().skip(column).step_by(width);
-        match samples.copied().enumerate().find(|(_, v)| !v.is_finite()) {
-            None => Ok(()),
-            Some((i, value)) => Err(SpectralError::NonFinite {
-                channel,
-                sample: offset + i,
-                value,
-            }),
-        }
+    let check = |(channel, &column): (usize, &usize)| match first_non_finite_in_frames(
+        frames, width, column,
+    ) {
+        None => Ok(()),
+        Some((i, value)) => Err(SpectralError::NonFinite {
+            channel,
+            sample: offset + i,
+            value,
+        }),
     };
     if frames.len() / width * columns.len() < PARALLEL_CHECK {
         return columns.iter().enumerate().try_for_each(check);

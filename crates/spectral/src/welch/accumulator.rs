@@ -483,10 +483,10 @@ impl WelchAccumulator {
     }
 
     /// [`run_segments`](Self::run_segments) of samples laid out as `held` says: the
-    /// segments of row-major frames (few channels, the direct products only) are gathered
-    /// into their thread's slot, every channel of a segment in one pass over its frames, and
-    /// transformed from there, so that they are the same values, and give the same bits, as
-    /// the same samples held in columns.
+    /// segments of row-major frames (few channels, the direct products only, checked for
+    /// non-finite samples before: `check` false) are gathered into their thread's slot, all
+    /// the channels of a segment by one job, and transformed from there, so that they are
+    /// the same values, and give the same bits, as the same samples held in columns.
     pub(super) fn run_held(
         &mut self,
         held: Held<'_>,
@@ -522,8 +522,8 @@ impl WelchAccumulator {
             // channels gathered from the cache.
             let by_segment = matches!(held, Held::Frames { .. });
             debug_assert!(
-                direct || !by_segment,
-                "frames in place on the direct route only"
+                !by_segment || (direct && !check),
+                "frames in place on the direct route only, checked before"
             );
             let jobs = if by_segment { count } else { p * groups };
             (0..jobs).into_par_iter().for_each(|job| {
@@ -554,11 +554,7 @@ impl WelchAccumulator {
                             *value = frame[column];
                         }
                     }
-                    let own = if index + 1 == segments { n } else { step };
                     for (c, segment) in bridge.chunks_exact(n).enumerate() {
-                        if check && !all_finite(&segment[..own]) {
-                            finite.store(false, Ordering::Relaxed);
-                        }
                         // SAFETY: `(c·count + job + 1)·bins ≤ p·count·bins ≤ bins·p·k`, the
                         // panel's length; the spectrum of `(c, job)` belongs to this job
                         // alone, and nothing else reads or writes the panel until the jobs
