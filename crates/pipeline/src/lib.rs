@@ -576,10 +576,7 @@ pub fn pass_rows<S, E>(
         }
         Some(held @ Held::Frames { frames, width }) => {
             if let (Some(clock), Some(c)) = (clock.as_mut(), time) {
-                let mut times = Vec::new();
-                held.extend_column(c, 0..held.rows(), &mut times);
-                let lines: Vec<u64> = (0..times.len() as u64).collect();
-                clock.push_rows(&times, &lines)?;
+                table::push_held_times(clock, held, c)?;
             }
             let frames = &frames[..held.rows() * width];
             let rows = Rows::Frames {

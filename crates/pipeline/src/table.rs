@@ -1,7 +1,9 @@
 //! In-memory columns ([`Table`]) handed out as batches of rows, as a file's reader hands out
 //! its own.
 
-use miso_records::{Frames, Held, HeldSamples, MemorySource, ReadError, RecordInfo, Source};
+use miso_records::{
+    Frames, Held, HeldSamples, MemorySource, ReadError, RecordInfo, Source, UniformTime,
+};
 use rayon::prelude::*;
 use std::path::Path;
 use std::sync::Arc;
@@ -127,13 +129,30 @@ pub enum TableError {
 pub(crate) fn table_rate(table: &Table) -> Result<f64, ReadError> {
     let time = table.time.expect("a table with a time column");
     let source = Source::new(Path::new(&table.source));
-    let mut clock = miso_records::UniformTime::new(source, table.names[time].clone(), time);
-    let held = table.samples.held();
-    let mut times = Vec::new();
-    held.extend_column(time, 0..held.rows(), &mut times);
-    let lines: Vec<u64> = (0..times.len() as u64).collect();
-    clock.push_rows(&times, &lines)?;
+    let mut clock = UniformTime::new(source, table.names[time].clone(), time);
+    push_held_times(&mut clock, table.samples.held(), time)?;
     clock.finish()
+}
+
+/// Push every row of column `c` of `held` to `clock`, row `r` as line `r`: a column held as
+/// such read in place, a column of frames gathered first.
+pub(crate) fn push_held_times(
+    clock: &mut UniformTime,
+    held: Held<'_>,
+    c: usize,
+) -> Result<(), ReadError> {
+    let gathered;
+    let times = match held {
+        Held::Columns(columns) => &columns[c][..],
+        Held::Frames { .. } => {
+            let mut times = Vec::new();
+            held.extend_column(c, 0..held.rows(), &mut times);
+            gathered = times;
+            &gathered[..]
+        }
+    };
+    let lines: Vec<u64> = (0..times.len() as u64).collect();
+    clock.push_rows(times, &lines)
 }
 
 /// A shared [`Table`]'s samples, as a [`MemorySource`] holds them (nothing copied).
