@@ -64,6 +64,10 @@ enum Command {
 }
 
 fn main() {
+    // Large CSV files are read through a memory mapping (`InputOptions::open_options`).
+    miso_records::exit_on_sigbus(
+        "error: an input file changed while it was read (it was truncated by another process)\n",
+    );
     let cli = match Cli::try_parse() {
         Ok(cli) => cli,
         Err(err) if !err.use_stderr() => {

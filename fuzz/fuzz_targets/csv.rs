@@ -39,6 +39,7 @@ fuzz_target!(|bytes: &[u8]| {
         comment: [None, Some(b'#'), Some(b'%'), Some(b';')][usize::from(layout >> 6)],
         // Told from the first data line, as by default.
         decimal: None,
+        memory_map: false,
     };
     let text = std::io::Cursor::new(text.to_vec());
     let reader: Box<dyn Read + Send> = if layout & 0x20 != 0 {

@@ -131,6 +131,9 @@ impl ReadArgs {
             },
             resample: self.resample,
             start_times: miso_records::StartTimes::Align,
+            // Read, not mapped: a mapped file truncated by another process would raise
+            // SIGBUS in the interpreter, which a library must not take over.
+            memory_map: false,
         })
     }
 }

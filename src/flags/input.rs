@@ -179,6 +179,8 @@ impl InputOptions {
             },
             resample: self.resample,
             start_times: self.start_times.into(),
+            // The binary installs the SIGBUS handler that a mapping asks for (`main`).
+            memory_map: true,
         }
     }
 }

@@ -24,6 +24,7 @@ mod binary;
 mod csv;
 pub mod derive;
 mod error;
+mod mapped;
 mod mat;
 mod mdf4;
 mod memory;
@@ -47,6 +48,7 @@ pub use error::{
     file_label, ChannelRef, ErrorKind, Misalignment, Neutral, OptionWords, Position, ReadError,
     ReadOption, Result,
 };
+pub use mapped::exit_on_sigbus;
 pub use memory::{Frames, HeldSamples, MemorySource};
 pub use open::{describe, open, read, time_column_rate};
 pub use recording::{ChannelInfo, FileInfo, ReadOptions};

@@ -131,6 +131,11 @@ pub struct OpenOptions {
     /// What to do with channels whose first samples were taken at different times (MDF 4
     /// channel groups, TDMS channels with their own `wf_start_time` / `wf_start_offset`).
     pub start_times: StartTimes,
+    /// Read a large CSV file (8 MiB or more) through a memory mapping instead of `read`,
+    /// which copies every page: its rows parsed where the page cache holds them. A mapped
+    /// file that another process truncates while it is read raises `SIGBUS`: a program that
+    /// sets this should install [`crate::exit_on_sigbus`]. Off by default.
+    pub memory_map: bool,
 }
 
 /// Channels used together whose start times (as the file tells them) differ by more than a
@@ -165,6 +170,7 @@ impl OpenOptions {
             header_rows: self.header_rows.unwrap_or(1),
             comment: self.comment,
             decimal: self.decimal,
+            memory_map: self.memory_map,
         }
     }
 

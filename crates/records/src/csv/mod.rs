@@ -24,6 +24,7 @@ mod simd;
 
 use crate::batch::{Piece, RecordInfo, Source};
 use crate::error::{ChannelRef, ErrorKind, Position, ReadError, Result};
+use crate::mapped::MappedFile;
 use rayon::prelude::*;
 use read_ahead::ReadAhead;
 use rows::{parse_piece, Layout, RowError};
@@ -107,7 +108,14 @@ pub struct CsvOptions {
     /// The decimal mark, `.` or `,`; `None` tells it from the first data line: a comma in a
     /// file delimited by `;` or tab whose numbers have commas and no points.
     pub decimal: Option<u8>,
+    /// Read a regular file of 8 MiB or more through a memory mapping instead of `read` (see
+    /// [`crate::OpenOptions::memory_map`]).
+    pub memory_map: bool,
 }
+
+/// The size from which [`CsvOptions::memory_map`] maps a file: below it the mapping saves
+/// less than it costs to set up.
+pub(crate) const MAP_BYTES: u64 = 8 << 20;
 
 impl Default for CsvOptions {
     fn default() -> Self {
@@ -117,6 +125,7 @@ impl Default for CsvOptions {
             header_rows: 1,
             comment: None,
             decimal: None,
+            memory_map: false,
         }
     }
 }
@@ -135,7 +144,7 @@ pub fn delimiter_name(delimiter: u8) -> String {
 /// the rows of the next few MB of text as [`Piece`]s in file order, until the end.
 pub struct CsvStream {
     source: Source,
-    reader: ReadAhead,
+    reader: Input,
     names: Vec<String>,
     /// Text not yet parsed; starts at the beginning of a line.
     text: Vec<u8>,
@@ -180,6 +189,11 @@ impl CsvStream {
     /// standard input, a pipe or a device it does not (a read there may never return).
     pub fn open_with(path: &Path, options: CsvOptions) -> Result<Self> {
         let source = Source::new(path);
+        if options.memory_map {
+            if let Some(file) = source.map_file()? {
+                return Self::with_input(source, Input::Mapped(file), options);
+            }
+        }
         let (reader, size) = source.open_reader()?;
         Self::with_read_ahead(source, reader, options, size.is_some())
     }
@@ -204,9 +218,18 @@ impl CsvStream {
         options: CsvOptions,
         wait: bool,
     ) -> Result<Self> {
+        Self::with_input(
+            source,
+            Input::ReadAhead(ReadAhead::new(reader, wait)),
+            options,
+        )
+    }
+
+    /// The stream over `reader`, its header read.
+    fn with_input(source: Source, reader: Input, options: CsvOptions) -> Result<Self> {
         let mut stream = CsvStream {
             source,
-            reader: ReadAhead::new(reader, wait),
+            reader,
             names: Vec::new(),
             text: Vec::new(),
             next_line: 1,
@@ -341,15 +364,31 @@ impl CsvStream {
     /// Fails, naming file, line and column, at the first bad row in file order; fails with
     /// "no data rows" at the end when there were none.
     pub fn next_batch(&mut self) -> Result<Option<&[Piece]>> {
-        self.fill(BATCH_BYTES)?;
-        // Complete lines only, unless the input has ended.
-        let complete = match self.text.iter().rposition(|&b| b == b'\n') {
-            Some(i) if !self.eof => i + 1,
-            _ if self.eof => self.text.len(),
-            _ => match self.line_end(0)? {
-                Some(i) => i + 1,
-                None => self.text.len(),
-            },
+        // A mapped file's batches are parsed where they lie (unless a decimal comma is to
+        // be replaced): the text read with the header, the mapping's bytes just before its
+        // position, is handed back first.
+        let mut mapped = false;
+        if !self.decimal_comma {
+            if let Some(file) = self.reader.mapped() {
+                mapped = self.text.is_empty() || file.unread(self.text.len());
+                if mapped {
+                    self.text.clear();
+                }
+            }
+        }
+        let complete = if let (true, Input::Mapped(file)) = (mapped, &self.reader) {
+            mapped_batch(file.rest())
+        } else {
+            self.fill(BATCH_BYTES)?;
+            // Complete lines only, unless the input has ended.
+            match self.text.iter().rposition(|&b| b == b'\n') {
+                Some(i) if !self.eof => i + 1,
+                _ if self.eof => self.text.len(),
+                _ => match self.line_end(0)? {
+                    Some(i) => i + 1,
+                    None => self.text.len(),
+                },
+            }
         };
         if complete == 0 {
             if self.rows == 0 {
@@ -364,7 +403,10 @@ impl CsvStream {
                 }
             }
         }
-        let text = &self.text[..complete];
+        let text = match &self.reader {
+            Input::Mapped(file) if mapped => &file.rest()[..complete],
+            _ => &self.text[..complete],
+        };
         // Cut the batch at line starts into a few stretches per thread.
         let wanted = 4 * rayon::current_num_threads().max(1);
         let target = complete.div_ceil(wanted).max(1 << 16);
@@ -413,7 +455,13 @@ impl CsvStream {
             self.rows += piece.rows();
         }
         self.next_line = line;
-        self.text.drain(..complete);
+        if let (true, Input::Mapped(file)) = (mapped, &mut self.reader) {
+            file.advance(complete);
+            file.release();
+            self.eof = file.rest().is_empty();
+        } else {
+            self.text.drain(..complete);
+        }
         if self.rows == 0 && self.eof && self.text.is_empty() {
             return Err(self.source.invalid("no data rows after the header"));
         }
@@ -465,6 +513,68 @@ impl CsvStream {
                 )
             }
         }
+    }
+}
+
+/// Where a stream's text comes from: read ahead on a thread of its own, or a file mapped
+/// into memory, read where it lies.
+enum Input {
+    ReadAhead(ReadAhead),
+    Mapped(MappedFile),
+}
+
+impl Input {
+    fn mapped(&mut self) -> Option<&mut MappedFile> {
+        match self {
+            Input::ReadAhead(_) => None,
+            Input::Mapped(file) => Some(file),
+        }
+    }
+
+    /// See [`ReadAhead::between_chunks`]; a mapping has no chunks (its text is appended
+    /// as asked).
+    fn between_chunks(&self) -> bool {
+        match self {
+            Input::ReadAhead(reader) => reader.between_chunks(),
+            Input::Mapped(_) => false,
+        }
+    }
+
+    /// See [`ReadAhead::take_chunk`].
+    fn take_chunk(&mut self, text: &mut Vec<u8>) -> std::io::Result<usize> {
+        match self {
+            Input::ReadAhead(reader) => reader.take_chunk(text),
+            Input::Mapped(_) => self.append_to(text, BATCH_BYTES),
+        }
+    }
+
+    /// See [`ReadAhead::append_to`].
+    fn append_to(&mut self, text: &mut Vec<u8>, max: usize) -> std::io::Result<usize> {
+        match self {
+            Input::ReadAhead(reader) => reader.append_to(text, max),
+            Input::Mapped(file) => {
+                let rest = file.rest();
+                let count = rest.len().min(max.max(1));
+                text.extend_from_slice(&rest[..count]);
+                file.advance(count);
+                Ok(count)
+            }
+        }
+    }
+}
+
+/// The length of the next batch of a mapping's `rest`: whole lines of about
+/// [`BATCH_BYTES`] (a longer line whole), or all of it at the end.
+fn mapped_batch(rest: &[u8]) -> usize {
+    if rest.len() <= BATCH_BYTES {
+        return rest.len();
+    }
+    match rest[..BATCH_BYTES].iter().rposition(|&b| b == b'\n') {
+        Some(i) => i + 1,
+        None => rest[BATCH_BYTES..]
+            .iter()
+            .position(|&b| b == b'\n')
+            .map_or(rest.len(), |i| BATCH_BYTES + i + 1),
     }
 }
 

@@ -730,7 +730,12 @@ fn stream_rows(text: &[u8]) -> Result<(Vec<Vec<u64>>, Vec<u64>)> {
         read: 0,
     };
     let source = Source::new(Path::new("chunks.csv"));
-    let mut stream = CsvStream::from_reader_with(source, Box::new(reader), CsvOptions::default())?;
+    let stream = CsvStream::from_reader_with(source, Box::new(reader), CsvOptions::default())?;
+    all_rows(stream)
+}
+
+/// Every row of `stream` (as bits) and its file line, batch by batch, or the error.
+fn all_rows(mut stream: CsvStream) -> Result<(Vec<Vec<u64>>, Vec<u64>)> {
     let mut columns: Vec<Vec<u64>> = vec![Vec::new(); stream.names().len()];
     let mut lines = Vec::new();
     while let Some(pieces) = stream.next_batch()? {
@@ -787,4 +792,82 @@ fn read_ahead_chunks_cut_at_line_ends_lose_and_repeat_nothing() {
         message.starts_with(&format!("chunks.csv:{bad_line}:2 (column 'a')")),
         "{message}"
     );
+}
+
+/// The rows of `text` written to a file and read through a memory mapping, or the error
+/// (its message with the file's name only).
+fn mapped_rows(text: &[u8], options: CsvOptions) -> Result<(Vec<Vec<u64>>, Vec<u64>)> {
+    let dir = tempfile::tempdir().unwrap();
+    let path = dir.path().join("chunks.csv");
+    std::fs::write(&path, text).unwrap();
+    let options = CsvOptions {
+        memory_map: true,
+        ..options
+    };
+    let stream = CsvStream::open_with(&path, options)?;
+    assert!(matches!(stream.reader, Input::Mapped(_)), "not mapped");
+    all_rows(stream)
+}
+
+#[test]
+fn a_mapped_file_reads_as_the_same_file_read_in_chunks() {
+    // About 12 MB (above `MAP_BYTES`) of rows of varying length, with one row longer than a
+    // batch, so that batches end anywhere; the header's text runs into the rows.
+    let mut text = String::from("t,a,b\n");
+    for n in 0..400_000u64 {
+        if n == 300_000 {
+            text.push_str(&format!("{n},{}1.5,-2\n", "0".repeat(1_200_000)));
+        } else {
+            text.push_str(&format!(
+                "{n},{},{}\n",
+                (n as f64 * 0.37 + 0.5).sin(),
+                n % 1000
+            ));
+        }
+    }
+    assert!(text.len() as u64 > MAP_BYTES);
+    let (columns, lines) = stream_rows(text.as_bytes()).unwrap();
+    assert_eq!(lines.len(), 400_000);
+    let mapped = mapped_rows(text.as_bytes(), CsvOptions::default()).unwrap();
+    assert_eq!(mapped.1, lines);
+    assert!(mapped.0 == columns, "values differ");
+    // Without a final line end, the last row is still read.
+    text.pop();
+    let mapped = mapped_rows(text.as_bytes(), CsvOptions::default()).unwrap();
+    assert_eq!(mapped.1, lines);
+    assert!(
+        mapped.0 == columns,
+        "values differ without a final line end"
+    );
+    // A bad cell far into the mapping is reported at its own line and column.
+    let bad_line = 350_002;
+    let mut rows: Vec<&str> = text.split('\n').collect();
+    let broken = rows[bad_line - 1].replacen(',', ",x", 1);
+    rows[bad_line - 1] = &broken;
+    let error = mapped_rows(rows.join("\n").as_bytes(), CsvOptions::default()).unwrap_err();
+    let message = format!("{error:#}");
+    let at = format!("chunks.csv:{bad_line}:2 (column 'a')");
+    assert!(message.contains(&at), "{message}");
+    // A file with decimal commas (rewritten as points, so not parsed where it lies) reads as
+    // the same numbers with points.
+    let commas = text.replace(',', ";").replace('.', ",");
+    let mapped = mapped_rows(commas.as_bytes(), CsvOptions::default()).unwrap();
+    assert_eq!(mapped.1, lines);
+    assert!(mapped.0 == columns, "values differ with decimal commas");
+}
+
+#[test]
+fn a_small_file_is_read_not_mapped() {
+    let dir = tempfile::tempdir().unwrap();
+    let path = dir.path().join("small.csv");
+    std::fs::write(&path, "t,a\n0,1\n1,2\n").unwrap();
+    let options = CsvOptions {
+        memory_map: true,
+        ..CsvOptions::default()
+    };
+    let stream = CsvStream::open_with(&path, options).unwrap();
+    assert!(matches!(stream.reader, Input::ReadAhead(_)));
+    let (columns, lines) = all_rows(stream).unwrap();
+    assert_eq!(lines, [2, 3]);
+    assert_eq!(columns[1], [1.0f64.to_bits(), 2.0f64.to_bits()]);
 }
