@@ -209,10 +209,62 @@ impl UniformTime {
     }
 
     /// The times `times` of the next rows, at file lines `lines` (as many).
+    ///
+    /// The same as [`push`](Self::push) row by row, in one pass without a branch per row
+    /// where every row passes: the checks of all rows are folded into one flag, and the
+    /// smallest and largest step into two running values whose lines are looked up only
+    /// where they change. Where some row fails, the rows are pushed one by one, from the
+    /// state before them, for that row's error.
     pub fn push_rows(&mut self, times: &[f64], lines: &[u64]) -> Result<()> {
-        for (&t, &line) in times.iter().zip(lines) {
+        let rows = times.len().min(lines.len());
+        // The first two rows of the column set the start and the first step.
+        let head = (2u64.saturating_sub(self.rows) as usize).min(rows);
+        for (&t, &line) in times[..head].iter().zip(&lines[..head]) {
             self.push(t, line)?;
         }
+        let (times, lines) = (&times[head..rows], &lines[head..rows]);
+        let Some(&last) = times.last() else {
+            return Ok(());
+        };
+        let mut passes = true;
+        let (mut smallest, mut largest) = (f64::INFINITY, f64::NEG_INFINITY);
+        let mut previous = self.previous;
+        let mut steps = (self.rows - 1) as f64;
+        for &t in times {
+            // `push`'s tests, negated as written there (a NaN passes both, as it does there).
+            let here = t - previous;
+            let span = previous - self.first;
+            passes &= !(t <= previous) & !((here * steps - span).abs() > GROSS_STEP * span);
+            smallest = if here < smallest { here } else { smallest };
+            largest = if here > largest { here } else { largest };
+            previous = t;
+            steps += 1.0;
+        }
+        if !passes {
+            for (&t, &line) in times.iter().zip(lines) {
+                self.push(t, line)?;
+            }
+            return Ok(());
+        }
+        // The first row whose step is `step` (the one `push` would have kept).
+        let line_of = |step: f64| {
+            let mut previous = self.previous;
+            for (&t, &line) in times.iter().zip(lines) {
+                if t - previous == step {
+                    return line;
+                }
+                previous = t;
+            }
+            unreachable!("a step of the rows is theirs")
+        };
+        if smallest < self.smallest.0 {
+            self.smallest = (smallest, line_of(smallest));
+        }
+        if largest > self.largest.0 {
+            self.largest = (largest, line_of(largest));
+        }
+        self.previous = last;
+        self.rows += times.len() as u64;
         Ok(())
     }
 
