@@ -226,21 +226,21 @@ impl UniformTime {
         let Some(&last) = times.last() else {
             return Ok(());
         };
-        let mut passes = true;
+        let mut fails = false;
         let (mut smallest, mut largest) = (f64::INFINITY, f64::NEG_INFINITY);
         let mut previous = self.previous;
         let mut steps = (self.rows - 1) as f64;
         for &t in times {
-            // `push`'s tests, negated as written there (a NaN passes both, as it does there).
+            // `push`'s tests as written there (a NaN fails neither, as it does not there).
             let here = t - previous;
             let span = previous - self.first;
-            passes &= !(t <= previous) & !((here * steps - span).abs() > GROSS_STEP * span);
+            fails |= (t <= previous) | ((here * steps - span).abs() > GROSS_STEP * span);
             smallest = if here < smallest { here } else { smallest };
             largest = if here > largest { here } else { largest };
             previous = t;
             steps += 1.0;
         }
-        if !passes {
+        if fails {
             for (&t, &line) in times.iter().zip(lines) {
                 self.push(t, line)?;
             }

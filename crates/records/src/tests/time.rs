@@ -16,17 +16,20 @@ fn checked(times: &[f64], pieces: &[usize]) -> Result<String, String> {
             .try_for_each(|(&t, &line)| clock.push(t, line))
     } else {
         let mut start = 0;
-        pieces.iter().cycle().try_for_each(|&length| {
-            let end = (start + length).min(times.len());
-            let pushed = clock.push_rows(&times[start..end], &lines[start..end]);
-            start = end;
-            match pushed {
-                Ok(()) if end < times.len() => Ok(()),
-                Ok(()) => Err(None),
-                Err(error) => Err(Some(error)),
-            }
-        })
-        .or_else(|stop| stop.map_or(Ok(()), Err))
+        pieces
+            .iter()
+            .cycle()
+            .try_for_each(|&length| {
+                let end = (start + length).min(times.len());
+                let pushed = clock.push_rows(&times[start..end], &lines[start..end]);
+                start = end;
+                match pushed {
+                    Ok(()) if end < times.len() => Ok(()),
+                    Ok(()) => Err(None),
+                    Err(error) => Err(Some(error)),
+                }
+            })
+            .or_else(|stop| stop.map_or(Ok(()), Err))
     };
     outcome.map_err(|error| error.to_string())?;
     let rate = clock.finish().map_err(|error| error.to_string());
@@ -61,7 +64,11 @@ fn a_batch_of_times_is_checked_as_the_same_times_one_by_one() {
         let one_by_one = checked(&times, &[]);
         refused += usize::from(one_by_one.is_err());
         for pieces in [vec![rows], vec![1], vec![2, 5, 1], vec![64, 3, 1000]] {
-            assert_eq!(checked(&times, &pieces), one_by_one, "case {case}, pieces {pieces:?}");
+            assert_eq!(
+                checked(&times, &pieces),
+                one_by_one,
+                "case {case}, pieces {pieces:?}"
+            );
             cases += 1;
         }
     }
