@@ -38,16 +38,16 @@ impl Source {
         Ok((Box::new(file), metadata.is_file().then_some(metadata.len())))
     }
 
-    /// The file mapped into memory, if it is a regular file of at least
-    /// [`crate::csv::MAP_BYTES`] that can be mapped; `None` for standard input, anything
-    /// smaller or not a regular file, or a mapping the system refuses (read it then).
-    pub(crate) fn map_file(&self) -> Result<Option<crate::mapped::MappedFile>> {
+    /// The file mapped into memory, if it is a regular file of at least `at_least` bytes
+    /// that can be mapped; `None` for standard input, anything smaller or not a regular
+    /// file, or a mapping the system refuses (read it then).
+    pub(crate) fn map_file(&self, at_least: u64) -> Result<Option<crate::mapped::MappedFile>> {
         if self.is_stdin() {
             return Ok(None);
         }
         let file = std::fs::File::open(&self.0).map_err(|err| self.io("cannot open", err))?;
         let metadata = file.metadata().map_err(|err| self.io("cannot open", err))?;
-        if !metadata.is_file() || metadata.len() < crate::csv::MAP_BYTES {
+        if !metadata.is_file() || metadata.len() < at_least {
             return Ok(None);
         }
         Ok(crate::mapped::MappedFile::map(&file, metadata.len()))

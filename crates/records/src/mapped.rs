@@ -174,7 +174,8 @@ pub fn exit_on_sigbus(message: &'static str) {
 #[cfg(not(unix))]
 pub fn exit_on_sigbus(_message: &'static str) {}
 
-#[cfg(all(test, unix))]
+#[cfg(test)]
+#[cfg(unix)]
 mod tests {
     use super::*;
 

@@ -190,7 +190,7 @@ impl CsvStream {
     pub fn open_with(path: &Path, options: CsvOptions) -> Result<Self> {
         let source = Source::new(path);
         if options.memory_map {
-            if let Some(file) = source.map_file()? {
+            if let Some(file) = source.map_file(MAP_BYTES)? {
                 return Self::with_input(source, Input::Mapped(file), options);
             }
         }
