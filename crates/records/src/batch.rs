@@ -42,12 +42,16 @@ impl Source {
     /// that can be mapped; `None` for standard input, anything smaller or not a regular
     /// file, or a mapping the system refuses (read it then).
     pub(crate) fn map_file(&self, at_least: u64) -> Result<Option<crate::mapped::MappedFile>> {
-        if self.is_stdin() {
+        // Told from the path first, without opening it: opening a named pipe takes its
+        // writer, which a second open (to read it instead) would then wait for in vain.
+        let regular =
+            |metadata: &std::fs::Metadata| metadata.is_file() && metadata.len() >= at_least;
+        if self.is_stdin() || !std::fs::metadata(&self.0).is_ok_and(|m| regular(&m)) {
             return Ok(None);
         }
         let file = std::fs::File::open(&self.0).map_err(|err| self.io("cannot open", err))?;
         let metadata = file.metadata().map_err(|err| self.io("cannot open", err))?;
-        if !metadata.is_file() || metadata.len() < at_least {
+        if !regular(&metadata) {
             return Ok(None);
         }
         Ok(crate::mapped::MappedFile::map(&file, metadata.len()))
